@@ -1,0 +1,593 @@
+//! The Differential Correction Algorithm (Barrodale, Powell & Roberts 1972; SPEC §5)
+//! for best L∞ rational approximation P/Q, with the thesis's constraints: P ≥ 0, Q ≥ ε_Q
+//! on a dense set of the whole domain (no pole anywhere) and linear equalities.
+//!
+//! The problem (`RationalProblem`: basis values at data and domain points) is kept
+//! separate from the solver (`solve`), and an observer sees every iteration. Each DCA
+//! step is one LP with few columns and very many rows, of which only about as many as
+//! columns are active: it is solved by an active set (cutting planes) over data points
+//! and domain points alike, and the working set carries over from step to step.
+
+use std::ops::ControlFlow;
+use std::time::Instant;
+
+pub use proto::{IterationRecord, StopReason};
+
+use crate::basis::{self, Basis};
+use crate::error::{BrdfError, Result};
+use crate::lp::{DenseLp, LpBackend};
+
+/// Basis values at the data and domain points, with the data values.
+#[derive(Debug, Clone)]
+pub struct RationalProblem {
+    /// Numerator and denominator term counts.
+    pub m: usize,
+    pub n: usize,
+    /// K×M numerator basis at the data, row-major.
+    pub data_num: Vec<f64>,
+    /// K×N denominator basis at the data.
+    pub data_den: Vec<f64>,
+    /// The K values f_k to approximate (normalised by the caller; SPEC §5 "scale matters").
+    pub values: Vec<f64>,
+    /// D×M and D×N bases at the domain points where P ≥ 0 and Q ≥ ε_Q must hold.
+    pub domain_num: Vec<f64>,
+    pub domain_den: Vec<f64>,
+    /// Linear equalities a·(p, q) = b over the M + N coefficients.
+    pub equalities: Vec<(Vec<f64>, f64)>,
+    /// The q that makes Q ≡ 1 in this basis (the fallback start).
+    pub q_one: Vec<f64>,
+    pub basis: Basis,
+}
+
+impl RationalProblem {
+    /// A 1-D problem of degrees (m, n) at abscissae `xs` ∈ [0, 1] with domain points `domain`.
+    pub fn new_1d(
+        basis: Basis,
+        degrees: (u32, u32),
+        xs: &[f64],
+        values: &[f64],
+        domain: &[f64],
+    ) -> Self {
+        let (m, n) = (degrees.0 as usize + 1, degrees.1 as usize + 1);
+        let fill = |pts: &[f64], deg: u32, len: usize| {
+            let mut out = vec![0.0; pts.len() * len];
+            for (row, &x) in out.chunks_exact_mut(len).zip(pts) {
+                basis::eval_1d(basis, deg, x, row);
+            }
+            out
+        };
+        RationalProblem {
+            m,
+            n,
+            data_num: fill(xs, degrees.0, m),
+            data_den: fill(xs, degrees.1, n),
+            values: values.to_vec(),
+            domain_num: fill(domain, degrees.0, m),
+            domain_den: fill(domain, degrees.1, n),
+            equalities: Vec::new(),
+            q_one: q_one(basis, n),
+            basis,
+        }
+    }
+
+    /// A 2-D problem of total degrees (m, n) at points `pts` of the triangle.
+    pub fn new_2d(
+        basis: Basis,
+        degrees: (u32, u32),
+        pts: &[[f64; 2]],
+        values: &[f64],
+        domain: &[[f64; 2]],
+    ) -> Self {
+        let (m, n) = (basis::count_2d(degrees.0), basis::count_2d(degrees.1));
+        let fill = |pts: &[[f64; 2]], deg: u32, len: usize| {
+            let mut out = vec![0.0; pts.len() * len];
+            for (row, p) in out.chunks_exact_mut(len).zip(pts) {
+                basis::eval_2d(basis, deg, p[0], p[1], row);
+            }
+            out
+        };
+        let n_one = if basis == Basis::Bernstein {
+            vec![1.0; n]
+        } else {
+            q_one(basis, n)
+        };
+        RationalProblem {
+            m,
+            n,
+            data_num: fill(pts, degrees.0, m),
+            data_den: fill(pts, degrees.1, n),
+            values: values.to_vec(),
+            domain_num: fill(domain, degrees.0, m),
+            domain_den: fill(domain, degrees.1, n),
+            equalities: Vec::new(),
+            q_one: n_one,
+            basis,
+        }
+    }
+
+    fn data_len(&self) -> usize {
+        self.values.len()
+    }
+    fn domain_len(&self) -> usize {
+        self.domain_den.len() / self.n
+    }
+}
+
+/// Q ≡ 1: e_0 for Chebyshev and monomials, all ones for Bernstein (a partition of unity).
+fn q_one(basis: Basis, n: usize) -> Vec<f64> {
+    match basis {
+        Basis::Bernstein => vec![1.0; n],
+        Basis::Chebyshev | Basis::Monomial => {
+            let mut q = vec![0.0; n];
+            q[0] = 1.0;
+            q
+        }
+    }
+}
+
+/// Settings of one DCA run.
+#[derive(Debug, Clone, Copy)]
+pub struct DcaSettings {
+    pub max_iterations: u32,
+    /// Stop when the LP optimum z ≥ −tolerance·δ.
+    pub tolerance: f64,
+    /// Q ≥ ε_Q on the domain points (and at the data).
+    pub eps_q: f64,
+    /// Stop (keeping the best iterate) once this instant passes.
+    pub deadline: Option<Instant>,
+    /// Start from the Papamarkos-style LP instead of Q = 1.
+    pub papamarkos: bool,
+    pub backend: LpBackend,
+}
+
+impl Default for DcaSettings {
+    fn default() -> Self {
+        DcaSettings {
+            max_iterations: 60,
+            tolerance: 1e-6,
+            eps_q: 1e-4,
+            deadline: None,
+            papamarkos: true,
+            backend: LpBackend::default(),
+        }
+    }
+}
+
+/// Receives every DCA iteration; `Break` stops the run (it keeps its best iterate).
+pub trait DcaObserver: Sync {
+    fn on_iteration(&self, record: &IterationRecord) -> ControlFlow<()>;
+}
+
+/// An observer that watches nothing.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoObserver;
+
+impl DcaObserver for NoObserver {
+    fn on_iteration(&self, _: &IterationRecord) -> ControlFlow<()> {
+        ControlFlow::Continue(())
+    }
+}
+
+/// The result of a DCA run: the best iterate and how the run went.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DcaOutcome {
+    pub p: Vec<f64>,
+    pub q: Vec<f64>,
+    /// max_k |f_k − P/Q(x_k)|, in the units of the problem's values.
+    pub delta: f64,
+    pub iterations: u32,
+    pub history: Vec<IterationRecord>,
+    pub stopped_because: StopReason,
+    pub lp_solves: u64,
+    /// Largest working set seen (data points, domain points).
+    pub working_set: (usize, usize),
+}
+
+// Bounds that keep every working-set LP bounded and well scaled. With values ≤ 1 and
+// |q_j| ≤ 1, |P| ≤ (1 + δ)·|Q| on the data, so numerator coefficients stay small in a
+// well-conditioned basis (Chebyshev coefficients of a function bounded by B are ≤ 2B);
+// monomials need far more room. The Papamarkos LP scales Q ≥ 1 instead of |q| ≤ 1.
+const Z_BOUND: f64 = 1e3;
+const Q_BOUND_PAPAMARKOS: f64 = 1e3;
+
+fn p_bound(basis: Basis) -> f64 {
+    match basis {
+        Basis::Chebyshev => 1e3,
+        Basis::Bernstein => 1e4,
+        Basis::Monomial => 1e7,
+    }
+}
+// A row counts as violated past this (values are normalised to max 1).
+const ROW_TOL: f64 = 1e-9;
+const MAX_ROUNDS: usize = 500;
+
+fn matvec(a: &[f64], cols: usize, x: &[f64], out: &mut Vec<f64>) {
+    out.clear();
+    out.extend(
+        a.chunks_exact(cols)
+            .map(|row| row.iter().zip(x).map(|(u, v)| u * v).sum::<f64>()),
+    );
+}
+
+/// Which LP a round builds.
+#[derive(Debug, Clone, Copy)]
+enum Step<'a> {
+    /// minimise z: |f Q − P| ≤ z, Q ≥ 1 on the domain (linearised L∞; Papamarkos-style start).
+    Papamarkos,
+    /// minimise z: |f Q − P| − δ Q ≤ z Q_i (one DCA step).
+    Dca {
+        delta: f64,
+        q_prev_at_data: &'a [f64],
+    },
+}
+
+/// The kinds of row: two error rows per data point, and the positivity rows P ≥ 0,
+/// Q ≥ floor at data and domain points.
+const KINDS: usize = 4;
+const DATA_ERROR: usize = 0;
+const DATA_POSITIVE: usize = 1;
+const DOMAIN_P: usize = 2;
+const DOMAIN_Q: usize = 3;
+
+/// The active set: which rows of each kind are in the LP, in insertion order.
+#[derive(Debug, Clone, Default)]
+struct WorkingSet {
+    rows: [Vec<usize>; KINDS],
+    member: [Vec<bool>; KINDS],
+}
+
+impl WorkingSet {
+    fn new(problem: &RationalProblem) -> Self {
+        let (k, d) = (problem.data_len(), problem.domain_len());
+        let mut ws = WorkingSet {
+            rows: Default::default(),
+            member: [
+                vec![false; k],
+                vec![false; k],
+                vec![false; d],
+                vec![false; d],
+            ],
+        };
+        // Start from evenly spread points, the ends included.
+        let want = problem.m + problem.n + 1;
+        for i in spread(k, 2 * want) {
+            ws.add(DATA_ERROR, i);
+        }
+        for i in spread(d, want) {
+            ws.add(DOMAIN_Q, i);
+            ws.add(DOMAIN_P, i);
+        }
+        ws
+    }
+    fn add(&mut self, kind: usize, i: usize) {
+        if !self.member[kind][i] {
+            self.member[kind][i] = true;
+            self.rows[kind].push(i);
+        }
+    }
+    fn sizes(&self) -> (usize, usize) {
+        (
+            self.rows[DATA_ERROR].len() + self.rows[DATA_POSITIVE].len(),
+            self.rows[DOMAIN_P].len() + self.rows[DOMAIN_Q].len(),
+        )
+    }
+}
+
+fn spread(len: usize, want: usize) -> Vec<usize> {
+    if len == 0 {
+        return Vec::new();
+    }
+    if len <= want {
+        return (0..len).collect();
+    }
+    (0..want)
+        .map(|i| i * (len - 1) / (want - 1).max(1))
+        .collect()
+}
+
+/// Solves one LP of `step` over the whole row set by an active set.
+fn solve_step(
+    problem: &RationalProblem,
+    step: Step<'_>,
+    eps_q: f64,
+    ws: &mut WorkingSet,
+    backend: LpBackend,
+    lp_solves: &mut u64,
+) -> Result<(Vec<f64>, Vec<f64>, f64)> {
+    let (m, n) = (problem.m, problem.n);
+    let cols = m + n + 1;
+    let (q_lo, q_hi, z_lo, q_floor, pb) = match step {
+        Step::Papamarkos => (
+            -Q_BOUND_PAPAMARKOS,
+            Q_BOUND_PAPAMARKOS,
+            0.0,
+            1.0,
+            p_bound(problem.basis) * Q_BOUND_PAPAMARKOS,
+        ),
+        Step::Dca { .. } => (-1.0, 1.0, -Z_BOUND, eps_q, p_bound(problem.basis)),
+    };
+    let mut lower = vec![-pb; m];
+    lower.extend(std::iter::repeat_n(q_lo, n));
+    lower.push(z_lo);
+    let mut upper = vec![pb; m];
+    upper.extend(std::iter::repeat_n(q_hi, n));
+    upper.push(Z_BOUND);
+    let mut objective = vec![0.0; cols];
+    objective[cols - 1] = 1.0;
+    let batch = cols.max(8);
+    let (mut p_at, mut q_at) = (Vec::new(), Vec::new());
+    let weight = |k: usize| match step {
+        Step::Papamarkos => (0.0, 1.0),
+        Step::Dca {
+            delta,
+            q_prev_at_data,
+        } => (delta, q_prev_at_data[k]),
+    };
+    for _round in 0..MAX_ROUNDS {
+        let mut lp = DenseLp::new(lower.clone(), upper.clone(), objective.clone());
+        for &k in &ws.rows[DATA_ERROR] {
+            let phi = &problem.data_num[k * m..(k + 1) * m];
+            let psi = &problem.data_den[k * n..(k + 1) * n];
+            let f = problem.values[k];
+            // (f − δ)·Q − P ≤ z·w and P − (f + δ)·Q ≤ z·w, with w = Q_i(x_k) (δ = 0, w = 1 for Papamarkos).
+            let (delta, w) = weight(k);
+            let mut plus = Vec::with_capacity(cols);
+            plus.extend(phi.iter().map(|v| -v));
+            plus.extend(psi.iter().map(|v| (f - delta) * v));
+            plus.push(-w);
+            lp.rows_le.push((plus, 0.0));
+            let mut minus = Vec::with_capacity(cols);
+            minus.extend_from_slice(phi);
+            minus.extend(psi.iter().map(|v| -(f + delta) * v));
+            minus.push(-w);
+            lp.rows_le.push((minus, 0.0));
+        }
+        let positivity = [
+            (DATA_POSITIVE, &problem.data_num, &problem.data_den),
+            (DOMAIN_P, &problem.domain_num, &problem.domain_den),
+            (DOMAIN_Q, &problem.domain_num, &problem.domain_den),
+        ];
+        for (kind, num, den) in positivity {
+            for &i in &ws.rows[kind] {
+                let mut row = vec![0.0; cols];
+                if kind == DOMAIN_Q {
+                    // −Q ≤ −floor
+                    for (dst, v) in row[m..m + n].iter_mut().zip(&den[i * n..(i + 1) * n]) {
+                        *dst = -v;
+                    }
+                    lp.rows_le.push((row, -q_floor));
+                } else {
+                    // −P ≤ 0, and at data points also −Q ≤ −floor
+                    for (dst, v) in row[..m].iter_mut().zip(&num[i * m..(i + 1) * m]) {
+                        *dst = -v;
+                    }
+                    lp.rows_le.push((row, 0.0));
+                    if kind == DATA_POSITIVE {
+                        let mut qrow = vec![0.0; cols];
+                        for (dst, v) in qrow[m..m + n].iter_mut().zip(&den[i * n..(i + 1) * n]) {
+                            *dst = -v;
+                        }
+                        lp.rows_le.push((qrow, -q_floor));
+                    }
+                }
+            }
+        }
+        for (a, b) in &problem.equalities {
+            let mut row = a.clone();
+            row.push(0.0);
+            lp.rows_eq.push((row, *b));
+        }
+        *lp_solves += 1;
+        // An interior-point solve can stall on a degenerate working set; a simplex
+        // backend, where compiled in, gets the same LP before the step is given up.
+        let x = match lp.solve(backend) {
+            Ok(x) => x,
+            Err(e) => match LpBackend::available().into_iter().find(|b| *b != backend) {
+                Some(other) => {
+                    *lp_solves += 1;
+                    lp.solve(other).map_err(|_| e)?
+                }
+                None => return Err(e),
+            },
+        };
+        let (p, rest) = x.split_at(m);
+        let (q, z) = (&rest[..n], rest[n]);
+        // Scan every row for violations.
+        let mut worst: [Vec<(f64, usize)>; KINDS] = Default::default();
+        matvec(&problem.data_num, m, p, &mut p_at);
+        matvec(&problem.data_den, n, q, &mut q_at);
+        for k in 0..problem.data_len() {
+            let (f, pk, qk) = (problem.values[k], p_at[k], q_at[k]);
+            if !ws.member[DATA_ERROR][k] {
+                let (delta, w) = weight(k);
+                let v = ((f - delta) * qk - pk - z * w).max(pk - (f + delta) * qk - z * w);
+                if v > ROW_TOL {
+                    worst[DATA_ERROR].push((v, k));
+                }
+            }
+            if !ws.member[DATA_POSITIVE][k] {
+                let v = (-pk).max(q_floor - qk);
+                if v > ROW_TOL {
+                    worst[DATA_POSITIVE].push((v, k));
+                }
+            }
+        }
+        matvec(&problem.domain_num, m, p, &mut p_at);
+        matvec(&problem.domain_den, n, q, &mut q_at);
+        for d in 0..problem.domain_len() {
+            if !ws.member[DOMAIN_P][d] && -p_at[d] > ROW_TOL {
+                worst[DOMAIN_P].push((-p_at[d], d));
+            }
+            if !ws.member[DOMAIN_Q][d] && q_floor - q_at[d] > ROW_TOL {
+                worst[DOMAIN_Q].push((q_floor - q_at[d], d));
+            }
+        }
+        if worst.iter().all(Vec::is_empty) {
+            return Ok((p.to_vec(), q.to_vec(), z));
+        }
+        for (kind, list) in worst.iter_mut().enumerate() {
+            list.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+            for &(_, i) in list.iter().take(batch) {
+                ws.add(kind, i);
+            }
+        }
+    }
+    Err(BrdfError::Lp(format!(
+        "the active set did not settle within {MAX_ROUNDS} rounds"
+    )))
+}
+
+/// δ = max_k |f_k − P/Q(x_k)|, or ∞ when Q ≤ 0 at a data point.
+fn max_error(problem: &RationalProblem, p: &[f64], q: &[f64], q_at: &mut Vec<f64>) -> f64 {
+    let mut p_at = Vec::new();
+    matvec(&problem.data_num, problem.m, p, &mut p_at);
+    matvec(&problem.data_den, problem.n, q, q_at);
+    let mut delta = 0.0f64;
+    for k in 0..problem.data_len() {
+        if q_at[k] <= 0.0 || !q_at[k].is_finite() {
+            return f64::INFINITY;
+        }
+        delta = delta.max((problem.values[k] - p_at[k] / q_at[k]).abs());
+    }
+    delta
+}
+
+/// Runs the DCA to its stopping rule and returns the best iterate.
+pub fn solve(
+    problem: &RationalProblem,
+    settings: &DcaSettings,
+    observer: &dyn DcaObserver,
+) -> Result<DcaOutcome> {
+    let started = Instant::now();
+    let elapsed_ms = || started.elapsed().as_secs_f64() * 1e3;
+    let mut lp_solves = 0u64;
+    let mut ws = WorkingSet::new(problem);
+    let mut q_at = Vec::new();
+
+    // The start: Papamarkos's single LP (feasible, pole-free), else P = 0, Q = 1.
+    let mut current: Option<(Vec<f64>, Vec<f64>, f64)> = None;
+    let mut start_feasible = false;
+    if settings.papamarkos {
+        if let Ok((p, q, _)) = solve_step(
+            problem,
+            Step::Papamarkos,
+            settings.eps_q,
+            &mut ws,
+            settings.backend,
+            &mut lp_solves,
+        ) {
+            let scale = q.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            if scale > 0.0 {
+                let (p, q): (Vec<f64>, Vec<f64>) = (
+                    p.iter().map(|v| v / scale).collect(),
+                    q.iter().map(|v| v / scale).collect(),
+                );
+                let delta = max_error(problem, &p, &q, &mut q_at);
+                if delta.is_finite() {
+                    start_feasible = 1.0 / scale >= settings.eps_q;
+                    current = Some((p, q, delta));
+                }
+            }
+        }
+    }
+    let (p, q, mut delta) = match current {
+        Some(c) => c,
+        None => {
+            let p = vec![0.0; problem.m];
+            let q = problem.q_one.clone();
+            let delta = max_error(problem, &p, &q, &mut q_at);
+            (p, q, delta)
+        }
+    };
+    max_error(problem, &p, &q, &mut q_at);
+    let mut history = vec![IterationRecord {
+        iteration: 0,
+        delta,
+        lp_value: 0.0,
+        elapsed_ms: elapsed_ms(),
+    }];
+    let mut best: Option<(Vec<f64>, Vec<f64>, f64)> =
+        start_feasible.then(|| (p.clone(), q.clone(), delta));
+    let mut stopped = StopReason::IterationCap;
+    let mut iterations = 0;
+    let mut working_set = ws.sizes();
+    if observer.on_iteration(&history[0]).is_break() {
+        stopped = StopReason::Cancelled;
+    } else if delta == 0.0 && start_feasible {
+        stopped = StopReason::Exact;
+    } else {
+        for it in 1..=settings.max_iterations {
+            if settings.deadline.is_some_and(|d| Instant::now() >= d) {
+                stopped = StopReason::TimeBudget;
+                break;
+            }
+            let step = Step::Dca {
+                delta,
+                q_prev_at_data: &q_at,
+            };
+            let solved = solve_step(
+                problem,
+                step,
+                settings.eps_q,
+                &mut ws,
+                settings.backend,
+                &mut lp_solves,
+            );
+            let sizes = ws.sizes();
+            working_set = (working_set.0.max(sizes.0), working_set.1.max(sizes.1));
+            let (p_new, q_new, z) = match solved {
+                Ok(x) => x,
+                Err(e) if best.is_none() => return Err(e),
+                Err(_) => {
+                    stopped = StopReason::NoImprovement;
+                    break;
+                }
+            };
+            iterations = it;
+            let mut q_at_new = Vec::new();
+            let delta_new = max_error(problem, &p_new, &q_new, &mut q_at_new);
+            let record = IterationRecord {
+                iteration: it,
+                delta: delta_new,
+                lp_value: z,
+                elapsed_ms: elapsed_ms(),
+            };
+            history.push(record);
+            let improved = delta_new.is_finite() && best.as_ref().is_none_or(|b| delta_new < b.2);
+            if improved {
+                best = Some((p_new.clone(), q_new.clone(), delta_new));
+                (delta, q_at) = (delta_new, q_at_new);
+            }
+            if observer.on_iteration(&record).is_break() {
+                stopped = StopReason::Cancelled;
+                break;
+            }
+            // The LP cannot lower δ by more than −z·max(Q_i/Q): at the solver's
+            // tolerance z hovers near −1e-9, so the test is relative to δ.
+            if delta == 0.0 {
+                stopped = StopReason::Exact;
+                break;
+            }
+            if z >= -settings.tolerance * delta {
+                stopped = StopReason::Converged;
+                break;
+            }
+            if !improved {
+                stopped = StopReason::NoImprovement;
+                break;
+            }
+        }
+    }
+    let (p, q, delta) =
+        best.ok_or_else(|| BrdfError::Lp("no DCA iterate satisfied the constraints".into()))?;
+    Ok(DcaOutcome {
+        p,
+        q,
+        delta,
+        iterations,
+        history,
+        stopped_because: stopped,
+        lp_solves,
+        working_set,
+    })
+}

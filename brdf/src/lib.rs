@@ -1,0 +1,23 @@
+//! Specula's numerical core: measured-BRDF formats, analytic reference BRDFs, Stark's
+//! (r, s) space and the Isotropic Shading Function, rational models and the
+//! Differential Correction Algorithm that fits them. Pure numerics and file formats:
+//! no IO runtime, no tokio. The science is in `shared/SPEC.md`; section numbers in
+//! comments refer to it.
+
+pub mod analytic;
+pub mod basis;
+pub mod cluster;
+pub mod dca;
+pub mod error;
+pub mod fit;
+pub mod geometry;
+pub mod isf;
+pub mod lp;
+pub mod measurement;
+pub mod merl;
+pub mod model;
+pub mod rng;
+pub mod text;
+
+pub use error::{BrdfError, Result};
+pub use measurement::Measurement;

@@ -1,0 +1,367 @@
+//! The MERL-MIT `.binary` format (SPEC §2): a 12-byte header of three little-endian
+//! `i32` dims (90, 90, 180) for (θ_h, θ_d, φ_d), then the R, G and B blocks of
+//! 90·90·180 little-endian `f64`. Reading streams the blocks through a fixed buffer,
+//! checks every value and the exact length; writing is its bit-exact inverse.
+
+use std::f64::consts::{FRAC_PI_2, PI};
+use std::io::{Read, Write};
+
+use crate::error::{BrdfError, CHANNEL_NAMES, Result};
+use crate::geometry::{HalfDiff, Vec3};
+
+pub const THETA_H_RES: usize = 90;
+pub const THETA_D_RES: usize = 90;
+pub const PHI_D_RES: usize = 180;
+/// Samples per channel.
+pub const SAMPLES: usize = THETA_H_RES * THETA_D_RES * PHI_D_RES;
+/// The exact size of a MERL file in bytes: 12 + 3·8·90·90·180 = 34,992,012.
+pub const FILE_BYTES: u64 = 12 + 3 * 8 * SAMPLES as u64;
+/// Stored value × scale = BRDF in sr⁻¹, per channel.
+pub const SCALE: [f64; 3] = [1.0 / 1500.0, 1.15 / 1500.0, 1.66 / 1500.0];
+/// The stored value MERL uses for unmeasured (below-horizon) bins.
+pub const UNMEASURED: f64 = -1.0;
+
+/// A MERL measurement as stored: values before scaling, negative = unmeasured.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MerlBrdf {
+    /// `stored[c][index(i, j, k)]` for channel c in RGB order.
+    pub stored: [Vec<f64>; 3],
+}
+
+/// Index of bin (θ_h index i, θ_d index j, φ_d index k): k + 180·(j + 90·i).
+pub fn index(i: usize, j: usize, k: usize) -> usize {
+    k + PHI_D_RES * (j + THETA_D_RES * i)
+}
+
+/// (i, j, k) of a flat index.
+pub fn unindex(index: usize) -> (usize, usize, usize) {
+    let k = index % PHI_D_RES;
+    let j = (index / PHI_D_RES) % THETA_D_RES;
+    let i = index / (PHI_D_RES * THETA_D_RES);
+    (i, j, k)
+}
+
+/// θ_h of index i: (i/90)²·π/2 (square-root spacing).
+pub fn theta_h_rad(i: usize) -> f64 {
+    let x = i as f64 / THETA_H_RES as f64;
+    x * x * FRAC_PI_2
+}
+/// θ_d of index j: j·π/180.
+pub fn theta_d_rad(j: usize) -> f64 {
+    j as f64 * (FRAC_PI_2 / THETA_D_RES as f64)
+}
+/// φ_d of index k: k·π/180.
+pub fn phi_d_rad(k: usize) -> f64 {
+    k as f64 * (PI / PHI_D_RES as f64)
+}
+
+/// The half/difference angles of bin (i, j, k).
+pub fn bin_angles(i: usize, j: usize, k: usize) -> HalfDiff {
+    HalfDiff {
+        theta_h_rad: theta_h_rad(i),
+        theta_d_rad: theta_d_rad(j),
+        phi_d_rad: phi_d_rad(k),
+    }
+}
+
+// A configuration computed from a bin's own angles lands a hair below its bin edge
+// in floating point; this nudge keeps the bin → directions → bin round trip exact.
+const INDEX_NUDGE: f64 = 1e-7;
+
+/// The bin of an arbitrary configuration (MERL's nearest-below lookup):
+/// i = ⌊sqrt(θ_h/(π/2))·90⌋, j = ⌊θ_d/(π/2)·90⌋, k = ⌊φ_d/π·180⌋ with φ_d folded
+/// into [0, π) by reciprocity; each clamped to its range.
+pub fn bin_of(hd: HalfDiff) -> (usize, usize, usize) {
+    let i = ((hd.theta_h_rad.max(0.0) / FRAC_PI_2).sqrt() * THETA_H_RES as f64 + INDEX_NUDGE)
+        .floor()
+        .clamp(0.0, (THETA_H_RES - 1) as f64) as usize;
+    let j = (hd.theta_d_rad.max(0.0) / FRAC_PI_2 * THETA_D_RES as f64 + INDEX_NUDGE)
+        .floor()
+        .clamp(0.0, (THETA_D_RES - 1) as f64) as usize;
+    let mut phi = hd.phi_d_rad;
+    if phi < 0.0 {
+        phi += PI;
+    }
+    let k = (phi / PI * PHI_D_RES as f64 + INDEX_NUDGE)
+        .floor()
+        .rem_euclid(PHI_D_RES as f64) as usize;
+    (i, j, k.min(PHI_D_RES - 1))
+}
+
+impl MerlBrdf {
+    /// A measurement with every bin unmeasured.
+    pub fn unmeasured() -> Self {
+        MerlBrdf {
+            stored: std::array::from_fn(|_| vec![UNMEASURED; SAMPLES]),
+        }
+    }
+
+    /// Tabulates `f(l, v)` (BRDF in sr⁻¹, RGB) on the MERL grid. Bins whose l or v is
+    /// at or below the horizon are written as unmeasured, as MERL does.
+    pub fn tabulate(f: impl Fn(Vec3, Vec3) -> [f64; 3] + Sync) -> Self {
+        use rayon::prelude::*;
+        let mut merl = MerlBrdf::unmeasured();
+        let rows: Vec<Vec<[f64; 3]>> = (0..THETA_H_RES * THETA_D_RES)
+            .into_par_iter()
+            .map(|ij| {
+                let (i, j) = (ij / THETA_D_RES, ij % THETA_D_RES);
+                (0..PHI_D_RES)
+                    .map(|k| {
+                        let (l, v) = bin_angles(i, j, k).to_directions();
+                        if l.z <= 0.0 || v.z <= 0.0 {
+                            return [UNMEASURED; 3];
+                        }
+                        let rho = f(l, v);
+                        std::array::from_fn(|c| rho[c] / SCALE[c])
+                    })
+                    .collect()
+            })
+            .collect();
+        for (ij, row) in rows.into_iter().enumerate() {
+            for (k, value) in row.into_iter().enumerate() {
+                let idx = ij * PHI_D_RES + k;
+                for c in 0..3 {
+                    merl.stored[c][idx] = value[c];
+                }
+            }
+        }
+        merl
+    }
+
+    /// BRDF (sr⁻¹) of bin `idx`, channel `c`, or `None` when unmeasured.
+    pub fn value(&self, c: usize, idx: usize) -> Option<f64> {
+        let stored = self.stored[c][idx];
+        (stored >= 0.0).then(|| stored * SCALE[c])
+    }
+
+    /// The measured BRDF at (l, v) by nearest-below bin lookup; unmeasured bins give 0.
+    pub fn eval(&self, dir_in: Vec3, dir_out: Vec3) -> [f64; 3] {
+        let (i, j, k) = bin_of(HalfDiff::from_directions(dir_in, dir_out));
+        let idx = index(i, j, k);
+        std::array::from_fn(|c| self.value(c, idx).unwrap_or(0.0))
+    }
+
+    /// Reads a MERL file from any reader, streaming it through a fixed buffer.
+    /// Errors: wrong dims, truncation, trailing bytes, NaN/inf, all-unmeasured channel.
+    pub fn read(mut reader: impl Read) -> Result<Self> {
+        let mut header = [0u8; 12];
+        let got = read_full(&mut reader, &mut header)?;
+        if got < header.len() {
+            return Err(BrdfError::MerlTruncated {
+                expected_bytes: FILE_BYTES,
+                found_bytes: got as u64,
+                channel: "header",
+            });
+        }
+        let dim =
+            |o: usize| i32::from_le_bytes([header[o], header[o + 1], header[o + 2], header[o + 3]]);
+        let dims = (dim(0), dim(4), dim(8));
+        if dims != (THETA_H_RES as i32, THETA_D_RES as i32, PHI_D_RES as i32) {
+            return Err(BrdfError::MerlDims(dims.0, dims.1, dims.2));
+        }
+        let mut stored: [Vec<f64>; 3] = std::array::from_fn(|_| Vec::with_capacity(SAMPLES));
+        let mut buffer = vec![0u8; 8 * 8192];
+        let mut consumed = 12u64;
+        for (c, block) in stored.iter_mut().enumerate() {
+            while block.len() < SAMPLES {
+                let want = ((SAMPLES - block.len()) * 8).min(buffer.len());
+                let got = read_full(&mut reader, &mut buffer[..want])?;
+                let whole = got / 8 * 8;
+                for chunk in buffer[..whole].chunks_exact(8) {
+                    let value = f64::from_le_bytes(chunk.try_into().unwrap_or([0; 8]));
+                    if !value.is_finite() {
+                        let index = block.len();
+                        let (i, j, k) = unindex(index);
+                        return Err(BrdfError::MerlNonFinite {
+                            value,
+                            channel: CHANNEL_NAMES[c],
+                            index,
+                            i,
+                            j,
+                            k,
+                            offset: consumed,
+                        });
+                    }
+                    block.push(value);
+                    consumed += 8;
+                }
+                if got < want {
+                    return Err(BrdfError::MerlTruncated {
+                        expected_bytes: FILE_BYTES,
+                        found_bytes: consumed + (got - whole) as u64,
+                        channel: CHANNEL_NAMES[c],
+                    });
+                }
+            }
+        }
+        let mut probe = [0u8; 1];
+        if read_full(&mut reader, &mut probe)? != 0 {
+            return Err(BrdfError::MerlTrailing {
+                expected_bytes: FILE_BYTES,
+            });
+        }
+        for (c, block) in stored.iter().enumerate() {
+            if !block.iter().any(|&v| v >= 0.0) {
+                return Err(BrdfError::AllInvalid {
+                    channel: CHANNEL_NAMES[c],
+                });
+            }
+        }
+        Ok(MerlBrdf { stored })
+    }
+
+    /// Writes the file bit-exactly (header, then R, G, B blocks).
+    pub fn write(&self, mut writer: impl Write) -> Result<()> {
+        let io = |e| BrdfError::io("writing a MERL file", e);
+        let mut header = Vec::with_capacity(12);
+        for d in [THETA_H_RES, THETA_D_RES, PHI_D_RES] {
+            header.extend_from_slice(&(d as i32).to_le_bytes());
+        }
+        writer.write_all(&header).map_err(io)?;
+        let mut buffer = Vec::with_capacity(8 * 8192);
+        for block in &self.stored {
+            for chunk in block.chunks(8192) {
+                buffer.clear();
+                for v in chunk {
+                    buffer.extend_from_slice(&v.to_le_bytes());
+                }
+                writer.write_all(&buffer).map_err(io)?;
+            }
+        }
+        writer.flush().map_err(io)
+    }
+}
+
+/// Reads until `buf` is full or the reader ends; returns the bytes read.
+fn read_full(reader: &mut impl Read, buf: &mut [u8]) -> Result<usize> {
+    let mut filled = 0;
+    while filled < buf.len() {
+        match reader.read(&mut buf[filled..]) {
+            Ok(0) => break,
+            Ok(n) => filled += n,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(BrdfError::io("reading a MERL file", e)),
+        }
+    }
+    Ok(filled)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn bytes_of(m: &MerlBrdf) -> Vec<u8> {
+        let mut out = Vec::new();
+        m.write(&mut out).expect("write to memory");
+        out
+    }
+
+    fn sample() -> MerlBrdf {
+        MerlBrdf::tabulate(|l, v| {
+            let h = (l + v).normalized();
+            [0.1 + h.z, 0.2 * l.z, 0.05 + v.z * l.z]
+        })
+    }
+
+    #[test]
+    fn bin_round_trip_is_exact() {
+        for i in 0..THETA_H_RES {
+            for j in (0..THETA_D_RES).step_by(7) {
+                for k in (0..PHI_D_RES).step_by(11) {
+                    let (l, v) = bin_angles(i, j, k).to_directions();
+                    assert_eq!(
+                        bin_of(HalfDiff::from_directions(l, v)),
+                        (i, j, k),
+                        "{i} {j} {k}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn write_read_is_bit_exact() {
+        let m = sample();
+        let bytes = bytes_of(&m);
+        assert_eq!(bytes.len() as u64, FILE_BYTES);
+        let back = MerlBrdf::read(bytes.as_slice()).expect("valid file");
+        for c in 0..3 {
+            assert!(
+                m.stored[c]
+                    .iter()
+                    .zip(&back.stored[c])
+                    .all(|(a, b)| a.to_bits() == b.to_bits())
+            );
+        }
+        assert_eq!(bytes_of(&back), bytes);
+    }
+
+    #[test]
+    fn rejects_bad_files() {
+        let bytes = bytes_of(&sample());
+        let err = MerlBrdf::read(&bytes[..bytes.len() - 3]).unwrap_err();
+        assert!(
+            matches!(
+                err,
+                BrdfError::MerlTruncated {
+                    channel: "blue",
+                    ..
+                }
+            ),
+            "{err}"
+        );
+        let err = MerlBrdf::read(&bytes[..5]).unwrap_err();
+        assert!(
+            matches!(
+                err,
+                BrdfError::MerlTruncated {
+                    channel: "header",
+                    ..
+                }
+            ),
+            "{err}"
+        );
+        let mut long = bytes.clone();
+        long.push(0);
+        assert!(matches!(
+            MerlBrdf::read(long.as_slice()),
+            Err(BrdfError::MerlTrailing { .. })
+        ));
+        let mut dims = bytes.clone();
+        dims[0] = 91;
+        assert!(matches!(
+            MerlBrdf::read(dims.as_slice()),
+            Err(BrdfError::MerlDims(91, 90, 180))
+        ));
+        let mut nan = bytes.clone();
+        let offset = 12 + 8 * (SAMPLES + index(3, 4, 5));
+        nan[offset..offset + 8].copy_from_slice(&f64::NAN.to_le_bytes());
+        match MerlBrdf::read(nan.as_slice()) {
+            Err(BrdfError::MerlNonFinite {
+                channel,
+                i,
+                j,
+                k,
+                offset: at,
+                ..
+            }) => {
+                assert_eq!((channel, i, j, k, at), ("green", 3, 4, 5, offset as u64));
+            }
+            other => panic!("expected a NaN error, got {other:?}"),
+        }
+        let invalid = bytes_of(&MerlBrdf::unmeasured());
+        assert!(matches!(
+            MerlBrdf::read(invalid.as_slice()),
+            Err(BrdfError::AllInvalid { channel: "red" })
+        ));
+    }
+
+    #[test]
+    fn below_horizon_bins_are_unmeasured() {
+        let m = sample();
+        let (l, v) = bin_angles(80, 80, 0).to_directions();
+        assert!(l.z <= 0.0 || v.z <= 0.0);
+        assert_eq!(m.value(0, index(80, 80, 0)), None);
+        assert!(m.value(0, index(0, 0, 0)).is_some());
+    }
+}

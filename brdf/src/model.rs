@@ -1,0 +1,410 @@
+//! Evaluatable ISF models (SPEC §4, §6) and their conversion to and from the stored
+//! material document (`proto::IsfMaterial`). Evaluation is exactly what
+//! `docs/isf-format.md` tells third parties to do.
+
+use proto::{
+    Basis, Channel, ChannelModel, CurvesModel, Form, IsfMaterial, Poly1d, Poly2d, Rational2d,
+    Reparametrization,
+};
+
+use crate::basis::{self, MAX_DEGREE};
+use crate::error::{BrdfError, Result};
+use crate::geometry::Vec3;
+use crate::isf::{Stark, contract, psi_epsilon};
+
+/// x' = x/(κ + (1 − κ)x): the homographic map of [0, 1] onto itself (0 ↦ 0, 1 ↦ 1).
+pub fn homography(x: f64, kappa: f64) -> f64 {
+    if kappa == 1.0 {
+        x
+    } else {
+        x / (kappa + (1.0 - kappa) * x)
+    }
+}
+
+/// A 1-D rational P(x')/Q(x') with x' = homography(x, κ).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rational1 {
+    pub basis: Basis,
+    pub numerator: Vec<f64>,
+    pub denominator: Vec<f64>,
+    /// 1 means no reparametrization.
+    pub kappa: f64,
+}
+
+impl Rational1 {
+    pub fn degrees(&self) -> (u32, u32) {
+        (
+            self.numerator.len() as u32 - 1,
+            self.denominator.len() as u32 - 1,
+        )
+    }
+    /// (P(x'), Q(x')) at x.
+    pub fn parts(&self, x: f64) -> (f64, f64) {
+        let xp = homography(x, self.kappa);
+        (
+            poly1(self.basis, &self.numerator, xp),
+            poly1(self.basis, &self.denominator, xp),
+        )
+    }
+    pub fn eval(&self, x: f64) -> f64 {
+        let (p, q) = self.parts(x);
+        p / q
+    }
+}
+
+/// A bivariate rational P(r, s)/Q(r, s) in `basis::terms_2d` order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rational2 {
+    pub basis: Basis,
+    pub num_degree: u32,
+    pub den_degree: u32,
+    pub numerator: Vec<f64>,
+    pub denominator: Vec<f64>,
+}
+
+impl Rational2 {
+    pub fn parts(&self, r: f64, s: f64) -> (f64, f64) {
+        (
+            poly2(self.basis, self.num_degree, &self.numerator, r, s),
+            poly2(self.basis, self.den_degree, &self.denominator, r, s),
+        )
+    }
+    pub fn eval(&self, r: f64, s: f64) -> f64 {
+        let (p, q) = self.parts(r, s);
+        p / q
+    }
+}
+
+/// Σ c_k b_k(x): Clenshaw for Chebyshev, Horner for monomials, de Casteljau for Bernstein.
+fn poly1(basis: Basis, coeffs: &[f64], x: f64) -> f64 {
+    match basis {
+        // b_k = c_k + 2y·b_{k+1} − b_{k+2};  Σ c_k T_k(y) = c_0 + y·b_1 − b_2.
+        Basis::Chebyshev => {
+            let y = 2.0 * x - 1.0;
+            let (mut b1, mut b2) = (0.0, 0.0);
+            for &c in coeffs[1..].iter().rev() {
+                (b1, b2) = (c + 2.0 * y * b1 - b2, b1);
+            }
+            coeffs[0] + y * b1 - b2
+        }
+        Basis::Monomial => coeffs.iter().rev().fold(0.0, |acc, &c| acc * x + c),
+        Basis::Bernstein => {
+            let mut b = [0.0f64; MAX_DEGREE as usize + 1];
+            let n = coeffs.len();
+            b[..n].copy_from_slice(coeffs);
+            for level in 1..n {
+                for k in 0..n - level {
+                    b[k] = (1.0 - x) * b[k] + x * b[k + 1];
+                }
+            }
+            b[0]
+        }
+    }
+}
+
+fn poly2(basis: Basis, degree: u32, coeffs: &[f64], r: f64, s: f64) -> f64 {
+    let n = coeffs.len();
+    let mut b = [0.0f64; 64];
+    if n <= b.len() {
+        basis::eval_2d(basis, degree, r, s, &mut b[..n]);
+        coeffs.iter().zip(&b[..n]).map(|(c, v)| c * v).sum()
+    } else {
+        let mut b = vec![0.0; n];
+        basis::eval_2d(basis, degree, r, s, &mut b);
+        coeffs.iter().zip(&b).map(|(c, v)| c * v).sum()
+    }
+}
+
+/// One channel's σ(r, s).
+#[derive(Debug, Clone, PartialEq)]
+pub enum ChannelSigma {
+    Surface(Rational2),
+    /// σ̃(r, s) = σ_s(s)·σ_r(r/(1 − s))/σ(0, 0); identically 0 when σ(0, 0) = 0.
+    Curves {
+        sigma00: f64,
+        r_curve: Rational1,
+        s_curve: Rational1,
+    },
+}
+
+impl ChannelSigma {
+    pub fn sigma(&self, r: f64, s: f64) -> f64 {
+        match self {
+            ChannelSigma::Surface(rat) => rat.eval(r, s),
+            ChannelSigma::Curves {
+                sigma00,
+                r_curve,
+                s_curve,
+            } => {
+                if *sigma00 == 0.0 {
+                    0.0
+                } else {
+                    s_curve.eval(s) * r_curve.eval(contract(r, s)) / sigma00
+                }
+            }
+        }
+    }
+
+    /// Coefficients stored for this channel.
+    pub fn coefficient_count(&self) -> usize {
+        match self {
+            ChannelSigma::Surface(rat) => rat.numerator.len() + rat.denominator.len(),
+            ChannelSigma::Curves {
+                r_curve, s_curve, ..
+            } => {
+                r_curve.numerator.len()
+                    + r_curve.denominator.len()
+                    + s_curve.numerator.len()
+                    + s_curve.denominator.len()
+            }
+        }
+    }
+}
+
+/// A fitted ISF material, ready to evaluate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IsfModel {
+    pub form: Form,
+    pub basis: Basis,
+    /// ε of ψ_ε.
+    pub epsilon: f64,
+    pub channels: [ChannelSigma; 3],
+}
+
+impl IsfModel {
+    /// σ(r, s) of every channel.
+    pub fn sigma(&self, r: f64, s: f64) -> [f64; 3] {
+        std::array::from_fn(|c| self.channels[c].sigma(r, s))
+    }
+
+    /// ρ(l, v) ≈ σ(r, s)·ψ_ε(1 − r − s) (eq. 3.1), in sr⁻¹; 0 below the horizon.
+    pub fn eval_brdf(&self, dir_in: Vec3, dir_out: Vec3) -> [f64; 3] {
+        if dir_in.z <= 0.0 || dir_out.z <= 0.0 {
+            return [0.0; 3];
+        }
+        let st = Stark::from_directions(dir_in, dir_out);
+        let k = psi_epsilon(dir_in.z * dir_out.z, self.epsilon);
+        self.sigma(st.r.max(0.0), st.s.max(0.0)).map(|v| v * k)
+    }
+
+    /// ρ·cos θ_i ≈ σ(r, s)·ψ_ε(cos θ_o) (eq. 3.2), what a renderer integrates.
+    pub fn eval_cosine_weighted(&self, dir_in: Vec3, dir_out: Vec3) -> [f64; 3] {
+        if dir_in.z <= 0.0 || dir_out.z <= 0.0 {
+            return [0.0; 3];
+        }
+        let st = Stark::from_directions(dir_in, dir_out);
+        let k = psi_epsilon(dir_out.z, self.epsilon);
+        self.sigma(st.r.max(0.0), st.s.max(0.0)).map(|v| v * k)
+    }
+
+    /// Reads and validates a stored material.
+    pub fn from_material(m: &IsfMaterial) -> Result<IsfModel> {
+        let bad = |msg: String| Err(BrdfError::InvalidMaterial(msg));
+        if m.format != proto::ISF_FORMAT {
+            return bad(format!(
+                "format is {:?}, expected {:?}",
+                m.format,
+                proto::ISF_FORMAT
+            ));
+        }
+        if m.version != proto::ISF_VERSION {
+            return bad(format!(
+                "version {} is not supported (this build reads {})",
+                m.version,
+                proto::ISF_VERSION
+            ));
+        }
+        if !(m.epsilon.is_finite() && m.epsilon > 0.0 && m.epsilon < 1.0) {
+            return bad(format!("epsilon {} must be in (0, 1)", m.epsilon));
+        }
+        if m.channels.len() != 3 {
+            return bad(format!(
+                "expected 3 channels (r, g, b), found {}",
+                m.channels.len()
+            ));
+        }
+        let mut channels = Vec::with_capacity(3);
+        for (c, ch) in m.channels.iter().enumerate() {
+            if ch.channel != Channel::ALL[c] {
+                return bad(format!(
+                    "channel {c} is {:?}, expected {:?}",
+                    ch.channel,
+                    Channel::ALL[c]
+                ));
+            }
+            let where_ = format!("channel {:?}", ch.channel);
+            channels.push(match (m.form, &ch.surface, &ch.curves) {
+                (Form::Surface, Some(rat), None) => ChannelSigma::Surface(Rational2 {
+                    basis: m.basis,
+                    num_degree: check_poly2(&rat.numerator, &format!("{where_} numerator"))?,
+                    den_degree: check_poly2(&rat.denominator, &format!("{where_} denominator"))?,
+                    numerator: rat.numerator.coefficients.clone(),
+                    denominator: rat.denominator.coefficients.clone(),
+                }),
+                (Form::Curves, None, Some(cm)) => {
+                    if !(cm.sigma00.is_finite() && cm.sigma00 >= 0.0) {
+                        return bad(format!("{where_}: sigma00 {} must be finite and >= 0", cm.sigma00));
+                    }
+                    ChannelSigma::Curves {
+                        sigma00: cm.sigma00,
+                        r_curve: curve_from(m.basis, &cm.r_curve, &format!("{where_} r_curve"))?,
+                        s_curve: curve_from(m.basis, &cm.s_curve, &format!("{where_} s_curve"))?,
+                    }
+                }
+                (form, _, _) => {
+                    return bad(format!("{where_}: form is {form:?} but the channel does not hold exactly that model"));
+                }
+            });
+        }
+        let channels: [ChannelSigma; 3] = channels
+            .try_into()
+            .map_err(|_| BrdfError::InvalidMaterial("channels".into()))?;
+        Ok(IsfModel {
+            form: m.form,
+            basis: m.basis,
+            epsilon: m.epsilon,
+            channels,
+        })
+    }
+
+    /// The stored document of this model.
+    pub fn to_material(
+        &self,
+        name: Option<String>,
+        provenance: proto::Provenance,
+        curve_linf: [[f64; 2]; 3],
+    ) -> IsfMaterial {
+        let channels = self
+            .channels
+            .iter()
+            .enumerate()
+            .map(|(c, sigma)| {
+                let channel = Channel::ALL[c];
+                match sigma {
+                    ChannelSigma::Surface(rat) => ChannelModel {
+                        channel,
+                        surface: Some(Rational2d {
+                            numerator: poly2d(rat.num_degree, &rat.numerator),
+                            denominator: poly2d(rat.den_degree, &rat.denominator),
+                        }),
+                        curves: None,
+                    },
+                    ChannelSigma::Curves {
+                        sigma00,
+                        r_curve,
+                        s_curve,
+                    } => ChannelModel {
+                        channel,
+                        surface: None,
+                        curves: Some(CurvesModel {
+                            sigma00: *sigma00,
+                            contraction: proto::Contraction::ROverOneMinusS,
+                            r_curve: curve_to(r_curve, curve_linf[c][0]),
+                            s_curve: curve_to(s_curve, curve_linf[c][1]),
+                        }),
+                    },
+                }
+            })
+            .collect();
+        IsfMaterial {
+            format: proto::ISF_FORMAT.into(),
+            version: proto::ISF_VERSION,
+            name,
+            form: self.form,
+            basis: self.basis,
+            epsilon: self.epsilon,
+            channels,
+            provenance,
+        }
+    }
+}
+
+fn poly2d(degree: u32, coeffs: &[f64]) -> Poly2d {
+    Poly2d {
+        degree,
+        terms: basis::terms_2d(degree),
+        coefficients: coeffs.to_vec(),
+    }
+}
+
+fn curve_to(r: &Rational1, relative_linf: f64) -> proto::Curve {
+    let (m, n) = r.degrees();
+    proto::Curve {
+        reparametrization: if r.kappa == 1.0 {
+            Reparametrization::Identity
+        } else {
+            Reparametrization::Homographic { kappa: r.kappa }
+        },
+        numerator: Poly1d {
+            degree: m,
+            coefficients: r.numerator.clone(),
+        },
+        denominator: Poly1d {
+            degree: n,
+            coefficients: r.denominator.clone(),
+        },
+        relative_linf,
+    }
+}
+
+fn check_coeffs(coeffs: &[f64], what: &str) -> Result<()> {
+    if let Some(i) = coeffs.iter().position(|v| !v.is_finite()) {
+        return Err(BrdfError::InvalidMaterial(format!(
+            "{what}: coefficient {i} is not finite"
+        )));
+    }
+    Ok(())
+}
+
+fn check_poly2(p: &Poly2d, what: &str) -> Result<u32> {
+    if p.degree > MAX_DEGREE {
+        return Err(BrdfError::InvalidMaterial(format!(
+            "{what}: degree {} exceeds {MAX_DEGREE}",
+            p.degree
+        )));
+    }
+    if p.coefficients.len() != basis::count_2d(p.degree) {
+        return Err(BrdfError::InvalidMaterial(format!(
+            "{what}: degree {} needs {} coefficients, found {}",
+            p.degree,
+            basis::count_2d(p.degree),
+            p.coefficients.len()
+        )));
+    }
+    if p.terms != basis::terms_2d(p.degree) {
+        return Err(BrdfError::InvalidMaterial(format!(
+            "{what}: terms are not in the documented graded order"
+        )));
+    }
+    check_coeffs(&p.coefficients, what)?;
+    Ok(p.degree)
+}
+
+fn curve_from(basis: Basis, c: &proto::Curve, what: &str) -> Result<Rational1> {
+    for (p, part) in [(&c.numerator, "numerator"), (&c.denominator, "denominator")] {
+        if p.degree > MAX_DEGREE || p.coefficients.len() != p.degree as usize + 1 {
+            return Err(BrdfError::InvalidMaterial(format!(
+                "{what} {part}: degree {} needs {} coefficients, found {} (max degree {MAX_DEGREE})",
+                p.degree,
+                p.degree as usize + 1,
+                p.coefficients.len()
+            )));
+        }
+        check_coeffs(&p.coefficients, &format!("{what} {part}"))?;
+    }
+    let kappa = match c.reparametrization {
+        Reparametrization::Identity => 1.0,
+        Reparametrization::Homographic { kappa } if kappa.is_finite() && kappa > 0.0 => kappa,
+        Reparametrization::Homographic { kappa } => {
+            return Err(BrdfError::InvalidMaterial(format!(
+                "{what}: kappa {kappa} must be finite and > 0"
+            )));
+        }
+    };
+    Ok(Rational1 {
+        basis,
+        numerator: c.numerator.coefficients.clone(),
+        denominator: c.denominator.coefficients.clone(),
+        kappa,
+    })
+}

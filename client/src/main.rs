@@ -1,0 +1,507 @@
+//! `specula`: the command-line tool. Local subcommands for now: `synth` tabulates an
+//! analytic BRDF as a MERL file, `fit` fits an ISF material to a measurement, `eval`
+//! evaluates a material at given directions and `inspect` summarises a measurement.
+
+use std::io::{BufRead, Write};
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use anyhow::{Context, Result, bail};
+use brdf::Measurement;
+use brdf::analytic::{AnalyticModel, Brdf};
+use brdf::cluster::{ClusterSettings, IsfData};
+use brdf::fit::{FitOptions, Reparam, Source};
+use brdf::geometry::Vec3;
+use brdf::lp::LpBackend;
+use brdf::merl::MerlBrdf;
+use brdf::model::IsfModel;
+use brdf::rng::SplitMix64;
+use clap::{Parser, Subcommand, ValueEnum};
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "specula",
+    version,
+    about = "Fit, evaluate and inspect measured BRDFs as ISF materials"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Tabulate an analytic BRDF as a MERL .binary file.
+    Synth(SynthArgs),
+    /// Fit an ISF material to a measurement (MERL .binary or text samples).
+    Fit(FitArgs),
+    /// Evaluate a material at directions: reads lines `theta_in phi_in theta_out phi_out`, prints `r g b`.
+    Eval(EvalArgs),
+    /// Summarise a measurement: valid fraction, ranges, cluster counts.
+    Inspect(InspectArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct SynthArgs {
+    /// lambert, blinn-phong, cook-torrance, ggx, ashikhmin-shirley, ward or lafortune.
+    model: String,
+    /// Parameters as `key=value` pairs separated by spaces or `;` (colours: `kd=0.1,0.2,0.3`).
+    #[arg(long)]
+    params: Option<String>,
+    #[arg(long)]
+    kd: Option<String>,
+    #[arg(long)]
+    ks: Option<String>,
+    #[arg(long)]
+    f0: Option<String>,
+    /// GGX or Ward roughness α.
+    #[arg(long)]
+    alpha: Option<String>,
+    /// Beckmann roughness m (Cook–Torrance).
+    #[arg(long)]
+    roughness: Option<String>,
+    /// Blinn–Phong or Ashikhmin–Shirley exponent.
+    #[arg(long)]
+    exponent: Option<String>,
+    #[arg(long)]
+    rd: Option<String>,
+    #[arg(long)]
+    rs: Option<String>,
+    /// A Lafortune lobe `c_xy,c_z,n,w` (or `c_xy,c_z,n,wr,wg,wb`); repeatable.
+    #[arg(long)]
+    lobe: Vec<String>,
+    /// Multiplicative Gaussian noise, relative standard deviation.
+    #[arg(long, default_value_t = 0.0)]
+    noise: f64,
+    /// Fraction of samples replaced by outliers (×10 the true value).
+    #[arg(long, default_value_t = 0.0)]
+    outliers: f64,
+    /// Fraction of measured samples marked unmeasured.
+    #[arg(long, default_value_t = 0.0)]
+    missing: f64,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Output MERL file.
+    #[arg(short, long)]
+    output: PathBuf,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum FormArg {
+    Curves,
+    Surface,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum BasisArg {
+    Chebyshev,
+    Bernstein,
+    Monomial,
+}
+
+#[derive(clap::Args, Debug)]
+struct FitArgs {
+    /// The measurement file.
+    file: PathBuf,
+    #[arg(long, value_enum, default_value = "curves")]
+    form: FormArg,
+    /// Coefficient budget ("at most"): per curve for curves, in total for surface.
+    #[arg(long, default_value_t = 10)]
+    coeffs: u32,
+    /// Print the report as one JSON object on stdout.
+    #[arg(long)]
+    json: bool,
+    /// Where to write the material JSON [default: <file stem>.isf.json].
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+    #[arg(long, value_enum, default_value = "chebyshev")]
+    basis: BasisArg,
+    /// Homographic reparametrization of the curves: auto, off, or kappa.
+    #[arg(long, default_value = "auto")]
+    reparam: String,
+    /// Start the DCA from Q = 1 instead of the Papamarkos LP.
+    #[arg(long)]
+    no_papamarkos: bool,
+    #[arg(long, default_value_t = 60)]
+    max_iterations: u32,
+    /// Wall-clock budget of the fit, in seconds.
+    #[arg(long, default_value_t = 120.0)]
+    time_budget: f64,
+    /// Relative LP stopping tolerance.
+    #[arg(long, default_value_t = 1e-6)]
+    tolerance: f64,
+    /// ε of the robust division ψ_ε stored in the material.
+    #[arg(long, default_value_t = 0.01)]
+    epsilon: f64,
+    /// LP backend (clarabel, microlp; highs when built with it).
+    #[arg(long)]
+    lp_backend: Option<String>,
+    /// (r, s) quantization step for scattered samples.
+    #[arg(long, default_value_t = 1.0 / 256.0)]
+    quantization: f64,
+    /// Material name [default: the file stem].
+    #[arg(long)]
+    name: Option<String>,
+}
+
+#[derive(clap::Args, Debug)]
+struct EvalArgs {
+    /// The material JSON.
+    material: PathBuf,
+    /// File of `theta_in phi_in theta_out phi_out` lines (radians); `-` for stdin.
+    #[arg(long)]
+    directions: PathBuf,
+    /// Print ρ·cosθ_i ≈ σ·ψ_ε(cosθ_o) (eq. 3.2) instead of ρ (eq. 3.1).
+    #[arg(long)]
+    cosine_weighted: bool,
+}
+
+#[derive(clap::Args, Debug)]
+struct InspectArgs {
+    file: PathBuf,
+    #[arg(long)]
+    json: bool,
+    #[arg(long, default_value_t = 1.0 / 256.0)]
+    quantization: f64,
+}
+
+const CHANNELS: [&str; 3] = ["r", "g", "b"];
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Synth(a) => synth(a),
+        Command::Fit(a) => fit(a),
+        Command::Eval(a) => eval(a),
+        Command::Inspect(a) => inspect(a),
+    }
+}
+
+fn synth(a: SynthArgs) -> Result<()> {
+    let mut params: Vec<(String, String)> = Vec::new();
+    if let Some(text) = &a.params {
+        for pair in text
+            .split(|c: char| c == ';' || c.is_whitespace())
+            .filter(|p| !p.is_empty())
+        {
+            let (k, v) = pair
+                .split_once('=')
+                .with_context(|| format!("--params: {pair:?} is not key=value"))?;
+            params.push((k.trim().into(), v.trim().into()));
+        }
+    }
+    let flags = [
+        ("kd", &a.kd),
+        ("ks", &a.ks),
+        ("f0", &a.f0),
+        ("alpha", &a.alpha),
+        ("roughness", &a.roughness),
+        ("exponent", &a.exponent),
+        ("rd", &a.rd),
+        ("rs", &a.rs),
+    ];
+    for (k, v) in flags {
+        if let Some(v) = v {
+            params.push((k.into(), v.clone()));
+        }
+    }
+    params.extend(a.lobe.iter().map(|l| ("lobe".to_string(), l.clone())));
+    for (name, v) in [
+        ("noise", a.noise),
+        ("outliers", a.outliers),
+        ("missing", a.missing),
+    ] {
+        if !(0.0..=1.0).contains(&v) {
+            bail!("--{name} {v} must be in [0, 1]");
+        }
+    }
+    let model = AnalyticModel::from_params(&a.model, &params)?;
+    let mut merl = MerlBrdf::tabulate(|l, v| model.eval(l, v));
+    if a.noise > 0.0 || a.outliers > 0.0 || a.missing > 0.0 {
+        let mut rng = SplitMix64::new(a.seed);
+        for idx in 0..brdf::merl::SAMPLES {
+            let missing = rng.uniform() < a.missing;
+            let outlier = rng.uniform() < a.outliers;
+            let noise: [f64; 3] = std::array::from_fn(|_| rng.normal());
+            for c in 0..3 {
+                let v = &mut merl.stored[c][idx];
+                if *v < 0.0 {
+                    continue;
+                }
+                if missing {
+                    *v = brdf::merl::UNMEASURED;
+                } else {
+                    *v = (*v * (1.0 + a.noise * noise[c])).max(0.0);
+                    if outlier {
+                        *v *= 10.0;
+                    }
+                }
+            }
+        }
+    }
+    let file = std::fs::File::create(&a.output)
+        .with_context(|| format!("creating {}", a.output.display()))?;
+    merl.write(std::io::BufWriter::new(file))?;
+    eprintln!("wrote {} ({} model)", a.output.display(), model.name());
+    Ok(())
+}
+
+fn read_measurement(path: &Path) -> Result<(Measurement, Vec<u8>)> {
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    let m = Measurement::read(bytes.as_slice())
+        .with_context(|| format!("{} is not a valid measurement", path.display()))?;
+    Ok((m, bytes))
+}
+
+fn stem(path: &Path) -> String {
+    path.file_stem()
+        .map_or_else(|| "material".into(), |s| s.to_string_lossy().into_owned())
+}
+
+fn fit(a: FitArgs) -> Result<()> {
+    let opts = FitOptions {
+        form: match a.form {
+            FormArg::Curves => proto::Form::Curves,
+            FormArg::Surface => proto::Form::Surface,
+        },
+        basis: match a.basis {
+            BasisArg::Chebyshev => proto::Basis::Chebyshev,
+            BasisArg::Bernstein => proto::Basis::Bernstein,
+            BasisArg::Monomial => proto::Basis::Monomial,
+        },
+        coefficients: a.coeffs,
+        reparametrization: Reparam::parse(&a.reparam)?,
+        papamarkos: !a.no_papamarkos,
+        max_iterations: a.max_iterations,
+        time_budget: Duration::try_from_secs_f64(a.time_budget)
+            .ok()
+            .filter(|d| !d.is_zero())
+            .with_context(|| {
+                format!(
+                    "--time-budget {} must be a positive number of seconds",
+                    a.time_budget
+                )
+            })?,
+        tolerance: a.tolerance,
+        eps_q: FitOptions::default().eps_q,
+        epsilon: a.epsilon,
+        backend: match &a.lp_backend {
+            Some(name) => LpBackend::parse(name)?,
+            None => LpBackend::default(),
+        },
+        cluster: ClusterSettings {
+            quantization: a.quantization,
+        },
+    };
+    opts.validate()?;
+    let (measurement, bytes) = read_measurement(&a.file)?;
+    let source = Source::of_bytes(
+        &bytes,
+        measurement.format_name(),
+        a.file.file_name().map(|n| n.to_string_lossy().into_owned()),
+    );
+    drop(bytes);
+    let (_, out) = brdf::fit::fit_measurement(&measurement, &opts, &brdf::fit::no_observer)?;
+    let name = a.name.clone().unwrap_or_else(|| stem(&a.file));
+    let material = out.material(Some(name.clone()), source, &opts);
+    let output = a
+        .output
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("{name}.isf.json")));
+    let json = serde_json::to_string_pretty(&material)?;
+    std::fs::write(&output, json + "\n")
+        .with_context(|| format!("writing {}", output.display()))?;
+    let report = &out.report;
+    let mut stdout = std::io::stdout().lock();
+    if a.json {
+        serde_json::to_writer(&mut stdout, report)?;
+        writeln!(stdout)?;
+    } else {
+        writeln!(
+            stdout,
+            "{} form, {:?} basis, {} coefficients, {:.1} ms, stopped because {:?}",
+            a.form_name(),
+            report.basis,
+            report.coefficients,
+            report.wall_ms,
+            report.stopped_because
+        )?;
+        writeln!(
+            stdout,
+            "channel  degrees            E2         Einf       E2(raw)    Einf(raw)  iters  stop"
+        )?;
+        for c in &report.channels {
+            let deg = match (c.degrees.surface, c.degrees.r_curve, c.degrees.s_curve) {
+                (Some(s), _, _) => format!("{}/{}", s.numerator, s.denominator),
+                (None, Some(r), Some(s)) => format!(
+                    "r {}/{} s {}/{}",
+                    r.numerator, r.denominator, s.numerator, s.denominator
+                ),
+                _ => "-".into(),
+            };
+            writeln!(
+                stdout,
+                "{:<8} {:<18} {:<10.4e} {:<10.4e} {:<10.4e} {:<10.4e} {:<6} {:?}",
+                format!("{:?}", c.channel),
+                deg,
+                c.e2,
+                c.einf,
+                c.e2_raw,
+                c.einf_raw,
+                c.iterations,
+                c.stopped_because
+            )?;
+        }
+        writeln!(stdout, "wrote {}", output.display())?;
+    }
+    Ok(())
+}
+
+impl FitArgs {
+    fn form_name(&self) -> &'static str {
+        match self.form {
+            FormArg::Curves => "curves",
+            FormArg::Surface => "surface",
+        }
+    }
+}
+
+fn eval(a: EvalArgs) -> Result<()> {
+    let text = std::fs::read_to_string(&a.material)
+        .with_context(|| format!("reading {}", a.material.display()))?;
+    let material: proto::IsfMaterial = serde_json::from_str(&text)
+        .with_context(|| format!("{} is not an ISF material document", a.material.display()))?;
+    let model = IsfModel::from_material(&material)?;
+    let reader: Box<dyn BufRead> = if a.directions == Path::new("-") {
+        Box::new(std::io::stdin().lock())
+    } else {
+        let file = std::fs::File::open(&a.directions)
+            .with_context(|| format!("opening {}", a.directions.display()))?;
+        Box::new(std::io::BufReader::new(file))
+    };
+    let mut out = std::io::BufWriter::new(std::io::stdout().lock());
+    for (n, line) in reader.lines().enumerate() {
+        let line = line.with_context(|| format!("reading {}", a.directions.display()))?;
+        let content = line.split('#').next().unwrap_or("").trim();
+        if content.is_empty() {
+            continue;
+        }
+        let values: Vec<f64> = content
+            .split_ascii_whitespace()
+            .map(|f| f.parse::<f64>().ok().filter(|v| v.is_finite()))
+            .collect::<Option<Vec<_>>>()
+            .with_context(|| {
+                format!(
+                    "{} line {}: expected four finite numbers",
+                    a.directions.display(),
+                    n + 1
+                )
+            })?;
+        let [ti, pi, to, po] = values[..] else {
+            bail!(
+                "{} line {}: expected 4 fields (theta_in phi_in theta_out phi_out), found {}",
+                a.directions.display(),
+                n + 1,
+                values.len()
+            );
+        };
+        let (l, v) = (Vec3::from_spherical(ti, pi), Vec3::from_spherical(to, po));
+        let rgb = if a.cosine_weighted {
+            model.eval_cosine_weighted(l, v)
+        } else {
+            model.eval_brdf(l, v)
+        };
+        writeln!(out, "{:e} {:e} {:e}", rgb[0], rgb[1], rgb[2])?;
+    }
+    out.flush()?;
+    Ok(())
+}
+
+fn inspect(a: InspectArgs) -> Result<()> {
+    let (m, bytes) = read_measurement(&a.file)?;
+    let data = IsfData::from_measurement(
+        &m,
+        ClusterSettings {
+            quantization: a.quantization,
+        },
+    )?;
+    let total = match &m {
+        Measurement::Merl(_) => brdf::merl::SAMPLES,
+        Measurement::Samples(s) => s.samples.len(),
+    };
+    let mut min_rho = [f64::INFINITY; 3];
+    let mut max_rho = [0.0f64; 3];
+    let mut valid = [0usize; 3];
+    let (mut max_theta_in, mut max_theta_out) = (0.0f64, 0.0f64);
+    m.for_each_sample(|l, v, rgb| {
+        for c in 0..3 {
+            if rgb[c] >= 0.0 && l.z > 0.0 && v.z > 0.0 {
+                valid[c] += 1;
+                min_rho[c] = min_rho[c].min(rgb[c]);
+                max_rho[c] = max_rho[c].max(rgb[c]);
+                max_theta_in = max_theta_in.max(l.z.acos());
+                max_theta_out = max_theta_out.max(v.z.acos());
+            }
+        }
+    });
+    let source = Source::of_bytes(&bytes, m.format_name(), None);
+    let summary = serde_json::json!({
+        "file": a.file.display().to_string(),
+        "format": m.format_name(),
+        "sha256": source.sha256,
+        "samples": total,
+        "channels": (0..3).map(|c| serde_json::json!({
+            "channel": CHANNELS[c],
+            "valid": valid[c],
+            "valid_fraction": valid[c] as f64 / total.max(1) as f64,
+            "brdf_min": if valid[c] > 0 { min_rho[c] } else { 0.0 },
+            "brdf_max": max_rho[c],
+            "clusters": data.channels[c].clusters.len(),
+            "r_axis_clusters": data.channels[c].r_axis.len(),
+            "s_axis_clusters": data.channels[c].s_axis.len(),
+            "origin_measured": data.channels[c].origin.is_some(),
+            "sigma_max": data.channels[c].clusters.iter().fold(0.0f64, |a, k| a.max(k.sigma)),
+        })).collect::<Vec<_>>(),
+        "theta_in_max_rad": max_theta_in,
+        "theta_out_max_rad": max_theta_out,
+        "exact_grid_clusters": data.exact_grid,
+    });
+    let mut stdout = std::io::stdout().lock();
+    if a.json {
+        writeln!(stdout, "{summary}")?;
+    } else {
+        writeln!(
+            stdout,
+            "{}: {} ({} samples), sha256 {}",
+            a.file.display(),
+            m.format_name(),
+            total,
+            source.sha256
+        )?;
+        writeln!(
+            stdout,
+            "theta_in <= {:.4} rad, theta_out <= {:.4} rad",
+            max_theta_in, max_theta_out
+        )?;
+        for c in 0..3 {
+            let ch = &data.channels[c];
+            writeln!(
+                stdout,
+                "{}: valid {:.1}% , brdf in [{:.4e}, {:.4e}] sr^-1, {} clusters ({} on r axis, {} on s axis){}",
+                CHANNELS[c],
+                100.0 * valid[c] as f64 / total.max(1) as f64,
+                if valid[c] > 0 { min_rho[c] } else { 0.0 },
+                max_rho[c],
+                ch.clusters.len(),
+                ch.r_axis.len(),
+                ch.s_axis.len(),
+                if ch.origin.is_some() {
+                    ""
+                } else {
+                    ", (0,0) unmeasured"
+                }
+            )?;
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,209 @@
+//! The fitted ISF material document (`specula-isf`, version 1). It is self-describing so
+//! that a third party can evaluate it without our code: `docs/isf-format.md` gives the
+//! exact evaluation rules and a worked example.
+
+use serde::{Deserialize, Serialize};
+
+/// The `format` field every ISF material carries.
+pub const ISF_FORMAT: &str = "specula-isf";
+/// The current version of the ISF material document.
+pub const ISF_VERSION: u32 = 1;
+
+/// A fitted Isotropic Shading Function σ(r, s) = (n·l)(n·v)·ρ, one model per RGB channel.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct IsfMaterial {
+    /// Always [`ISF_FORMAT`].
+    pub format: String,
+    /// Always [`ISF_VERSION`] for this layout.
+    pub version: u32,
+    /// Human-readable name (defaults to the source file's stem).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub name: Option<String>,
+    /// Which model every channel uses.
+    pub form: Form,
+    /// Which polynomial basis every numerator and denominator uses.
+    pub basis: Basis,
+    /// ε of the robust division ψ_ε (SPEC §6): ρ ≈ σ·ψ_ε(1 − r − s).
+    pub epsilon: f64,
+    /// Exactly three channels, in the order r, g, b.
+    pub channels: Vec<ChannelModel>,
+    /// Where the material came from and how well it fits.
+    pub provenance: Provenance,
+}
+
+/// The two ISF forms of SPEC §4.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Form {
+    /// Two boundary curves σ_r(r) = σ(r, 0), σ_s(s) = σ(0, s) and the interpolation
+    /// σ̃(r, s) = σ_s(s)·σ_r(r/(1 − s))/σ(0, 0).
+    Curves,
+    /// One bivariate rational P(r, s)/Q(r, s).
+    Surface,
+}
+
+/// Polynomial bases. 1-D terms are indexed by k = 0..=degree; 2-D terms by the
+/// `terms` exponent pairs stored beside the coefficients.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Basis {
+    /// Shifted Chebyshev: T_k(2x − 1); 2-D: T_a(2r − 1)·T_b(2s − 1).
+    Chebyshev,
+    /// Bernstein: C(n,k)·x^k·(1 − x)^(n−k); 2-D: the triangle's
+    /// n!/(a! b! c!)·r^a·s^b·t^c with t = 1 − r − s and c = n − a − b.
+    Bernstein,
+    /// Monomial: x^k; 2-D: r^a·s^b.
+    Monomial,
+}
+
+/// One colour channel's model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ChannelModel {
+    /// `r`, `g` or `b`.
+    pub channel: Channel,
+    /// Set for [`Form::Surface`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub surface: Option<Rational2d>,
+    /// Set for [`Form::Curves`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub curves: Option<CurvesModel>,
+}
+
+/// A colour channel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Channel {
+    R,
+    G,
+    B,
+}
+
+impl Channel {
+    /// The three channels in storage order.
+    pub const ALL: [Channel; 3] = [Channel::R, Channel::G, Channel::B];
+
+    /// Position in RGB order.
+    pub fn index(self) -> usize {
+        match self {
+            Channel::R => 0,
+            Channel::G => 1,
+            Channel::B => 2,
+        }
+    }
+}
+
+/// σ(r, s) = P(r, s)/Q(r, s) on the triangle r, s ≥ 0, r + s ≤ 1.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Rational2d {
+    pub numerator: Poly2d,
+    pub denominator: Poly2d,
+}
+
+/// A bivariate polynomial of total degree `degree`: Σ_i coefficients[i]·b_{terms[i]}(r, s).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Poly2d {
+    pub degree: u32,
+    /// Exponent pairs (a, b), a + b ≤ degree, in the order of `coefficients`.
+    pub terms: Vec<[u32; 2]>,
+    pub coefficients: Vec<f64>,
+}
+
+/// A univariate polynomial Σ_k coefficients[k]·b_k(x), k = 0..=degree.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Poly1d {
+    pub degree: u32,
+    pub coefficients: Vec<f64>,
+}
+
+/// The boundary-curves model of one channel.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CurvesModel {
+    /// σ(0, 0), shared by both curves (σ_r(0) = σ_s(0) = sigma00).
+    pub sigma00: f64,
+    /// The map of [0, 1 − s] onto [0, 1] applied to r before σ_r.
+    pub contraction: Contraction,
+    /// σ_r(r) = σ(r, 0).
+    pub r_curve: Curve,
+    /// σ_s(s) = σ(0, s).
+    pub s_curve: Curve,
+}
+
+/// How r is contracted before the r-curve is read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Contraction {
+    /// u = r/(1 − s), and u = 0 when 1 − s ≤ 1e-12.
+    ROverOneMinusS,
+}
+
+/// One boundary curve: a 1-D rational in the reparametrized variable x'.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Curve {
+    /// The map x ↦ x' applied before the rational is evaluated.
+    pub reparametrization: Reparametrization,
+    pub numerator: Poly1d,
+    pub denominator: Poly1d,
+    /// max |σ − σ_fit| / max σ over the curve's own samples.
+    pub relative_linf: f64,
+}
+
+/// A reparametrization of a curve's variable, applied at evaluation (exact, not folded).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Reparametrization {
+    /// x' = x.
+    Identity,
+    /// x' = x/(κ + (1 − κ)·x), κ > 0 (0 ↦ 0, 1 ↦ 1).
+    Homographic { kappa: f64 },
+}
+
+/// Where a material came from and how well it fits.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Provenance {
+    /// SHA-256 of the measurement file's bytes, lowercase hex.
+    pub source_sha256: String,
+    /// `merl_binary` or `text_samples`.
+    pub source_format: String,
+    /// The file name it was read from, when known.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub source_name: Option<String>,
+    /// The settings the fit ran with.
+    pub settings: FitSettings,
+    /// Per-channel errors (SPEC §7).
+    pub errors: Vec<ChannelErrors>,
+    /// The program that wrote the document, e.g. `specula 0.1.0`.
+    pub generator: String,
+}
+
+/// The settings a fit ran with: enough to rerun it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FitSettings {
+    pub form: Form,
+    pub basis: Basis,
+    /// Coefficient budget: per curve for `curves`, in total for `surface`; "at most".
+    pub coefficients: u32,
+    /// `auto`, `off`, or an explicit κ (curves only).
+    pub reparametrization: String,
+    pub papamarkos_start: bool,
+    pub max_iterations: u32,
+    pub time_budget_s: f64,
+    /// Relative LP stopping tolerance: stop when the LP optimum z ≥ −tol·δ.
+    pub tolerance: f64,
+    /// Quantization step of (r, s) for scattered data (MERL uses exact grid classes).
+    pub quantization: f64,
+    pub lp_backend: String,
+}
+
+/// SPEC §7 errors of one channel.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ChannelErrors {
+    pub channel: Channel,
+    /// E₂ over cluster medians.
+    pub e2: f64,
+    /// E∞ over cluster medians.
+    pub einf: f64,
+    /// E₂ over every raw valid sample.
+    pub e2_raw: f64,
+    /// E∞ over every raw valid sample.
+    pub einf_raw: f64,
+}
