@@ -314,7 +314,7 @@ fn solve_step(
     upper.push(Z_BOUND);
     let mut objective = vec![0.0; cols];
     objective[cols - 1] = 1.0;
-    let batch = cols.max(8);
+    let batch = (2 * cols).max(8);
     let (mut p_at, mut q_at) = (Vec::new(), Vec::new());
     let weight = |k: usize| match step {
         Step::Papamarkos => (0.0, 1.0),

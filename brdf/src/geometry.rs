@@ -40,9 +40,10 @@ impl Vec3 {
         let (sp, cp) = phi_rad.sin_cos();
         Vec3::new(st * cp, st * sp, ct)
     }
-    /// (θ, φ) of a unit direction, φ in (−π, π].
+    /// (θ, φ) of a unit direction, φ in (−π, π]. θ = atan2(√(x² + y²), z) stays
+    /// accurate near the pole, where acos(z) loses half the digits.
     pub fn to_spherical(self) -> (f64, f64) {
-        (self.z.clamp(-1.0, 1.0).acos(), self.y.atan2(self.x))
+        (self.x.hypot(self.y).atan2(self.z), self.y.atan2(self.x))
     }
     /// Rotation about the bitangent y by `angle_rad`.
     pub fn rotate_y(self, angle_rad: f64) -> Vec3 {

@@ -266,7 +266,8 @@ mod tests {
     #[test]
     fn bin_round_trip_is_exact() {
         for i in 0..THETA_H_RES {
-            for j in (0..THETA_D_RES).step_by(7) {
+            // θ_d = 0 (l = v) leaves φ_d undefined: every k of j = 0 is the same configuration.
+            for j in (1..THETA_D_RES).step_by(7) {
                 for k in (0..PHI_D_RES).step_by(11) {
                     let (l, v) = bin_angles(i, j, k).to_directions();
                     assert_eq!(
