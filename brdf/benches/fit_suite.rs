@@ -1,1 +1,201 @@
-fn main() {}
+//! Error against run time on the synthetic suite: every material, both forms, budgets
+//! 5, 10 and 20, with the Papamarkos start on and off. Prints a table and writes
+//! `target/fit_suite.csv`. `cargo bench -p specula-brdf --bench fit_suite`; set
+//! `SPECULA_SUITE=quick` for budgets 5 and 10 and the surface form at 5 only.
+
+use std::io::Write;
+use std::time::Instant;
+
+use brdf::analytic::{AnalyticModel, Brdf, LafortuneLobe};
+use brdf::cluster::IsfData;
+use brdf::fit::{self, FitOptions};
+use brdf::merl::{self, MerlBrdf};
+use brdf::rng::SplitMix64;
+use proto::Form;
+
+fn ggx(alpha: f64) -> AnalyticModel {
+    AnalyticModel::Ggx {
+        kd: [0.05, 0.08, 0.1],
+        ks: [1.0; 3],
+        alpha,
+        f0: 0.04,
+    }
+}
+
+fn perturbed(mut m: MerlBrdf, seed: u64, missing: f64, noise: f64, outliers: f64) -> MerlBrdf {
+    let mut rng = SplitMix64::new(seed);
+    for idx in 0..merl::SAMPLES {
+        let (drop, out, n) = (
+            rng.uniform() < missing,
+            rng.uniform() < outliers,
+            rng.normal(),
+        );
+        for c in 0..3 {
+            let v = &mut m.stored[c][idx];
+            if *v >= 0.0 {
+                *v = if drop {
+                    merl::UNMEASURED
+                } else {
+                    (*v * (1.0 + noise * n)).max(0.0) * if out { 10.0 } else { 1.0 }
+                };
+            }
+        }
+    }
+    m
+}
+
+fn tab(m: &AnalyticModel) -> MerlBrdf {
+    MerlBrdf::tabulate(|l, v| m.eval(l, v))
+}
+
+fn main() {
+    let quick = std::env::var("SPECULA_SUITE").is_ok_and(|v| v == "quick");
+    let suite: Vec<(&str, MerlBrdf)> = vec![
+        (
+            "diffuse",
+            tab(&AnalyticModel::Lambert {
+                kd: [0.6, 0.4, 0.2],
+            }),
+        ),
+        (
+            "plastic",
+            tab(&AnalyticModel::CookTorrance {
+                kd: [0.4, 0.05, 0.05],
+                ks: [0.5; 3],
+                roughness: 0.1,
+                f0: 0.04,
+            }),
+        ),
+        ("ggx-0.3", tab(&ggx(0.3))),
+        ("ggx-0.1", tab(&ggx(0.1))),
+        ("ggx-0.02", tab(&ggx(0.02))),
+        ("ggx-0.005", tab(&ggx(0.005))),
+        (
+            "blinn-5000",
+            tab(&AnalyticModel::BlinnPhong {
+                kd: [0.05; 3],
+                ks: [0.9; 3],
+                exponent: 5000.0,
+                f0: 0.05,
+            }),
+        ),
+        (
+            "retro",
+            tab(&AnalyticModel::Lafortune {
+                kd: [0.1; 3],
+                lobes: vec![LafortuneLobe {
+                    c_xy: 1.0,
+                    c_z: 1.0,
+                    exponent: 30.0,
+                    weight: [2.0; 3],
+                }],
+            }),
+        ),
+        (
+            "two-lobe",
+            tab(&AnalyticModel::Lafortune {
+                kd: [0.1; 3],
+                lobes: vec![
+                    LafortuneLobe {
+                        c_xy: -1.0,
+                        c_z: 1.0,
+                        exponent: 300.0,
+                        weight: [40.0; 3],
+                    },
+                    LafortuneLobe {
+                        c_xy: -1.0,
+                        c_z: 1.0,
+                        exponent: 10.0,
+                        weight: [0.5; 3],
+                    },
+                ],
+            }),
+        ),
+        (
+            "chromatic",
+            tab(&AnalyticModel::AshikhminShirley {
+                rd: [0.1, 0.3, 0.6],
+                rs: [0.9, 0.5, 0.1],
+                exponent: 200.0,
+            }),
+        ),
+        (
+            "noisy-outliers",
+            perturbed(tab(&ggx(0.1)), 1, 0.0, 0.05, 0.001),
+        ),
+        ("missing-30%", perturbed(tab(&ggx(0.05)), 2, 0.3, 0.0, 0.0)),
+        (
+            "near-black",
+            tab(&AnalyticModel::Ggx {
+                kd: [1e-7; 3],
+                ks: [1e-6; 3],
+                alpha: 0.2,
+                f0: 0.04,
+            }),
+        ),
+    ];
+    let budgets: &[u32] = if quick { &[5, 10] } else { &[5, 10, 20] };
+    let mut rows = Vec::new();
+    println!(
+        "| material | form | budget | papamarkos | coeffs | E2 (r) | Einf (r) | max Einf | iterations | LP solves | wall ms | fit ms | stopped |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for (name, m) in &suite {
+        let data = IsfData::from_merl(m);
+        for form in [Form::Curves, Form::Surface] {
+            for &budget in budgets {
+                if quick && form == Form::Surface && budget > 5 {
+                    continue;
+                }
+                for papamarkos in [true, false] {
+                    let opts = FitOptions {
+                        form,
+                        coefficients: budget,
+                        papamarkos,
+                        ..FitOptions::default()
+                    };
+                    let t = Instant::now();
+                    let row = match fit::fit(&data, &opts, &fit::no_observer) {
+                        Ok(out) => {
+                            let r = &out.report;
+                            let c0 = &r.channels[0];
+                            format!(
+                                "{name},{form:?},{budget},{papamarkos},{},{:.4e},{:.4e},{:.4e},{},{},{:.0},{:.0},{:?}",
+                                r.coefficients,
+                                c0.e2,
+                                c0.einf,
+                                r.channels.iter().map(|c| c.einf).fold(0.0f64, f64::max),
+                                r.channels.iter().map(|c| c.iterations).sum::<u32>(),
+                                r.lp_solves,
+                                t.elapsed().as_secs_f64() * 1e3,
+                                r.stages.fit_ms,
+                                r.stopped_because
+                            )
+                        }
+                        Err(e) => format!(
+                            "{name},{form:?},{budget},{papamarkos},0,,,,,,{:.0},,error: {e}",
+                            t.elapsed().as_secs_f64() * 1e3
+                        ),
+                    };
+                    println!("| {} |", row.replace(',', " | "));
+                    std::io::stdout().flush().ok();
+                    rows.push(row);
+                }
+            }
+        }
+    }
+    let target = std::env::var("CARGO_TARGET_DIR")
+        .unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../target").into());
+    let path = std::path::Path::new(&target).join("fit_suite.csv");
+    let mut csv = String::from(
+        "material,form,budget,papamarkos,coefficients,e2_r,einf_r,einf_max,iterations,lp_solves,wall_ms,fit_ms,stopped_because\n",
+    );
+    for r in rows {
+        csv.push_str(&r);
+        csv.push('\n');
+    }
+    match std::fs::write(&path, csv) {
+        Ok(()) => println!("\nwrote {}", path.display()),
+        Err(e) => eprintln!("could not write {}: {e}", path.display()),
+    }
+}

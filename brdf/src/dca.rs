@@ -467,26 +467,26 @@ pub fn solve(
     // The start: Papamarkos's single LP (feasible, pole-free), else P = 0, Q = 1.
     let mut current: Option<(Vec<f64>, Vec<f64>, f64)> = None;
     let mut start_feasible = false;
-    if settings.papamarkos {
-        if let Ok((p, q, _)) = solve_step(
+    if settings.papamarkos
+        && let Ok((p, q, _)) = solve_step(
             problem,
             Step::Papamarkos,
             settings.eps_q,
             &mut ws,
             settings.backend,
             &mut lp_solves,
-        ) {
-            let scale = q.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-            if scale > 0.0 {
-                let (p, q): (Vec<f64>, Vec<f64>) = (
-                    p.iter().map(|v| v / scale).collect(),
-                    q.iter().map(|v| v / scale).collect(),
-                );
-                let delta = max_error(problem, &p, &q, &mut q_at);
-                if delta.is_finite() {
-                    start_feasible = 1.0 / scale >= settings.eps_q;
-                    current = Some((p, q, delta));
-                }
+        )
+    {
+        let scale = q.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        if scale > 0.0 {
+            let (p, q): (Vec<f64>, Vec<f64>) = (
+                p.iter().map(|v| v / scale).collect(),
+                q.iter().map(|v| v / scale).collect(),
+            );
+            let delta = max_error(problem, &p, &q, &mut q_at);
+            if delta.is_finite() {
+                start_feasible = 1.0 / scale >= settings.eps_q;
+                current = Some((p, q, delta));
             }
         }
     }

@@ -809,11 +809,14 @@ fn surface_splits(budget: u32, samples: usize) -> Vec<(u32, u32)> {
     out
 }
 
+/// Returns the check-set points where (p, q) fails validation.
+type CheckFn<'a> = dyn Fn(&[f64], &[f64]) -> Vec<usize> + 'a;
+
 /// Runs a DCA and validates the result on the dense check set; a failing result has
 /// its failing points added to the domain set and is refitted, at most `REFINEMENTS` times.
 fn fit_validated(
     build: &dyn Fn(&[usize]) -> RationalProblem,
-    check: &dyn Fn(&[f64], &[f64]) -> Vec<usize>,
+    check: &CheckFn<'_>,
     settings: &DcaSettings,
     observer: &dyn DcaObserver,
 ) -> std::result::Result<DcaOutcome, String> {
@@ -1020,7 +1023,7 @@ fn select_curves<'a>(
                 }
             }
         }
-        picked.sort_by(|a, b| a.degrees.cmp(&b.degrees));
+        picked.sort_by_key(|k| k.degrees);
         picked
     };
     let (r_list, s_list) = (shortlist(rs), shortlist(ss));

@@ -90,8 +90,8 @@ mod tests {
     use crate::rng::SplitMix64;
 
     fn random_pair(rng: &mut SplitMix64) -> (Vec3, Vec3) {
-        let l = Vec3::from_spherical(rng.uniform() * 1.5, rng.uniform() * 6.28);
-        let v = Vec3::from_spherical(rng.uniform() * 1.5, rng.uniform() * 6.28);
+        let l = Vec3::from_spherical(rng.uniform() * 1.5, rng.uniform() * std::f64::consts::TAU);
+        let v = Vec3::from_spherical(rng.uniform() * 1.5, rng.uniform() * std::f64::consts::TAU);
         (l, v)
     }
 

@@ -300,7 +300,7 @@ mod tests {
     #[test]
     fn rejects_bad_files() {
         let bytes = bytes_of(&sample());
-        let err = MerlBrdf::read(&bytes[..bytes.len() - 3]).unwrap_err();
+        let err = MerlBrdf::read(&bytes[..bytes.len() - 3]).expect_err("must be rejected");
         assert!(
             matches!(
                 err,
@@ -311,7 +311,7 @@ mod tests {
             ),
             "{err}"
         );
-        let err = MerlBrdf::read(&bytes[..5]).unwrap_err();
+        let err = MerlBrdf::read(&bytes[..5]).expect_err("must be rejected");
         assert!(
             matches!(
                 err,

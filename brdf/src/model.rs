@@ -408,3 +408,61 @@ fn curve_from(basis: Basis, c: &proto::Curve, what: &str) -> Result<Rational1> {
         kappa,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The worked example of `docs/isf-format.md`, evaluated by the documented rules.
+    #[test]
+    fn worked_example_of_the_format_doc() {
+        let r_curve = Rational1 {
+            basis: Basis::Chebyshev,
+            numerator: vec![
+                0.28177225632868613,
+                -0.10184486725351369,
+                -0.17992738907514377,
+            ],
+            denominator: vec![0.9805254051738234, -0.8477893763662016],
+            kappa: 28.72577454916829,
+        };
+        let s_curve = Rational1 {
+            basis: Basis::Chebyshev,
+            numerator: vec![0.0698296507773695, -0.06982965077736397],
+            denominator: vec![
+                0.9939055218442184,
+                -0.48783857250182594,
+                -0.22816513500366525,
+            ],
+            kappa: 0.033920599768772236,
+        };
+        let sigma = ChannelSigma::Curves {
+            sigma00: 0.1114084601643266,
+            r_curve,
+            s_curve,
+        };
+        let model = IsfModel {
+            form: Form::Curves,
+            basis: Basis::Chebyshev,
+            epsilon: 0.01,
+            channels: [sigma.clone(), sigma.clone(), sigma],
+        };
+        let l = Vec3::from_spherical(0.5, 0.0);
+        let v = Vec3::from_spherical(0.4, 2.0);
+        let rho = model.eval_brdf(l, v)[0];
+        assert!((rho - 0.058695026238134496).abs() < 1e-15, "{rho}");
+        let st = Stark::from_directions(l, v);
+        assert!((model.sigma(st.r, st.s)[0] - 0.04744360449278972).abs() < 1e-15);
+    }
+
+    #[test]
+    fn homography_fixes_the_ends() {
+        for kappa in [1e-4, 0.5, 1.0, 30.0] {
+            assert_eq!(homography(0.0, kappa), 0.0);
+            assert!((homography(1.0, kappa) - 1.0).abs() < 1e-15);
+        }
+        // κ = x_half/(1 − x_half) puts x_half at 1/2.
+        let x_half = 0.01;
+        assert!((homography(x_half, x_half / (1.0 - x_half)) - 0.5).abs() < 1e-12);
+    }
+}

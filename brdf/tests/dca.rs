@@ -4,7 +4,9 @@
 use std::ops::ControlFlow;
 
 use brdf::basis::Basis;
-use brdf::dca::{self, DcaObserver, DcaSettings, IterationRecord, NoObserver, RationalProblem, StopReason};
+use brdf::dca::{
+    self, DcaObserver, DcaSettings, IterationRecord, NoObserver, RationalProblem, StopReason,
+};
 use brdf::lp::LpBackend;
 use brdf::model::Rational1;
 
@@ -18,8 +20,18 @@ fn problem(basis: Basis, degrees: (u32, u32), f: impl Fn(f64) -> f64, n: usize) 
     RationalProblem::new_1d(basis, degrees, &xs, &values, &grid(1025))
 }
 
-fn errors(p: &RationalProblem, out: &dca::DcaOutcome, f: impl Fn(f64) -> f64, n: usize) -> Vec<f64> {
-    let rat = Rational1 { basis: p.basis, numerator: out.p.clone(), denominator: out.q.clone(), kappa: 1.0 };
+fn errors(
+    p: &RationalProblem,
+    out: &dca::DcaOutcome,
+    f: impl Fn(f64) -> f64,
+    n: usize,
+) -> Vec<f64> {
+    let rat = Rational1 {
+        basis: p.basis,
+        numerator: out.p.clone(),
+        denominator: out.q.clone(),
+        kappa: 1.0,
+    };
     grid(n).iter().map(|&x| f(x) - rat.eval(x)).collect()
 }
 
@@ -30,7 +42,11 @@ fn an_exact_rational_is_recovered() {
         let p = problem(basis, (1, 1), f, 200);
         let out = dca::solve(&p, &DcaSettings::default(), &NoObserver).expect("fit");
         assert!(out.delta < 1e-7, "{basis:?}: delta {}", out.delta);
-        assert!(out.stopped_because.is_converged(), "{basis:?}: {:?}", out.stopped_because);
+        assert!(
+            out.stopped_because.is_converged(),
+            "{basis:?}: {:?}",
+            out.stopped_because
+        );
     }
 }
 
@@ -42,9 +58,16 @@ fn the_minimax_line_of_exp_is_found() {
     let want = (1.0 - e1 + e1 * e1.ln()) / 2.0;
     for backend in LpBackend::available() {
         let p = problem(Basis::Chebyshev, (1, 0), f64::exp, 4001);
-        let settings = DcaSettings { backend, ..DcaSettings::default() };
+        let settings = DcaSettings {
+            backend,
+            ..DcaSettings::default()
+        };
         let out = dca::solve(&p, &settings, &NoObserver).expect("fit");
-        assert!((out.delta - want).abs() < 1e-6, "{backend:?}: {} vs {want}", out.delta);
+        assert!(
+            (out.delta - want).abs() < 1e-6,
+            "{backend:?}: {} vs {want}",
+            out.delta
+        );
     }
 }
 
@@ -52,7 +75,10 @@ fn the_minimax_line_of_exp_is_found() {
 fn a_best_rational_equioscillates() {
     // Best L∞ approximations of degrees (m, n), non-degenerate, equioscillate at
     // m + n + 2 points (Chebyshev's theorem for rationals). The DCA reaches it.
-    for (f, degrees) in [(f64::exp as fn(f64) -> f64, (2u32, 1u32)), (|x: f64| (3.0 * x).sin() + 1.5, (3, 2))] {
+    for (f, degrees) in [
+        (f64::exp as fn(f64) -> f64, (2u32, 1u32)),
+        (|x: f64| (3.0 * x).sin() + 1.5, (3, 2)),
+    ] {
         let n = 2001;
         let p = problem(Basis::Chebyshev, degrees, f, n);
         let out = dca::solve(&p, &DcaSettings::default(), &NoObserver).expect("fit");
@@ -62,13 +88,21 @@ fn a_best_rational_equioscillates() {
         // Signs of the extremal points, in order.
         let mut signs: Vec<f64> = Vec::new();
         for (k, v) in e.iter().enumerate() {
-            let local = (k == 0 || v.abs() >= e[k - 1].abs()) && (k == n - 1 || v.abs() >= e[k + 1].abs());
-            if local && v.abs() >= delta * (1.0 - 1e-4) && signs.last().is_none_or(|s| s.signum() != v.signum()) {
+            let local =
+                (k == 0 || v.abs() >= e[k - 1].abs()) && (k == n - 1 || v.abs() >= e[k + 1].abs());
+            if local
+                && v.abs() >= delta * (1.0 - 1e-4)
+                && signs.last().is_none_or(|s| s.signum() != v.signum())
+            {
                 signs.push(*v);
             }
         }
         let want = (degrees.0 + degrees.1 + 2) as usize;
-        assert!(signs.len() >= want, "{degrees:?}: {} alternations, want {want} (delta {delta})", signs.len());
+        assert!(
+            signs.len() >= want,
+            "{degrees:?}: {} alternations, want {want} (delta {delta})",
+            signs.len()
+        );
     }
 }
 
@@ -79,7 +113,12 @@ fn constraints_hold_on_the_whole_domain() {
     let p = problem(Basis::Chebyshev, (3, 2), f, 400);
     let settings = DcaSettings::default();
     let out = dca::solve(&p, &settings, &NoObserver).expect("fit");
-    let rat = Rational1 { basis: Basis::Chebyshev, numerator: out.p.clone(), denominator: out.q.clone(), kappa: 1.0 };
+    let rat = Rational1 {
+        basis: Basis::Chebyshev,
+        numerator: out.p.clone(),
+        denominator: out.q.clone(),
+        kappa: 1.0,
+    };
     for x in grid(1025) {
         let (num, den) = rat.parts(x);
         assert!(num >= -1e-8, "P({x}) = {num}");
@@ -97,10 +136,18 @@ fn equalities_are_met() {
     brdf::basis::eval_1d(Basis::Chebyshev, 2, 0.0, &mut phi0);
     brdf::basis::eval_1d(Basis::Chebyshev, 1, 0.0, &mut psi0);
     brdf::basis::eval_1d(Basis::Chebyshev, 2, 1.0, &mut phi1);
-    p.equalities.push(([phi0, psi0.iter().map(|v| -0.5 * v).collect()].concat(), 0.0));
+    p.equalities.push((
+        [phi0, psi0.iter().map(|v| -0.5 * v).collect()].concat(),
+        0.0,
+    ));
     p.equalities.push(([phi1, vec![0.0; 2]].concat(), 0.0));
     let out = dca::solve(&p, &DcaSettings::default(), &NoObserver).expect("fit");
-    let rat = Rational1 { basis: Basis::Chebyshev, numerator: out.p, denominator: out.q, kappa: 1.0 };
+    let rat = Rational1 {
+        basis: Basis::Chebyshev,
+        numerator: out.p,
+        denominator: out.q,
+        kappa: 1.0,
+    };
     assert!((rat.eval(0.0) - 0.5).abs() < 1e-7 && rat.eval(1.0).abs() < 1e-7);
     assert!(out.delta < 1e-7);
 }
@@ -108,7 +155,11 @@ fn equalities_are_met() {
 struct StopAfter(u32);
 impl DcaObserver for StopAfter {
     fn on_iteration(&self, r: &IterationRecord) -> ControlFlow<()> {
-        if r.iteration >= self.0 { ControlFlow::Break(()) } else { ControlFlow::Continue(()) }
+        if r.iteration >= self.0 {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
     }
 }
 
@@ -116,15 +167,33 @@ impl DcaObserver for StopAfter {
 fn stops_early_with_the_best_iterate_and_says_why() {
     let f = |x: f64| (5.0 * x).sin().abs() + 0.1;
     let p = problem(Basis::Chebyshev, (4, 3), f, 500);
-    let settings = DcaSettings { papamarkos: false, ..DcaSettings::default() };
+    let settings = DcaSettings {
+        papamarkos: false,
+        ..DcaSettings::default()
+    };
     let full = dca::solve(&p, &settings, &NoObserver).expect("fit");
     let cancelled = dca::solve(&p, &settings, &StopAfter(1)).expect("fit");
     assert_eq!(cancelled.stopped_because, StopReason::Cancelled);
     assert!(cancelled.delta >= full.delta && cancelled.delta.is_finite());
-    let capped = dca::solve(&p, &DcaSettings { max_iterations: 1, ..settings }, &NoObserver).expect("fit");
-    assert!(matches!(capped.stopped_because, StopReason::IterationCap | StopReason::Converged));
+    let capped = dca::solve(
+        &p,
+        &DcaSettings {
+            max_iterations: 1,
+            ..settings
+        },
+        &NoObserver,
+    )
+    .expect("fit");
+    assert!(matches!(
+        capped.stopped_because,
+        StopReason::IterationCap | StopReason::Converged
+    ));
     // δ never increases along the kept iterates, and the best one is returned.
-    let best = full.history.iter().map(|h| h.delta).fold(f64::INFINITY, f64::min);
+    let best = full
+        .history
+        .iter()
+        .map(|h| h.delta)
+        .fold(f64::INFINITY, f64::min);
     assert_eq!(best, full.delta);
 }
 
@@ -133,7 +202,20 @@ fn papamarkos_starts_closer() {
     let f = |x: f64| (x + 0.01).sqrt();
     let p = problem(Basis::Chebyshev, (2, 2), f, 500);
     let with = dca::solve(&p, &DcaSettings::default(), &NoObserver).expect("fit");
-    let without = dca::solve(&p, &DcaSettings { papamarkos: false, ..DcaSettings::default() }, &NoObserver).expect("fit");
+    let without = dca::solve(
+        &p,
+        &DcaSettings {
+            papamarkos: false,
+            ..DcaSettings::default()
+        },
+        &NoObserver,
+    )
+    .expect("fit");
     assert!(with.history[0].delta < without.history[0].delta);
-    assert!((with.delta - without.delta).abs() <= 1e-4 * without.delta, "{} {}", with.delta, without.delta);
+    assert!(
+        (with.delta - without.delta).abs() <= 1e-4 * without.delta,
+        "{} {}",
+        with.delta,
+        without.delta
+    );
 }

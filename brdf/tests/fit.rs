@@ -1,13 +1,13 @@
 //! End-to-end fits of synthetic MERL materials whose answers are known, plus the stiff
 //! and extreme cases: none may panic, produce NaN or return a model with a pole.
 
+use brdf::Measurement;
 use brdf::analytic::{AnalyticModel, Brdf};
 use brdf::cluster::IsfData;
 use brdf::fit::{self, FitOptions};
 use brdf::merl::{self, MerlBrdf};
 use brdf::model::{ChannelSigma, IsfModel};
 use brdf::rng::SplitMix64;
-use brdf::Measurement;
 use proto::{Form, StopReason};
 
 fn tabulate(model: &AnalyticModel) -> MerlBrdf {
@@ -15,11 +15,20 @@ fn tabulate(model: &AnalyticModel) -> MerlBrdf {
 }
 
 fn ggx(alpha: f64) -> AnalyticModel {
-    AnalyticModel::Ggx { kd: [0.05, 0.1, 0.2], ks: [1.0; 3], alpha, f0: 0.04 }
+    AnalyticModel::Ggx {
+        kd: [0.05, 0.1, 0.2],
+        ks: [1.0; 3],
+        alpha,
+        f0: 0.04,
+    }
 }
 
 fn opts(form: Form, coefficients: u32) -> FitOptions {
-    FitOptions { form, coefficients, ..FitOptions::default() }
+    FitOptions {
+        form,
+        coefficients,
+        ..FitOptions::default()
+    }
 }
 
 /// No pole, no NaN, σ ≥ 0 on a dense grid of the triangle, and every denominator
@@ -30,13 +39,18 @@ fn assert_pole_free(model: &IsfModel) {
         for j in 0..=steps - i {
             let (r, s) = (i as f64 / steps as f64, j as f64 / steps as f64);
             for (c, v) in model.sigma(r, s).iter().enumerate() {
-                assert!(v.is_finite() && *v >= -1e-6, "channel {c}: sigma({r}, {s}) = {v}");
+                assert!(
+                    v.is_finite() && *v >= -1e-6,
+                    "channel {c}: sigma({r}, {s}) = {v}"
+                );
             }
         }
     }
     for ch in &model.channels {
         match ch {
-            ChannelSigma::Curves { r_curve, s_curve, .. } => {
+            ChannelSigma::Curves {
+                r_curve, s_curve, ..
+            } => {
                 for curve in [r_curve, s_curve] {
                     for k in 0..=20000 {
                         let (_, q) = curve.parts(k as f64 / 20000.0);
@@ -59,7 +73,9 @@ fn assert_pole_free(model: &IsfModel) {
 #[test]
 fn lambert_is_fitted_exactly_by_both_forms() {
     // σ = (kd/π)(1 − r − s): a plane, and a product of the two linear curves.
-    let data = IsfData::from_merl(&tabulate(&AnalyticModel::Lambert { kd: [0.8, 0.5, 0.2] }));
+    let data = IsfData::from_merl(&tabulate(&AnalyticModel::Lambert {
+        kd: [0.8, 0.5, 0.2],
+    }));
     for form in [Form::Curves, Form::Surface] {
         let out = fit::fit(&data, &opts(form, 6), &fit::no_observer).expect("fit");
         for c in &out.report.channels {
@@ -80,7 +96,13 @@ fn ggx_001_curves_converge_deterministically_and_agree_with_evaluation() {
     assert_pole_free(&a.model);
     for c in &a.report.channels {
         assert!(c.stopped_because.is_converged(), "{c:?}");
-        assert!(c.einf.is_finite() && c.e2 < 0.01, "{:?}: E2 {} Einf {}", c.channel, c.e2, c.einf);
+        assert!(
+            c.einf.is_finite() && c.e2 < 0.01,
+            "{:?}: E2 {} Einf {}",
+            c.channel,
+            c.e2,
+            c.einf
+        );
         assert!(c.coefficients <= 20);
     }
     // The report's raw-sample E∞ is what evaluating the material at the measured
@@ -98,7 +120,9 @@ fn ggx_001_curves_converge_deterministically_and_agree_with_evaluation() {
         let t = l.z * v.z;
         let rho_hat = a.model.eval_brdf(l, v);
         for c in 0..3 {
-            let Some(rho) = merl.value(c, idx) else { continue };
+            let Some(rho) = merl.value(c, idx) else {
+                continue;
+            };
             sum_ref[c] += (rho * t) * (rho * t);
             count[c] += 1;
             if t >= a.model.epsilon {
@@ -112,17 +136,30 @@ fn ggx_001_curves_converge_deterministically_and_agree_with_evaluation() {
     for c in 0..3 {
         let einf_eval = max_sq[c] / (sum_ref[c] / count[c] as f64);
         let reported = a.report.channels[c].einf_raw;
-        assert!(einf_eval <= reported * (1.0 + 1e-9), "channel {c}: eval {einf_eval} > reported {reported}");
+        assert!(
+            einf_eval <= reported * (1.0 + 1e-9),
+            "channel {c}: eval {einf_eval} > reported {reported}"
+        );
     }
 }
 
 #[test]
 fn a_larger_budget_is_never_worse() {
-    let data = IsfData::from_merl(&tabulate(&AnalyticModel::CookTorrance { kd: [0.1; 3], ks: [0.5; 3], roughness: 0.15, f0: 0.1 }));
+    let data = IsfData::from_merl(&tabulate(&AnalyticModel::CookTorrance {
+        kd: [0.1; 3],
+        ks: [0.5; 3],
+        roughness: 0.15,
+        f0: 0.1,
+    }));
     let small = fit::fit(&data, &opts(Form::Curves, 5), &fit::no_observer).expect("fit");
     let large = fit::fit(&data, &opts(Form::Curves, 8), &fit::no_observer).expect("fit");
     for (s, l) in small.report.channels.iter().zip(&large.report.channels) {
-        assert!(l.relative_linf <= s.relative_linf * (1.0 + 1e-6), "{} > {}", l.relative_linf, s.relative_linf);
+        assert!(
+            l.relative_linf <= s.relative_linf * (1.0 + 1e-6),
+            "{} > {}",
+            l.relative_linf,
+            s.relative_linf
+        );
     }
 }
 
@@ -142,7 +179,9 @@ fn material_documents_round_trip_and_evaluate_the_same() {
         let mut broken = back.clone();
         broken.channels[1].curves = None;
         broken.channels[1].surface = None;
-        let err = IsfModel::from_material(&broken).unwrap_err().to_string();
+        let err = IsfModel::from_material(&broken)
+            .expect_err("must be rejected")
+            .to_string();
         assert!(err.contains("channel G"), "{err}");
     }
 }
@@ -151,7 +190,11 @@ fn material_documents_round_trip_and_evaluate_the_same() {
 fn perturb(merl: &mut MerlBrdf, seed: u64, missing: f64, noise: f64, outliers: f64) {
     let mut rng = SplitMix64::new(seed);
     for idx in 0..merl::SAMPLES {
-        let (drop, out, n) = (rng.uniform() < missing, rng.uniform() < outliers, rng.normal());
+        let (drop, out, n) = (
+            rng.uniform() < missing,
+            rng.uniform() < outliers,
+            rng.normal(),
+        );
         for c in 0..3 {
             let v = &mut merl.stored[c][idx];
             if *v < 0.0 {
@@ -170,14 +213,40 @@ fn perturb(merl: &mut MerlBrdf, seed: u64, missing: f64, noise: f64, outliers: f
 fn stiff_and_extreme_materials_fit_without_poles_or_nan() {
     let mut cases: Vec<(&str, MerlBrdf)> = vec![
         ("ggx 0.005", tabulate(&ggx(0.005))),
-        ("blinn 5000", tabulate(&AnalyticModel::BlinnPhong { kd: [0.05; 3], ks: [0.9; 3], exponent: 5000.0, f0: 0.05 })),
-        ("near-black", tabulate(&AnalyticModel::Ggx { kd: [1e-7; 3], ks: [1e-6; 3], alpha: 0.3, f0: 0.04 })),
-        ("one channel black", tabulate(&AnalyticModel::Lambert { kd: [0.5, 0.0, 0.0] })),
+        (
+            "blinn 5000",
+            tabulate(&AnalyticModel::BlinnPhong {
+                kd: [0.05; 3],
+                ks: [0.9; 3],
+                exponent: 5000.0,
+                f0: 0.05,
+            }),
+        ),
+        (
+            "near-black",
+            tabulate(&AnalyticModel::Ggx {
+                kd: [1e-7; 3],
+                ks: [1e-6; 3],
+                alpha: 0.3,
+                f0: 0.04,
+            }),
+        ),
+        (
+            "one channel black",
+            tabulate(&AnalyticModel::Lambert {
+                kd: [0.5, 0.0, 0.0],
+            }),
+        ),
         (
             "retro-reflective",
             tabulate(&AnalyticModel::Lafortune {
                 kd: [0.1; 3],
-                lobes: vec![brdf::analytic::LafortuneLobe { c_xy: 1.0, c_z: 1.0, exponent: 30.0, weight: [2.0; 3] }],
+                lobes: vec![brdf::analytic::LafortuneLobe {
+                    c_xy: 1.0,
+                    c_z: 1.0,
+                    exponent: 30.0,
+                    weight: [2.0; 3],
+                }],
             }),
         ),
     ];
@@ -193,7 +262,10 @@ fn stiff_and_extreme_materials_fit_without_poles_or_nan() {
             let out = fit::fit(&data, &opts(form, budget), &fit::no_observer)
                 .unwrap_or_else(|e| panic!("{name} {form:?}: {e}"));
             for c in &out.report.channels {
-                assert!(c.e2.is_finite() && c.einf.is_finite(), "{name} {form:?}: {c:?}");
+                assert!(
+                    c.e2.is_finite() && c.einf.is_finite(),
+                    "{name} {form:?}: {c:?}"
+                );
                 assert_ne!(c.stopped_because, StopReason::Cancelled);
             }
             assert_pole_free(&out.model);
@@ -216,18 +288,33 @@ fn scattered_text_samples_fit_through_the_same_path() {
             1 => (ti, 0.0),
             _ => (to, po),
         };
-        let s = brdf::text::Sample { theta_in_rad: ti, phi_in_rad: pi, theta_out_rad: to, phi_out_rad: po, rgb: [0.0; 3] };
+        let s = brdf::text::Sample {
+            theta_in_rad: ti,
+            phi_in_rad: pi,
+            theta_out_rad: to,
+            phi_out_rad: po,
+            rgb: [0.0; 3],
+        };
         let rgb = model.eval(s.dir_in(), s.dir_out());
         samples.push(brdf::text::Sample { rgb, ..s });
     }
     let mut text = Vec::new();
-    brdf::text::SampleSet { samples }.write(&mut text).expect("write");
+    brdf::text::SampleSet { samples }
+        .write(&mut text)
+        .expect("write");
     let m = Measurement::read(text.as_slice()).expect("read");
     assert_eq!(m.format_name(), "text_samples");
     for form in [Form::Curves, Form::Surface] {
         let (data, out) = fit::fit_measurement(&m, &opts(form, 6), &fit::no_observer).expect("fit");
         assert!(!data.exact_grid);
-        assert!(out.report.channels.iter().all(|c| c.e2 < 0.5 && c.einf.is_finite()), "{:?}", out.report.channels);
+        assert!(
+            out.report
+                .channels
+                .iter()
+                .all(|c| c.e2 < 0.5 && c.einf.is_finite()),
+            "{:?}",
+            out.report.channels
+        );
         assert_pole_free(&out.model);
     }
 }
@@ -236,6 +323,7 @@ fn scattered_text_samples_fit_through_the_same_path() {
 fn cancelling_stops_the_fit_and_says_so() {
     let data = IsfData::from_merl(&tabulate(&ggx(0.1)));
     let observer = |_: &fit::FitEvent| std::ops::ControlFlow::Break(());
-    let out = fit::fit(&data, &opts(Form::Curves, 5), &observer).expect("a cancelled fit still returns its best model");
+    let out = fit::fit(&data, &opts(Form::Curves, 5), &observer)
+        .expect("a cancelled fit still returns its best model");
     assert_eq!(out.report.stopped_because, StopReason::Cancelled);
 }

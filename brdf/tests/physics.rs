@@ -8,18 +8,53 @@ use brdf::rng::SplitMix64;
 
 fn models() -> Vec<AnalyticModel> {
     vec![
-        AnalyticModel::Lambert { kd: [0.9, 0.5, 0.1] },
-        AnalyticModel::BlinnPhong { kd: [0.3; 3], ks: [0.7; 3], exponent: 50.0, f0: 0.04 },
-        AnalyticModel::CookTorrance { kd: [0.3; 3], ks: [0.7; 3], roughness: 0.3, f0: 0.04 },
-        AnalyticModel::Ggx { kd: [0.2; 3], ks: [0.8; 3], alpha: 0.3, f0: 1.0 },
-        AnalyticModel::AshikhminShirley { rd: [0.5; 3], rs: [0.5; 3], exponent: 50.0 },
-        AnalyticModel::Ward { kd: [0.3; 3], ks: [0.7; 3], alpha: 0.3 },
+        AnalyticModel::Lambert {
+            kd: [0.9, 0.5, 0.1],
+        },
+        AnalyticModel::BlinnPhong {
+            kd: [0.3; 3],
+            ks: [0.7; 3],
+            exponent: 50.0,
+            f0: 0.04,
+        },
+        AnalyticModel::CookTorrance {
+            kd: [0.3; 3],
+            ks: [0.7; 3],
+            roughness: 0.3,
+            f0: 0.04,
+        },
+        AnalyticModel::Ggx {
+            kd: [0.2; 3],
+            ks: [0.8; 3],
+            alpha: 0.3,
+            f0: 1.0,
+        },
+        AnalyticModel::AshikhminShirley {
+            rd: [0.5; 3],
+            rs: [0.5; 3],
+            exponent: 50.0,
+        },
+        AnalyticModel::Ward {
+            kd: [0.3; 3],
+            ks: [0.7; 3],
+            alpha: 0.3,
+        },
         AnalyticModel::Lafortune {
             kd: [0.2; 3],
             lobes: vec![
                 // Weights (n + 2)/(2π)·k keep each lobe's albedo below k.
-                LafortuneLobe { c_xy: -1.0, c_z: 1.0, exponent: 20.0, weight: [22.0 / std::f64::consts::TAU * 0.4; 3] },
-                LafortuneLobe { c_xy: 1.0, c_z: 1.0, exponent: 10.0, weight: [12.0 / std::f64::consts::TAU * 0.3; 3] },
+                LafortuneLobe {
+                    c_xy: -1.0,
+                    c_z: 1.0,
+                    exponent: 20.0,
+                    weight: [22.0 / std::f64::consts::TAU * 0.4; 3],
+                },
+                LafortuneLobe {
+                    c_xy: 1.0,
+                    c_z: 1.0,
+                    exponent: 10.0,
+                    weight: [12.0 / std::f64::consts::TAU * 0.3; 3],
+                },
             ],
         },
     ]
@@ -39,7 +74,11 @@ fn every_model_is_reciprocal_and_nonnegative() {
             let b = model.eval(v, l);
             for c in 0..3 {
                 assert!(a[c] >= 0.0 && a[c].is_finite(), "{model:?}: {a:?}");
-                assert!((a[c] - b[c]).abs() <= 1e-9 * a[c].abs().max(1.0), "{}: {a:?} vs {b:?}", model.name());
+                assert!(
+                    (a[c] - b[c]).abs() <= 1e-9 * a[c].abs().max(1.0),
+                    "{}: {a:?} vs {b:?}",
+                    model.name()
+                );
             }
         }
     }
@@ -48,7 +87,10 @@ fn every_model_is_reciprocal_and_nonnegative() {
 /// ∫ ρ(l, v) cos θ_v dω_v by midpoint quadrature in (θ_v, φ_v).
 fn albedo(model: &AnalyticModel, l: Vec3) -> [f64; 3] {
     let (nt, np) = (300, 600);
-    let (dt, dp) = (std::f64::consts::FRAC_PI_2 / nt as f64, std::f64::consts::TAU / np as f64);
+    let (dt, dp) = (
+        std::f64::consts::FRAC_PI_2 / nt as f64,
+        std::f64::consts::TAU / np as f64,
+    );
     let mut sum = [0.0; 3];
     for i in 0..nt {
         let theta = (i as f64 + 0.5) * dt;
@@ -71,12 +113,19 @@ fn every_model_conserves_energy() {
             let l = Vec3::from_spherical(theta_deg.to_radians(), 0.3);
             let a = albedo(&model, l);
             for value in a {
-                assert!(value <= 1.01, "{} at theta_l = {theta_deg}: albedo {a:?}", model.name());
+                assert!(
+                    value <= 1.01,
+                    "{} at theta_l = {theta_deg}: albedo {a:?}",
+                    model.name()
+                );
             }
         }
     }
     // Lambert's albedo is exactly kd.
-    let a = albedo(&AnalyticModel::Lambert { kd: [0.5; 3] }, Vec3::new(0.0, 0.0, 1.0));
+    let a = albedo(
+        &AnalyticModel::Lambert { kd: [0.5; 3] },
+        Vec3::new(0.0, 0.0, 1.0),
+    );
     assert!((a[0] - 0.5).abs() < 1e-3, "{a:?}");
 }
 
@@ -99,7 +148,11 @@ fn merl_round_trip_returns_the_model() {
             let want = model.eval(l, v);
             let got = back.eval(l, v);
             for c in 0..3 {
-                assert!((want[c] - got[c]).abs() <= 1e-12 * want[c].abs().max(1e-300), "{}: {want:?} {got:?}", model.name());
+                assert!(
+                    (want[c] - got[c]).abs() <= 1e-12 * want[c].abs().max(1e-300),
+                    "{}: {want:?} {got:?}",
+                    model.name()
+                );
             }
         }
     }
@@ -109,12 +162,23 @@ fn merl_round_trip_returns_the_model() {
 fn params_are_validated_by_name() {
     let p = |k: &str, v: &str| vec![(k.to_string(), v.to_string())];
     assert!(AnalyticModel::from_params("ggx", &p("alpha", "0.01")).is_ok());
-    let err = AnalyticModel::from_params("ggx", &p("alpha", "-1")).unwrap_err().to_string();
+    let err = AnalyticModel::from_params("ggx", &p("alpha", "-1"))
+        .expect_err("must be rejected")
+        .to_string();
     assert!(err.contains("alpha"), "{err}");
-    let err = AnalyticModel::from_params("ggx", &p("exponent", "3")).unwrap_err().to_string();
-    assert!(err.contains("exponent") && err.contains("not a parameter"), "{err}");
-    let err = AnalyticModel::from_params("glass", &[]).unwrap_err().to_string();
+    let err = AnalyticModel::from_params("ggx", &p("exponent", "3"))
+        .expect_err("must be rejected")
+        .to_string();
+    assert!(
+        err.contains("exponent") && err.contains("not a parameter"),
+        "{err}"
+    );
+    let err = AnalyticModel::from_params("glass", &[])
+        .expect_err("must be rejected")
+        .to_string();
     assert!(err.contains("unknown model"), "{err}");
-    let err = AnalyticModel::from_params("lambert", &p("kd", "0.1,0.2")).unwrap_err().to_string();
+    let err = AnalyticModel::from_params("lambert", &p("kd", "0.1,0.2"))
+        .expect_err("must be rejected")
+        .to_string();
     assert!(err.contains("three"), "{err}");
 }
