@@ -139,50 +139,57 @@ impl IsfData {
                 axis_bits(ki == 0, kj == 0),
             )
         };
-        let channels = std::array::from_fn(|c| {
-            // Counting sort of the valid samples by key.
-            let mut counts = vec![0u32; KEYS + 1];
-            for (idx, g) in geometry.iter().enumerate() {
-                if let (Some((key, _)), Some(_)) = (g, m.value(c, idx)) {
-                    counts[*key as usize + 1] += 1;
+        // Channels are independent: group them in parallel.
+        let grouped: Vec<ChannelData> = (0..3)
+            .into_par_iter()
+            .map(|c| {
+                // Counting sort of the valid samples by key.
+                let mut counts = vec![0u32; KEYS + 1];
+                for (idx, g) in geometry.iter().enumerate() {
+                    if let (Some((key, _)), Some(_)) = (g, m.value(c, idx)) {
+                        counts[*key as usize + 1] += 1;
+                    }
                 }
-            }
-            for key in 0..KEYS {
-                counts[key + 1] += counts[key];
-            }
-            let total = counts[KEYS] as usize;
-            let mut sigma = vec![0.0f64; total];
-            let mut cursor = counts.clone();
-            for (idx, g) in geometry.iter().enumerate() {
-                if let (Some((key, t)), Some(rho)) = (g, m.value(c, idx)) {
-                    let slot = &mut cursor[*key as usize];
-                    sigma[*slot as usize] = t * rho;
-                    *slot += 1;
+                for key in 0..KEYS {
+                    counts[key + 1] += counts[key];
                 }
-            }
-            let mut clusters = Vec::new();
-            let mut flags = Vec::new();
-            let mut raw = RawSamples::default();
-            raw.sigma.reserve(total);
-            let mut scratch = Vec::new();
-            for key in 0..KEYS {
-                let (lo, hi) = (counts[key] as usize, counts[key + 1] as usize);
-                if lo == hi {
-                    continue;
+                let total = counts[KEYS] as usize;
+                let mut sigma = vec![0.0f64; total];
+                let mut cursor = counts.clone();
+                for (idx, g) in geometry.iter().enumerate() {
+                    if let (Some((key, t)), Some(rho)) = (g, m.value(c, idx)) {
+                        let slot = &mut cursor[*key as usize];
+                        sigma[*slot as usize] = t * rho;
+                        *slot += 1;
+                    }
                 }
-                let members = &mut sigma[lo..hi];
-                members.sort_by(f64::total_cmp);
-                let (st, bits) = key_coords(key);
-                let id = clusters.len() as u32;
-                clusters.push(summarise(st.r, st.s, members, &mut scratch));
-                flags.push(bits);
-                raw.sigma.extend_from_slice(members);
-                raw.r.extend(std::iter::repeat_n(st.r, members.len()));
-                raw.s.extend(std::iter::repeat_n(st.s, members.len()));
-                raw.cluster.extend(std::iter::repeat_n(id, members.len()));
-            }
-            finish(clusters, flags, raw)
-        });
+                let mut clusters = Vec::new();
+                let mut flags = Vec::new();
+                let mut raw = RawSamples::default();
+                raw.sigma.reserve(total);
+                let mut scratch = Vec::new();
+                for key in 0..KEYS {
+                    let (lo, hi) = (counts[key] as usize, counts[key + 1] as usize);
+                    if lo == hi {
+                        continue;
+                    }
+                    let members = &mut sigma[lo..hi];
+                    members.sort_by(f64::total_cmp);
+                    let (st, bits) = key_coords(key);
+                    let id = clusters.len() as u32;
+                    clusters.push(summarise(st.r, st.s, members, &mut scratch));
+                    flags.push(bits);
+                    raw.sigma.extend_from_slice(members);
+                    raw.r.extend(std::iter::repeat_n(st.r, members.len()));
+                    raw.s.extend(std::iter::repeat_n(st.s, members.len()));
+                    raw.cluster.extend(std::iter::repeat_n(id, members.len()));
+                }
+                finish(clusters, flags, raw)
+            })
+            .collect();
+        let channels: [ChannelData; 3] = grouped
+            .try_into()
+            .unwrap_or_else(|_| unreachable!("three channels"));
         IsfData {
             channels,
             exact_grid: true,

@@ -200,6 +200,10 @@ fn p_bound(basis: Basis) -> f64 {
 // A row counts as violated past this (values are normalised to max 1).
 const ROW_TOL: f64 = 1e-9;
 const MAX_ROUNDS: usize = 500;
+// δ below this fraction of max |f| counts as an exact match.
+const EXACT_RELATIVE: f64 = 1e-9;
+// Data sets up to this size start with all their error rows in the working set.
+const SMALL_DATA: usize = 256;
 
 fn matvec(a: &[f64], cols: usize, x: &[f64], out: &mut Vec<f64>) {
     out.clear();
@@ -248,9 +252,11 @@ impl WorkingSet {
                 vec![false; d],
             ],
         };
-        // Start from evenly spread points, the ends included.
+        // Start from evenly spread points, the ends included; small data sets (a
+        // boundary curve) go in whole, which saves the rounds that would find them.
         let want = problem.m + problem.n + 1;
-        for i in spread(k, 2 * want) {
+        let data_start = if k <= SMALL_DATA { k } else { 2 * want };
+        for i in spread(k, data_start) {
             ws.add(DATA_ERROR, i);
         }
         for i in spread(d, want) {
@@ -463,6 +469,8 @@ pub fn solve(
     let mut lp_solves = 0u64;
     let mut ws = WorkingSet::new(problem);
     let mut q_at = Vec::new();
+    // δ at this level is the LP solvers' own precision: the data are matched exactly.
+    let exact = EXACT_RELATIVE * problem.values.iter().fold(0.0f64, |a, v| a.max(v.abs()));
 
     // The start: Papamarkos's single LP (feasible, pole-free), else P = 0, Q = 1.
     let mut current: Option<(Vec<f64>, Vec<f64>, f64)> = None;
@@ -511,9 +519,11 @@ pub fn solve(
     let mut stopped = StopReason::IterationCap;
     let mut iterations = 0;
     let mut working_set = ws.sizes();
+    let mut backend = settings.backend;
+    let mut polish = LpBackend::available().into_iter().find(|b| *b != backend);
     if observer.on_iteration(&history[0]).is_break() {
         stopped = StopReason::Cancelled;
-    } else if delta == 0.0 && start_feasible {
+    } else if delta <= exact && start_feasible {
         stopped = StopReason::Exact;
     } else {
         for it in 1..=settings.max_iterations {
@@ -530,15 +540,19 @@ pub fn solve(
                 step,
                 settings.eps_q,
                 &mut ws,
-                settings.backend,
+                backend,
                 &mut lp_solves,
             );
             let sizes = ws.sizes();
             working_set = (working_set.0.max(sizes.0), working_set.1.max(sizes.1));
             let (p_new, q_new, z) = match solved {
                 Ok(x) => x,
-                Err(e) if best.is_none() => return Err(e),
+                Err(e) if best.is_none() && polish.is_none() => return Err(e),
                 Err(_) => {
+                    if let Some(other) = polish.take() {
+                        backend = other;
+                        continue;
+                    }
                     stopped = StopReason::NoImprovement;
                     break;
                 }
@@ -564,7 +578,7 @@ pub fn solve(
             }
             // The LP cannot lower δ by more than −z·max(Q_i/Q): at the solver's
             // tolerance z hovers near −1e-9, so the test is relative to δ.
-            if delta == 0.0 {
+            if delta <= exact {
                 stopped = StopReason::Exact;
                 break;
             }
@@ -573,6 +587,12 @@ pub fn solve(
                 break;
             }
             if !improved {
+                // A step that does not improve is the LP solver's precision talking:
+                // polish with the other backend once before giving up.
+                if let Some(other) = polish.take() {
+                    backend = other;
+                    continue;
+                }
                 stopped = StopReason::NoImprovement;
                 break;
             }

@@ -511,9 +511,7 @@ pub fn fit(data: &IsfData, opts: &FitOptions, observer: &dyn FitObserver) -> Res
 
     // Selection, per channel.
     let select_started = Instant::now();
-    let mut channels: Vec<ChannelSigma> = Vec::new();
-    let mut chosen_parts: Vec<Vec<&Candidate>> = Vec::new();
-    for c in 0..3 {
+    let select_channel = |c: usize| -> Result<(ChannelSigma, Vec<&Candidate>)> {
         let mine: Vec<&Candidate> = candidates
             .iter()
             .filter(|k| k.channel == c && k.sigma.is_some())
@@ -549,8 +547,7 @@ pub fn fit(data: &IsfData, opts: &FitOptions, observer: &dyn FitObserver) -> Res
                 let Some(CandidateModel::Surface(rat)) = &best.sigma else {
                     return Err(fail("surface"));
                 };
-                channels.push(ChannelSigma::Surface(rat.clone()));
-                chosen_parts.push(vec![best]);
+                Ok((ChannelSigma::Surface(rat.clone()), vec![*best]))
             }
             Form::Curves => {
                 let rs: Vec<&Candidate> = mine
@@ -576,14 +573,26 @@ pub fn fit(data: &IsfData, opts: &FitOptions, observer: &dyn FitObserver) -> Res
                 else {
                     return Err(fail("curve"));
                 };
-                channels.push(ChannelSigma::Curves {
-                    sigma00: sigma00[c],
-                    r_curve: r.clone(),
-                    s_curve: s.clone(),
-                });
-                chosen_parts.push(vec![s_best, r_best]);
+                Ok((
+                    ChannelSigma::Curves {
+                        sigma00: sigma00[c],
+                        r_curve: r.clone(),
+                        s_curve: s.clone(),
+                    },
+                    vec![s_best, r_best],
+                ))
             }
         }
+    };
+    // Channels are independent: select them in parallel, then fail on the first error.
+    let selected: Vec<Result<(ChannelSigma, Vec<&Candidate>)>> =
+        (0..3).into_par_iter().map(select_channel).collect();
+    let mut channels: Vec<ChannelSigma> = Vec::new();
+    let mut chosen_parts: Vec<Vec<&Candidate>> = Vec::new();
+    for result in selected {
+        let (sigma, parts) = result?;
+        channels.push(sigma);
+        chosen_parts.push(parts);
     }
     let channels: [ChannelSigma; 3] = channels
         .try_into()
@@ -838,10 +847,11 @@ fn fit_validated(
     Err("a pole or a negative numerator remained after refining the domain set".into())
 }
 
-// Validation: Q ≥ ε_Q/2 and P ≥ −1e-7 (normalised units) on the dense check set.
+// Validation on the dense check set: Q ≥ ε_Q/2 (no pole) and σ = P/Q ≥ −1e-7 in units
+// of the data's maximum (the LP solvers' tolerance; σ ≥ 0 up to that).
 fn failing_points(p_at: &[f64], q_at: &[f64], eps_q: f64) -> Vec<usize> {
     let mut bad: Vec<usize> = (0..q_at.len())
-        .filter(|&i| !(q_at[i] >= eps_q / 2.0 && p_at[i] >= -1e-7 && p_at[i].is_finite()))
+        .filter(|&i| !(q_at[i] >= eps_q / 2.0 && p_at[i] >= -1e-7 * q_at[i] && p_at[i].is_finite()))
         .collect();
     bad.truncate(64);
     bad
@@ -1047,13 +1057,7 @@ fn select_curves<'a>(
     // largest σ, where specular errors live, plus an even spread), then evaluate pairs
     // in order of their bound until the bound exceeds the best full error found.
     let n = ch.clusters.len();
-    let mut by_sigma: Vec<usize> = (0..n).collect();
-    by_sigma.sort_by(|&a, &b| {
-        ch.clusters[b]
-            .sigma
-            .total_cmp(&ch.clusters[a].sigma)
-            .then(a.cmp(&b))
-    });
+    let by_sigma = top_k(n, 1024, |k| ch.clusters[k].sigma);
     let eval_at = |c: &Rational1, idx: &[usize], x: &(dyn Fn(usize) -> f64 + Sync)| -> Vec<f64> {
         idx.par_iter()
             .with_min_len(4096)
@@ -1075,13 +1079,12 @@ fn select_curves<'a>(
     );
     let rv = r_full[ri].insert(eval_at(&r_curves[ri], &all, &|k| u[k]));
     let sv = s_full[si].insert(eval_at(&s_curves[si], &all, &|k| ch.clusters[k].s));
-    let mut by_error: Vec<usize> = (0..n).collect();
-    let err_at = |k: usize| (sv[k] * rv[k] * inv00 - ch.clusters[k].sigma).abs();
-    by_error.sort_by(|&a, &b| err_at(b).total_cmp(&err_at(a)).then(a.cmp(&b)));
+    let by_error = top_k(n, 2048, |k| {
+        (sv[k] * rv[k] * inv00 - ch.clusters[k].sigma).abs()
+    });
     let mut subset: Vec<usize> = by_sigma
         .into_iter()
-        .take(1024)
-        .chain(by_error.into_iter().take(2048))
+        .chain(by_error)
         .chain(spread_indices(n, 1024))
         .collect();
     subset.sort_unstable();
@@ -1152,6 +1155,17 @@ fn select_curves<'a>(
         );
     }
     (r_list[best.2], s_list[best.3])
+}
+
+/// The indices of the `k` largest `key`s (ties by index), in no particular order: a
+/// partial selection, linear in `n`.
+fn top_k(n: usize, k: usize, key: impl Fn(usize) -> f64) -> Vec<usize> {
+    let mut idx: Vec<usize> = (0..n).collect();
+    if n > k {
+        idx.select_nth_unstable_by(k, |&a, &b| key(b).total_cmp(&key(a)).then(a.cmp(&b)));
+        idx.truncate(k);
+    }
+    idx
 }
 
 fn spread_indices(len: usize, want: usize) -> impl Iterator<Item = usize> {

@@ -1,6 +1,6 @@
 //! A small dense linear program and the backends that solve it through `good_lp`.
 //! The DCA builds one of these per active-set round; which backend runs is a runtime
-//! choice among the ones compiled in (see `docs/benchmarks.md` for why Clarabel is the
+//! choice among the ones compiled in (see `docs/benchmarks.md` for why microlp is the
 //! default).
 
 use good_lp::{Expression, ProblemVariables, Solution, Solver, SolverModel, Variable, variable};
@@ -27,14 +27,16 @@ impl LpBackend {
         }
     }
 
-    /// The backends this build can run.
+    /// The backends this build can run, the default first: microlp, which is the
+    /// fastest on the DCA's small active-set LPs (docs/benchmarks.md), then Clarabel,
+    /// which also serves as the fallback when an LP fails.
     pub fn available() -> Vec<LpBackend> {
         let mut out = Vec::new();
-        if cfg!(feature = "lp-clarabel") {
-            out.push(LpBackend::Clarabel);
-        }
         if cfg!(feature = "lp-microlp") {
             out.push(LpBackend::Microlp);
+        }
+        if cfg!(feature = "lp-clarabel") {
+            out.push(LpBackend::Clarabel);
         }
         if cfg!(feature = "lp-highs") {
             out.push(LpBackend::Highs);

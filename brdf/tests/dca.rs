@@ -42,8 +42,13 @@ fn an_exact_rational_is_recovered() {
         let p = problem(basis, (1, 1), f, 200);
         let out = dca::solve(&p, &DcaSettings::default(), &NoObserver).expect("fit");
         assert!(out.delta < 1e-7, "{basis:?}: delta {}", out.delta);
+        // At δ ≈ 1e-8 the LP solver's own tolerance decides between `exact`,
+        // `converged` and `no_improvement`; running out of iterations would be wrong.
         assert!(
-            out.stopped_because.is_converged(),
+            !matches!(
+                out.stopped_because,
+                StopReason::IterationCap | StopReason::TimeBudget
+            ),
             "{basis:?}: {:?}",
             out.stopped_because
         );

@@ -34,13 +34,14 @@ fn opts(form: Form, coefficients: u32) -> FitOptions {
 /// No pole, no NaN, σ ≥ 0 on a dense grid of the triangle, and every denominator
 /// positive on a dense grid of its own domain.
 fn assert_pole_free(model: &IsfModel) {
+    let scale: Vec<f64> = (0..3).map(|c| channel_max(model, c)).collect();
     let steps = 300;
     for i in 0..=steps {
         for j in 0..=steps - i {
             let (r, s) = (i as f64 / steps as f64, j as f64 / steps as f64);
             for (c, v) in model.sigma(r, s).iter().enumerate() {
                 assert!(
-                    v.is_finite() && *v >= -1e-6,
+                    v.is_finite() && *v >= -1e-6 * scale[c],
                     "channel {c}: sigma({r}, {s}) = {v}"
                 );
             }
@@ -68,6 +69,18 @@ fn assert_pole_free(model: &IsfModel) {
             }
         }
     }
+}
+
+/// max σ of a channel over a grid of the triangle (the scale of "σ ≥ 0 up to tolerance").
+fn channel_max(model: &IsfModel, c: usize) -> f64 {
+    let steps = 100;
+    let mut max = 0.0f64;
+    for i in 0..=steps {
+        for j in 0..=steps - i {
+            max = max.max(model.sigma(i as f64 / steps as f64, j as f64 / steps as f64)[c]);
+        }
+    }
+    max.max(1e-300)
 }
 
 #[test]
