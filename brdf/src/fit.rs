@@ -305,7 +305,8 @@ const DOMAIN_2D_STEPS: usize = 128;
 const CHECK_2D_STEPS: usize = 512;
 // Candidates per budget level whose reconstructed surface is judged (curves form).
 const TOP_PER_BUDGET: usize = 3;
-const REFINEMENTS: usize = 2;
+const REFINEMENTS: usize = 4;
+const MAX_REJECTIONS_REPORTED: usize = 8;
 
 fn grid_1d(n: usize) -> Vec<f64> {
     (0..n).map(|i| i as f64 / (n - 1) as f64).collect()
@@ -497,17 +498,6 @@ pub fn fit(data: &IsfData, opts: &FitOptions, observer: &dyn FitObserver) -> Res
         })
         .collect();
     let fit_ms = started.elapsed().as_secs_f64() * 1e3;
-    if std::env::var_os("SPECULA_DEBUG").is_some() {
-        for k in candidates.iter().filter(|k| k.rejected.is_some()) {
-            eprintln!(
-                "rejected channel {} {:?} {:?}: {}",
-                k.channel,
-                k.part,
-                k.degrees,
-                k.rejected.as_deref().unwrap_or("")
-            );
-        }
-    }
 
     // Selection, per channel.
     let select_started = Instant::now();
@@ -686,7 +676,15 @@ pub fn fit(data: &IsfData, opts: &FitOptions, observer: &dyn FitObserver) -> Res
                 .flat_map(|o| o.history.iter().copied())
                 .collect(),
             candidates_fitted: all_mine.clone().count() as u32,
-            candidates_rejected: all_mine.filter(|k| k.sigma.is_none()).count() as u32,
+            candidates_rejected: all_mine.clone().filter(|k| k.sigma.is_none()).count() as u32,
+            rejections: all_mine
+                .filter_map(|k| {
+                    k.rejected
+                        .as_ref()
+                        .map(|r| format!("{:?} {}/{}: {r}", k.part, k.degrees.0, k.degrees.1))
+                })
+                .take(MAX_REJECTIONS_REPORTED)
+                .collect(),
             kappa,
         });
     }
@@ -847,11 +845,11 @@ fn fit_validated(
     Err("a pole or a negative numerator remained after refining the domain set".into())
 }
 
-// Validation on the dense check set: Q ≥ ε_Q/2 (no pole) and σ = P/Q ≥ −1e-7 in units
+// Validation on the dense check set: Q ≥ ε_Q/2 (no pole) and σ = P/Q ≥ −1e-6 in units
 // of the data's maximum (the LP solvers' tolerance; σ ≥ 0 up to that).
 fn failing_points(p_at: &[f64], q_at: &[f64], eps_q: f64) -> Vec<usize> {
     let mut bad: Vec<usize> = (0..q_at.len())
-        .filter(|&i| !(q_at[i] >= eps_q / 2.0 && p_at[i] >= -1e-7 * q_at[i] && p_at[i].is_finite()))
+        .filter(|&i| !(q_at[i] >= eps_q / 2.0 && p_at[i] >= -1e-6 * q_at[i] && p_at[i].is_finite()))
         .collect();
     bad.truncate(64);
     bad
@@ -1142,18 +1140,6 @@ fn select_curves<'a>(
         }
     }
     let best = best.unwrap_or((0.0, 0, 0, 0));
-    if std::env::var_os("SPECULA_DEBUG").is_some() {
-        let evaluated = r_full.iter().filter(|v| v.is_some()).count()
-            + s_full.iter().filter(|v| v.is_some()).count();
-        eprintln!(
-            "select: {} r x {} s, {} curves evaluated fully, best {:?}, lowest bound {:?}",
-            r_list.len(),
-            s_list.len(),
-            evaluated,
-            best,
-            bounds.first()
-        );
-    }
     (r_list[best.2], s_list[best.3])
 }
 

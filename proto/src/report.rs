@@ -96,6 +96,9 @@ pub struct ChannelReport {
     /// Degree splits fitted for this channel, and how many of them failed validation.
     pub candidates_fitted: u32,
     pub candidates_rejected: u32,
+    /// Why candidates were rejected (the first few), e.g. a pole left after refinement.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub rejections: Vec<String>,
     /// κ of each curve's homographic map (1 = identity).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub kappa: Option<CurveKappa>,
