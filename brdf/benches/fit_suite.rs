@@ -135,7 +135,12 @@ fn main() {
         ),
     ];
     let budgets: &[u32] = if quick { &[5, 10] } else { &[5, 10, 20] };
-    let mut rows = Vec::new();
+    let target = std::env::var("CARGO_TARGET_DIR")
+        .unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../target").into());
+    let path = std::path::Path::new(&target).join("fit_suite.csv");
+    // Rows are written as they finish, so a long run can be read while it goes on.
+    let mut csv = std::fs::File::create(&path).expect("create the CSV");
+    writeln!(csv, "material,form,budget,papamarkos,coefficients,e2_r,einf_r,einf_max,iterations,lp_solves,wall_ms,fit_ms,stopped_because").ok();
     println!(
         "| material | form | budget | papamarkos | coeffs | E2 (r) | Einf (r) | max Einf | iterations | LP solves | wall ms | fit ms | stopped |"
     );
@@ -173,29 +178,17 @@ fn main() {
                             )
                         }
                         Err(e) => format!(
-                            "{name},{form:?},{budget},{papamarkos},0,,,,,,{:.0},,error: {e}",
-                            t.elapsed().as_secs_f64() * 1e3
+                            "{name},{form:?},{budget},{papamarkos},0,,,,,,{:.0},,error: {}",
+                            t.elapsed().as_secs_f64() * 1e3,
+                            e.to_string().replace(',', ";")
                         ),
                     };
                     println!("| {} |", row.replace(',', " | "));
                     std::io::stdout().flush().ok();
-                    rows.push(row);
+                    writeln!(csv, "{row}").ok();
                 }
             }
         }
     }
-    let target = std::env::var("CARGO_TARGET_DIR")
-        .unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../target").into());
-    let path = std::path::Path::new(&target).join("fit_suite.csv");
-    let mut csv = String::from(
-        "material,form,budget,papamarkos,coefficients,e2_r,einf_r,einf_max,iterations,lp_solves,wall_ms,fit_ms,stopped_because\n",
-    );
-    for r in rows {
-        csv.push_str(&r);
-        csv.push('\n');
-    }
-    match std::fs::write(&path, csv) {
-        Ok(()) => println!("\nwrote {}", path.display()),
-        Err(e) => eprintln!("could not write {}: {e}", path.display()),
-    }
+    println!("\nwrote {}", path.display());
 }

@@ -202,8 +202,6 @@ const ROW_TOL: f64 = 1e-9;
 const MAX_ROUNDS: usize = 500;
 // δ below this fraction of max |f| counts as an exact match.
 const EXACT_RELATIVE: f64 = 1e-9;
-// Data sets up to this size start with all their error rows in the working set.
-const SMALL_DATA: usize = 256;
 
 fn matvec(a: &[f64], cols: usize, x: &[f64], out: &mut Vec<f64>) {
     out.clear();
@@ -252,11 +250,11 @@ impl WorkingSet {
                 vec![false; d],
             ],
         };
-        // Start from evenly spread points, the ends included; small data sets (a
-        // boundary curve) go in whole, which saves the rounds that would find them.
+        // Start from evenly spread points, the ends included. (Putting a whole small
+        // data set in from the start saves rounds but makes every LP larger: slower
+        // with microlp, measured on the curves of a MERL fit.)
         let want = problem.m + problem.n + 1;
-        let data_start = if k <= SMALL_DATA { k } else { 2 * want };
-        for i in spread(k, data_start) {
+        for i in spread(k, 2 * want) {
             ws.add(DATA_ERROR, i);
         }
         for i in spread(d, want) {

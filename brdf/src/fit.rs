@@ -599,9 +599,16 @@ pub fn fit(data: &IsfData, opts: &FitOptions, observer: &dyn FitObserver) -> Res
     let report_started = Instant::now();
     let mut channel_reports = Vec::new();
     let mut curve_linf = [[0.0; 2]; 3];
+    let all_errors: Vec<Errors> = (0..3)
+        .into_par_iter()
+        .map(|c| {
+            channel_errors(&data.channels[c], data.exact_grid, &|r, s| {
+                model.channels[c].sigma(r, s)
+            })
+        })
+        .collect();
     for c in 0..3 {
-        let ch = &data.channels[c];
-        let errs = channel_errors(ch, data.exact_grid, &|r, s| model.channels[c].sigma(r, s));
+        let errs = all_errors[c];
         let parts = &chosen_parts[c];
         let mut degrees = ChannelDegrees {
             surface: None,
