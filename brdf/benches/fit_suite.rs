@@ -9,8 +9,7 @@ use std::time::Instant;
 use brdf::analytic::{AnalyticModel, Brdf, LafortuneLobe};
 use brdf::cluster::IsfData;
 use brdf::fit::{self, FitOptions};
-use brdf::merl::{self, MerlBrdf};
-use brdf::rng::SplitMix64;
+use brdf::merl::{MerlBrdf, Perturbation};
 use proto::Form;
 
 fn ggx(alpha: f64) -> AnalyticModel {
@@ -23,24 +22,12 @@ fn ggx(alpha: f64) -> AnalyticModel {
 }
 
 fn perturbed(mut m: MerlBrdf, seed: u64, missing: f64, noise: f64, outliers: f64) -> MerlBrdf {
-    let mut rng = SplitMix64::new(seed);
-    for idx in 0..merl::SAMPLES {
-        let (drop, out, n) = (
-            rng.uniform() < missing,
-            rng.uniform() < outliers,
-            rng.normal(),
-        );
-        for c in 0..3 {
-            let v = &mut m.stored[c][idx];
-            if *v >= 0.0 {
-                *v = if drop {
-                    merl::UNMEASURED
-                } else {
-                    (*v * (1.0 + noise * n)).max(0.0) * if out { 10.0 } else { 1.0 }
-                };
-            }
-        }
-    }
+    m.perturb(Perturbation {
+        missing,
+        noise,
+        outliers,
+        seed,
+    });
     m
 }
 

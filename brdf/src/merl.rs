@@ -21,6 +21,18 @@ pub const SCALE: [f64; 3] = [1.0 / 1500.0, 1.15 / 1500.0, 1.66 / 1500.0];
 /// The stored value MERL uses for unmeasured (below-horizon) bins.
 pub const UNMEASURED: f64 = -1.0;
 
+/// How `MerlBrdf::perturb` degrades a synthetic measurement.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Perturbation {
+    /// Fraction of measured bins marked unmeasured.
+    pub missing: f64,
+    /// Relative standard deviation of the multiplicative Gaussian noise.
+    pub noise: f64,
+    /// Fraction of bins turned into outliers (×10).
+    pub outliers: f64,
+    pub seed: u64,
+}
+
 /// A MERL measurement as stored: values before scaling, negative = unmeasured.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MerlBrdf {
@@ -126,6 +138,30 @@ impl MerlBrdf {
             }
         }
         merl
+    }
+
+    /// Degrades a synthetic measurement the way real ones are degraded, reproducibly
+    /// from `p.seed`: a fraction of measured bins becomes unmeasured, every value gets
+    /// multiplicative Gaussian noise (one draw per channel), and a fraction of bins
+    /// becomes outliers at 10× their value.
+    pub fn perturb(&mut self, p: Perturbation) {
+        let mut rng = crate::rng::SplitMix64::new(p.seed);
+        for idx in 0..SAMPLES {
+            let missing = rng.uniform() < p.missing;
+            let outlier = rng.uniform() < p.outliers;
+            let noise: [f64; 3] = std::array::from_fn(|_| rng.normal());
+            for (c, block) in self.stored.iter_mut().enumerate() {
+                let v = &mut block[idx];
+                if *v < 0.0 {
+                    continue;
+                }
+                *v = if missing {
+                    UNMEASURED
+                } else {
+                    (*v * (1.0 + p.noise * noise[c])).max(0.0) * if outlier { 10.0 } else { 1.0 }
+                };
+            }
+        }
     }
 
     /// BRDF (sr⁻¹) of bin `idx`, channel `c`, or `None` when unmeasured.
@@ -355,6 +391,24 @@ mod tests {
             MerlBrdf::read(invalid.as_slice()),
             Err(BrdfError::AllInvalid { channel: "red" })
         ));
+    }
+
+    #[test]
+    fn perturbation_is_reproducible_and_drops_the_asked_fraction() {
+        let clean = sample();
+        let p = Perturbation {
+            missing: 0.3,
+            noise: 0.05,
+            outliers: 0.0,
+            seed: 9,
+        };
+        let (mut a, mut b) = (clean.clone(), clean.clone());
+        a.perturb(p);
+        b.perturb(p);
+        assert_eq!(a, b);
+        let measured = clean.stored[0].iter().filter(|v| **v >= 0.0).count() as f64;
+        let kept = a.stored[0].iter().filter(|v| **v >= 0.0).count() as f64;
+        assert!((kept / measured - 0.7).abs() < 0.01, "{}", kept / measured);
     }
 
     #[test]

@@ -199,27 +199,13 @@ fn material_documents_round_trip_and_evaluate_the_same() {
     }
 }
 
-/// Marks a fraction of bins unmeasured, adds noise and outliers.
 fn perturb(merl: &mut MerlBrdf, seed: u64, missing: f64, noise: f64, outliers: f64) {
-    let mut rng = SplitMix64::new(seed);
-    for idx in 0..merl::SAMPLES {
-        let (drop, out, n) = (
-            rng.uniform() < missing,
-            rng.uniform() < outliers,
-            rng.normal(),
-        );
-        for c in 0..3 {
-            let v = &mut merl.stored[c][idx];
-            if *v < 0.0 {
-                continue;
-            }
-            if drop {
-                *v = merl::UNMEASURED;
-            } else {
-                *v = (*v * (1.0 + noise * n)).max(0.0) * if out { 10.0 } else { 1.0 };
-            }
-        }
-    }
+    merl.perturb(merl::Perturbation {
+        missing,
+        noise,
+        outliers,
+        seed,
+    });
 }
 
 #[test]

@@ -15,7 +15,6 @@ use brdf::geometry::Vec3;
 use brdf::lp::LpBackend;
 use brdf::merl::MerlBrdf;
 use brdf::model::IsfModel;
-use brdf::rng::SplitMix64;
 use clap::{Parser, Subcommand, ValueEnum};
 
 #[derive(Parser, Debug)]
@@ -217,28 +216,12 @@ fn synth(a: SynthArgs) -> Result<()> {
     }
     let model = AnalyticModel::from_params(&a.model, &params)?;
     let mut merl = MerlBrdf::tabulate(|l, v| model.eval(l, v));
-    if a.noise > 0.0 || a.outliers > 0.0 || a.missing > 0.0 {
-        let mut rng = SplitMix64::new(a.seed);
-        for idx in 0..brdf::merl::SAMPLES {
-            let missing = rng.uniform() < a.missing;
-            let outlier = rng.uniform() < a.outliers;
-            let noise: [f64; 3] = std::array::from_fn(|_| rng.normal());
-            for c in 0..3 {
-                let v = &mut merl.stored[c][idx];
-                if *v < 0.0 {
-                    continue;
-                }
-                if missing {
-                    *v = brdf::merl::UNMEASURED;
-                } else {
-                    *v = (*v * (1.0 + a.noise * noise[c])).max(0.0);
-                    if outlier {
-                        *v *= 10.0;
-                    }
-                }
-            }
-        }
-    }
+    merl.perturb(brdf::merl::Perturbation {
+        missing: a.missing,
+        noise: a.noise,
+        outliers: a.outliers,
+        seed: a.seed,
+    });
     let file = std::fs::File::create(&a.output)
         .with_context(|| format!("creating {}", a.output.display()))?;
     merl.write(std::io::BufWriter::new(file))?;
