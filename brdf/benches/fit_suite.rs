@@ -1,7 +1,9 @@
 //! Error against run time on the synthetic suite: every material, both forms, budgets
 //! 5, 10 and 20, with the Papamarkos start on and off. Prints a table and writes
 //! `target/fit_suite.csv`. `cargo bench -p specula-brdf --bench fit_suite`; set
-//! `SPECULA_SUITE=quick` for budgets 5 and 10 and the surface form at 5 only.
+//! `SPECULA_SUITE=quick` for budgets 5 and 10 and the surface form at 5 only, or
+//! `SPECULA_SUITE=medium` for every curves budget and the surface form at 5 and 10.
+//! Every fit has a 60 s time budget.
 
 use std::io::Write;
 use std::time::Instant;
@@ -36,7 +38,13 @@ fn tab(m: &AnalyticModel) -> MerlBrdf {
 }
 
 fn main() {
-    let quick = std::env::var("SPECULA_SUITE").is_ok_and(|v| v == "quick");
+    let suite_kind = std::env::var("SPECULA_SUITE").unwrap_or_default();
+    let quick = suite_kind == "quick";
+    let surface_max = match suite_kind.as_str() {
+        "quick" => 5,
+        "medium" => 10,
+        _ => 20,
+    };
     let suite: Vec<(&str, MerlBrdf)> = vec![
         (
             "diffuse",
@@ -136,7 +144,7 @@ fn main() {
         let data = IsfData::from_merl(m);
         for form in [Form::Curves, Form::Surface] {
             for &budget in budgets {
-                if quick && form == Form::Surface && budget > 5 {
+                if form == Form::Surface && budget > surface_max {
                     continue;
                 }
                 for papamarkos in [true, false] {
@@ -144,6 +152,7 @@ fn main() {
                         form,
                         coefficients: budget,
                         papamarkos,
+                        time_budget: std::time::Duration::from_secs(60),
                         ..FitOptions::default()
                     };
                     let t = Instant::now();

@@ -78,7 +78,7 @@ fn main() {
     println!("|---|---|---|");
     for &b in &backends {
         let t = Instant::now();
-        let result = lp.solve(b);
+        let result = lp.solve(b, None);
         let ms = t.elapsed().as_secs_f64() * 1e3;
         let z = result
             .map(|x| format!("{:.10}", x[cols - 1]))

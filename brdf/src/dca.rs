@@ -200,6 +200,9 @@ fn p_bound(basis: Basis) -> f64 {
 // A row counts as violated past this (values are normalised to max 1).
 const ROW_TOL: f64 = 1e-9;
 const MAX_ROUNDS: usize = 500;
+// One active-set LP takes about a millisecond; a simplex stalled on a degenerate LP is
+// cut off here and the other backend gets the LP.
+const LP_TIME_LIMIT: std::time::Duration = std::time::Duration::from_millis(500);
 // δ below this fraction of max |f| counts as an exact match.
 const EXACT_RELATIVE: f64 = 1e-9;
 
@@ -295,8 +298,9 @@ fn solve_step(
     step: Step<'_>,
     eps_q: f64,
     ws: &mut WorkingSet,
-    backend: LpBackend,
+    backend: &mut LpBackend,
     lp_solves: &mut u64,
+    deadline: Option<Instant>,
 ) -> Result<(Vec<f64>, Vec<f64>, f64)> {
     let (m, n) = (problem.m, problem.n);
     let cols = m + n + 1;
@@ -384,12 +388,21 @@ fn solve_step(
         *lp_solves += 1;
         // An interior-point solve can stall on a degenerate working set; a simplex
         // backend, where compiled in, gets the same LP before the step is given up.
-        let x = match lp.solve(backend) {
+        if deadline.is_some_and(|d| Instant::now() >= d) {
+            return Err(BrdfError::Lp(
+                "the time budget ran out inside a DCA step".into(),
+            ));
+        }
+        // A backend that fails (or stalls past LP_TIME_LIMIT) hands this LP, and the
+        // rest of the run, to the other backend.
+        let x = match lp.solve(*backend, Some(LP_TIME_LIMIT)) {
             Ok(x) => x,
-            Err(e) => match LpBackend::available().into_iter().find(|b| *b != backend) {
+            Err(e) => match LpBackend::available().into_iter().find(|b| b != backend) {
                 Some(other) => {
                     *lp_solves += 1;
-                    lp.solve(other).map_err(|_| e)?
+                    let x = lp.solve(other, Some(LP_TIME_LIMIT)).map_err(|_| e)?;
+                    *backend = other;
+                    x
                 }
                 None => return Err(e),
             },
@@ -473,14 +486,16 @@ pub fn solve(
     // The start: Papamarkos's single LP (feasible, pole-free), else P = 0, Q = 1.
     let mut current: Option<(Vec<f64>, Vec<f64>, f64)> = None;
     let mut start_feasible = false;
+    let mut backend = settings.backend;
     if settings.papamarkos
         && let Ok((p, q, _)) = solve_step(
             problem,
             Step::Papamarkos,
             settings.eps_q,
             &mut ws,
-            settings.backend,
+            &mut backend,
             &mut lp_solves,
+            settings.deadline,
         )
     {
         let scale = q.iter().fold(0.0f64, |a, v| a.max(v.abs()));
@@ -499,9 +514,15 @@ pub fn solve(
     let (p, q, mut delta) = match current {
         Some(c) => c,
         None => {
+            // P = 0, Q = 1 meets P ≥ 0 and Q ≥ ε_Q; it is a feasible (if poor) model
+            // unless the form adds equalities it breaks.
             let p = vec![0.0; problem.m];
             let q = problem.q_one.clone();
             let delta = max_error(problem, &p, &q, &mut q_at);
+            start_feasible = problem.equalities.iter().all(|(a, b)| {
+                let lhs: f64 = a[problem.m..].iter().zip(&q).map(|(u, v)| u * v).sum();
+                (lhs - b).abs() <= 1e-12
+            });
             (p, q, delta)
         }
     };
@@ -517,7 +538,6 @@ pub fn solve(
     let mut stopped = StopReason::IterationCap;
     let mut iterations = 0;
     let mut working_set = ws.sizes();
-    let mut backend = settings.backend;
     let mut polish = LpBackend::available().into_iter().find(|b| *b != backend);
     if observer.on_iteration(&history[0]).is_break() {
         stopped = StopReason::Cancelled;
@@ -538,13 +558,20 @@ pub fn solve(
                 step,
                 settings.eps_q,
                 &mut ws,
-                backend,
+                &mut backend,
                 &mut lp_solves,
+                settings.deadline,
             );
             let sizes = ws.sizes();
             working_set = (working_set.0.max(sizes.0), working_set.1.max(sizes.1));
             let (p_new, q_new, z) = match solved {
                 Ok(x) => x,
+                Err(_)
+                    if settings.deadline.is_some_and(|d| Instant::now() >= d) && best.is_some() =>
+                {
+                    stopped = StopReason::TimeBudget;
+                    break;
+                }
                 Err(e) if best.is_none() && polish.is_none() => return Err(e),
                 Err(_) => {
                     if let Some(other) = polish.take() {

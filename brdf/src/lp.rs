@@ -3,7 +3,11 @@
 //! choice among the ones compiled in (see `docs/benchmarks.md` for why microlp is the
 //! default).
 
-use good_lp::{Expression, ProblemVariables, Solution, Solver, SolverModel, Variable, variable};
+use std::time::Duration;
+
+use good_lp::{
+    Expression, ProblemVariables, Solution, Solver, SolverModel, Variable, WithTimeLimit, variable,
+};
 
 use crate::error::{BrdfError, Result};
 
@@ -94,15 +98,33 @@ impl DenseLp {
         }
     }
 
-    /// Solves it with `backend`; returns x.
-    pub fn solve(&self, backend: LpBackend) -> Result<Vec<f64>> {
+    /// Solves it with `backend`; returns x. `time_limit` bounds one solve: a simplex
+    /// can stall on a degenerate LP, and the caller then falls back or stops.
+    pub fn solve(&self, backend: LpBackend, time_limit: Option<Duration>) -> Result<Vec<f64>> {
+        let secs = time_limit.map(|d| d.as_secs_f64().max(1e-3));
         match backend {
             #[cfg(feature = "lp-clarabel")]
-            LpBackend::Clarabel => self.solve_with(good_lp::solvers::clarabel::clarabel),
+            LpBackend::Clarabel => {
+                // An interior point method has its own iteration cap (200); it cannot cycle.
+                let (model, xs) = self.build(good_lp::solvers::clarabel::clarabel);
+                solve_model(model, &xs)
+            }
             #[cfg(feature = "lp-microlp")]
-            LpBackend::Microlp => self.solve_with(good_lp::solvers::microlp::microlp),
+            LpBackend::Microlp => {
+                let (model, xs) = self.build(good_lp::solvers::microlp::microlp);
+                match secs {
+                    Some(t) => solve_model(model.with_time_limit(t), &xs),
+                    None => solve_model(model, &xs),
+                }
+            }
             #[cfg(feature = "lp-highs")]
-            LpBackend::Highs => self.solve_with(good_lp::solvers::highs::highs),
+            LpBackend::Highs => {
+                let (model, xs) = self.build(good_lp::solvers::highs::highs);
+                match secs {
+                    Some(t) => solve_model(model.with_time_limit(t), &xs),
+                    None => solve_model(model, &xs),
+                }
+            }
             #[allow(unreachable_patterns)]
             other => Err(BrdfError::Lp(format!(
                 "backend {} is not compiled in",
@@ -111,10 +133,7 @@ impl DenseLp {
         }
     }
 
-    fn solve_with<S: Solver>(&self, solver: S) -> Result<Vec<f64>>
-    where
-        <S::Model as SolverModel>::Error: std::fmt::Display,
-    {
+    fn build<S: Solver>(&self, solver: S) -> (S::Model, Vec<Variable>) {
         let mut vars = ProblemVariables::new();
         let xs: Vec<Variable> = self
             .lower
@@ -147,15 +166,22 @@ impl DenseLp {
         for (row, rhs) in &self.rows_eq {
             model.add_constraint(expr(row).eq(*rhs));
         }
-        let solution = model.solve().map_err(|e| BrdfError::Lp(e.to_string()))?;
-        let x: Vec<f64> = xs.iter().map(|v| solution.value(*v)).collect();
-        if x.iter().any(|v| !v.is_finite()) {
-            return Err(BrdfError::Lp(
-                "the solver returned a non-finite solution".into(),
-            ));
-        }
-        Ok(x)
+        (model, xs)
     }
+}
+
+fn solve_model<M: SolverModel>(model: M, xs: &[Variable]) -> Result<Vec<f64>>
+where
+    M::Error: std::fmt::Display,
+{
+    let solution = model.solve().map_err(|e| BrdfError::Lp(e.to_string()))?;
+    let x: Vec<f64> = xs.iter().map(|v| solution.value(*v)).collect();
+    if x.iter().any(|v| !v.is_finite()) {
+        return Err(BrdfError::Lp(
+            "the solver returned a non-finite solution".into(),
+        ));
+    }
+    Ok(x)
 }
 
 #[cfg(test)]
@@ -169,13 +195,13 @@ mod tests {
             let mut lp = DenseLp::new(vec![0.0, 0.0], vec![f64::INFINITY; 2], vec![-1.0, -1.0]);
             lp.rows_le.push((vec![1.0, 2.0], 4.0));
             lp.rows_le.push((vec![3.0, 1.0], 6.0));
-            let x = lp.solve(backend).expect("solvable");
+            let x = lp.solve(backend, None).expect("solvable");
             assert!(
                 (x[0] - 1.6).abs() < 1e-6 && (x[1] - 1.2).abs() < 1e-6,
                 "{backend:?} {x:?}"
             );
             lp.rows_eq.push((vec![1.0, -1.0], 0.0));
-            let x = lp.solve(backend).expect("solvable");
+            let x = lp.solve(backend, None).expect("solvable");
             assert!(
                 (x[0] - 4.0 / 3.0).abs() < 1e-6 && (x[1] - 4.0 / 3.0).abs() < 1e-6,
                 "{backend:?} {x:?}"

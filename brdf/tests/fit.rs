@@ -326,3 +326,36 @@ fn cancelling_stops_the_fit_and_says_so() {
         .expect("a cancelled fit still returns its best model");
     assert_eq!(out.report.stopped_because, StopReason::Cancelled);
 }
+
+#[test]
+fn a_degenerate_exact_fit_respects_the_time_budget() {
+    // Exactly representable data started from Q = 1: every data row ends up nearly
+    // active, the hardest case for the active set and for a simplex (cycling). The
+    // fit must stop by its budget with its best model, never hang or fail.
+    let data = IsfData::from_merl(&tabulate(&AnalyticModel::Lambert {
+        kd: [0.6, 0.4, 0.2],
+    }));
+    let options = FitOptions {
+        form: Form::Surface,
+        coefficients: 6,
+        papamarkos: false,
+        time_budget: std::time::Duration::from_secs(3),
+        ..FitOptions::default()
+    };
+    let out = fit::fit(&data, &options, &fit::no_observer)
+        .expect("a budgeted fit returns its best model");
+    for c in &out.report.channels {
+        assert!(c.einf.is_finite(), "{c:?}");
+        assert!(
+            matches!(
+                c.stopped_because,
+                StopReason::Exact
+                    | StopReason::Converged
+                    | StopReason::TimeBudget
+                    | StopReason::NoImprovement
+            ),
+            "{c:?}"
+        );
+    }
+    assert_pole_free(&out.model);
+}

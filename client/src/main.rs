@@ -166,13 +166,21 @@ struct InspectArgs {
 
 const CHANNELS: [&str; 3] = ["r", "g", "b"];
 
-fn main() -> Result<()> {
+fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
-    match cli.command {
+    let result = match cli.command {
         Command::Synth(a) => synth(a),
         Command::Fit(a) => fit(a),
         Command::Eval(a) => eval(a),
         Command::Inspect(a) => inspect(a),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            // The whole chain, one line: what failed and why.
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
     }
 }
 
