@@ -26,6 +26,8 @@ pub struct Cluster {
 /// Every valid raw sample of a channel in ISF space.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct RawSamples {
+    /// (r, s) of each sample; empty for exact grid classes, where a sample sits
+    /// exactly at its cluster's (r, s).
     pub r: Vec<f64>,
     pub s: Vec<f64>,
     pub sigma: Vec<f64>,
@@ -180,8 +182,6 @@ impl IsfData {
                     clusters.push(summarise(st.r, st.s, members, &mut scratch));
                     flags.push(bits);
                     raw.sigma.extend_from_slice(members);
-                    raw.r.extend(std::iter::repeat_n(st.r, members.len()));
-                    raw.s.extend(std::iter::repeat_n(st.s, members.len()));
                     raw.cluster.extend(std::iter::repeat_n(id, members.len()));
                 }
                 finish(clusters, flags, raw)

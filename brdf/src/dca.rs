@@ -181,6 +181,8 @@ pub struct DcaOutcome {
     pub lp_solves: u64,
     /// Largest working set seen (data points, domain points).
     pub working_set: (usize, usize),
+    /// The final working set: point indices per row kind, for a warm start.
+    pub rows: [Vec<usize>; 4],
 }
 
 // Bounds that keep every working-set LP bounded and well scaled. With values ≤ 1 and
@@ -200,6 +202,9 @@ fn p_bound(basis: Basis) -> f64 {
 // A row counts as violated past this (values are normalised to max 1).
 const ROW_TOL: f64 = 1e-9;
 const MAX_ROUNDS: usize = 500;
+// The LP optimum of a step at the L∞ optimum is 0 up to the solvers' feasibility
+// tolerance (values are normalised to max 1): below this it is noise, not progress.
+const LP_NOISE: f64 = 1e-8;
 // One active-set LP takes about a millisecond; a simplex stalled on a degenerate LP is
 // cut off here and the other backend gets the LP.
 const LP_TIME_LIMIT: std::time::Duration = std::time::Duration::from_millis(500);
@@ -469,17 +474,50 @@ fn max_error(problem: &RationalProblem, p: &[f64], q: &[f64], q_at: &mut Vec<f64
     delta
 }
 
+/// A known feasible iterate to start from, and the rows that were active for it.
+/// A neighbouring degree split's result, padded to these degrees, is one: a rational
+/// of degrees (m − 1, n) is one of degrees (m, n) whose top coefficient is 0.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WarmStart {
+    pub p: Vec<f64>,
+    pub q: Vec<f64>,
+    /// Point indices of the working set per row kind (`DcaOutcome::rows`).
+    pub rows: [Vec<usize>; 4],
+}
+
 /// Runs the DCA to its stopping rule and returns the best iterate.
 pub fn solve(
     problem: &RationalProblem,
     settings: &DcaSettings,
     observer: &dyn DcaObserver,
 ) -> Result<DcaOutcome> {
+    solve_from(problem, settings, observer, None)
+}
+
+/// `solve`, starting from `warm` when it is given and feasible for this problem
+/// (P ≥ 0 and Q ≥ ε_Q at every point, the equalities met); otherwise from the
+/// Papamarkos LP or Q = 1.
+pub fn solve_from(
+    problem: &RationalProblem,
+    settings: &DcaSettings,
+    observer: &dyn DcaObserver,
+    warm: Option<&WarmStart>,
+) -> Result<DcaOutcome> {
     let started = Instant::now();
     let elapsed_ms = || started.elapsed().as_secs_f64() * 1e3;
     let mut lp_solves = 0u64;
     let mut ws = WorkingSet::new(problem);
     let mut q_at = Vec::new();
+    let warm = warm.filter(|w| warm_start_is_feasible(problem, w, settings.eps_q));
+    if let Some(w) = warm {
+        for (kind, rows) in w.rows.iter().enumerate() {
+            for &i in rows {
+                if i < ws.member[kind].len() {
+                    ws.add(kind, i);
+                }
+            }
+        }
+    }
     // δ at this level is the LP solvers' own precision: the data are matched exactly.
     let exact = EXACT_RELATIVE * problem.values.iter().fold(0.0f64, |a, v| a.max(v.abs()));
 
@@ -487,7 +525,11 @@ pub fn solve(
     let mut current: Option<(Vec<f64>, Vec<f64>, f64)> = None;
     let mut start_feasible = false;
     let mut backend = settings.backend;
-    if settings.papamarkos
+    if let Some(w) = warm {
+        let delta = max_error(problem, &w.p, &w.q, &mut q_at);
+        start_feasible = true;
+        current = Some((w.p.clone(), w.q.clone(), delta));
+    } else if settings.papamarkos
         && let Ok((p, q, _)) = solve_step(
             problem,
             Step::Papamarkos,
@@ -607,7 +649,7 @@ pub fn solve(
                 stopped = StopReason::Exact;
                 break;
             }
-            if z >= -settings.tolerance * delta {
+            if z >= -(settings.tolerance * delta + LP_NOISE) {
                 stopped = StopReason::Converged;
                 break;
             }
@@ -634,5 +676,38 @@ pub fn solve(
         stopped_because: stopped,
         lp_solves,
         working_set,
+        rows: ws.rows,
+    })
+}
+
+/// A warm start must be a valid iterate: the right sizes, |q_j| ≤ 1, Q ≥ ε_Q and P ≥ 0 at
+/// every data and domain point (to the row tolerance), and the equalities met.
+fn warm_start_is_feasible(problem: &RationalProblem, w: &WarmStart, eps_q: f64) -> bool {
+    if w.p.len() != problem.m || w.q.len() != problem.n || w.q.iter().any(|v| v.abs() > 1.0 + 1e-12)
+    {
+        return false;
+    }
+    let (mut p_at, mut q_at) = (Vec::new(), Vec::new());
+    for (num, den) in [
+        (&problem.data_num, &problem.data_den),
+        (&problem.domain_num, &problem.domain_den),
+    ] {
+        matvec(num, problem.m, &w.p, &mut p_at);
+        matvec(den, problem.n, &w.q, &mut q_at);
+        if p_at
+            .iter()
+            .zip(&q_at)
+            .any(|(p, q)| *p < -ROW_TOL || *q < eps_q - ROW_TOL || !p.is_finite())
+        {
+            return false;
+        }
+    }
+    problem.equalities.iter().all(|(a, b)| {
+        let lhs: f64 = a
+            .iter()
+            .zip(w.p.iter().chain(&w.q))
+            .map(|(u, v)| u * v)
+            .sum();
+        (lhs - b).abs() <= 1e-7
     })
 }

@@ -14,7 +14,7 @@ use rayon::prelude::*;
 
 use crate::basis::{self, Basis, MAX_DEGREE};
 use crate::cluster::{ChannelData, ClusterSettings, IsfData};
-use crate::dca::{self, DcaObserver, DcaOutcome, DcaSettings, RationalProblem};
+use crate::dca::{self, DcaObserver, DcaOutcome, DcaSettings, RationalProblem, WarmStart};
 use crate::error::{BrdfError, CHANNEL_NAMES, Result};
 use crate::isf::contract;
 use crate::lp::LpBackend;
@@ -76,6 +76,8 @@ pub struct FitOptions {
     pub epsilon: f64,
     pub backend: LpBackend,
     pub cluster: ClusterSettings,
+    /// Start each degree split from its best finished neighbour (Chebyshev, monomial).
+    pub warm_start: bool,
 }
 
 impl Default for FitOptions {
@@ -93,6 +95,7 @@ impl Default for FitOptions {
             epsilon: 0.01,
             backend: LpBackend::default(),
             cluster: ClusterSettings::default(),
+            warm_start: true,
         }
     }
 }
@@ -148,6 +151,7 @@ impl FitOptions {
             coefficients: self.coefficients,
             reparametrization: self.reparametrization.label(),
             papamarkos_start: self.papamarkos,
+            warm_start: self.warm_start,
             max_iterations: self.max_iterations,
             time_budget_s: self.time_budget.as_secs_f64(),
             tolerance: self.tolerance,
@@ -464,39 +468,65 @@ pub fn fit(data: &IsfData, opts: &FitOptions, observer: &dyn FitObserver) -> Res
             });
         }
     }
-    let candidates: Vec<Candidate> = jobs
-        .par_iter()
-        .map(|job| {
-            let adapter = Adapter {
-                inner: observer,
-                channel: job.channel,
-                part: job.part,
-                degrees: job.degrees,
-                cancelled: &cancelled,
-            };
-            match job.part {
-                Part::RCurve | Part::SCurve => {
-                    let cd = &curves[job.channel][usize::from(job.part == Part::SCurve)];
-                    fit_curve(
+    // Splits are fitted level by level in total degree m + n. Within a level every
+    // split of every part of every channel runs in parallel; each starts from the better
+    // of its finished neighbours (m − 1, n) and (m, n − 1), padded with a zero top
+    // coefficient, which is a feasible iterate of the larger class (hierarchical bases).
+    let hierarchical = opts.warm_start && opts.basis != Basis::Bernstein;
+    let max_level = jobs
+        .iter()
+        .map(|j| j.degrees.0 + j.degrees.1)
+        .max()
+        .unwrap_or(0);
+    let mut candidates: Vec<Candidate> = Vec::with_capacity(jobs.len());
+    for level in 0..=max_level {
+        let level_jobs: Vec<&Job> = jobs
+            .iter()
+            .filter(|j| j.degrees.0 + j.degrees.1 == level)
+            .collect();
+        let finished = &candidates;
+        let results: Vec<Candidate> = level_jobs
+            .par_iter()
+            .map(|job| {
+                let adapter = Adapter {
+                    inner: observer,
+                    channel: job.channel,
+                    part: job.part,
+                    degrees: job.degrees,
+                    cancelled: &cancelled,
+                };
+                let warm = if hierarchical {
+                    warm_start(finished, job)
+                } else {
+                    None
+                };
+                match job.part {
+                    Part::RCurve | Part::SCurve => {
+                        let cd = &curves[job.channel][usize::from(job.part == Part::SCurve)];
+                        fit_curve(
+                            job,
+                            cd,
+                            sigma00[job.channel],
+                            opts.basis,
+                            &settings,
+                            &adapter,
+                            warm.as_ref(),
+                        )
+                    }
+                    Part::Surface => fit_surface(
                         job,
-                        cd,
-                        sigma00[job.channel],
+                        &data.channels[job.channel],
+                        channel_max[job.channel],
                         opts.basis,
                         &settings,
                         &adapter,
-                    )
+                        warm.as_ref(),
+                    ),
                 }
-                Part::Surface => fit_surface(
-                    job,
-                    &data.channels[job.channel],
-                    channel_max[job.channel],
-                    opts.basis,
-                    &settings,
-                    &adapter,
-                ),
-            }
-        })
-        .collect();
+            })
+            .collect();
+        candidates.extend(results);
+    }
     let fit_ms = started.elapsed().as_secs_f64() * 1e3;
 
     // Selection, per channel.
@@ -795,6 +825,45 @@ fn curve_inputs(
     ))
 }
 
+/// The warm start of `job`: the better (lower L∞) of its finished neighbours
+/// (m − 1, n) and (m, n − 1) of the same channel and part, with coefficients padded by
+/// zeros (1-D: the top term; 2-D: the new graded terms, which come last).
+fn warm_start(finished: &[Candidate], job: &Job) -> Option<WarmStart> {
+    let (m, n) = job.degrees;
+    let neighbours = [(m.checked_sub(1), Some(n)), (Some(m), n.checked_sub(1))];
+    let best = neighbours
+        .iter()
+        .filter_map(|&(a, b)| Some((a?, b?)))
+        .filter_map(|deg| {
+            finished.iter().find(|k| {
+                k.channel == job.channel
+                    && k.part == job.part
+                    && k.degrees == deg
+                    && k.outcome.is_some()
+            })
+        })
+        .min_by(|a, b| {
+            a.relative_linf
+                .total_cmp(&b.relative_linf)
+                .then(a.degrees.cmp(&b.degrees))
+        })?;
+    let outcome = best.outcome.as_ref()?;
+    let (len_p, len_q) = match job.part {
+        Part::Surface => (basis::count_2d(m), basis::count_2d(n)),
+        Part::RCurve | Part::SCurve => (m as usize + 1, n as usize + 1),
+    };
+    let pad = |v: &[f64], len: usize| {
+        let mut out = v.to_vec();
+        out.resize(len, 0.0);
+        out
+    };
+    Some(WarmStart {
+        p: pad(&outcome.p, len_p),
+        q: pad(&outcome.q, len_q),
+        rows: outcome.rows.clone(),
+    })
+}
+
 /// Curve splits within "at most `budget`" coefficients: m ≥ 1 (σ(0) > 0 = σ(1) needs a
 /// non-constant numerator), m + n + 2 ≤ budget, and no more unknowns than samples.
 fn curve_splits(budget: u32, samples: usize) -> Vec<(u32, u32)> {
@@ -833,11 +902,14 @@ fn fit_validated(
     check: &CheckFn<'_>,
     settings: &DcaSettings,
     observer: &dyn DcaObserver,
+    warm: Option<&WarmStart>,
 ) -> std::result::Result<DcaOutcome, String> {
     let mut extra: Vec<usize> = Vec::new();
     for _ in 0..=REFINEMENTS {
         let problem = build(&extra);
-        let outcome = dca::solve(&problem, settings, observer).map_err(|e| e.to_string())?;
+        // A refined domain set invalidates the warm start only if it violates the new points.
+        let outcome =
+            dca::solve_from(&problem, settings, observer, warm).map_err(|e| e.to_string())?;
         if outcome.p.iter().chain(&outcome.q).any(|v| !v.is_finite()) {
             return Err("non-finite coefficients".into());
         }
@@ -869,6 +941,7 @@ fn fit_curve(
     basis: Basis,
     settings: &DcaSettings,
     observer: &dyn DcaObserver,
+    warm: Option<&WarmStart>,
 ) -> Candidate {
     let mut cand = Candidate {
         channel: job.channel,
@@ -924,7 +997,7 @@ fn fit_curve(
         let (p_at, q_at): (Vec<f64>, Vec<f64>) = check_grid.iter().map(|&x| rat.parts(x)).unzip();
         failing_points(&p_at, &q_at, settings.eps_q)
     };
-    match fit_validated(&build, &check, settings, observer) {
+    match fit_validated(&build, &check, settings, observer, warm) {
         Ok(outcome) => {
             cand.relative_linf = outcome.delta;
             cand.sigma = Some(CandidateModel::Curve(Rational1 {
@@ -947,6 +1020,7 @@ fn fit_surface(
     basis: Basis,
     settings: &DcaSettings,
     observer: &dyn DcaObserver,
+    warm: Option<&WarmStart>,
 ) -> Candidate {
     let mut cand = Candidate {
         channel: job.channel,
@@ -991,7 +1065,7 @@ fn fit_surface(
             check_grid.iter().map(|pt| rat.parts(pt[0], pt[1])).unzip();
         failing_points(&p_at, &q_at, settings.eps_q)
     };
-    match fit_validated(&build, &check, settings, observer) {
+    match fit_validated(&build, &check, settings, observer, warm) {
         Ok(outcome) => {
             cand.relative_linf = outcome.delta;
             cand.sigma = Some(CandidateModel::Surface(Rational2 {

@@ -224,3 +224,28 @@ fn papamarkos_starts_closer() {
         without.delta
     );
 }
+
+#[test]
+fn an_infeasible_warm_start_is_ignored() {
+    let f = |x: f64| (x + 0.01).sqrt();
+    let p = problem(Basis::Chebyshev, (2, 2), f, 300);
+    let cold = dca::solve(&p, &DcaSettings::default(), &NoObserver).expect("fit");
+    // Q ≡ −1 violates Q ≥ ε_Q everywhere: the run must start as if cold.
+    let bad = dca::WarmStart {
+        p: vec![0.0; 3],
+        q: vec![-1.0, 0.0, 0.0],
+        rows: Default::default(),
+    };
+    let out = dca::solve_from(&p, &DcaSettings::default(), &NoObserver, Some(&bad)).expect("fit");
+    assert_eq!(out.p, cold.p);
+    // A feasible warm start (the cold optimum itself) converges at once.
+    let good = dca::WarmStart {
+        p: cold.p.clone(),
+        q: cold.q.clone(),
+        rows: cold.rows.clone(),
+    };
+    let again =
+        dca::solve_from(&p, &DcaSettings::default(), &NoObserver, Some(&good)).expect("fit");
+    assert!(again.delta <= cold.delta * (1.0 + 1e-9));
+    assert!(again.lp_solves <= 3, "{}", again.lp_solves);
+}

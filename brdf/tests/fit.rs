@@ -359,3 +359,48 @@ fn a_degenerate_exact_fit_respects_the_time_budget() {
     }
     assert_pole_free(&out.model);
 }
+
+#[test]
+fn warm_started_splits_reach_the_same_optimum() {
+    let data = IsfData::from_merl(&tabulate(&AnalyticModel::CookTorrance {
+        kd: [0.1; 3],
+        ks: [0.5; 3],
+        roughness: 0.2,
+        f0: 0.1,
+    }));
+    for form in [Form::Curves, Form::Surface] {
+        let budget = if form == Form::Curves { 7 } else { 6 };
+        let warm = fit::fit(
+            &data,
+            &FitOptions {
+                warm_start: true,
+                ..opts(form, budget)
+            },
+            &fit::no_observer,
+        )
+        .expect("fit");
+        let cold = fit::fit(
+            &data,
+            &FitOptions {
+                warm_start: false,
+                ..opts(form, budget)
+            },
+            &fit::no_observer,
+        )
+        .expect("fit");
+        for (w, c) in warm.report.channels.iter().zip(&cold.report.channels) {
+            assert!(
+                (w.relative_linf - c.relative_linf).abs() <= 1e-4 * c.relative_linf,
+                "{form:?}: warm {} vs cold {}",
+                w.relative_linf,
+                c.relative_linf
+            );
+        }
+        assert!(
+            warm.report.lp_solves < cold.report.lp_solves,
+            "{form:?}: {} vs {}",
+            warm.report.lp_solves,
+            cold.report.lp_solves
+        );
+    }
+}

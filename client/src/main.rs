@@ -121,6 +121,9 @@ struct FitArgs {
     /// Start the DCA from Q = 1 instead of the Papamarkos LP.
     #[arg(long)]
     no_papamarkos: bool,
+    /// Fit every degree split from scratch instead of from its best neighbour.
+    #[arg(long)]
+    no_warm_start: bool,
     #[arg(long, default_value_t = 60)]
     max_iterations: u32,
     /// Wall-clock budget of the fit, in seconds.
@@ -283,6 +286,7 @@ fn fit(a: FitArgs) -> Result<()> {
         cluster: ClusterSettings {
             quantization: a.quantization,
         },
+        warm_start: !a.no_warm_start,
     };
     opts.validate()?;
     let (measurement, bytes) = read_measurement(&a.file)?;

@@ -185,6 +185,9 @@ pub struct FitSettings {
     /// `auto`, `off`, or an explicit κ (curves only).
     pub reparametrization: String,
     pub papamarkos_start: bool,
+    /// Degree splits started from their best neighbour's result.
+    #[serde(default)]
+    pub warm_start: bool,
     pub max_iterations: u32,
     pub time_budget_s: f64,
     /// Relative LP stopping tolerance: stop when the LP optimum z ≥ −tol·δ.
