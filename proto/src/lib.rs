@@ -1,12 +1,14 @@
 //! Specula's wire types, and nothing else: the versioned fitted-material document
-//! (`material`), the fit report (`report`) and the error body every HTTP error uses
-//! (`problem`). These are plain serde types so that the CLI, the server and third
+//! (`material`), the fit report (`report`), the service's API types (`api`) and the
+//! error body every HTTP error uses (`problem`). These are plain serde types so that the CLI, the server and third
 //! parties agree on one JSON shape; the numerics that fill them live in `brdf`.
 
+pub mod api;
 pub mod material;
 pub mod problem;
 pub mod report;
 
+pub use api::*;
 pub use material::*;
 pub use problem::Problem;
 pub use report::*;

@@ -13,6 +13,8 @@ pub struct Problem {
     pub kind: String,
     /// A short summary of the kind of problem.
     pub title: String,
+    /// A stable machine-readable code, e.g. `measurement.bad_dims`, `queue.full`.
+    pub code: String,
     /// The HTTP status code.
     pub status: u16,
     /// What exactly is wrong, and where.

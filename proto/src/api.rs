@@ -1,0 +1,198 @@
+//! The service's wire types: measurements, fit requests, jobs, materials and their
+//! events, as `/v1` speaks them.
+
+use serde::{Deserialize, Serialize};
+
+use crate::material::{Basis, Form, IsfMaterial};
+use crate::report::{FitReport, IterationRecord};
+
+/// A stored measurement: its id is the SHA-256 of its bytes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MeasurementInfo {
+    pub id: String,
+    /// `merl_binary` or `text_samples`.
+    pub format: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub name: Option<String>,
+    pub bytes: u64,
+    pub summary: MeasurementSummary,
+    /// Milliseconds since the Unix epoch.
+    pub created_ms: i64,
+}
+
+/// What a measurement holds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MeasurementSummary {
+    pub samples: u64,
+    /// Valid (measured, above the horizon) samples per channel.
+    pub valid: [u64; 3],
+    /// Largest BRDF value per channel, sr⁻¹.
+    pub brdf_max: [f64; 3],
+}
+
+/// `POST /v1/fits`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FitRequest {
+    /// The measurement id.
+    pub measurement: String,
+    #[serde(default)]
+    pub form: Option<Form>,
+    /// Coefficient budget ("at most"): per curve for curves, in total for surface.
+    #[serde(default)]
+    pub coeffs: Option<u32>,
+    #[serde(default)]
+    pub basis: Option<Basis>,
+    /// Name of the new material [default: the measurement's name].
+    #[serde(default)]
+    pub name: Option<String>,
+    #[serde(default)]
+    pub tags: Option<Vec<String>>,
+    /// Wall-clock budget of the fit, seconds (capped by the server's limit).
+    #[serde(default)]
+    pub time_budget_s: Option<f64>,
+}
+
+/// The states of a job. These names are part of the API contract.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum JobState {
+    Queued,
+    Running,
+    Succeeded,
+    Failed,
+    Cancelled,
+}
+
+impl JobState {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            JobState::Queued => "queued",
+            JobState::Running => "running",
+            JobState::Succeeded => "succeeded",
+            JobState::Failed => "failed",
+            JobState::Cancelled => "cancelled",
+        }
+    }
+    pub fn parse(s: &str) -> Option<JobState> {
+        [
+            JobState::Queued,
+            JobState::Running,
+            JobState::Succeeded,
+            JobState::Failed,
+            JobState::Cancelled,
+        ]
+        .into_iter()
+        .find(|st| st.as_str() == s)
+    }
+    /// True once the job can no longer change.
+    pub fn is_final(self) -> bool {
+        matches!(
+            self,
+            JobState::Succeeded | JobState::Failed | JobState::Cancelled
+        )
+    }
+}
+
+/// How far a running fit is.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct JobProgress {
+    /// DCA iterations seen so far, over every degree split and channel.
+    pub iterations: u64,
+    /// δ of the latest iteration (relative to the fitted part's maximum).
+    pub last_delta: f64,
+    pub elapsed_ms: f64,
+}
+
+/// A fit job.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Job {
+    pub id: String,
+    pub state: JobState,
+    pub measurement: String,
+    pub request: FitRequest,
+    #[serde(default)]
+    pub progress: JobProgress,
+    /// The new material's id, once `succeeded`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub material: Option<String>,
+    /// Why it failed or was cancelled.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
+    pub created_ms: i64,
+    pub updated_ms: i64,
+}
+
+/// `POST /v1/fits` answer.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JobCreated {
+    pub id: String,
+    pub state: JobState,
+}
+
+/// One server-sent event of `GET /v1/jobs/{id}/events` (`event:` is the variant name).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "event", rename_all = "snake_case")]
+pub enum JobEvent {
+    /// One DCA iteration of one degree split.
+    Iteration {
+        channel: usize,
+        part: String,
+        degrees: [u32; 2],
+        record: IterationRecord,
+    },
+    /// The job changed state (the last event has a final state).
+    State {
+        state: JobState,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        material: Option<String>,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        error: Option<String>,
+    },
+}
+
+/// A library material at one version.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Material {
+    pub id: String,
+    pub version: u32,
+    /// The newest version.
+    pub latest_version: u32,
+    pub name: String,
+    pub description: String,
+    pub tags: Vec<String>,
+    pub form: Form,
+    /// The measurement it was fitted to.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub measurement: Option<String>,
+    pub created_ms: i64,
+    /// The ISF coefficients.
+    pub document: IsfMaterial,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub report: Option<FitReport>,
+}
+
+/// A library listing entry.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MaterialSummary {
+    pub id: String,
+    pub latest_version: u32,
+    pub name: String,
+    pub description: String,
+    pub tags: Vec<String>,
+    pub form: Form,
+    pub coefficients: u32,
+    /// max over channels of E∞ (cluster medians).
+    pub einf: f64,
+    pub created_ms: i64,
+}
+
+/// `PATCH /v1/materials/{id}`: every given field replaces the current one.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct MaterialPatch {
+    #[serde(default)]
+    pub name: Option<String>,
+    #[serde(default)]
+    pub description: Option<String>,
+    #[serde(default)]
+    pub tags: Option<Vec<String>>,
+}

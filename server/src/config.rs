@@ -1,0 +1,57 @@
+//! Server configuration, from flags and environment variables.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+
+/// `specula-server` settings; every flag also reads `SPECULA_*` from the environment.
+#[derive(Debug, Clone, clap::Args)]
+pub struct Config {
+    /// Address to listen on.
+    #[arg(long, env = "SPECULA_BIND", default_value = "127.0.0.1:8080")]
+    pub bind: SocketAddr,
+    /// Where the embedded store keeps its database and blobs.
+    #[arg(long, env = "SPECULA_DATA_DIR", default_value = "./specula-data")]
+    pub data_dir: PathBuf,
+    /// Fits run at once (each on its own blocking thread).
+    #[arg(long, env = "SPECULA_WORKERS", default_value_t = 1)]
+    pub workers: usize,
+    /// Queued fits accepted before `POST /v1/fits` answers 429.
+    #[arg(long, env = "SPECULA_QUEUE_CAPACITY", default_value_t = 64)]
+    pub queue_capacity: usize,
+    /// Largest accepted upload, bytes (a MERL file is 34,992,012).
+    #[arg(long, env = "SPECULA_MAX_UPLOAD_BYTES", default_value_t = 64 * 1024 * 1024)]
+    pub max_upload_bytes: u64,
+    /// Largest accepted JSON body on other routes, bytes.
+    #[arg(long, env = "SPECULA_MAX_JSON_BYTES", default_value_t = 1024 * 1024)]
+    pub max_json_bytes: usize,
+    /// Per-request timeout (uploads and event streams excepted), seconds.
+    #[arg(long, env = "SPECULA_REQUEST_TIMEOUT_S", default_value_t = 30)]
+    pub request_timeout_s: u64,
+    /// Requests served at once.
+    #[arg(long, env = "SPECULA_CONCURRENCY_LIMIT", default_value_t = 512)]
+    pub concurrency_limit: usize,
+    /// Time budget of one fit, seconds (a request may ask for less).
+    #[arg(long, env = "SPECULA_FIT_TIME_BUDGET_S", default_value_t = 300.0)]
+    pub fit_time_budget_s: f64,
+    /// Fit a small demo library from generated measurements at first start.
+    #[arg(long, env = "SPECULA_DEMO", default_value_t = true, action = clap::ArgAction::Set)]
+    pub demo: bool,
+}
+
+impl Config {
+    /// Defaults for tests: a data directory, everything else as shipped, no demo.
+    pub fn for_tests(data_dir: PathBuf) -> Config {
+        Config {
+            bind: SocketAddr::from(([127, 0, 0, 1], 0)),
+            data_dir,
+            workers: 1,
+            queue_capacity: 64,
+            max_upload_bytes: 64 * 1024 * 1024,
+            max_json_bytes: 1024 * 1024,
+            request_timeout_s: 30,
+            concurrency_limit: 512,
+            fit_time_budget_s: 60.0,
+            demo: false,
+        }
+    }
+}

@@ -1,0 +1,104 @@
+//! The demo library: on a first start (no material, no job), a few measurements are
+//! generated from analytic BRDFs and fitted by the workers, so a new user has
+//! materials to fetch within seconds.
+
+use brdf::analytic::{AnalyticModel, Brdf};
+use brdf::merl::MerlBrdf;
+use proto::{FitRequest, MeasurementInfo};
+
+use crate::error::AppError;
+use crate::http::AppState;
+use crate::store::{new_id, now_ms};
+
+/// (name, tags, model) of each demo material.
+fn demo_models() -> Vec<(&'static str, Vec<String>, AnalyticModel)> {
+    let tags = |t: &[&str]| t.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+    vec![
+        (
+            "demo-gold-ggx",
+            tags(&["demo", "metal"]),
+            AnalyticModel::Ggx {
+                kd: [0.0; 3],
+                ks: [1.0, 0.78, 0.34],
+                alpha: 0.15,
+                f0: 0.9,
+            },
+        ),
+        (
+            "demo-red-plastic",
+            tags(&["demo", "plastic"]),
+            AnalyticModel::CookTorrance {
+                kd: [0.5, 0.05, 0.05],
+                ks: [0.4; 3],
+                roughness: 0.12,
+                f0: 0.04,
+            },
+        ),
+        (
+            "demo-white-matte",
+            tags(&["demo", "diffuse"]),
+            AnalyticModel::Lambert { kd: [0.8; 3] },
+        ),
+    ]
+}
+
+/// Seeds the library when the store is empty.
+pub async fn seed(state: &AppState) -> Result<(), AppError> {
+    if state.store.material_count().await? > 0 || !state.store.jobs(1).await?.is_empty() {
+        return Ok(());
+    }
+    tracing::info!("first start: fitting the demo library");
+    for (name, tags, model) in demo_models() {
+        let staging = state.store.staging_dir().join(format!("demo-{}", new_id()));
+        let path = staging.clone();
+        let (digest, bytes, summary) =
+            tokio::task::spawn_blocking(move || -> Result<_, AppError> {
+                let merl = MerlBrdf::tabulate(|l, v| model.eval(l, v));
+                let mut data = Vec::with_capacity(brdf::merl::FILE_BYTES as usize);
+                merl.write(&mut data).map_err(AppError::BadMeasurement)?;
+                std::fs::write(&path, &data)
+                    .map_err(|e| AppError::Internal(format!("writing the demo file: {e}")))?;
+                let digest = brdf::fit::Source::of_bytes(&data, "merl_binary", None).sha256;
+                let mut valid = [0u64; 3];
+                let mut brdf_max = [0.0f64; 3];
+                for (c, block) in merl.stored.iter().enumerate() {
+                    for (idx, v) in block.iter().enumerate() {
+                        if *v >= 0.0 {
+                            valid[c] += 1;
+                            brdf_max[c] = brdf_max[c].max(merl.value(c, idx).unwrap_or(0.0));
+                        }
+                    }
+                }
+                let summary = proto::MeasurementSummary {
+                    samples: brdf::merl::SAMPLES as u64,
+                    valid,
+                    brdf_max,
+                };
+                Ok((digest, data.len() as u64, summary))
+            })
+            .await
+            .map_err(|e| AppError::Internal(format!("demo task: {e}")))??;
+        let info = MeasurementInfo {
+            id: digest.clone(),
+            format: "merl_binary".into(),
+            name: Some(name.into()),
+            bytes,
+            summary,
+            created_ms: now_ms(),
+        };
+        state.store.put_measurement(info, &staging).await?;
+        state
+            .jobs
+            .submit(FitRequest {
+                measurement: digest,
+                form: None,
+                coeffs: Some(8),
+                basis: None,
+                name: Some(name.into()),
+                tags: Some(tags),
+                time_budget_s: None,
+            })
+            .await?;
+    }
+    Ok(())
+}

@@ -1,0 +1,94 @@
+//! The server's error type and its one mapping to `application/problem+json`: every
+//! variant has its status, its stable `code` and a detail that says what and where.
+
+use axum::http::{HeaderValue, StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use proto::Problem;
+
+use crate::store::StoreError;
+
+/// Everything a handler can fail with.
+#[derive(Debug, thiserror::Error)]
+pub enum AppError {
+    #[error("invalid measurement: {0}")]
+    BadMeasurement(brdf::BrdfError),
+    #[error("{what} {id} not found")]
+    NotFound { what: &'static str, id: String },
+    #[error("bad request: {0}")]
+    BadRequest(String),
+    #[error("the upload exceeds {limit} bytes")]
+    TooLarge { limit: u64 },
+    #[error("the fit queue is full ({capacity} jobs); retry later")]
+    QueueFull { capacity: usize, retry_after_s: u64 },
+    #[error("job {id} is already {state}")]
+    Conflict { id: String, state: String },
+    #[error("store: {0}")]
+    Store(#[from] StoreError),
+    #[error("internal error: {0}")]
+    Internal(String),
+}
+
+impl AppError {
+    /// Status and stable code, through one exhaustive match.
+    fn status_and_code(&self) -> (StatusCode, String) {
+        match self {
+            AppError::BadMeasurement(e) => (StatusCode::BAD_REQUEST, measurement_code(e).into()),
+            AppError::NotFound { what, .. } => (StatusCode::NOT_FOUND, format!("{what}.not_found")),
+            AppError::BadRequest(_) => (StatusCode::BAD_REQUEST, "request.invalid".into()),
+            AppError::TooLarge { .. } => {
+                (StatusCode::PAYLOAD_TOO_LARGE, "request.too_large".into())
+            }
+            AppError::QueueFull { .. } => (StatusCode::TOO_MANY_REQUESTS, "queue.full".into()),
+            AppError::Conflict { .. } => (StatusCode::CONFLICT, "job.conflict".into()),
+            AppError::Store(_) => (StatusCode::INTERNAL_SERVER_ERROR, "store.failed".into()),
+            AppError::Internal(_) => (StatusCode::INTERNAL_SERVER_ERROR, "internal".into()),
+        }
+    }
+}
+
+/// Stable codes of measurement errors.
+fn measurement_code(e: &brdf::BrdfError) -> &'static str {
+    use brdf::BrdfError as E;
+    match e {
+        E::MerlDims(..) => "measurement.bad_dims",
+        E::MerlTruncated { .. } => "measurement.truncated",
+        E::MerlTrailing { .. } => "measurement.trailing_bytes",
+        E::MerlNonFinite { .. } => "measurement.non_finite",
+        E::TextSyntax { .. } => "measurement.syntax",
+        E::AllInvalid { .. } => "measurement.all_invalid",
+        E::Empty(_) => "measurement.empty",
+        E::UnknownFormat(_) => "measurement.unknown_format",
+        E::Io { .. } => "measurement.io",
+        E::InvalidParameter { .. } => "measurement.invalid_parameter",
+        E::InvalidMaterial(_) => "material.invalid",
+        E::Lp(_) | E::FitFailed { .. } => "fit.failed",
+    }
+}
+
+impl IntoResponse for AppError {
+    fn into_response(self) -> Response {
+        let (status, code) = self.status_and_code();
+        if status.is_server_error() {
+            tracing::error!(error = %self, "request failed");
+        }
+        let body = Problem {
+            kind: format!("/problems/{}", code.replace('.', "-")),
+            title: status.canonical_reason().unwrap_or("error").into(),
+            code,
+            status: status.as_u16(),
+            detail: self.to_string(),
+            location: None,
+        };
+        let mut response = (status, axum::Json(body)).into_response();
+        response.headers_mut().insert(
+            header::CONTENT_TYPE,
+            HeaderValue::from_static(proto::problem::PROBLEM_CONTENT_TYPE),
+        );
+        if let AppError::QueueFull { retry_after_s, .. } = self {
+            if let Ok(v) = HeaderValue::from_str(&retry_after_s.to_string()) {
+                response.headers_mut().insert(header::RETRY_AFTER, v);
+            }
+        }
+        response
+    }
+}

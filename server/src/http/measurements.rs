@@ -1,0 +1,239 @@
+//! `/v1/measurements`: upload (raw body or multipart, streamed to a staging file while
+//! hashed, validated, then stored under its SHA-256), metadata, and the bytes back.
+//! **A malformed upload leaves nothing behind**: the staging file is removed on every
+//! error path, and the store only ever sees validated files.
+
+use std::collections::HashMap;
+use std::path::{Path as FsPath, PathBuf};
+
+use axum::body::Body;
+use axum::extract::{FromRequest, Multipart, Path, Query, Request, State};
+use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use axum::routing::{get, post};
+use axum::{Json, Router};
+use futures_util::{Stream, StreamExt};
+use proto::{MeasurementInfo, MeasurementSummary};
+use sha2::{Digest, Sha256};
+use tokio::io::AsyncWriteExt;
+
+use super::{AppState, etag_matches, json_with_etag, with_etag};
+use crate::config::Config;
+use crate::error::AppError;
+use crate::store::now_ms;
+
+pub fn upload_router(config: &Config) -> Router<AppState> {
+    // Multipart framing adds a little on top of the file itself.
+    let limit = usize::try_from(config.max_upload_bytes)
+        .unwrap_or(usize::MAX)
+        .saturating_add(64 * 1024);
+    Router::new()
+        .route("/v1/measurements", post(upload))
+        .layer(axum::extract::DefaultBodyLimit::max(limit))
+}
+
+pub fn read_router() -> Router<AppState> {
+    Router::new()
+        .route("/v1/measurements/{id}", get(read))
+        .route("/v1/measurements/{id}/data", get(data))
+}
+
+/// Removes a staging file unless it was moved into the store.
+struct Staged(PathBuf);
+
+impl Drop for Staged {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+    }
+}
+
+async fn upload(
+    State(state): State<AppState>,
+    Query(q): Query<HashMap<String, String>>,
+    request: Request,
+) -> Result<Response, AppError> {
+    let limit = state.config.max_upload_bytes;
+    let staged = Staged(
+        state
+            .store
+            .staging_dir()
+            .join(format!("upload-{}", crate::store::new_id())),
+    );
+    let is_multipart = request
+        .headers()
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .is_some_and(|v| v.starts_with("multipart/form-data"));
+    let (digest, bytes, file_name) = if is_multipart {
+        let mut multipart = Multipart::from_request(request, &state)
+            .await
+            .map_err(|e| AppError::BadRequest(format!("multipart: {}", e.body_text())))?;
+        let mut found = None;
+        while let Some(field) = multipart
+            .next_field()
+            .await
+            .map_err(|e| AppError::BadRequest(format!("multipart: {e}")))?
+        {
+            if field.name() == Some("file") || field.file_name().is_some() {
+                let name = field.file_name().map(str::to_string);
+                let stream =
+                    field.map(|chunk| chunk.map_err(|e| std::io::Error::other(e.to_string())));
+                let (digest, bytes) = stream_to_file(stream, &staged.0, limit).await?;
+                found = Some((digest, bytes, name));
+                break;
+            }
+        }
+        found.ok_or_else(|| {
+            AppError::BadRequest("multipart: no field named \"file\" (or with a file name)".into())
+        })?
+    } else {
+        let stream = Body::into_data_stream(request.into_body())
+            .map(|chunk| chunk.map_err(|e| std::io::Error::other(e.to_string())));
+        let (digest, bytes) = stream_to_file(stream, &staged.0, limit).await?;
+        (digest, bytes, None)
+    };
+    if bytes == 0 {
+        return Err(AppError::BadMeasurement(brdf::BrdfError::Empty(
+            "the upload is empty".into(),
+        )));
+    }
+    let path = staged.0.clone();
+    let (format, summary) = tokio::task::spawn_blocking(move || summarise(&path))
+        .await
+        .map_err(|e| AppError::Internal(format!("validation task: {e}")))??;
+    let info = MeasurementInfo {
+        id: digest,
+        format,
+        name: q.get("name").cloned().or(file_name),
+        bytes,
+        summary,
+        created_ms: now_ms(),
+    };
+    let (info, created) = state.store.put_measurement(info, &staged.0).await?;
+    let status = if created {
+        StatusCode::CREATED
+    } else {
+        StatusCode::OK
+    };
+    Ok((status, Json(info)).into_response())
+}
+
+/// Writes a byte stream to `path` (fsynced), hashing as it goes; refuses past `limit`.
+async fn stream_to_file(
+    mut stream: impl Stream<Item = std::io::Result<axum::body::Bytes>> + Unpin,
+    path: &FsPath,
+    limit: u64,
+) -> Result<(String, u64), AppError> {
+    let io = |e: std::io::Error| AppError::Internal(format!("staging the upload: {e}"));
+    let mut file = tokio::fs::File::create(path).await.map_err(io)?;
+    let mut hasher = Sha256::new();
+    let mut bytes = 0u64;
+    while let Some(chunk) = stream.next().await {
+        let chunk = chunk.map_err(|e| {
+            if e.to_string().contains("length limit") {
+                AppError::TooLarge { limit }
+            } else {
+                AppError::BadRequest(format!("reading the upload: {e}"))
+            }
+        })?;
+        bytes += chunk.len() as u64;
+        if bytes > limit {
+            return Err(AppError::TooLarge { limit });
+        }
+        hasher.update(&chunk);
+        file.write_all(&chunk).await.map_err(io)?;
+    }
+    file.sync_all().await.map_err(io)?;
+    let digest = hasher
+        .finalize()
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    Ok((digest, bytes))
+}
+
+/// Parses and validates the staged file: its format and what it holds.
+fn summarise(path: &FsPath) -> Result<(String, MeasurementSummary), AppError> {
+    let file = std::fs::File::open(path)
+        .map_err(|e| AppError::Internal(format!("reading the staged upload: {e}")))?;
+    let m =
+        brdf::Measurement::read(std::io::BufReader::new(file)).map_err(AppError::BadMeasurement)?;
+    let mut samples = 0u64;
+    let mut valid = [0u64; 3];
+    let mut brdf_max = [0.0f64; 3];
+    m.for_each_sample(|l, v, rgb| {
+        samples += 1;
+        if l.z > 0.0 && v.z > 0.0 {
+            for c in 0..3 {
+                if rgb[c] >= 0.0 {
+                    valid[c] += 1;
+                    brdf_max[c] = brdf_max[c].max(rgb[c]);
+                }
+            }
+        }
+    });
+    if let Some(c) = (0..3).find(|&c| valid[c] == 0) {
+        let channel = ["red", "green", "blue"][c];
+        return Err(AppError::BadMeasurement(brdf::BrdfError::AllInvalid {
+            channel,
+        }));
+    }
+    Ok((
+        m.format_name().to_string(),
+        MeasurementSummary {
+            samples,
+            valid,
+            brdf_max,
+        },
+    ))
+}
+
+async fn read(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    headers: HeaderMap,
+) -> Result<Response, AppError> {
+    let info = state
+        .store
+        .measurement(&id)
+        .await?
+        .ok_or(AppError::NotFound {
+            what: "measurement",
+            id,
+        })?;
+    Ok(json_with_etag(&headers, &info))
+}
+
+async fn data(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    headers: HeaderMap,
+) -> Result<Response, AppError> {
+    if state.store.measurement(&id).await?.is_none() {
+        return Err(AppError::NotFound {
+            what: "measurement",
+            id,
+        });
+    }
+    // Content-addressed: the id is the strongest possible ETag.
+    let etag = format!("\"{id}\"");
+    if etag_matches(&headers, &etag) {
+        return Ok(with_etag(&headers, &etag, || {
+            StatusCode::NOT_MODIFIED.into_response()
+        }));
+    }
+    let path = state.store.measurement_blob(&id);
+    let bytes = tokio::fs::read(&path)
+        .await
+        .map_err(|e| AppError::Internal(format!("reading blob {}: {e}", path.display())))?;
+    Ok(with_etag(&headers, &etag, || {
+        (
+            [(
+                header::CONTENT_TYPE,
+                HeaderValue::from_static("application/octet-stream"),
+            )],
+            bytes,
+        )
+            .into_response()
+    }))
+}

@@ -1,0 +1,141 @@
+//! The HTTP API: one router per resource under `/v1`, plus health. `app()` builds the
+//! whole service for a given state; tests drive it with `oneshot`.
+
+mod fits;
+mod health;
+mod jobs;
+mod materials;
+mod measurements;
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use axum::Router;
+use axum::extract::FromRequest;
+use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use serde::Serialize;
+use sha2::{Digest, Sha256};
+use tower_http::request_id::{MakeRequestUuid, PropagateRequestIdLayer, SetRequestIdLayer};
+use tower_http::trace::TraceLayer;
+
+use crate::config::Config;
+use crate::error::AppError;
+use crate::jobs::Jobs;
+use crate::store::Store;
+
+/// What every handler can reach.
+#[derive(Debug, Clone)]
+pub struct AppState {
+    pub store: Arc<dyn Store>,
+    pub jobs: Arc<Jobs>,
+    pub config: Arc<Config>,
+}
+
+/// The whole service.
+pub fn app(state: AppState) -> Router {
+    let timeout = Duration::from_secs(state.config.request_timeout_s.max(1));
+    let json_limit = state.config.max_json_bytes;
+    // Routes with a plain request/response get the timeout; uploads and event streams
+    // are long by nature and are bounded by their own limits.
+    let bounded = Router::new()
+        .merge(health::router())
+        .merge(fits::router())
+        .merge(jobs::router())
+        .merge(materials::router())
+        .merge(measurements::read_router())
+        .layer(axum::extract::DefaultBodyLimit::max(json_limit))
+        .layer(tower_http::timeout::TimeoutLayer::with_status_code(
+            StatusCode::REQUEST_TIMEOUT,
+            timeout,
+        ));
+    let unbounded = Router::new()
+        .merge(measurements::upload_router(&state.config))
+        .merge(jobs::events_router());
+    let request_id = header::HeaderName::from_static("x-request-id");
+    bounded
+        .merge(unbounded)
+        .fallback(|| async {
+            AppError::NotFound {
+                what: "route",
+                id: "this path".into(),
+            }
+        })
+        .layer(
+            tower::ServiceBuilder::new()
+                .layer(SetRequestIdLayer::new(request_id.clone(), MakeRequestUuid))
+                .layer(TraceLayer::new_for_http())
+                .layer(PropagateRequestIdLayer::new(request_id))
+                .layer(tower::limit::ConcurrencyLimitLayer::new(
+                    state.config.concurrency_limit.max(1),
+                )),
+        )
+        .with_state(state)
+}
+
+/// JSON with an ETag; answers 304 when `If-None-Match` already holds it.
+pub fn json_with_etag<T: Serialize>(headers: &HeaderMap, value: &T) -> Response {
+    let body = match serde_json::to_vec(value) {
+        Ok(b) => b,
+        Err(e) => {
+            return AppError::Internal(format!("serialising the response: {e}")).into_response();
+        }
+    };
+    let digest = Sha256::digest(&body);
+    let tag: String = digest.iter().take(16).map(|b| format!("{b:02x}")).collect();
+    with_etag(headers, &format!("\"{tag}\""), || {
+        (
+            [(
+                header::CONTENT_TYPE,
+                HeaderValue::from_static("application/json"),
+            )],
+            body,
+        )
+            .into_response()
+    })
+}
+
+/// True when `If-None-Match` names `etag` (or `*`).
+pub fn etag_matches(headers: &HeaderMap, etag: &str) -> bool {
+    headers
+        .get_all(header::IF_NONE_MATCH)
+        .iter()
+        .filter_map(|v| v.to_str().ok())
+        .flat_map(|v| v.split(','))
+        .any(|t| {
+            let t = t.trim();
+            t == "*" || t == etag || t.strip_prefix("W/") == Some(etag)
+        })
+}
+
+/// `make()` with `etag`, or 304 Not Modified when the client has it.
+pub fn with_etag(headers: &HeaderMap, etag: &str, make: impl FnOnce() -> Response) -> Response {
+    let mut response = if etag_matches(headers, etag) {
+        StatusCode::NOT_MODIFIED.into_response()
+    } else {
+        make()
+    };
+    if let Ok(v) = HeaderValue::from_str(etag) {
+        response.headers_mut().insert(header::ETAG, v);
+    }
+    response
+}
+
+/// `Json<T>` whose rejections are problem+json errors that say what is wrong.
+#[derive(Debug)]
+pub struct JsonBody<T>(pub T);
+
+impl<S, T> FromRequest<S> for JsonBody<T>
+where
+    axum::Json<T>: FromRequest<S, Rejection = axum::extract::rejection::JsonRejection>,
+    S: Send + Sync,
+{
+    type Rejection = AppError;
+
+    async fn from_request(req: axum::extract::Request, state: &S) -> Result<Self, Self::Rejection> {
+        match axum::Json::<T>::from_request(req, state).await {
+            Ok(axum::Json(v)) => Ok(JsonBody(v)),
+            Err(e) => Err(AppError::BadRequest(e.body_text())),
+        }
+    }
+}

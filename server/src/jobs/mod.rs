@@ -1,0 +1,409 @@
+//! The fit queue and its workers. The queue lives in the store (a restarted server
+//! requeues what was running); workers are async tasks that run each fit on a blocking
+//! thread, never on the async runtime, with a panic guard, a time budget, live progress
+//! and cancellation that reaches the DCA loop through its observer.
+
+use std::collections::HashMap;
+use std::ops::ControlFlow;
+use std::panic::AssertUnwindSafe;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use brdf::fit::{FitEvent, FitOptions, Part, Source};
+use proto::{FitRequest, Job, JobEvent, JobProgress, JobState};
+use tokio::sync::{Notify, broadcast};
+
+use crate::error::AppError;
+use crate::store::{NewMaterial, Store};
+
+/// Queue limits and the fit budget.
+#[derive(Debug, Clone, Copy)]
+pub struct JobLimits {
+    pub queue_capacity: usize,
+    pub fit_time_budget_s: f64,
+}
+
+/// The job system shared by handlers and workers.
+#[derive(Debug)]
+pub struct Jobs {
+    store: Arc<dyn Store>,
+    limits: JobLimits,
+    events: broadcast::Sender<(String, JobEvent)>,
+    cancels: Mutex<HashMap<String, Arc<AtomicBool>>>,
+    wake: Notify,
+}
+
+impl Jobs {
+    pub fn new(store: Arc<dyn Store>, limits: JobLimits) -> Arc<Jobs> {
+        let (events, _) = broadcast::channel(4096);
+        Arc::new(Jobs {
+            store,
+            limits,
+            events,
+            cancels: Mutex::new(HashMap::new()),
+            wake: Notify::new(),
+        })
+    }
+
+    /// Starts `n` workers on the current runtime.
+    pub fn spawn_workers(self: &Arc<Self>, n: usize) {
+        for worker in 0..n.max(1) {
+            let jobs = Arc::clone(self);
+            tokio::spawn(async move { jobs.worker_loop(worker).await });
+        }
+    }
+
+    /// Events of every job, tagged with the job id.
+    pub fn subscribe(&self) -> broadcast::Receiver<(String, JobEvent)> {
+        self.events.subscribe()
+    }
+
+    /// Queues a fit of a stored measurement.
+    pub async fn submit(&self, request: FitRequest) -> Result<Job, AppError> {
+        if self
+            .store
+            .measurement(&request.measurement)
+            .await?
+            .is_none()
+        {
+            return Err(AppError::NotFound {
+                what: "measurement",
+                id: request.measurement,
+            });
+        }
+        if let Some(c) = request.coeffs {
+            if !(2..=brdf::fit::MAX_COEFFICIENTS).contains(&c) {
+                return Err(AppError::BadRequest(format!(
+                    "coeffs {c} is outside [2, {}]",
+                    brdf::fit::MAX_COEFFICIENTS
+                )));
+            }
+        }
+        if let Some(t) = request.time_budget_s {
+            if !(t.is_finite() && t > 0.0) {
+                return Err(AppError::BadRequest(format!(
+                    "time_budget_s {t} must be a positive number"
+                )));
+            }
+        }
+        let queued = self.store.queued_jobs().await? as usize;
+        if queued >= self.limits.queue_capacity {
+            return Err(AppError::QueueFull {
+                capacity: self.limits.queue_capacity,
+                retry_after_s: 30,
+            });
+        }
+        let job = self.store.create_job(request).await?;
+        self.wake.notify_one();
+        Ok(job)
+    }
+
+    /// Cancels a queued or running job; a running fit stops at its next DCA iteration.
+    pub async fn cancel(&self, id: &str) -> Result<Job, AppError> {
+        let job = self
+            .store
+            .job(id)
+            .await?
+            .ok_or_else(|| AppError::NotFound {
+                what: "job",
+                id: id.into(),
+            })?;
+        if job.state.is_final() {
+            return Err(AppError::Conflict {
+                id: id.into(),
+                state: job.state.as_str().into(),
+            });
+        }
+        if let Some(flag) = self
+            .cancels
+            .lock()
+            .map_err(|_| AppError::Internal("cancel table poisoned".into()))?
+            .get(id)
+        {
+            flag.store(true, Ordering::Relaxed);
+        }
+        if job.state == JobState::Queued
+            && self
+                .store
+                .finish_job(
+                    id,
+                    JobState::Cancelled,
+                    None,
+                    Some("cancelled before it ran".into()),
+                )
+                .await?
+        {
+            self.emit(
+                id,
+                JobEvent::State {
+                    state: JobState::Cancelled,
+                    material: None,
+                    error: Some("cancelled before it ran".into()),
+                },
+            );
+        }
+        self.store.job(id).await?.ok_or_else(|| AppError::NotFound {
+            what: "job",
+            id: id.into(),
+        })
+    }
+
+    fn emit(&self, id: &str, event: JobEvent) {
+        // No subscriber is fine: events are a live view, the store is the record.
+        let _ = self.events.send((id.to_string(), event));
+    }
+
+    async fn worker_loop(self: Arc<Self>, worker: usize) {
+        loop {
+            match self.store.claim_job().await {
+                Ok(Some(job)) => {
+                    tracing::info!(worker, job = %job.id, "fit started");
+                    self.run(job).await;
+                }
+                Ok(None) => {
+                    let _ =
+                        tokio::time::timeout(Duration::from_secs(1), self.wake.notified()).await;
+                }
+                Err(e) => {
+                    tracing::error!(worker, error = %e, "claiming a job failed");
+                    tokio::time::sleep(Duration::from_secs(1)).await;
+                }
+            }
+        }
+    }
+
+    async fn run(&self, job: Job) {
+        let cancel = Arc::new(AtomicBool::new(false));
+        if let Ok(mut table) = self.cancels.lock() {
+            table.insert(job.id.clone(), Arc::clone(&cancel));
+        }
+        self.emit(
+            &job.id,
+            JobEvent::State {
+                state: JobState::Running,
+                material: None,
+                error: None,
+            },
+        );
+        let progress = Arc::new(Mutex::new(JobProgress::default()));
+        let blob = self.store.measurement_blob(&job.measurement);
+        let info = self
+            .store
+            .measurement(&job.measurement)
+            .await
+            .ok()
+            .flatten();
+        let budget = job
+            .request
+            .time_budget_s
+            .unwrap_or(self.limits.fit_time_budget_s)
+            .min(self.limits.fit_time_budget_s);
+        let request = job.request.clone();
+        let events = self.events.clone();
+        let job_id = job.id.clone();
+        let (cancel2, progress2) = (Arc::clone(&cancel), Arc::clone(&progress));
+        let started = std::time::Instant::now();
+        let mut fit = tokio::task::spawn_blocking(move || {
+            std::panic::catch_unwind(AssertUnwindSafe(|| {
+                fit_blocking(
+                    &blob,
+                    &request,
+                    budget,
+                    &cancel2,
+                    &progress2,
+                    started,
+                    &|ev| {
+                        let _ = events.send((job_id.clone(), ev));
+                    },
+                )
+            }))
+        });
+        // Progress reaches the store twice a second while the fit runs.
+        let outcome = loop {
+            tokio::select! {
+                res = &mut fit => break res,
+                _ = tokio::time::sleep(Duration::from_millis(500)) => {
+                    let p = progress.lock().map(|p| *p).unwrap_or_default();
+                    let _ = self.store.set_progress(&job.id, p).await;
+                }
+            }
+        };
+        let last = progress.lock().map(|p| *p).unwrap_or_default();
+        let _ = self.store.set_progress(&job.id, last).await;
+        if let Ok(mut table) = self.cancels.lock() {
+            table.remove(&job.id);
+        }
+        let (state, material, error) = match outcome {
+            Ok(Ok(Ok(out)))
+                if cancel.load(Ordering::Relaxed)
+                    || out.report.stopped_because == proto::StopReason::Cancelled =>
+            {
+                let _ = out;
+                (
+                    JobState::Cancelled,
+                    None,
+                    Some("cancelled while running".to_string()),
+                )
+            }
+            Ok(Ok(Ok(out))) => match self.store_material(&job, info.as_ref(), out).await {
+                Ok(id) => (JobState::Succeeded, Some(id), None),
+                Err(e) => (
+                    JobState::Failed,
+                    None,
+                    Some(format!("storing the material failed: {e}")),
+                ),
+            },
+            Ok(Ok(Err(e))) => (JobState::Failed, None, Some(e)),
+            Ok(Err(panic)) => {
+                let what = panic
+                    .downcast_ref::<String>()
+                    .cloned()
+                    .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+                    .unwrap_or_else(|| "unknown panic".into());
+                (
+                    JobState::Failed,
+                    None,
+                    Some(format!("the fit panicked: {what}")),
+                )
+            }
+            Err(e) => (
+                JobState::Failed,
+                None,
+                Some(format!("the fit task failed: {e}")),
+            ),
+        };
+        match self
+            .store
+            .finish_job(&job.id, state, material.clone(), error.clone())
+            .await
+        {
+            Ok(_) => tracing::info!(job = %job.id, state = state.as_str(), "fit finished"),
+            Err(e) => tracing::error!(job = %job.id, error = %e, "recording the job's end failed"),
+        }
+        self.emit(
+            &job.id,
+            JobEvent::State {
+                state,
+                material,
+                error,
+            },
+        );
+    }
+
+    async fn store_material(
+        &self,
+        job: &Job,
+        info: Option<&proto::MeasurementInfo>,
+        out: FitDone,
+    ) -> Result<String, AppError> {
+        let name = job
+            .request
+            .name
+            .clone()
+            .or_else(|| info.and_then(|i| i.name.clone()))
+            .unwrap_or_else(|| {
+                format!(
+                    "material-{}",
+                    &job.measurement[..8.min(job.measurement.len())]
+                )
+            });
+        let source = Source {
+            sha256: job.measurement.clone(),
+            format: info.map_or_else(|| "unknown".into(), |i| i.format.clone()),
+            name: info.and_then(|i| i.name.clone()),
+        };
+        let document = out
+            .output
+            .material(Some(name.clone()), source, &out.options);
+        let material = self
+            .store
+            .create_material(NewMaterial {
+                name,
+                description: String::new(),
+                tags: job.request.tags.clone().unwrap_or_default(),
+                measurement: Some(job.measurement.clone()),
+                document,
+                report: Some(out.output.report.clone()),
+            })
+            .await?;
+        Ok(material.id)
+    }
+
+    /// At start: requeue what a stopped server left running.
+    pub async fn recover(&self) -> Result<u64, AppError> {
+        let n = self.store.requeue_running().await?;
+        if n > 0 {
+            tracing::warn!(jobs = n, "requeued jobs left running by the previous run");
+            self.wake.notify_waiters();
+        }
+        Ok(n)
+    }
+}
+
+/// A finished fit and the options it ran with.
+#[derive(Debug)]
+pub struct FitDone {
+    pub output: brdf::fit::FitOutput,
+    pub options: FitOptions,
+}
+
+impl std::ops::Deref for FitDone {
+    type Target = brdf::fit::FitOutput;
+    fn deref(&self) -> &Self::Target {
+        &self.output
+    }
+}
+
+fn part_name(part: Part) -> &'static str {
+    match part {
+        Part::RCurve => "r_curve",
+        Part::SCurve => "s_curve",
+        Part::Surface => "surface",
+    }
+}
+
+/// The fit itself, on a blocking thread.
+fn fit_blocking(
+    blob: &std::path::Path,
+    request: &FitRequest,
+    budget_s: f64,
+    cancel: &AtomicBool,
+    progress: &Mutex<JobProgress>,
+    started: std::time::Instant,
+    emit: &(dyn Fn(JobEvent) + Sync),
+) -> Result<FitDone, String> {
+    let file = std::fs::File::open(blob)
+        .map_err(|e| format!("the measurement's blob is unreadable: {e}"))?;
+    let measurement =
+        brdf::Measurement::read(std::io::BufReader::new(file)).map_err(|e| e.to_string())?;
+    let defaults = FitOptions::default();
+    let options = FitOptions {
+        form: request.form.unwrap_or(defaults.form),
+        basis: request.basis.unwrap_or(defaults.basis),
+        coefficients: request.coeffs.unwrap_or(defaults.coefficients),
+        time_budget: Duration::try_from_secs_f64(budget_s).unwrap_or(defaults.time_budget),
+        ..defaults
+    };
+    let observer = |ev: &FitEvent| {
+        if let Ok(mut p) = progress.lock() {
+            p.iterations += 1;
+            p.last_delta = ev.record.delta;
+            p.elapsed_ms = started.elapsed().as_secs_f64() * 1e3;
+        }
+        emit(JobEvent::Iteration {
+            channel: ev.channel,
+            part: part_name(ev.part).into(),
+            degrees: [ev.degrees.0, ev.degrees.1],
+            record: ev.record,
+        });
+        if cancel.load(Ordering::Relaxed) {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
+    };
+    let (_, output) =
+        brdf::fit::fit_measurement(&measurement, &options, &observer).map_err(|e| e.to_string())?;
+    Ok(FitDone { output, options })
+}

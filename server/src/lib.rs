@@ -1,0 +1,50 @@
+//! The Specula service: measurements in, fit jobs on a worker pool, a versioned material
+//! library out, over HTTP (`http/`), with the queue and library in a `Store` (`store/`)
+//! and the fits in `jobs/`. `build` wires a configured service; `app` is the router seam
+//! that tests drive with `oneshot`.
+
+pub mod config;
+pub mod demo;
+pub mod error;
+pub mod http;
+pub mod jobs;
+pub mod store;
+
+use std::sync::Arc;
+
+pub use config::Config;
+pub use http::{AppState, app};
+
+use jobs::{JobLimits, Jobs};
+use store::{SqliteStore, Store, StoreError};
+
+/// Opens the embedded store, requeues interrupted jobs, starts the workers and, on a
+/// first start, seeds the demo library in the background.
+pub async fn build(config: Config) -> Result<AppState, StoreError> {
+    let store: Arc<dyn Store> = Arc::new(SqliteStore::open(&config.data_dir).await?);
+    let jobs = Jobs::new(
+        Arc::clone(&store),
+        JobLimits {
+            queue_capacity: config.queue_capacity,
+            fit_time_budget_s: config.fit_time_budget_s,
+        },
+    );
+    if let Err(e) = jobs.recover().await {
+        tracing::error!(error = %e, "requeueing interrupted jobs failed");
+    }
+    jobs.spawn_workers(config.workers);
+    let state = AppState {
+        store,
+        jobs,
+        config: Arc::new(config),
+    };
+    if state.config.demo {
+        let seed_state = state.clone();
+        tokio::spawn(async move {
+            if let Err(e) = demo::seed(&seed_state).await {
+                tracing::error!(error = %e, "seeding the demo library failed");
+            }
+        });
+    }
+    Ok(state)
+}

@@ -1,0 +1,130 @@
+//! Persistence behind one trait: measurements (metadata + content-addressed blobs),
+//! the job queue, and versioned materials. **Nothing outside `store/` knows which
+//! backend runs**: the server holds an `Arc<dyn Store>`. The embedded backend is SQLite
+//! (WAL, migrations) plus a blob directory (`sqlite.rs`, `blobs.rs`).
+
+mod blobs;
+mod sqlite;
+
+use std::future::Future;
+use std::path::{Path, PathBuf};
+use std::pin::Pin;
+
+use proto::{
+    FitReport, FitRequest, IsfMaterial, Job, JobProgress, JobState, Material, MaterialPatch,
+    MaterialSummary, MeasurementInfo,
+};
+
+pub use sqlite::SqliteStore;
+
+/// Errors of a store backend.
+#[derive(Debug, thiserror::Error)]
+pub enum StoreError {
+    #[error("database: {0}")]
+    Database(#[from] sqlx::Error),
+    #[error("migrations: {0}")]
+    Migrate(#[from] sqlx::migrate::MigrateError),
+    #[error("blob I/O at {path}: {source}")]
+    Blob {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("corrupt record {what}: {message}")]
+    Corrupt { what: String, message: String },
+}
+
+/// `Result` with [`StoreError`].
+pub type StoreResult<T> = Result<T, StoreError>;
+
+/// A boxed future, so that the trait stays object safe.
+pub type StoreFuture<'a, T> = Pin<Box<dyn Future<Output = StoreResult<T>> + Send + 'a>>;
+
+/// A new material, as a finished fit produces it.
+#[derive(Debug, Clone)]
+pub struct NewMaterial {
+    pub name: String,
+    pub description: String,
+    pub tags: Vec<String>,
+    pub measurement: Option<String>,
+    pub document: IsfMaterial,
+    pub report: Option<FitReport>,
+}
+
+/// Filters of `GET /v1/materials`.
+#[derive(Debug, Clone, Default)]
+pub struct MaterialQuery {
+    pub tag: Option<String>,
+    /// Case-insensitive substring of name or description.
+    pub text: Option<String>,
+    pub form: Option<proto::Form>,
+    /// `name`, `created` (newest first, the default) or `error` (lowest E∞ first).
+    pub sort: Option<String>,
+}
+
+/// The storage the service runs on.
+pub trait Store: Send + Sync + std::fmt::Debug {
+    /// Stores a measurement whose bytes are in the file `staged` (moved into the blob
+    /// store on success). Idempotent: a known id returns the stored record and `false`.
+    fn put_measurement(
+        &self,
+        info: MeasurementInfo,
+        staged: &Path,
+    ) -> StoreFuture<'_, (MeasurementInfo, bool)>;
+    fn measurement(&self, id: &str) -> StoreFuture<'_, Option<MeasurementInfo>>;
+    /// The path of a measurement's bytes.
+    fn measurement_blob(&self, id: &str) -> PathBuf;
+    /// A directory on the blob store's filesystem for staging uploads.
+    fn staging_dir(&self) -> PathBuf;
+
+    fn create_job(&self, request: FitRequest) -> StoreFuture<'_, Job>;
+    fn job(&self, id: &str) -> StoreFuture<'_, Option<Job>>;
+    fn jobs(&self, limit: u32) -> StoreFuture<'_, Vec<Job>>;
+    fn queued_jobs(&self) -> StoreFuture<'_, u64>;
+    /// Takes the oldest queued job and marks it running.
+    fn claim_job(&self) -> StoreFuture<'_, Option<Job>>;
+    fn set_progress(&self, id: &str, progress: JobProgress) -> StoreFuture<'_, ()>;
+    /// Moves a job to a final state (only from queued or running); false if it was final.
+    fn finish_job(
+        &self,
+        id: &str,
+        state: JobState,
+        material: Option<String>,
+        error: Option<String>,
+    ) -> StoreFuture<'_, bool>;
+    /// At start: jobs left running by a stopped server go back to the queue.
+    fn requeue_running(&self) -> StoreFuture<'_, u64>;
+
+    fn create_material(&self, material: NewMaterial) -> StoreFuture<'_, Material>;
+    /// A material at `version`, or its latest.
+    fn material(&self, id: &str, version: Option<u32>) -> StoreFuture<'_, Option<Material>>;
+    fn materials(&self, query: MaterialQuery) -> StoreFuture<'_, Vec<MaterialSummary>>;
+    /// Applies a patch as a new version; `None` when the material does not exist.
+    fn patch_material(&self, id: &str, patch: MaterialPatch) -> StoreFuture<'_, Option<Material>>;
+    fn material_count(&self) -> StoreFuture<'_, u64>;
+}
+
+/// Milliseconds since the Unix epoch.
+pub fn now_ms() -> i64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_millis() as i64)
+}
+
+/// A random 128-bit id in hex (job and material ids).
+pub fn new_id() -> String {
+    use std::hash::{BuildHasher, Hasher};
+    // Two independently seeded SipHash states mixed with time and a counter.
+    static COUNTER: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let mut parts = [0u64; 2];
+    for (i, part) in parts.iter_mut().enumerate() {
+        let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+        h.write_u64(n);
+        h.write_i64(now_ms());
+        h.write_usize(i);
+        h.write_u32(std::process::id());
+        *part = h.finish();
+    }
+    format!("{:016x}{:016x}", parts[0], parts[1])
+}

@@ -1,0 +1,474 @@
+//! The embedded backend: SQLite through sqlx (WAL journal, embedded migrations) for
+//! metadata and the queue, and `Blobs` for measurement bytes.
+
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+
+use proto::{
+    FitRequest, Job, JobProgress, JobState, Material, MaterialPatch, MaterialSummary,
+    MeasurementInfo,
+};
+use sqlx::Row;
+use sqlx::sqlite::{
+    SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions, SqliteRow,
+    SqliteSynchronous,
+};
+
+use super::blobs::Blobs;
+use super::{
+    MaterialQuery, NewMaterial, Store, StoreError, StoreFuture, StoreResult, new_id, now_ms,
+};
+
+/// SQLite + blob directory under one data directory.
+#[derive(Debug, Clone)]
+pub struct SqliteStore {
+    pool: SqlitePool,
+    blobs: Blobs,
+}
+
+fn corrupt(what: &str, e: impl std::fmt::Display) -> StoreError {
+    StoreError::Corrupt {
+        what: what.into(),
+        message: e.to_string(),
+    }
+}
+
+fn json<T: serde::de::DeserializeOwned>(what: &str, text: &str) -> StoreResult<T> {
+    serde_json::from_str(text).map_err(|e| corrupt(what, e))
+}
+
+fn to_json<T: serde::Serialize>(value: &T) -> String {
+    serde_json::to_string(value).unwrap_or_else(|_| "null".into())
+}
+
+impl SqliteStore {
+    /// Opens (creating if needed) the store in `data_dir` and runs the migrations.
+    pub async fn open(data_dir: &Path) -> StoreResult<SqliteStore> {
+        std::fs::create_dir_all(data_dir).map_err(|source| StoreError::Blob {
+            path: data_dir.to_path_buf(),
+            source,
+        })?;
+        let url = format!("sqlite://{}", data_dir.join("specula.db").display());
+        let options = SqliteConnectOptions::from_str(&url)?
+            .create_if_missing(true)
+            .journal_mode(SqliteJournalMode::Wal)
+            .synchronous(SqliteSynchronous::Normal)
+            .foreign_keys(true)
+            .busy_timeout(std::time::Duration::from_secs(5));
+        let pool = SqlitePoolOptions::new()
+            .max_connections(8)
+            .connect_with(options)
+            .await?;
+        sqlx::migrate!("./migrations").run(&pool).await?;
+        Ok(SqliteStore {
+            pool,
+            blobs: Blobs::open(data_dir.to_path_buf())?,
+        })
+    }
+
+    fn job_from_row(row: &SqliteRow) -> StoreResult<Job> {
+        let state: String = row.try_get("state")?;
+        let progress: String = row.try_get("progress")?;
+        let request: String = row.try_get("request")?;
+        Ok(Job {
+            id: row.try_get("id")?,
+            state: JobState::parse(&state).ok_or_else(|| corrupt("job state", &state))?,
+            measurement: row.try_get("measurement_id")?,
+            request: json::<FitRequest>("job request", &request)?,
+            progress: json::<JobProgress>("job progress", &progress).unwrap_or_default(),
+            material: row.try_get("material_id")?,
+            error: row.try_get("error")?,
+            created_ms: row.try_get("created_ms")?,
+            updated_ms: row.try_get("updated_ms")?,
+        })
+    }
+
+    fn material_from_row(row: &SqliteRow) -> StoreResult<Material> {
+        let form: String = row.try_get("form")?;
+        let tags: String = row.try_get("tags")?;
+        let document: String = row.try_get("document")?;
+        let report: Option<String> = row.try_get("report")?;
+        let version: i64 = row.try_get("version")?;
+        let latest: i64 = row.try_get("latest_version")?;
+        Ok(Material {
+            id: row.try_get("id")?,
+            version: version as u32,
+            latest_version: latest as u32,
+            name: row.try_get("name")?,
+            description: row.try_get("description")?,
+            tags: json("material tags", &tags)?,
+            form: json(&format!("material form {form}"), &format!("\"{form}\""))?,
+            measurement: row.try_get("measurement_id")?,
+            created_ms: row.try_get("created_ms")?,
+            document: json("material document", &document)?,
+            report: report.map(|r| json("material report", &r)).transpose()?,
+        })
+    }
+
+    async fn material_at(&self, id: &str, version: Option<u32>) -> StoreResult<Option<Material>> {
+        let row = sqlx::query(
+            "SELECT m.id, m.measurement_id, m.form, m.latest_version, v.version, v.name, v.description, v.tags, \
+             v.document, v.report, v.created_ms FROM materials m JOIN material_versions v ON v.material_id = m.id \
+             WHERE m.id = ?1 AND v.version = COALESCE(?2, m.latest_version)",
+        )
+        .bind(id)
+        .bind(version.map(i64::from))
+        .fetch_optional(&self.pool)
+        .await?;
+        row.as_ref().map(Self::material_from_row).transpose()
+    }
+}
+
+fn form_name(form: proto::Form) -> &'static str {
+    match form {
+        proto::Form::Curves => "curves",
+        proto::Form::Surface => "surface",
+    }
+}
+
+impl Store for SqliteStore {
+    fn put_measurement(
+        &self,
+        info: MeasurementInfo,
+        staged: &Path,
+    ) -> StoreFuture<'_, (MeasurementInfo, bool)> {
+        let staged = staged.to_path_buf();
+        Box::pin(async move {
+            if let Some(existing) = self.measurement(&info.id).await? {
+                let _ = std::fs::remove_file(&staged);
+                return Ok((existing, false));
+            }
+            // Blob first, then the row: a row never points at a missing blob.
+            self.blobs.commit(&info.id, &staged)?;
+            let inserted = sqlx::query(
+                "INSERT INTO measurements (id, format, name, bytes, summary, created_ms) VALUES (?1, ?2, ?3, ?4, ?5, ?6) \
+                 ON CONFLICT(id) DO NOTHING",
+            )
+            .bind(&info.id)
+            .bind(&info.format)
+            .bind(&info.name)
+            .bind(info.bytes as i64)
+            .bind(to_json(&info.summary))
+            .bind(info.created_ms)
+            .execute(&self.pool)
+            .await?
+            .rows_affected();
+            if inserted == 0 {
+                let existing = self
+                    .measurement(&info.id)
+                    .await?
+                    .ok_or_else(|| corrupt("measurement", "vanished"))?;
+                return Ok((existing, false));
+            }
+            Ok((info, true))
+        })
+    }
+
+    fn measurement(&self, id: &str) -> StoreFuture<'_, Option<MeasurementInfo>> {
+        let id = id.to_string();
+        Box::pin(async move {
+            let row = sqlx::query("SELECT id, format, name, bytes, summary, created_ms FROM measurements WHERE id = ?1")
+                .bind(&id)
+                .fetch_optional(&self.pool)
+                .await?;
+            let Some(row) = row else { return Ok(None) };
+            let summary: String = row.try_get("summary")?;
+            let bytes: i64 = row.try_get("bytes")?;
+            Ok(Some(MeasurementInfo {
+                id: row.try_get("id")?,
+                format: row.try_get("format")?,
+                name: row.try_get("name")?,
+                bytes: bytes as u64,
+                summary: json("measurement summary", &summary)?,
+                created_ms: row.try_get("created_ms")?,
+            }))
+        })
+    }
+
+    fn measurement_blob(&self, id: &str) -> PathBuf {
+        self.blobs.path(id)
+    }
+
+    fn staging_dir(&self) -> PathBuf {
+        self.blobs.staging_dir()
+    }
+
+    fn create_job(&self, request: FitRequest) -> StoreFuture<'_, Job> {
+        Box::pin(async move {
+            let now = now_ms();
+            let job = Job {
+                id: new_id(),
+                state: JobState::Queued,
+                measurement: request.measurement.clone(),
+                request,
+                progress: JobProgress::default(),
+                material: None,
+                error: None,
+                created_ms: now,
+                updated_ms: now,
+            };
+            sqlx::query(
+                "INSERT INTO jobs (id, measurement_id, request, state, progress, created_ms, updated_ms) \
+                 VALUES (?1, ?2, ?3, 'queued', ?4, ?5, ?5)",
+            )
+            .bind(&job.id)
+            .bind(&job.measurement)
+            .bind(to_json(&job.request))
+            .bind(to_json(&job.progress))
+            .bind(now)
+            .execute(&self.pool)
+            .await?;
+            Ok(job)
+        })
+    }
+
+    fn job(&self, id: &str) -> StoreFuture<'_, Option<Job>> {
+        let id = id.to_string();
+        Box::pin(async move {
+            let row = sqlx::query("SELECT * FROM jobs WHERE id = ?1")
+                .bind(&id)
+                .fetch_optional(&self.pool)
+                .await?;
+            row.as_ref().map(Self::job_from_row).transpose()
+        })
+    }
+
+    fn jobs(&self, limit: u32) -> StoreFuture<'_, Vec<Job>> {
+        Box::pin(async move {
+            let rows = sqlx::query("SELECT * FROM jobs ORDER BY created_ms DESC, id LIMIT ?1")
+                .bind(i64::from(limit))
+                .fetch_all(&self.pool)
+                .await?;
+            rows.iter().map(Self::job_from_row).collect()
+        })
+    }
+
+    fn queued_jobs(&self) -> StoreFuture<'_, u64> {
+        Box::pin(async move {
+            let n: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM jobs WHERE state = 'queued'")
+                .fetch_one(&self.pool)
+                .await?;
+            Ok(n as u64)
+        })
+    }
+
+    fn claim_job(&self) -> StoreFuture<'_, Option<Job>> {
+        Box::pin(async move {
+            let row = sqlx::query(
+                "UPDATE jobs SET state = 'running', updated_ms = ?1 WHERE id = \
+                 (SELECT id FROM jobs WHERE state = 'queued' ORDER BY created_ms, id LIMIT 1) AND state = 'queued' \
+                 RETURNING *",
+            )
+            .bind(now_ms())
+            .fetch_optional(&self.pool)
+            .await?;
+            row.as_ref().map(Self::job_from_row).transpose()
+        })
+    }
+
+    fn set_progress(&self, id: &str, progress: JobProgress) -> StoreFuture<'_, ()> {
+        let id = id.to_string();
+        Box::pin(async move {
+            sqlx::query("UPDATE jobs SET progress = ?2, updated_ms = ?3 WHERE id = ?1 AND state = 'running'")
+                .bind(&id)
+                .bind(to_json(&progress))
+                .bind(now_ms())
+                .execute(&self.pool)
+                .await?;
+            Ok(())
+        })
+    }
+
+    fn finish_job(
+        &self,
+        id: &str,
+        state: JobState,
+        material: Option<String>,
+        error: Option<String>,
+    ) -> StoreFuture<'_, bool> {
+        let id = id.to_string();
+        Box::pin(async move {
+            let changed = sqlx::query(
+                "UPDATE jobs SET state = ?2, material_id = ?3, error = ?4, updated_ms = ?5 \
+                 WHERE id = ?1 AND state IN ('queued', 'running')",
+            )
+            .bind(&id)
+            .bind(state.as_str())
+            .bind(material)
+            .bind(error)
+            .bind(now_ms())
+            .execute(&self.pool)
+            .await?
+            .rows_affected();
+            Ok(changed > 0)
+        })
+    }
+
+    fn requeue_running(&self) -> StoreFuture<'_, u64> {
+        Box::pin(async move {
+            let n = sqlx::query(
+                "UPDATE jobs SET state = 'queued', updated_ms = ?1 WHERE state = 'running'",
+            )
+            .bind(now_ms())
+            .execute(&self.pool)
+            .await?
+            .rows_affected();
+            Ok(n)
+        })
+    }
+
+    fn create_material(&self, m: NewMaterial) -> StoreFuture<'_, Material> {
+        Box::pin(async move {
+            let id = new_id();
+            let now = now_ms();
+            let mut tx = self.pool.begin().await?;
+            sqlx::query("INSERT INTO materials (id, measurement_id, form, latest_version, created_ms) VALUES (?1, ?2, ?3, 1, ?4)")
+                .bind(&id)
+                .bind(&m.measurement)
+                .bind(form_name(m.document.form))
+                .bind(now)
+                .execute(&mut *tx)
+                .await?;
+            sqlx::query(
+                "INSERT INTO material_versions (material_id, version, name, description, tags, document, report, created_ms) \
+                 VALUES (?1, 1, ?2, ?3, ?4, ?5, ?6, ?7)",
+            )
+            .bind(&id)
+            .bind(&m.name)
+            .bind(&m.description)
+            .bind(to_json(&m.tags))
+            .bind(to_json(&m.document))
+            .bind(m.report.as_ref().map(to_json))
+            .bind(now)
+            .execute(&mut *tx)
+            .await?;
+            tx.commit().await?;
+            self.material_at(&id, None)
+                .await?
+                .ok_or_else(|| corrupt("material", "vanished after insert"))
+        })
+    }
+
+    fn material(&self, id: &str, version: Option<u32>) -> StoreFuture<'_, Option<Material>> {
+        let id = id.to_string();
+        Box::pin(async move { self.material_at(&id, version).await })
+    }
+
+    fn materials(&self, q: MaterialQuery) -> StoreFuture<'_, Vec<MaterialSummary>> {
+        Box::pin(async move {
+            let rows = sqlx::query(
+                "SELECT m.id, m.measurement_id, m.form, m.latest_version, v.version, v.name, v.description, v.tags, \
+                 v.document, v.report, v.created_ms FROM materials m JOIN material_versions v \
+                 ON v.material_id = m.id AND v.version = m.latest_version ORDER BY m.created_ms DESC, m.id",
+            )
+            .fetch_all(&self.pool)
+            .await?;
+            let mut out = Vec::new();
+            for row in &rows {
+                let m = Self::material_from_row(row)?;
+                if q.tag
+                    .as_ref()
+                    .is_some_and(|t| !m.tags.iter().any(|x| x == t))
+                {
+                    continue;
+                }
+                if q.form.is_some_and(|f| f != m.form) {
+                    continue;
+                }
+                if let Some(text) = &q.text {
+                    let t = text.to_lowercase();
+                    if !m.name.to_lowercase().contains(&t)
+                        && !m.description.to_lowercase().contains(&t)
+                    {
+                        continue;
+                    }
+                }
+                let einf = m
+                    .document
+                    .provenance
+                    .errors
+                    .iter()
+                    .map(|e| e.einf)
+                    .fold(0.0f64, f64::max);
+                let coefficients = m.report.as_ref().map_or(0, |r| r.coefficients);
+                out.push(MaterialSummary {
+                    id: m.id,
+                    latest_version: m.latest_version,
+                    name: m.name,
+                    description: m.description,
+                    tags: m.tags,
+                    form: m.form,
+                    coefficients,
+                    einf,
+                    created_ms: m.created_ms,
+                });
+            }
+            match q.sort.as_deref() {
+                Some("name") => out.sort_by(|a, b| a.name.cmp(&b.name).then(a.id.cmp(&b.id))),
+                Some("error") => {
+                    out.sort_by(|a, b| a.einf.total_cmp(&b.einf).then(a.id.cmp(&b.id)))
+                }
+                _ => {}
+            }
+            Ok(out)
+        })
+    }
+
+    fn patch_material(&self, id: &str, patch: MaterialPatch) -> StoreFuture<'_, Option<Material>> {
+        let id = id.to_string();
+        Box::pin(async move {
+            let mut tx = self.pool.begin().await?;
+            let row = sqlx::query(
+                "SELECT v.version, v.name, v.description, v.tags, v.document, v.report FROM materials m \
+                 JOIN material_versions v ON v.material_id = m.id AND v.version = m.latest_version WHERE m.id = ?1",
+            )
+            .bind(&id)
+            .fetch_optional(&mut *tx)
+            .await?;
+            let Some(row) = row else { return Ok(None) };
+            let version: i64 = row.try_get("version")?;
+            let name: String = patch.name.clone().map_or_else(|| row.try_get("name"), Ok)?;
+            let description: String = patch
+                .description
+                .clone()
+                .map_or_else(|| row.try_get("description"), Ok)?;
+            let tags: String = match &patch.tags {
+                Some(t) => to_json(t),
+                None => row.try_get("tags")?,
+            };
+            let document: String = row.try_get("document")?;
+            let report: Option<String> = row.try_get("report")?;
+            let next = version + 1;
+            sqlx::query(
+                "INSERT INTO material_versions (material_id, version, name, description, tags, document, report, created_ms) \
+                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)",
+            )
+            .bind(&id)
+            .bind(next)
+            .bind(&name)
+            .bind(&description)
+            .bind(&tags)
+            .bind(&document)
+            .bind(&report)
+            .bind(now_ms())
+            .execute(&mut *tx)
+            .await?;
+            sqlx::query("UPDATE materials SET latest_version = ?2 WHERE id = ?1")
+                .bind(&id)
+                .bind(next)
+                .execute(&mut *tx)
+                .await?;
+            tx.commit().await?;
+            self.material_at(&id, None).await
+        })
+    }
+
+    fn material_count(&self) -> StoreFuture<'_, u64> {
+        Box::pin(async move {
+            let n: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM materials")
+                .fetch_one(&self.pool)
+                .await?;
+            Ok(n as u64)
+        })
+    }
+}
