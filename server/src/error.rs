@@ -84,10 +84,10 @@ impl IntoResponse for AppError {
             header::CONTENT_TYPE,
             HeaderValue::from_static(proto::problem::PROBLEM_CONTENT_TYPE),
         );
-        if let AppError::QueueFull { retry_after_s, .. } = self {
-            if let Ok(v) = HeaderValue::from_str(&retry_after_s.to_string()) {
-                response.headers_mut().insert(header::RETRY_AFTER, v);
-            }
+        if let AppError::QueueFull { retry_after_s, .. } = self
+            && let Ok(v) = HeaderValue::from_str(&retry_after_s.to_string())
+        {
+            response.headers_mut().insert(header::RETRY_AFTER, v);
         }
         response
     }

@@ -105,12 +105,12 @@ async fn patch(
     if p.name.as_ref().is_some_and(|n| n.trim().is_empty()) {
         return Err(AppError::BadRequest("name must not be empty".into()));
     }
-    if let Some(tags) = &p.tags {
-        if let Some(bad) = tags.iter().find(|t| t.trim().is_empty() || t.len() > 64) {
-            return Err(AppError::BadRequest(format!(
-                "tag {bad:?} must be 1 to 64 characters"
-            )));
-        }
+    if let Some(tags) = &p.tags
+        && let Some(bad) = tags.iter().find(|t| t.trim().is_empty() || t.len() > 64)
+    {
+        return Err(AppError::BadRequest(format!(
+            "tag {bad:?} must be 1 to 64 characters"
+        )));
     }
     let m = state
         .store

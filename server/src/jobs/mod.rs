@@ -72,20 +72,20 @@ impl Jobs {
                 id: request.measurement,
             });
         }
-        if let Some(c) = request.coeffs {
-            if !(2..=brdf::fit::MAX_COEFFICIENTS).contains(&c) {
-                return Err(AppError::BadRequest(format!(
-                    "coeffs {c} is outside [2, {}]",
-                    brdf::fit::MAX_COEFFICIENTS
-                )));
-            }
+        if let Some(c) = request.coeffs
+            && !(2..=brdf::fit::MAX_COEFFICIENTS).contains(&c)
+        {
+            return Err(AppError::BadRequest(format!(
+                "coeffs {c} is outside [2, {}]",
+                brdf::fit::MAX_COEFFICIENTS
+            )));
         }
-        if let Some(t) = request.time_budget_s {
-            if !(t.is_finite() && t > 0.0) {
-                return Err(AppError::BadRequest(format!(
-                    "time_budget_s {t} must be a positive number"
-                )));
-            }
+        if let Some(t) = request.time_budget_s
+            && !(t.is_finite() && t > 0.0)
+        {
+            return Err(AppError::BadRequest(format!(
+                "time_budget_s {t} must be a positive number"
+            )));
         }
         let queued = self.store.queued_jobs().await? as usize;
         if queued >= self.limits.queue_capacity {

@@ -1,0 +1,455 @@
+//! The HTTP API through `app().oneshot()`: uploads (validation, idempotence, nothing
+//! left behind), the fit job lifecycle, events, cancellation, queue limits, the
+//! library's versions and ETags, and requeue after a restart.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use axum::body::Body;
+use axum::http::{Request, StatusCode, header};
+use brdf::analytic::{AnalyticModel, Brdf};
+use http_body_util::BodyExt;
+use proto::{Job, JobState, Material, MaterialSummary, MeasurementInfo, Problem};
+use server::store::{SqliteStore, Store};
+use server::{AppState, Config};
+use tower::ServiceExt;
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!(
+        "specula-api-{name}-{}-{}",
+        std::process::id(),
+        server::store::new_id()
+    ));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir
+}
+
+async fn state(name: &str, tweak: impl FnOnce(&mut Config)) -> AppState {
+    let mut config = Config::for_tests(temp_dir(name));
+    tweak(&mut config);
+    server::build(config).await.expect("server state")
+}
+
+async fn send(
+    state: &AppState,
+    request: Request<Body>,
+) -> (StatusCode, axum::http::HeaderMap, Vec<u8>) {
+    let response = server::app(state.clone())
+        .oneshot(request)
+        .await
+        .expect("response");
+    let status = response.status();
+    let headers = response.headers().clone();
+    let body = response
+        .into_body()
+        .collect()
+        .await
+        .expect("body")
+        .to_bytes()
+        .to_vec();
+    (status, headers, body)
+}
+
+fn get(uri: &str) -> Request<Body> {
+    Request::get(uri).body(Body::empty()).expect("request")
+}
+
+fn json_req(method: &str, uri: &str, body: serde_json::Value) -> Request<Body> {
+    Request::builder()
+        .method(method)
+        .uri(uri)
+        .header(header::CONTENT_TYPE, "application/json")
+        .body(Body::from(body.to_string()))
+        .expect("request")
+}
+
+fn upload(bytes: Vec<u8>) -> Request<Body> {
+    Request::post("/v1/measurements?name=test")
+        .header(header::CONTENT_TYPE, "application/octet-stream")
+        .body(Body::from(bytes))
+        .expect("request")
+}
+
+/// A scattered GGX measurement in the text format, with samples on both axes.
+fn text_measurement(alpha: f64) -> Vec<u8> {
+    let model = AnalyticModel::Ggx {
+        kd: [0.1, 0.2, 0.3],
+        ks: [1.0; 3],
+        alpha,
+        f0: 0.04,
+    };
+    let mut rng = brdf::rng::SplitMix64::new(3);
+    let mut samples = Vec::new();
+    for k in 0..20000 {
+        let ti = rng.uniform() * 1.5;
+        let (to, po) = match k % 10 {
+            0 => (ti, std::f64::consts::PI),
+            1 => (ti, 0.0),
+            _ => (rng.uniform() * 1.5, rng.uniform() * std::f64::consts::TAU),
+        };
+        let s = brdf::text::Sample {
+            theta_in_rad: ti,
+            phi_in_rad: 0.0,
+            theta_out_rad: to,
+            phi_out_rad: po,
+            rgb: [0.0; 3],
+        };
+        samples.push(brdf::text::Sample {
+            rgb: model.eval(s.dir_in(), s.dir_out()),
+            ..s
+        });
+    }
+    let mut out = Vec::new();
+    brdf::text::SampleSet { samples }
+        .write(&mut out)
+        .expect("write");
+    out
+}
+
+fn problem(body: &[u8]) -> Problem {
+    serde_json::from_slice(body).unwrap_or_else(|e| {
+        panic!(
+            "not a problem body ({e}): {}",
+            String::from_utf8_lossy(body)
+        )
+    })
+}
+
+async fn wait_final(state: &AppState, id: &str) -> Job {
+    for _ in 0..600 {
+        let (status, _, body) = send(state, get(&format!("/v1/jobs/{id}"))).await;
+        assert_eq!(status, StatusCode::OK);
+        let job: Job = serde_json::from_slice(&body).expect("job");
+        if job.state.is_final() {
+            return job;
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    panic!("job {id} did not finish in 60 s");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn uploads_are_validated_idempotent_and_leave_nothing_on_error() {
+    let st = state("upload", |c| c.max_upload_bytes = 40_000_000).await;
+    let bytes = text_measurement(0.2);
+    let (status, _, body) = send(&st, upload(bytes.clone())).await;
+    assert_eq!(
+        status,
+        StatusCode::CREATED,
+        "{}",
+        String::from_utf8_lossy(&body)
+    );
+    let info: MeasurementInfo = serde_json::from_slice(&body).expect("info");
+    assert_eq!(info.format, "text_samples");
+    assert_eq!(
+        info.id,
+        brdf::fit::Source::of_bytes(&bytes, "", None).sha256
+    );
+    let (status, _, body) = send(&st, upload(bytes.clone())).await;
+    assert_eq!(status, StatusCode::OK);
+    assert_eq!(
+        serde_json::from_slice::<MeasurementInfo>(&body)
+            .expect("info")
+            .id,
+        info.id
+    );
+
+    let (status, headers, _) = send(&st, get(&format!("/v1/measurements/{}", info.id))).await;
+    assert_eq!(status, StatusCode::OK);
+    let etag = headers.get(header::ETAG).expect("etag").clone();
+    let cached = Request::get(format!("/v1/measurements/{}", info.id))
+        .header(header::IF_NONE_MATCH, etag)
+        .body(Body::empty())
+        .expect("req");
+    assert_eq!(send(&st, cached).await.0, StatusCode::NOT_MODIFIED);
+    let (status, _, data) = send(&st, get(&format!("/v1/measurements/{}/data", info.id))).await;
+    assert_eq!((status, data == bytes), (StatusCode::OK, true));
+
+    // Bad uploads: each a 4xx problem with a stable code, nothing stored or staged.
+    let mut merl = Vec::new();
+    brdf::merl::MerlBrdf::tabulate(|l, v| AnalyticModel::Lambert { kd: [0.5; 3] }.eval(l, v))
+        .write(&mut merl)
+        .expect("merl");
+    let mut wrong_dims = merl.clone();
+    wrong_dims[0] = 91;
+    let cases: Vec<(Vec<u8>, StatusCode, &str)> = vec![
+        (
+            merl[..1000].to_vec(),
+            StatusCode::BAD_REQUEST,
+            "measurement.truncated",
+        ),
+        (wrong_dims, StatusCode::BAD_REQUEST, "measurement.bad_dims"),
+        (
+            [merl.clone(), vec![0u8; 8]].concat(),
+            StatusCode::PAYLOAD_TOO_LARGE,
+            "request.too_large",
+        ),
+        (
+            b"0.1 0.2 nonsense\n".to_vec(),
+            StatusCode::BAD_REQUEST,
+            "measurement.syntax",
+        ),
+        (
+            b"\x7fELF\x01\x02garbage".to_vec(),
+            StatusCode::BAD_REQUEST,
+            "measurement.unknown_format",
+        ),
+        (Vec::new(), StatusCode::BAD_REQUEST, "measurement.empty"),
+    ];
+    let st_small = state("upload-small", |c| {
+        c.max_upload_bytes = brdf::merl::FILE_BYTES
+    })
+    .await;
+    for (bytes, want_status, want_code) in cases {
+        let (status, headers, body) = send(&st_small, upload(bytes)).await;
+        assert_eq!(
+            status,
+            want_status,
+            "{want_code}: {}",
+            String::from_utf8_lossy(&body)
+        );
+        assert_eq!(
+            headers
+                .get(header::CONTENT_TYPE)
+                .and_then(|v| v.to_str().ok()),
+            Some("application/problem+json")
+        );
+        let p = problem(&body);
+        assert_eq!(p.code, want_code, "{}", p.detail);
+    }
+    let staging: Vec<_> = std::fs::read_dir(st_small.store.staging_dir())
+        .expect("staging")
+        .collect();
+    assert!(staging.is_empty(), "staging left behind: {staging:?}");
+    let (_, _, body) = send(&st_small, get("/readyz")).await;
+    assert!(String::from_utf8_lossy(&body).contains("\"materials\":0"));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_fit_job_becomes_a_versioned_material() {
+    let st = state("fit", |_| {}).await;
+    let (_, _, body) = send(&st, upload(text_measurement(0.15))).await;
+    let info: MeasurementInfo = serde_json::from_slice(&body).expect("info");
+    let (status, _, body) = send(
+        &st,
+        json_req("POST", "/v1/fits", serde_json::json!({"measurement": info.id, "form": "curves", "coeffs": 5, "tags": ["test"]})),
+    )
+    .await;
+    assert_eq!(
+        status,
+        StatusCode::ACCEPTED,
+        "{}",
+        String::from_utf8_lossy(&body)
+    );
+    let created: proto::JobCreated = serde_json::from_slice(&body).expect("created");
+    let job = wait_final(&st, &created.id).await;
+    assert_eq!(job.state, JobState::Succeeded, "{job:?}");
+    assert!(job.progress.iterations > 0);
+    let material_id = job.material.expect("material id");
+
+    // Events of a finished job: its final state.
+    let (status, _, body) = send(&st, get(&format!("/v1/jobs/{}/events", created.id))).await;
+    assert_eq!(status, StatusCode::OK);
+    let text = String::from_utf8_lossy(&body);
+    assert!(
+        text.contains("event: state") && text.contains("succeeded"),
+        "{text}"
+    );
+
+    let (status, headers, body) = send(&st, get(&format!("/v1/materials/{material_id}"))).await;
+    assert_eq!(status, StatusCode::OK);
+    let m: Material = serde_json::from_slice(&body).expect("material");
+    assert_eq!(
+        (m.version, m.name.as_str(), m.document.format.as_str()),
+        (1, "test", proto::ISF_FORMAT)
+    );
+    brdf::model::IsfModel::from_material(&m.document).expect("an evaluable document");
+    let etag = headers.get(header::ETAG).expect("etag").clone();
+    let cached = Request::get(format!("/v1/materials/{material_id}"))
+        .header(header::IF_NONE_MATCH, etag.clone())
+        .body(Body::empty())
+        .expect("req");
+    assert_eq!(send(&st, cached).await.0, StatusCode::NOT_MODIFIED);
+
+    let (status, _, body) = send(
+        &st,
+        json_req(
+            "PATCH",
+            &format!("/v1/materials/{material_id}"),
+            serde_json::json!({"name": "ggx", "tags": ["test", "glossy"]}),
+        ),
+    )
+    .await;
+    assert_eq!(status, StatusCode::OK, "{}", String::from_utf8_lossy(&body));
+    let m2: Material = serde_json::from_slice(&body).expect("material");
+    assert_eq!((m2.version, m2.name.as_str()), (2, "ggx"));
+    assert_eq!(
+        m2.document, m.document,
+        "a metadata edit keeps the coefficients"
+    );
+    let (_, _, body) = send(&st, get(&format!("/v1/materials/{material_id}/versions/1"))).await;
+    assert_eq!(
+        serde_json::from_slice::<Material>(&body).expect("v1").name,
+        "test"
+    );
+    let stale = Request::get(format!("/v1/materials/{material_id}"))
+        .header(header::IF_NONE_MATCH, etag)
+        .body(Body::empty())
+        .expect("req");
+    assert_eq!(
+        send(&st, stale).await.0,
+        StatusCode::OK,
+        "a new version changes the ETag"
+    );
+
+    let (_, _, body) = send(&st, get("/v1/materials?tag=glossy&form=curves&sort=name")).await;
+    let list: Vec<MaterialSummary> = serde_json::from_slice(&body).expect("list");
+    assert_eq!(
+        list.iter().map(|s| s.id.as_str()).collect::<Vec<_>>(),
+        vec![material_id.as_str()]
+    );
+    let (_, _, body) = send(&st, get("/v1/materials?tag=absent")).await;
+    assert_eq!(
+        serde_json::from_slice::<Vec<MaterialSummary>>(&body)
+            .expect("list")
+            .len(),
+        0
+    );
+    let (status, _, body) = send(&st, get("/v1/materials?form=round")).await;
+    assert_eq!(
+        (status, problem(&body).code.as_str()),
+        (StatusCode::BAD_REQUEST, "request.invalid")
+    );
+    let (status, _, body) = send(&st, get("/v1/materials/nope/versions/7")).await;
+    assert_eq!(
+        (status, problem(&body).code.as_str()),
+        (StatusCode::NOT_FOUND, "material version.not_found")
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn cancel_stops_a_running_fit_and_a_full_queue_answers_429() {
+    let st = state("cancel", |_| {}).await;
+    let mut merl = Vec::new();
+    brdf::merl::MerlBrdf::tabulate(|l, v| {
+        AnalyticModel::Ggx {
+            kd: [0.1; 3],
+            ks: [1.0; 3],
+            alpha: 0.05,
+            f0: 0.04,
+        }
+        .eval(l, v)
+    })
+    .write(&mut merl)
+    .expect("merl");
+    let (_, _, body) = send(&st, upload(merl)).await;
+    let info: MeasurementInfo = serde_json::from_slice(&body).expect("info");
+    let (_, _, body) = send(
+        &st,
+        json_req(
+            "POST",
+            "/v1/fits",
+            serde_json::json!({"measurement": info.id, "form": "surface", "coeffs": 20}),
+        ),
+    )
+    .await;
+    let created: proto::JobCreated = serde_json::from_slice(&body).expect("created");
+    // Wait until it runs, then cancel: the LP loop must stop, not run to the end.
+    for _ in 0..300 {
+        let (_, _, body) = send(&st, get(&format!("/v1/jobs/{}", created.id))).await;
+        if serde_json::from_slice::<Job>(&body).expect("job").state == JobState::Running {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    let started = std::time::Instant::now();
+    let (status, _, body) = send(
+        &st,
+        Request::delete(format!("/v1/jobs/{}", created.id))
+            .body(Body::empty())
+            .expect("req"),
+    )
+    .await;
+    assert_eq!(status, StatusCode::OK, "{}", String::from_utf8_lossy(&body));
+    let job = wait_final(&st, &created.id).await;
+    assert_eq!(job.state, JobState::Cancelled, "{job:?}");
+    assert!(
+        started.elapsed() < Duration::from_secs(30),
+        "cancel took {:?}",
+        started.elapsed()
+    );
+    let (status, _, body) = send(
+        &st,
+        Request::delete(format!("/v1/jobs/{}", created.id))
+            .body(Body::empty())
+            .expect("req"),
+    )
+    .await;
+    assert_eq!(
+        (status, problem(&body).code.as_str()),
+        (StatusCode::CONFLICT, "job.conflict")
+    );
+
+    let full = state("full", |c| c.queue_capacity = 0).await;
+    let (_, _, body) = send(&full, upload(text_measurement(0.3))).await;
+    let info: MeasurementInfo = serde_json::from_slice(&body).expect("info");
+    let (status, headers, body) = send(
+        &full,
+        json_req(
+            "POST",
+            "/v1/fits",
+            serde_json::json!({"measurement": info.id}),
+        ),
+    )
+    .await;
+    assert_eq!(
+        (status, problem(&body).code.as_str()),
+        (StatusCode::TOO_MANY_REQUESTS, "queue.full")
+    );
+    assert!(headers.get(header::RETRY_AFTER).is_some());
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_job_left_running_by_a_stopped_server_is_requeued_and_finished() {
+    let dir = temp_dir("restart");
+    {
+        // A server that accepted a fit and died while running it.
+        let store = SqliteStore::open(&dir).await.expect("store");
+        let bytes = text_measurement(0.25);
+        let staged = store.staging_dir().join("x");
+        std::fs::write(&staged, &bytes).expect("stage");
+        let id = brdf::fit::Source::of_bytes(&bytes, "", None).sha256;
+        let info = MeasurementInfo {
+            id: id.clone(),
+            format: "text_samples".into(),
+            name: Some("restart".into()),
+            bytes: bytes.len() as u64,
+            summary: proto::MeasurementSummary {
+                samples: 0,
+                valid: [1; 3],
+                brdf_max: [1.0; 3],
+            },
+            created_ms: 0,
+        };
+        store.put_measurement(info, &staged).await.expect("put");
+        let request = proto::FitRequest {
+            measurement: id,
+            form: None,
+            coeffs: Some(5),
+            basis: None,
+            name: None,
+            tags: None,
+            time_budget_s: None,
+        };
+        store.create_job(request).await.expect("job");
+        let running = store.claim_job().await.expect("claim").expect("a job");
+        assert_eq!(running.state, JobState::Running);
+    }
+    let st = server::build(Config::for_tests(dir))
+        .await
+        .expect("restart");
+    let jobs = st.store.jobs(10).await.expect("jobs");
+    assert_eq!(jobs.len(), 1);
+    let job = wait_final(&st, &jobs[0].id).await;
+    assert_eq!(job.state, JobState::Succeeded, "{job:?}");
+}
