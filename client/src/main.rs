@@ -1,6 +1,8 @@
-//! `specula`: the command-line tool. Local subcommands for now: `synth` tabulates an
-//! analytic BRDF as a MERL file, `fit` fits an ISF material to a measurement, `eval`
-//! evaluates a material at given directions and `inspect` summarises a measurement.
+//! `specula`: the command-line tool. Local subcommands: `synth` tabulates an analytic
+//! BRDF as a MERL file, `fit` fits an ISF material to a measurement, `eval` evaluates a
+//! material at given directions and `inspect` summarises a measurement. Against a server
+//! (through the typed `client` library): `upload`, `fit --remote`, `jobs`, `get`, `ls`,
+//! `tag` and `login`.
 
 use std::io::{BufRead, Write};
 use std::path::{Path, PathBuf};
@@ -24,6 +26,12 @@ use clap::{Parser, Subcommand, ValueEnum};
     about = "Fit, evaluate and inspect measured BRDFs as ISF materials"
 )]
 struct Cli {
+    /// Server URL [default: from `specula login`, else http://127.0.0.1:8080].
+    #[arg(long, global = true, env = "SPECULA_SERVER")]
+    server: Option<String>,
+    /// API token [default: from `specula login`].
+    #[arg(long, global = true, env = "SPECULA_TOKEN", hide_env_values = true)]
+    token: Option<String>,
     #[command(subcommand)]
     command: Command,
 }
@@ -38,6 +46,42 @@ enum Command {
     Eval(EvalArgs),
     /// Summarise a measurement: valid fraction, ranges, cluster counts.
     Inspect(InspectArgs),
+    /// Upload a measurement to the server; prints its id.
+    Upload { file: PathBuf },
+    /// List the server's fit jobs.
+    Jobs,
+    /// Fetch a material by id: the library record, or with --document the ISF JSON alone.
+    Get {
+        material: String,
+        /// A version other than the latest.
+        #[arg(long)]
+        version: Option<u32>,
+        /// Output format (json).
+        #[arg(long, default_value = "json")]
+        format: String,
+        /// Write only the ISF material document (what `specula eval` reads).
+        #[arg(long)]
+        document: bool,
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+    },
+    /// List the library.
+    Ls {
+        #[arg(long)]
+        tag: Option<String>,
+        /// Text to search in names and descriptions.
+        #[arg(long)]
+        q: Option<String>,
+    },
+    /// Add (or with --remove, remove) tags of a material; makes a new version.
+    Tag {
+        material: String,
+        tags: Vec<String>,
+        #[arg(long)]
+        remove: bool,
+    },
+    /// Remember the server URL (and token) for later commands.
+    Login,
 }
 
 #[derive(clap::Args, Debug)]
@@ -144,6 +188,10 @@ struct FitArgs {
     /// Material name [default: the file stem].
     #[arg(long)]
     name: Option<String>,
+    /// Fit on the server: FILE is uploaded first (or is a measurement id), progress is
+    /// shown live, and the new material's id is printed.
+    #[arg(long)]
+    remote: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -171,11 +219,32 @@ const CHANNELS: [&str; 3] = ["r", "g", "b"];
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
+    let remote = Remote {
+        server: cli.server.clone(),
+        token: cli.token.clone(),
+    };
     let result = match cli.command {
         Command::Synth(a) => synth(a),
+        Command::Fit(a) if a.remote => remote_fit(&remote, a),
         Command::Fit(a) => fit(a),
         Command::Eval(a) => eval(a),
         Command::Inspect(a) => inspect(a),
+        Command::Upload { file } => upload(&remote, &file),
+        Command::Jobs => jobs(&remote),
+        Command::Get {
+            material,
+            version,
+            format,
+            document,
+            output,
+        } => get(&remote, &material, version, &format, document, output),
+        Command::Ls { tag, q } => ls(&remote, tag.as_deref(), q.as_deref()),
+        Command::Tag {
+            material,
+            tags,
+            remove,
+        } => tag(&remote, &material, &tags, remove),
+        Command::Login => login(&remote),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
@@ -498,5 +567,238 @@ fn inspect(a: InspectArgs) -> Result<()> {
             )?;
         }
     }
+    Ok(())
+}
+
+/// Where the server is, from flags, the environment or the saved login.
+#[derive(Debug, Clone)]
+struct Remote {
+    server: Option<String>,
+    token: Option<String>,
+}
+
+#[derive(Debug, Default, serde::Serialize, serde::Deserialize)]
+struct SavedLogin {
+    server: Option<String>,
+    token: Option<String>,
+}
+
+fn login_path() -> Option<PathBuf> {
+    let base = std::env::var_os("XDG_CONFIG_HOME")
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".config")))?;
+    Some(base.join("specula").join("login.json"))
+}
+
+fn saved_login() -> SavedLogin {
+    login_path()
+        .and_then(|p| std::fs::read_to_string(p).ok())
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or_default()
+}
+
+impl Remote {
+    fn client(&self) -> client::Client {
+        let saved = saved_login();
+        let server = self
+            .server
+            .clone()
+            .or(saved.server)
+            .unwrap_or_else(|| "http://127.0.0.1:8080".into());
+        client::Client::new(&server, self.token.clone().or(saved.token))
+    }
+}
+
+fn login(remote: &Remote) -> Result<()> {
+    let client = remote.client();
+    let path = login_path().context("no HOME or XDG_CONFIG_HOME to keep the login in")?;
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let saved = SavedLogin {
+        server: Some(client.base_url().to_string()),
+        token: remote.token.clone(),
+    };
+    std::fs::write(&path, serde_json::to_string_pretty(&saved)?)
+        .with_context(|| format!("writing {}", path.display()))?;
+    let n = client.materials(None, None)?.len();
+    println!(
+        "logged in to {} ({n} materials visible); saved in {}",
+        client.base_url(),
+        path.display()
+    );
+    Ok(())
+}
+
+fn upload(remote: &Remote, file: &Path) -> Result<()> {
+    let info = remote.client().upload_file(file)?;
+    println!("{}", info.id);
+    eprintln!(
+        "{}: {} ({} bytes, {} samples)",
+        info.name.as_deref().unwrap_or("-"),
+        info.format,
+        info.bytes,
+        info.summary.samples
+    );
+    Ok(())
+}
+
+fn remote_fit(remote: &Remote, a: FitArgs) -> Result<()> {
+    let client = remote.client();
+    let measurement = if a.file.exists() {
+        let info = client.upload_file(&a.file)?;
+        eprintln!("uploaded {} as {}", a.file.display(), info.id);
+        info.id
+    } else {
+        a.file.display().to_string()
+    };
+    let request = proto::FitRequest {
+        measurement,
+        form: Some(match a.form {
+            FormArg::Curves => proto::Form::Curves,
+            FormArg::Surface => proto::Form::Surface,
+        }),
+        coeffs: Some(a.coeffs),
+        basis: Some(match a.basis {
+            BasisArg::Chebyshev => proto::Basis::Chebyshev,
+            BasisArg::Bernstein => proto::Basis::Bernstein,
+            BasisArg::Monomial => proto::Basis::Monomial,
+        }),
+        name: a.name.clone(),
+        tags: None,
+        time_budget_s: Some(a.time_budget),
+    };
+    let created = client.fit(&request)?;
+    eprintln!("job {} queued", created.id);
+    let mut iterations = 0u64;
+    let mut last = None;
+    client.follow(&created.id, |event| {
+        match event {
+            proto::JobEvent::Iteration { record, .. } => {
+                iterations += 1;
+                if iterations % 16 == 1 {
+                    eprint!(
+                        "\rfitting: {iterations} DCA iterations, last delta {:.3e}   ",
+                        record.delta
+                    );
+                }
+            }
+            proto::JobEvent::State {
+                state,
+                material,
+                error,
+            } => {
+                eprintln!("\r{:<60}", format!("job {}", state.as_str()));
+                last = Some((*state, material.clone(), error.clone()));
+            }
+        }
+        std::ops::ControlFlow::Continue(())
+    })?;
+    let job = client.job(&created.id)?;
+    match (job.state, job.material) {
+        (proto::JobState::Succeeded, Some(material)) => {
+            if a.json {
+                let m = client.material(&material, None)?;
+                println!("{}", serde_json::to_string(&m.report)?);
+            } else {
+                println!("{material}");
+            }
+            Ok(())
+        }
+        (state, _) => bail!(
+            "job {} ended {}: {}",
+            created.id,
+            state.as_str(),
+            job.error.or(last.and_then(|l| l.2)).unwrap_or_default()
+        ),
+    }
+}
+
+fn jobs(remote: &Remote) -> Result<()> {
+    let jobs = remote.client().jobs()?;
+    println!(
+        "{:<34} {:<10} {:<10} {:<34} error",
+        "job", "state", "iters", "material"
+    );
+    for j in jobs {
+        println!(
+            "{:<34} {:<10} {:<10} {:<34} {}",
+            j.id,
+            j.state.as_str(),
+            j.progress.iterations,
+            j.material.as_deref().unwrap_or("-"),
+            j.error.as_deref().unwrap_or("")
+        );
+    }
+    Ok(())
+}
+
+fn get(
+    remote: &Remote,
+    id: &str,
+    version: Option<u32>,
+    format: &str,
+    document: bool,
+    output: Option<PathBuf>,
+) -> Result<()> {
+    if format != "json" {
+        bail!(
+            "--format {format:?} is not available yet; json is (shader export comes with the renderer)"
+        );
+    }
+    let m = remote.client().material(id, version)?;
+    let text = if document {
+        serde_json::to_string_pretty(&m.document)?
+    } else {
+        serde_json::to_string_pretty(&m)?
+    };
+    match output {
+        Some(path) => std::fs::write(&path, text + "\n")
+            .with_context(|| format!("writing {}", path.display()))?,
+        None => println!("{text}"),
+    }
+    Ok(())
+}
+
+fn ls(remote: &Remote, tag: Option<&str>, q: Option<&str>) -> Result<()> {
+    let list = remote.client().materials(tag, q)?;
+    println!(
+        "{:<34} {:<4} {:<24} {:<8} {:<7} {:<10} tags",
+        "material", "ver", "name", "form", "coeffs", "Einf"
+    );
+    for m in list {
+        println!(
+            "{:<34} {:<4} {:<24} {:<8} {:<7} {:<10.4e} {}",
+            m.id,
+            m.latest_version,
+            m.name,
+            format!("{:?}", m.form).to_lowercase(),
+            m.coefficients,
+            m.einf,
+            m.tags.join(",")
+        );
+    }
+    Ok(())
+}
+
+fn tag(remote: &Remote, id: &str, tags: &[String], remove: bool) -> Result<()> {
+    let client = remote.client();
+    let current = client.material(id, None)?;
+    let mut next = current.tags.clone();
+    for t in tags {
+        if remove {
+            next.retain(|x| x != t);
+        } else if !next.contains(t) {
+            next.push(t.clone());
+        }
+    }
+    let m = client.patch_material(
+        id,
+        &proto::MaterialPatch {
+            tags: Some(next),
+            ..Default::default()
+        },
+    )?;
+    println!("{} v{}: {}", m.id, m.version, m.tags.join(","));
     Ok(())
 }

@@ -1,0 +1,251 @@
+//! The typed client of the Specula API (`/v1`), on `proto`'s wire types. The CLI talks to
+//! a server only through it; errors come back as the server's problem bodies.
+
+use std::io::BufRead;
+use std::ops::ControlFlow;
+use std::path::Path;
+use std::time::Duration;
+
+use proto::{
+    FitRequest, Job, JobCreated, JobEvent, Material, MaterialPatch, MaterialSummary,
+    MeasurementInfo, Problem,
+};
+
+/// What a call can fail with.
+#[derive(Debug, thiserror::Error)]
+pub enum ClientError {
+    #[error(
+        "cannot reach the server at {url}: {message} (is `specula-server` running? see `specula login`)"
+    )]
+    Unreachable { url: String, message: String },
+    #[error("{} ({}): {}", .0.title, .0.code, .0.detail)]
+    Api(Box<Problem>),
+    #[error("HTTP {status} from {url}: {body}")]
+    Http {
+        status: u16,
+        url: String,
+        body: String,
+    },
+    #[error("unexpected response from {url}: {message}")]
+    Decode { url: String, message: String },
+    #[error("reading {path}: {source}")]
+    File {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+/// `Result` with [`ClientError`].
+pub type Result<T, E = ClientError> = std::result::Result<T, E>;
+
+/// A connection to one Specula server.
+#[derive(Debug, Clone)]
+pub struct Client {
+    base: String,
+    token: Option<String>,
+    agent: ureq::Agent,
+}
+
+// Bodies up to a MERL file and a little more.
+const MAX_BODY_BYTES: u64 = 128 * 1024 * 1024;
+
+impl Client {
+    /// A client of the server at `base_url` (e.g. `http://127.0.0.1:8080`).
+    pub fn new(base_url: &str, token: Option<String>) -> Client {
+        let agent: ureq::Agent = ureq::Agent::config_builder()
+            .http_status_as_error(false)
+            .timeout_connect(Some(Duration::from_secs(5)))
+            .build()
+            .into();
+        Client {
+            base: base_url.trim_end_matches('/').to_string(),
+            token,
+            agent,
+        }
+    }
+
+    pub fn base_url(&self) -> &str {
+        &self.base
+    }
+
+    fn url(&self, path: &str) -> String {
+        format!("{}{path}", self.base)
+    }
+
+    fn auth<B>(&self, req: ureq::RequestBuilder<B>) -> ureq::RequestBuilder<B> {
+        match &self.token {
+            Some(t) => req.header("Authorization", format!("Bearer {t}")),
+            None => req,
+        }
+    }
+
+    fn finish<T: serde::de::DeserializeOwned>(
+        &self,
+        url: &str,
+        result: Result<ureq::http::Response<ureq::Body>, ureq::Error>,
+    ) -> Result<T> {
+        let mut response = result.map_err(|e| ClientError::Unreachable {
+            url: url.into(),
+            message: e.to_string(),
+        })?;
+        let status = response.status().as_u16();
+        let text = response
+            .body_mut()
+            .with_config()
+            .limit(MAX_BODY_BYTES)
+            .read_to_string()
+            .map_err(|e| ClientError::Decode {
+                url: url.into(),
+                message: e.to_string(),
+            })?;
+        if status >= 400 {
+            return Err(match serde_json::from_str::<Problem>(&text) {
+                Ok(p) => ClientError::Api(Box::new(p)),
+                Err(_) => ClientError::Http {
+                    status,
+                    url: url.into(),
+                    body: text,
+                },
+            });
+        }
+        serde_json::from_str(&text).map_err(|e| ClientError::Decode {
+            url: url.into(),
+            message: e.to_string(),
+        })
+    }
+
+    fn get_json<T: serde::de::DeserializeOwned>(&self, path: &str) -> Result<T> {
+        let url = self.url(path);
+        let result = self.auth(self.agent.get(&url)).call();
+        self.finish(&url, result)
+    }
+
+    /// Uploads a measurement file, streamed from disk.
+    pub fn upload_file(&self, path: &Path) -> Result<MeasurementInfo> {
+        let file = std::fs::File::open(path).map_err(|source| ClientError::File {
+            path: path.display().to_string(),
+            source,
+        })?;
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let url = self.url(&format!("/v1/measurements?name={}", percent_encode(&name)));
+        let result = self
+            .auth(self.agent.post(&url))
+            .header("Content-Type", "application/octet-stream")
+            .send(file);
+        self.finish(&url, result)
+    }
+
+    /// Queues a fit.
+    pub fn fit(&self, request: &FitRequest) -> Result<JobCreated> {
+        let url = self.url("/v1/fits");
+        let result = self.auth(self.agent.post(&url)).send_json(request);
+        self.finish(&url, result)
+    }
+
+    pub fn job(&self, id: &str) -> Result<Job> {
+        self.get_json(&format!("/v1/jobs/{id}"))
+    }
+
+    pub fn jobs(&self) -> Result<Vec<Job>> {
+        self.get_json("/v1/jobs")
+    }
+
+    pub fn cancel(&self, id: &str) -> Result<Job> {
+        let url = self.url(&format!("/v1/jobs/{id}"));
+        let result = self.auth(self.agent.delete(&url)).call();
+        self.finish(&url, result)
+    }
+
+    /// Follows a job's server-sent events until its final state or until `on_event` breaks.
+    pub fn follow(
+        &self,
+        id: &str,
+        mut on_event: impl FnMut(&JobEvent) -> ControlFlow<()>,
+    ) -> Result<()> {
+        let url = self.url(&format!("/v1/jobs/{id}/events"));
+        let mut response = self
+            .auth(self.agent.get(&url))
+            .header("Accept", "text/event-stream")
+            .call()
+            .map_err(|e| ClientError::Unreachable {
+                url: url.clone(),
+                message: e.to_string(),
+            })?;
+        if response.status().as_u16() >= 400 {
+            return self
+                .finish::<serde_json::Value>(&url, Ok(response))
+                .map(|_| ());
+        }
+        let reader = std::io::BufReader::new(response.body_mut().as_reader());
+        let mut data = String::new();
+        for line in reader.lines() {
+            let line = line.map_err(|e| ClientError::Decode {
+                url: url.clone(),
+                message: e.to_string(),
+            })?;
+            if let Some(rest) = line.strip_prefix("data:") {
+                data.push_str(rest.trim_start());
+            } else if line.is_empty() && !data.is_empty() {
+                let event: JobEvent =
+                    serde_json::from_str(&data).map_err(|e| ClientError::Decode {
+                        url: url.clone(),
+                        message: e.to_string(),
+                    })?;
+                data.clear();
+                let last = matches!(&event, JobEvent::State { state, .. } if state.is_final());
+                if on_event(&event).is_break() || last {
+                    return Ok(());
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// A material at its latest version, or at `version`.
+    pub fn material(&self, id: &str, version: Option<u32>) -> Result<Material> {
+        match version {
+            Some(v) => self.get_json(&format!("/v1/materials/{id}/versions/{v}")),
+            None => self.get_json(&format!("/v1/materials/{id}")),
+        }
+    }
+
+    /// The library, filtered by tag and text.
+    pub fn materials(&self, tag: Option<&str>, text: Option<&str>) -> Result<Vec<MaterialSummary>> {
+        let mut query = Vec::new();
+        if let Some(t) = tag {
+            query.push(format!("tag={}", percent_encode(t)));
+        }
+        if let Some(q) = text {
+            query.push(format!("q={}", percent_encode(q)));
+        }
+        let suffix = if query.is_empty() {
+            String::new()
+        } else {
+            format!("?{}", query.join("&"))
+        };
+        self.get_json(&format!("/v1/materials{suffix}"))
+    }
+
+    /// Changes name, description or tags (a new version).
+    pub fn patch_material(&self, id: &str, patch: &MaterialPatch) -> Result<Material> {
+        let url = self.url(&format!("/v1/materials/{id}"));
+        let result = self.auth(self.agent.patch(&url)).send_json(patch);
+        self.finish(&url, result)
+    }
+}
+
+/// Percent-encodes a query value.
+fn percent_encode(s: &str) -> String {
+    s.bytes()
+        .map(|b| match b {
+            b'A'..=b'Z' | b'a'..=b'z' | b'0'..=b'9' | b'-' | b'_' | b'.' | b'~' => {
+                (b as char).to_string()
+            }
+            _ => format!("%{b:02X}"),
+        })
+        .collect()
+}

@@ -1,0 +1,142 @@
+//! A new user's path through the README: start the server, then with the CLI upload a
+//! generated MERL file, fit it with live progress, fetch the coefficients by id and
+//! evaluate them; the demo library is there to fetch too.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Duration;
+
+/// The `specula` binary, built by `cargo test --workspace` beside this test.
+fn specula_bin() -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable");
+    let dir = exe.parent().and_then(Path::parent).expect("target dir");
+    let bin = dir.join(format!("specula{}", std::env::consts::EXE_SUFFIX));
+    assert!(
+        bin.exists(),
+        "{} is missing: run the workspace tests (`cargo test --workspace`)",
+        bin.display()
+    );
+    bin
+}
+
+fn run(args: &[&str], server: &str, dir: &Path) -> (bool, String, String) {
+    let out = Command::new(specula_bin())
+        .args(args)
+        .env("SPECULA_SERVER", server)
+        .env("XDG_CONFIG_HOME", dir.join("config"))
+        .current_dir(dir)
+        .output()
+        .expect("run specula");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn upload_fit_fetch_and_evaluate_through_a_real_socket() {
+    let dir = std::env::temp_dir().join(format!("specula-e2e-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .expect("runtime");
+    let mut config = server::Config::for_tests(dir.join("data"));
+    config.demo = true;
+    let addr = runtime.block_on(async {
+        let state = server::build(config).await.expect("server");
+        let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
+            .await
+            .expect("bind");
+        let addr = listener.local_addr().expect("addr");
+        tokio::spawn(async move { axum::serve(listener, server::app(state)).await });
+        addr
+    });
+    let url = format!("http://{addr}");
+
+    let (ok, _, err) = run(
+        &[
+            "synth", "ggx", "--alpha", "0.05", "--kd", "0.1", "-o", "m.binary",
+        ],
+        &url,
+        &dir,
+    );
+    assert!(ok, "{err}");
+    let (ok, out, err) = run(&["login"], &url, &dir);
+    assert!(ok && out.contains("logged in"), "{out}{err}");
+    let (ok, id, err) = run(&["upload", "m.binary"], &url, &dir);
+    assert!(ok, "{err}");
+    let id = id.trim().to_string();
+    assert_eq!(id.len(), 64, "{id}");
+    let (ok, again, _) = run(&["upload", "m.binary"], &url, &dir);
+    assert!(ok && again.trim() == id, "re-upload must give the same id");
+
+    let (ok, material, err) = run(
+        &["fit", &id, "--remote", "--coeffs", "6", "--name", "e2e-ggx"],
+        &url,
+        &dir,
+    );
+    assert!(ok, "{err}");
+    assert!(err.contains("job succeeded"), "{err}");
+    let material = material.trim().to_string();
+    let (ok, _, err) = run(
+        &["get", &material, "--document", "-o", "m.isf.json"],
+        &url,
+        &dir,
+    );
+    assert!(ok, "{err}");
+    std::fs::write(dir.join("dirs.txt"), "0.3 0 0.3 3.141592653589793\n").expect("dirs");
+    let (ok, out, err) = run(
+        &["eval", "m.isf.json", "--directions", "dirs.txt"],
+        &url,
+        &dir,
+    );
+    assert!(ok, "{err}");
+    let rho: Vec<f64> = out
+        .split_whitespace()
+        .map(|v| v.parse().expect("number"))
+        .collect();
+    assert!(
+        rho.len() == 3 && rho.iter().all(|v| v.is_finite() && *v > 0.0),
+        "{out}"
+    );
+
+    let (ok, _, err) = run(&["tag", &material, "e2e"], &url, &dir);
+    assert!(ok, "{err}");
+    let (ok, out, _) = run(&["ls", "--tag", "e2e"], &url, &dir);
+    assert!(
+        ok && out.contains(&material) && out.contains("e2e-ggx"),
+        "{out}"
+    );
+
+    // The demo library fills in the background at first start.
+    let mut demo = String::new();
+    for _ in 0..120 {
+        let (_, out, _) = run(&["ls", "--tag", "demo"], &url, &dir);
+        if out.lines().count() >= 4 {
+            demo = out;
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(500));
+    }
+    assert!(
+        demo.contains("demo-gold-ggx"),
+        "demo library missing: {demo}"
+    );
+
+    // Errors are clear and name the problem.
+    let (ok, _, err) = run(&["get", "0123456789abcdef"], &url, &dir);
+    assert!(!ok && err.contains("material.not_found"), "{err}");
+    std::fs::write(
+        dir.join("bad.binary"),
+        [90u8, 0, 0, 0, 90, 0, 0, 0, 180, 0, 0, 0, 7],
+    )
+    .expect("bad");
+    let (ok, _, err) = run(&["upload", "bad.binary"], &url, &dir);
+    assert!(!ok && err.contains("measurement.truncated"), "{err}");
+    let (ok, _, err) = run(&["jobs"], "http://127.0.0.1:9", &dir);
+    assert!(!ok && err.contains("cannot reach the server"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
