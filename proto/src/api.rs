@@ -118,6 +118,9 @@ pub struct Job {
     /// Why it failed or was cancelled.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
+    /// The owning team (absent in single-team mode).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub team: Option<String>,
     pub created_ms: i64,
     pub updated_ms: i64,
 }
@@ -164,6 +167,12 @@ pub struct Material {
     /// The measurement it was fitted to.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub measurement: Option<String>,
+    /// The owning team (absent: created without authentication, visible to all).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub team: Option<String>,
+    /// Visible to every team, not only the owner.
+    #[serde(default)]
+    pub shared: bool,
     pub created_ms: i64,
     /// The ISF coefficients.
     pub document: IsfMaterial,
@@ -183,6 +192,8 @@ pub struct MaterialSummary {
     pub coefficients: u32,
     /// max over channels of E∞ (cluster medians).
     pub einf: f64,
+    #[serde(default)]
+    pub shared: bool,
     pub created_ms: i64,
 }
 
@@ -195,4 +206,14 @@ pub struct MaterialPatch {
     pub description: Option<String>,
     #[serde(default)]
     pub tags: Option<Vec<String>>,
+    /// Share with every team (owner only).
+    #[serde(default)]
+    pub shared: Option<bool>,
+}
+
+/// A team of a shared server.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Team {
+    pub id: String,
+    pub name: String,
 }

@@ -44,7 +44,7 @@ fn demo_models() -> Vec<(&'static str, Vec<String>, AnalyticModel)> {
 
 /// Seeds the library when the store is empty.
 pub async fn seed(state: &AppState) -> Result<(), AppError> {
-    if state.store.material_count().await? > 0 || !state.store.jobs(1).await?.is_empty() {
+    if state.store.material_count().await? > 0 || !state.store.jobs(1, None).await?.is_empty() {
         return Ok(());
     }
     tracing::info!("first start: fitting the demo library");
@@ -89,15 +89,18 @@ pub async fn seed(state: &AppState) -> Result<(), AppError> {
         state.store.put_measurement(info, &staging).await?;
         state
             .jobs
-            .submit(FitRequest {
-                measurement: digest,
-                form: None,
-                coeffs: Some(8),
-                basis: None,
-                name: Some(name.into()),
-                tags: Some(tags),
-                time_budget_s: None,
-            })
+            .submit(
+                FitRequest {
+                    measurement: digest,
+                    form: None,
+                    coeffs: Some(8),
+                    basis: None,
+                    name: Some(name.into()),
+                    tags: Some(tags),
+                    time_budget_s: None,
+                },
+                None,
+            )
             .await?;
     }
     Ok(())

@@ -20,6 +20,12 @@ pub enum AppError {
     TooLarge { limit: u64 },
     #[error("the fit queue is full ({capacity} jobs); retry later")]
     QueueFull { capacity: usize, retry_after_s: u64 },
+    #[error("authentication required: send Authorization: Bearer <token>")]
+    AuthMissing,
+    #[error("the token is not valid on this server")]
+    AuthInvalid,
+    #[error("forbidden: {0}")]
+    Forbidden(String),
     #[error("job {id} is already {state}")]
     Conflict { id: String, state: String },
     #[error("store: {0}")]
@@ -40,6 +46,9 @@ impl AppError {
             }
             AppError::QueueFull { .. } => (StatusCode::TOO_MANY_REQUESTS, "queue.full".into()),
             AppError::Conflict { .. } => (StatusCode::CONFLICT, "job.conflict".into()),
+            AppError::AuthMissing => (StatusCode::UNAUTHORIZED, "auth.missing".into()),
+            AppError::AuthInvalid => (StatusCode::UNAUTHORIZED, "auth.invalid".into()),
+            AppError::Forbidden(_) => (StatusCode::FORBIDDEN, "auth.forbidden".into()),
             AppError::Store(_) => (StatusCode::INTERNAL_SERVER_ERROR, "store.failed".into()),
             AppError::Internal(_) => (StatusCode::INTERNAL_SERVER_ERROR, "internal".into()),
         }

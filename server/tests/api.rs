@@ -441,15 +441,138 @@ async fn a_job_left_running_by_a_stopped_server_is_requeued_and_finished() {
             tags: None,
             time_budget_s: None,
         };
-        store.create_job(request).await.expect("job");
+        store.create_job(request, None).await.expect("job");
         let running = store.claim_job().await.expect("claim").expect("a job");
         assert_eq!(running.state, JobState::Running);
     }
     let st = server::build(Config::for_tests(dir))
         .await
         .expect("restart");
-    let jobs = st.store.jobs(10).await.expect("jobs");
+    let jobs = st.store.jobs(10, None).await.expect("jobs");
     assert_eq!(jobs.len(), 1);
     let job = wait_final(&st, &jobs[0].id).await;
     assert_eq!(job.state, JobState::Succeeded, "{job:?}");
+}
+
+fn with_token(mut req: Request<Body>, token: &str) -> Request<Body> {
+    req.headers_mut().insert(
+        header::AUTHORIZATION,
+        format!("Bearer {token}").parse().expect("header"),
+    );
+    req
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn teams_see_their_own_and_shared_materials_only() {
+    let st = state("teams", |_| {}).await;
+    let a = st.store.create_team("studio-a").await.expect("team");
+    let b = st.store.create_team("studio-b").await.expect("team");
+    let a_write = st.store.create_token(&a.id, true).await.expect("token");
+    let b_write = st.store.create_token(&b.id, true).await.expect("token");
+    let b_read = st.store.create_token(&b.id, false).await.expect("token");
+    assert!(a_write.starts_with("spk_") && a_write.len() == 68);
+
+    // Once a team exists, /v1 needs a valid token; health does not.
+    let (status, _, body) = send(&st, upload(text_measurement(0.2))).await;
+    assert_eq!(
+        (status, problem(&body).code.as_str()),
+        (StatusCode::UNAUTHORIZED, "auth.missing")
+    );
+    let (status, _, body) = send(&st, with_token(get("/v1/materials"), "spk_nope")).await;
+    assert_eq!(
+        (status, problem(&body).code.as_str()),
+        (StatusCode::UNAUTHORIZED, "auth.invalid")
+    );
+    assert_eq!(send(&st, get("/healthz")).await.0, StatusCode::OK);
+
+    let (status, _, body) = send(&st, with_token(upload(text_measurement(0.2)), &a_write)).await;
+    assert_eq!(
+        status,
+        StatusCode::CREATED,
+        "{}",
+        String::from_utf8_lossy(&body)
+    );
+    let info: MeasurementInfo = serde_json::from_slice(&body).expect("info");
+    let fit = json_req(
+        "POST",
+        "/v1/fits",
+        serde_json::json!({"measurement": info.id, "coeffs": 4}),
+    );
+    let (status, _, body) = send(&st, with_token(fit, &b_read)).await;
+    assert_eq!(
+        (status, problem(&body).code.as_str()),
+        (StatusCode::FORBIDDEN, "auth.forbidden")
+    );
+    let fit = json_req(
+        "POST",
+        "/v1/fits",
+        serde_json::json!({"measurement": info.id, "coeffs": 4}),
+    );
+    let (_, _, body) = send(&st, with_token(fit, &a_write)).await;
+    let created: proto::JobCreated = serde_json::from_slice(&body).expect("created");
+    let job = loop {
+        let (_, _, body) = send(
+            &st,
+            with_token(get(&format!("/v1/jobs/{}", created.id)), &a_write),
+        )
+        .await;
+        let job: Job = serde_json::from_slice(&body).expect("job");
+        if job.state.is_final() {
+            break job;
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    };
+    assert_eq!(job.team.as_deref(), Some(a.id.as_str()));
+    let material = job.material.expect("material");
+
+    // Team B cannot see A's job or material, nor list it, nor change it.
+    let (status, _, _) = send(
+        &st,
+        with_token(get(&format!("/v1/jobs/{}", created.id)), &b_write),
+    )
+    .await;
+    assert_eq!(status, StatusCode::NOT_FOUND);
+    let (status, _, _) = send(
+        &st,
+        with_token(get(&format!("/v1/materials/{material}")), &b_write),
+    )
+    .await;
+    assert_eq!(status, StatusCode::NOT_FOUND);
+    let (_, _, body) = send(&st, with_token(get("/v1/materials"), &b_read)).await;
+    assert!(
+        serde_json::from_slice::<Vec<MaterialSummary>>(&body)
+            .expect("list")
+            .iter()
+            .all(|m| m.id != material)
+    );
+
+    // Shared by its owner, B can read it but still not change it.
+    let share = json_req(
+        "PATCH",
+        &format!("/v1/materials/{material}"),
+        serde_json::json!({"shared": true}),
+    );
+    let (status, _, body) = send(&st, with_token(share, &a_write)).await;
+    assert_eq!(status, StatusCode::OK, "{}", String::from_utf8_lossy(&body));
+    let (status, _, body) = send(
+        &st,
+        with_token(get(&format!("/v1/materials/{material}")), &b_read),
+    )
+    .await;
+    assert_eq!(status, StatusCode::OK);
+    assert!(
+        serde_json::from_slice::<Material>(&body)
+            .expect("material")
+            .shared
+    );
+    let rename = json_req(
+        "PATCH",
+        &format!("/v1/materials/{material}"),
+        serde_json::json!({"name": "mine now"}),
+    );
+    let (status, _, body) = send(&st, with_token(rename, &b_write)).await;
+    assert_eq!(
+        (status, problem(&body).code.as_str()),
+        (StatusCode::FORBIDDEN, "auth.forbidden")
+    );
 }

@@ -6,7 +6,7 @@ use axum::routing::post;
 use axum::{Json, Router};
 use proto::{FitRequest, JobCreated};
 
-use super::{AppState, JsonBody};
+use super::{AppState, Caller, JsonBody};
 use crate::error::AppError;
 
 pub fn router() -> Router<AppState> {
@@ -15,9 +15,11 @@ pub fn router() -> Router<AppState> {
 
 async fn create(
     State(state): State<AppState>,
+    caller: Caller,
     JsonBody(request): JsonBody<FitRequest>,
 ) -> Result<(StatusCode, Json<JobCreated>), AppError> {
-    let job = state.jobs.submit(request).await?;
+    caller.require_write()?;
+    let job = state.jobs.submit(request, caller.team).await?;
     Ok((
         StatusCode::ACCEPTED,
         Json(JobCreated {

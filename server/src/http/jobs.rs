@@ -13,7 +13,7 @@ use futures_util::stream::{self, Stream};
 use proto::{Job, JobEvent};
 use tokio::sync::broadcast::error::RecvError;
 
-use super::{AppState, json_with_etag};
+use super::{AppState, Caller, json_with_etag};
 use crate::error::AppError;
 
 pub fn router() -> Router<AppState> {
@@ -26,28 +26,43 @@ pub fn events_router() -> Router<AppState> {
     Router::new().route("/v1/jobs/{id}/events", get(events))
 }
 
-async fn list(State(state): State<AppState>, headers: HeaderMap) -> Result<Response, AppError> {
-    let jobs = state.store.jobs(200).await?;
+async fn list(
+    State(state): State<AppState>,
+    caller: Caller,
+    headers: HeaderMap,
+) -> Result<Response, AppError> {
+    let jobs = state.store.jobs(200, caller.team.clone()).await?;
     Ok(json_with_etag(&headers, &jobs))
+}
+
+/// A job the caller may see; another team's job is reported as not found.
+async fn visible_job(state: &AppState, caller: &Caller, id: &str) -> Result<Job, AppError> {
+    match state.store.job(id).await? {
+        Some(job) if caller.can_see(job.team.as_deref(), false) => Ok(job),
+        _ => Err(AppError::NotFound {
+            what: "job",
+            id: id.into(),
+        }),
+    }
 }
 
 async fn read(
     State(state): State<AppState>,
+    caller: Caller,
     Path(id): Path<String>,
     headers: HeaderMap,
 ) -> Result<Response, AppError> {
-    let job = state
-        .store
-        .job(&id)
-        .await?
-        .ok_or(AppError::NotFound { what: "job", id })?;
+    let job = visible_job(&state, &caller, &id).await?;
     Ok(json_with_etag(&headers, &job))
 }
 
 async fn cancel(
     State(state): State<AppState>,
+    caller: Caller,
     Path(id): Path<String>,
 ) -> Result<Json<Job>, AppError> {
+    caller.require_write()?;
+    visible_job(&state, &caller, &id).await?;
     Ok(Json(state.jobs.cancel(&id).await?))
 }
 
@@ -65,13 +80,11 @@ fn sse_event(event: &JobEvent) -> Event {
 /// The current state first, then every event of the job until a final state.
 async fn events(
     State(state): State<AppState>,
+    caller: Caller,
     Path(id): Path<String>,
 ) -> Result<Response, AppError> {
     let rx = state.jobs.subscribe();
-    let job = state.store.job(&id).await?.ok_or(AppError::NotFound {
-        what: "job",
-        id: id.clone(),
-    })?;
+    let job = visible_job(&state, &caller, &id).await?;
     let first = JobEvent::State {
         state: job.state,
         material: job.material.clone(),

@@ -10,7 +10,7 @@ use axum::routing::get;
 use axum::{Json, Router};
 use proto::{Material, MaterialPatch};
 
-use super::{AppState, JsonBody, json_with_etag};
+use super::{AppState, Caller, JsonBody, json_with_etag};
 use crate::error::AppError;
 use crate::store::MaterialQuery;
 
@@ -23,6 +23,7 @@ pub fn router() -> Router<AppState> {
 
 async fn list(
     State(state): State<AppState>,
+    caller: Caller,
     Query(q): Query<HashMap<String, String>>,
     headers: HeaderMap,
 ) -> Result<Response, AppError> {
@@ -57,51 +58,65 @@ async fn list(
         text: q.get("q").filter(|t| !t.is_empty()).cloned(),
         form,
         sort,
+        viewer: caller.team.clone(),
     };
     let list = state.store.materials(query).await?;
     Ok(json_with_etag(&headers, &list))
 }
 
+/// A material (at `version`, or its latest) the caller may see; another team's unshared
+/// material is reported as not found.
+async fn visible(
+    state: &AppState,
+    caller: &Caller,
+    id: &str,
+    version: Option<u32>,
+) -> Result<Material, AppError> {
+    match state.store.material(id, version).await? {
+        Some(m) if caller.can_see(m.team.as_deref(), m.shared) => Ok(m),
+        _ => Err(match version {
+            Some(n) => AppError::NotFound {
+                what: "material version",
+                id: format!("{id} v{n}"),
+            },
+            None => AppError::NotFound {
+                what: "material",
+                id: id.into(),
+            },
+        }),
+    }
+}
+
 async fn read(
     State(state): State<AppState>,
+    caller: Caller,
     Path(id): Path<String>,
     headers: HeaderMap,
 ) -> Result<Response, AppError> {
-    let m = state
-        .store
-        .material(&id, None)
-        .await?
-        .ok_or(AppError::NotFound {
-            what: "material",
-            id,
-        })?;
+    let m = visible(&state, &caller, &id, None).await?;
     Ok(json_with_etag(&headers, &m))
 }
 
 async fn read_version(
     State(state): State<AppState>,
+    caller: Caller,
     Path((id, version)): Path<(String, String)>,
     headers: HeaderMap,
 ) -> Result<Response, AppError> {
     let n: u32 = version.parse().ok().filter(|n| *n >= 1).ok_or_else(|| {
         AppError::BadRequest(format!("version {version:?} is not a positive integer"))
     })?;
-    let m = state
-        .store
-        .material(&id, Some(n))
-        .await?
-        .ok_or(AppError::NotFound {
-            what: "material version",
-            id: format!("{id} v{n}"),
-        })?;
+    let m = visible(&state, &caller, &id, Some(n)).await?;
     Ok(json_with_etag(&headers, &m))
 }
 
 async fn patch(
     State(state): State<AppState>,
+    caller: Caller,
     Path(id): Path<String>,
     JsonBody(p): JsonBody<MaterialPatch>,
 ) -> Result<Json<Material>, AppError> {
+    caller.require_write()?;
     if p.name.as_ref().is_some_and(|n| n.trim().is_empty()) {
         return Err(AppError::BadRequest("name must not be empty".into()));
     }
@@ -110,6 +125,12 @@ async fn patch(
     {
         return Err(AppError::BadRequest(format!(
             "tag {bad:?} must be 1 to 64 characters"
+        )));
+    }
+    let current = visible(&state, &caller, &id, None).await?;
+    if !caller.can_change(current.team.as_deref()) {
+        return Err(AppError::Forbidden(format!(
+            "material {id} belongs to another team (or to none)"
         )));
     }
     let m = state

@@ -17,7 +17,7 @@ use proto::{MeasurementInfo, MeasurementSummary};
 use sha2::{Digest, Sha256};
 use tokio::io::AsyncWriteExt;
 
-use super::{AppState, etag_matches, json_with_etag, with_etag};
+use super::{AppState, Caller, etag_matches, json_with_etag, with_etag};
 use crate::config::Config;
 use crate::error::AppError;
 use crate::store::now_ms;
@@ -49,9 +49,11 @@ impl Drop for Staged {
 
 async fn upload(
     State(state): State<AppState>,
+    caller: Caller,
     Query(q): Query<HashMap<String, String>>,
     request: Request,
 ) -> Result<Response, AppError> {
+    caller.require_write()?;
     let limit = state.config.max_upload_bytes;
     let staged = Staged(
         state
@@ -190,6 +192,7 @@ fn summarise(path: &FsPath) -> Result<(String, MeasurementSummary), AppError> {
 
 async fn read(
     State(state): State<AppState>,
+    _caller: Caller,
     Path(id): Path<String>,
     headers: HeaderMap,
 ) -> Result<Response, AppError> {
@@ -206,6 +209,7 @@ async fn read(
 
 async fn data(
     State(state): State<AppState>,
+    _caller: Caller,
     Path(id): Path<String>,
     headers: HeaderMap,
 ) -> Result<Response, AppError> {

@@ -1,6 +1,7 @@
 //! The HTTP API: one router per resource under `/v1`, plus health. `app()` builds the
 //! whole service for a given state; tests drive it with `oneshot`.
 
+mod auth;
 mod fits;
 mod health;
 mod jobs;
@@ -23,6 +24,8 @@ use crate::config::Config;
 use crate::error::AppError;
 use crate::jobs::Jobs;
 use crate::store::Store;
+
+pub use auth::Caller;
 
 /// What every handler can reach.
 #[derive(Debug, Clone)]

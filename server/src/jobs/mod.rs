@@ -60,7 +60,7 @@ impl Jobs {
     }
 
     /// Queues a fit of a stored measurement.
-    pub async fn submit(&self, request: FitRequest) -> Result<Job, AppError> {
+    pub async fn submit(&self, request: FitRequest, team: Option<String>) -> Result<Job, AppError> {
         if self
             .store
             .measurement(&request.measurement)
@@ -94,7 +94,7 @@ impl Jobs {
                 retry_after_s: 30,
             });
         }
-        let job = self.store.create_job(request).await?;
+        let job = self.store.create_job(request, team).await?;
         self.wake.notify_one();
         Ok(job)
     }
@@ -325,6 +325,7 @@ impl Jobs {
                 measurement: Some(job.measurement.clone()),
                 document,
                 report: Some(out.output.report.clone()),
+                team: job.team.clone(),
             })
             .await?;
         Ok(material.id)

@@ -49,6 +49,8 @@ pub struct NewMaterial {
     pub measurement: Option<String>,
     pub document: IsfMaterial,
     pub report: Option<FitReport>,
+    /// The owning team; `None` in single-team mode.
+    pub team: Option<String>,
 }
 
 /// Filters of `GET /v1/materials`.
@@ -60,6 +62,15 @@ pub struct MaterialQuery {
     pub form: Option<proto::Form>,
     /// `name`, `created` (newest first, the default) or `error` (lowest E∞ first).
     pub sort: Option<String>,
+    /// Only what this team may see (its own, shared and team-less materials); `None`: all.
+    pub viewer: Option<String>,
+}
+
+/// What a valid token grants.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TokenGrant {
+    pub team: String,
+    pub can_write: bool,
 }
 
 /// The storage the service runs on.
@@ -77,9 +88,10 @@ pub trait Store: Send + Sync + std::fmt::Debug {
     /// A directory on the blob store's filesystem for staging uploads.
     fn staging_dir(&self) -> PathBuf;
 
-    fn create_job(&self, request: FitRequest) -> StoreFuture<'_, Job>;
+    fn create_job(&self, request: FitRequest, team: Option<String>) -> StoreFuture<'_, Job>;
     fn job(&self, id: &str) -> StoreFuture<'_, Option<Job>>;
-    fn jobs(&self, limit: u32) -> StoreFuture<'_, Vec<Job>>;
+    /// The newest jobs, of one team when `team` is given.
+    fn jobs(&self, limit: u32, team: Option<String>) -> StoreFuture<'_, Vec<Job>>;
     fn queued_jobs(&self) -> StoreFuture<'_, u64>;
     /// Takes the oldest queued job and marks it running.
     fn claim_job(&self) -> StoreFuture<'_, Option<Job>>;
@@ -102,6 +114,35 @@ pub trait Store: Send + Sync + std::fmt::Debug {
     /// Applies a patch as a new version; `None` when the material does not exist.
     fn patch_material(&self, id: &str, patch: MaterialPatch) -> StoreFuture<'_, Option<Material>>;
     fn material_count(&self) -> StoreFuture<'_, u64>;
+
+    fn create_team(&self, name: &str) -> StoreFuture<'_, proto::Team>;
+    fn team_by_name(&self, name: &str) -> StoreFuture<'_, Option<proto::Team>>;
+    fn team_count(&self) -> StoreFuture<'_, u64>;
+    /// Stores the hash of a new token and returns the token, which is never stored.
+    fn create_token(&self, team_id: &str, can_write: bool) -> StoreFuture<'_, String>;
+    fn token_grant(&self, token: &str) -> StoreFuture<'_, Option<TokenGrant>>;
+}
+
+/// SHA-256 of a token, as stored.
+pub fn token_hash(token: &str) -> String {
+    use sha2::{Digest, Sha256};
+    Sha256::digest(token.as_bytes())
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// A new API token: `spk_` and 32 random bytes from the OS, in hex.
+pub fn new_token() -> StoreResult<String> {
+    let mut bytes = [0u8; 32];
+    getrandom::getrandom(&mut bytes).map_err(|e| StoreError::Corrupt {
+        what: "random source".into(),
+        message: e.to_string(),
+    })?;
+    Ok(format!(
+        "spk_{}",
+        bytes.iter().map(|b| format!("{b:02x}")).collect::<String>()
+    ))
 }
 
 /// Milliseconds since the Unix epoch.

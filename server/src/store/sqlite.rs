@@ -16,7 +16,8 @@ use sqlx::sqlite::{
 
 use super::blobs::Blobs;
 use super::{
-    MaterialQuery, NewMaterial, Store, StoreError, StoreFuture, StoreResult, new_id, now_ms,
+    MaterialQuery, NewMaterial, Store, StoreError, StoreFuture, StoreResult, TokenGrant, new_id,
+    new_token, now_ms, token_hash,
 };
 
 /// SQLite + blob directory under one data directory.
@@ -78,6 +79,7 @@ impl SqliteStore {
             progress: json::<JobProgress>("job progress", &progress).unwrap_or_default(),
             material: row.try_get("material_id")?,
             error: row.try_get("error")?,
+            team: row.try_get("team_id")?,
             created_ms: row.try_get("created_ms")?,
             updated_ms: row.try_get("updated_ms")?,
         })
@@ -99,6 +101,8 @@ impl SqliteStore {
             tags: json("material tags", &tags)?,
             form: json(&format!("material form {form}"), &format!("\"{form}\""))?,
             measurement: row.try_get("measurement_id")?,
+            team: row.try_get("team_id")?,
+            shared: row.try_get::<i64, _>("shared")? != 0,
             created_ms: row.try_get("created_ms")?,
             document: json("material document", &document)?,
             report: report.map(|r| json("material report", &r)).transpose()?,
@@ -107,7 +111,7 @@ impl SqliteStore {
 
     async fn material_at(&self, id: &str, version: Option<u32>) -> StoreResult<Option<Material>> {
         let row = sqlx::query(
-            "SELECT m.id, m.measurement_id, m.form, m.latest_version, v.version, v.name, v.description, v.tags, \
+            "SELECT m.id, m.measurement_id, m.team_id, m.shared, m.form, m.latest_version, v.version, v.name, v.description, v.tags, \
              v.document, v.report, v.created_ms FROM materials m JOIN material_versions v ON v.material_id = m.id \
              WHERE m.id = ?1 AND v.version = COALESCE(?2, m.latest_version)",
         )
@@ -193,7 +197,7 @@ impl Store for SqliteStore {
         self.blobs.staging_dir()
     }
 
-    fn create_job(&self, request: FitRequest) -> StoreFuture<'_, Job> {
+    fn create_job(&self, request: FitRequest, team: Option<String>) -> StoreFuture<'_, Job> {
         Box::pin(async move {
             let now = now_ms();
             let job = Job {
@@ -204,18 +208,20 @@ impl Store for SqliteStore {
                 progress: JobProgress::default(),
                 material: None,
                 error: None,
+                team,
                 created_ms: now,
                 updated_ms: now,
             };
             sqlx::query(
-                "INSERT INTO jobs (id, measurement_id, request, state, progress, created_ms, updated_ms) \
-                 VALUES (?1, ?2, ?3, 'queued', ?4, ?5, ?5)",
+                "INSERT INTO jobs (id, measurement_id, request, state, progress, created_ms, updated_ms, team_id) \
+                 VALUES (?1, ?2, ?3, 'queued', ?4, ?5, ?5, ?6)",
             )
             .bind(&job.id)
             .bind(&job.measurement)
             .bind(to_json(&job.request))
             .bind(to_json(&job.progress))
             .bind(now)
+            .bind(&job.team)
             .execute(&self.pool)
             .await?;
             Ok(job)
@@ -233,10 +239,11 @@ impl Store for SqliteStore {
         })
     }
 
-    fn jobs(&self, limit: u32) -> StoreFuture<'_, Vec<Job>> {
+    fn jobs(&self, limit: u32, team: Option<String>) -> StoreFuture<'_, Vec<Job>> {
         Box::pin(async move {
-            let rows = sqlx::query("SELECT * FROM jobs ORDER BY created_ms DESC, id LIMIT ?1")
+            let rows = sqlx::query("SELECT * FROM jobs WHERE ?2 IS NULL OR team_id = ?2 ORDER BY created_ms DESC, id LIMIT ?1")
                 .bind(i64::from(limit))
+                .bind(team)
                 .fetch_all(&self.pool)
                 .await?;
             rows.iter().map(Self::job_from_row).collect()
@@ -322,11 +329,14 @@ impl Store for SqliteStore {
             let id = new_id();
             let now = now_ms();
             let mut tx = self.pool.begin().await?;
-            sqlx::query("INSERT INTO materials (id, measurement_id, form, latest_version, created_ms) VALUES (?1, ?2, ?3, 1, ?4)")
-                .bind(&id)
-                .bind(&m.measurement)
-                .bind(form_name(m.document.form))
-                .bind(now)
+            sqlx::query(
+                "INSERT INTO materials (id, measurement_id, form, latest_version, created_ms, team_id) VALUES (?1, ?2, ?3, 1, ?4, ?5)",
+            )
+            .bind(&id)
+            .bind(&m.measurement)
+            .bind(form_name(m.document.form))
+            .bind(now)
+            .bind(&m.team)
                 .execute(&mut *tx)
                 .await?;
             sqlx::query(
@@ -357,7 +367,7 @@ impl Store for SqliteStore {
     fn materials(&self, q: MaterialQuery) -> StoreFuture<'_, Vec<MaterialSummary>> {
         Box::pin(async move {
             let rows = sqlx::query(
-                "SELECT m.id, m.measurement_id, m.form, m.latest_version, v.version, v.name, v.description, v.tags, \
+                "SELECT m.id, m.measurement_id, m.team_id, m.shared, m.form, m.latest_version, v.version, v.name, v.description, v.tags, \
                  v.document, v.report, v.created_ms FROM materials m JOIN material_versions v \
                  ON v.material_id = m.id AND v.version = m.latest_version ORDER BY m.created_ms DESC, m.id",
             )
@@ -373,6 +383,11 @@ impl Store for SqliteStore {
                     continue;
                 }
                 if q.form.is_some_and(|f| f != m.form) {
+                    continue;
+                }
+                if let Some(viewer) = &q.viewer
+                    && !(m.shared || m.team.is_none() || m.team.as_ref() == Some(viewer))
+                {
                     continue;
                 }
                 if let Some(text) = &q.text {
@@ -400,6 +415,7 @@ impl Store for SqliteStore {
                     form: m.form,
                     coefficients,
                     einf,
+                    shared: m.shared,
                     created_ms: m.created_ms,
                 });
             }
@@ -453,9 +469,10 @@ impl Store for SqliteStore {
             .bind(now_ms())
             .execute(&mut *tx)
             .await?;
-            sqlx::query("UPDATE materials SET latest_version = ?2 WHERE id = ?1")
+            sqlx::query("UPDATE materials SET latest_version = ?2, shared = COALESCE(?3, shared) WHERE id = ?1")
                 .bind(&id)
                 .bind(next)
+                .bind(patch.shared.map(i64::from))
                 .execute(&mut *tx)
                 .await?;
             tx.commit().await?;
@@ -469,6 +486,80 @@ impl Store for SqliteStore {
                 .fetch_one(&self.pool)
                 .await?;
             Ok(n as u64)
+        })
+    }
+
+    fn create_team(&self, name: &str) -> StoreFuture<'_, proto::Team> {
+        let name = name.to_string();
+        Box::pin(async move {
+            let team = proto::Team { id: new_id(), name };
+            sqlx::query("INSERT INTO teams (id, name, created_ms) VALUES (?1, ?2, ?3)")
+                .bind(&team.id)
+                .bind(&team.name)
+                .bind(now_ms())
+                .execute(&self.pool)
+                .await?;
+            Ok(team)
+        })
+    }
+
+    fn team_by_name(&self, name: &str) -> StoreFuture<'_, Option<proto::Team>> {
+        let name = name.to_string();
+        Box::pin(async move {
+            let row = sqlx::query("SELECT id, name FROM teams WHERE name = ?1")
+                .bind(&name)
+                .fetch_optional(&self.pool)
+                .await?;
+            row.map(|r| {
+                Ok(proto::Team {
+                    id: r.try_get("id")?,
+                    name: r.try_get("name")?,
+                })
+            })
+            .transpose()
+        })
+    }
+
+    fn team_count(&self) -> StoreFuture<'_, u64> {
+        Box::pin(async move {
+            let n: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM teams")
+                .fetch_one(&self.pool)
+                .await?;
+            Ok(n as u64)
+        })
+    }
+
+    fn create_token(&self, team_id: &str, can_write: bool) -> StoreFuture<'_, String> {
+        let team_id = team_id.to_string();
+        Box::pin(async move {
+            let token = new_token()?;
+            sqlx::query(
+                "INSERT INTO tokens (hash, team_id, can_write, created_ms) VALUES (?1, ?2, ?3, ?4)",
+            )
+            .bind(token_hash(&token))
+            .bind(&team_id)
+            .bind(i64::from(can_write))
+            .bind(now_ms())
+            .execute(&self.pool)
+            .await?;
+            Ok(token)
+        })
+    }
+
+    fn token_grant(&self, token: &str) -> StoreFuture<'_, Option<TokenGrant>> {
+        let hash = token_hash(token);
+        Box::pin(async move {
+            let row = sqlx::query("SELECT team_id, can_write FROM tokens WHERE hash = ?1")
+                .bind(&hash)
+                .fetch_optional(&self.pool)
+                .await?;
+            row.map(|r| {
+                Ok(TokenGrant {
+                    team: r.try_get("team_id")?,
+                    can_write: r.try_get::<i64, _>("can_write")? != 0,
+                })
+            })
+            .transpose()
         })
     }
 }
