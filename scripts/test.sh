@@ -1,14 +1,35 @@
 #!/usr/bin/env bash
 # The whole test suite, on a fresh machine: installs what the tests need, then runs
-# formatting, lints and every test (unit, integration, CLI end to end).
+# formatting, lints, every test (unit, integration, HTTP handlers, end to end), and a
+# smoke run of the README's first command (the release build docker/Dockerfile uses too).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if ! command -v cargo >/dev/null 2>&1; then
   echo "cargo is required (Rust 1.95 or newer)" >&2
   exit 1
 fi
-# No system packages are needed yet: the LP solvers (Clarabel, microlp) are pure Rust.
+# No system packages are needed yet: the LP solvers (microlp, Clarabel) are pure Rust and
+# SQLite is compiled in.
 rustup component add rustfmt clippy >/dev/null 2>&1 || true
 cargo fmt --all --check
 cargo clippy --workspace --all-targets --locked -- -D warnings
 cargo test --workspace --locked
+
+# The README's first command: the release build, then the server on embedded defaults.
+cargo build --release --locked -p specula-server -p specula-client
+target=${CARGO_TARGET_DIR:-target}/release
+data=$(mktemp -d)
+port=$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
+"$target/specula-server" --bind "127.0.0.1:$port" --data-dir "$data" --demo false > "$data/server.log" 2>&1 &
+server=$!
+trap 'kill $server 2>/dev/null || true; rm -rf "$data"' EXIT
+for _ in $(seq 1 50); do
+  if "$target/specula" --server "http://127.0.0.1:$port" ls > /dev/null 2>&1; then
+    echo "smoke: the release server answers on 127.0.0.1:$port"
+    exit 0
+  fi
+  sleep 0.2
+done
+echo "smoke: the release server did not answer; its log:" >&2
+cat "$data/server.log" >&2
+exit 1

@@ -82,6 +82,11 @@ enum Command {
     },
     /// Remember the server URL (and token) for later commands.
     Login,
+    /// Run the server (`specula-server`, installed beside this binary) with these arguments.
+    Serve {
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
 }
 
 #[derive(clap::Args, Debug)]
@@ -245,6 +250,7 @@ fn main() -> std::process::ExitCode {
             remove,
         } => tag(&remote, &material, &tags, remove),
         Command::Login => login(&remote),
+        Command::Serve { args } => serve(&args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
@@ -669,31 +675,38 @@ fn remote_fit(remote: &Remote, a: FitArgs) -> Result<()> {
         time_budget_s: Some(a.time_budget),
     };
     let created = client.fit(&request)?;
-    eprintln!("job {} queued", created.id);
+    // A live progress line from the job's event stream (hidden when stderr is not a terminal).
+    let bar = indicatif::ProgressBar::new_spinner();
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{spinner} {elapsed} {msg}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()),
+    );
+    bar.set_message(format!("job {} queued", created.id));
+    bar.enable_steady_tick(Duration::from_millis(120));
     let mut iterations = 0u64;
     let mut last = None;
     client.follow(&created.id, |event| {
         match event {
-            proto::JobEvent::Iteration { record, .. } => {
+            proto::JobEvent::Iteration { channel, part, degrees, record } => {
                 iterations += 1;
-                if iterations % 16 == 1 {
-                    eprint!(
-                        "\rfitting: {iterations} DCA iterations, last delta {:.3e}   ",
-                        record.delta
-                    );
-                }
+                bar.set_message(format!(
+                    "fitting: {iterations} DCA iterations; channel {channel} {part} {}/{}: delta {:.3e}",
+                    degrees[0], degrees[1], record.delta
+                ));
             }
-            proto::JobEvent::State {
-                state,
-                material,
-                error,
-            } => {
-                eprintln!("\r{:<60}", format!("job {}", state.as_str()));
+            proto::JobEvent::State { state, material, error } => {
+                bar.set_message(format!("job {}", state.as_str()));
                 last = Some((*state, material.clone(), error.clone()));
             }
         }
         std::ops::ControlFlow::Continue(())
     })?;
+    bar.finish_and_clear();
+    eprintln!(
+        "job {} {} after {iterations} DCA iterations",
+        created.id,
+        last.as_ref().map_or("ended", |l| l.0.as_str())
+    );
     let job = client.job(&created.id)?;
     match (job.state, job.material) {
         (proto::JobState::Succeeded, Some(material)) => {
@@ -800,5 +813,25 @@ fn tag(remote: &Remote, id: &str, tags: &[String], remove: bool) -> Result<()> {
         },
     )?;
     println!("{} v{}: {}", m.id, m.version, m.tags.join(","));
+    Ok(())
+}
+
+/// `specula serve …` runs `specula-server …` from the same directory as this binary.
+fn serve(args: &[String]) -> Result<()> {
+    let exe = std::env::current_exe().context("locating the specula binary")?;
+    let server = exe.with_file_name(format!("specula-server{}", std::env::consts::EXE_SUFFIX));
+    if !server.exists() {
+        bail!(
+            "{} is missing: build it with `cargo build --release -p specula-server`",
+            server.display()
+        );
+    }
+    let status = std::process::Command::new(&server)
+        .args(args)
+        .status()
+        .with_context(|| format!("running {}", server.display()))?;
+    if !status.success() {
+        bail!("specula-server exited with {status}");
+    }
     Ok(())
 }

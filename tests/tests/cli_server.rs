@@ -79,7 +79,10 @@ fn upload_fit_fetch_and_evaluate_through_a_real_socket() {
         &dir,
     );
     assert!(ok, "{err}");
-    assert!(err.contains("job succeeded"), "{err}");
+    assert!(
+        err.contains("succeeded after") && err.contains("DCA iterations"),
+        "{err}"
+    );
     let material = material.trim().to_string();
     let (ok, _, err) = run(
         &["get", &material, "--document", "-o", "m.isf.json"],
