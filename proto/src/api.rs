@@ -8,6 +8,7 @@ use crate::report::{FitReport, IterationRecord};
 
 /// A stored measurement: its id is the SHA-256 of its bytes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct MeasurementInfo {
     pub id: String,
     /// `merl_binary` or `text_samples`.
@@ -22,6 +23,7 @@ pub struct MeasurementInfo {
 
 /// What a measurement holds.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct MeasurementSummary {
     pub samples: u64,
     /// Valid (measured, above the horizon) samples per channel.
@@ -32,6 +34,7 @@ pub struct MeasurementSummary {
 
 /// `POST /v1/fits`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct FitRequest {
     /// The measurement id.
     pub measurement: String,
@@ -54,6 +57,7 @@ pub struct FitRequest {
 
 /// The states of a job. These names are part of the API contract.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum JobState {
     Queued,
@@ -95,6 +99,7 @@ impl JobState {
 
 /// How far a running fit is.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct JobProgress {
     /// DCA iterations seen so far, over every degree split and channel.
     pub iterations: u64,
@@ -105,6 +110,7 @@ pub struct JobProgress {
 
 /// A fit job.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct Job {
     pub id: String,
     pub state: JobState,
@@ -127,6 +133,7 @@ pub struct Job {
 
 /// `POST /v1/fits` answer.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct JobCreated {
     pub id: String,
     pub state: JobState,
@@ -134,6 +141,7 @@ pub struct JobCreated {
 
 /// One server-sent event of `GET /v1/jobs/{id}/events` (`event:` is the variant name).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(tag = "event", rename_all = "snake_case")]
 pub enum JobEvent {
     /// One DCA iteration of one degree split.
@@ -155,6 +163,7 @@ pub enum JobEvent {
 
 /// A library material at one version.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct Material {
     pub id: String,
     pub version: u32,
@@ -182,6 +191,7 @@ pub struct Material {
 
 /// A library listing entry.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct MaterialSummary {
     pub id: String,
     pub latest_version: u32,
@@ -199,6 +209,7 @@ pub struct MaterialSummary {
 
 /// `PATCH /v1/materials/{id}`: every given field replaces the current one.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct MaterialPatch {
     #[serde(default)]
     pub name: Option<String>,
@@ -213,6 +224,7 @@ pub struct MaterialPatch {
 
 /// A team of a shared server.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct Team {
     pub id: String,
     pub name: String,

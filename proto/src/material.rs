@@ -11,6 +11,7 @@ pub const ISF_VERSION: u32 = 1;
 
 /// A fitted Isotropic Shading Function σ(r, s) = (n·l)(n·v)·ρ, one model per RGB channel.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct IsfMaterial {
     /// Always [`ISF_FORMAT`].
     pub format: String,
@@ -33,6 +34,7 @@ pub struct IsfMaterial {
 
 /// The two ISF forms of SPEC §4.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum Form {
     /// Two boundary curves σ_r(r) = σ(r, 0), σ_s(s) = σ(0, s) and the interpolation
@@ -45,6 +47,7 @@ pub enum Form {
 /// Polynomial bases. 1-D terms are indexed by k = 0..=degree; 2-D terms by the
 /// `terms` exponent pairs stored beside the coefficients.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum Basis {
     /// Shifted Chebyshev: T_k(2x − 1); 2-D: T_a(2r − 1)·T_b(2s − 1).
@@ -58,6 +61,7 @@ pub enum Basis {
 
 /// One colour channel's model.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct ChannelModel {
     /// `r`, `g` or `b`.
     pub channel: Channel,
@@ -71,6 +75,7 @@ pub struct ChannelModel {
 
 /// A colour channel.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum Channel {
     R,
@@ -94,6 +99,7 @@ impl Channel {
 
 /// σ(r, s) = P(r, s)/Q(r, s) on the triangle r, s ≥ 0, r + s ≤ 1.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct Rational2d {
     pub numerator: Poly2d,
     pub denominator: Poly2d,
@@ -101,6 +107,7 @@ pub struct Rational2d {
 
 /// A bivariate polynomial of total degree `degree`: Σ_i coefficients[i]·b_{terms[i]}(r, s).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct Poly2d {
     pub degree: u32,
     /// Exponent pairs (a, b), a + b ≤ degree, in the order of `coefficients`.
@@ -110,6 +117,7 @@ pub struct Poly2d {
 
 /// A univariate polynomial Σ_k coefficients[k]·b_k(x), k = 0..=degree.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct Poly1d {
     pub degree: u32,
     pub coefficients: Vec<f64>,
@@ -117,6 +125,7 @@ pub struct Poly1d {
 
 /// The boundary-curves model of one channel.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct CurvesModel {
     /// σ(0, 0), shared by both curves (σ_r(0) = σ_s(0) = sigma00).
     pub sigma00: f64,
@@ -130,6 +139,7 @@ pub struct CurvesModel {
 
 /// How r is contracted before the r-curve is read.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum Contraction {
     /// u = r/(1 − s), and u = 0 when 1 − s ≤ 1e-12.
@@ -138,6 +148,7 @@ pub enum Contraction {
 
 /// One boundary curve: a 1-D rational in the reparametrized variable x'.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct Curve {
     /// The map x ↦ x' applied before the rational is evaluated.
     pub reparametrization: Reparametrization,
@@ -149,6 +160,7 @@ pub struct Curve {
 
 /// A reparametrization of a curve's variable, applied at evaluation (exact, not folded).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Reparametrization {
     /// x' = x.
@@ -159,6 +171,7 @@ pub enum Reparametrization {
 
 /// Where a material came from and how well it fits.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct Provenance {
     /// SHA-256 of the measurement file's bytes, lowercase hex.
     pub source_sha256: String,
@@ -177,6 +190,7 @@ pub struct Provenance {
 
 /// The settings a fit ran with: enough to rerun it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct FitSettings {
     pub form: Form,
     pub basis: Basis,
@@ -199,6 +213,7 @@ pub struct FitSettings {
 
 /// SPEC §7 errors of one channel.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct ChannelErrors {
     pub channel: Channel,
     /// E₂ over cluster medians.

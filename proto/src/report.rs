@@ -8,6 +8,7 @@ use crate::material::{Basis, Channel, Form};
 
 /// Why a DCA run, a channel or a whole fit stopped.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(rename_all = "snake_case")]
 pub enum StopReason {
     /// The LP optimum reached −tol·δ: no further improvement is possible (L∞ optimum).
@@ -33,6 +34,7 @@ impl StopReason {
 
 /// One DCA iteration, as reported to observers and stored in the report.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct IterationRecord {
     pub iteration: u32,
     /// L∞ error of the iterate, in units of the channel's max σ.
@@ -45,6 +47,7 @@ pub struct IterationRecord {
 
 /// Numerator/denominator degrees of a rational.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct DegreePair {
     pub numerator: u32,
     pub denominator: u32,
@@ -52,6 +55,7 @@ pub struct DegreePair {
 
 /// Degrees of a channel's model: `surface` for the surface form, `r_curve`/`s_curve` for curves.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct ChannelDegrees {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub surface: Option<DegreePair>,
@@ -63,6 +67,7 @@ pub struct ChannelDegrees {
 
 /// The per-curve relative L∞ of a curves-form channel.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct CurveErrors {
     pub r_curve: f64,
     pub s_curve: f64,
@@ -70,6 +75,7 @@ pub struct CurveErrors {
 
 /// The report of one channel.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct ChannelReport {
     pub channel: Channel,
     /// E₂ over cluster medians (SPEC §7).
@@ -106,6 +112,7 @@ pub struct ChannelReport {
 
 /// κ of the two curves.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct CurveKappa {
     pub r_curve: f64,
     pub s_curve: f64,
@@ -113,6 +120,7 @@ pub struct CurveKappa {
 
 /// Wall time per stage, in milliseconds.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct StageTimes {
     pub project_ms: f64,
     pub cluster_ms: f64,
@@ -123,6 +131,7 @@ pub struct StageTimes {
 
 /// Statistics of the clustered ISF data.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct ClusterSummary {
     /// Clusters per channel (they differ when validity differs per channel).
     pub clusters: [u64; 3],
@@ -135,6 +144,7 @@ pub struct ClusterSummary {
 
 /// The whole report of a fit.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct FitReport {
     pub form: Form,
     pub basis: Basis,

@@ -576,3 +576,32 @@ async fn teams_see_their_own_and_shared_materials_only() {
         (StatusCode::FORBIDDEN, "auth.forbidden")
     );
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_api_is_described_as_openapi() {
+    let st = state("openapi", |_| {}).await;
+    let (status, _, body) = send(&st, get("/v1/openapi.json")).await;
+    assert_eq!(status, StatusCode::OK);
+    let doc: serde_json::Value = serde_json::from_slice(&body).expect("json");
+    assert!(doc["openapi"].as_str().is_some_and(|v| v.starts_with("3.")), "{doc}");
+    for path in [
+        "/v1/measurements",
+        "/v1/measurements/{id}",
+        "/v1/measurements/{id}/data",
+        "/v1/fits",
+        "/v1/jobs",
+        "/v1/jobs/{id}",
+        "/v1/jobs/{id}/events",
+        "/v1/materials",
+        "/v1/materials/{id}",
+        "/v1/materials/{id}/versions/{version}",
+        "/healthz",
+        "/readyz",
+    ] {
+        assert!(doc["paths"][path].is_object(), "{path} missing from the OpenAPI document");
+    }
+    for schema in ["IsfMaterial", "FitRequest", "Job", "JobState", "Material", "Problem", "FitReport"] {
+        assert!(doc["components"]["schemas"][schema].is_object(), "schema {schema} missing");
+    }
+    assert!(doc["paths"]["/v1/materials/{id}"]["patch"].is_object());
+}

@@ -26,7 +26,9 @@ pub fn events_router() -> Router<AppState> {
     Router::new().route("/v1/jobs/{id}/events", get(events))
 }
 
-async fn list(
+#[utoipa::path(get, path = "/v1/jobs", tag = "jobs",
+    responses((status = 200, description = "The newest jobs", body = Vec<Job>)))]
+pub(super) async fn list(
     State(state): State<AppState>,
     caller: Caller,
     headers: HeaderMap,
@@ -46,7 +48,9 @@ async fn visible_job(state: &AppState, caller: &Caller, id: &str) -> Result<Job,
     }
 }
 
-async fn read(
+#[utoipa::path(get, path = "/v1/jobs/{id}", tag = "jobs", params(("id" = String, Path, description = "Job id")),
+    responses((status = 200, description = "State, progress and material", body = Job), (status = 404, description = "Unknown job", body = proto::Problem, content_type = "application/problem+json")))]
+pub(super) async fn read(
     State(state): State<AppState>,
     caller: Caller,
     Path(id): Path<String>,
@@ -56,7 +60,10 @@ async fn read(
     Ok(json_with_etag(&headers, &job))
 }
 
-async fn cancel(
+#[utoipa::path(delete, path = "/v1/jobs/{id}", tag = "jobs", params(("id" = String, Path, description = "Job id")),
+    responses((status = 200, description = "Cancelled (a running fit stops at its next DCA iteration)", body = Job),
+        (status = 404, description = "Unknown job", body = proto::Problem, content_type = "application/problem+json"), (status = 409, description = "Already final", body = proto::Problem, content_type = "application/problem+json")))]
+pub(super) async fn cancel(
     State(state): State<AppState>,
     caller: Caller,
     Path(id): Path<String>,
@@ -78,7 +85,10 @@ fn sse_event(event: &JobEvent) -> Event {
 }
 
 /// The current state first, then every event of the job until a final state.
-async fn events(
+#[utoipa::path(get, path = "/v1/jobs/{id}/events", tag = "jobs", params(("id" = String, Path, description = "Job id")),
+    responses((status = 200, description = "Server-sent events: `iteration` and `state` (JSON data)", body = JobEvent,
+        content_type = "text/event-stream"), (status = 404, description = "Unknown job", body = proto::Problem, content_type = "application/problem+json")))]
+pub(super) async fn events(
     State(state): State<AppState>,
     caller: Caller,
     Path(id): Path<String>,

@@ -21,7 +21,13 @@ pub fn router() -> Router<AppState> {
         .route("/v1/materials/{id}/versions/{version}", get(read_version))
 }
 
-async fn list(
+#[utoipa::path(get, path = "/v1/materials", tag = "materials",
+    params(("tag" = Option<String>, Query, description = "Only materials with this tag"),
+        ("q" = Option<String>, Query, description = "Text in name or description"),
+        ("form" = Option<String>, Query, description = "curves or surface"),
+        ("sort" = Option<String>, Query, description = "created (default), name or error")),
+    responses((status = 200, description = "The library", body = Vec<proto::MaterialSummary>), (status = 400, description = "Invalid query", body = proto::Problem, content_type = "application/problem+json")))]
+pub(super) async fn list(
     State(state): State<AppState>,
     caller: Caller,
     Query(q): Query<HashMap<String, String>>,
@@ -87,7 +93,10 @@ async fn visible(
     }
 }
 
-async fn read(
+#[utoipa::path(get, path = "/v1/materials/{id}", tag = "materials", params(("id" = String, Path, description = "Material id")),
+    responses((status = 200, description = "The latest version", body = Material),
+        (status = 304, description = "Not modified (If-None-Match)"), (status = 404, description = "Unknown material", body = proto::Problem, content_type = "application/problem+json")))]
+pub(super) async fn read(
     State(state): State<AppState>,
     caller: Caller,
     Path(id): Path<String>,
@@ -97,7 +106,11 @@ async fn read(
     Ok(json_with_etag(&headers, &m))
 }
 
-async fn read_version(
+#[utoipa::path(get, path = "/v1/materials/{id}/versions/{version}", tag = "materials",
+    params(("id" = String, Path, description = "Material id"), ("version" = u32, Path, description = "Version, from 1")),
+    responses((status = 200, description = "That version", body = Material),
+        (status = 304, description = "Not modified (If-None-Match)"), (status = 404, description = "Unknown material or version", body = proto::Problem, content_type = "application/problem+json")))]
+pub(super) async fn read_version(
     State(state): State<AppState>,
     caller: Caller,
     Path((id, version)): Path<(String, String)>,
@@ -110,7 +123,11 @@ async fn read_version(
     Ok(json_with_etag(&headers, &m))
 }
 
-async fn patch(
+#[utoipa::path(patch, path = "/v1/materials/{id}", tag = "materials", params(("id" = String, Path, description = "Material id")),
+    request_body = MaterialPatch,
+    responses((status = 200, description = "The new version", body = Material),
+        (status = 400, description = "Invalid patch", body = proto::Problem, content_type = "application/problem+json"), (status = 403, description = "Not the owner", body = proto::Problem, content_type = "application/problem+json"), (status = 404, description = "Unknown material", body = proto::Problem, content_type = "application/problem+json")))]
+pub(super) async fn patch(
     State(state): State<AppState>,
     caller: Caller,
     Path(id): Path<String>,

@@ -47,7 +47,14 @@ impl Drop for Staged {
     }
 }
 
-async fn upload(
+#[utoipa::path(post, path = "/v1/measurements", tag = "measurements",
+    params(("name" = Option<String>, Query, description = "Display name of the measurement")),
+    request_body(content = Vec<u8>, content_type = "application/octet-stream",
+        description = "A MERL .binary file or text samples (or multipart/form-data with a `file` field)"),
+    responses((status = 201, description = "Stored", body = MeasurementInfo),
+        (status = 200, description = "Already stored (same SHA-256)", body = MeasurementInfo),
+        (status = 400, description = "Invalid measurement", body = proto::Problem, content_type = "application/problem+json"), (status = 401, description = "Authentication required", body = proto::Problem, content_type = "application/problem+json"), (status = 403, description = "Read-only token", body = proto::Problem, content_type = "application/problem+json"), (status = 413, description = "Too large", body = proto::Problem, content_type = "application/problem+json")))]
+pub(super) async fn upload(
     State(state): State<AppState>,
     caller: Caller,
     Query(q): Query<HashMap<String, String>>,
@@ -190,7 +197,11 @@ fn summarise(path: &FsPath) -> Result<(String, MeasurementSummary), AppError> {
     ))
 }
 
-async fn read(
+#[utoipa::path(get, path = "/v1/measurements/{id}", tag = "measurements",
+    params(("id" = String, Path, description = "SHA-256 of the bytes")),
+    responses((status = 200, description = "Metadata and summary", body = MeasurementInfo),
+        (status = 304, description = "Not modified (If-None-Match)"), (status = 404, description = "Unknown measurement", body = proto::Problem, content_type = "application/problem+json")))]
+pub(super) async fn read(
     State(state): State<AppState>,
     _caller: Caller,
     Path(id): Path<String>,
@@ -207,7 +218,11 @@ async fn read(
     Ok(json_with_etag(&headers, &info))
 }
 
-async fn data(
+#[utoipa::path(get, path = "/v1/measurements/{id}/data", tag = "measurements",
+    params(("id" = String, Path, description = "SHA-256 of the bytes")),
+    responses((status = 200, description = "The bytes", body = Vec<u8>, content_type = "application/octet-stream"),
+        (status = 304, description = "Not modified (If-None-Match)"), (status = 404, description = "Unknown measurement", body = proto::Problem, content_type = "application/problem+json")))]
+pub(super) async fn data(
     State(state): State<AppState>,
     _caller: Caller,
     Path(id): Path<String>,

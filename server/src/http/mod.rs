@@ -7,6 +7,7 @@ mod health;
 mod jobs;
 mod materials;
 mod measurements;
+pub mod openapi;
 
 use std::sync::Arc;
 use std::time::Duration;
@@ -43,6 +44,7 @@ pub fn app(state: AppState) -> Router {
     // are long by nature and are bounded by their own limits.
     let bounded = Router::new()
         .merge(health::router())
+        .merge(openapi::router())
         .merge(fits::router())
         .merge(jobs::router())
         .merge(materials::router())
