@@ -165,6 +165,30 @@ async fn uploads_are_validated_idempotent_and_leave_nothing_on_error() {
     let (status, _, data) = send(&st, get(&format!("/v1/measurements/{}/data", info.id))).await;
     assert_eq!((status, data == bytes), (StatusCode::OK, true));
 
+    // The same file as multipart/form-data: the same id, and the file name as its name.
+    let boundary = "specula-test-boundary";
+    let mut form = format!(
+        "--{boundary}\r\nContent-Disposition: form-data; name=\"file\"; filename=\"ggx.txt\"\r\nContent-Type: text/plain\r\n\r\n"
+    )
+    .into_bytes();
+    form.extend_from_slice(&bytes);
+    form.extend_from_slice(format!("\r\n--{boundary}--\r\n").as_bytes());
+    let multipart = Request::post("/v1/measurements")
+        .header(
+            header::CONTENT_TYPE,
+            format!("multipart/form-data; boundary={boundary}"),
+        )
+        .body(Body::from(form))
+        .expect("request");
+    let (status, _, body) = send(&st, multipart).await;
+    assert_eq!(status, StatusCode::OK, "{}", String::from_utf8_lossy(&body));
+    assert_eq!(
+        serde_json::from_slice::<MeasurementInfo>(&body)
+            .expect("info")
+            .id,
+        info.id
+    );
+
     // Bad uploads: each a 4xx problem with a stable code, nothing stored or staged.
     let mut merl = Vec::new();
     brdf::merl::MerlBrdf::tabulate(|l, v| AnalyticModel::Lambert { kd: [0.5; 3] }.eval(l, v))
@@ -583,7 +607,10 @@ async fn the_api_is_described_as_openapi() {
     let (status, _, body) = send(&st, get("/v1/openapi.json")).await;
     assert_eq!(status, StatusCode::OK);
     let doc: serde_json::Value = serde_json::from_slice(&body).expect("json");
-    assert!(doc["openapi"].as_str().is_some_and(|v| v.starts_with("3.")), "{doc}");
+    assert!(
+        doc["openapi"].as_str().is_some_and(|v| v.starts_with("3.")),
+        "{doc}"
+    );
     for path in [
         "/v1/measurements",
         "/v1/measurements/{id}",
@@ -598,10 +625,24 @@ async fn the_api_is_described_as_openapi() {
         "/healthz",
         "/readyz",
     ] {
-        assert!(doc["paths"][path].is_object(), "{path} missing from the OpenAPI document");
+        assert!(
+            doc["paths"][path].is_object(),
+            "{path} missing from the OpenAPI document"
+        );
     }
-    for schema in ["IsfMaterial", "FitRequest", "Job", "JobState", "Material", "Problem", "FitReport"] {
-        assert!(doc["components"]["schemas"][schema].is_object(), "schema {schema} missing");
+    for schema in [
+        "IsfMaterial",
+        "FitRequest",
+        "Job",
+        "JobState",
+        "Material",
+        "Problem",
+        "FitReport",
+    ] {
+        assert!(
+            doc["components"]["schemas"][schema].is_object(),
+            "schema {schema} missing"
+        );
     }
     assert!(doc["paths"]["/v1/materials/{id}"]["patch"].is_object());
 }
