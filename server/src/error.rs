@@ -39,7 +39,10 @@ impl AppError {
     fn status_and_code(&self) -> (StatusCode, String) {
         match self {
             AppError::BadMeasurement(e) => (StatusCode::BAD_REQUEST, measurement_code(e).into()),
-            AppError::NotFound { what, .. } => (StatusCode::NOT_FOUND, format!("{what}.not_found")),
+            AppError::NotFound { what, .. } => (
+                StatusCode::NOT_FOUND,
+                format!("{}.not_found", what.replace(' ', "_")),
+            ),
             AppError::BadRequest(_) => (StatusCode::BAD_REQUEST, "request.invalid".into()),
             AppError::TooLarge { .. } => {
                 (StatusCode::PAYLOAD_TOO_LARGE, "request.too_large".into())

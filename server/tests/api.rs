@@ -347,7 +347,7 @@ async fn a_fit_job_becomes_a_versioned_material() {
     let (status, _, body) = send(&st, get("/v1/materials/nope/versions/7")).await;
     assert_eq!(
         (status, problem(&body).code.as_str()),
-        (StatusCode::NOT_FOUND, "material version.not_found")
+        (StatusCode::NOT_FOUND, "material_version.not_found")
     );
 }
 
