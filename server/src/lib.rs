@@ -37,6 +37,7 @@ pub async fn build(config: Config) -> Result<AppState, StoreError> {
         store,
         jobs,
         config: Arc::new(config),
+        auth: Arc::default(),
     };
     if state.config.demo {
         let seed_state = state.clone();

@@ -80,3 +80,32 @@ impl FromRequestParts<AppState> for Caller {
         })
     }
 }
+
+/// Whether authentication is on, without a store query per request: once a team exists
+/// it stays on (teams are never deleted); while none exists the answer is rechecked at
+/// most every `RECHECK_MS`, so a team created by `specula-server admin` takes effect
+/// within that time.
+#[derive(Debug, Default)]
+pub struct AuthSwitch {
+    on: std::sync::atomic::AtomicBool,
+    checked_ms: std::sync::atomic::AtomicI64,
+}
+
+const RECHECK_MS: i64 = 1000;
+
+impl AuthSwitch {
+    pub async fn enabled(&self, store: &dyn crate::store::Store) -> Result<bool, AppError> {
+        use std::sync::atomic::Ordering;
+        if self.on.load(Ordering::Relaxed) {
+            return Ok(true);
+        }
+        let now = crate::store::now_ms();
+        if now - self.checked_ms.load(Ordering::Relaxed) < RECHECK_MS {
+            return Ok(false);
+        }
+        let on = store.team_count().await? > 0;
+        self.on.store(on, Ordering::Relaxed);
+        self.checked_ms.store(now, Ordering::Relaxed);
+        Ok(on)
+    }
+}

@@ -26,7 +26,7 @@ use crate::error::AppError;
 use crate::jobs::Jobs;
 use crate::store::Store;
 
-pub use auth::Caller;
+pub use auth::{AuthSwitch, Caller};
 
 /// What every handler can reach.
 #[derive(Debug, Clone)]
@@ -34,6 +34,8 @@ pub struct AppState {
     pub store: Arc<dyn Store>,
     pub jobs: Arc<Jobs>,
     pub config: Arc<Config>,
+    /// Whether requests need a token (cached; see `AuthSwitch`).
+    pub auth: Arc<AuthSwitch>,
 }
 
 /// The whole service.

@@ -239,7 +239,6 @@ impl Jobs {
                 if cancel.load(Ordering::Relaxed)
                     || out.report.stopped_because == proto::StopReason::Cancelled =>
             {
-                let _ = out;
                 (
                     JobState::Cancelled,
                     None,
