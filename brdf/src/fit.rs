@@ -1258,6 +1258,19 @@ pub fn channel_errors(
     sigma: &(dyn Fn(f64, f64) -> f64 + Sync),
 ) -> Errors {
     let predicted: Vec<f64> = ch.clusters.par_iter().map(|k| sigma(k.r, k.s)).collect();
+    // The ratios are scale-free: work in units of the largest |σ| so that squares of
+    // huge (but finite) measurements cannot overflow.
+    let unit = ch
+        .clusters
+        .iter()
+        .map(|k| k.sigma.abs())
+        .chain(ch.raw.sigma.iter().map(|v| v.abs()))
+        .fold(0.0f64, f64::max);
+    let unit = if unit > 0.0 && unit.is_finite() {
+        1.0 / unit
+    } else {
+        1.0
+    };
     let ratio = |sum_sq: f64, max_sq: f64, norm: f64, n: usize| -> (f64, f64) {
         if norm <= 0.0 {
             return (
@@ -1270,12 +1283,12 @@ pub fn channel_errors(
     let (mut sum_sq, mut max_sq, mut sum_ref, mut max_abs, mut max_ref) =
         (0.0, 0.0f64, 0.0, 0.0f64, 0.0f64);
     for (k, p) in ch.clusters.iter().zip(&predicted) {
-        let d = k.sigma - p;
+        let (v, d) = (k.sigma * unit, (k.sigma - p) * unit);
         sum_sq += d * d;
         max_sq = max_sq.max(d * d);
-        sum_ref += k.sigma * k.sigma;
+        sum_ref += v * v;
         max_abs = max_abs.max(d.abs());
-        max_ref = max_ref.max(k.sigma.abs());
+        max_ref = max_ref.max(v.abs());
     }
     let n = ch.clusters.len().max(1);
     let (e2, einf) = ratio(sum_sq, max_sq, sum_ref / n as f64, n);
@@ -1295,7 +1308,7 @@ pub fn channel_errors(
     };
     let (mut rs, mut rm, mut rr) = (0.0, 0.0f64, 0.0);
     for (v, p) in ch.raw.sigma.iter().zip(&raw_pred) {
-        let d = v - p;
+        let (v, d) = (v * unit, (v - p) * unit);
         rs += d * d;
         rm = rm.max(d * d);
         rr += v * v;
