@@ -393,6 +393,21 @@ struct Candidate {
     rejected: Option<String>,
 }
 
+impl Candidate {
+    /// A candidate of `job` before its fit: no model, infinite error.
+    fn unfitted(job: &Job) -> Candidate {
+        Candidate {
+            channel: job.channel,
+            part: job.part,
+            degrees: job.degrees,
+            outcome: None,
+            sigma: None,
+            relative_linf: f64::INFINITY,
+            rejected: None,
+        }
+    }
+}
+
 #[derive(Debug, Clone)]
 enum CandidateModel {
     Curve(Rational1),
@@ -943,15 +958,7 @@ fn fit_curve(
     observer: &dyn DcaObserver,
     warm: Option<&WarmStart>,
 ) -> Candidate {
-    let mut cand = Candidate {
-        channel: job.channel,
-        part: job.part,
-        degrees: job.degrees,
-        outcome: None,
-        sigma: None,
-        relative_linf: f64::INFINITY,
-        rejected: None,
-    };
+    let mut cand = Candidate::unfitted(job);
     let (m, n) = job.degrees;
     if cd.scale <= 0.0 {
         // A black curve: P ≡ 0, Q ≡ 1 is exact.
@@ -1022,15 +1029,7 @@ fn fit_surface(
     observer: &dyn DcaObserver,
     warm: Option<&WarmStart>,
 ) -> Candidate {
-    let mut cand = Candidate {
-        channel: job.channel,
-        part: job.part,
-        degrees: job.degrees,
-        outcome: None,
-        sigma: None,
-        relative_linf: f64::INFINITY,
-        rejected: None,
-    };
+    let mut cand = Candidate::unfitted(job);
     let (m, n) = job.degrees;
     let q_one = RationalProblem::new_2d(basis, (m, n), &[], &[], &[]).q_one;
     if scale <= 0.0 {

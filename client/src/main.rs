@@ -147,6 +147,25 @@ enum BasisArg {
     Monomial,
 }
 
+impl From<FormArg> for proto::Form {
+    fn from(f: FormArg) -> Self {
+        match f {
+            FormArg::Curves => proto::Form::Curves,
+            FormArg::Surface => proto::Form::Surface,
+        }
+    }
+}
+
+impl From<BasisArg> for proto::Basis {
+    fn from(b: BasisArg) -> Self {
+        match b {
+            BasisArg::Chebyshev => proto::Basis::Chebyshev,
+            BasisArg::Bernstein => proto::Basis::Bernstein,
+            BasisArg::Monomial => proto::Basis::Monomial,
+        }
+    }
+}
+
 #[derive(clap::Args, Debug)]
 struct FitArgs {
     /// The measurement file.
@@ -329,15 +348,8 @@ fn stem(path: &Path) -> String {
 
 fn fit(a: FitArgs) -> Result<()> {
     let opts = FitOptions {
-        form: match a.form {
-            FormArg::Curves => proto::Form::Curves,
-            FormArg::Surface => proto::Form::Surface,
-        },
-        basis: match a.basis {
-            BasisArg::Chebyshev => proto::Basis::Chebyshev,
-            BasisArg::Bernstein => proto::Basis::Bernstein,
-            BasisArg::Monomial => proto::Basis::Monomial,
-        },
+        form: a.form.into(),
+        basis: a.basis.into(),
         coefficients: a.coeffs,
         reparametrization: Reparam::parse(&a.reparam)?,
         papamarkos: !a.no_papamarkos,
@@ -660,16 +672,9 @@ fn remote_fit(remote: &Remote, a: FitArgs) -> Result<()> {
     };
     let request = proto::FitRequest {
         measurement,
-        form: Some(match a.form {
-            FormArg::Curves => proto::Form::Curves,
-            FormArg::Surface => proto::Form::Surface,
-        }),
+        form: Some(a.form.into()),
         coeffs: Some(a.coeffs),
-        basis: Some(match a.basis {
-            BasisArg::Chebyshev => proto::Basis::Chebyshev,
-            BasisArg::Bernstein => proto::Basis::Bernstein,
-            BasisArg::Monomial => proto::Basis::Monomial,
-        }),
+        basis: Some(a.basis.into()),
         name: a.name.clone(),
         tags: None,
         time_budget_s: Some(a.time_budget),

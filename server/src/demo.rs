@@ -59,21 +59,7 @@ pub async fn seed(state: &AppState) -> Result<(), AppError> {
                 std::fs::write(&path, &data)
                     .map_err(|e| AppError::Internal(format!("writing the demo file: {e}")))?;
                 let digest = brdf::fit::Source::of_bytes(&data, "merl_binary", None).sha256;
-                let mut valid = [0u64; 3];
-                let mut brdf_max = [0.0f64; 3];
-                for (c, block) in merl.stored.iter().enumerate() {
-                    for (idx, v) in block.iter().enumerate() {
-                        if *v >= 0.0 {
-                            valid[c] += 1;
-                            brdf_max[c] = brdf_max[c].max(merl.value(c, idx).unwrap_or(0.0));
-                        }
-                    }
-                }
-                let summary = proto::MeasurementSummary {
-                    samples: brdf::merl::SAMPLES as u64,
-                    valid,
-                    brdf_max,
-                };
+                let summary = crate::http::summary_of(&brdf::Measurement::Merl(merl))?;
                 Ok((digest, data.len() as u64, summary))
             })
             .await

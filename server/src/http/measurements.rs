@@ -167,6 +167,11 @@ fn summarise(path: &FsPath) -> Result<(String, MeasurementSummary), AppError> {
         .map_err(|e| AppError::Internal(format!("reading the staged upload: {e}")))?;
     let m =
         brdf::Measurement::read(std::io::BufReader::new(file)).map_err(AppError::BadMeasurement)?;
+    Ok((m.format_name().to_string(), summary_of(&m)?))
+}
+
+/// What a measurement holds; a channel with no valid sample is an error.
+pub(crate) fn summary_of(m: &brdf::Measurement) -> Result<MeasurementSummary, AppError> {
     let mut samples = 0u64;
     let mut valid = [0u64; 3];
     let mut brdf_max = [0.0f64; 3];
@@ -187,14 +192,11 @@ fn summarise(path: &FsPath) -> Result<(String, MeasurementSummary), AppError> {
             channel,
         }));
     }
-    Ok((
-        m.format_name().to_string(),
-        MeasurementSummary {
-            samples,
-            valid,
-            brdf_max,
-        },
-    ))
+    Ok(MeasurementSummary {
+        samples,
+        valid,
+        brdf_max,
+    })
 }
 
 #[utoipa::path(get, path = "/v1/measurements/{id}", tag = "measurements",

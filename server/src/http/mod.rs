@@ -27,6 +27,7 @@ use crate::jobs::Jobs;
 use crate::store::Store;
 
 pub use auth::{AuthSwitch, Caller};
+pub(crate) use measurements::summary_of;
 
 /// What every handler can reach.
 #[derive(Debug, Clone)]
