@@ -1,5 +1,5 @@
 //! Specula's wire types, and nothing else: the versioned fitted-material document
-//! (`material`), the fit report (`report`), the service's API types (`api`) and the
+//! (`material`), the fit report (`report`), the service's API types (`api`), the preview scene (`scene`) and the
 //! error body every HTTP error uses (`problem`). These are plain serde types so that the CLI, the server and third
 //! parties agree on one JSON shape; the numerics that fill them live in `brdf`.
 
@@ -7,8 +7,10 @@ pub mod api;
 pub mod material;
 pub mod problem;
 pub mod report;
+pub mod scene;
 
 pub use api::*;
 pub use material::*;
 pub use problem::Problem;
 pub use report::*;
+pub use scene::*;

@@ -1,0 +1,240 @@
+//! The preview scene: what `POST /v1/previews` and `specula preview` render. A scene names
+//! its geometry, camera, lights and materials; the renderer builds its shaders from exactly
+//! what a scene contains. World space is right-handed with +y up; lengths are in scene
+//! units, radiance in linear sRGB.
+
+use serde::{Deserialize, Serialize};
+
+use crate::material::IsfMaterial;
+
+/// A complete scene.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// Output width in pixels (1..=4096).
+    #[serde(default = "default_size")]
+    pub width_px: u32,
+    /// Output height in pixels (1..=4096).
+    #[serde(default = "default_size")]
+    pub height_px: u32,
+    #[serde(default)]
+    pub camera: Camera,
+    /// Lights; an empty list renders the default procedural sky.
+    #[serde(default)]
+    pub lights: Vec<Light>,
+    /// What is drawn. Every object carries its own material.
+    pub objects: Vec<SceneObject>,
+    /// Linear RGB behind the objects when no environment light is visible.
+    #[serde(default = "default_background")]
+    pub background_rgb: [f32; 3],
+}
+
+fn default_size() -> u32 {
+    512
+}
+
+fn default_background() -> [f32; 3] {
+    [0.02, 0.02, 0.025]
+}
+
+/// A pinhole camera.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct Camera {
+    pub position: [f32; 3],
+    pub target: [f32; 3],
+    #[serde(default = "default_up")]
+    pub up: [f32; 3],
+    /// Vertical field of view in degrees (1..=170).
+    #[serde(default = "default_fov")]
+    pub fov_y_deg: f32,
+    /// Exposure in stops: pixel = radiance · 2^exposure_ev before display encoding.
+    #[serde(default)]
+    pub exposure_ev: f32,
+}
+
+fn default_up() -> [f32; 3] {
+    [0.0, 1.0, 0.0]
+}
+
+fn default_fov() -> f32 {
+    30.0
+}
+
+impl Default for Camera {
+    fn default() -> Self {
+        Camera {
+            position: [0.0, 0.9, 4.0],
+            target: [0.0, 0.0, 0.0],
+            up: default_up(),
+            fov_y_deg: default_fov(),
+            exposure_ev: 0.0,
+        }
+    }
+}
+
+/// One light source. Lights cast no shadows in previews.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Light {
+    /// A light at infinity: irradiance `irradiance_rgb` on a surface facing it.
+    Directional {
+        /// Direction towards the light (normalised by the renderer).
+        dir_to_light_world: [f32; 3],
+        irradiance_rgb: [f32; 3],
+    },
+    /// An isotropic point light: irradiance I/d² on a surface facing it.
+    Point {
+        position_world: [f32; 3],
+        intensity_rgb: [f32; 3],
+    },
+    /// Image-based lighting, sampled by importance (luminance × sin θ).
+    Environment {
+        #[serde(default)]
+        map: EnvironmentMap,
+        /// Scale applied to the map's radiance.
+        #[serde(default = "default_intensity")]
+        intensity: f32,
+        /// Light samples per pixel (1..=4096).
+        #[serde(default = "default_samples")]
+        samples_per_pixel: u32,
+        /// Whether the map is seen behind the objects.
+        #[serde(default = "default_true")]
+        visible: bool,
+    },
+}
+
+fn default_intensity() -> f32 {
+    1.0
+}
+
+fn default_samples() -> u32 {
+    256
+}
+
+fn default_true() -> bool {
+    true
+}
+
+/// An equirectangular environment: +y is up, u = φ/2π with φ = atan2(z, x), v = θ/π
+/// from +y.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum EnvironmentMap {
+    /// The default: an analytic sky with a sun.
+    Sky {
+        /// Sun elevation above the horizon, degrees.
+        #[serde(default = "default_sun_elevation")]
+        sun_elevation_deg: f32,
+        /// Sun azimuth, degrees, from +x towards +z.
+        #[serde(default = "default_sun_azimuth")]
+        sun_azimuth_deg: f32,
+    },
+    /// A Radiance `.hdr` or OpenEXR file on the machine doing the rendering. Only local
+    /// renders (the CLI) may read files; the service refuses this variant.
+    File { path: String },
+}
+
+fn default_sun_elevation() -> f32 {
+    35.0
+}
+
+fn default_sun_azimuth() -> f32 {
+    60.0
+}
+
+impl Default for EnvironmentMap {
+    fn default() -> Self {
+        EnvironmentMap::Sky {
+            sun_elevation_deg: default_sun_elevation(),
+            sun_azimuth_deg: default_sun_azimuth(),
+        }
+    }
+}
+
+/// One drawn object.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct SceneObject {
+    pub geometry: Geometry,
+    pub material: MaterialRef,
+    /// Translation applied after scaling.
+    #[serde(default)]
+    pub translate_world: [f32; 3],
+    /// Uniform scale.
+    #[serde(default = "default_scale")]
+    pub scale: f32,
+}
+
+fn default_scale() -> f32 {
+    1.0
+}
+
+/// Built-in shapes and user meshes. Built-in shapes have unit radius around the origin.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Geometry {
+    Sphere,
+    /// A square of side 2 in y = 0, facing +y.
+    Plane,
+    /// A shader-ball-like test shape: a sphere with a groove ring on a pedestal.
+    ShaderBall,
+    /// A Wavefront OBJ mesh, given inline; it is centred and scaled to unit radius.
+    Obj {
+        obj_text: String,
+    },
+}
+
+/// Which material an object wears.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum MaterialRef {
+    /// A library material by id (its latest version, or `version`).
+    Library {
+        id: String,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        version: Option<u32>,
+    },
+    /// A fitted ISF material document given inline.
+    Isf { material: Box<IsfMaterial> },
+    /// An analytic reference BRDF by name and parameters, as `specula synth` takes them
+    /// (e.g. `{"model": "ggx", "params": {"alpha": "0.2", "kd": "0.1"}}`).
+    Analytic {
+        model: String,
+        #[serde(default)]
+        params: std::collections::BTreeMap<String, String>,
+    },
+    /// The measurement a library material was fitted from (its source file), rendered by
+    /// nearest-bin lookup: the reference a fit is judged against.
+    Measured { material_id: String },
+}
+
+/// Preset scene names (`?scene=`).
+pub const SCENE_PRESETS: [&str; 3] = ["sphere", "plane", "shader_ball"];
+/// Preset lighting names (`?light=`).
+pub const LIGHT_PRESETS: [&str; 3] = ["env", "sun", "point"];
+
+/// What a render did, returned beside the image (in headers on HTTP).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct RenderStats {
+    /// `gpu` or `cpu`.
+    pub renderer: String,
+    /// The adapter's name and backend, or why the CPU path was used.
+    pub device: String,
+    /// Distinct pipelines the scene needed.
+    pub pipelines: u32,
+    /// Pipelines created for this render (0 when all came from the cache).
+    pub pipelines_created: u32,
+    /// Bytes of WGSL in the scene's shaders, summed over its pipelines.
+    pub shader_bytes: u64,
+    /// Wall time of the render, from scene to pixels, in milliseconds.
+    pub render_ms: f64,
+}

@@ -1,0 +1,668 @@
+//! Shader code for a material, generated from its structure: WGSL for the renderer and
+//! for export, GLSL, HLSL and Disney BRDF Explorer's `.brdf` for export. The code holds
+//! only the terms the material uses: its basis, its degrees, its channels, unrolled.
+//!
+//! One generator serves every language. Control flow (`if`, `return`) and arithmetic are
+//! spelled the same in all three; declarations, vector types and function headers differ
+//! and go through [`Gen`]. In the renderer the numbers are read from a storage buffer
+//! (`material_data[k]`), so that two materials of the same structure share a pipeline; in
+//! exported code they are literals.
+//!
+//! Every generated module defines, in the local shading frame (n = z):
+//! - `specula_brdf(l, v)`: ρ(l, v) in sr⁻¹, RGB;
+//! - `specula_cos_weighted(l, v)`: what a renderer multiplies by incident radiance,
+//!   ρ·cos θ_l, which for ISF materials is eq. 3.2, σ(r, s)·ψ_ε(cos θ_o).
+
+use std::fmt::Write as _;
+
+use brdf::analytic::AnalyticModel;
+use brdf::basis::{self, Basis};
+use brdf::model::{ChannelSigma, IsfModel, Rational1};
+
+use crate::error::{RenderError, Result};
+
+/// Output language.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Lang {
+    Wgsl,
+    Glsl,
+    Hlsl,
+}
+
+/// Where numbers come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Numbers {
+    /// Literals in the code (export).
+    Baked,
+    /// `material_data[k]` (WGSL renderer).
+    Buffer,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Ty {
+    F32,
+    V3,
+}
+
+/// Generated code and, in [`Numbers::Buffer`] mode, the numbers it reads.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Generated {
+    pub code: String,
+    pub numbers: Vec<f32>,
+}
+
+struct Gen {
+    lang: Lang,
+    mode: Numbers,
+    out: String,
+    numbers: Vec<f32>,
+}
+
+impl Gen {
+    fn new(lang: Lang, mode: Numbers) -> Self {
+        Gen {
+            lang,
+            mode,
+            out: String::new(),
+            numbers: Vec::new(),
+        }
+    }
+
+    /// A number: a literal, or the next slot of the material buffer.
+    fn num(&mut self, v: f64) -> Result<String> {
+        if !v.is_finite() || v.abs() > f32::MAX as f64 {
+            return Err(RenderError::Material(format!(
+                "coefficient {v} does not fit a 32-bit float"
+            )));
+        }
+        Ok(match self.mode {
+            Numbers::Baked => lit(v),
+            Numbers::Buffer => {
+                let k = self.numbers.len();
+                self.numbers.push(v as f32);
+                format!("material_data[{k}u]")
+            }
+        })
+    }
+
+    fn ty(&self, t: Ty) -> &'static str {
+        match (self.lang, t) {
+            (Lang::Wgsl, Ty::F32) => "f32",
+            (Lang::Wgsl, Ty::V3) => "vec3<f32>",
+            (Lang::Glsl, Ty::F32) | (Lang::Hlsl, Ty::F32) => "float",
+            (Lang::Glsl, Ty::V3) => "vec3",
+            (Lang::Hlsl, Ty::V3) => "float3",
+        }
+    }
+
+    fn vec3(&self, x: &str, y: &str, z: &str) -> String {
+        let t = self.ty(Ty::V3);
+        format!("{t}({x}, {y}, {z})")
+    }
+
+    fn line(&mut self, s: &str) {
+        self.out.push_str("    ");
+        self.out.push_str(s);
+        self.out.push('\n');
+    }
+
+    /// An immutable local.
+    fn let_(&mut self, t: Ty, name: &str, expr: &str) {
+        let s = match self.lang {
+            Lang::Wgsl => format!("let {name}: {} = {expr};", self.ty(t)),
+            _ => format!("{} {name} = {expr};", self.ty(t)),
+        };
+        self.line(&s);
+    }
+
+    /// A mutable local.
+    fn var_(&mut self, t: Ty, name: &str, expr: &str) {
+        let s = match self.lang {
+            Lang::Wgsl => format!("var {name}: {} = {expr};", self.ty(t)),
+            _ => format!("{} {name} = {expr};", self.ty(t)),
+        };
+        self.line(&s);
+    }
+
+    fn fn_open(&mut self, name: &str, params: &[(&str, Ty)], ret: Ty) {
+        let list: Vec<String> = params
+            .iter()
+            .map(|(p, t)| match self.lang {
+                Lang::Wgsl => format!("{p}: {}", self.ty(*t)),
+                _ => format!("{} {p}", self.ty(*t)),
+            })
+            .collect();
+        let s = match self.lang {
+            Lang::Wgsl => format!("fn {name}({}) -> {} {{\n", list.join(", "), self.ty(ret)),
+            _ => format!("{} {name}({}) {{\n", self.ty(ret), list.join(", ")),
+        };
+        self.out.push_str(&s);
+    }
+
+    fn fn_close(&mut self) {
+        self.out.push_str("}\n\n");
+    }
+
+    fn zero3(&self) -> String {
+        self.vec3("0.0", "0.0", "0.0")
+    }
+}
+
+/// A float literal every language parses: always with an exponent, negatives bracketed.
+fn lit(v: f64) -> String {
+    let s = format!("{:.9e}", v as f32);
+    if v < 0.0 { format!("({s})") } else { s }
+}
+
+/// Emits `b{prefix}{k}` = b_k(x) for k = 0..=n (1-D basis values).
+fn basis_1d(g: &mut Gen, basis: Basis, n: u32, x: &str, prefix: &str) {
+    match basis {
+        Basis::Chebyshev => {
+            // T_0 = 1, T_1 = y, T_k = 2y·T_{k−1} − T_{k−2}, y = 2x − 1.
+            g.let_(Ty::F32, &format!("{prefix}y"), &format!("2.0 * {x} - 1.0"));
+            g.let_(Ty::F32, &format!("{prefix}0"), "1.0");
+            if n >= 1 {
+                g.let_(Ty::F32, &format!("{prefix}1"), &format!("{prefix}y"));
+            }
+            for k in 2..=n {
+                let e = format!("2.0 * {prefix}y * {prefix}{} - {prefix}{}", k - 1, k - 2);
+                g.let_(Ty::F32, &format!("{prefix}{k}"), &e);
+            }
+        }
+        Basis::Monomial => {
+            g.let_(Ty::F32, &format!("{prefix}0"), "1.0");
+            for k in 1..=n {
+                g.let_(
+                    Ty::F32,
+                    &format!("{prefix}{k}"),
+                    &format!("{prefix}{} * {x}", k - 1),
+                );
+            }
+        }
+        Basis::Bernstein => {
+            // C(n,k)·x^k·(1 − x)^(n−k) from the powers of x and of 1 − x.
+            g.let_(Ty::F32, &format!("{prefix}px0"), "1.0");
+            g.let_(Ty::F32, &format!("{prefix}qx0"), "1.0");
+            for k in 1..=n {
+                g.let_(
+                    Ty::F32,
+                    &format!("{prefix}px{k}"),
+                    &format!("{prefix}px{} * {x}", k - 1),
+                );
+                g.let_(
+                    Ty::F32,
+                    &format!("{prefix}qx{k}"),
+                    &format!("{prefix}qx{} * (1.0 - {x})", k - 1),
+                );
+            }
+            for k in 0..=n {
+                let c = binomial(n, k);
+                g.let_(
+                    Ty::F32,
+                    &format!("{prefix}{k}"),
+                    &format!("{} * {prefix}px{k} * {prefix}qx{}", lit(c), n - k),
+                );
+            }
+        }
+    }
+}
+
+fn binomial(n: u32, k: u32) -> f64 {
+    (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64)
+}
+
+fn factorial(n: u32) -> f64 {
+    (1..=n).map(|x| x as f64).product()
+}
+
+/// Σ c_k·b_k; exact zero coefficients are left out of exported code.
+fn dot_sum(g: &mut Gen, coeffs: &[f64], term: impl Fn(usize) -> String) -> Result<String> {
+    let mut parts = Vec::new();
+    for (k, &c) in coeffs.iter().enumerate() {
+        if c == 0.0 && g.mode == Numbers::Baked {
+            continue;
+        }
+        parts.push(format!("{} * {}", g.num(c)?, term(k)));
+    }
+    Ok(if parts.is_empty() {
+        "0.0".to_string()
+    } else {
+        parts.join(" + ")
+    })
+}
+
+/// One 1-D rational of a boundary curve, evaluated at `x`; returns the expression of
+/// P(x')/Q(x').
+fn rational_1d(
+    g: &mut Gen,
+    basis: Basis,
+    curve: &Rational1,
+    x: &str,
+    prefix: &str,
+) -> Result<String> {
+    let xp = format!("{prefix}x");
+    if curve.kappa == 1.0 {
+        g.let_(Ty::F32, &xp, x);
+    } else {
+        // x' = x/(κ + (1 − κ)x): the homographic reparametrization (SPEC §4).
+        let k = g.num(curve.kappa)?;
+        g.let_(Ty::F32, &xp, &format!("{x} / ({k} + (1.0 - {k}) * {x})"));
+    }
+    let (m, n) = curve.degrees();
+    // Chebyshev and monomial values do not depend on the degree, so numerator and
+    // denominator share them; Bernstein bases of different degrees differ.
+    let (num_b, den_b) = if basis == Basis::Bernstein && m != n {
+        basis_1d(g, basis, m, &xp, &format!("{prefix}bm"));
+        basis_1d(g, basis, n, &xp, &format!("{prefix}bn"));
+        (format!("{prefix}bm"), format!("{prefix}bn"))
+    } else {
+        basis_1d(g, basis, m.max(n), &xp, &format!("{prefix}b"));
+        (format!("{prefix}b"), format!("{prefix}b"))
+    };
+    let p = dot_sum(g, &curve.numerator, |k| format!("{num_b}{k}"))?;
+    let q = dot_sum(g, &curve.denominator, |k| format!("{den_b}{k}"))?;
+    g.let_(Ty::F32, &format!("{prefix}p"), &p);
+    g.let_(Ty::F32, &format!("{prefix}q"), &q);
+    Ok(format!("({prefix}p / {prefix}q)"))
+}
+
+/// Emits `fn specula_sigma_{c}(r, s) -> f32` for one channel.
+fn channel_fn(g: &mut Gen, basis: Basis, name: &str, sigma: &ChannelSigma) -> Result<()> {
+    g.fn_open(name, &[("r", Ty::F32), ("s", Ty::F32)], Ty::F32);
+    match sigma {
+        ChannelSigma::Curves {
+            sigma00,
+            r_curve,
+            s_curve,
+        } => {
+            if *sigma00 == 0.0 {
+                g.line("return 0.0;");
+            } else {
+                // σ̃(r, s) = σ_s(s)·σ_r(u)/σ(0, 0), u = r/(1 − s) (0 when 1 − s → 0).
+                g.let_(Ty::F32, "room", "1.0 - s");
+                g.var_(Ty::F32, "u", "0.0");
+                g.line("if (room > 1.0e-7) { u = clamp(r / room, 0.0, 1.0); }");
+                let fr = rational_1d(g, basis, r_curve, "u", "cr")?;
+                let fs = rational_1d(g, basis, s_curve, "s", "cs")?;
+                let s00 = g.num(*sigma00)?;
+                g.line(&format!("return {fs} * {fr} / {s00};"));
+            }
+        }
+        ChannelSigma::Surface(rat) => {
+            let n = rat.num_degree.max(rat.den_degree);
+            let (nt, dt) = (
+                basis::terms_2d(rat.num_degree),
+                basis::terms_2d(rat.den_degree),
+            );
+            match basis {
+                Basis::Chebyshev | Basis::Monomial => {
+                    // T_a(2r − 1)·T_b(2s − 1), or r^a·s^b.
+                    basis_1d(g, basis, n, "r", "br");
+                    basis_1d(g, basis, n, "s", "bs");
+                    let p = dot_sum(g, &rat.numerator, |i| {
+                        format!("br{} * bs{}", nt[i][0], nt[i][1])
+                    })?;
+                    let q = dot_sum(g, &rat.denominator, |i| {
+                        format!("br{} * bs{}", dt[i][0], dt[i][1])
+                    })?;
+                    g.let_(Ty::F32, "p", &p);
+                    g.let_(Ty::F32, "q", &q);
+                }
+                Basis::Bernstein => {
+                    // n!/(a! b! c!)·r^a·s^b·t^c with t = 1 − r − s, c = n − a − b.
+                    g.let_(Ty::F32, "tt", "max(1.0 - r - s, 0.0)");
+                    for (v, var) in [("pr", "r"), ("ps", "s"), ("pt", "tt")] {
+                        g.let_(Ty::F32, &format!("{v}0"), "1.0");
+                        for k in 1..=n {
+                            g.let_(
+                                Ty::F32,
+                                &format!("{v}{k}"),
+                                &format!("{v}{} * {var}", k - 1),
+                            );
+                        }
+                    }
+                    let term = |deg: u32, t: &[[u32; 2]], i: usize| {
+                        let [a, b] = t[i];
+                        let c = deg - a - b;
+                        let w = factorial(deg) / (factorial(a) * factorial(b) * factorial(c));
+                        format!("{} * pr{a} * ps{b} * pt{c}", lit(w))
+                    };
+                    let p = dot_sum(g, &rat.numerator, |i| term(rat.num_degree, &nt, i))?;
+                    let q = dot_sum(g, &rat.denominator, |i| term(rat.den_degree, &dt, i))?;
+                    g.let_(Ty::F32, "p", &p);
+                    g.let_(Ty::F32, "q", &q);
+                }
+            }
+            g.line("return p / q;");
+        }
+    }
+    g.fn_close();
+    Ok(())
+}
+
+/// The shared tail of every BRDF: the horizon test.
+fn horizon(g: &mut Gen) {
+    let z = g.zero3();
+    g.line(&format!("if (l.z <= 0.0 || v.z <= 0.0) {{ return {z}; }}"));
+}
+
+/// ISF material code: σ per channel, ψ_ε, `specula_brdf` and `specula_cos_weighted`.
+pub fn isf(model: &IsfModel, lang: Lang, mode: Numbers) -> Result<Generated> {
+    let mut g = Gen::new(lang, mode);
+    for (c, name) in ["specula_sigma_r", "specula_sigma_g", "specula_sigma_b"]
+        .iter()
+        .enumerate()
+    {
+        channel_fn(&mut g, model.basis, name, &model.channels[c])?;
+    }
+    // ψ_ε(x) = 1/x for x ≥ ε, (3(x/ε) − 2(x/ε)²)/ε below (SPEC §6).
+    g.fn_open("specula_psi", &[("x", Ty::F32)], Ty::F32);
+    let eps = g.num(model.epsilon)?;
+    g.let_(Ty::F32, "eps", &eps);
+    g.line("if (x >= eps) { return 1.0 / x; }");
+    g.line("if (x <= 0.0) { return 0.0; }");
+    g.let_(Ty::F32, "y", "x / eps");
+    g.line("return (3.0 * y - 2.0 * y * y) / eps;");
+    g.fn_close();
+    // r = (n·h)² − (n·l)(n·v), s = 1 − (n·h)² (Stark).
+    g.fn_open("specula_sigma", &[("l", Ty::V3), ("v", Ty::V3)], Ty::V3);
+    g.let_(Ty::V3, "h", "normalize(l + v)");
+    g.let_(Ty::F32, "nh2", "h.z * h.z");
+    g.let_(Ty::F32, "r", "max(nh2 - l.z * v.z, 0.0)");
+    g.let_(Ty::F32, "s", "max(1.0 - nh2, 0.0)");
+    let v = g.vec3(
+        "specula_sigma_r(r, s)",
+        "specula_sigma_g(r, s)",
+        "specula_sigma_b(r, s)",
+    );
+    g.line(&format!("return {v};"));
+    g.fn_close();
+    for (name, psi_of) in [
+        // ρ ≈ σ·ψ_ε(cos θ_i cos θ_o) (eq. 3.1).
+        ("specula_brdf", "l.z * v.z"),
+        // ρ cos θ_i ≈ σ·ψ_ε(cos θ_o) (eq. 3.2).
+        ("specula_cos_weighted", "v.z"),
+    ] {
+        g.fn_open(name, &[("l", Ty::V3), ("v", Ty::V3)], Ty::V3);
+        horizon(&mut g);
+        g.line(&format!(
+            "return specula_sigma(l, v) * specula_psi({psi_of});"
+        ));
+        g.fn_close();
+    }
+    Ok(Generated {
+        code: g.out,
+        numbers: g.numbers,
+    })
+}
+
+/// Analytic model code, term for term what `brdf::analytic` evaluates.
+pub fn analytic(model: &AnalyticModel, lang: Lang, mode: Numbers) -> Result<Generated> {
+    let mut g = Gen::new(lang, mode);
+    let pi = "3.14159265358979";
+    let uses_fresnel = !matches!(
+        model,
+        AnalyticModel::Lambert { .. }
+            | AnalyticModel::Ward { .. }
+            | AnalyticModel::Lafortune { .. }
+    );
+    if uses_fresnel {
+        // Schlick: F = f0 + (1 − f0)(1 − cos θ)⁵.
+        g.fn_open(
+            "specula_fresnel",
+            &[("f0", Ty::F32), ("c", Ty::F32)],
+            Ty::F32,
+        );
+        g.let_(Ty::F32, "m", "1.0 - clamp(c, 0.0, 1.0)");
+        g.line("return f0 + (1.0 - f0) * m * m * m * m * m;");
+        g.fn_close();
+    }
+    g.fn_open("specula_brdf", &[("l", Ty::V3), ("v", Ty::V3)], Ty::V3);
+    horizon(&mut g);
+    g.let_(Ty::V3, "h", "normalize(l + v)");
+    g.let_(Ty::F32, "ch", "clamp(h.z, 0.0, 1.0)");
+    g.let_(Ty::F32, "ldh", "clamp(dot(l, h), 0.0, 1.0)");
+    // tan²θ_h = (1 − cos²θ_h)/cos²θ_h
+    g.let_(
+        Ty::F32,
+        "tan2h",
+        "max(1.0 - ch * ch, 0.0) / max(ch * ch, 1.0e-30)",
+    );
+    let rgb = |g: &mut Gen, name: &str, c: [f64; 3]| -> Result<()> {
+        let (x, y, z) = (g.num(c[0])?, g.num(c[1])?, g.num(c[2])?);
+        let v = g.vec3(&x, &y, &z);
+        g.let_(Ty::V3, name, &v);
+        Ok(())
+    };
+    let scalar = |g: &mut Gen, name: &str, v: f64| -> Result<()> {
+        let x = g.num(v)?;
+        g.let_(Ty::F32, name, &x);
+        Ok(())
+    };
+    match model {
+        AnalyticModel::Lambert { kd } => {
+            rgb(&mut g, "kd", *kd)?;
+            g.line(&format!("return kd / {pi};"));
+        }
+        AnalyticModel::BlinnPhong {
+            kd,
+            ks,
+            exponent,
+            f0,
+        } => {
+            rgb(&mut g, "kd", *kd)?;
+            rgb(&mut g, "ks", *ks)?;
+            scalar(&mut g, "e", *exponent)?;
+            scalar(&mut g, "f0", *f0)?;
+            // D = (n + 2)/(2π)·(n·h)ⁿ, ρ_s = F·D/4.
+            g.let_(
+                Ty::F32,
+                "d",
+                &format!("(e + 2.0) / (2.0 * {pi}) * pow(ch, e)"),
+            );
+            g.let_(Ty::F32, "spec", "specula_fresnel(f0, ldh) * d / 4.0");
+            g.line(&format!("return kd / {pi} + ks * spec;"));
+        }
+        AnalyticModel::CookTorrance {
+            kd,
+            ks,
+            roughness,
+            f0,
+        } => {
+            rgb(&mut g, "kd", *kd)?;
+            rgb(&mut g, "ks", *ks)?;
+            scalar(&mut g, "m", *roughness)?;
+            scalar(&mut g, "f0", *f0)?;
+            // Beckmann D and the V-cavity G.
+            g.let_(Ty::F32, "m2", "m * m");
+            g.let_(
+                Ty::F32,
+                "d",
+                &format!("exp(-tan2h / m2) / max({pi} * m2 * ch * ch * ch * ch, 1.0e-30)"),
+            );
+            g.let_(
+                Ty::F32,
+                "gm",
+                "min(min(2.0 * ch * v.z / max(ldh, 1.0e-12), 2.0 * ch * l.z / max(ldh, 1.0e-12)), 1.0)",
+            );
+            g.let_(
+                Ty::F32,
+                "spec",
+                "specula_fresnel(f0, ldh) * d * gm / (4.0 * l.z * v.z)",
+            );
+            g.line(&format!("return kd / {pi} + ks * spec;"));
+        }
+        AnalyticModel::Ggx { kd, ks, alpha, f0 } => {
+            rgb(&mut g, "kd", *kd)?;
+            rgb(&mut g, "ks", *ks)?;
+            scalar(&mut g, "alpha", *alpha)?;
+            scalar(&mut g, "f0", *f0)?;
+            // D = α²/(π((n·h)²(α² − 1) + 1)²), G₂ = 1/(1 + Λ(l) + Λ(v)).
+            g.let_(Ty::F32, "a2", "alpha * alpha");
+            g.let_(Ty::F32, "dd", "ch * ch * (a2 - 1.0) + 1.0");
+            g.let_(Ty::F32, "d", &format!("a2 / ({pi} * dd * dd)"));
+            g.let_(Ty::F32, "tl", "max(1.0 - l.z * l.z, 0.0) / (l.z * l.z)");
+            g.let_(Ty::F32, "tv", "max(1.0 - v.z * v.z, 0.0) / (v.z * v.z)");
+            g.let_(Ty::F32, "lam_l", "(-1.0 + sqrt(1.0 + a2 * tl)) / 2.0");
+            g.let_(Ty::F32, "lam_v", "(-1.0 + sqrt(1.0 + a2 * tv)) / 2.0");
+            g.let_(Ty::F32, "g2", "1.0 / (1.0 + lam_l + lam_v)");
+            g.let_(
+                Ty::F32,
+                "spec",
+                "specula_fresnel(f0, ldh) * d * g2 / (4.0 * l.z * v.z)",
+            );
+            g.line(&format!("return kd / {pi} + ks * spec;"));
+        }
+        AnalyticModel::AshikhminShirley { rd, rs, exponent } => {
+            rgb(&mut g, "rd", *rd)?;
+            rgb(&mut g, "rs", *rs)?;
+            scalar(&mut g, "e", *exponent)?;
+            g.let_(
+                Ty::F32,
+                "lobe",
+                &format!(
+                    "(e + 1.0) / (8.0 * {pi}) * pow(ch, e) / (max(ldh, 1.0e-12) * max(l.z, v.z))"
+                ),
+            );
+            g.let_(Ty::F32, "al", "1.0 - l.z / 2.0");
+            g.let_(Ty::F32, "av", "1.0 - v.z / 2.0");
+            g.let_(
+                Ty::F32,
+                "shape",
+                &format!("28.0 / (23.0 * {pi}) * (1.0 - al * al * al * al * al) * (1.0 - av * av * av * av * av)"),
+            );
+            let f = g.vec3(
+                "specula_fresnel(rs.x, ldh)",
+                "specula_fresnel(rs.y, ldh)",
+                "specula_fresnel(rs.z, ldh)",
+            );
+            g.line(&format!("return lobe * {f} + shape * rd * (1.0 - rs);"));
+        }
+        AnalyticModel::Ward { kd, ks, alpha } => {
+            rgb(&mut g, "kd", *kd)?;
+            rgb(&mut g, "ks", *ks)?;
+            scalar(&mut g, "alpha", *alpha)?;
+            g.let_(Ty::F32, "a2", "alpha * alpha");
+            g.let_(
+                Ty::F32,
+                "spec",
+                &format!("exp(-tan2h / a2) / (4.0 * {pi} * a2 * max(ldh * ldh, 1.0e-30) * max(ch * ch * ch * ch, 1.0e-30))"),
+            );
+            g.line(&format!("return kd / {pi} + ks * spec;"));
+        }
+        AnalyticModel::Lafortune { kd, lobes } => {
+            rgb(&mut g, "kd", *kd)?;
+            g.var_(Ty::V3, "acc", &format!("kd / {pi}"));
+            for (i, lobe) in lobes.iter().enumerate() {
+                let (cxy, cz, e) = (g.num(lobe.c_xy)?, g.num(lobe.c_z)?, g.num(lobe.exponent)?);
+                rgb(&mut g, &format!("w{i}"), lobe.weight)?;
+                g.let_(
+                    Ty::F32,
+                    &format!("dot{i}"),
+                    &format!("{cxy} * (l.x * v.x + l.y * v.y) + {cz} * l.z * v.z"),
+                );
+                g.line(&format!(
+                    "if (dot{i} > 0.0) {{ acc = acc + w{i} * pow(dot{i}, {e}); }}"
+                ));
+            }
+            g.line("return acc;");
+        }
+    }
+    g.fn_close();
+    g.fn_open(
+        "specula_cos_weighted",
+        &[("l", Ty::V3), ("v", Ty::V3)],
+        Ty::V3,
+    );
+    g.line("return specula_brdf(l, v) * max(l.z, 0.0);");
+    g.fn_close();
+    Ok(Generated {
+        code: g.out,
+        numbers: g.numbers,
+    })
+}
+
+/// A self-contained export of `body` (from [`isf`] or [`analytic`] in baked mode) with a
+/// header naming the material; `brdf-explorer` wraps GLSL in BRDF Explorer's `.brdf`
+/// layout with its `BRDF(L, V, N, X, Y)` entry.
+pub fn export(body: &str, title: &str, target: ExportTarget) -> String {
+    let mut out = String::new();
+    let comment = match target {
+        ExportTarget::BrdfExplorer => "#",
+        _ => "//",
+    };
+    let _ = writeln!(out, "{comment} {title}");
+    let _ = writeln!(
+        out,
+        "{comment} Generated by specula {}: l and v are unit vectors in the local frame (n = z).",
+        env!("CARGO_PKG_VERSION")
+    );
+    match target {
+        ExportTarget::Wgsl | ExportTarget::Glsl | ExportTarget::Hlsl => {
+            let _ = writeln!(
+                out,
+                "{comment} specula_brdf(l, v) is rho in 1/sr; specula_cos_weighted(l, v) is rho * cos(theta_l).\n"
+            );
+            out.push_str(body);
+        }
+        ExportTarget::BrdfExplorer => {
+            out.push_str("analytic\n\n::begin parameters\n::end parameters\n\n::begin shader\n\n");
+            out.push_str(body);
+            out.push_str(
+                "vec3 BRDF( vec3 L, vec3 V, vec3 N, vec3 X, vec3 Y )\n{\n    \
+                 vec3 l = vec3(dot(L, X), dot(L, Y), dot(L, N));\n    \
+                 vec3 v = vec3(dot(V, X), dot(V, Y), dot(V, N));\n    \
+                 return specula_brdf(l, v);\n}\n\n::end shader\n",
+            );
+        }
+    }
+    out
+}
+
+/// What `GET /v1/materials/{id}/code?lang=` offers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ExportTarget {
+    Wgsl,
+    Glsl,
+    Hlsl,
+    BrdfExplorer,
+}
+
+impl ExportTarget {
+    pub const NAMES: [&'static str; 4] = ["wgsl", "glsl", "hlsl", "brdf-explorer"];
+
+    pub fn parse(name: &str) -> Option<ExportTarget> {
+        match name {
+            "wgsl" => Some(ExportTarget::Wgsl),
+            "glsl" => Some(ExportTarget::Glsl),
+            "hlsl" => Some(ExportTarget::Hlsl),
+            "brdf-explorer" | "brdf" => Some(ExportTarget::BrdfExplorer),
+            _ => None,
+        }
+    }
+
+    pub fn lang(self) -> Lang {
+        match self {
+            ExportTarget::Wgsl => Lang::Wgsl,
+            ExportTarget::Glsl | ExportTarget::BrdfExplorer => Lang::Glsl,
+            ExportTarget::Hlsl => Lang::Hlsl,
+        }
+    }
+
+    /// The file extension users expect.
+    pub fn extension(self) -> &'static str {
+        match self {
+            ExportTarget::Wgsl => "wgsl",
+            ExportTarget::Glsl => "glsl",
+            ExportTarget::Hlsl => "hlsl",
+            ExportTarget::BrdfExplorer => "brdf",
+        }
+    }
+
+    pub fn content_type(self) -> &'static str {
+        match self {
+            ExportTarget::Wgsl => "text/wgsl; charset=utf-8",
+            _ => "text/plain; charset=utf-8",
+        }
+    }
+}

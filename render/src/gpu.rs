@@ -1,0 +1,690 @@
+//! The headless wgpu renderer: one device on whatever adapter exists (a GPU, or Mesa's
+//! lavapipe / llvmpipe on the CPU; `WGPU_BACKEND` picks the backend), pipelines built
+//! from exactly what a scene contains and cached by their WGSL, rendering into an
+//! `Rgba32Float` texture that is copied back to the host (after wgpu's
+//! `render_to_texture` example).
+
+use std::collections::HashMap;
+use std::collections::hash_map::DefaultHasher;
+use std::hash::{Hash, Hasher};
+use std::sync::{Arc, Mutex};
+
+use wgpu::util::DeviceExt as _;
+
+use crate::env::EnvSample;
+use crate::error::{RenderError, Result};
+use crate::scene::PreparedScene;
+use crate::shaders::{self, LightLayout};
+
+const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba32Float;
+const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+
+/// The uniform block `Globals` of `shaders/common.wgsl`.
+#[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C)]
+struct Globals {
+    view_proj: [[f32; 4]; 4],
+    camera_pos: [f32; 4],
+    cam_forward: [f32; 4],
+    cam_right: [f32; 4],
+    cam_up: [f32; 4],
+    view: [f32; 4],
+    counts: [u32; 4],
+}
+
+#[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C)]
+struct LightGpu {
+    pos_or_dir: [f32; 4],
+    color: [f32; 4],
+}
+
+#[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C)]
+struct Vertex {
+    position: [f32; 3],
+    normal: [f32; 3],
+}
+
+#[derive(Debug)]
+struct CachedPipeline {
+    pipeline: wgpu::RenderPipeline,
+    shader_bytes: usize,
+}
+
+/// What one GPU render did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct GpuStats {
+    pub pipelines: u32,
+    pub pipelines_created: u32,
+    pub shader_bytes: u64,
+}
+
+/// A wgpu device with its pipeline cache.
+#[derive(Debug)]
+pub struct GpuRenderer {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    info: wgpu::AdapterInfo,
+    pipelines: Mutex<HashMap<u64, Arc<CachedPipeline>>>,
+}
+
+impl GpuRenderer {
+    /// Opens the first adapter wgpu offers (any kind, software included).
+    pub fn new() -> Result<GpuRenderer> {
+        let instance =
+            wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let adapter =
+            pollster::block_on(
+                instance.request_adapter(&wgpu::RequestAdapterOptions {
+                    power_preference: wgpu::PowerPreference::from_env()
+                        .unwrap_or(wgpu::PowerPreference::HighPerformance),
+                    force_fallback_adapter: false,
+                    compatible_surface: None,
+                    ..Default::default()
+                }),
+            )
+            .map_err(|e| RenderError::NoGpu(e.to_string()))?;
+        let info = adapter.get_info();
+        let limits = adapter.limits();
+        if limits.max_storage_buffers_per_shader_stage < 4 {
+            return Err(RenderError::NoGpu(format!(
+                "adapter {} offers {} storage buffers per stage; previews need 4",
+                info.name, limits.max_storage_buffers_per_shader_stage
+            )));
+        }
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("specula preview"),
+            required_limits: limits,
+            ..Default::default()
+        }))
+        .map_err(|e| RenderError::NoGpu(e.to_string()))?;
+        // Errors are caught by error scopes around each render; anything that escapes
+        // them is logged rather than aborting the process.
+        device.on_uncaptured_error(Arc::new(|e| {
+            eprintln!("specula-render: uncaptured wgpu error: {e}")
+        }));
+        Ok(GpuRenderer {
+            device,
+            queue,
+            info,
+            pipelines: Mutex::new(HashMap::new()),
+        })
+    }
+
+    /// "name (backend, device type)".
+    pub fn description(&self) -> String {
+        format!(
+            "{} ({:?}, {:?})",
+            self.info.name, self.info.backend, self.info.device_type
+        )
+    }
+
+    /// Pipelines in the cache.
+    pub fn cached_pipelines(&self) -> usize {
+        self.pipelines.lock().map(|p| p.len()).unwrap_or(0)
+    }
+
+    fn pipeline(
+        &self,
+        source: &str,
+        background: bool,
+        created: &mut u32,
+    ) -> Result<Arc<CachedPipeline>> {
+        let mut hasher = DefaultHasher::new();
+        source.hash(&mut hasher);
+        background.hash(&mut hasher);
+        let key = hasher.finish();
+        if let Some(p) = self
+            .pipelines
+            .lock()
+            .ok()
+            .and_then(|m| m.get(&key).cloned())
+        {
+            return Ok(p);
+        }
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let module = self
+            .device
+            .create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some("specula scene shader"),
+                source: wgpu::ShaderSource::Wgsl(source.into()),
+            });
+        let (vs, fs) = if background {
+            ("vs_background", "fs_background")
+        } else {
+            ("vs_main", "fs_main")
+        };
+        let vertex_layout = [Some(wgpu::VertexBufferLayout {
+            array_stride: size_of::<Vertex>() as u64,
+            step_mode: wgpu::VertexStepMode::Vertex,
+            attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3],
+        })];
+        let pipeline = self
+            .device
+            .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some(if background { "background" } else { "object" }),
+                layout: None,
+                vertex: wgpu::VertexState {
+                    module: &module,
+                    entry_point: Some(vs),
+                    compilation_options: Default::default(),
+                    buffers: if background { &[] } else { &vertex_layout },
+                },
+                primitive: wgpu::PrimitiveState {
+                    topology: wgpu::PrimitiveTopology::TriangleList,
+                    cull_mode: None,
+                    ..Default::default()
+                },
+                depth_stencil: Some(wgpu::DepthStencilState {
+                    format: DEPTH_FORMAT,
+                    depth_write_enabled: Some(!background),
+                    depth_compare: Some(if background {
+                        wgpu::CompareFunction::Always
+                    } else {
+                        wgpu::CompareFunction::Less
+                    }),
+                    stencil: Default::default(),
+                    bias: Default::default(),
+                }),
+                multisample: Default::default(),
+                fragment: Some(wgpu::FragmentState {
+                    module: &module,
+                    entry_point: Some(fs),
+                    compilation_options: Default::default(),
+                    targets: &[Some(wgpu::ColorTargetState {
+                        format: COLOR_FORMAT,
+                        blend: None,
+                        write_mask: wgpu::ColorWrites::ALL,
+                    })],
+                }),
+                multiview_mask: None,
+                cache: None,
+            });
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(RenderError::Pipeline(e.to_string()));
+        }
+        *created += 1;
+        let entry = Arc::new(CachedPipeline {
+            pipeline,
+            shader_bytes: source.len(),
+        });
+        if let Ok(mut m) = self.pipelines.lock() {
+            m.insert(key, entry.clone());
+        }
+        Ok(entry)
+    }
+
+    /// Renders linear RGBA, row-major, top row first.
+    pub fn render(&self, scene: &PreparedScene) -> Result<(Vec<[f32; 4]>, GpuStats)> {
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let out = self.render_inner(scene);
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(RenderError::Device(e.to_string()));
+        }
+        out
+    }
+
+    fn render_inner(&self, scene: &PreparedScene) -> Result<(Vec<[f32; 4]>, GpuStats)> {
+        let device = &self.device;
+        let (w, h) = (scene.width_px, scene.height_px);
+        let cam = &scene.camera;
+        let (env_w, env_h, spp, pool) = match &scene.env {
+            Some(e) => (
+                e.map.width,
+                e.map.height,
+                e.samples_per_pixel,
+                e.samples.len() as u32,
+            ),
+            None => (1, 1, 0, 1),
+        };
+        let globals = Globals {
+            view_proj: cam.view_proj(),
+            camera_pos: [cam.position[0], cam.position[1], cam.position[2], 1.0],
+            cam_forward: [cam.forward[0], cam.forward[1], cam.forward[2], 0.0],
+            cam_right: [cam.right[0], cam.right[1], cam.right[2], 0.0],
+            cam_up: [cam.up[0], cam.up[1], cam.up[2], 0.0],
+            view: [cam.tan_half_fov_y, cam.aspect, w as f32, h as f32],
+            counts: [spp, pool, env_w, env_h],
+        };
+        let globals_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("globals"),
+            contents: bytemuck::bytes_of(&globals),
+            usage: wgpu::BufferUsages::UNIFORM,
+        });
+        let layout = LightLayout {
+            directional: scene.directional.len() as u32,
+            point: scene.point.len() as u32,
+            env: scene.env.is_some(),
+        };
+        let mut light_data: Vec<LightGpu> = Vec::new();
+        for (d, e) in &scene.directional {
+            light_data.push(LightGpu {
+                pos_or_dir: [d[0], d[1], d[2], 0.0],
+                color: [e[0], e[1], e[2], 0.0],
+            });
+        }
+        for (p, i) in &scene.point {
+            light_data.push(LightGpu {
+                pos_or_dir: [p[0], p[1], p[2], 1.0],
+                color: [i[0], i[1], i[2], 0.0],
+            });
+        }
+        let lights_buf = (!light_data.is_empty()).then(|| {
+            device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("lights"),
+                contents: bytemuck::cast_slice(&light_data),
+                usage: wgpu::BufferUsages::STORAGE,
+            })
+        });
+        let env_res = scene.env.as_ref().map(|env| {
+            let samples = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("env samples"),
+                contents: bytemuck::cast_slice::<EnvSample, u8>(&env.samples),
+                usage: wgpu::BufferUsages::STORAGE,
+            });
+            let texels: Vec<[f32; 4]> = env
+                .map
+                .texels
+                .iter()
+                .map(|t| [t[0], t[1], t[2], 1.0])
+                .collect();
+            let texture = device.create_texture_with_data(
+                &self.queue,
+                &wgpu::TextureDescriptor {
+                    label: Some("env map"),
+                    size: wgpu::Extent3d {
+                        width: env.map.width,
+                        height: env.map.height,
+                        depth_or_array_layers: 1,
+                    },
+                    mip_level_count: 1,
+                    sample_count: 1,
+                    dimension: wgpu::TextureDimension::D2,
+                    format: wgpu::TextureFormat::Rgba32Float,
+                    usage: wgpu::TextureUsages::TEXTURE_BINDING,
+                    view_formats: &[],
+                },
+                wgpu::util::TextureDataOrder::LayerMajor,
+                bytemuck::cast_slice(&texels),
+            );
+            let view = texture.create_view(&Default::default());
+            (samples, view, env.visible)
+        });
+
+        // One pipeline per distinct material module under this light layout.
+        let mut stats = GpuStats::default();
+        let mut material_pipelines = Vec::with_capacity(scene.materials.len());
+        let mut seen_sources: Vec<u64> = Vec::new();
+        for material in &scene.materials {
+            let module = material.shader_module()?;
+            let source = shaders::object_shader(&module.code, layout);
+            let pipeline = self.pipeline(&source, false, &mut stats.pipelines_created)?;
+            let mut hasher = DefaultHasher::new();
+            source.hash(&mut hasher);
+            let key = hasher.finish();
+            if !seen_sources.contains(&key) {
+                seen_sources.push(key);
+                stats.pipelines += 1;
+                stats.shader_bytes += pipeline.shader_bytes as u64;
+            }
+            let mut numbers = module.numbers;
+            if numbers.is_empty() {
+                numbers.push(0.0);
+            }
+            let data = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("material data"),
+                contents: bytemuck::cast_slice(&numbers),
+                usage: wgpu::BufferUsages::STORAGE,
+            });
+            let group1 = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("material"),
+                layout: &pipeline.pipeline.get_bind_group_layout(1),
+                entries: &[wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: data.as_entire_binding(),
+                }],
+            });
+            let mut entries = vec![wgpu::BindGroupEntry {
+                binding: 0,
+                resource: globals_buf.as_entire_binding(),
+            }];
+            if let Some(buf) = &lights_buf {
+                entries.push(wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: buf.as_entire_binding(),
+                });
+            }
+            if let Some((samples, _, _)) = &env_res {
+                entries.push(wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: samples.as_entire_binding(),
+                });
+            }
+            let group0 = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("scene"),
+                layout: &pipeline.pipeline.get_bind_group_layout(0),
+                entries: &entries,
+            });
+            material_pipelines.push((pipeline, group0, group1));
+        }
+        let background = match &env_res {
+            Some((_, view, true)) => {
+                let pipeline =
+                    self.pipeline(shaders::BACKGROUND_ENV, true, &mut stats.pipelines_created)?;
+                stats.pipelines += 1;
+                stats.shader_bytes += pipeline.shader_bytes as u64;
+                let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: Some("background"),
+                    layout: &pipeline.pipeline.get_bind_group_layout(0),
+                    entries: &[
+                        wgpu::BindGroupEntry {
+                            binding: 0,
+                            resource: globals_buf.as_entire_binding(),
+                        },
+                        wgpu::BindGroupEntry {
+                            binding: 3,
+                            resource: wgpu::BindingResource::TextureView(view),
+                        },
+                    ],
+                });
+                Some((pipeline, group))
+            }
+            _ => None,
+        };
+
+        let meshes: Vec<(wgpu::Buffer, wgpu::Buffer, u32, usize)> = scene
+            .objects
+            .iter()
+            .map(|o| {
+                let vertices: Vec<Vertex> = o
+                    .mesh
+                    .positions
+                    .iter()
+                    .zip(&o.mesh.normals)
+                    .map(|(p, n)| Vertex {
+                        position: *p,
+                        normal: *n,
+                    })
+                    .collect();
+                let vb = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("vertices"),
+                    contents: bytemuck::cast_slice(&vertices),
+                    usage: wgpu::BufferUsages::VERTEX,
+                });
+                let ib = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("indices"),
+                    contents: bytemuck::cast_slice(&o.mesh.indices),
+                    usage: wgpu::BufferUsages::INDEX,
+                });
+                (vb, ib, o.mesh.indices.len() as u32, o.material)
+            })
+            .collect();
+
+        let extent = wgpu::Extent3d {
+            width: w,
+            height: h,
+            depth_or_array_layers: 1,
+        };
+        let color = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("color"),
+            size: extent,
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: COLOR_FORMAT,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            view_formats: &[],
+        });
+        let depth = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("depth"),
+            size: extent,
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: DEPTH_FORMAT,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+            view_formats: &[],
+        });
+        let color_view = color.create_view(&Default::default());
+        let depth_view = depth.create_view(&Default::default());
+        let bg = scene.background_rgb;
+        let mut encoder = device.create_command_encoder(&Default::default());
+        {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("preview"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &color_view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color {
+                            r: bg[0] as f64,
+                            g: bg[1] as f64,
+                            b: bg[2] as f64,
+                            a: 1.0,
+                        }),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &depth_view,
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: wgpu::StoreOp::Store,
+                    }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            if let Some((pipeline, group)) = &background {
+                pass.set_pipeline(&pipeline.pipeline);
+                pass.set_bind_group(0, group, &[]);
+                pass.draw(0..3, 0..1);
+            }
+            for (vb, ib, count, material) in &meshes {
+                let (pipeline, group0, group1) = &material_pipelines[*material];
+                pass.set_pipeline(&pipeline.pipeline);
+                pass.set_bind_group(0, group0, &[]);
+                pass.set_bind_group(1, group1, &[]);
+                pass.set_vertex_buffer(0, vb.slice(..));
+                pass.set_index_buffer(ib.slice(..), wgpu::IndexFormat::Uint32);
+                pass.draw_indexed(0..*count, 0, 0..1);
+            }
+        }
+        // Rows are padded to wgpu's copy alignment.
+        let unpadded = w as u64 * 16;
+        let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT as u64;
+        let padded = unpadded.div_ceil(align) * align;
+        let readback = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size: padded * h as u64,
+            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+            mapped_at_creation: false,
+        });
+        encoder.copy_texture_to_buffer(
+            wgpu::TexelCopyTextureInfo {
+                texture: &color,
+                mip_level: 0,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
+            },
+            wgpu::TexelCopyBufferInfo {
+                buffer: &readback,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(padded as u32),
+                    rows_per_image: Some(h),
+                },
+            },
+            extent,
+        );
+        self.queue.submit([encoder.finish()]);
+        let slice = readback.slice(..);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| RenderError::Device(e.to_string()))?;
+        rx.recv()
+            .map_err(|e| RenderError::Device(e.to_string()))?
+            .map_err(|e| RenderError::Device(e.to_string()))?;
+        let mut pixels = Vec::with_capacity((w * h) as usize);
+        {
+            let bytes = slice
+                .get_mapped_range()
+                .map_err(|e| RenderError::Device(e.to_string()))?;
+            for row in 0..h as usize {
+                let start = row * padded as usize;
+                let row_bytes = &bytes[start..start + unpadded as usize];
+                pixels.extend(bytemuck::pod_collect_to_vec::<u8, [f32; 4]>(row_bytes));
+            }
+        }
+        readback.unmap();
+        Ok((pixels, stats))
+    }
+}
+
+/// Runs exported code's `specula_brdf` (or, for BRDF Explorer files, `BRDF(L, V, N, X, Y)`
+/// with N = z, X = x, Y = y) in a compute shader at each (l, v), and returns ρ per
+/// direction pair: the check that what users paste evaluates to our values.
+pub fn eval_exported(
+    gpu: &GpuRenderer,
+    code: &str,
+    target: crate::codegen::ExportTarget,
+    dirs: &[(brdf::geometry::Vec3, brdf::geometry::Vec3)],
+) -> Result<Vec<[f32; 3]>> {
+    use crate::codegen::ExportTarget;
+    let device = &gpu.device;
+    let source = match target {
+        ExportTarget::Wgsl => wgpu::ShaderSource::Wgsl(
+            format!(
+                "{code}\n@group(0) @binding(0) var<storage, read> dirs: array<vec4<f32>>;\n\
+                 @group(0) @binding(1) var<storage, read_write> results: array<vec4<f32>>;\n\
+                 @compute @workgroup_size(1)\nfn main(@builtin(global_invocation_id) id: vec3<u32>) {{\n\
+                 let i = id.x;\n results[i] = vec4<f32>(specula_brdf(dirs[2u * i].xyz, dirs[2u * i + 1u].xyz), 0.0);\n}}\n"
+            )
+            .into(),
+        ),
+        ExportTarget::Glsl | ExportTarget::BrdfExplorer => {
+            let (body, call) = if target == ExportTarget::BrdfExplorer {
+                let start = code
+                    .find("::begin shader")
+                    .ok_or_else(|| RenderError::Material("no ::begin shader".into()))?
+                    + "::begin shader".len();
+                let end = code
+                    .find("::end shader")
+                    .ok_or_else(|| RenderError::Material("no ::end shader".into()))?;
+                (
+                    code[start..end].to_string(),
+                    "BRDF(dirs[2 * i].xyz, dirs[2 * i + 1].xyz, vec3(0.0, 0.0, 1.0), vec3(1.0, 0.0, 0.0), vec3(0.0, 1.0, 0.0))",
+                )
+            } else {
+                (code.to_string(), "specula_brdf(dirs[2 * i].xyz, dirs[2 * i + 1].xyz)")
+            };
+            wgpu::ShaderSource::Glsl {
+                shader: format!(
+                    "#version 450\nlayout(local_size_x = 1) in;\n\
+                     layout(set = 0, binding = 0) readonly buffer Dirs {{ vec4 dirs[]; }};\n\
+                     layout(set = 0, binding = 1) buffer Results {{ vec4 results[]; }};\n{body}\n\
+                     void main() {{\n uint i = gl_GlobalInvocationID.x;\n results[i] = vec4({call}, 0.0);\n}}\n"
+                )
+                .into(),
+                stage: naga::ShaderStage::Compute,
+                defines: &[],
+            }
+        }
+        ExportTarget::Hlsl => {
+            return Err(RenderError::Material("HLSL cannot be compiled here".into()));
+        }
+    };
+    let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some("exported code"),
+        source,
+    });
+    let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: Some("exported code"),
+        layout: None,
+        module: &module,
+        entry_point: Some("main"),
+        compilation_options: Default::default(),
+        cache: None,
+    });
+    if let Some(e) = pollster::block_on(scope.pop()) {
+        return Err(RenderError::Pipeline(e.to_string()));
+    }
+    let input: Vec<[f32; 4]> = dirs
+        .iter()
+        .flat_map(|(l, v)| {
+            [
+                [l.x as f32, l.y as f32, l.z as f32, 0.0],
+                [v.x as f32, v.y as f32, v.z as f32, 0.0],
+            ]
+        })
+        .collect();
+    let input_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some("dirs"),
+        contents: bytemuck::cast_slice(&input),
+        usage: wgpu::BufferUsages::STORAGE,
+    });
+    let size = (dirs.len() * 16) as u64;
+    let output = device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("results"),
+        size,
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+        mapped_at_creation: false,
+    });
+    let readback = device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("readback"),
+        size,
+        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+        mapped_at_creation: false,
+    });
+    let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("exported code"),
+        layout: &pipeline.get_bind_group_layout(0),
+        entries: &[
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: input_buf.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: output.as_entire_binding(),
+            },
+        ],
+    });
+    let mut encoder = device.create_command_encoder(&Default::default());
+    {
+        let mut pass = encoder.begin_compute_pass(&Default::default());
+        pass.set_pipeline(&pipeline);
+        pass.set_bind_group(0, &group, &[]);
+        pass.dispatch_workgroups(dirs.len() as u32, 1, 1);
+    }
+    encoder.copy_buffer_to_buffer(&output, 0, &readback, 0, size);
+    gpu.queue.submit([encoder.finish()]);
+    let slice = readback.slice(..);
+    let (tx, rx) = std::sync::mpsc::channel();
+    slice.map_async(wgpu::MapMode::Read, move |r| {
+        let _ = tx.send(r);
+    });
+    device
+        .poll(wgpu::PollType::wait_indefinitely())
+        .map_err(|e| RenderError::Device(e.to_string()))?;
+    rx.recv()
+        .map_err(|e| RenderError::Device(e.to_string()))?
+        .map_err(|e| RenderError::Device(e.to_string()))?;
+    let values: Vec<[f32; 4]> = {
+        let bytes = slice
+            .get_mapped_range()
+            .map_err(|e| RenderError::Device(e.to_string()))?;
+        bytemuck::pod_collect_to_vec(&bytes)
+    };
+    readback.unmap();
+    Ok(values.into_iter().map(|v| [v[0], v[1], v[2]]).collect())
+}

@@ -1,0 +1,141 @@
+//! Specula's renderer. It turns a `proto::Scene` into pixels, headlessly: on a wgpu
+//! device when one exists (a GPU, or Mesa's lavapipe / llvmpipe on the CPU), and with the
+//! CPU reference renderer otherwise. It also exports materials as shader code and draws
+//! the comparison images.
+//!
+//! - [`scene`] validates a scene and resolves its materials ([`material`]) into a
+//!   [`scene::PreparedScene`] that both renderers read.
+//! - [`gpu`] composes each pipeline's WGSL from `shaders/` and [`codegen`], including
+//!   only the light kinds, the material kinds, the basis and the degrees the scene uses,
+//!   and caches pipelines by their source.
+//! - [`cpu`] is the rayon reference: same triangles, same camera, materials evaluated
+//!   in f64 by `brdf`.
+//! - [`post`] applies exposure and sRGB, writes PNG, and composes side-by-side
+//!   comparisons.
+
+pub mod codegen;
+pub mod cpu;
+pub mod env;
+pub mod error;
+pub mod fixtures;
+pub mod geometry;
+pub mod gpu;
+pub mod material;
+pub mod math;
+pub mod post;
+pub mod scene;
+pub mod shaders;
+
+use std::time::Instant;
+
+pub use error::{RenderError, Result};
+pub use material::RenderMaterial;
+pub use post::LinearImage;
+pub use scene::{FileAccess, MaterialResolver, PreparedScene, prepare};
+
+/// A finished render.
+#[derive(Debug, Clone)]
+pub struct Frame {
+    pub image: LinearImage,
+    pub exposure_ev: f32,
+    pub stats: proto::RenderStats,
+}
+
+impl Frame {
+    /// The display-encoded PNG.
+    pub fn png(&self) -> Result<Vec<u8>> {
+        post::encode_png(&self.image.to_srgb8(self.exposure_ev))
+    }
+}
+
+/// The GPU renderer when an adapter exists, else the CPU reference.
+#[derive(Debug)]
+pub struct Renderer {
+    gpu: Option<gpu::GpuRenderer>,
+    cpu_reason: String,
+}
+
+impl Renderer {
+    /// Opens a GPU device, or falls back to the CPU and remembers why.
+    /// `SPECULA_RENDERER=cpu` forces the CPU path.
+    pub fn new() -> Renderer {
+        if std::env::var("SPECULA_RENDERER").is_ok_and(|v| v == "cpu") {
+            return Renderer::cpu("SPECULA_RENDERER=cpu");
+        }
+        match gpu::GpuRenderer::new() {
+            Ok(g) => Renderer {
+                gpu: Some(g),
+                cpu_reason: String::new(),
+            },
+            Err(e) => Renderer::cpu(&e.to_string()),
+        }
+    }
+
+    /// The CPU reference only.
+    pub fn cpu(reason: &str) -> Renderer {
+        Renderer {
+            gpu: None,
+            cpu_reason: reason.to_string(),
+        }
+    }
+
+    pub fn gpu(&self) -> Option<&gpu::GpuRenderer> {
+        self.gpu.as_ref()
+    }
+
+    /// `gpu: <adapter>` or `cpu: <why>`.
+    pub fn description(&self) -> String {
+        match &self.gpu {
+            Some(g) => format!("gpu: {}", g.description()),
+            None => format!("cpu: {}", self.cpu_reason),
+        }
+    }
+
+    pub fn render(&self, scene: &PreparedScene) -> Result<Frame> {
+        let start = Instant::now();
+        let (pixels, stats) = match &self.gpu {
+            Some(g) => {
+                let (pixels, s) = g.render(scene)?;
+                (
+                    pixels,
+                    proto::RenderStats {
+                        renderer: "gpu".into(),
+                        device: g.description(),
+                        pipelines: s.pipelines,
+                        pipelines_created: s.pipelines_created,
+                        shader_bytes: s.shader_bytes,
+                        render_ms: 0.0,
+                    },
+                )
+            }
+            None => (
+                cpu::render(scene),
+                proto::RenderStats {
+                    renderer: "cpu".into(),
+                    device: self.cpu_reason.clone(),
+                    pipelines: 0,
+                    pipelines_created: 0,
+                    shader_bytes: 0,
+                    render_ms: 0.0,
+                },
+            ),
+        };
+        let mut stats = stats;
+        stats.render_ms = start.elapsed().as_secs_f64() * 1e3;
+        Ok(Frame {
+            image: LinearImage {
+                width: scene.width_px,
+                height: scene.height_px,
+                pixels,
+            },
+            exposure_ev: scene.exposure_ev,
+            stats,
+        })
+    }
+}
+
+impl Default for Renderer {
+    fn default() -> Self {
+        Renderer::new()
+    }
+}

@@ -1,0 +1,100 @@
+//! The materials a scene can hold, evaluated two ways: in f64 by the `brdf` crate (the
+//! CPU reference) and as generated WGSL on the GPU. Fitted ISF materials render with
+//! eq. 3.2, σ(r, s)·ψ_ε(cos θ_o); analytic and measured ones with ρ·cos θ_l.
+
+use std::sync::Arc;
+
+use brdf::analytic::{AnalyticModel, Brdf as _};
+use brdf::geometry::Vec3;
+use brdf::merl::MerlBrdf;
+use brdf::model::IsfModel;
+use proto::IsfMaterial;
+
+use crate::codegen::{self, ExportTarget, Generated, Numbers};
+use crate::error::{RenderError, Result};
+
+/// A material ready to render.
+#[derive(Debug, Clone)]
+pub enum RenderMaterial {
+    /// A fitted (or edited) ISF material.
+    Isf(Box<IsfModel>),
+    /// An analytic reference BRDF.
+    Analytic(AnalyticModel),
+    /// Raw measured MERL data, looked up at the nearest bin.
+    Measured(Arc<MerlBrdf>),
+}
+
+impl RenderMaterial {
+    /// Validates a stored ISF document.
+    pub fn from_isf(doc: &IsfMaterial) -> Result<Self> {
+        Ok(RenderMaterial::Isf(Box::new(IsfModel::from_material(doc)?)))
+    }
+
+    /// An analytic model from `specula synth`-style named parameters.
+    pub fn analytic(model: &str, params: &[(String, String)]) -> Result<Self> {
+        Ok(RenderMaterial::Analytic(AnalyticModel::from_params(
+            model, params,
+        )?))
+    }
+
+    /// What a renderer multiplies incident radiance by, in the local frame (n = z).
+    pub fn cos_weighted(&self, dir_in: Vec3, dir_out: Vec3) -> [f64; 3] {
+        match self {
+            RenderMaterial::Isf(m) => m.eval_cosine_weighted(dir_in, dir_out),
+            RenderMaterial::Analytic(m) => m.eval(dir_in, dir_out).map(|v| v * dir_in.z.max(0.0)),
+            RenderMaterial::Measured(m) => {
+                if dir_in.z <= 0.0 || dir_out.z <= 0.0 {
+                    [0.0; 3]
+                } else {
+                    m.eval(dir_in, dir_out).map(|v| v * dir_in.z)
+                }
+            }
+        }
+    }
+
+    /// Short, stable description of the shader structure, e.g. `isf curves chebyshev`.
+    pub fn kind(&self) -> String {
+        match self {
+            RenderMaterial::Isf(m) => format!("isf {:?} {:?}", m.form, m.basis).to_lowercase(),
+            RenderMaterial::Analytic(m) => format!("analytic {}", m.name()),
+            RenderMaterial::Measured(_) => "measured merl".into(),
+        }
+    }
+
+    /// The WGSL module and the numbers it reads from `material_data`.
+    pub fn shader_module(&self) -> Result<Generated> {
+        match self {
+            RenderMaterial::Isf(m) => codegen::isf(m, codegen::Lang::Wgsl, Numbers::Buffer),
+            RenderMaterial::Analytic(m) => {
+                codegen::analytic(m, codegen::Lang::Wgsl, Numbers::Buffer)
+            }
+            RenderMaterial::Measured(m) => {
+                let mut numbers = Vec::with_capacity(3 * brdf::merl::SAMPLES);
+                for c in 0..3 {
+                    numbers.extend(
+                        (0..brdf::merl::SAMPLES).map(|i| m.value(c, i).unwrap_or(0.0) as f32),
+                    );
+                }
+                Ok(Generated {
+                    code: crate::shaders::MERL.to_string(),
+                    numbers,
+                })
+            }
+        }
+    }
+
+    /// Self-contained code to paste into another renderer.
+    pub fn export(&self, target: ExportTarget, title: &str) -> Result<String> {
+        let lang = target.lang();
+        let body = match self {
+            RenderMaterial::Isf(m) => codegen::isf(m, lang, Numbers::Baked)?,
+            RenderMaterial::Analytic(m) => codegen::analytic(m, lang, Numbers::Baked)?,
+            RenderMaterial::Measured(_) => {
+                return Err(RenderError::Material(
+                    "a raw measurement has no code form; export a fitted material".into(),
+                ));
+            }
+        };
+        Ok(codegen::export(&body.code, title, target))
+    }
+}

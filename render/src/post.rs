@@ -1,0 +1,171 @@
+//! From linear radiance to what people look at: exposure, display encoding (sRGB), PNG,
+//! and the side-by-side comparison of a reference and a fit with the absolute-difference
+//! heat map between them (the thesis's Fig. 3.8).
+
+use image::{ImageEncoder as _, RgbaImage};
+
+use crate::error::{RenderError, Result};
+
+/// A rendered image in linear RGB.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LinearImage {
+    pub width: u32,
+    pub height: u32,
+    /// Row-major, top row first; alpha is 1.
+    pub pixels: Vec<[f32; 4]>,
+}
+
+/// The sRGB transfer function of a linear value in [0, 1].
+pub fn srgb_encode(v: f32) -> f32 {
+    let v = v.clamp(0.0, 1.0);
+    if v <= 0.003_130_8 {
+        12.92 * v
+    } else {
+        1.055 * v.powf(1.0 / 2.4) - 0.055
+    }
+}
+
+impl LinearImage {
+    /// Scales by 2^ev, clamps to [0, 1] and encodes as 8-bit sRGB.
+    pub fn to_srgb8(&self, exposure_ev: f32) -> RgbaImage {
+        let k = exposure_ev.exp2();
+        let mut img = RgbaImage::new(self.width, self.height);
+        for (dst, src) in img.pixels_mut().zip(&self.pixels) {
+            for c in 0..3 {
+                dst[c] = (srgb_encode(src[c] * k) * 255.0 + 0.5) as u8;
+            }
+            dst[3] = 255;
+        }
+        img
+    }
+}
+
+/// PNG bytes of an 8-bit image.
+pub fn encode_png(img: &RgbaImage) -> Result<Vec<u8>> {
+    let mut out = Vec::new();
+    image::codecs::png::PngEncoder::new(&mut out)
+        .write_image(
+            img.as_raw(),
+            img.width(),
+            img.height(),
+            image::ExtendedColorType::Rgba8,
+        )
+        .map_err(|e| RenderError::Encode(e.to_string()))?;
+    Ok(out)
+}
+
+/// A perceptual dark-to-bright ramp (black, purple, orange, yellow, white) for t in [0, 1].
+pub fn heat(t: f32) -> [u8; 3] {
+    const STOPS: [[f32; 3]; 5] = [
+        [0.0, 0.0, 0.02],
+        [0.35, 0.05, 0.45],
+        [0.85, 0.3, 0.15],
+        [0.98, 0.8, 0.2],
+        [1.0, 1.0, 0.95],
+    ];
+    let t = t.clamp(0.0, 1.0) * (STOPS.len() - 1) as f32;
+    let k = (t as usize).min(STOPS.len() - 2);
+    let f = t - k as f32;
+    std::array::from_fn(|c| {
+        ((STOPS[k][c] + (STOPS[k + 1][c] - STOPS[k][c]) * f) * 255.0 + 0.5) as u8
+    })
+}
+
+/// What a comparison measured.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Difference {
+    /// Mean over pixels of |a − b| (luminance, after exposure).
+    pub mean_abs: f32,
+    /// Largest |a − b|.
+    pub max_abs: f32,
+    /// The |a − b| that maps to the top of the heat ramp.
+    pub heat_scale: f32,
+}
+
+fn lum(p: [f32; 4]) -> f32 {
+    0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2]
+}
+
+/// Reference | fit | |reference − fit| side by side. The heat map's top is the larger
+/// of the 99th-percentile difference and 5 % of the reference's 99th-percentile
+/// brightness, so that a good fit shows dark rather than amplified noise.
+pub fn side_by_side(
+    reference: &LinearImage,
+    fit: &LinearImage,
+    exposure_ev: f32,
+) -> Result<(RgbaImage, Difference)> {
+    if (reference.width, reference.height) != (fit.width, fit.height) {
+        return Err(RenderError::Scene("the two images differ in size".into()));
+    }
+    let (w, h) = (reference.width, reference.height);
+    let k = exposure_ev.exp2();
+    let diffs: Vec<f32> = reference
+        .pixels
+        .iter()
+        .zip(&fit.pixels)
+        .map(|(a, b)| (lum(*a) - lum(*b)).abs() * k)
+        .collect();
+    let percentile = |mut v: Vec<f32>, q: f32| -> f32 {
+        v.sort_by(f32::total_cmp);
+        v.get(((v.len() as f32 - 1.0) * q) as usize)
+            .copied()
+            .unwrap_or(0.0)
+    };
+    let p99_diff = percentile(diffs.clone(), 0.99);
+    let p99_ref = percentile(reference.pixels.iter().map(|p| lum(*p) * k).collect(), 0.99);
+    let heat_scale = p99_diff.max(0.05 * p99_ref).max(1e-6);
+    let mut out = RgbaImage::new(3 * w, h);
+    let left = reference.to_srgb8(exposure_ev);
+    let middle = fit.to_srgb8(exposure_ev);
+    for y in 0..h {
+        for x in 0..w {
+            out.put_pixel(x, y, *left.get_pixel(x, y));
+            out.put_pixel(w + x, y, *middle.get_pixel(x, y));
+            let c = heat(diffs[(y * w + x) as usize] / heat_scale);
+            out.put_pixel(2 * w + x, y, image::Rgba([c[0], c[1], c[2], 255]));
+        }
+    }
+    let n = diffs.len().max(1) as f32;
+    Ok((
+        out,
+        Difference {
+            mean_abs: diffs.iter().sum::<f32>() / n,
+            max_abs: diffs.iter().copied().fold(0.0, f32::max),
+            heat_scale,
+        },
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn srgb_endpoints_and_png_round_trip() {
+        assert_eq!(srgb_encode(0.0), 0.0);
+        assert!((srgb_encode(1.0) - 1.0).abs() < 1e-6);
+        assert!((srgb_encode(0.2140) - 0.5).abs() < 1e-3);
+        let img = LinearImage {
+            width: 3,
+            height: 2,
+            pixels: vec![[0.5, 0.25, 1.0, 1.0]; 6],
+        };
+        let png = encode_png(&img.to_srgb8(0.0)).expect("png");
+        let back = image::load_from_memory(&png).expect("decode").to_rgba8();
+        assert_eq!(back.dimensions(), (3, 2));
+        assert_eq!(back.get_pixel(1, 1).0, [188, 137, 255, 255]);
+    }
+
+    #[test]
+    fn identical_images_have_a_dark_difference_panel() {
+        let img = LinearImage {
+            width: 4,
+            height: 4,
+            pixels: vec![[0.3, 0.3, 0.3, 1.0]; 16],
+        };
+        let (out, d) = side_by_side(&img, &img, 0.0).expect("compare");
+        assert_eq!(out.dimensions(), (12, 4));
+        assert_eq!(d.max_abs, 0.0);
+        assert_eq!(out.get_pixel(10, 2).0[..3], heat(0.0));
+    }
+}

@@ -1,0 +1,60 @@
+//! The WGSL sources in `shaders/` and how a pipeline's shader is composed from them:
+//! the common prelude, only the light kinds the scene has, one material module, and
+//! the fragment entry. Nothing a scene does not use is compiled.
+
+/// Bindings, vertex stage, hash and frame helpers.
+pub const COMMON: &str = include_str!("../../shaders/common.wgsl");
+/// The `lights` storage buffer (directional and point lights).
+pub const LIGHTS: &str = include_str!("../../shaders/lights.wgsl");
+pub const LIGHT_DIRECTIONAL: &str = include_str!("../../shaders/light_directional.wgsl");
+pub const LIGHT_POINT: &str = include_str!("../../shaders/light_point.wgsl");
+pub const LIGHT_ENV: &str = include_str!("../../shaders/light_env.wgsl");
+/// The fragment entry; `SHADE_LIGHTS` is replaced by the calls.
+pub const MAIN: &str = include_str!("../../shaders/main.wgsl");
+/// The visible environment (its own small pipeline).
+pub const BACKGROUND_ENV: &str = include_str!("../../shaders/background_env.wgsl");
+/// The measured-MERL material module.
+pub const MERL: &str = include_str!("../../shaders/merl.wgsl");
+
+/// Which light code a pipeline contains.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct LightLayout {
+    pub directional: u32,
+    pub point: u32,
+    pub env: bool,
+}
+
+/// The object shader for one material module under one light layout.
+pub fn object_shader(material_code: &str, lights: LightLayout) -> String {
+    let mut src = String::with_capacity(COMMON.len() + material_code.len() + 4096);
+    src.push_str(COMMON);
+    src.push_str("\n// ---- material ----\n");
+    src.push_str(material_code);
+    let mut calls = Vec::new();
+    if lights.directional > 0 || lights.point > 0 {
+        src.push_str(&format!(
+            "\nconst N_DIRECTIONAL: u32 = {}u;\nconst N_POINT: u32 = {}u;\n",
+            lights.directional, lights.point
+        ));
+        src.push_str(LIGHTS);
+    }
+    if lights.directional > 0 {
+        src.push_str(LIGHT_DIRECTIONAL);
+        calls.push("sum = sum + light_directional(t, b, n, v);");
+    }
+    if lights.point > 0 {
+        src.push_str(LIGHT_POINT);
+        calls.push("sum = sum + light_point(in.world_pos, t, b, n, v);");
+    }
+    if lights.env {
+        src.push_str(LIGHT_ENV);
+        calls.push("sum = sum + light_env(pixel, t, b, n, v);");
+    }
+    if !calls.contains(&"sum = sum + light_env(pixel, t, b, n, v);") {
+        // `pixel` is only read by the environment light.
+        calls.push("_ = pixel;");
+    }
+    src.push('\n');
+    src.push_str(&MAIN.replace("SHADE_LIGHTS", &calls.join("\n    ")));
+    src
+}

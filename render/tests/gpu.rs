@@ -1,0 +1,325 @@
+//! The wgpu path against the CPU reference, on whatever adapter the machine has (Mesa's
+//! lavapipe in CI, which `scripts/test.sh` installs). Set `SPECULA_SKIP_GPU_TESTS=1` to
+//! skip on a machine with no Vulkan or GL driver at all; otherwise a missing adapter
+//! fails the tests.
+
+use std::sync::{Arc, OnceLock};
+
+use brdf::geometry::Vec3;
+use proto::{Camera, Geometry, Light, MaterialRef, Scene, SceneObject};
+use render::gpu::GpuRenderer;
+use render::material::RenderMaterial;
+use render::scene::{FileAccess, MaterialResolver, PreparedScene};
+use render::{LinearImage, Result, fixtures};
+
+fn gpu() -> Option<&'static GpuRenderer> {
+    static GPU: OnceLock<Option<GpuRenderer>> = OnceLock::new();
+    GPU.get_or_init(|| match GpuRenderer::new() {
+        Ok(g) => {
+            eprintln!("adapter: {}", g.description());
+            Some(g)
+        }
+        Err(e) if std::env::var("SPECULA_SKIP_GPU_TESTS").is_ok_and(|v| v == "1") => {
+            eprintln!("skipping GPU tests: {e}");
+            None
+        }
+        Err(e) => panic!(
+            "no wgpu adapter ({e}); install mesa-vulkan-drivers or set SPECULA_SKIP_GPU_TESTS=1"
+        ),
+    })
+    .as_ref()
+}
+
+/// Resolves `Library { id }` to test fixtures by name.
+struct Fixtures {
+    fitted: Arc<RenderMaterial>,
+    measured: Arc<RenderMaterial>,
+}
+
+impl MaterialResolver for Fixtures {
+    fn resolve(&self, r: &MaterialRef) -> Result<Arc<RenderMaterial>> {
+        match r {
+            MaterialRef::Library { id, .. } if id == "fitted" => Ok(self.fitted.clone()),
+            MaterialRef::Measured { .. } => Ok(self.measured.clone()),
+            other => render::scene::resolve_inline(other).expect("inline material"),
+        }
+    }
+}
+
+fn fixtures() -> &'static Fixtures {
+    static F: OnceLock<Fixtures> = OnceLock::new();
+    F.get_or_init(|| {
+        let merl = fixtures::ggx_measurement();
+        let fitted = fixtures::fitted_ggx(&merl);
+        Fixtures {
+            fitted: Arc::new(RenderMaterial::Isf(Box::new(fitted))),
+            measured: Arc::new(RenderMaterial::Measured(Arc::new(merl))),
+        }
+    })
+}
+
+fn object(
+    geometry: Geometry,
+    material: MaterialRef,
+    translate: [f32; 3],
+    scale: f32,
+) -> SceneObject {
+    SceneObject {
+        geometry,
+        material,
+        translate_world: translate,
+        scale,
+    }
+}
+
+fn env(spp: u32) -> Light {
+    Light::Environment {
+        map: Default::default(),
+        intensity: 1.0,
+        samples_per_pixel: spp,
+        visible: true,
+    }
+}
+
+fn ggx() -> MaterialRef {
+    MaterialRef::Analytic {
+        model: "ggx".into(),
+        params: [
+            ("alpha", "0.25"),
+            ("kd", "0.2,0.1,0.05"),
+            ("ks", "0.8"),
+            ("f0", "0.5"),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v.to_string()))
+        .collect(),
+    }
+}
+
+fn scenes() -> Vec<(&'static str, Scene)> {
+    let size = 96;
+    let base = |objects, lights| Scene {
+        width_px: size,
+        height_px: size,
+        camera: Camera::default(),
+        lights,
+        objects,
+        background_rgb: [0.02, 0.02, 0.025],
+    };
+    let fitted = MaterialRef::Library {
+        id: "fitted".into(),
+        version: None,
+    };
+    let measured = MaterialRef::Measured {
+        material_id: "fitted".into(),
+    };
+    vec![
+        (
+            "fitted-sphere-env",
+            base(
+                vec![object(Geometry::Sphere, fitted.clone(), [0.0; 3], 1.0)],
+                vec![env(64)],
+            ),
+        ),
+        (
+            "measured-sphere-env",
+            base(
+                vec![object(Geometry::Sphere, measured, [0.0; 3], 1.0)],
+                vec![env(64)],
+            ),
+        ),
+        (
+            "ggx-ball-sun-point",
+            base(
+                vec![object(Geometry::ShaderBall, ggx(), [0.0; 3], 1.0)],
+                vec![
+                    Light::Directional {
+                        dir_to_light_world: [0.5, 0.8, 0.6],
+                        irradiance_rgb: [2.0, 2.0, 2.0],
+                    },
+                    Light::Point {
+                        position_world: [-1.5, 1.0, 2.0],
+                        intensity_rgb: [10.0, 8.0, 6.0],
+                    },
+                ],
+            ),
+        ),
+        (
+            "two-materials-plane-and-sphere",
+            base(
+                vec![
+                    object(Geometry::Plane, ggx(), [0.0, -0.5, 0.0], 2.0),
+                    object(Geometry::Sphere, fitted, [0.0, 0.1, 0.0], 0.6),
+                ],
+                vec![
+                    env(32),
+                    Light::Directional {
+                        dir_to_light_world: [0.3, 1.0, 0.2],
+                        irradiance_rgb: [1.0; 3],
+                    },
+                ],
+            ),
+        ),
+    ]
+}
+
+fn prepare(scene: &Scene) -> PreparedScene {
+    render::prepare(scene, fixtures(), FileAccess::Denied).expect("scene")
+}
+
+fn save(name: &str, img: &LinearImage) {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("render-tests");
+    let _ = std::fs::create_dir_all(&dir);
+    let png = render::post::encode_png(&img.to_srgb8(0.0)).expect("png");
+    let _ = std::fs::write(dir.join(format!("{name}.png")), png);
+}
+
+/// The tolerance: |gpu − cpu| ≤ 2 % of the pixel plus 0.5 % of the image's mean, on all
+/// but 1 % of the pixels (silhouette pixels, where rasterization rules differ, and MERL
+/// bin boundaries, where f32 and f64 angles round to neighbouring bins); and the mean
+/// absolute difference under 1 % of the mean.
+#[test]
+fn gpu_matches_the_cpu_reference() {
+    let Some(gpu) = gpu() else { return };
+    for (name, scene) in scenes() {
+        let prepared = prepare(&scene);
+        let (gpu_pixels, stats) = gpu.render(&prepared).expect("gpu render");
+        let cpu_pixels = render::cpu::render(&prepared);
+        let (w, h) = (scene.width_px, scene.height_px);
+        save(
+            &format!("{name}-gpu"),
+            &LinearImage {
+                width: w,
+                height: h,
+                pixels: gpu_pixels.clone(),
+            },
+        );
+        save(
+            &format!("{name}-cpu"),
+            &LinearImage {
+                width: w,
+                height: h,
+                pixels: cpu_pixels.clone(),
+            },
+        );
+        let mean: f64 = cpu_pixels
+            .iter()
+            .flat_map(|p| &p[..3])
+            .map(|v| *v as f64)
+            .sum::<f64>()
+            / (3 * cpu_pixels.len()) as f64;
+        let mut bad = 0usize;
+        let mut abs_sum = 0.0f64;
+        for (g, c) in gpu_pixels.iter().zip(&cpu_pixels) {
+            let mut pixel_bad = false;
+            for k in 0..3 {
+                let d = (g[k] - c[k]).abs() as f64;
+                abs_sum += d;
+                if d > 0.02 * c[k].abs() as f64 + 0.005 * mean {
+                    pixel_bad = true;
+                }
+            }
+            bad += pixel_bad as usize;
+        }
+        let bad_fraction = bad as f64 / gpu_pixels.len() as f64;
+        let mean_abs = abs_sum / (3 * gpu_pixels.len()) as f64;
+        eprintln!(
+            "{name}: {stats:?}, {:.3} % pixels outside, mean |d| / mean = {:.2e}",
+            100.0 * bad_fraction,
+            mean_abs / mean
+        );
+        assert!(mean > 1e-3, "{name}: the image is black");
+        assert!(
+            bad_fraction < 0.01,
+            "{name}: {:.2} % of pixels differ",
+            100.0 * bad_fraction
+        );
+        assert!(
+            mean_abs < 0.01 * mean,
+            "{name}: mean difference {mean_abs} vs mean {mean}"
+        );
+    }
+}
+
+#[test]
+fn pipelines_are_built_for_the_scene_and_cached() {
+    let Some(gpu) = gpu() else { return };
+    let all = scenes();
+    let two = prepare(&all[3].1);
+    let (_, first) = gpu.render(&two).expect("render");
+    // Two materials under one light layout, plus the visible sky.
+    assert_eq!(first.pipelines, 3, "{first:?}");
+    let (_, again) = gpu.render(&two).expect("render");
+    assert_eq!(again.pipelines_created, 0, "{again:?}");
+    assert_eq!(again.shader_bytes, first.shader_bytes);
+    // A scene lit by one sun has no environment code: smaller shaders, no background.
+    let sun = prepare(&all[2].1);
+    let (_, s) = gpu.render(&sun).expect("render");
+    assert_eq!(s.pipelines, 1);
+}
+
+/// Runs `specula_brdf` from exported code in a compute shader on the device, at a set of
+/// directions, and compares with the `brdf` crate's evaluation (what `specula eval`
+/// prints).
+#[test]
+fn exported_code_evaluates_to_the_brdf_values() {
+    let Some(gpu) = gpu() else { return };
+    let mut dirs = Vec::new();
+    for &(tl, pl, tv, pv) in &[
+        (0.3, 0.0, 0.5, 3.0),
+        (0.1, 1.0, 0.1, -2.0),
+        (1.2, 0.3, 0.4, 0.5),
+        (0.7, 2.0, 1.4, -1.0),
+        (0.0, 0.0, 0.0, 0.0),
+        (0.9, 0.1, 0.9, 3.2),
+    ] {
+        dirs.push((Vec3::from_spherical(tl, pl), Vec3::from_spherical(tv, pv)));
+    }
+    let mut materials: Vec<(String, RenderMaterial)> = Vec::new();
+    for form in [proto::Form::Curves, proto::Form::Surface] {
+        for basis in [
+            brdf::basis::Basis::Chebyshev,
+            brdf::basis::Basis::Bernstein,
+            brdf::basis::Basis::Monomial,
+        ] {
+            materials.push((
+                format!("{form:?} {basis:?}"),
+                RenderMaterial::Isf(Box::new(fixtures::random_isf(form, basis, 11))),
+            ));
+        }
+    }
+    materials.push(("fitted ggx".into(), (*fixtures().fitted).clone()));
+    for m in fixtures::analytic_models() {
+        materials.push((m.name().into(), RenderMaterial::Analytic(m)));
+    }
+    for (name, m) in &materials {
+        let expected: Vec<[f64; 3]> = dirs
+            .iter()
+            .map(|(l, v)| match m {
+                RenderMaterial::Isf(isf) => isf.eval_brdf(*l, *v),
+                RenderMaterial::Analytic(a) => brdf::analytic::Brdf::eval(a, *l, *v),
+                RenderMaterial::Measured(_) => unreachable!(),
+            })
+            .collect();
+        for target in [
+            render::codegen::ExportTarget::Wgsl,
+            render::codegen::ExportTarget::Glsl,
+            render::codegen::ExportTarget::BrdfExplorer,
+        ] {
+            let code = m.export(target, name).expect("export");
+            let got =
+                render::gpu::eval_exported(gpu, &code, target, &dirs).expect("eval on the device");
+            for (k, (g, e)) in got.iter().zip(&expected).enumerate() {
+                for c in 0..3 {
+                    let tol = 1e-4 * e[c].abs().max(1.0) + 2e-4 * e[c].abs();
+                    assert!(
+                        (g[c] as f64 - e[c]).abs() <= tol.max(e[c].abs() * 2e-3),
+                        "{name} {target:?} direction {k} channel {c}: device {} vs brdf {}",
+                        g[c],
+                        e[c]
+                    );
+                }
+            }
+        }
+    }
+}
