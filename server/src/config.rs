@@ -33,6 +33,15 @@ pub struct Config {
     /// Time budget of one fit, seconds (a request may ask for less).
     #[arg(long, env = "SPECULA_FIT_TIME_BUDGET_S", default_value_t = 300.0)]
     pub fit_time_budget_s: f64,
+    /// Previews rendered at once.
+    #[arg(long, env = "SPECULA_RENDER_WORKERS", default_value_t = 1)]
+    pub render_workers: usize,
+    /// Previews that may wait for a render slot before requests get 429.
+    #[arg(long, env = "SPECULA_RENDER_QUEUE", default_value_t = 16)]
+    pub render_queue: usize,
+    /// Largest preview side, in pixels.
+    #[arg(long, env = "SPECULA_MAX_PREVIEW_PX", default_value_t = 2048)]
+    pub max_preview_px: u32,
     /// Fit a small demo library from generated measurements at first start.
     #[arg(long, env = "SPECULA_DEMO", default_value_t = true, action = clap::ArgAction::Set)]
     pub demo: bool,
@@ -51,6 +60,9 @@ impl Config {
             request_timeout_s: 30,
             concurrency_limit: 512,
             fit_time_budget_s: 60.0,
+            render_workers: 1,
+            render_queue: 16,
+            max_preview_px: 2048,
             demo: false,
         }
     }

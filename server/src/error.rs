@@ -26,6 +26,12 @@ pub enum AppError {
     AuthInvalid,
     #[error("forbidden: {0}")]
     Forbidden(String),
+    #[error("the render queue is full ({capacity} waiting); retry later")]
+    RenderQueueFull { capacity: usize },
+    #[error("invalid scene: {0}")]
+    BadScene(String),
+    #[error("rendering failed: {0}")]
+    Render(String),
     #[error("job {id} is already {state}")]
     Conflict { id: String, state: String },
     #[error("store: {0}")]
@@ -48,6 +54,11 @@ impl AppError {
                 (StatusCode::PAYLOAD_TOO_LARGE, "request.too_large".into())
             }
             AppError::QueueFull { .. } => (StatusCode::TOO_MANY_REQUESTS, "queue.full".into()),
+            AppError::RenderQueueFull { .. } => {
+                (StatusCode::TOO_MANY_REQUESTS, "render_queue.full".into())
+            }
+            AppError::BadScene(_) => (StatusCode::BAD_REQUEST, "scene.invalid".into()),
+            AppError::Render(_) => (StatusCode::INTERNAL_SERVER_ERROR, "render.failed".into()),
             AppError::Conflict { .. } => (StatusCode::CONFLICT, "job.conflict".into()),
             AppError::AuthMissing => (StatusCode::UNAUTHORIZED, "auth.missing".into()),
             AppError::AuthInvalid => (StatusCode::UNAUTHORIZED, "auth.invalid".into()),
@@ -96,9 +107,12 @@ impl IntoResponse for AppError {
             header::CONTENT_TYPE,
             HeaderValue::from_static(proto::problem::PROBLEM_CONTENT_TYPE),
         );
-        if let AppError::QueueFull { retry_after_s, .. } = self
-            && let Ok(v) = HeaderValue::from_str(&retry_after_s.to_string())
-        {
+        let retry_after_s = match &self {
+            AppError::QueueFull { retry_after_s, .. } => Some(*retry_after_s),
+            AppError::RenderQueueFull { .. } => Some(1),
+            _ => None,
+        };
+        if let Some(v) = retry_after_s.and_then(|s| HeaderValue::from_str(&s.to_string()).ok()) {
             response.headers_mut().insert(header::RETRY_AFTER, v);
         }
         response

@@ -33,9 +33,15 @@ pub async fn build(config: Config) -> Result<AppState, StoreError> {
         tracing::error!(error = %e, "requeueing interrupted jobs failed");
     }
     jobs.spawn_workers(config.workers);
+    let renders = jobs::render::Renders::new(
+        config.render_workers,
+        config.render_queue,
+        config.data_dir.join("previews"),
+    );
     let state = AppState {
         store,
         jobs,
+        renders,
         config: Arc::new(config),
         auth: Arc::default(),
     };

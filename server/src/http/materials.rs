@@ -72,7 +72,7 @@ pub(super) async fn list(
 
 /// A material (at `version`, or its latest) the caller may see; another team's unshared
 /// material is reported as not found.
-async fn visible(
+pub(super) async fn visible(
     state: &AppState,
     caller: &Caller,
     id: &str,

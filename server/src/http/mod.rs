@@ -8,6 +8,7 @@ mod jobs;
 mod materials;
 mod measurements;
 pub mod openapi;
+mod previews;
 
 use std::sync::Arc;
 use std::time::Duration;
@@ -37,6 +38,8 @@ pub struct AppState {
     pub config: Arc<Config>,
     /// Whether requests need a token (cached; see `AuthSwitch`).
     pub auth: Arc<AuthSwitch>,
+    /// The preview render queue and its cache.
+    pub renders: Arc<crate::jobs::render::Renders>,
 }
 
 /// The whole service.
@@ -51,6 +54,7 @@ pub fn app(state: AppState) -> Router {
         .merge(fits::router())
         .merge(jobs::router())
         .merge(materials::router())
+        .merge(previews::router())
         .merge(measurements::read_router())
         .layer(axum::extract::DefaultBodyLimit::max(json_limit))
         .layer(tower_http::timeout::TimeoutLayer::with_status_code(

@@ -6,7 +6,7 @@ use axum::http::HeaderMap;
 use axum::routing::get;
 use utoipa::OpenApi;
 
-use super::{AppState, fits, health, jobs, json_with_etag, materials, measurements};
+use super::{AppState, fits, health, jobs, json_with_etag, materials, measurements, previews};
 
 #[derive(OpenApi)]
 #[openapi(
@@ -24,6 +24,10 @@ use super::{AppState, fits, health, jobs, json_with_etag, materials, measurement
         materials::read,
         materials::read_version,
         materials::patch,
+        previews::preview,
+        previews::compare,
+        previews::code,
+        previews::scene_preview,
         health::healthz,
         health::readyz,
     ),
@@ -32,6 +36,7 @@ use super::{AppState, fits, health, jobs, json_with_etag, materials, measurement
         (name = "fits", description = "Queue ISF fits"),
         (name = "jobs", description = "Follow and cancel fit jobs"),
         (name = "materials", description = "The material library"),
+        (name = "previews", description = "Rendered previews, comparisons and shader code"),
         (name = "health", description = "Liveness and readiness"),
     )
 )]

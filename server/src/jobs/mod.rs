@@ -3,6 +3,8 @@
 //! thread, never on the async runtime, with a panic guard, a time budget, live progress
 //! and cancellation that reaches the DCA loop through its observer.
 
+pub mod render;
+
 use std::collections::HashMap;
 use std::ops::ControlFlow;
 use std::panic::AssertUnwindSafe;

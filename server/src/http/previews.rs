@@ -1,0 +1,445 @@
+//! Previews and code: `GET /v1/materials/{id}/preview.png` (a preset scene),
+//! `GET /v1/materials/{id}/compare.png` (measured | fit | difference),
+//! `GET /v1/materials/{id}/code?lang=` (shader code to paste) and `POST /v1/previews`
+//! (any scene, several materials). Renders go through the render queue and its cache;
+//! every image says in `X-Specula-Renderer` whether the GPU path or the CPU reference
+//! drew it.
+
+use std::collections::HashMap;
+use std::sync::Arc;
+
+use axum::Router;
+use axum::extract::{Path, Query, State};
+use axum::http::{HeaderMap, HeaderValue, header};
+use axum::response::{IntoResponse, Response};
+use axum::routing::{get, post};
+use proto::{MaterialRef, Scene};
+use render::material::RenderMaterial;
+use render::scene::{FileAccess, MaterialResolver};
+use sha2::{Digest, Sha256};
+
+use super::{AppState, Caller, JsonBody, with_etag};
+use crate::error::AppError;
+use crate::jobs::render::{CacheStatus, Preview};
+
+pub fn router() -> Router<AppState> {
+    Router::new()
+        .route("/v1/materials/{id}/preview.png", get(preview))
+        .route("/v1/materials/{id}/compare.png", get(compare))
+        .route("/v1/materials/{id}/code", get(code))
+        .route("/v1/previews", post(scene_preview))
+}
+
+/// The scene's material references, resolved before the blocking render.
+struct Resolved {
+    materials: Vec<(MaterialRef, Arc<RenderMaterial>)>,
+    /// Content hashes of what library references pointed at, in order.
+    hashes: Vec<String>,
+}
+
+impl MaterialResolver for Resolved {
+    fn resolve(&self, reference: &MaterialRef) -> render::Result<Arc<RenderMaterial>> {
+        self.materials
+            .iter()
+            .find(|(r, _)| r == reference)
+            .map(|(_, m)| Arc::clone(m))
+            .ok_or_else(|| render::RenderError::Scene("unresolved material".into()))
+    }
+}
+
+fn scene_error(e: render::RenderError) -> AppError {
+    match e {
+        render::RenderError::Scene(m) => AppError::BadScene(m),
+        render::RenderError::Material(m) => AppError::BadScene(m),
+        render::RenderError::Environment { path, reason } => {
+            AppError::BadScene(format!("environment map {path}: {reason}"))
+        }
+        render::RenderError::Brdf(e) => AppError::BadScene(e.to_string()),
+        other => AppError::Render(other.to_string()),
+    }
+}
+
+fn sha256_hex(bytes: &[u8]) -> String {
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+async fn resolve_refs(
+    state: &AppState,
+    caller: &Caller,
+    scene: &Scene,
+) -> Result<Resolved, AppError> {
+    let mut out = Resolved {
+        materials: Vec::new(),
+        hashes: Vec::new(),
+    };
+    for (i, object) in scene.objects.iter().enumerate() {
+        let r = &object.material;
+        if out.materials.iter().any(|(known, _)| known == r) {
+            continue;
+        }
+        let material = match r {
+            MaterialRef::Library { id, version } => {
+                let m = super::materials::visible(state, caller, id, *version).await?;
+                let doc = serde_json::to_vec(&m.document)
+                    .map_err(|e| AppError::Internal(format!("serialising a material: {e}")))?;
+                out.hashes.push(sha256_hex(&doc));
+                Arc::new(
+                    RenderMaterial::from_isf(&m.document).map_err(|e| {
+                        AppError::BadScene(format!("objects[{i}].material {id}: {e}"))
+                    })?,
+                )
+            }
+            MaterialRef::Measured { material_id } => {
+                let m = super::materials::visible(state, caller, material_id, None).await?;
+                let measurement = m.measurement.ok_or_else(|| {
+                    AppError::BadScene(format!(
+                        "objects[{i}].material: material {material_id} has no stored measurement"
+                    ))
+                })?;
+                out.hashes.push(measurement.clone());
+                Arc::new(load_measured(state, &measurement).await?)
+            }
+            inline => render::scene::resolve_inline(inline)
+                .unwrap_or_else(|| Err(render::RenderError::Scene("unknown material kind".into())))
+                .map_err(|e| AppError::BadScene(format!("objects[{i}].material: {e}")))?,
+        };
+        out.materials.push((r.clone(), material));
+    }
+    Ok(out)
+}
+
+/// The measured MERL data behind a material, for reference renders.
+async fn load_measured(state: &AppState, measurement: &str) -> Result<RenderMaterial, AppError> {
+    let path = state.store.measurement_blob(measurement);
+    tokio::task::spawn_blocking(move || {
+        let file = std::fs::File::open(&path).map_err(|e| {
+            AppError::Internal(format!("opening measurement {}: {e}", path.display()))
+        })?;
+        match brdf::Measurement::read(std::io::BufReader::new(file))
+            .map_err(AppError::BadMeasurement)?
+        {
+            brdf::Measurement::Merl(m) => Ok(RenderMaterial::Measured(Arc::new(m))),
+            _ => Err(AppError::BadScene(
+                "only MERL measurements render as references; this one is a sample list".into(),
+            )),
+        }
+    })
+    .await
+    .map_err(|e| AppError::Internal(format!("loading a measurement: {e}")))?
+}
+
+/// `scene`, `light`, `size` and `version` from a query, each checked.
+fn preset_scene(
+    state: &AppState,
+    q: &HashMap<String, String>,
+    material: MaterialRef,
+) -> Result<Scene, AppError> {
+    for key in q.keys() {
+        if !["scene", "light", "size", "version"].contains(&key.as_str()) {
+            return Err(AppError::BadRequest(format!(
+                "unknown query parameter {key:?} (scene, light, size, version)"
+            )));
+        }
+    }
+    let size: u32 = match q.get("size") {
+        None => 512,
+        Some(s) => s
+            .parse()
+            .ok()
+            .filter(|n| (16..=state.config.max_preview_px).contains(n))
+            .ok_or_else(|| {
+                AppError::BadRequest(format!(
+                    "size={s:?}: expected an integer in 16..={}",
+                    state.config.max_preview_px
+                ))
+            })?,
+    };
+    let scene = q.get("scene").map_or("sphere", String::as_str);
+    let light = q.get("light").map_or("env", String::as_str);
+    render::scene::preset(scene, light, size, material)
+        .map_err(|e| AppError::BadRequest(e.to_string()))
+}
+
+fn version_of(q: &HashMap<String, String>) -> Result<Option<u32>, AppError> {
+    q.get("version")
+        .map(|v| {
+            v.parse::<u32>().ok().filter(|n| *n >= 1).ok_or_else(|| {
+                AppError::BadRequest(format!("version={v:?}: expected a positive integer"))
+            })
+        })
+        .transpose()
+}
+
+/// The cache key: what was asked, what the references pointed at, and which renderer
+/// draws it (GPU and CPU agree within tolerance, not bit for bit).
+fn cache_key(
+    kind: &str,
+    scene: &Scene,
+    resolved: &Resolved,
+    renderer: &str,
+) -> Result<String, AppError> {
+    let scene_json = serde_json::to_vec(scene)
+        .map_err(|e| AppError::Internal(format!("serialising a scene: {e}")))?;
+    let mut hasher = Sha256::new();
+    for part in [
+        "specula-preview-1".as_bytes(),
+        kind.as_bytes(),
+        renderer.as_bytes(),
+        &scene_json,
+    ] {
+        hasher.update((part.len() as u64).to_le_bytes());
+        hasher.update(part);
+    }
+    for h in &resolved.hashes {
+        hasher.update(h.as_bytes());
+    }
+    Ok(hasher
+        .finalize()
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect())
+}
+
+fn png_response(
+    headers: &HeaderMap,
+    key: &str,
+    preview: Preview,
+    renderer: &str,
+    extra: &[(&str, String)],
+) -> Response {
+    let etag = format!("\"{}\"", &key[..32]);
+    let mut response = with_etag(headers, &etag, || {
+        (
+            [(header::CONTENT_TYPE, HeaderValue::from_static("image/png"))],
+            preview.png,
+        )
+            .into_response()
+    });
+    let h = response.headers_mut();
+    let mut put = |name: &'static str, value: String| {
+        if let Ok(v) = HeaderValue::from_str(&value) {
+            h.insert(name, v);
+        }
+    };
+    put(
+        "x-specula-cache",
+        match preview.cache {
+            CacheStatus::Hit => "hit".into(),
+            CacheStatus::Miss => "miss".into(),
+        },
+    );
+    put("x-specula-renderer", renderer.to_string());
+    if let Some(s) = &preview.stats {
+        put("x-specula-render-ms", format!("{:.1}", s.render_ms));
+        put("x-specula-pipelines", s.pipelines.to_string());
+        put("x-specula-shader-bytes", s.shader_bytes.to_string());
+    }
+    for (name, value) in extra {
+        if let (Ok(n), Ok(v)) = (
+            header::HeaderName::from_bytes(name.as_bytes()),
+            HeaderValue::from_str(value),
+        ) {
+            h.insert(n, v);
+        }
+    }
+    response
+}
+
+/// Renders `scene` (resolved by `resolved`) through the queue and cache.
+async fn render_scene(
+    state: &AppState,
+    headers: &HeaderMap,
+    scene: Scene,
+    resolved: Resolved,
+) -> Result<Response, AppError> {
+    let renderer = state.renders.renderer().await?;
+    let description = renderer.description();
+    let key = cache_key("scene", &scene, &resolved, &description)?;
+    if super::etag_matches(headers, &format!("\"{}\"", &key[..32])) {
+        return Ok(png_response(
+            headers,
+            &key,
+            Preview {
+                png: Vec::new(),
+                cache: CacheStatus::Hit,
+                stats: None,
+            },
+            &description,
+            &[],
+        ));
+    }
+    // Validate before queueing, so a bad scene is a 400 and not a queued failure.
+    let prepared = render::prepare(&scene, &resolved, FileAccess::Denied).map_err(scene_error)?;
+    let preview = state
+        .renders
+        .render(&key, move |r| {
+            let frame = r
+                .render(&prepared)
+                .map_err(|e| AppError::Render(e.to_string()))?;
+            let png = frame.png().map_err(|e| AppError::Render(e.to_string()))?;
+            Ok((png, frame.stats))
+        })
+        .await?;
+    Ok(png_response(headers, &key, preview, &description, &[]))
+}
+
+#[utoipa::path(get, path = "/v1/materials/{id}/preview.png", tag = "previews",
+    params(("id" = String, Path, description = "Material id"),
+        ("scene" = Option<String>, Query, description = "sphere (default), plane or shader_ball"),
+        ("light" = Option<String>, Query, description = "env (default: the procedural sky), sun or point"),
+        ("size" = Option<u32>, Query, description = "Side in pixels, 16..=2048 (default 512)"),
+        ("version" = Option<u32>, Query, description = "Material version (default: latest)")),
+    responses((status = 200, description = "PNG; X-Specula-Renderer says gpu or cpu, X-Specula-Cache hit or miss", content_type = "image/png"),
+        (status = 400, description = "Invalid query", body = proto::Problem, content_type = "application/problem+json"),
+        (status = 404, description = "Unknown material", body = proto::Problem, content_type = "application/problem+json"),
+        (status = 429, description = "Render queue full", body = proto::Problem, content_type = "application/problem+json")))]
+pub(super) async fn preview(
+    State(state): State<AppState>,
+    caller: Caller,
+    Path(id): Path<String>,
+    Query(q): Query<HashMap<String, String>>,
+    headers: HeaderMap,
+) -> Result<Response, AppError> {
+    let version = version_of(&q)?;
+    let scene = preset_scene(&state, &q, MaterialRef::Library { id, version })?;
+    let resolved = resolve_refs(&state, &caller, &scene).await?;
+    render_scene(&state, &headers, scene, resolved).await
+}
+
+#[utoipa::path(post, path = "/v1/previews", tag = "previews", request_body = Scene,
+    responses((status = 200, description = "PNG of the scene", content_type = "image/png"),
+        (status = 400, description = "Invalid scene", body = proto::Problem, content_type = "application/problem+json"),
+        (status = 404, description = "A referenced material does not exist", body = proto::Problem, content_type = "application/problem+json"),
+        (status = 429, description = "Render queue full", body = proto::Problem, content_type = "application/problem+json")))]
+pub(super) async fn scene_preview(
+    State(state): State<AppState>,
+    caller: Caller,
+    headers: HeaderMap,
+    JsonBody(scene): JsonBody<Scene>,
+) -> Result<Response, AppError> {
+    let resolved = resolve_refs(&state, &caller, &scene).await?;
+    render_scene(&state, &headers, scene, resolved).await
+}
+
+#[utoipa::path(get, path = "/v1/materials/{id}/compare.png", tag = "previews",
+    params(("id" = String, Path, description = "Material id"),
+        ("scene" = Option<String>, Query, description = "sphere (default), plane or shader_ball"),
+        ("light" = Option<String>, Query, description = "env (default), sun or point"),
+        ("size" = Option<u32>, Query, description = "Side of each panel, 16..=2048 (default 512)")),
+    responses((status = 200, description = "PNG: measured | fit | |measured − fit| heat map; X-Specula-Mean-Abs-Diff", content_type = "image/png"),
+        (status = 400, description = "Invalid query, or the material has no MERL measurement", body = proto::Problem, content_type = "application/problem+json"),
+        (status = 404, description = "Unknown material", body = proto::Problem, content_type = "application/problem+json")))]
+pub(super) async fn compare(
+    State(state): State<AppState>,
+    caller: Caller,
+    Path(id): Path<String>,
+    Query(q): Query<HashMap<String, String>>,
+    headers: HeaderMap,
+) -> Result<Response, AppError> {
+    let version = version_of(&q)?;
+    let fit = preset_scene(
+        &state,
+        &q,
+        MaterialRef::Library {
+            id: id.clone(),
+            version,
+        },
+    )?;
+    let mut measured = fit.clone();
+    measured.objects[0].material = MaterialRef::Measured { material_id: id };
+    let mut resolved = resolve_refs(&state, &caller, &fit).await?;
+    let more = resolve_refs(&state, &caller, &measured).await?;
+    resolved.materials.extend(more.materials);
+    resolved.hashes.extend(more.hashes);
+    let renderer = state.renders.renderer().await?;
+    let description = renderer.description();
+    let key = cache_key("compare", &fit, &resolved, &description)?;
+    let fit_prepared = render::prepare(&fit, &resolved, FileAccess::Denied).map_err(scene_error)?;
+    let measured_prepared =
+        render::prepare(&measured, &resolved, FileAccess::Denied).map_err(scene_error)?;
+    let preview = state
+        .renders
+        .render(&key, move |r| {
+            let reference = r
+                .render(&measured_prepared)
+                .map_err(|e| AppError::Render(e.to_string()))?;
+            let fitted = r
+                .render(&fit_prepared)
+                .map_err(|e| AppError::Render(e.to_string()))?;
+            let (img, diff) =
+                render::post::side_by_side(&reference.image, &fitted.image, fitted.exposure_ev)
+                    .map_err(|e| AppError::Render(e.to_string()))?;
+            tracing::info!(
+                mean_abs = diff.mean_abs,
+                max_abs = diff.max_abs,
+                "comparison rendered"
+            );
+            let png =
+                render::post::encode_png(&img).map_err(|e| AppError::Render(e.to_string()))?;
+            let mut stats = fitted.stats;
+            stats.render_ms += reference.stats.render_ms;
+            stats.pipelines += reference.stats.pipelines;
+            stats.shader_bytes += reference.stats.shader_bytes;
+            Ok((png, stats))
+        })
+        .await?;
+    Ok(png_response(&headers, &key, preview, &description, &[]))
+}
+
+#[utoipa::path(get, path = "/v1/materials/{id}/code", tag = "previews",
+    params(("id" = String, Path, description = "Material id"),
+        ("lang" = Option<String>, Query, description = "wgsl (default), glsl, hlsl or brdf-explorer"),
+        ("version" = Option<u32>, Query, description = "Material version (default: latest)")),
+    responses((status = 200, description = "Self-contained code holding only the terms the material uses", content_type = "text/plain"),
+        (status = 400, description = "Unknown language", body = proto::Problem, content_type = "application/problem+json"),
+        (status = 404, description = "Unknown material", body = proto::Problem, content_type = "application/problem+json")))]
+pub(super) async fn code(
+    State(state): State<AppState>,
+    caller: Caller,
+    Path(id): Path<String>,
+    Query(q): Query<HashMap<String, String>>,
+    headers: HeaderMap,
+) -> Result<Response, AppError> {
+    for key in q.keys() {
+        if !["lang", "version"].contains(&key.as_str()) {
+            return Err(AppError::BadRequest(format!(
+                "unknown query parameter {key:?} (lang, version)"
+            )));
+        }
+    }
+    let lang = q.get("lang").map_or("wgsl", String::as_str);
+    let target = render::codegen::ExportTarget::parse(lang).ok_or_else(|| {
+        AppError::BadRequest(format!(
+            "lang={lang:?}: expected one of {:?}",
+            render::codegen::ExportTarget::NAMES
+        ))
+    })?;
+    let m = super::materials::visible(&state, &caller, &id, version_of(&q)?).await?;
+    let material =
+        RenderMaterial::from_isf(&m.document).map_err(|e| AppError::Internal(e.to_string()))?;
+    let title = format!("Specula material {} \"{}\" v{}", m.id, m.name, m.version);
+    let text = material
+        .export(target, &title)
+        .map_err(|e| AppError::BadRequest(e.to_string()))?;
+    let etag = format!("\"{}\"", &sha256_hex(text.as_bytes())[..32]);
+    let filename = format!("{}-v{}.{}", m.id, m.version, target.extension());
+    let mut response = with_etag(&headers, &etag, || {
+        (
+            [(
+                header::CONTENT_TYPE,
+                HeaderValue::from_static(target.content_type()),
+            )],
+            text,
+        )
+            .into_response()
+    });
+    if let Ok(v) = HeaderValue::from_str(&format!("inline; filename=\"{filename}\"")) {
+        response
+            .headers_mut()
+            .insert(header::CONTENT_DISPOSITION, v);
+    }
+    Ok(response)
+}

@@ -1,0 +1,135 @@
+//! The render queue: previews run on blocking threads, at most `render_workers` at a
+//! time, with at most `render_queue` more waiting (then 429). The renderer is opened on
+//! first use: a wgpu device when an adapter exists, the CPU reference otherwise, which
+//! is logged once and reported on every preview in `X-Specula-Renderer`. Finished PNGs
+//! are cached on disk under the content hash of what was rendered, so a repeat costs
+//! no render.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use render::Renderer;
+use tokio::sync::{OnceCell, Semaphore};
+
+use crate::error::AppError;
+
+/// Whether a preview came from the cache.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CacheStatus {
+    Hit,
+    Miss,
+}
+
+/// A finished preview.
+#[derive(Debug, Clone)]
+pub struct Preview {
+    pub png: Vec<u8>,
+    pub cache: CacheStatus,
+    /// Present when this request rendered (a miss).
+    pub stats: Option<proto::RenderStats>,
+}
+
+/// The bounded render queue and its cache.
+#[derive(Debug)]
+pub struct Renders {
+    renderer: OnceCell<Arc<Renderer>>,
+    slots: Arc<Semaphore>,
+    /// Requests running or waiting.
+    in_system: AtomicUsize,
+    workers: usize,
+    queue_capacity: usize,
+    cache_dir: PathBuf,
+}
+
+impl Renders {
+    pub fn new(workers: usize, queue_capacity: usize, cache_dir: PathBuf) -> Arc<Renders> {
+        Arc::new(Renders {
+            renderer: OnceCell::new(),
+            slots: Arc::new(Semaphore::new(workers.max(1))),
+            in_system: AtomicUsize::new(0),
+            workers: workers.max(1),
+            queue_capacity,
+            cache_dir,
+        })
+    }
+
+    /// The renderer, opened on first use (on a blocking thread: adapter creation can
+    /// take a while on software drivers).
+    pub async fn renderer(&self) -> Result<Arc<Renderer>, AppError> {
+        self.renderer
+            .get_or_try_init(|| async {
+                let r = tokio::task::spawn_blocking(Renderer::new)
+                    .await
+                    .map_err(|e| AppError::Internal(format!("opening the renderer: {e}")))?;
+                if r.gpu().is_some() {
+                    tracing::info!(renderer = %r.description(), "previews render on the GPU path");
+                } else {
+                    tracing::warn!(renderer = %r.description(), "no GPU adapter: previews use the CPU reference renderer");
+                }
+                Ok(Arc::new(r))
+            })
+            .await
+            .cloned()
+    }
+
+    fn cache_path(&self, key: &str) -> PathBuf {
+        self.cache_dir.join(format!("{key}.png"))
+    }
+
+    /// The cached PNG for `key`, or the result of `job` run on the render queue (and
+    /// then cached). `key` must be the hex content hash of everything that determines
+    /// the image.
+    pub async fn render<F>(&self, key: &str, job: F) -> Result<Preview, AppError>
+    where
+        F: FnOnce(&Renderer) -> Result<(Vec<u8>, proto::RenderStats), AppError> + Send + 'static,
+    {
+        let path = self.cache_path(key);
+        if let Ok(png) = tokio::fs::read(&path).await {
+            return Ok(Preview {
+                png,
+                cache: CacheStatus::Hit,
+                stats: None,
+            });
+        }
+        // Admission: `workers` renders run and at most `queue_capacity` more wait.
+        let admitted = self.in_system.fetch_add(1, Ordering::SeqCst);
+        let _leave = Leave(&self.in_system);
+        if admitted >= self.queue_capacity + self.workers {
+            return Err(AppError::RenderQueueFull {
+                capacity: self.queue_capacity,
+            });
+        }
+        let _permit = Arc::clone(&self.slots)
+            .acquire_owned()
+            .await
+            .map_err(|e| AppError::Internal(format!("render queue closed: {e}")))?;
+        let renderer = self.renderer().await?;
+        let (png, stats) = tokio::task::spawn_blocking(move || job(&renderer))
+            .await
+            .map_err(|e| AppError::Internal(format!("render task: {e}")))??;
+        // Write-then-rename, so a reader never sees half a file.
+        if tokio::fs::create_dir_all(&self.cache_dir).await.is_ok() {
+            let tmp = self
+                .cache_dir
+                .join(format!("{key}.{}.tmp", crate::store::new_id()));
+            if tokio::fs::write(&tmp, &png).await.is_ok() {
+                let _ = tokio::fs::rename(&tmp, &path).await;
+            }
+        }
+        Ok(Preview {
+            png,
+            cache: CacheStatus::Miss,
+            stats: Some(stats),
+        })
+    }
+}
+
+/// Leaves the render queue when dropped (also on error and cancellation).
+struct Leave<'a>(&'a AtomicUsize);
+
+impl Drop for Leave<'_> {
+    fn drop(&mut self) {
+        self.0.fetch_sub(1, Ordering::SeqCst);
+    }
+}
