@@ -8,8 +8,15 @@ if ! command -v cargo >/dev/null 2>&1; then
   echo "cargo is required (Rust 1.95 or newer)" >&2
   exit 1
 fi
-# No system packages are needed yet: the LP solvers (microlp, Clarabel) are pure Rust and
-# SQLite is compiled in.
+# The render tests run wgpu on the CPU through Mesa's lavapipe (Vulkan); the LP solvers
+# are pure Rust and SQLite is compiled in, so that is the only system package.
+if ! ls /usr/share/vulkan/icd.d/lvp_icd*.json >/dev/null 2>&1; then
+  echo "installing mesa-vulkan-drivers (lavapipe) for the render tests"
+  sudo_cmd=""
+  if [ "$(id -u)" -ne 0 ]; then sudo_cmd="sudo"; fi
+  $sudo_cmd apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo_cmd apt-get install -y -qq mesa-vulkan-drivers libvulkan1 >/dev/null
+fi
 rustup component add rustfmt clippy >/dev/null 2>&1 || true
 cargo fmt --all --check
 cargo clippy --workspace --all-targets --locked -- -D warnings
@@ -26,6 +33,13 @@ trap 'kill $server 2>/dev/null || true; rm -rf "$data"' EXIT
 for _ in $(seq 1 50); do
   if "$target/specula" --server "http://127.0.0.1:$port" ls > /dev/null 2>&1; then
     echo "smoke: the release server answers on 127.0.0.1:$port"
+    cat > "$data/scene.json" <<'JSON'
+{"width_px": 64, "height_px": 64,
+ "objects": [{"geometry": {"kind": "shader_ball"},
+              "material": {"kind": "analytic", "model": "ggx", "params": {"alpha": "0.2", "kd": "0.3"}}}]}
+JSON
+    "$target/specula" --server "http://127.0.0.1:$port" preview --scene-file "$data/scene.json" -o "$data/smoke.png"
+    echo "smoke: the release server renders previews"
     exit 0
   fi
   sleep 0.2

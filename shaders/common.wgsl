@@ -1,7 +1,8 @@
 // Specula preview pipeline: the part every object shader shares. The renderer appends
 // the light functions and the material module the scene needs, then `fs_main`.
 // Frames: world space is +y up; shading happens in the local frame (t, b, n) with
-// n = z, where every material function takes l and v.
+// n = z, where every material function takes l and v. Each material module declares
+// its own numbers at @group(1) @binding(0).
 
 struct Globals {
     view_proj: mat4x4<f32>,
@@ -16,7 +17,6 @@ struct Globals {
 };
 
 @group(0) @binding(0) var<uniform> globals: Globals;
-@group(1) @binding(0) var<storage, read> material_data: array<f32>;
 
 struct VsOut {
     @builtin(position) clip: vec4<f32>,

@@ -3,6 +3,8 @@
 // exactly as `brdf::merl::bin_of` does: i = ⌊sqrt(θ_h/(π/2))·90⌋, j = ⌊θ_d/(π/2)·90⌋,
 // k = ⌊φ_d/π·180⌋ with φ_d folded into [0, π).
 
+@group(1) @binding(0) var<storage, read> material_data: array<f32>;
+
 const MERL_SAMPLES: u32 = 1458000u;
 const MERL_PI: f32 = 3.14159265358979;
 

@@ -50,6 +50,16 @@ pub struct Client {
 // Bodies up to a MERL file and a little more.
 const MAX_BODY_BYTES: u64 = 128 * 1024 * 1024;
 
+/// A non-JSON response: the body and what the server said about how it was made.
+#[derive(Debug, Clone)]
+pub struct Fetched {
+    pub bytes: Vec<u8>,
+    /// `X-Specula-Renderer`: `gpu: …` or `cpu: …`.
+    pub renderer: Option<String>,
+    /// `X-Specula-Cache`: `hit` or `miss`.
+    pub cache: Option<String>,
+}
+
 impl Client {
     /// A client of the server at `base_url` (e.g. `http://127.0.0.1:8080`).
     pub fn new(base_url: &str, token: Option<String>) -> Client {
@@ -111,6 +121,101 @@ impl Client {
         }
         serde_json::from_str(&text).map_err(|e| ClientError::Decode {
             url: url.into(),
+            message: e.to_string(),
+        })
+    }
+
+    /// A binary (or text) response body and the server's `X-Specula-Renderer`, with
+    /// API errors decoded as for JSON.
+    fn finish_bytes(
+        &self,
+        url: &str,
+        result: Result<ureq::http::Response<ureq::Body>, ureq::Error>,
+    ) -> Result<Fetched> {
+        let mut response = result.map_err(|e| ClientError::Unreachable {
+            url: url.into(),
+            message: e.to_string(),
+        })?;
+        let status = response.status().as_u16();
+        let header = |name: &str| {
+            response
+                .headers()
+                .get(name)
+                .and_then(|v| v.to_str().ok())
+                .map(str::to_string)
+        };
+        let renderer = header("x-specula-renderer");
+        let cache = header("x-specula-cache");
+        let bytes = response
+            .body_mut()
+            .with_config()
+            .limit(MAX_BODY_BYTES)
+            .read_to_vec()
+            .map_err(|e| ClientError::Decode {
+                url: url.into(),
+                message: e.to_string(),
+            })?;
+        if status >= 400 {
+            let text = String::from_utf8_lossy(&bytes).into_owned();
+            return Err(match serde_json::from_str::<Problem>(&text) {
+                Ok(p) => ClientError::Api(Box::new(p)),
+                Err(_) => ClientError::Http {
+                    status,
+                    url: url.into(),
+                    body: text,
+                },
+            });
+        }
+        Ok(Fetched {
+            bytes,
+            renderer,
+            cache,
+        })
+    }
+
+    /// A preset preview of a library material (`scene`: sphere, plane or shader_ball;
+    /// `light`: env, sun or point).
+    pub fn preview_png(
+        &self,
+        id: &str,
+        scene: &str,
+        light: &str,
+        size: u32,
+        compare: bool,
+    ) -> Result<Fetched> {
+        let kind = if compare { "compare" } else { "preview" };
+        let url = self.url(&format!(
+            "/v1/materials/{}/{kind}.png?scene={}&light={}&size={size}",
+            percent_encode(id),
+            percent_encode(scene),
+            percent_encode(light)
+        ));
+        let result = self.auth(self.agent.get(&url)).call();
+        self.finish_bytes(&url, result)
+    }
+
+    /// Renders a full scene on the server.
+    pub fn render_scene(&self, scene: &proto::Scene) -> Result<Fetched> {
+        let url = self.url("/v1/previews");
+        let result = self.auth(self.agent.post(&url)).send_json(scene);
+        self.finish_bytes(&url, result)
+    }
+
+    /// A material's shader code (`lang`: wgsl, glsl, hlsl or brdf-explorer).
+    pub fn code(&self, id: &str, version: Option<u32>, lang: &str) -> Result<String> {
+        let mut path = format!(
+            "/v1/materials/{}/code?lang={}",
+            percent_encode(id),
+            percent_encode(lang)
+        );
+        if let Some(v) = version {
+            path.push_str(&format!("&version={v}"));
+        }
+        let url = self.url(&path);
+        let result = self.auth(self.agent.get(&url)).call();
+        let fetched = self.finish_bytes(&url, result)?;
+        String::from_utf8(fetched.bytes).map_err(|e| ClientError::Decode {
+            url,
             message: e.to_string(),
         })
     }

@@ -50,13 +50,14 @@ enum Command {
     Upload { file: PathBuf },
     /// List the server's fit jobs.
     Jobs,
-    /// Fetch a material by id: the library record, or with --document the ISF JSON alone.
+    /// Fetch a material by id (or read a material file): the library record, the ISF JSON
+    /// alone with --document, or shader code with --format glsl|wgsl|hlsl|brdf-explorer.
     Get {
         material: String,
         /// A version other than the latest.
         #[arg(long)]
         version: Option<u32>,
-        /// Output format (json).
+        /// json, or shader code: wgsl, glsl, hlsl, brdf-explorer (Disney BRDF Explorer's .brdf).
         #[arg(long, default_value = "json")]
         format: String,
         /// Write only the ISF material document (what `specula eval` reads).
@@ -65,6 +66,9 @@ enum Command {
         #[arg(short, long)]
         output: Option<PathBuf>,
     },
+    /// Render a material to PNG: a library id is rendered by the server, a material file
+    /// (ISF document or library record) here, on the GPU path or the CPU reference.
+    Preview(PreviewArgs),
     /// List the library.
     Ls {
         #[arg(long)]
@@ -262,6 +266,7 @@ fn main() -> std::process::ExitCode {
             document,
             output,
         } => get(&remote, &material, version, &format, document, output),
+        Command::Preview(a) => preview(&remote, a),
         Command::Ls { tag, q } => ls(&remote, tag.as_deref(), q.as_deref()),
         Command::Tag {
             material,
@@ -751,6 +756,34 @@ fn jobs(remote: &Remote) -> Result<()> {
     Ok(())
 }
 
+/// Reads a material file: an ISF document, or a library record holding one.
+fn read_material_file(path: &Path) -> Result<proto::IsfMaterial> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    if let Ok(m) = serde_json::from_str::<proto::IsfMaterial>(&text) {
+        return Ok(m);
+    }
+    match serde_json::from_str::<proto::Material>(&text) {
+        Ok(record) => Ok(record.document),
+        Err(e) => bail!(
+            "{} is neither an ISF material document nor a library record: {e}",
+            path.display()
+        ),
+    }
+}
+
+fn write_output(output: Option<&Path>, text: String) -> Result<()> {
+    match output {
+        Some(path) => {
+            std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
+        }
+        None => {
+            print!("{text}");
+            Ok(())
+        }
+    }
+}
+
 fn get(
     remote: &Remote,
     id: &str,
@@ -759,9 +792,28 @@ fn get(
     document: bool,
     output: Option<PathBuf>,
 ) -> Result<()> {
+    let local = Path::new(id).is_file();
     if format != "json" {
-        bail!(
-            "--format {format:?} is not available yet; json is (shader export comes with the renderer)"
+        let Some(target) = render::codegen::ExportTarget::parse(format) else {
+            bail!(
+                "--format {format:?}: expected json or one of {:?}",
+                render::codegen::ExportTarget::NAMES
+            );
+        };
+        let code = if local {
+            let doc = read_material_file(Path::new(id))?;
+            let title = format!("Specula material {}", doc.name.as_deref().unwrap_or(id));
+            render::RenderMaterial::from_isf(&doc)?.export(target, &title)?
+        } else {
+            remote.client().code(id, version, format)?
+        };
+        return write_output(output.as_deref(), code);
+    }
+    if local {
+        let doc = read_material_file(Path::new(id))?;
+        return write_output(
+            output.as_deref(),
+            serde_json::to_string_pretty(&doc)? + "\n",
         );
     }
     let m = remote.client().material(id, version)?;
@@ -838,5 +890,171 @@ fn serve(args: &[String]) -> Result<()> {
     if !status.success() {
         bail!("specula-server exited with {status}");
     }
+    Ok(())
+}
+
+#[derive(clap::Args, Debug)]
+struct PreviewArgs {
+    /// A library material id, or a material file to render here.
+    material: Option<String>,
+    /// The PNG to write.
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Side of the image (of each panel with --compare), pixels.
+    #[arg(long, default_value_t = 512)]
+    size: u32,
+    /// sphere, plane or shader_ball.
+    #[arg(long, default_value = "sphere")]
+    scene: String,
+    /// env (the procedural sky), sun or point.
+    #[arg(long, default_value = "env")]
+    light: String,
+    /// Measured | fit | difference side by side. A library id uses its stored
+    /// measurement; a material file needs --measurement.
+    #[arg(long)]
+    compare: bool,
+    /// The MERL file a local material was fitted to (with --compare).
+    #[arg(long)]
+    measurement: Option<PathBuf>,
+    /// Render this scene JSON (proto::Scene) instead of a preset; local scenes may use
+    /// inline and analytic materials and .hdr/.exr environment files.
+    #[arg(long)]
+    scene_file: Option<PathBuf>,
+}
+
+/// Resolves a local scene's references: `library` ids name the material file given on
+/// the command line, `measured` the --measurement file.
+struct LocalMaterials {
+    fit: Option<std::sync::Arc<render::RenderMaterial>>,
+    measured: Option<std::sync::Arc<render::RenderMaterial>>,
+}
+
+impl render::MaterialResolver for LocalMaterials {
+    fn resolve(
+        &self,
+        r: &proto::MaterialRef,
+    ) -> render::Result<std::sync::Arc<render::RenderMaterial>> {
+        let missing =
+            |what: &str| render::RenderError::Scene(format!("a local render has no {what}"));
+        match r {
+            proto::MaterialRef::Library { .. } => {
+                self.fit.clone().ok_or_else(|| missing("material file"))
+            }
+            proto::MaterialRef::Measured { .. } => self
+                .measured
+                .clone()
+                .ok_or_else(|| missing("--measurement file")),
+            inline => render::scene::resolve_inline(inline)
+                .unwrap_or_else(|| Err(missing("such material"))),
+        }
+    }
+}
+
+fn preview(remote: &Remote, a: PreviewArgs) -> Result<()> {
+    let local = a.material.as_deref().is_none_or(|m| Path::new(m).is_file());
+    let png = if local {
+        let fit = match &a.material {
+            Some(path) => Some(std::sync::Arc::new(render::RenderMaterial::from_isf(
+                &read_material_file(Path::new(path))?,
+            )?)),
+            None => None,
+        };
+        let measured = match &a.measurement {
+            Some(path) => match Measurement::read(std::io::BufReader::new(
+                std::fs::File::open(path).with_context(|| format!("opening {}", path.display()))?,
+            ))
+            .with_context(|| format!("reading {}", path.display()))?
+            {
+                Measurement::Merl(m) => Some(std::sync::Arc::new(
+                    render::RenderMaterial::Measured(std::sync::Arc::new(m)),
+                )),
+                _ => bail!(
+                    "{}: only MERL measurements render as references",
+                    path.display()
+                ),
+            },
+            None => None,
+        };
+        let resolver = LocalMaterials { fit, measured };
+        let scene = match &a.scene_file {
+            Some(path) => {
+                let text = std::fs::read_to_string(path)
+                    .with_context(|| format!("reading {}", path.display()))?;
+                serde_json::from_str::<proto::Scene>(&text)
+                    .with_context(|| format!("{} is not a scene", path.display()))?
+            }
+            None => {
+                if resolver.fit.is_none() {
+                    bail!("give a material (an id or a file), or --scene-file");
+                }
+                render::scene::preset(
+                    &a.scene,
+                    &a.light,
+                    a.size,
+                    proto::MaterialRef::Library {
+                        id: "file".into(),
+                        version: None,
+                    },
+                )?
+            }
+        };
+        let renderer = render::Renderer::new();
+        let fit_scene = render::prepare(&scene, &resolver, render::FileAccess::Allowed)?;
+        let frame = renderer.render(&fit_scene)?;
+        eprintln!(
+            "rendered {}x{} on {} in {:.0} ms ({} pipelines, {} bytes of WGSL)",
+            scene.width_px,
+            scene.height_px,
+            renderer.description(),
+            frame.stats.render_ms,
+            frame.stats.pipelines,
+            frame.stats.shader_bytes
+        );
+        if a.compare {
+            if resolver.measured.is_none() {
+                bail!("--compare on a material file needs --measurement FILE.binary");
+            }
+            let mut reference = scene.clone();
+            for o in &mut reference.objects {
+                o.material = proto::MaterialRef::Measured {
+                    material_id: "file".into(),
+                };
+            }
+            let reference = renderer.render(&render::prepare(
+                &reference,
+                &resolver,
+                render::FileAccess::Allowed,
+            )?)?;
+            let (img, diff) =
+                render::post::side_by_side(&reference.image, &frame.image, frame.exposure_ev)?;
+            eprintln!(
+                "measured | fit | difference: mean |d| {:.4}, max {:.4} (heat scale {:.4})",
+                diff.mean_abs, diff.max_abs, diff.heat_scale
+            );
+            render::post::encode_png(&img)?
+        } else {
+            frame.png()?
+        }
+    } else {
+        let id = a.material.as_deref().unwrap_or_default();
+        let client = remote.client();
+        let fetched = if let Some(path) = &a.scene_file {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("reading {}", path.display()))?;
+            let scene: proto::Scene = serde_json::from_str(&text)
+                .with_context(|| format!("{} is not a scene", path.display()))?;
+            client.render_scene(&scene)?
+        } else {
+            client.preview_png(id, &a.scene, &a.light, a.size, a.compare)?
+        };
+        eprintln!(
+            "rendered by the server ({}, cache {})",
+            fetched.renderer.as_deref().unwrap_or("unknown renderer"),
+            fetched.cache.as_deref().unwrap_or("-")
+        );
+        fetched.bytes
+    };
+    std::fs::write(&a.output, &png).with_context(|| format!("writing {}", a.output.display()))?;
+    println!("{}", a.output.display());
     Ok(())
 }

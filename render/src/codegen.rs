@@ -5,7 +5,7 @@
 //! One generator serves every language. Control flow (`if`, `return`) and arithmetic are
 //! spelled the same in all three; declarations, vector types and function headers differ
 //! and go through [`Gen`]. In the renderer the numbers are read from a storage buffer
-//! (`material_data[k]`), so that two materials of the same structure share a pipeline; in
+//! (`material_data`, a uniform block), so that two materials of the same structure share a pipeline; in
 //! exported code they are literals.
 //!
 //! Every generated module defines, in the local shading frame (n = z):
@@ -34,7 +34,7 @@ pub enum Lang {
 pub enum Numbers {
     /// Literals in the code (export).
     Baked,
-    /// `material_data[k]` (WGSL renderer).
+    /// `material_data[k / 4][k % 4]`, a uniform `array<vec4<f32>, N>` (WGSL renderer).
     Buffer,
 }
 
@@ -59,6 +59,22 @@ struct Gen {
 }
 
 impl Gen {
+    /// The code, preceded in buffer mode by the uniform block it reads.
+    fn finish(self) -> Generated {
+        let code = match self.mode {
+            Numbers::Baked => self.out,
+            Numbers::Buffer => format!(
+                "@group(1) @binding(0) var<uniform> material_data: array<vec4<f32>, {}>;\n\n{}",
+                self.numbers.len().div_ceil(4).max(1),
+                self.out
+            ),
+        };
+        Generated {
+            code,
+            numbers: self.numbers,
+        }
+    }
+
     fn new(lang: Lang, mode: Numbers) -> Self {
         Gen {
             lang,
@@ -80,7 +96,8 @@ impl Gen {
             Numbers::Buffer => {
                 let k = self.numbers.len();
                 self.numbers.push(v as f32);
-                format!("material_data[{k}u]")
+                // Constant indices into a fixed-size uniform array: no bounds checks.
+                format!("material_data[{}u][{}]", k / 4, k % 4)
             }
         })
     }
@@ -390,10 +407,7 @@ pub fn isf(model: &IsfModel, lang: Lang, mode: Numbers) -> Result<Generated> {
         ));
         g.fn_close();
     }
-    Ok(Generated {
-        code: g.out,
-        numbers: g.numbers,
-    })
+    Ok(g.finish())
 }
 
 /// Analytic model code, term for term what `brdf::analytic` evaluates.
@@ -576,10 +590,7 @@ pub fn analytic(model: &AnalyticModel, lang: Lang, mode: Numbers) -> Result<Gene
     );
     g.line("return specula_brdf(l, v) * max(l.z, 0.0);");
     g.fn_close();
-    Ok(Generated {
-        code: g.out,
-        numbers: g.numbers,
-    })
+    Ok(g.finish())
 }
 
 /// A self-contained export of `body` (from [`isf`] or [`analytic`] in baked mode) with a

@@ -40,14 +40,14 @@ impl EnvMap {
                 let base = if up >= 0.0 {
                     // Horizon haze to zenith blue.
                     let t = up.powf(0.4);
-                    lerp3([0.85, 0.9, 1.0], [0.25, 0.45, 0.95], t)
+                    lerp3([0.55, 0.6, 0.7], [0.12, 0.24, 0.55], t)
                 } else {
-                    lerp3([0.35, 0.33, 0.3], [0.15, 0.14, 0.13], (-up).powf(0.5))
+                    lerp3([0.22, 0.2, 0.18], [0.08, 0.075, 0.07], (-up).powf(0.5))
                 };
                 let cos_sun = dot(d, sun);
                 // A narrow lobe for the disc and a wide one for the glow around it.
-                let disc = 400.0 * ((cos_sun - 1.0) / 0.0015).exp();
-                let glow = 2.0 * ((cos_sun - 1.0) / 0.05).exp();
+                let disc = 300.0 * ((cos_sun - 1.0) / 0.0015).exp();
+                let glow = 0.6 * ((cos_sun - 1.0) / 0.05).exp();
                 let sunlight = if up > -0.05 { disc + glow } else { 0.0 };
                 texels.push([
                     base[0] + sunlight,

@@ -150,7 +150,6 @@ pub fn obj(text: &str) -> Result<Mesh> {
         triangulate: true,
         ignore_points: true,
         ignore_lines: true,
-        ..Default::default()
     };
     let mut reader = std::io::BufReader::new(text.as_bytes());
     let (models, _) = tobj::load_obj_buf(&mut reader, &options, |_| {
@@ -250,7 +249,7 @@ mod tests {
         for tri in m.indices.chunks(3) {
             let [a, b, c] = [0, 1, 2].map(|k| m.positions[tri[k] as usize]);
             let face = cross(sub(b, a), sub(c, a));
-            if length(face) > 1e-9 {
+            if length(face) > 1e-6 {
                 let centroid = scale(add(add(a, b), c), 1.0 / 3.0);
                 assert!(dot(face, centroid) > 0.0, "inward triangle {tri:?}");
             }

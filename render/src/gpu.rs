@@ -328,14 +328,18 @@ impl GpuRenderer {
                 stats.pipelines += 1;
                 stats.shader_bytes += pipeline.shader_bytes as u64;
             }
+            let measured = matches!(**material, crate::material::RenderMaterial::Measured(_));
             let mut numbers = module.numbers;
-            if numbers.is_empty() {
-                numbers.push(0.0);
-            }
+            // Uniform blocks are read as whole vec4s.
+            numbers.resize(numbers.len().div_ceil(4).max(1) * 4, 0.0);
             let data = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some("material data"),
                 contents: bytemuck::cast_slice(&numbers),
-                usage: wgpu::BufferUsages::STORAGE,
+                usage: if measured {
+                    wgpu::BufferUsages::STORAGE
+                } else {
+                    wgpu::BufferUsages::UNIFORM
+                },
             });
             let group1 = device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("material"),

@@ -332,6 +332,7 @@ pub fn preset(scene: &str, light: &str, size_px: u32, material: MaterialRef) -> 
             Camera {
                 position: [0.0, 0.8, 4.2],
                 target: [0.0, 0.0, 0.0],
+                fov_y_deg: 34.0,
                 ..Camera::default()
             },
         ),
@@ -349,6 +350,7 @@ pub fn preset(scene: &str, light: &str, size_px: u32, material: MaterialRef) -> 
             Camera {
                 position: [0.0, 1.0, 4.2],
                 target: [0.0, 0.0, 0.0],
+                fov_y_deg: 34.0,
                 ..Camera::default()
             },
         ),

@@ -39,6 +39,9 @@ pub struct Config {
     /// Previews that may wait for a render slot before requests get 429.
     #[arg(long, env = "SPECULA_RENDER_QUEUE", default_value_t = 16)]
     pub render_queue: usize,
+    /// `auto` (a wgpu adapter if one exists, else the CPU reference) or `cpu`.
+    #[arg(long, env = "SPECULA_RENDERER", default_value = "auto", value_parser = ["auto", "cpu"])]
+    pub renderer: String,
     /// Largest preview side, in pixels.
     #[arg(long, env = "SPECULA_MAX_PREVIEW_PX", default_value_t = 2048)]
     pub max_preview_px: u32,
@@ -62,6 +65,7 @@ impl Config {
             fit_time_budget_s: 60.0,
             render_workers: 1,
             render_queue: 16,
+            renderer: "auto".into(),
             max_preview_px: 2048,
             demo: false,
         }

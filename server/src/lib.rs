@@ -36,6 +36,7 @@ pub async fn build(config: Config) -> Result<AppState, StoreError> {
     let renders = jobs::render::Renders::new(
         config.render_workers,
         config.render_queue,
+        config.renderer == "cpu",
         config.data_dir.join("previews"),
     );
     let state = AppState {

@@ -827,3 +827,20 @@ async fn a_full_render_queue_answers_429() {
     assert!(codes.contains(&StatusCode::OK), "{codes:?}");
     assert!(codes.contains(&StatusCode::TOO_MANY_REQUESTS), "{codes:?}");
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn without_an_adapter_previews_come_from_the_cpu_renderer() {
+    let st = state("cpu-previews", |c| c.renderer = "cpu".into()).await;
+    let scene = serde_json::json!({
+        "width_px": 40, "height_px": 30,
+        "lights": [{"kind": "point", "position_world": [1.0, 2.0, 3.0], "intensity_rgb": [20.0, 20.0, 20.0]}],
+        "objects": [{"geometry": {"kind": "sphere"}, "material": {"kind": "analytic", "model": "lambert", "params": {"kd": "0.8"}}}]
+    });
+    let (status, headers, png) = send(&st, json_req("POST", "/v1/previews", scene)).await;
+    assert_eq!(status, StatusCode::OK, "{}", String::from_utf8_lossy(&png));
+    let renderer = headers["x-specula-renderer"].to_str().expect("header");
+    assert!(renderer.starts_with("cpu"), "{renderer}");
+    let img = image::load_from_memory(&png).expect("png").to_rgba8();
+    assert_eq!(img.dimensions(), (40, 30));
+    assert!(img.get_pixel(20, 15).0[0] > 60, "the lit sphere is visible");
+}

@@ -129,6 +129,54 @@ fn upload_fit_fetch_and_evaluate_through_a_real_socket() {
         "demo library missing: {demo}"
     );
 
+    // Previews and code of the library, through the real socket: a PNG rendered by the
+    // server, the measured | fit | difference comparison, and GLSL to paste.
+    let (ok, _, err) = run(
+        &["preview", &material, "-o", "p.png", "--size", "64"],
+        &url,
+        &dir,
+    );
+    assert!(ok && err.contains("rendered by the server"), "{err}");
+    let png = std::fs::read(dir.join("p.png")).expect("preview written");
+    assert_eq!(&png[1..4], b"PNG");
+    let (ok, _, err) = run(
+        &[
+            "preview",
+            &material,
+            "-o",
+            "c.png",
+            "--size",
+            "48",
+            "--compare",
+            "--light",
+            "sun",
+        ],
+        &url,
+        &dir,
+    );
+    assert!(ok, "{err}");
+    let (ok, out, err) = run(&["get", &material, "--format", "glsl"], &url, &dir);
+    assert!(
+        ok && out.contains("vec3 specula_brdf(vec3 l, vec3 v)"),
+        "{err}"
+    );
+    // The same locally, from the material file.
+    let (ok, _, err) = run(
+        &[
+            "preview",
+            "m.isf.json",
+            "-o",
+            "local.png",
+            "--size",
+            "48",
+            "--light",
+            "point",
+        ],
+        &url,
+        &dir,
+    );
+    assert!(ok && err.contains("rendered 48x48"), "{err}");
+
     // Errors are clear and name the problem.
     let (ok, _, err) = run(&["get", "0123456789abcdef"], &url, &dir);
     assert!(!ok && err.contains("material.not_found"), "{err}");

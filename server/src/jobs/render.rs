@@ -34,6 +34,7 @@ pub struct Preview {
 #[derive(Debug)]
 pub struct Renders {
     renderer: OnceCell<Arc<Renderer>>,
+    force_cpu: bool,
     slots: Arc<Semaphore>,
     /// Requests running or waiting.
     in_system: AtomicUsize,
@@ -43,8 +44,15 @@ pub struct Renders {
 }
 
 impl Renders {
-    pub fn new(workers: usize, queue_capacity: usize, cache_dir: PathBuf) -> Arc<Renders> {
+    /// `force_cpu` skips adapter creation (`--renderer cpu`).
+    pub fn new(
+        workers: usize,
+        queue_capacity: usize,
+        force_cpu: bool,
+        cache_dir: PathBuf,
+    ) -> Arc<Renders> {
         Arc::new(Renders {
+            force_cpu,
             renderer: OnceCell::new(),
             slots: Arc::new(Semaphore::new(workers.max(1))),
             in_system: AtomicUsize::new(0),
@@ -59,7 +67,14 @@ impl Renders {
     pub async fn renderer(&self) -> Result<Arc<Renderer>, AppError> {
         self.renderer
             .get_or_try_init(|| async {
-                let r = tokio::task::spawn_blocking(Renderer::new)
+                let force_cpu = self.force_cpu;
+                let r = tokio::task::spawn_blocking(move || {
+                    if force_cpu {
+                        Renderer::cpu("--renderer cpu")
+                    } else {
+                        Renderer::new()
+                    }
+                })
                     .await
                     .map_err(|e| AppError::Internal(format!("opening the renderer: {e}")))?;
                 if r.gpu().is_some() {
