@@ -109,6 +109,13 @@ impl FitOptions {
         let min = match self.form {
             Form::Curves => 3,
             Form::Surface => 2,
+            Form::Bezier => {
+                return Err(BrdfError::param(
+                    "form",
+                    "bezier curves are made by editing, not fitted; fit curves or surface"
+                        .to_string(),
+                ));
+            }
         };
         if self.coefficients < min || self.coefficients > MAX_COEFFICIENTS {
             return Err(BrdfError::param(
@@ -461,7 +468,8 @@ pub fn fit(data: &IsfData, opts: &FitOptions, observer: &dyn FitObserver) -> Res
                     }
                 }
             }
-            Form::Surface => {
+            // `validate` refuses `Bezier`; it never gets here.
+            Form::Surface | Form::Bezier => {
                 for (m, n) in surface_splits(opts.coefficients, data.channels[c].clusters.len()) {
                     jobs.push(Job {
                         channel: c,
@@ -569,7 +577,8 @@ pub fn fit(data: &IsfData, opts: &FitOptions, observer: &dyn FitObserver) -> Res
             ),
         };
         match opts.form {
-            Form::Surface => {
+            // `validate` refuses `Bezier`; it never gets here.
+            Form::Surface | Form::Bezier => {
                 let best = mine
                     .iter()
                     .min_by(|a, b| {

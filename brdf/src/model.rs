@@ -115,9 +115,131 @@ fn poly2(basis: Basis, degree: u32, coeffs: &[f64], r: f64, s: f64) -> f64 {
     }
 }
 
+/// One edited boundary curve (SPEC §8): the rational quadratic Bézier through
+/// P₀ = (0, y₀), P₁ = (x₁, y₁) with weight w, and P₂ = (1, 0).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct QuadBezier {
+    pub y0: f64,
+    pub control: [f64; 2],
+    pub weight: f64,
+}
+
+impl QuadBezier {
+    /// The parameter u where the abscissa x(u) = x. With B₀ = (1−u)², B₁ = 2u(1−u)w,
+    /// B₂ = u²: x(u) = (B₁x₁ + B₂)/(B₀ + B₁ + B₂), so x(u) = x is the quadratic
+    /// a·u² + b·u − x = 0 with a = 1 − 2wx₁ − 2x(1 − w), b = 2wx₁ + 2x(1 − w). Its root
+    /// in [0, 1] is u = 2x/(b + √(b² + 4ax)) (no cancellation near x = 0).
+    pub fn parameter_at(&self, x: f64) -> f64 {
+        let x = x.clamp(0.0, 1.0);
+        let (x1, w) = (self.control[0], self.weight);
+        let a = 1.0 - 2.0 * w * x1 - 2.0 * x * (1.0 - w);
+        let b = 2.0 * w * x1 + 2.0 * x * (1.0 - w);
+        let disc = (b * b + 4.0 * a * x).max(0.0);
+        let den = b + disc.sqrt();
+        if den <= 0.0 {
+            return if x > 0.0 { 1.0 } else { 0.0 };
+        }
+        (2.0 * x / den).clamp(0.0, 1.0)
+    }
+
+    /// The curve's height above abscissa x: y(u) = (B₀y₀ + B₁y₁)/(B₀ + B₁ + B₂).
+    pub fn eval(&self, x: f64) -> f64 {
+        let u = self.parameter_at(x);
+        let (b0, b1, b2) = (
+            (1.0 - u) * (1.0 - u),
+            2.0 * u * (1.0 - u) * self.weight,
+            u * u,
+        );
+        (b0 * self.y0 + b1 * self.control[1]) / (b0 + b1 + b2)
+    }
+
+    /// The point at parameter u, for drawing and tests.
+    pub fn point(&self, u: f64) -> [f64; 2] {
+        let (b0, b1, b2) = (
+            (1.0 - u) * (1.0 - u),
+            2.0 * u * (1.0 - u) * self.weight,
+            u * u,
+        );
+        let d = b0 + b1 + b2;
+        [
+            (b1 * self.control[0] + b2) / d,
+            (b0 * self.y0 + b1 * self.control[1]) / d,
+        ]
+    }
+
+    /// The best control point and weight (least squares over 64 abscissae) for a curve
+    /// through (0, f(0)) and (1, 0): how a fitted rational curve becomes editable.
+    pub fn approximate(f: impl Fn(f64) -> f64) -> QuadBezier {
+        let y0 = f(0.0);
+        let xs: Vec<f64> = (0..64).map(|k| (k as f64 + 0.5) / 64.0).collect();
+        let ys: Vec<f64> = xs.iter().map(|&x| f(x)).collect();
+        let cost = |b: &QuadBezier| {
+            xs.iter()
+                .zip(&ys)
+                .map(|(&x, &y)| (b.eval(x) - y).powi(2))
+                .sum::<f64>()
+        };
+        let scale = ys
+            .iter()
+            .chain(std::iter::once(&y0))
+            .fold(0.0f64, |m, v| m.max(v.abs()))
+            .max(1e-12);
+        let mut best = QuadBezier {
+            y0,
+            control: [0.5, y0 * 0.5],
+            weight: 1.0,
+        };
+        let mut best_cost = cost(&best);
+        // A coarse grid, then coordinate refinement with shrinking steps.
+        for i in 0..=10 {
+            for j in 0..=10 {
+                for &w in &[0.25, 0.5, 1.0, 2.0, 4.0, 8.0] {
+                    let b = QuadBezier {
+                        y0,
+                        control: [i as f64 / 10.0, scale * j as f64 / 10.0],
+                        weight: w,
+                    };
+                    let c = cost(&b);
+                    if c < best_cost {
+                        (best, best_cost) = (b, c);
+                    }
+                }
+            }
+        }
+        let mut step = [0.05, 0.05 * scale, 0.5];
+        for _ in 0..60 {
+            let mut improved = false;
+            for k in 0..3 {
+                for sign in [-1.0, 1.0] {
+                    let mut b = best;
+                    match k {
+                        0 => b.control[0] = (b.control[0] + sign * step[0]).clamp(0.0, 1.0),
+                        1 => b.control[1] += sign * step[1],
+                        _ => b.weight = (b.weight * (1.0 + sign * step[2])).max(1e-3),
+                    }
+                    let c = cost(&b);
+                    if c < best_cost {
+                        (best, best_cost, improved) = (b, c, true);
+                    }
+                }
+            }
+            if !improved {
+                step.iter_mut().for_each(|s| *s *= 0.5);
+            }
+        }
+        best
+    }
+}
+
 /// One channel's σ(r, s).
 #[derive(Debug, Clone, PartialEq)]
 pub enum ChannelSigma {
+    /// Edited boundary curves: σ̃(r, s) = σ_s(s)·σ_r(r/(1 − s))/σ(0, 0).
+    Bezier {
+        sigma00: f64,
+        r_curve: QuadBezier,
+        s_curve: QuadBezier,
+    },
     Surface(Rational2),
     /// σ̃(r, s) = σ_s(s)·σ_r(r/(1 − s))/σ(0, 0); identically 0 when σ(0, 0) = 0.
     Curves {
@@ -130,6 +252,17 @@ pub enum ChannelSigma {
 impl ChannelSigma {
     pub fn sigma(&self, r: f64, s: f64) -> f64 {
         match self {
+            ChannelSigma::Bezier {
+                sigma00,
+                r_curve,
+                s_curve,
+            } => {
+                if *sigma00 == 0.0 {
+                    0.0
+                } else {
+                    s_curve.eval(s) * r_curve.eval(contract(r, s)) / sigma00
+                }
+            }
             ChannelSigma::Surface(rat) => rat.eval(r, s),
             ChannelSigma::Curves {
                 sigma00,
@@ -148,6 +281,8 @@ impl ChannelSigma {
     /// Coefficients stored for this channel.
     pub fn coefficient_count(&self) -> usize {
         match self {
+            // σ(0, 0) and, per curve, the control point and its weight.
+            ChannelSigma::Bezier { .. } => 7,
             ChannelSigma::Surface(rat) => rat.numerator.len() + rat.denominator.len(),
             ChannelSigma::Curves {
                 r_curve, s_curve, ..
@@ -197,6 +332,39 @@ impl IsfModel {
         self.sigma(st.r.max(0.0), st.s.max(0.0)).map(|v| v * k)
     }
 
+    /// The editable form of a curves model: each boundary curve approximated by a
+    /// rational quadratic Bézier with the same σ(0, 0) (SPEC §8). `None` for surfaces.
+    pub fn to_bezier(&self) -> Option<IsfModel> {
+        let mut channels = Vec::with_capacity(3);
+        for ch in &self.channels {
+            channels.push(match ch {
+                ChannelSigma::Curves {
+                    sigma00,
+                    r_curve,
+                    s_curve,
+                } => ChannelSigma::Bezier {
+                    sigma00: *sigma00,
+                    r_curve: QuadBezier {
+                        y0: *sigma00,
+                        ..QuadBezier::approximate(|x| r_curve.eval(x))
+                    },
+                    s_curve: QuadBezier {
+                        y0: *sigma00,
+                        ..QuadBezier::approximate(|x| s_curve.eval(x))
+                    },
+                },
+                ChannelSigma::Bezier { .. } => ch.clone(),
+                ChannelSigma::Surface(_) => return None,
+            });
+        }
+        Some(IsfModel {
+            form: Form::Bezier,
+            basis: self.basis,
+            epsilon: self.epsilon,
+            channels: channels.try_into().ok()?,
+        })
+    }
+
     /// Reads and validates a stored material.
     pub fn from_material(m: &IsfMaterial) -> Result<IsfModel> {
         let bad = |msg: String| Err(BrdfError::InvalidMaterial(msg));
@@ -234,6 +402,37 @@ impl IsfModel {
             }
             let where_ = format!("channel {:?}", ch.channel);
             channels.push(match (m.form, &ch.surface, &ch.curves) {
+                (Form::Bezier, None, None) => {
+                    let Some(bz) = &ch.bezier else {
+                        return bad(format!("{where_}: form is bezier but the channel has no bezier model"));
+                    };
+                    if !(bz.sigma00.is_finite() && bz.sigma00 >= 0.0) {
+                        return bad(format!("{where_}: sigma00 {} must be finite and >= 0", bz.sigma00));
+                    }
+                    let curve = |c: &proto::BezierCurve, name: &str| -> Result<QuadBezier> {
+                        let [x, y] = c.control;
+                        if !(x.is_finite() && (0.0..=1.0).contains(&x)) {
+                            return Err(BrdfError::InvalidMaterial(format!(
+                                "{where_} {name}: control x {x} must be in [0, 1]"
+                            )));
+                        }
+                        if !(y.is_finite() && c.weight.is_finite() && c.weight > 0.0) {
+                            return Err(BrdfError::InvalidMaterial(format!(
+                                "{where_} {name}: control y must be finite and weight > 0 (got {y}, {})",
+                                c.weight
+                            )));
+                        }
+                        Ok(QuadBezier { y0: bz.sigma00, control: c.control, weight: c.weight })
+                    };
+                    ChannelSigma::Bezier {
+                        sigma00: bz.sigma00,
+                        r_curve: curve(&bz.r_curve, "r_curve")?,
+                        s_curve: curve(&bz.s_curve, "s_curve")?,
+                    }
+                }
+                (_, _, _) if ch.bezier.is_some() => {
+                    return bad(format!("{where_}: a bezier model is only valid with form bezier"));
+                }
                 (Form::Surface, Some(rat), None) => ChannelSigma::Surface(Rational2 {
                     basis: m.basis,
                     num_degree: check_poly2(&rat.numerator, &format!("{where_} numerator"))?,
@@ -281,6 +480,26 @@ impl IsfModel {
             .map(|(c, sigma)| {
                 let channel = Channel::ALL[c];
                 match sigma {
+                    ChannelSigma::Bezier {
+                        sigma00,
+                        r_curve,
+                        s_curve,
+                    } => ChannelModel {
+                        channel,
+                        surface: None,
+                        curves: None,
+                        bezier: Some(proto::BezierModel {
+                            sigma00: *sigma00,
+                            r_curve: proto::BezierCurve {
+                                control: r_curve.control,
+                                weight: r_curve.weight,
+                            },
+                            s_curve: proto::BezierCurve {
+                                control: s_curve.control,
+                                weight: s_curve.weight,
+                            },
+                        }),
+                    },
                     ChannelSigma::Surface(rat) => ChannelModel {
                         channel,
                         surface: Some(Rational2d {
@@ -288,6 +507,7 @@ impl IsfModel {
                             denominator: poly2d(rat.den_degree, &rat.denominator),
                         }),
                         curves: None,
+                        bezier: None,
                     },
                     ChannelSigma::Curves {
                         sigma00,
@@ -302,6 +522,7 @@ impl IsfModel {
                             r_curve: curve_to(r_curve, curve_linf[c][0]),
                             s_curve: curve_to(s_curve, curve_linf[c][1]),
                         }),
+                        bezier: None,
                     },
                 }
             })
@@ -453,6 +674,108 @@ mod tests {
         assert!((rho - 0.058695026238134496).abs() < 1e-15, "{rho}");
         let st = Stark::from_directions(l, v);
         assert!((model.sigma(st.r, st.s)[0] - 0.04744360449278972).abs() < 1e-15);
+    }
+
+    #[test]
+    fn bezier_curves_hit_their_ends_and_invert_their_abscissa() {
+        for &(x1, y1, w) in &[
+            (0.3, 0.8, 1.0),
+            (0.05, 0.9, 6.0),
+            (0.9, 0.1, 0.3),
+            (0.0, 0.5, 2.0),
+            (1.0, 0.2, 1.0),
+        ] {
+            let b = QuadBezier {
+                y0: 0.7,
+                control: [x1, y1],
+                weight: w,
+            };
+            assert!(
+                (b.eval(0.0) - 0.7).abs() < 1e-12 && b.eval(1.0).abs() < 1e-9,
+                "{b:?}"
+            );
+            for k in 0..=50 {
+                let u = k as f64 / 50.0;
+                let [x, y] = b.point(u);
+                let u2 = b.parameter_at(x);
+                assert!((b.point(u2)[0] - x).abs() < 1e-9, "{b:?} u={u}");
+                assert!(
+                    (b.eval(x) - y).abs() < 1e-7,
+                    "{b:?} u={u}: {} vs {y}",
+                    b.eval(x)
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_known_bezier_is_recovered_by_approximation() {
+        let truth = QuadBezier {
+            y0: 1.0,
+            control: [0.2, 0.1],
+            weight: 3.0,
+        };
+        let got = QuadBezier::approximate(|x| truth.eval(x));
+        let worst = (0..=100)
+            .map(|k| (got.eval(k as f64 / 100.0) - truth.eval(k as f64 / 100.0)).abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 0.01, "{got:?}: {worst}");
+    }
+
+    #[test]
+    fn bezier_materials_round_trip_and_stay_continuous() {
+        let curve = |x, y, w| QuadBezier {
+            y0: 0.4,
+            control: [x, y],
+            weight: w,
+        };
+        let ch = ChannelSigma::Bezier {
+            sigma00: 0.4,
+            r_curve: curve(0.4, 0.3, 1.0),
+            s_curve: curve(0.02, 0.35, 8.0),
+        };
+        let model = IsfModel {
+            form: Form::Bezier,
+            basis: Basis::Chebyshev,
+            epsilon: 0.01,
+            channels: [ch.clone(), ch.clone(), ch],
+        };
+        // σ(0, 0) is shared: both curves start there, whichever axis one approaches on.
+        assert!((model.sigma(0.0, 0.0)[0] - 0.4).abs() < 1e-12);
+        assert!((model.sigma(1e-7, 0.0)[0] - model.sigma(0.0, 1e-7)[0]).abs() < 1e-5);
+        let provenance = proto::Provenance {
+            source_sha256: String::new(),
+            source_format: "edited".into(),
+            source_name: None,
+            settings: proto::FitSettings {
+                form: Form::Bezier,
+                basis: Basis::Chebyshev,
+                coefficients: 7,
+                reparametrization: "off".into(),
+                papamarkos_start: false,
+                warm_start: false,
+                max_iterations: 0,
+                time_budget_s: 0.0,
+                tolerance: 0.0,
+                quantization: 0.0,
+                lp_backend: String::new(),
+            },
+            errors: Vec::new(),
+            generator: "test".into(),
+        };
+        let doc = model.to_material(Some("edited".into()), provenance, [[0.0; 2]; 3]);
+        let json = serde_json::to_string(&doc).expect("json");
+        let back: IsfMaterial = serde_json::from_str(&json).expect("parse");
+        assert_eq!(IsfModel::from_material(&back).expect("valid"), model);
+        let mut bad = back.clone();
+        bad.channels[1]
+            .bezier
+            .as_mut()
+            .expect("bezier")
+            .r_curve
+            .weight = -1.0;
+        let e = IsfModel::from_material(&bad).expect_err("negative weight");
+        assert!(e.to_string().contains("weight"), "{e}");
     }
 
     #[test]

@@ -66,6 +66,13 @@ enum Command {
         #[arg(short, long)]
         output: Option<PathBuf>,
     },
+    /// Make a curves material editable: each boundary curve becomes a rational quadratic
+    /// Bézier (SPEC §8) with the same σ(0, 0). `specula fit EDITED.json` refits it.
+    Bezier {
+        material: PathBuf,
+        #[arg(short, long)]
+        output: PathBuf,
+    },
     /// Render a material to PNG: a library id is rendered by the server, a material file
     /// (ISF document or library record) here, on the GPU path or the CPU reference.
     Preview(PreviewArgs),
@@ -267,6 +274,7 @@ fn main() -> std::process::ExitCode {
             output,
         } => get(&remote, &material, version, &format, document, output),
         Command::Preview(a) => preview(&remote, a),
+        Command::Bezier { material, output } => bezier(&material, &output),
         Command::Ls { tag, q } => ls(&remote, tag.as_deref(), q.as_deref()),
         Command::Tag {
             material,
@@ -339,8 +347,16 @@ fn synth(a: SynthArgs) -> Result<()> {
     Ok(())
 }
 
+/// A measurement file, or a material file (e.g. edited Bézier curves) tabulated on the
+/// MERL grid so that it can be refitted to the rational form.
 fn read_measurement(path: &Path) -> Result<(Measurement, Vec<u8>)> {
     let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    if bytes.iter().find(|b| !b.is_ascii_whitespace()) == Some(&b'{') {
+        let doc = read_material_file(path)?;
+        let model = IsfModel::from_material(&doc)?;
+        let merl = MerlBrdf::tabulate(|l, v| model.eval_brdf(l, v));
+        return Ok((Measurement::Merl(merl), bytes));
+    }
     let m = Measurement::read(bytes.as_slice())
         .with_context(|| format!("{} is not a valid measurement", path.display()))?;
     Ok((m, bytes))
@@ -1056,5 +1072,22 @@ fn preview(remote: &Remote, a: PreviewArgs) -> Result<()> {
     };
     std::fs::write(&a.output, &png).with_context(|| format!("writing {}", a.output.display()))?;
     println!("{}", a.output.display());
+    Ok(())
+}
+
+fn bezier(input: &Path, output: &Path) -> Result<()> {
+    let doc = read_material_file(input)?;
+    let model = IsfModel::from_material(&doc)?;
+    let Some(edited) = model.to_bezier() else {
+        bail!(
+            "{}: only curves materials have boundary curves to edit",
+            input.display()
+        );
+    };
+    let mut out = edited.to_material(doc.name.clone(), doc.provenance.clone(), [[0.0; 2]; 3]);
+    out.provenance.settings.form = proto::Form::Bezier;
+    std::fs::write(output, serde_json::to_string_pretty(&out)? + "\n")
+        .with_context(|| format!("writing {}", output.display()))?;
+    println!("{}", output.display());
     Ok(())
 }

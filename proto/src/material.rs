@@ -42,6 +42,9 @@ pub enum Form {
     Curves,
     /// One bivariate rational P(r, s)/Q(r, s).
     Surface,
+    /// Boundary curves edited as rational quadratic Béziers (SPEC §8), reconstructed as
+    /// `curves` is. Made by editing, never by a fit; refit to get a rational form.
+    Bezier,
 }
 
 /// Polynomial bases. 1-D terms are indexed by k = 0..=degree; 2-D terms by the
@@ -71,6 +74,29 @@ pub struct ChannelModel {
     /// Set for [`Form::Curves`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub curves: Option<CurvesModel>,
+    /// Set for [`Form::Bezier`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bezier: Option<BezierModel>,
+}
+
+/// The edited boundary curves of one channel (SPEC §8). Each curve is the planar rational
+/// quadratic Bézier through P₀ = (0, sigma00) (shared: continuity at (0, 0)), the
+/// control point P₁ with weight w₁, and P₂ = (1, 0); w₀ = w₂ = 1. σ_r(r) is the curve's
+/// height where its abscissa x(u) = r; σ̃(r, s) = σ_s(s)·σ_r(r/(1 − s))/sigma00.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct BezierModel {
+    pub sigma00: f64,
+    pub r_curve: BezierCurve,
+    pub s_curve: BezierCurve,
+}
+
+/// The free part of one edited curve: P₁ = (x, y) with x in [0, 1], and its weight > 0.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct BezierCurve {
+    pub control: [f64; 2],
+    pub weight: f64,
 }
 
 /// A colour channel.

@@ -17,7 +17,7 @@ use std::fmt::Write as _;
 
 use brdf::analytic::AnalyticModel;
 use brdf::basis::{self, Basis};
-use brdf::model::{ChannelSigma, IsfModel, Rational1};
+use brdf::model::{ChannelSigma, IsfModel, QuadBezier, Rational1};
 
 use crate::error::{RenderError, Result};
 
@@ -283,10 +283,83 @@ fn rational_1d(
     Ok(format!("({prefix}p / {prefix}q)"))
 }
 
+/// One edited curve (SPEC §8) at abscissa `x`: solve x(u) = x for u (see
+/// `brdf::model::QuadBezier::parameter_at`), then return the expression of y(u).
+fn bezier_1d(g: &mut Gen, curve: &QuadBezier, x: &str, prefix: &str) -> Result<String> {
+    let (x1, y1, w, y0) = (
+        g.num(curve.control[0])?,
+        g.num(curve.control[1])?,
+        g.num(curve.weight)?,
+        g.num(curve.y0)?,
+    );
+    g.let_(
+        Ty::F32,
+        &format!("{prefix}x"),
+        &format!("clamp({x}, 0.0, 1.0)"),
+    );
+    g.let_(
+        Ty::F32,
+        &format!("{prefix}a"),
+        &format!("1.0 - 2.0 * {w} * {x1} - 2.0 * {prefix}x * (1.0 - {w})"),
+    );
+    g.let_(
+        Ty::F32,
+        &format!("{prefix}bb"),
+        &format!("2.0 * {w} * {x1} + 2.0 * {prefix}x * (1.0 - {w})"),
+    );
+    g.let_(
+        Ty::F32,
+        &format!("{prefix}den"),
+        &format!(
+            "{prefix}bb + sqrt(max({prefix}bb * {prefix}bb + 4.0 * {prefix}a * {prefix}x, 0.0))"
+        ),
+    );
+    g.var_(Ty::F32, &format!("{prefix}u"), &format!("{prefix}x"));
+    g.line(&format!(
+        "if ({prefix}den > 0.0) {{ {prefix}u = clamp(2.0 * {prefix}x / {prefix}den, 0.0, 1.0); }}"
+    ));
+    // B₀ = (1−u)², B₁ = 2u(1−u)w, B₂ = u²; y = (B₀y₀ + B₁y₁)/(B₀ + B₁ + B₂).
+    g.let_(
+        Ty::F32,
+        &format!("{prefix}b0"),
+        &format!("(1.0 - {prefix}u) * (1.0 - {prefix}u)"),
+    );
+    g.let_(
+        Ty::F32,
+        &format!("{prefix}b1"),
+        &format!("2.0 * {prefix}u * (1.0 - {prefix}u) * {w}"),
+    );
+    g.let_(
+        Ty::F32,
+        &format!("{prefix}b2"),
+        &format!("{prefix}u * {prefix}u"),
+    );
+    Ok(format!(
+        "(({prefix}b0 * {y0} + {prefix}b1 * {y1}) / ({prefix}b0 + {prefix}b1 + {prefix}b2))"
+    ))
+}
+
 /// Emits `fn specula_sigma_{c}(r, s) -> f32` for one channel.
 fn channel_fn(g: &mut Gen, basis: Basis, name: &str, sigma: &ChannelSigma) -> Result<()> {
     g.fn_open(name, &[("r", Ty::F32), ("s", Ty::F32)], Ty::F32);
     match sigma {
+        ChannelSigma::Bezier {
+            sigma00,
+            r_curve,
+            s_curve,
+        } => {
+            if *sigma00 == 0.0 {
+                g.line("return 0.0;");
+            } else {
+                g.let_(Ty::F32, "room", "1.0 - s");
+                g.var_(Ty::F32, "u", "0.0");
+                g.line("if (room > 1.0e-7) { u = clamp(r / room, 0.0, 1.0); }");
+                let fr = bezier_1d(g, r_curve, "u", "er")?;
+                let fs = bezier_1d(g, s_curve, "s", "es")?;
+                let s00 = g.num(*sigma00)?;
+                g.line(&format!("return {fs} * {fr} / {s00};"));
+            }
+        }
         ChannelSigma::Curves {
             sigma00,
             r_curve,

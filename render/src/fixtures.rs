@@ -5,7 +5,7 @@
 use brdf::analytic::{AnalyticModel, Brdf as _, LafortuneLobe};
 use brdf::basis::{self, Basis};
 use brdf::merl::MerlBrdf;
-use brdf::model::{ChannelSigma, IsfModel, Rational1, Rational2};
+use brdf::model::{ChannelSigma, IsfModel, QuadBezier, Rational1, Rational2};
 use brdf::rng::SplitMix64;
 use proto::Form;
 
@@ -44,6 +44,19 @@ pub fn random_isf(form: Form, basis: Basis, seed: u64) -> IsfModel {
                 sigma00: 0.5 + 0.1 * c as f64,
                 r_curve: curve(3 + c, 1 + c % 2, 1.0),
                 s_curve: curve(4, 2, 0.05 + 0.1 * c as f64),
+            }
+        }
+        Form::Bezier => {
+            let sigma00 = 0.5 + 0.1 * c as f64;
+            let mut curve = || QuadBezier {
+                y0: sigma00,
+                control: [uniform(&mut rng, 0.0, 1.0), uniform(&mut rng, 0.0, 1.0)],
+                weight: uniform(&mut rng, 0.2, 5.0),
+            };
+            ChannelSigma::Bezier {
+                sigma00,
+                r_curve: curve(),
+                s_curve: curve(),
             }
         }
         Form::Surface => {

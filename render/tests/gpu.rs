@@ -33,6 +33,7 @@ fn gpu() -> Option<&'static GpuRenderer> {
 /// Resolves `Library { id }` to test fixtures by name.
 struct Fixtures {
     fitted: Arc<RenderMaterial>,
+    edited: Arc<RenderMaterial>,
     measured: Arc<RenderMaterial>,
 }
 
@@ -40,6 +41,7 @@ impl MaterialResolver for Fixtures {
     fn resolve(&self, r: &MaterialRef) -> Result<Arc<RenderMaterial>> {
         match r {
             MaterialRef::Library { id, .. } if id == "fitted" => Ok(self.fitted.clone()),
+            MaterialRef::Library { id, .. } if id == "edited" => Ok(self.edited.clone()),
             MaterialRef::Measured { .. } => Ok(self.measured.clone()),
             other => render::scene::resolve_inline(other).expect("inline material"),
         }
@@ -51,8 +53,10 @@ fn fixtures() -> &'static Fixtures {
     F.get_or_init(|| {
         let merl = fixtures::ggx_measurement();
         let fitted = fixtures::fitted_ggx(&merl);
+        let edited = fitted.to_bezier().expect("a curves fit is editable");
         Fixtures {
             fitted: Arc::new(RenderMaterial::Isf(Box::new(fitted))),
+            edited: Arc::new(RenderMaterial::Isf(Box::new(edited))),
             measured: Arc::new(RenderMaterial::Measured(Arc::new(merl))),
         }
     })
@@ -113,7 +117,21 @@ fn scenes() -> Vec<(&'static str, Scene)> {
     let measured = MaterialRef::Measured {
         material_id: "fitted".into(),
     };
+    let edited = MaterialRef::Library {
+        id: "edited".into(),
+        version: None,
+    };
     vec![
+        (
+            "edited-bezier-sphere-sun",
+            base(
+                vec![object(Geometry::Sphere, edited, [0.0; 3], 1.0)],
+                vec![Light::Directional {
+                    dir_to_light_world: [0.4, 0.9, 0.7],
+                    irradiance_rgb: [2.0; 3],
+                }],
+            ),
+        ),
         (
             "fitted-sphere-env",
             base(
@@ -245,7 +263,7 @@ fn gpu_matches_the_cpu_reference() {
 fn pipelines_are_built_for_the_scene_and_cached() {
     let Some(gpu) = gpu() else { return };
     let all = scenes();
-    let two = prepare(&all[3].1);
+    let two = prepare(&all[4].1);
     let (_, first) = gpu.render(&two).expect("render");
     // Two materials under one light layout, plus the visible sky.
     assert_eq!(first.pipelines, 3, "{first:?}");
@@ -253,7 +271,7 @@ fn pipelines_are_built_for_the_scene_and_cached() {
     assert_eq!(again.pipelines_created, 0, "{again:?}");
     assert_eq!(again.shader_bytes, first.shader_bytes);
     // A scene lit by one sun has no environment code: smaller shaders, no background.
-    let sun = prepare(&all[2].1);
+    let sun = prepare(&all[3].1);
     let (_, s) = gpu.render(&sun).expect("render");
     assert_eq!(s.pipelines, 1);
 }
@@ -276,7 +294,11 @@ fn exported_code_evaluates_to_the_brdf_values() {
         dirs.push((Vec3::from_spherical(tl, pl), Vec3::from_spherical(tv, pv)));
     }
     let mut materials: Vec<(String, RenderMaterial)> = Vec::new();
-    for form in [proto::Form::Curves, proto::Form::Surface] {
+    for form in [
+        proto::Form::Curves,
+        proto::Form::Surface,
+        proto::Form::Bezier,
+    ] {
         for basis in [
             brdf::basis::Basis::Chebyshev,
             brdf::basis::Basis::Bernstein,

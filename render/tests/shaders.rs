@@ -42,7 +42,7 @@ fn validate_glsl(src: &str, what: &str) {
 
 fn materials() -> Vec<(String, RenderMaterial)> {
     let mut out = Vec::new();
-    for form in [Form::Curves, Form::Surface] {
+    for form in [Form::Curves, Form::Surface, Form::Bezier] {
         for basis in [Basis::Chebyshev, Basis::Bernstein, Basis::Monomial] {
             out.push((
                 format!("isf {form:?} {basis:?}"),

@@ -176,6 +176,39 @@ fn upload_fit_fetch_and_evaluate_through_a_real_socket() {
         &dir,
     );
     assert!(ok && err.contains("rendered 48x48"), "{err}");
+    // Edited curves (rational quadratic Béziers) render, export, and refit to rationals.
+    let (ok, _, err) = run(&["bezier", "m.isf.json", "-o", "edited.json"], &url, &dir);
+    assert!(ok, "{err}");
+    let edited = std::fs::read_to_string(dir.join("edited.json")).expect("edited");
+    assert!(
+        edited.contains("\"form\": \"bezier\"") && edited.contains("\"weight\""),
+        "{edited}"
+    );
+    let (ok, _, err) = run(
+        &[
+            "preview",
+            "edited.json",
+            "-o",
+            "edited.png",
+            "--size",
+            "32",
+            "--light",
+            "sun",
+        ],
+        &url,
+        &dir,
+    );
+    assert!(ok, "{err}");
+    let (ok, out, err) = run(&["get", "edited.json", "--format", "wgsl"], &url, &dir);
+    assert!(ok && out.contains("fn specula_brdf"), "{err}");
+    let (ok, _, err) = run(
+        &["fit", "edited.json", "-o", "refit.json", "--coeffs", "6"],
+        &url,
+        &dir,
+    );
+    assert!(ok, "{err}");
+    let refit = std::fs::read_to_string(dir.join("refit.json")).expect("refit");
+    assert!(refit.contains("\"form\": \"curves\""), "{refit}");
 
     // Errors are clear and name the problem.
     let (ok, _, err) = run(&["get", "0123456789abcdef"], &url, &dir);

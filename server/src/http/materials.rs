@@ -37,9 +37,10 @@ pub(super) async fn list(
         None | Some("") => None,
         Some("curves") => Some(proto::Form::Curves),
         Some("surface") => Some(proto::Form::Surface),
+        Some("bezier") => Some(proto::Form::Bezier),
         Some(other) => {
             return Err(AppError::BadRequest(format!(
-                "form={other:?}: expected curves or surface"
+                "form={other:?}: expected curves, surface or bezier"
             )));
         }
     };

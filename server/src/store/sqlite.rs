@@ -127,6 +127,7 @@ fn form_name(form: proto::Form) -> &'static str {
     match form {
         proto::Form::Curves => "curves",
         proto::Form::Surface => "surface",
+        proto::Form::Bezier => "bezier",
     }
 }
 
