@@ -11,7 +11,8 @@
 //! - [`cpu`] is the rayon reference: same triangles, same camera, materials evaluated
 //!   in f64 by `brdf`.
 //! - [`post`] applies exposure and sRGB, writes PNG, and composes side-by-side
-//!   comparisons.
+//!   comparisons; [`plot`] draws the ISF heat map, the boundary curves and the DCA's
+//!   convergence.
 
 pub mod codegen;
 pub mod cpu;
@@ -22,6 +23,7 @@ pub mod geometry;
 pub mod gpu;
 pub mod material;
 pub mod math;
+pub mod plot;
 pub mod post;
 pub mod scene;
 pub mod shaders;
