@@ -194,6 +194,17 @@ impl Client {
         self.finish_bytes(&url, result)
     }
 
+    /// A plot of a library material: `kind` = isf, curves or convergence.
+    pub fn plot_png(&self, id: &str, kind: &str) -> Result<Fetched> {
+        let url = self.url(&format!(
+            "/v1/materials/{}/plots/{}.png",
+            percent_encode(id),
+            percent_encode(kind)
+        ));
+        let result = self.auth(self.agent.get(&url)).call();
+        self.finish_bytes(&url, result)
+    }
+
     /// Renders a full scene on the server.
     pub fn render_scene(&self, scene: &proto::Scene) -> Result<Fetched> {
         let url = self.url("/v1/previews");

@@ -66,6 +66,20 @@ enum Command {
         #[arg(short, long)]
         output: Option<PathBuf>,
     },
+    /// Plot a material: `isf` (heat map over (r, s), measured beside fit), `curves`
+    /// (boundary curves with the measured medians) or `convergence` (δ per DCA
+    /// iteration). A library id is plotted by the server; a file here, with
+    /// --measurement for isf and curves, and a library record (`specula get ID -o`) for
+    /// convergence.
+    Plot {
+        material: String,
+        #[arg(long, default_value = "isf", value_parser = ["isf", "curves", "convergence"])]
+        kind: String,
+        #[arg(long)]
+        measurement: Option<PathBuf>,
+        #[arg(short, long)]
+        output: PathBuf,
+    },
     /// Make a curves material editable: each boundary curve becomes a rational quadratic
     /// Bézier (SPEC §8) with the same σ(0, 0). `specula fit EDITED.json` refits it.
     Bezier {
@@ -275,6 +289,12 @@ fn main() -> std::process::ExitCode {
         } => get(&remote, &material, version, &format, document, output),
         Command::Preview(a) => preview(&remote, a),
         Command::Bezier { material, output } => bezier(&material, &output),
+        Command::Plot {
+            material,
+            kind,
+            measurement,
+            output,
+        } => plot(&remote, &material, &kind, measurement.as_deref(), &output),
         Command::Ls { tag, q } => ls(&remote, tag.as_deref(), q.as_deref()),
         Command::Tag {
             material,
@@ -1088,6 +1108,50 @@ fn bezier(input: &Path, output: &Path) -> Result<()> {
     out.provenance.settings.form = proto::Form::Bezier;
     std::fs::write(output, serde_json::to_string_pretty(&out)? + "\n")
         .with_context(|| format!("writing {}", output.display()))?;
+    println!("{}", output.display());
+    Ok(())
+}
+
+fn plot(
+    remote: &Remote,
+    material: &str,
+    kind: &str,
+    measurement: Option<&Path>,
+    output: &Path,
+) -> Result<()> {
+    let png = if Path::new(material).is_file() {
+        let path = Path::new(material);
+        let img = if kind == "convergence" {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("reading {}", path.display()))?;
+            let record: proto::Material = serde_json::from_str(&text).with_context(|| {
+                format!(
+                    "{}: convergence needs a library record (specula get ID -o FILE)",
+                    path.display()
+                )
+            })?;
+            let Some(report) = record.report else {
+                bail!("{}: the record has no fit report", path.display());
+            };
+            render::plot::convergence(&report, 560, 320)
+        } else {
+            let Some(mpath) = measurement else {
+                bail!("--kind {kind} on a material file needs --measurement FILE");
+            };
+            let model = IsfModel::from_material(&read_material_file(path)?)?;
+            let (m, _) = read_measurement(mpath)?;
+            let data = IsfData::from_measurement(&m, ClusterSettings::default())?;
+            if kind == "isf" {
+                render::plot::isf_heatmap(&data, &model, 320)
+            } else {
+                render::plot::boundary_curves(&data, &model, 280)
+            }
+        };
+        render::post::encode_png(&img)?
+    } else {
+        remote.client().plot_png(material, kind)?.bytes
+    };
+    std::fs::write(output, &png).with_context(|| format!("writing {}", output.display()))?;
     println!("{}", output.display());
     Ok(())
 }

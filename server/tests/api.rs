@@ -715,6 +715,27 @@ async fn previews_comparisons_and_code_are_served_and_cached() {
     let img = image::load_from_memory(&png).expect("a PNG").to_rgba8();
     assert_eq!(img.dimensions(), (144, 48));
 
+    // Plots of the fit: heat map, boundary curves, convergence.
+    for kind in ["isf.png", "curves.png", "convergence.png"] {
+        let (status, headers, png) =
+            send(&st, get(&format!("/v1/materials/{}/plots/{kind}", gold.id))).await;
+        assert_eq!(
+            status,
+            StatusCode::OK,
+            "{kind}: {}",
+            String::from_utf8_lossy(&png)
+        );
+        assert_eq!(headers[header::CONTENT_TYPE], "image/png");
+        assert!(image::load_from_memory(&png).is_ok(), "{kind}");
+    }
+    let (status, _, body) = send(
+        &st,
+        get(&format!("/v1/materials/{}/plots/pie.png", gold.id)),
+    )
+    .await;
+    assert_eq!(status, StatusCode::BAD_REQUEST);
+    assert!(problem(&body).detail.contains("isf.png"));
+
     // Code to paste, in every language.
     for lang in ["wgsl", "glsl", "hlsl", "brdf-explorer"] {
         let (status, _, body) = send(

@@ -176,6 +176,32 @@ fn upload_fit_fetch_and_evaluate_through_a_real_socket() {
         &dir,
     );
     assert!(ok && err.contains("rendered 48x48"), "{err}");
+    // Plots, from the server and locally.
+    let (ok, _, err) = run(
+        &["plot", &material, "--kind", "curves", "-o", "curves.png"],
+        &url,
+        &dir,
+    );
+    assert!(ok, "{err}");
+    let (ok, _, err) = run(
+        &[
+            "plot",
+            "m.isf.json",
+            "--kind",
+            "isf",
+            "--measurement",
+            "m.binary",
+            "-o",
+            "isf.png",
+        ],
+        &url,
+        &dir,
+    );
+    assert!(ok, "{err}");
+    assert_eq!(
+        &std::fs::read(dir.join("isf.png")).expect("plot")[1..4],
+        b"PNG"
+    );
     // Edited curves (rational quadratic Béziers) render, export, and refit to rationals.
     let (ok, _, err) = run(&["bezier", "m.isf.json", "-o", "edited.json"], &url, &dir);
     assert!(ok, "{err}");

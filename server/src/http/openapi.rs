@@ -27,6 +27,7 @@ use super::{AppState, fits, health, jobs, json_with_etag, materials, measurement
         previews::preview,
         previews::compare,
         previews::code,
+        previews::plot,
         previews::scene_preview,
         health::healthz,
         health::readyz,

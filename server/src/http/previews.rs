@@ -27,6 +27,7 @@ pub fn router() -> Router<AppState> {
         .route("/v1/materials/{id}/preview.png", get(preview))
         .route("/v1/materials/{id}/compare.png", get(compare))
         .route("/v1/materials/{id}/code", get(code))
+        .route("/v1/materials/{id}/plots/{kind}", get(plot))
         .route("/v1/previews", post(scene_preview))
 }
 
@@ -442,4 +443,111 @@ pub(super) async fn code(
             .insert(header::CONTENT_DISPOSITION, v);
     }
     Ok(response)
+}
+
+#[utoipa::path(get, path = "/v1/materials/{id}/plots/{kind}", tag = "previews",
+    params(("id" = String, Path, description = "Material id"),
+        ("kind" = String, Path, description = "isf.png (heat map over (r, s), measured beside fit), curves.png (boundary curves with the measured medians) or convergence.png (δ per DCA iteration)"),
+        ("version" = Option<u32>, Query, description = "Material version (default: latest)")),
+    responses((status = 200, description = "PNG", content_type = "image/png"),
+        (status = 400, description = "Unknown plot, or no data for it", body = proto::Problem, content_type = "application/problem+json"),
+        (status = 404, description = "Unknown material", body = proto::Problem, content_type = "application/problem+json")))]
+pub(super) async fn plot(
+    State(state): State<AppState>,
+    caller: Caller,
+    Path((id, kind)): Path<(String, String)>,
+    Query(q): Query<HashMap<String, String>>,
+    headers: HeaderMap,
+) -> Result<Response, AppError> {
+    for key in q.keys() {
+        if key != "version" {
+            return Err(AppError::BadRequest(format!(
+                "unknown query parameter {key:?} (version)"
+            )));
+        }
+    }
+    let kind = kind.strip_suffix(".png").unwrap_or(&kind).to_string();
+    if !["isf", "curves", "convergence"].contains(&kind.as_str()) {
+        return Err(AppError::BadRequest(format!(
+            "plot {kind:?}: expected isf.png, curves.png or convergence.png"
+        )));
+    }
+    let m = super::materials::visible(&state, &caller, &id, version_of(&q)?).await?;
+    let doc = serde_json::to_vec(&m.document).map_err(|e| AppError::Internal(e.to_string()))?;
+    let mut hasher = Sha256::new();
+    for part in [
+        "specula-plot-1".as_bytes(),
+        kind.as_bytes(),
+        &doc,
+        m.measurement.as_deref().unwrap_or("").as_bytes(),
+    ] {
+        hasher.update((part.len() as u64).to_le_bytes());
+        hasher.update(part);
+    }
+    let key: String = hasher
+        .finalize()
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    let model = brdf::model::IsfModel::from_material(&m.document)
+        .map_err(|e| AppError::Internal(e.to_string()))?;
+    let measurement_path = match (&kind[..], &m.measurement) {
+        ("convergence", _) => None,
+        (_, Some(id)) => Some(state.store.measurement_blob(id)),
+        (_, None) => {
+            return Err(AppError::BadRequest(format!(
+                "material {id} has no stored measurement to plot"
+            )));
+        }
+    };
+    let report = m.report.clone();
+    if kind == "convergence" && report.is_none() {
+        return Err(AppError::BadRequest(format!(
+            "material {id} has no fit report (it was not fitted here)"
+        )));
+    }
+    let quantization = m.document.provenance.settings.quantization;
+    let preview = state
+        .renders
+        .render(&key, move |_| {
+            let img = match (kind.as_str(), measurement_path, report) {
+                ("convergence", _, Some(report)) => render::plot::convergence(&report, 560, 320),
+                (k, Some(path), _) => {
+                    let file = std::fs::File::open(&path)
+                        .map_err(|e| AppError::Internal(format!("opening the measurement: {e}")))?;
+                    let measurement = brdf::Measurement::read(std::io::BufReader::new(file))
+                        .map_err(AppError::BadMeasurement)?;
+                    let settings = brdf::cluster::ClusterSettings {
+                        quantization: if quantization > 0.0 {
+                            quantization
+                        } else {
+                            brdf::cluster::ClusterSettings::default().quantization
+                        },
+                    };
+                    let data = brdf::cluster::IsfData::from_measurement(&measurement, settings)
+                        .map_err(AppError::BadMeasurement)?;
+                    if k == "isf" {
+                        render::plot::isf_heatmap(&data, &model, 320)
+                    } else {
+                        render::plot::boundary_curves(&data, &model, 280)
+                    }
+                }
+                _ => return Err(AppError::Internal("plot inputs".into())),
+            };
+            let png =
+                render::post::encode_png(&img).map_err(|e| AppError::Render(e.to_string()))?;
+            Ok((
+                png,
+                proto::RenderStats {
+                    renderer: "plot".into(),
+                    device: "cpu".into(),
+                    pipelines: 0,
+                    pipelines_created: 0,
+                    shader_bytes: 0,
+                    render_ms: 0.0,
+                },
+            ))
+        })
+        .await?;
+    Ok(png_response(&headers, &key, preview, "plot", &[]))
 }
