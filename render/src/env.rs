@@ -337,6 +337,42 @@ mod tests {
         assert!(near > 400, "{near}");
     }
 
+    /// Radiance `.hdr` and OpenEXR files read back as the map that was written (HDR's
+    /// shared-exponent encoding keeps about 1 % precision).
+    #[test]
+    fn hdr_and_exr_files_round_trip() {
+        let map = EnvMap::sky(20.0, 100.0);
+        let img = image::Rgb32FImage::from_fn(map.width, map.height, |i, j| {
+            image::Rgb(map.texels[(j * map.width + i) as usize])
+        });
+        let dir = std::env::temp_dir().join(format!("specula-env-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("dir");
+        for (name, tolerance) in [("sky.hdr", 0.02), ("sky.exr", 1e-6)] {
+            let path = dir.join(name);
+            image::DynamicImage::ImageRgb32F(img.clone())
+                .save(&path)
+                .expect("write");
+            let back = EnvMap::from_file(path.to_str().expect("utf-8 path")).expect("read");
+            assert_eq!((back.width, back.height), (map.width, map.height));
+            for (a, b) in back.texels.iter().zip(&map.texels) {
+                // RGBE shares one exponent: errors scale with the brightest channel.
+                let peak = b.iter().fold(1e-3f32, |m, v| m.max(*v));
+                for c in 0..3 {
+                    assert!(
+                        (a[c] - b[c]).abs() <= tolerance * peak,
+                        "{name}: {a:?} vs {b:?}"
+                    );
+                }
+            }
+        }
+        let missing = EnvMap::from_file("/nonexistent/sky.hdr").expect_err("missing file");
+        assert!(
+            missing.to_string().contains("/nonexistent/sky.hdr"),
+            "{missing}"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
     #[test]
     fn black_maps_are_refused() {
         let map = EnvMap {

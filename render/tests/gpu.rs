@@ -121,7 +121,27 @@ fn scenes() -> Vec<(&'static str, Scene)> {
         id: "edited".into(),
         version: None,
     };
+    // An octahedron as a user OBJ mesh (no normals: they are computed).
+    let obj = "v 1 0 0\nv -1 0 0\nv 0 1 0\nv 0 -1 0\nv 0 0 1\nv 0 0 -1\n\
+               f 1 3 5\nf 3 2 5\nf 2 4 5\nf 4 1 5\nf 3 1 6\nf 2 3 6\nf 4 2 6\nf 1 4 6\n";
     vec![
+        (
+            "obj-octahedron-point",
+            base(
+                vec![object(
+                    Geometry::Obj {
+                        obj_text: obj.into(),
+                    },
+                    ggx(),
+                    [0.0; 3],
+                    1.0,
+                )],
+                vec![Light::Point {
+                    position_world: [1.0, 2.0, 3.0],
+                    intensity_rgb: [20.0; 3],
+                }],
+            ),
+        ),
         (
             "edited-bezier-sphere-sun",
             base(
@@ -263,7 +283,7 @@ fn gpu_matches_the_cpu_reference() {
 fn pipelines_are_built_for_the_scene_and_cached() {
     let Some(gpu) = gpu() else { return };
     let all = scenes();
-    let two = prepare(&all[4].1);
+    let two = prepare(&all[5].1);
     let (_, first) = gpu.render(&two).expect("render");
     // Two materials under one light layout, plus the visible sky.
     assert_eq!(first.pipelines, 3, "{first:?}");
@@ -271,7 +291,7 @@ fn pipelines_are_built_for_the_scene_and_cached() {
     assert_eq!(again.pipelines_created, 0, "{again:?}");
     assert_eq!(again.shader_bytes, first.shader_bytes);
     // A scene lit by one sun has no environment code: smaller shaders, no background.
-    let sun = prepare(&all[3].1);
+    let sun = prepare(&all[4].1);
     let (_, s) = gpu.render(&sun).expect("render");
     assert_eq!(s.pipelines, 1);
 }
