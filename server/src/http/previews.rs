@@ -272,6 +272,14 @@ async fn render_scene(
             &[],
         ));
     }
+    if let Some(png) = state.renders.cached(&key).await {
+        let preview = Preview {
+            png,
+            cache: CacheStatus::Hit,
+            stats: None,
+        };
+        return Ok(png_response(headers, &key, preview, &description, &[]));
+    }
     // Validate before queueing, so a bad scene is a 400 and not a queued failure.
     let prepared = render::prepare(&scene, &resolved, FileAccess::Denied).map_err(scene_error)?;
     let preview = state
@@ -350,14 +358,31 @@ pub(super) async fn compare(
         },
     )?;
     let mut measured = fit.clone();
-    measured.objects[0].material = MaterialRef::Measured { material_id: id };
+    measured.objects[0].material = MaterialRef::Measured {
+        material_id: id.clone(),
+    };
     let mut resolved = resolve_refs(&state, &caller, &fit).await?;
+    let renderer = state.renders.renderer().await?;
+    let description = renderer.description();
+    // The key needs only the measurement's id (its hash): a cache hit never reads it.
+    let m = super::materials::visible(&state, &caller, &id, None).await?;
+    let mut keyed = Resolved {
+        materials: Vec::new(),
+        hashes: resolved.hashes.clone(),
+    };
+    keyed.hashes.push(m.measurement.clone().unwrap_or_default());
+    let key = cache_key("compare", &fit, &keyed, &description)?;
+    if let Some(png) = state.renders.cached(&key).await {
+        let preview = Preview {
+            png,
+            cache: CacheStatus::Hit,
+            stats: None,
+        };
+        return Ok(png_response(&headers, &key, preview, &description, &[]));
+    }
     let more = resolve_refs(&state, &caller, &measured).await?;
     resolved.materials.extend(more.materials);
     resolved.hashes.extend(more.hashes);
-    let renderer = state.renders.renderer().await?;
-    let description = renderer.description();
-    let key = cache_key("compare", &fit, &resolved, &description)?;
     let fit_prepared = render::prepare(&fit, &resolved, FileAccess::Denied).map_err(scene_error)?;
     let measured_prepared =
         render::prepare(&measured, &resolved, FileAccess::Denied).map_err(scene_error)?;

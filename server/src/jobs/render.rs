@@ -92,6 +92,11 @@ impl Renders {
         self.cache_dir.join(format!("{key}.png"))
     }
 
+    /// The cached PNG for `key`, if any.
+    pub async fn cached(&self, key: &str) -> Option<Vec<u8>> {
+        tokio::fs::read(self.cache_path(key)).await.ok()
+    }
+
     /// The cached PNG for `key`, or the result of `job` run on the render queue (and
     /// then cached). `key` must be the hex content hash of everything that determines
     /// the image.
