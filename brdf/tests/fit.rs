@@ -59,6 +59,7 @@ fn assert_pole_free(model: &IsfModel) {
                     }
                 }
             }
+            ChannelSigma::Bezier { .. } => panic!("fits never produce edited Bézier curves"),
             ChannelSigma::Surface(rat) => {
                 for i in 0..=steps {
                     for j in 0..=steps - i {
