@@ -56,6 +56,9 @@ pub struct IsfData {
     pub exact_grid: bool,
 }
 
+/// Fewest clusters on each boundary axis before the quantization is coarsened.
+pub const MIN_AXIS_CLUSTERS: usize = 8;
+
 /// How scattered samples are grouped.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ClusterSettings {
@@ -87,7 +90,26 @@ impl IsfData {
     pub fn from_measurement(m: &Measurement, settings: ClusterSettings) -> Result<IsfData> {
         match m {
             Measurement::Merl(merl) => Ok(Self::from_merl(merl)),
-            Measurement::Samples(set) => Self::from_samples(set, settings),
+            Measurement::Samples(set) => Self::from_samples_adaptive(set, settings),
+        }
+    }
+
+    /// Scattered samples, with the quantization coarsened (doubled, up to 1/16) while
+    /// either boundary axis holds fewer than [`MIN_AXIS_CLUSTERS`] clusters: sparse
+    /// measurements (a few thousand gonioreflectometer samples) have too few samples
+    /// exactly on s = 0 or r = 0 for the curves form at a fine step.
+    pub fn from_samples_adaptive(set: &SampleSet, settings: ClusterSettings) -> Result<IsfData> {
+        let mut q = settings.quantization;
+        loop {
+            let data = Self::from_samples(set, ClusterSettings { quantization: q })?;
+            let sparse = data
+                .channels
+                .iter()
+                .any(|ch| ch.r_axis.len().min(ch.s_axis.len()) < MIN_AXIS_CLUSTERS);
+            if !sparse || q * 2.0 > 1.0 / 16.0 {
+                return Ok(data);
+            }
+            q *= 2.0;
         }
     }
 

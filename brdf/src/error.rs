@@ -44,6 +44,17 @@ pub enum BrdfError {
     AllInvalid { channel: &'static str },
     #[error("measurement is empty: {0}")]
     Empty(String),
+    #[error("{format} file, {at}: {message}")]
+    Malformed {
+        format: &'static str,
+        at: String,
+        message: String,
+    },
+    #[error("{format} file not supported: {message}")]
+    Unsupported {
+        format: &'static str,
+        message: String,
+    },
     #[error("unrecognised measurement format: {0}")]
     UnknownFormat(String),
     #[error("invalid parameter {name}: {message}")]

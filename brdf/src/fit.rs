@@ -263,6 +263,7 @@ impl FitOutput {
             source_sha256: source.sha256,
             source_format: source.format,
             source_name: source.name,
+            conversion: source.conversion,
             settings: opts.settings(),
             errors,
             generator: format!("specula {}", env!("CARGO_PKG_VERSION")),
@@ -277,6 +278,8 @@ pub struct Source {
     pub sha256: String,
     pub format: String,
     pub name: Option<String>,
+    /// A conversion applied on reading, e.g. spectral to RGB.
+    pub conversion: Option<String>,
 }
 
 impl Source {
@@ -289,6 +292,7 @@ impl Source {
             sha256,
             format: format.into(),
             name,
+            conversion: crate::measured::conversion_of(format),
         }
     }
 }

@@ -13,6 +13,7 @@ pub mod fit;
 pub mod geometry;
 pub mod isf;
 pub mod lp;
+pub mod measured;
 pub mod measurement;
 pub mod merl;
 pub mod model;

@@ -1,7 +1,7 @@
 //! A measurement of either supported kind, recognised from its content (not its
 //! extension), with a summary for `specula inspect`.
 
-use std::io::{BufReader, Read};
+use std::io::Read;
 use std::path::Path;
 
 use crate::error::{BrdfError, Result};
@@ -17,27 +17,17 @@ pub enum Measurement {
 }
 
 /// The formats `Measurement::read` recognises.
-pub const SUPPORTED_FORMATS: &str =
-    "MERL .binary (header 90 90 180), text samples (theta_in phi_in theta_out phi_out r g b)";
+pub const SUPPORTED_FORMATS: &str = crate::measured::SUPPORTED;
 
 impl Measurement {
-    /// Reads a measurement, sniffing its format from the first bytes.
-    pub fn read(reader: impl Read) -> Result<Self> {
-        let mut reader = BufReader::with_capacity(1 << 16, reader);
-        let head = std::io::BufRead::fill_buf(&mut reader)
+    /// Reads a measurement of any supported format (`crate::measured`), sniffing it from
+    /// its content.
+    pub fn read(mut reader: impl Read) -> Result<Self> {
+        let mut bytes = Vec::new();
+        reader
+            .read_to_end(&mut bytes)
             .map_err(|e| BrdfError::io("reading a measurement", e))?;
-        if head.is_empty() {
-            return Err(BrdfError::Empty("the file is empty".into()));
-        }
-        if looks_like_merl(head) {
-            return Ok(Measurement::Merl(MerlBrdf::read(reader)?));
-        }
-        if looks_like_text(head) {
-            return Ok(Measurement::Samples(SampleSet::read(reader)?));
-        }
-        Err(BrdfError::UnknownFormat(format!(
-            "the content is neither of the supported formats: {SUPPORTED_FORMATS}"
-        )))
+        Ok(crate::measured::read(&bytes, Default::default())?.data)
     }
 
     /// Reads a measurement file.
@@ -47,7 +37,8 @@ impl Measurement {
         Self::read(file)
     }
 
-    /// `merl_binary` or `text_samples`.
+    /// `merl_binary` (a MERL grid) or `text_samples` (scattered samples): the data's
+    /// shape. The file's format is `crate::measured::Measured::format`.
     pub fn format_name(&self) -> &'static str {
         match self {
             Measurement::Merl(_) => "merl_binary",
@@ -73,20 +64,4 @@ impl Measurement {
             }
         }
     }
-}
-
-// MERL starts with binary i32 dims, so NUL bytes appear in its first 12 bytes; text
-// never holds NUL. A binary file with other dims is still read as MERL so that the user
-// hears about the dims, not about an unknown format.
-fn looks_like_merl(head: &[u8]) -> bool {
-    head[..head.len().min(12)].contains(&0)
-}
-
-fn looks_like_text(head: &[u8]) -> bool {
-    let sniff = &head[..head.len().min(4096)];
-    sniff
-        .iter()
-        .all(|&b| b == b'\n' || b == b'\r' || b == b'\t' || (0x20..0x7f).contains(&b) || b >= 0x80)
-        && sniff.iter().any(|b| b.is_ascii_digit() || *b == b'#')
-        && !sniff.contains(&0)
 }

@@ -164,6 +164,14 @@ impl MerlBrdf {
         }
     }
 
+    /// Sets bin `idx` from BRDF values (sr⁻¹); a negative value marks the channel
+    /// unmeasured.
+    pub fn set(&mut self, idx: usize, rgb: [f64; 3]) {
+        for (c, v) in rgb.into_iter().enumerate() {
+            self.stored[c][idx] = if v < 0.0 { UNMEASURED } else { v / SCALE[c] };
+        }
+    }
+
     /// BRDF (sr⁻¹) of bin `idx`, channel `c`, or `None` when unmeasured.
     pub fn value(&self, c: usize, idx: usize) -> Option<f64> {
         let stored = self.stored[c][idx];

@@ -747,6 +747,7 @@ mod tests {
             source_sha256: String::new(),
             source_format: "edited".into(),
             source_name: None,
+            conversion: None,
             settings: proto::FitSettings {
                 form: Form::Bezier,
                 basis: Basis::Chebyshev,

@@ -80,6 +80,16 @@ enum Command {
         #[arg(short, long)]
         output: PathBuf,
     },
+    /// Convert a measurement of any supported format: to MERL layout (`OUT.binary`; scattered
+    /// data are resampled onto the MERL grid), to Specula's text samples (`OUT.txt`) or to
+    /// ASTM E1392 (`OUT.astm`).
+    Convert {
+        input: PathBuf,
+        output: PathBuf,
+        /// Resampling radius in pbrt's remapped space (scattered → MERL).
+        #[arg(long, default_value_t = 0.1)]
+        radius: f64,
+    },
     /// Make a curves material editable: each boundary curve becomes a rational quadratic
     /// Bézier (SPEC §8) with the same σ(0, 0). `specula fit EDITED.json` refits it.
     Bezier {
@@ -289,6 +299,11 @@ fn main() -> std::process::ExitCode {
         } => get(&remote, &material, version, &format, document, output),
         Command::Preview(a) => preview(&remote, a),
         Command::Bezier { material, output } => bezier(&material, &output),
+        Command::Convert {
+            input,
+            output,
+            radius,
+        } => convert(&input, &output, radius),
         Command::Plot {
             material,
             kind,
@@ -367,19 +382,21 @@ fn synth(a: SynthArgs) -> Result<()> {
     Ok(())
 }
 
-/// A measurement file, or a material file (e.g. edited Bézier curves) tabulated on the
-/// MERL grid so that it can be refitted to the rational form.
-fn read_measurement(path: &Path) -> Result<(Measurement, Vec<u8>)> {
+/// A measurement file of any supported format (sniffed from its content), or a
+/// material file (e.g. edited Bézier curves) tabulated on the MERL grid so that it can
+/// be refitted to the rational form. Returns the data, the file's bytes and its format
+/// name.
+fn read_measurement(path: &Path) -> Result<(Measurement, Vec<u8>, &'static str)> {
     let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
     if bytes.iter().find(|b| !b.is_ascii_whitespace()) == Some(&b'{') {
         let doc = read_material_file(path)?;
         let model = IsfModel::from_material(&doc)?;
         let merl = MerlBrdf::tabulate(|l, v| model.eval_brdf(l, v));
-        return Ok((Measurement::Merl(merl), bytes));
+        return Ok((Measurement::Merl(merl), bytes, "edited"));
     }
-    let m = Measurement::read(bytes.as_slice())
+    let m = brdf::measured::read(&bytes, brdf::measured::ReadOptions::default())
         .with_context(|| format!("{} is not a valid measurement", path.display()))?;
-    Ok((m, bytes))
+    Ok((m.data, bytes, m.format.name()))
 }
 
 fn stem(path: &Path) -> String {
@@ -417,14 +434,25 @@ fn fit(a: FitArgs) -> Result<()> {
         warm_start: !a.no_warm_start,
     };
     opts.validate()?;
-    let (measurement, bytes) = read_measurement(&a.file)?;
+    let (measurement, bytes, format) = read_measurement(&a.file)?;
     let source = Source::of_bytes(
         &bytes,
-        measurement.format_name(),
+        format,
         a.file.file_name().map(|n| n.to_string_lossy().into_owned()),
     );
     drop(bytes);
-    let (_, out) = brdf::fit::fit_measurement(&measurement, &opts, &brdf::fit::no_observer)?;
+    let (data, out) = brdf::fit::fit_measurement(&measurement, &opts, &brdf::fit::no_observer)?;
+    let sparse_axes = data
+        .channels
+        .iter()
+        .any(|ch| ch.r_axis.len().min(ch.s_axis.len()) < brdf::cluster::MIN_AXIS_CLUSTERS);
+    if opts.form == proto::Form::Curves && sparse_axes {
+        eprintln!(
+            "warning: {} has few samples on the boundary axes (s = 0 or r = 0); the curves form \
+             reconstructs the surface from them. For sparse data --form surface fits better.",
+            a.file.display()
+        );
+    }
     let name = a.name.clone().unwrap_or_else(|| stem(&a.file));
     let material = out.material(Some(name.clone()), source, &opts);
     let output = a
@@ -541,7 +569,7 @@ fn eval(a: EvalArgs) -> Result<()> {
 }
 
 fn inspect(a: InspectArgs) -> Result<()> {
-    let (m, bytes) = read_measurement(&a.file)?;
+    let (m, bytes, format) = read_measurement(&a.file)?;
     let data = IsfData::from_measurement(
         &m,
         ClusterSettings {
@@ -567,10 +595,11 @@ fn inspect(a: InspectArgs) -> Result<()> {
             }
         }
     });
-    let source = Source::of_bytes(&bytes, m.format_name(), None);
+    let source = Source::of_bytes(&bytes, format, None);
     let summary = serde_json::json!({
         "file": a.file.display().to_string(),
-        "format": m.format_name(),
+        "format": format,
+        "conversion": source.conversion,
         "sha256": source.sha256,
         "samples": total,
         "channels": (0..3).map(|c| serde_json::json!({
@@ -597,7 +626,7 @@ fn inspect(a: InspectArgs) -> Result<()> {
             stdout,
             "{}: {} ({} samples), sha256 {}",
             a.file.display(),
-            m.format_name(),
+            format,
             total,
             source.sha256
         )?;
@@ -1139,7 +1168,7 @@ fn plot(
                 bail!("--kind {kind} on a material file needs --measurement FILE");
             };
             let model = IsfModel::from_material(&read_material_file(path)?)?;
-            let (m, _) = read_measurement(mpath)?;
+            let (m, _, _) = read_measurement(mpath)?;
             let data = IsfData::from_measurement(&m, ClusterSettings::default())?;
             if kind == "isf" {
                 render::plot::isf_heatmap(&data, &model, 320)
@@ -1153,5 +1182,58 @@ fn plot(
     };
     std::fs::write(output, &png).with_context(|| format!("writing {}", output.display()))?;
     println!("{}", output.display());
+    Ok(())
+}
+
+fn convert(input: &Path, output: &Path, radius: f64) -> Result<()> {
+    if !(radius.is_finite() && radius > 0.0 && radius <= 1.0) {
+        bail!("--radius {radius} must be in (0, 1]");
+    }
+    let (m, _, format) = read_measurement(input)?;
+    let ext = output.extension().and_then(|e| e.to_str()).unwrap_or("");
+    let mut out = std::io::BufWriter::new(
+        std::fs::File::create(output).with_context(|| format!("creating {}", output.display()))?,
+    );
+    let what = match (ext, m) {
+        ("binary", Measurement::Merl(merl)) => {
+            merl.write(&mut out)?;
+            "MERL .binary"
+        }
+        ("binary", Measurement::Samples(set)) => {
+            let merl = brdf::measured::resample_to_merl(&set, radius);
+            let measured = (0..brdf::merl::SAMPLES)
+                .filter(|&i| merl.value(1, i).is_some())
+                .count();
+            eprintln!(
+                "resampled {} scattered samples onto the MERL grid: {measured} of {} bins measured",
+                set.samples.len(),
+                brdf::merl::SAMPLES
+            );
+            merl.write(&mut out)?;
+            "MERL .binary"
+        }
+        ("txt", m) => {
+            let set = match m {
+                Measurement::Merl(merl) => brdf::measured::merl_to_samples(&merl),
+                Measurement::Samples(set) => set,
+            };
+            set.write(&mut out)?;
+            "text samples"
+        }
+        ("astm", m) => {
+            let set = match m {
+                Measurement::Merl(merl) => brdf::measured::merl_to_samples(&merl),
+                Measurement::Samples(set) => set,
+            };
+            brdf::measured::astm::write(&mut out, &set)?;
+            "ASTM E1392"
+        }
+        (other, _) => bail!(
+            "{}: unknown output extension {other:?}; use .binary, .txt or .astm",
+            output.display()
+        ),
+    };
+    out.flush()?;
+    println!("wrote {} ({what}, from {format})", output.display());
     Ok(())
 }

@@ -201,11 +201,15 @@ pub enum Reparametrization {
 pub struct Provenance {
     /// SHA-256 of the measurement file's bytes, lowercase hex.
     pub source_sha256: String,
-    /// `merl_binary` or `text_samples`.
+    /// `merl_binary`, `text_samples`, `rgl_bsdf`, `pbrt_irregular_isotropic`,
+    /// `astm_e1392`, `utia_binary` or `edited`.
     pub source_format: String,
     /// The file name it was read from, when known.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub source_name: Option<String>,
+    /// A conversion applied on reading (spectral to RGB, tensor to the MERL grid).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub conversion: Option<String>,
     /// The settings the fit ran with.
     pub settings: FitSettings,
     /// Per-channel errors (SPEC §7).

@@ -81,6 +81,8 @@ fn measurement_code(e: &brdf::BrdfError) -> &'static str {
         E::AllInvalid { .. } => "measurement.all_invalid",
         E::Empty(_) => "measurement.empty",
         E::UnknownFormat(_) => "measurement.unknown_format",
+        E::Malformed { .. } => "measurement.malformed",
+        E::Unsupported { .. } => "measurement.unsupported",
         E::Io { .. } => "measurement.io",
         E::InvalidParameter { .. } => "measurement.invalid_parameter",
         E::InvalidMaterial(_) => "material.invalid",

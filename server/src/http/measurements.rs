@@ -165,9 +165,11 @@ async fn stream_to_file(
 fn summarise(path: &FsPath) -> Result<(String, MeasurementSummary), AppError> {
     let file = std::fs::File::open(path)
         .map_err(|e| AppError::Internal(format!("reading the staged upload: {e}")))?;
-    let m =
-        brdf::Measurement::read(std::io::BufReader::new(file)).map_err(AppError::BadMeasurement)?;
-    Ok((m.format_name().to_string(), summary_of(&m)?))
+    let mut bytes = Vec::new();
+    std::io::Read::read_to_end(&mut std::io::BufReader::new(file), &mut bytes)
+        .map_err(|e| AppError::Internal(format!("reading the staged upload: {e}")))?;
+    let m = brdf::measured::read(&bytes, Default::default()).map_err(AppError::BadMeasurement)?;
+    Ok((m.format.name().to_string(), summary_of(&m.data)?))
 }
 
 /// What a measurement holds; a channel with no valid sample is an error.

@@ -309,9 +309,11 @@ impl Jobs {
                     &job.measurement[..8.min(job.measurement.len())]
                 )
             });
+        let format = info.map_or_else(|| "unknown".into(), |i| i.format.clone());
         let source = Source {
             sha256: job.measurement.clone(),
-            format: info.map_or_else(|| "unknown".into(), |i| i.format.clone()),
+            conversion: brdf::measured::conversion_of(&format),
+            format,
             name: info.and_then(|i| i.name.clone()),
         };
         let document = out
