@@ -17,10 +17,17 @@ if ! ls /usr/share/vulkan/icd.d/lvp_icd*.json >/dev/null 2>&1; then
   $sudo_cmd apt-get update -qq
   DEBIAN_FRONTEND=noninteractive $sudo_cmd apt-get install -y -qq mesa-vulkan-drivers libvulkan1 >/dev/null
 fi
+# The reader tests compare with an independent numpy evaluation (brdf/tests/reference_eval.py).
+if ! python3 -c "import numpy" >/dev/null 2>&1; then
+  echo "installing numpy for the reference-evaluation tests"
+  python3 -m pip install --quiet numpy
+fi
 rustup component add rustfmt clippy >/dev/null 2>&1 || true
 cargo fmt --all --check
 cargo clippy --workspace --all-targets --locked -- -D warnings
 cargo test --workspace --locked
+# Every measurement parser under libFuzzer, briefly (scripts/fuzz-smoke.sh).
+./scripts/fuzz-smoke.sh
 
 # The README's first command: the release build, then the server on embedded defaults.
 cargo build --release --locked -p specula-server -p specula-client

@@ -213,6 +213,10 @@ struct FitArgs {
     /// Print the report as one JSON object on stdout.
     #[arg(long)]
     json: bool,
+    /// Resample scattered data onto the MERL grid before fitting (for dense data that
+    /// is not gridded; see `specula convert`), with this radius in pbrt's remapped space.
+    #[arg(long, value_name = "RADIUS")]
+    resample_merl: Option<f64>,
     /// Where to write the material JSON [default: <file stem>.isf.json].
     #[arg(short, long)]
     output: Option<PathBuf>,
@@ -435,6 +439,15 @@ fn fit(a: FitArgs) -> Result<()> {
     };
     opts.validate()?;
     let (measurement, bytes, format) = read_measurement(&a.file)?;
+    let measurement = match (a.resample_merl, measurement) {
+        (Some(radius), Measurement::Samples(set)) => {
+            if !(radius.is_finite() && radius > 0.0 && radius <= 1.0) {
+                bail!("--resample-merl {radius} must be in (0, 1]");
+            }
+            Measurement::Merl(brdf::measured::resample_to_merl(&set, radius))
+        }
+        (_, m) => m,
+    };
     let source = Source::of_bytes(
         &bytes,
         format,

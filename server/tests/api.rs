@@ -865,3 +865,108 @@ async fn without_an_adapter_previews_come_from_the_cpu_renderer() {
     assert_eq!(img.dimensions(), (40, 30));
     assert!(img.get_pixel(20, 15).0[0] > 60, "the lit sphere is visible");
 }
+
+fn shared_data(name: &str) -> Vec<u8> {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../shared/data")
+        .join(name);
+    std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn every_measured_format_uploads_and_corrupted_ones_are_refused() {
+    let st = state("formats", |_| {}).await;
+    let model = AnalyticModel::Ggx {
+        kd: [0.2; 3],
+        ks: [0.5; 3],
+        alpha: 0.3,
+        f0: 0.04,
+    };
+    let mut astm = Vec::new();
+    let mut rng = brdf::rng::SplitMix64::new(2);
+    let samples = (0..500)
+        .map(|_| {
+            let s = brdf::text::Sample {
+                theta_in_rad: rng.uniform() * 1.4,
+                phi_in_rad: 0.0,
+                theta_out_rad: rng.uniform() * 1.4,
+                phi_out_rad: rng.uniform() * 6.0,
+                rgb: [0.0; 3],
+            };
+            brdf::text::Sample {
+                rgb: model.eval(s.dir_in(), s.dir_out()),
+                ..s
+            }
+        })
+        .collect();
+    brdf::measured::astm::write(&mut astm, &brdf::text::SampleSet { samples }).expect("astm");
+    let mut utia = Vec::new();
+    brdf::measured::utia::write(&mut utia, |ti, pi, to, po| {
+        model.eval(
+            brdf::geometry::Vec3::from_spherical(ti, pi),
+            brdf::geometry::Vec3::from_spherical(to, po),
+        )
+    })
+    .expect("utia");
+    let rgl = shared_data("paper_white_rgb.bsdf");
+    let cornell = shared_data("acryl_blue.brdf");
+    let mut ids = Vec::new();
+    for (bytes, format) in [
+        (rgl.clone(), "rgl_bsdf"),
+        (cornell.clone(), "pbrt_irregular_isotropic"),
+        (astm.clone(), "astm_e1392"),
+        (utia.clone(), "utia_binary"),
+    ] {
+        let (status, _, body) = send(&st, upload(bytes)).await;
+        assert_eq!(
+            status,
+            StatusCode::CREATED,
+            "{format}: {}",
+            String::from_utf8_lossy(&body)
+        );
+        let info: MeasurementInfo = serde_json::from_slice(&body).expect("info");
+        assert_eq!(info.format, format);
+        ids.push(info.id);
+    }
+    let astm_text = String::from_utf8(astm).expect("utf-8");
+    let cut_rgl = rgl[..rgl.len() / 2].to_vec();
+    let bad_cornell = String::from_utf8(cornell)
+        .expect("utf-8")
+        .replacen("0.872665", "zero", 1)
+        .into_bytes();
+    let bad_astm = astm_text
+        .replace("NUM_POINTS 500", "NUM_POINTS 501")
+        .into_bytes();
+    let mut bad_utia = utia.clone();
+    bad_utia[800..808].copy_from_slice(&f64::INFINITY.to_le_bytes());
+    for (bytes, code, needle) in [
+        (cut_rgl, "measurement.malformed", "RGL"),
+        (
+            bad_cornell,
+            "measurement.malformed",
+            "pbrt irregular isotropic",
+        ),
+        (bad_astm, "measurement.malformed", "NUM_POINTS"),
+        (bad_utia, "measurement.malformed", "UTIA"),
+        (
+            b"\xff\xfe\x00\x01garbage-bytes".to_vec(),
+            "measurement.unknown_format",
+            "RGL .bsdf",
+        ),
+    ] {
+        let (status, headers, body) = send(&st, upload(bytes)).await;
+        assert_eq!(status, StatusCode::BAD_REQUEST, "{needle}");
+        assert_eq!(headers[header::CONTENT_TYPE], "application/problem+json");
+        let p = problem(&body);
+        assert_eq!(p.code, code, "{}", p.detail);
+        assert!(p.detail.contains(needle), "{}", p.detail);
+    }
+    // The refusals left the stored measurements as they were, and no staging files.
+    for id in &ids {
+        let (status, _, _) = send(&st, get(&format!("/v1/measurements/{id}"))).await;
+        assert_eq!(status, StatusCode::OK);
+    }
+    let staging = st.store.staging_dir();
+    let left = std::fs::read_dir(&staging).map(|d| d.count()).unwrap_or(0);
+    assert_eq!(left, 0, "staging files left in {}", staging.display());
+}

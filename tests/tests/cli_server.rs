@@ -176,6 +176,59 @@ fn upload_fit_fetch_and_evaluate_through_a_real_socket() {
         &dir,
     );
     assert!(ok && err.contains("rendered 48x48"), "{err}");
+    // Real measured data in other formats, as a new user would try them.
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data");
+    for (file, format) in [
+        ("paper_white_rgb.bsdf", "rgl_bsdf"),
+        ("acryl_blue.brdf", "pbrt_irregular_isotropic"),
+    ] {
+        let path = data.join(file).display().to_string();
+        let out_name = format!("{file}.isf.json");
+        let (ok, out, err) = run(&["fit", &path, "--json", "-o", &out_name], &url, &dir);
+        assert!(ok, "{file}: {err}");
+        let report: serde_json::Value = serde_json::from_str(out.trim()).expect("report JSON");
+        assert!(
+            report["channels"].as_array().is_some_and(|c| c.len() == 3
+                && c.iter()
+                    .all(|c| c["e2"].as_f64().is_some_and(f64::is_finite))),
+            "{out}"
+        );
+        let doc = std::fs::read_to_string(dir.join(&out_name)).expect("material");
+        assert!(doc.contains(format), "{file}: provenance names the format");
+        let (ok, out, err) = run(&["inspect", &path], &url, &dir);
+        assert!(ok && out.contains(format), "{out}{err}");
+    }
+    let (ok, out, err) = run(
+        &[
+            "convert",
+            &data.join("paper_white_rgb.bsdf").display().to_string(),
+            "paper.binary",
+        ],
+        &url,
+        &dir,
+    );
+    assert!(ok && out.contains("MERL"), "{out}{err}");
+    assert_eq!(
+        std::fs::metadata(dir.join("paper.binary"))
+            .expect("binary")
+            .len(),
+        34_992_012
+    );
+    let (ok, out, err) = run(
+        &[
+            "convert",
+            &data.join("acryl_blue.brdf").display().to_string(),
+            "acryl.astm",
+        ],
+        &url,
+        &dir,
+    );
+    assert!(ok && out.contains("ASTM"), "{out}{err}");
+    let (ok, out, _) = run(&["inspect", "acryl.astm"], &url, &dir);
+    assert!(ok && out.contains("astm_e1392"), "{out}");
+    let (ok, _, err) = run(&["inspect", "../specula-e2e-nonexistent"], &url, &dir);
+    assert!(!ok, "{err}");
+
     // Plots, from the server and locally.
     let (ok, _, err) = run(
         &["plot", &material, "--kind", "curves", "-o", "curves.png"],

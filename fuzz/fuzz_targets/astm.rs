@@ -1,0 +1,7 @@
+//! ASTM E1392 text.
+#![no_main]
+libfuzzer_sys::fuzz_target!(|data: &[u8]| {
+    if let Ok(text) = std::str::from_utf8(data) {
+        let _ = brdf::measured::astm::parse(text);
+    }
+});
