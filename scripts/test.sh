@@ -45,7 +45,7 @@ for _ in $(seq 1 50); do
  "objects": [{"geometry": {"kind": "shader_ball"},
               "material": {"kind": "analytic", "model": "ggx", "params": {"alpha": "0.2", "kd": "0.3"}}}]}
 JSON
-    "$target/specula" --server "http://127.0.0.1:$port" preview --scene-file "$data/scene.json" -o "$data/smoke.png"
+    "$target/specula" --server "http://127.0.0.1:$port" preview --remote --scene-file "$data/scene.json" -o "$data/smoke.png"
     echo "smoke: the release server renders previews"
     exit 0
   fi

@@ -5,6 +5,7 @@
 //! comments refer to it.
 
 pub mod analytic;
+pub mod analytic_fit;
 pub mod basis;
 pub mod cluster;
 pub mod dca;

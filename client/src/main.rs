@@ -90,6 +90,27 @@ enum Command {
         #[arg(long, default_value_t = 0.1)]
         radius: f64,
     },
+    /// Fit ISF budgets and analytic models to one measurement and compare them on equal
+    /// terms (ISF-space E₂ and E∞ over every raw valid sample): a table on stdout, and
+    /// PREFIX.csv, PREFIX.json, PREFIX.png (E₂ against coefficient count) and, for MERL
+    /// grids, PREFIX-render.png (measured | best ISF | best analytic).
+    Compare {
+        file: PathBuf,
+        /// ISF curves budgets (coefficients per curve).
+        #[arg(long, default_value = "5,10")]
+        budgets: String,
+        /// Analytic models.
+        #[arg(long, default_value = "ggx,cook-torrance,blinn-phong,ward")]
+        models: String,
+        /// Specular lobes of the analytic fits.
+        #[arg(long, default_value_t = 1)]
+        lobes: u32,
+        #[arg(long, default_value = "compare")]
+        prefix: String,
+        /// Side of each panel of the render.
+        #[arg(long, default_value_t = 256)]
+        size: u32,
+    },
     /// Make a curves material editable: each boundary curve becomes a rational quadratic
     /// Bézier (SPEC §8) with the same σ(0, 0). `specula fit EDITED.json` refits it.
     Bezier {
@@ -255,6 +276,19 @@ struct FitArgs {
     /// shown live, and the new material's id is printed.
     #[arg(long)]
     remote: bool,
+    /// Fit an analytic model instead of the ISF: lambert, blinn-phong, cook-torrance,
+    /// ggx or ward (Levenberg–Marquardt, several starts, bounded parameters).
+    #[arg(long)]
+    model: Option<String>,
+    /// Specular lobes of the analytic model (1 or 2).
+    #[arg(long, default_value_t = 1)]
+    lobes: u32,
+    /// Analytic objective: ngan (cosine-weighted ρ, θ beyond 80° dropped) or isf (σ).
+    #[arg(long, default_value = "ngan")]
+    objective: String,
+    /// Fit every channel's lobe shape on its own instead of one shape with RGB albedos.
+    #[arg(long)]
+    per_channel: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -288,7 +322,11 @@ fn main() -> std::process::ExitCode {
     };
     let result = match cli.command {
         Command::Synth(a) => synth(a),
+        Command::Fit(a) if a.remote && a.model.is_some() => Err(anyhow::anyhow!(
+            "--model with --remote: analytic fits run locally for now (the service fits ISF materials)"
+        )),
         Command::Fit(a) if a.remote => remote_fit(&remote, a),
+        Command::Fit(a) if a.model.is_some() => fit_analytic(a),
         Command::Fit(a) => fit(a),
         Command::Eval(a) => eval(a),
         Command::Inspect(a) => inspect(a),
@@ -303,6 +341,14 @@ fn main() -> std::process::ExitCode {
         } => get(&remote, &material, version, &format, document, output),
         Command::Preview(a) => preview(&remote, a),
         Command::Bezier { material, output } => bezier(&material, &output),
+        Command::Compare {
+            file,
+            budgets,
+            models,
+            lobes,
+            prefix,
+            size,
+        } => compare(&file, &budgets, &models, lobes, &prefix, size),
         Command::Convert {
             input,
             output,
@@ -998,6 +1044,10 @@ struct PreviewArgs {
     /// inline and analytic materials and .hdr/.exr environment files.
     #[arg(long)]
     scene_file: Option<PathBuf>,
+    /// Render the --scene-file on the server (`POST /v1/previews`), where its library
+    /// references resolve.
+    #[arg(long)]
+    remote: bool,
 }
 
 /// Resolves a local scene's references: `library` ids name the material file given on
@@ -1029,7 +1079,11 @@ impl render::MaterialResolver for LocalMaterials {
 }
 
 fn preview(remote: &Remote, a: PreviewArgs) -> Result<()> {
-    let local = a.material.as_deref().is_none_or(|m| Path::new(m).is_file());
+    let local = match (&a.material, &a.scene_file) {
+        (_, Some(_)) => !a.remote,
+        (Some(m), None) => Path::new(m).is_file(),
+        (None, None) => bail!("give a material (an id or a file), or --scene-file"),
+    };
     let png = if local {
         let fit = match &a.material {
             Some(path) => Some(std::sync::Arc::new(render::RenderMaterial::from_isf(
@@ -1248,5 +1302,272 @@ fn convert(input: &Path, output: &Path, radius: f64) -> Result<()> {
     };
     out.flush()?;
     println!("wrote {} ({what}, from {format})", output.display());
+    Ok(())
+}
+
+fn fit_analytic(a: FitArgs) -> Result<()> {
+    let model = brdf::analytic_fit::ModelKind::parse(a.model.as_deref().unwrap_or_default())?;
+    let options = brdf::analytic_fit::AnalyticFitOptions {
+        model,
+        lobes: a.lobes,
+        shared_lobe: !a.per_channel,
+        objective: brdf::analytic_fit::Objective::parse(&a.objective)?,
+        time_budget: Duration::try_from_secs_f64(a.time_budget).unwrap_or(Duration::from_secs(120)),
+        ..Default::default()
+    };
+    let (measurement, bytes, format) = read_measurement(&a.file)?;
+    let source = Source::of_bytes(
+        &bytes,
+        format,
+        a.file.file_name().map(|n| n.to_string_lossy().into_owned()),
+    );
+    let fit = brdf::analytic_fit::fit_analytic(&measurement, &options)?;
+    let report = analytic_report(&fit, &options, &source);
+    let output = a.output.clone().unwrap_or_else(|| {
+        PathBuf::from(format!(
+            "{}.analytic.json",
+            a.name.clone().unwrap_or_else(|| stem(&a.file))
+        ))
+    });
+    std::fs::write(&output, serde_json::to_string_pretty(&report)? + "\n")
+        .with_context(|| format!("writing {}", output.display()))?;
+    let mut stdout = std::io::stdout().lock();
+    if a.json {
+        writeln!(stdout, "{report}")?;
+    } else {
+        writeln!(
+            stdout,
+            "{} ({} lobe{}, {} objective): {} parameters, {} starts, {} evaluations, {:.1} ms, stopped because {}",
+            model.name(),
+            options.lobes,
+            if options.lobes == 1 { "" } else { "s" },
+            options.objective.name(),
+            fit.parameter_count,
+            fit.starts,
+            fit.evaluations,
+            fit.wall_ms,
+            fit.stopped_because
+        )?;
+        for p in &fit.params {
+            let v: Vec<String> = p.value.iter().map(|x| format!("{x:.5}")).collect();
+            writeln!(stdout, "  {:<10} {}", p.name, v.join(", "))?;
+        }
+        writeln!(
+            stdout,
+            "channel  E2         Einf       (ISF space, every raw valid sample)"
+        )?;
+        for (c, e) in fit.errors.iter().enumerate() {
+            writeln!(
+                stdout,
+                "{:<8} {:<10.4e} {:<10.4e}",
+                ["R", "G", "B"][c],
+                e.e2,
+                e.einf
+            )?;
+        }
+        writeln!(stdout, "wrote {}", output.display())?;
+    }
+    Ok(())
+}
+
+/// The JSON of an analytic fit: the model and its parameters by their conventional
+/// names, the same error metrics as an ISF fit, and how the solver ran.
+fn analytic_report(
+    fit: &brdf::analytic_fit::AnalyticFit,
+    options: &brdf::analytic_fit::AnalyticFitOptions,
+    source: &Source,
+) -> serde_json::Value {
+    let params: serde_json::Map<String, serde_json::Value> = fit
+        .params
+        .iter()
+        .map(|p| {
+            let v = if p.value.len() == 1 {
+                serde_json::json!(p.value[0])
+            } else {
+                serde_json::json!(p.value)
+            };
+            (p.name.clone(), v)
+        })
+        .collect();
+    serde_json::json!({
+        "kind": "analytic",
+        "model": options.model.name(),
+        "lobes": options.lobes,
+        "shared_lobe": options.shared_lobe,
+        "objective": options.objective.name(),
+        "params": params,
+        "coefficients": fit.parameter_count,
+        "channels": fit.errors.iter().zip(["r", "g", "b"]).map(|(e, name)| serde_json::json!({
+            "channel": name, "e2_raw": e.e2, "einf_raw": e.einf,
+        })).collect::<Vec<_>>(),
+        "starts": fit.starts,
+        "evaluations": fit.evaluations,
+        "wall_ms": fit.wall_ms,
+        "stopped_because": fit.stopped_because,
+        "source": {"sha256": source.sha256, "format": source.format, "name": source.name},
+    })
+}
+
+/// One row of `specula compare`.
+#[derive(Debug, serde::Serialize)]
+struct CompareRow {
+    method: String,
+    kind: &'static str,
+    coefficients: u32,
+    /// Mean over channels of E₂ over every raw valid sample (ISF space).
+    e2: f64,
+    /// Mean over channels of E∞ over every raw valid sample.
+    einf: f64,
+    wall_ms: f64,
+}
+
+fn compare(
+    file: &Path,
+    budgets: &str,
+    models: &str,
+    lobes: u32,
+    prefix: &str,
+    size: u32,
+) -> Result<()> {
+    let (measurement, _, format) = read_measurement(file)?;
+    let mut rows = Vec::new();
+    let mut best_isf: Option<(f64, IsfModel)> = None;
+    for b in budgets.split(',').map(str::trim).filter(|b| !b.is_empty()) {
+        let coefficients: u32 = b
+            .parse()
+            .with_context(|| format!("--budgets: {b:?} is not a number"))?;
+        let opts = FitOptions {
+            coefficients,
+            ..Default::default()
+        };
+        let (_, out) = brdf::fit::fit_measurement(&measurement, &opts, &brdf::fit::no_observer)?;
+        let r = &out.report;
+        let e2 = r.channels.iter().map(|c| c.e2_raw).sum::<f64>() / 3.0;
+        rows.push(CompareRow {
+            method: format!("isf curves {coefficients}"),
+            kind: "isf",
+            coefficients: r.coefficients,
+            e2,
+            einf: r.channels.iter().map(|c| c.einf_raw).sum::<f64>() / 3.0,
+            wall_ms: r.wall_ms,
+        });
+        if best_isf.as_ref().is_none_or(|(b, _)| e2 < *b) {
+            best_isf = Some((e2, out.model));
+        }
+    }
+    let mut best_analytic: Option<(f64, AnalyticModel)> = None;
+    for name in models.split(',').map(str::trim).filter(|m| !m.is_empty()) {
+        let options = brdf::analytic_fit::AnalyticFitOptions {
+            model: brdf::analytic_fit::ModelKind::parse(name)?,
+            lobes,
+            ..Default::default()
+        };
+        let fit = brdf::analytic_fit::fit_analytic(&measurement, &options)?;
+        let e2 = fit.errors.iter().map(|e| e.e2).sum::<f64>() / 3.0;
+        rows.push(CompareRow {
+            method: format!("{name}{}", if lobes == 2 { " x2" } else { "" }),
+            kind: "analytic",
+            coefficients: fit.parameter_count as u32,
+            e2,
+            einf: fit.errors.iter().map(|e| e.einf).sum::<f64>() / 3.0,
+            wall_ms: fit.wall_ms,
+        });
+        if fit.lobes.len() == 1 && best_analytic.as_ref().is_none_or(|(b, _)| e2 < *b) {
+            best_analytic = Some((e2, fit.lobes[0].clone()));
+        }
+    }
+    println!(
+        "{} ({format}): ISF-space errors over every raw valid sample, mean of r, g, b",
+        file.display()
+    );
+    println!(
+        "{:<22} {:<9} {:>6} {:>11} {:>11} {:>10}",
+        "method", "kind", "coeffs", "E2", "Einf", "wall ms"
+    );
+    let mut csv = String::from("method,kind,coefficients,e2,einf,wall_ms\n");
+    for r in &rows {
+        println!(
+            "{:<22} {:<9} {:>6} {:>11.4e} {:>11.4e} {:>10.1}",
+            r.method, r.kind, r.coefficients, r.e2, r.einf, r.wall_ms
+        );
+        csv.push_str(&format!(
+            "{},{},{},{},{},{}\n",
+            r.method, r.kind, r.coefficients, r.e2, r.einf, r.wall_ms
+        ));
+    }
+    std::fs::write(format!("{prefix}.csv"), csv)
+        .with_context(|| format!("writing {prefix}.csv"))?;
+    std::fs::write(
+        format!("{prefix}.json"),
+        serde_json::to_string_pretty(&rows)? + "\n",
+    )
+    .with_context(|| format!("writing {prefix}.json"))?;
+    let points: Vec<render::plot::Point> = rows
+        .iter()
+        .map(|r| render::plot::Point {
+            x: r.coefficients as f64,
+            y: r.e2.max(1e-30),
+            series: (r.kind == "analytic") as usize,
+            label: r.method.clone(),
+        })
+        .collect();
+    let chart = render::plot::scatter(
+        &points,
+        "e2 against coefficients (isf blue, analytic red)",
+        "coefficients",
+        "e2",
+        640,
+        360,
+    );
+    render::post::encode_png(&chart).and_then(|png| {
+        std::fs::write(format!("{prefix}.png"), png)
+            .map_err(|e| render::RenderError::Encode(e.to_string()))
+    })?;
+    println!("wrote {prefix}.csv, {prefix}.json, {prefix}.png");
+    if let (Measurement::Merl(merl), Some((_, isf)), Some((_, analytic))) =
+        (&measurement, best_isf, best_analytic)
+    {
+        let renderer = render::Renderer::new();
+        let materials = [
+            render::RenderMaterial::Measured(std::sync::Arc::new(merl.clone())),
+            render::RenderMaterial::Isf(Box::new(isf)),
+            render::RenderMaterial::Analytic(analytic),
+        ];
+        let mut panels = Vec::new();
+        for m in materials {
+            let resolver = LocalMaterials {
+                fit: Some(std::sync::Arc::new(m)),
+                measured: None,
+            };
+            let scene = render::scene::preset(
+                "sphere",
+                "sun",
+                size,
+                proto::MaterialRef::Library {
+                    id: "file".into(),
+                    version: None,
+                },
+            )?;
+            let frame = renderer.render(&render::prepare(
+                &scene,
+                &resolver,
+                render::FileAccess::Allowed,
+            )?)?;
+            panels.push(frame.image.to_srgb8(frame.exposure_ev));
+        }
+        let mut out = image::RgbaImage::new(3 * size, size);
+        for (k, p) in panels.iter().enumerate() {
+            image::imageops::replace(&mut out, p, (k as u32 * size) as i64, 0);
+        }
+        std::fs::write(
+            format!("{prefix}-render.png"),
+            render::post::encode_png(&out)?,
+        )
+        .with_context(|| format!("writing {prefix}-render.png"))?;
+        println!(
+            "wrote {prefix}-render.png (measured | best ISF | best analytic, on {})",
+            renderer.description()
+        );
+    }
     Ok(())
 }

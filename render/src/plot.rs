@@ -67,6 +67,14 @@ fn glyph(c: char) -> [u8; 5] {
         'u' => [0, 5, 5, 5, 7],
         'v' => [0, 5, 5, 5, 2],
         'x' => [0, 5, 2, 2, 5],
+        'k' => [4, 5, 6, 5, 5],
+        'w' => [0, 5, 5, 7, 7],
+        'b' => [4, 4, 6, 5, 6],
+        'j' => [1, 0, 1, 1, 6],
+        'q' => [7, 5, 7, 1, 1],
+        'z' => [0, 7, 2, 4, 7],
+        '/' => [1, 1, 2, 4, 4],
+        '_' => [0, 0, 0, 0, 7],
         'y' => [5, 5, 7, 1, 6],
         'E' => [7, 4, 7, 4, 7],
         'R' => [6, 5, 6, 5, 5],
@@ -454,4 +462,75 @@ mod tests {
             }
         }
     }
+}
+
+/// One point of a comparison chart.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Point {
+    pub x: f64,
+    /// Plotted on a log axis; must be > 0.
+    pub y: f64,
+    /// 0: ISF, 1: analytic (colour); drawn as a cross with its label.
+    pub series: usize,
+    pub label: String,
+}
+
+/// A scatter chart, log y, linear x: e.g. E₂ against coefficient count, ISF fits in blue
+/// and analytic fits in red, each point labelled.
+pub fn scatter(
+    points: &[Point],
+    title: &str,
+    x_name: &str,
+    y_name: &str,
+    width: u32,
+    height: u32,
+) -> RgbaImage {
+    let margin = 80u32;
+    let mut img = RgbaImage::from_pixel(width + 2 * margin, height + 2 * margin, BG);
+    let xs = points.iter().map(|p| p.x);
+    let (x_lo, x_hi) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
+        (lo.min(x), hi.max(x))
+    });
+    let (x_lo, x_hi) = if x_lo.is_finite() {
+        (0.0f64.min(x_lo), x_hi * 1.1 + 1.0)
+    } else {
+        (0.0, 1.0)
+    };
+    let ys = points.iter().map(|p| p.y).filter(|y| *y > 0.0);
+    let (y_lo, y_hi) = ys.fold((f64::INFINITY, 0.0f64), |(lo, hi), y| {
+        (lo.min(y), hi.max(y))
+    });
+    let (y_lo, y_hi) = if y_lo.is_finite() && y_hi > 0.0 {
+        (y_lo / 2.0, y_hi * 2.0)
+    } else {
+        (1e-3, 1.0)
+    };
+    let frame = Frame {
+        x0: margin as f64,
+        y0: margin as f64,
+        w: width as f64,
+        h: height as f64,
+        xr: (x_lo, x_hi),
+        yr: (y_lo.log10(), y_hi.log10()),
+        log_y: true,
+    };
+    frame.axes(&mut img, x_name, y_name);
+    text(&mut img, margin as i32, 10, title, 3, INK);
+    let colors = [CHANNEL[2], CHANNEL[0], CHANNEL[1]];
+    for p in points {
+        let (px, py) = frame.px(p.x, p.y.max(y_lo));
+        let color = colors[p.series % colors.len()];
+        for d in -1..=1 {
+            cross(&mut img, px + d as f64 * 0.5, py, color);
+        }
+        text(
+            &mut img,
+            px as i32 + 6,
+            py as i32 - 4,
+            &p.label.to_lowercase(),
+            1,
+            color,
+        );
+    }
+    img
 }

@@ -229,6 +229,58 @@ fn upload_fit_fetch_and_evaluate_through_a_real_socket() {
     let (ok, _, err) = run(&["inspect", "../specula-e2e-nonexistent"], &url, &dir);
     assert!(!ok, "{err}");
 
+    // Analytic fits beside the ISF: the generating GGX is recovered, and `compare` puts
+    // both on one table with a chart and a render.
+    let (ok, out, err) = run(
+        &[
+            "fit",
+            "m.binary",
+            "--model",
+            "ggx",
+            "--json",
+            "-o",
+            "m.analytic.json",
+        ],
+        &url,
+        &dir,
+    );
+    assert!(ok, "{err}");
+    let fit: serde_json::Value = serde_json::from_str(out.trim()).expect("analytic report");
+    let alpha = fit["params"]["alpha"].as_f64().expect("alpha");
+    assert!((alpha - 0.05).abs() < 0.005, "{out}");
+    assert!(
+        fit["channels"][0]["e2_raw"]
+            .as_f64()
+            .is_some_and(|e| e < 1e-3),
+        "{out}"
+    );
+    let (ok, out, err) = run(
+        &[
+            "compare",
+            "m.binary",
+            "--budgets",
+            "5",
+            "--models",
+            "ggx,lambert",
+            "--prefix",
+            "cmp",
+            "--size",
+            "32",
+        ],
+        &url,
+        &dir,
+    );
+    assert!(ok, "{err}");
+    assert!(
+        out.contains("isf curves 5") && out.contains("ggx") && out.contains("lambert"),
+        "{out}"
+    );
+    let csv = std::fs::read_to_string(dir.join("cmp.csv")).expect("csv");
+    assert_eq!(csv.lines().count(), 4, "{csv}");
+    for f in ["cmp.json", "cmp.png", "cmp-render.png"] {
+        assert!(dir.join(f).is_file(), "{f}");
+    }
+
     // Plots, from the server and locally.
     let (ok, _, err) = run(
         &["plot", &material, "--kind", "curves", "-o", "curves.png"],

@@ -1,0 +1,701 @@
+//! Nonlinear least-squares fits of the analytic models of [`crate::analytic`] to a
+//! measurement: the baseline the ISF is compared against (thesis Table 3.1, Ngan et al.)
+//! and the parameters an engine's own model needs. The problem (residuals over the
+//! measurement's valid samples) is kept apart from the solver (the `levenberg-marquardt`
+//! crate, with a central-difference Jacobian); parameters are mapped from unbounded
+//! solver variables onto their physical ranges (a logistic map, log-spaced for
+//! exponents), so every iterate is a valid model, and several physically sensible
+//! starts are tried.
+//!
+//! Objectives:
+//! - [`Objective::NganCosine`]: (ρ̂ − ρ)·cos θ_i, configurations with θ_i or θ_o beyond 80°
+//!   dropped (Ngan et al. 2005);
+//! - [`Objective::Isf`]: (ρ̂ − ρ)·cos θ_i cos θ_o = σ̂ − σ, the error the rational fit reports.
+//!
+//! Errors are always reported in ISF space over every raw valid sample (E₂, E∞ of SPEC §7),
+//! so analytic and rational fits compare on equal terms.
+
+use std::time::{Duration, Instant};
+
+use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt, TerminationReason};
+use nalgebra::{DMatrix, DVector, Dyn, Owned};
+
+use crate::analytic::{AnalyticModel, Brdf, Rgb};
+use crate::error::{BrdfError, Result};
+use crate::geometry::Vec3;
+use crate::measurement::Measurement;
+
+/// The models that can be fitted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ModelKind {
+    Lambert,
+    BlinnPhong,
+    CookTorrance,
+    Ggx,
+    Ward,
+}
+
+impl ModelKind {
+    pub const NAMES: [&'static str; 5] = ["lambert", "blinn-phong", "cook-torrance", "ggx", "ward"];
+
+    pub fn parse(name: &str) -> Result<ModelKind> {
+        Ok(match name {
+            "lambert" => ModelKind::Lambert,
+            "blinn-phong" | "blinn" => ModelKind::BlinnPhong,
+            "cook-torrance" => ModelKind::CookTorrance,
+            "ggx" => ModelKind::Ggx,
+            "ward" => ModelKind::Ward,
+            other => {
+                return Err(BrdfError::param(
+                    "model",
+                    format!("{other:?} cannot be fitted; use one of {:?}", Self::NAMES),
+                ));
+            }
+        })
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            ModelKind::Lambert => "lambert",
+            ModelKind::BlinnPhong => "blinn-phong",
+            ModelKind::CookTorrance => "cook-torrance",
+            ModelKind::Ggx => "ggx",
+            ModelKind::Ward => "ward",
+        }
+    }
+
+    /// The lobe-shape parameter: name, range, log-spaced, starting values.
+    fn shape(self) -> Option<(&'static str, f64, f64, bool, &'static [f64])> {
+        match self {
+            ModelKind::Lambert => None,
+            ModelKind::BlinnPhong => Some(("exponent", 1.0, 1e5, true, &[10.0, 100.0, 1000.0])),
+            ModelKind::CookTorrance => Some(("roughness", 1e-3, 1.0, true, &[0.05, 0.15, 0.4])),
+            ModelKind::Ggx => Some(("alpha", 1e-3, 1.0, true, &[0.03, 0.15, 0.4])),
+            ModelKind::Ward => Some(("alpha", 1e-3, 1.0, true, &[0.05, 0.15, 0.4])),
+        }
+    }
+
+    /// Whether the model has a Schlick `f0`.
+    fn has_f0(self) -> bool {
+        matches!(
+            self,
+            ModelKind::BlinnPhong | ModelKind::CookTorrance | ModelKind::Ggx
+        )
+    }
+}
+
+/// Which error the solver minimises.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Objective {
+    NganCosine,
+    Isf,
+}
+
+impl Objective {
+    pub fn parse(name: &str) -> Result<Objective> {
+        match name {
+            "ngan" | "cosine" => Ok(Objective::NganCosine),
+            "isf" => Ok(Objective::Isf),
+            other => Err(BrdfError::param(
+                "objective",
+                format!("{other:?}: expected ngan or isf"),
+            )),
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Objective::NganCosine => "ngan",
+            Objective::Isf => "isf",
+        }
+    }
+}
+
+/// Options of an analytic fit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AnalyticFitOptions {
+    pub model: ModelKind,
+    /// Specular lobes, 1 or 2 (a second lobe adds its own ks and shape).
+    pub lobes: u32,
+    /// One lobe shape (and f0) for the three channels, RGB albedos per channel; otherwise
+    /// every channel is fitted on its own.
+    pub shared_lobe: bool,
+    pub objective: Objective,
+    /// Samples used by the solver (a deterministic subsample when there are more).
+    pub max_samples: usize,
+    pub time_budget: Duration,
+}
+
+impl Default for AnalyticFitOptions {
+    fn default() -> Self {
+        AnalyticFitOptions {
+            model: ModelKind::Ggx,
+            lobes: 1,
+            shared_lobe: true,
+            objective: Objective::NganCosine,
+            max_samples: 20_000,
+            time_budget: Duration::from_secs(60),
+        }
+    }
+}
+
+/// One fitted parameter, by its conventional name (`kd`, `ks`, `alpha`, `f0`, …; `ks2`,
+/// `alpha2` for a second lobe).
+#[derive(Debug, Clone, PartialEq)]
+pub struct NamedParam {
+    pub name: String,
+    /// One value, or three (r, g, b).
+    pub value: Vec<f64>,
+}
+
+/// Errors of one channel in ISF space over every raw valid sample (SPEC §7).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ChannelError {
+    pub e2: f64,
+    pub einf: f64,
+}
+
+/// The result of an analytic fit.
+#[derive(Debug, Clone)]
+pub struct AnalyticFit {
+    /// The fitted model: the sum of these (the first carries the diffuse term).
+    pub lobes: Vec<AnalyticModel>,
+    pub params: Vec<NamedParam>,
+    pub errors: [ChannelError; 3],
+    /// Free parameters.
+    pub parameter_count: usize,
+    /// Residual evaluations over all starts.
+    pub evaluations: usize,
+    pub starts: usize,
+    pub wall_ms: f64,
+    /// Why the best start's solver stopped.
+    pub stopped_because: String,
+}
+
+impl AnalyticFit {
+    /// ρ(l, v) of the fitted model.
+    pub fn eval(&self, l: Vec3, v: Vec3) -> Rgb {
+        let mut out = [0.0; 3];
+        for lobe in &self.lobes {
+            let r = lobe.eval(l, v);
+            for c in 0..3 {
+                out[c] += r[c];
+            }
+        }
+        out
+    }
+}
+
+/// A valid sample.
+#[derive(Debug, Clone, Copy)]
+struct Obs {
+    l: Vec3,
+    v: Vec3,
+    rho: Rgb,
+}
+
+fn logistic(u: f64) -> f64 {
+    1.0 / (1.0 + (-u).exp())
+}
+
+/// Maps an unbounded variable onto [lo, hi] (log-spaced when `log`).
+fn to_range(u: f64, lo: f64, hi: f64, log: bool) -> f64 {
+    let t = logistic(u);
+    if log {
+        (lo.ln() + t * (hi.ln() - lo.ln())).exp()
+    } else {
+        lo + t * (hi - lo)
+    }
+}
+
+fn from_range(p: f64, lo: f64, hi: f64, log: bool) -> f64 {
+    let t = if log {
+        (p.ln() - lo.ln()) / (hi.ln() - lo.ln())
+    } else {
+        (p - lo) / (hi - lo)
+    };
+    let t = t.clamp(1e-6, 1.0 - 1e-6);
+    (t / (1.0 - t)).ln()
+}
+
+/// One decoded lobe: ks per channel, shape, f0.
+type Lobe = (Vec<f64>, f64, f64);
+
+/// Parameter layout for `channels` channels fitted together with one lobe shape.
+#[derive(Debug, Clone)]
+struct Layout {
+    model: ModelKind,
+    lobes: usize,
+    channels: usize,
+}
+
+const KD_MAX: f64 = 1.0;
+const KS_MAX: f64 = 50.0;
+
+impl Layout {
+    /// kd per channel, then per lobe: ks per channel, shape, f0.
+    fn count(&self) -> usize {
+        let per_lobe =
+            self.channels + self.model.shape().map_or(0, |_| 1) + self.model.has_f0() as usize;
+        self.channels
+            + if self.model == ModelKind::Lambert {
+                0
+            } else {
+                self.lobes * per_lobe
+            }
+    }
+
+    /// The models of each channel group: `kd`, and per lobe (ks, shape, f0).
+    fn decode(&self, x: &[f64]) -> (Vec<f64>, Vec<Lobe>) {
+        let kd: Vec<f64> = x[..self.channels]
+            .iter()
+            .map(|&u| to_range(u, 0.0, KD_MAX, false))
+            .collect();
+        let mut k = self.channels;
+        let mut lobes = Vec::new();
+        if self.model != ModelKind::Lambert {
+            for _ in 0..self.lobes {
+                let ks: Vec<f64> = x[k..k + self.channels]
+                    .iter()
+                    .map(|&u| to_range(u, 0.0, KS_MAX, false))
+                    .collect();
+                k += self.channels;
+                let shape = match self.model.shape() {
+                    Some((_, lo, hi, log, _)) => {
+                        k += 1;
+                        to_range(x[k - 1], lo, hi, log)
+                    }
+                    None => 0.0,
+                };
+                let f0 = if self.model.has_f0() {
+                    k += 1;
+                    to_range(x[k - 1], 0.0, 1.0, false)
+                } else {
+                    1.0
+                };
+                lobes.push((ks, shape, f0));
+            }
+        }
+        (kd, lobes)
+    }
+
+    /// Analytic models (one per lobe; the first carries kd) for channel values `rgb(i)`.
+    fn models(&self, x: &[f64], channel_of: impl Fn(usize) -> usize) -> Vec<AnalyticModel> {
+        let (kd, lobes) = self.decode(x);
+        let rgb = |v: &[f64]| -> Rgb { std::array::from_fn(|c| v[channel_of(c)]) };
+        let kd = rgb(&kd);
+        if self.model == ModelKind::Lambert {
+            return vec![AnalyticModel::Lambert { kd }];
+        }
+        lobes
+            .iter()
+            .enumerate()
+            .map(|(i, (ks, shape, f0))| {
+                let kd = if i == 0 { kd } else { [0.0; 3] };
+                let ks = rgb(ks);
+                match self.model {
+                    ModelKind::BlinnPhong => AnalyticModel::BlinnPhong {
+                        kd,
+                        ks,
+                        exponent: *shape,
+                        f0: *f0,
+                    },
+                    ModelKind::CookTorrance => AnalyticModel::CookTorrance {
+                        kd,
+                        ks,
+                        roughness: *shape,
+                        f0: *f0,
+                    },
+                    ModelKind::Ggx => AnalyticModel::Ggx {
+                        kd,
+                        ks,
+                        alpha: *shape,
+                        f0: *f0,
+                    },
+                    ModelKind::Ward => AnalyticModel::Ward {
+                        kd,
+                        ks,
+                        alpha: *shape,
+                    },
+                    ModelKind::Lambert => AnalyticModel::Lambert { kd },
+                }
+            })
+            .collect()
+    }
+
+    /// A start: kd from the dimmest samples, ks 1, the given shape (the second lobe at
+    /// twice the shape, so the two lobes start apart), f0 0.5.
+    fn start(&self, kd0: &[f64], shape0: f64) -> Vec<f64> {
+        let mut x: Vec<f64> = kd0
+            .iter()
+            .map(|&k| from_range(k.clamp(1e-3, KD_MAX * 0.99), 0.0, KD_MAX, false))
+            .collect();
+        if self.model != ModelKind::Lambert {
+            for lobe in 0..self.lobes {
+                x.extend((0..self.channels).map(|_| from_range(0.5, 0.0, KS_MAX, false)));
+                if let Some((_, lo, hi, log, _)) = self.model.shape() {
+                    let s = if lobe == 0 {
+                        shape0
+                    } else {
+                        (shape0 * 3.0).min(hi * 0.9)
+                    };
+                    x.push(from_range(s.clamp(lo * 1.01, hi * 0.99), lo, hi, log));
+                }
+                if self.model.has_f0() {
+                    x.push(from_range(0.5, 0.0, 1.0, false));
+                }
+            }
+        }
+        x
+    }
+}
+
+/// The least-squares problem of one channel group.
+struct Problem<'a> {
+    layout: &'a Layout,
+    obs: &'a [Obs],
+    /// Which measurement channels this group fits.
+    channels: &'a [usize],
+    objective: Objective,
+    x: DVector<f64>,
+}
+
+impl Problem<'_> {
+    fn weight(&self, o: &Obs) -> f64 {
+        match self.objective {
+            Objective::NganCosine => o.l.z,
+            Objective::Isf => o.l.z * o.v.z,
+        }
+    }
+
+    fn residuals_at(&self, x: &[f64]) -> Vec<f64> {
+        let channels = self.channels;
+        let models = self
+            .layout
+            .models(x, |c| channels.iter().position(|&k| k == c).unwrap_or(0));
+        let mut out = Vec::with_capacity(self.obs.len() * channels.len());
+        for o in self.obs {
+            let mut pred = [0.0; 3];
+            for m in &models {
+                let r = m.eval(o.l, o.v);
+                for c in 0..3 {
+                    pred[c] += r[c];
+                }
+            }
+            let w = self.weight(o);
+            for &c in channels {
+                out.push((pred[c] - o.rho[c]) * w);
+            }
+        }
+        out
+    }
+}
+
+impl LeastSquaresProblem<f64, Dyn, Dyn> for Problem<'_> {
+    type ResidualStorage = Owned<f64, Dyn>;
+    type JacobianStorage = Owned<f64, Dyn, Dyn>;
+    type ParameterStorage = Owned<f64, Dyn>;
+
+    fn set_params(&mut self, x: &DVector<f64>) {
+        self.x.copy_from(x);
+    }
+
+    fn params(&self) -> DVector<f64> {
+        self.x.clone()
+    }
+
+    fn residuals(&self) -> Option<DVector<f64>> {
+        let r = self.residuals_at(self.x.as_slice());
+        r.iter()
+            .all(|v| v.is_finite())
+            .then(|| DVector::from_vec(r))
+    }
+
+    /// Central differences, h = 1e-5 in the unbounded variables.
+    fn jacobian(&self) -> Option<DMatrix<f64>> {
+        use rayon::prelude::*;
+        let n = self.x.len();
+        let m = self.obs.len() * self.channels.len();
+        let h = 1e-5;
+        // Columns are independent: one pair of residual evaluations each, in parallel.
+        let columns: Vec<Vec<f64>> = (0..n)
+            .into_par_iter()
+            .map(|k| {
+                let mut x = self.x.as_slice().to_vec();
+                x[k] += h;
+                let plus = self.residuals_at(&x);
+                x[k] -= 2.0 * h;
+                let minus = self.residuals_at(&x);
+                plus.iter()
+                    .zip(&minus)
+                    .map(|(p, q)| (p - q) / (2.0 * h))
+                    .collect()
+            })
+            .collect();
+        let mut j = DMatrix::zeros(m, n);
+        for (k, col) in columns.iter().enumerate() {
+            for i in 0..m {
+                j[(i, k)] = col[i];
+            }
+        }
+        j.iter().all(|v| v.is_finite()).then_some(j)
+    }
+}
+
+fn termination(t: &TerminationReason) -> String {
+    match t {
+        TerminationReason::Converged { .. } => "converged".into(),
+        TerminationReason::ResidualsZero => "exact".into(),
+        TerminationReason::Orthogonal => "converged (gradient orthogonal)".into(),
+        TerminationReason::LostPatience => "evaluation cap".into(),
+        other => format!("{other:?}").to_lowercase(),
+    }
+}
+
+/// Fits `opts.model` to a measurement.
+pub fn fit_analytic(m: &Measurement, opts: &AnalyticFitOptions) -> Result<AnalyticFit> {
+    if !(1..=2).contains(&opts.lobes) {
+        return Err(BrdfError::param(
+            "lobes",
+            format!("{} must be 1 or 2", opts.lobes),
+        ));
+    }
+    let started = Instant::now();
+    let mut all = Vec::new();
+    m.for_each_sample(|l, v, rho| {
+        if l.z > 0.0 && v.z > 0.0 && rho.iter().all(|x| *x >= 0.0 && x.is_finite()) {
+            all.push(Obs { l, v, rho });
+        }
+    });
+    if all.is_empty() {
+        return Err(BrdfError::Empty("no valid sample to fit".into()));
+    }
+    // Ngan drops grazing configurations, where measurements are least reliable.
+    let cos80 = 80f64.to_radians().cos();
+    let usable: Vec<Obs> = match opts.objective {
+        Objective::NganCosine => all
+            .iter()
+            .copied()
+            .filter(|o| o.l.z >= cos80 && o.v.z >= cos80)
+            .collect(),
+        Objective::Isf => all.clone(),
+    };
+    // A deterministic subsample: every k-th sample.
+    let step = usable.len().div_ceil(opts.max_samples.max(1)).max(1);
+    let obs: Vec<Obs> = usable.iter().step_by(step).copied().collect();
+    // kd start: π × the 20th percentile of ρ per channel (mostly the diffuse floor).
+    let kd0: Vec<f64> = (0..3)
+        .map(|c| {
+            let mut v: Vec<f64> = obs.iter().map(|o| o.rho[c]).collect();
+            v.sort_by(f64::total_cmp);
+            (v[v.len() / 5] * std::f64::consts::PI).clamp(1e-3, 0.95)
+        })
+        .collect();
+    let groups: Vec<Vec<usize>> = if opts.shared_lobe {
+        vec![vec![0, 1, 2]]
+    } else {
+        vec![vec![0], vec![1], vec![2]]
+    };
+    let mut lobes_per_group = Vec::new();
+    let mut evaluations = 0;
+    let mut starts = 0;
+    let mut stopped = String::new();
+    let mut parameter_count = 0;
+    for channels in &groups {
+        let layout = Layout {
+            model: opts.model,
+            lobes: opts.lobes as usize,
+            channels: channels.len(),
+        };
+        parameter_count += layout.count();
+        let shapes: Vec<f64> = opts
+            .model
+            .shape()
+            .map_or(vec![0.0], |(_, _, _, _, s)| s.to_vec());
+        let mut best: Option<(f64, Vec<f64>, String)> = None;
+        for shape0 in shapes {
+            if started.elapsed() > opts.time_budget && best.is_some() {
+                break;
+            }
+            let kd_start: Vec<f64> = channels.iter().map(|&c| kd0[c]).collect();
+            let problem = Problem {
+                layout: &layout,
+                obs: &obs,
+                channels,
+                objective: opts.objective,
+                x: DVector::from_vec(layout.start(&kd_start, shape0)),
+            };
+            let (solved, report) = LevenbergMarquardt::new()
+                .with_patience(60)
+                .minimize(problem);
+            starts += 1;
+            evaluations += report.number_of_evaluations;
+            let cost = report.objective_function;
+            if cost.is_finite() && best.as_ref().is_none_or(|(b, _, _)| cost < *b) {
+                best = Some((
+                    cost,
+                    solved.x.as_slice().to_vec(),
+                    termination(&report.termination),
+                ));
+            }
+        }
+        let (_, x, why) = best.ok_or_else(|| BrdfError::FitFailed {
+            channel: "all",
+            message: "no start gave a finite objective".into(),
+        })?;
+        stopped = why;
+        lobes_per_group.push((layout, x, channels.clone()));
+    }
+    // Assemble per-channel models into RGB lobes.
+    let n_lobes = if opts.model == ModelKind::Lambert {
+        1
+    } else {
+        opts.lobes as usize
+    };
+    let mut lobes: Vec<AnalyticModel> = Vec::new();
+    let mut params: Vec<NamedParam> = Vec::new();
+    for lobe in 0..n_lobes {
+        let mut rgb_kd = [0.0; 3];
+        let mut rgb_ks = [0.0; 3];
+        let mut shape = [0.0; 3];
+        let mut f0 = [0.0; 3];
+        for (layout, x, channels) in &lobes_per_group {
+            let (kd, ls) = layout.decode(x);
+            for (i, &c) in channels.iter().enumerate() {
+                rgb_kd[c] = if lobe == 0 { kd[i] } else { 0.0 };
+                if let Some((ks, s, f)) = ls.get(lobe) {
+                    rgb_ks[c] = ks[i];
+                    shape[c] = *s;
+                    f0[c] = *f;
+                }
+            }
+        }
+        let suffix = if lobe == 0 {
+            String::new()
+        } else {
+            format!("{}", lobe + 1)
+        };
+        let one_or_three = |v: [f64; 3]| {
+            if opts.shared_lobe {
+                vec![v[0]]
+            } else {
+                v.to_vec()
+            }
+        };
+        if lobe == 0 {
+            params.push(NamedParam {
+                name: "kd".into(),
+                value: rgb_kd.to_vec(),
+            });
+        }
+        if opts.model != ModelKind::Lambert {
+            params.push(NamedParam {
+                name: format!("ks{suffix}"),
+                value: rgb_ks.to_vec(),
+            });
+            if let Some((name, ..)) = opts.model.shape() {
+                params.push(NamedParam {
+                    name: format!("{name}{suffix}"),
+                    value: one_or_three(shape),
+                });
+            }
+            if opts.model.has_f0() {
+                params.push(NamedParam {
+                    name: format!("f0{suffix}"),
+                    value: one_or_three(f0),
+                });
+            }
+        }
+        // Channels fitted apart have their own shapes: one model per channel, masked.
+        for c in 0..3 {
+            if opts.shared_lobe && c > 0 {
+                break;
+            }
+            let pick = |v: [f64; 3]| -> Rgb {
+                if opts.shared_lobe {
+                    v
+                } else {
+                    std::array::from_fn(|k| if k == c { v[k] } else { 0.0 })
+                }
+            };
+            let (kd, ks, s, f) = (pick(rgb_kd), pick(rgb_ks), shape[c], f0[c]);
+            lobes.push(match opts.model {
+                ModelKind::Lambert => AnalyticModel::Lambert { kd },
+                ModelKind::BlinnPhong => AnalyticModel::BlinnPhong {
+                    kd,
+                    ks,
+                    exponent: s,
+                    f0: f,
+                },
+                ModelKind::CookTorrance => AnalyticModel::CookTorrance {
+                    kd,
+                    ks,
+                    roughness: s,
+                    f0: f,
+                },
+                ModelKind::Ggx => AnalyticModel::Ggx {
+                    kd,
+                    ks,
+                    alpha: s,
+                    f0: f,
+                },
+                ModelKind::Ward => AnalyticModel::Ward { kd, ks, alpha: s },
+            });
+        }
+    }
+    let mut fit = AnalyticFit {
+        lobes,
+        params,
+        errors: [ChannelError { e2: 0.0, einf: 0.0 }; 3],
+        parameter_count,
+        evaluations,
+        starts,
+        wall_ms: 0.0,
+        stopped_because: stopped,
+    };
+    fit.errors = isf_errors(&all, |l, v| fit.eval(l, v));
+    fit.wall_ms = started.elapsed().as_secs_f64() * 1e3;
+    Ok(fit)
+}
+
+/// E₂ = mean (σ − σ̂)² / mean σ², E∞ = max (σ − σ̂)² / mean σ² per channel, σ = t·ρ.
+fn isf_errors(all: &[Obs], model: impl Fn(Vec3, Vec3) -> Rgb) -> [ChannelError; 3] {
+    let mut sum_sq = [0.0f64; 3];
+    let mut max_sq = [0.0f64; 3];
+    let mut sum_ref = [0.0f64; 3];
+    for o in all {
+        let t = o.l.z * o.v.z;
+        let pred = model(o.l, o.v);
+        for c in 0..3 {
+            let d = t * (pred[c] - o.rho[c]);
+            sum_sq[c] += d * d;
+            max_sq[c] = max_sq[c].max(d * d);
+            sum_ref[c] += (t * o.rho[c]).powi(2);
+        }
+    }
+    let n = all.len().max(1) as f64;
+    std::array::from_fn(|c| {
+        let norm = (sum_ref[c] / n).max(1e-300);
+        ChannelError {
+            e2: sum_sq[c] / n / norm,
+            einf: max_sq[c] / norm,
+        }
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ranges_round_trip() {
+        for &(p, lo, hi, log) in &[
+            (0.2, 0.0, 1.0, false),
+            (0.05, 1e-3, 1.0, true),
+            (300.0, 1.0, 1e5, true),
+        ] {
+            let back = to_range(from_range(p, lo, hi, log), lo, hi, log);
+            assert!((back - p).abs() < 1e-9 * p.max(1.0), "{p} -> {back}");
+        }
+    }
+}
