@@ -33,10 +33,18 @@ pub enum ModelKind {
     CookTorrance,
     Ggx,
     Ward,
+    AshikhminShirley,
 }
 
 impl ModelKind {
-    pub const NAMES: [&'static str; 5] = ["lambert", "blinn-phong", "cook-torrance", "ggx", "ward"];
+    pub const NAMES: [&'static str; 6] = [
+        "lambert",
+        "blinn-phong",
+        "cook-torrance",
+        "ggx",
+        "ward",
+        "ashikhmin-shirley",
+    ];
 
     pub fn parse(name: &str) -> Result<ModelKind> {
         Ok(match name {
@@ -45,6 +53,7 @@ impl ModelKind {
             "cook-torrance" => ModelKind::CookTorrance,
             "ggx" => ModelKind::Ggx,
             "ward" => ModelKind::Ward,
+            "ashikhmin-shirley" => ModelKind::AshikhminShirley,
             other => {
                 return Err(BrdfError::param(
                     "model",
@@ -61,6 +70,23 @@ impl ModelKind {
             ModelKind::CookTorrance => "cook-torrance",
             ModelKind::Ggx => "ggx",
             ModelKind::Ward => "ward",
+            ModelKind::AshikhminShirley => "ashikhmin-shirley",
+        }
+    }
+
+    /// The conventional names of the diffuse and specular albedos.
+    fn albedo_names(self) -> (&'static str, &'static str) {
+        match self {
+            ModelKind::AshikhminShirley => ("rd", "rs"),
+            _ => ("kd", "ks"),
+        }
+    }
+
+    /// Upper bound of the specular albedo: Ashikhmin–Shirley's rs is a reflectance.
+    fn ks_max(self) -> f64 {
+        match self {
+            ModelKind::AshikhminShirley => 1.0,
+            _ => KS_MAX,
         }
     }
 
@@ -72,6 +98,9 @@ impl ModelKind {
             ModelKind::CookTorrance => Some(("roughness", 1e-3, 1.0, true, &[0.05, 0.15, 0.4])),
             ModelKind::Ggx => Some(("alpha", 1e-3, 1.0, true, &[0.03, 0.15, 0.4])),
             ModelKind::Ward => Some(("alpha", 1e-3, 1.0, true, &[0.05, 0.15, 0.4])),
+            ModelKind::AshikhminShirley => {
+                Some(("exponent", 1.0, 1e5, true, &[10.0, 100.0, 1000.0]))
+            }
         }
     }
 
@@ -317,6 +346,11 @@ impl Layout {
                         ks,
                         alpha: *shape,
                     },
+                    ModelKind::AshikhminShirley => AnalyticModel::AshikhminShirley {
+                        rd: kd,
+                        rs: ks,
+                        exponent: *shape,
+                    },
                     ModelKind::Lambert => AnalyticModel::Lambert { kd },
                 }
             })
@@ -332,7 +366,11 @@ impl Layout {
             .collect();
         if self.model != ModelKind::Lambert {
             for lobe in 0..self.lobes {
-                x.extend((0..self.channels).map(|_| from_range(0.5, 0.0, KS_MAX, false)));
+                let ks_max = self.model.ks_max();
+                x.extend(
+                    (0..self.channels)
+                        .map(|_| from_range(0.5_f64.min(0.5 * ks_max), 0.0, ks_max, false)),
+                );
                 if let Some((_, lo, hi, log, _)) = self.model.shape() {
                     let s = if lobe == 0 {
                         shape0
@@ -584,13 +622,13 @@ pub fn fit_analytic(m: &Measurement, opts: &AnalyticFitOptions) -> Result<Analyt
         };
         if lobe == 0 {
             params.push(NamedParam {
-                name: "kd".into(),
+                name: opts.model.albedo_names().0.into(),
                 value: rgb_kd.to_vec(),
             });
         }
         if opts.model != ModelKind::Lambert {
             params.push(NamedParam {
-                name: format!("ks{suffix}"),
+                name: format!("{}{suffix}", opts.model.albedo_names().1),
                 value: rgb_ks.to_vec(),
             });
             if let Some((name, ..)) = opts.model.shape() {
@@ -640,6 +678,11 @@ pub fn fit_analytic(m: &Measurement, opts: &AnalyticFitOptions) -> Result<Analyt
                     f0: f,
                 },
                 ModelKind::Ward => AnalyticModel::Ward { kd, ks, alpha: s },
+                ModelKind::AshikhminShirley => AnalyticModel::AshikhminShirley {
+                    rd: kd,
+                    rs: ks,
+                    exponent: s,
+                },
             });
         }
     }

@@ -65,6 +65,7 @@ fn every_variant_runs_and_reports_isf_errors() {
         (ModelKind::Ward, 1, true, Objective::Isf),
         (ModelKind::Lambert, 1, true, Objective::NganCosine),
         (ModelKind::CookTorrance, 1, true, Objective::NganCosine),
+        (ModelKind::AshikhminShirley, 1, true, Objective::NganCosine),
     ] {
         let options = AnalyticFitOptions {
             model,

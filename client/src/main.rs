@@ -29,6 +29,15 @@ struct Cli {
     /// Server URL [default: from `specula login`, else http://127.0.0.1:8080].
     #[arg(long, global = true, env = "SPECULA_SERVER")]
     server: Option<String>,
+    /// RGL .bsdf files: configurations with θ_i or θ_o beyond this angle (degrees) are
+    /// unmeasured (the tensor extrapolates there).
+    #[arg(
+        long,
+        global = true,
+        default_value_t = 85.0,
+        env = "SPECULA_RGL_CUTOFF_DEG"
+    )]
+    rgl_cutoff_deg: f64,
     /// API token [default: from `specula login`].
     #[arg(long, global = true, env = "SPECULA_TOKEN", hide_env_values = true)]
     token: Option<String>,
@@ -314,8 +323,14 @@ struct InspectArgs {
 
 const CHANNELS: [&str; 3] = ["r", "g", "b"];
 
+/// How measurement files are read (set once from the command line).
+static READ_OPTIONS: std::sync::OnceLock<brdf::measured::ReadOptions> = std::sync::OnceLock::new();
+
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
+    let _ = READ_OPTIONS.set(brdf::measured::ReadOptions {
+        cutoff_deg: cli.rgl_cutoff_deg,
+    });
     let remote = Remote {
         server: cli.server.clone(),
         token: cli.token.clone(),
@@ -444,7 +459,8 @@ fn read_measurement(path: &Path) -> Result<(Measurement, Vec<u8>, &'static str)>
         let merl = MerlBrdf::tabulate(|l, v| model.eval_brdf(l, v));
         return Ok((Measurement::Merl(merl), bytes, "edited"));
     }
-    let m = brdf::measured::read(&bytes, brdf::measured::ReadOptions::default())
+    let options = READ_OPTIONS.get().copied().unwrap_or_default();
+    let m = brdf::measured::read(&bytes, options)
         .with_context(|| format!("{} is not a valid measurement", path.display()))?;
     Ok((m.data, bytes, m.format.name()))
 }
