@@ -1,0 +1,198 @@
+//! Error against run time for every method on a synthetic suite: ISF curves at 5 and 10
+//! coefficients per curve and the one-lobe analytic fits, on MERL tabulations of analytic
+//! materials with known answers. Prints a table, writes `target/pareto.csv` and
+//! `target/pareto.png` (E∞ against wall time; `docs/benchmarks.md` shows a copy).
+//! `cargo bench -p specula-client --bench pareto`.
+
+use std::time::Instant;
+
+use brdf::Measurement;
+use brdf::analytic::{AnalyticModel, Brdf as _, LafortuneLobe};
+use brdf::analytic_fit::{AnalyticFitOptions, ModelKind, fit_analytic};
+use brdf::fit::{FitOptions, fit_measurement, no_observer};
+use brdf::merl::MerlBrdf;
+
+fn suite() -> Vec<(&'static str, AnalyticModel)> {
+    vec![
+        (
+            "ggx a=0.05",
+            AnalyticModel::Ggx {
+                kd: [0.05; 3],
+                ks: [1.0, 0.8, 0.4],
+                alpha: 0.05,
+                f0: 0.9,
+            },
+        ),
+        (
+            "ggx a=0.3",
+            AnalyticModel::Ggx {
+                kd: [0.3, 0.2, 0.1],
+                ks: [0.5; 3],
+                alpha: 0.3,
+                f0: 0.04,
+            },
+        ),
+        (
+            "cook-torrance",
+            AnalyticModel::CookTorrance {
+                kd: [0.5, 0.05, 0.05],
+                ks: [0.4; 3],
+                roughness: 0.12,
+                f0: 0.04,
+            },
+        ),
+        (
+            "blinn n=200",
+            AnalyticModel::BlinnPhong {
+                kd: [0.2, 0.3, 0.4],
+                ks: [0.6; 3],
+                exponent: 200.0,
+                f0: 0.5,
+            },
+        ),
+        (
+            "ward a=0.1",
+            AnalyticModel::Ward {
+                kd: [0.2; 3],
+                ks: [0.3; 3],
+                alpha: 0.1,
+            },
+        ),
+        (
+            "lafortune retro",
+            AnalyticModel::Lafortune {
+                kd: [0.1; 3],
+                lobes: vec![
+                    LafortuneLobe {
+                        c_xy: -1.0,
+                        c_z: 1.0,
+                        exponent: 30.0,
+                        weight: [2.0; 3],
+                    },
+                    LafortuneLobe {
+                        c_xy: 1.0,
+                        c_z: 1.0,
+                        exponent: 10.0,
+                        weight: [0.5; 3],
+                    },
+                ],
+            },
+        ),
+    ]
+}
+
+struct Row {
+    material: &'static str,
+    method: String,
+    kind: usize,
+    coefficients: usize,
+    e2: f64,
+    einf: f64,
+    wall_ms: f64,
+}
+
+fn main() {
+    let mut rows = Vec::new();
+    for (name, model) in suite() {
+        let m = Measurement::Merl(MerlBrdf::tabulate(|l, v| model.eval(l, v)));
+        for budget in [5u32, 10] {
+            let opts = FitOptions {
+                coefficients: budget,
+                ..Default::default()
+            };
+            let t = Instant::now();
+            let (_, out) = fit_measurement(&m, &opts, &no_observer).expect("isf fit");
+            let wall_ms = t.elapsed().as_secs_f64() * 1e3;
+            let ch = &out.report.channels;
+            rows.push(Row {
+                material: name,
+                method: format!("isf {budget}"),
+                kind: 0,
+                coefficients: out.report.coefficients as usize,
+                e2: ch.iter().map(|c| c.e2_raw).sum::<f64>() / 3.0,
+                einf: ch.iter().map(|c| c.einf_raw).sum::<f64>() / 3.0,
+                wall_ms,
+            });
+        }
+        for kind in [
+            ModelKind::Ggx,
+            ModelKind::CookTorrance,
+            ModelKind::BlinnPhong,
+            ModelKind::Ward,
+            ModelKind::AshikhminShirley,
+        ] {
+            let options = AnalyticFitOptions {
+                model: kind,
+                ..Default::default()
+            };
+            let fit = fit_analytic(&m, &options).expect("analytic fit");
+            rows.push(Row {
+                material: name,
+                method: kind.name().to_string(),
+                kind: 1,
+                coefficients: fit.parameter_count,
+                e2: fit.errors.iter().map(|e| e.e2).sum::<f64>() / 3.0,
+                einf: fit.errors.iter().map(|e| e.einf).sum::<f64>() / 3.0,
+                wall_ms: fit.wall_ms,
+            });
+        }
+    }
+    println!("| material | method | coefficients | E2 | Einf | wall ms |");
+    println!("|---|---|---|---|---|---|");
+    let mut csv = String::from("material,method,coefficients,e2,einf,wall_ms\n");
+    for r in &rows {
+        println!(
+            "| {} | {} | {} | {:.3e} | {:.3e} | {:.0} |",
+            r.material, r.method, r.coefficients, r.e2, r.einf, r.wall_ms
+        );
+        csv.push_str(&format!(
+            "{},{},{},{},{},{}\n",
+            r.material, r.method, r.coefficients, r.e2, r.einf, r.wall_ms
+        ));
+    }
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../target");
+    let _ = std::fs::create_dir_all(&dir);
+    std::fs::write(dir.join("pareto.csv"), csv).expect("csv");
+    let points: Vec<render::plot::Point> = rows
+        .iter()
+        .map(|r| render::plot::Point {
+            x: r.wall_ms,
+            // Exact fits (the generating family) sit at the 1e-8 floor.
+            y: r.einf.max(1e-8),
+            series: r.kind,
+            label: r.method.clone(),
+        })
+        .collect();
+    let chart = render::plot::scatter(
+        &points,
+        "einf against wall ms (isf blue, analytic red; exact fits at 1e-8)",
+        "wall ms",
+        "einf",
+        720,
+        400,
+    );
+    std::fs::write(
+        dir.join("pareto.png"),
+        render::post::encode_png(&chart).expect("png"),
+    )
+    .expect("png");
+    // Where each method wins: per material, the lowest E∞ and the fastest fit within 2× of it.
+    println!();
+    for (name, _) in suite() {
+        let mine: Vec<&Row> = rows.iter().filter(|r| r.material == name).collect();
+        let best = mine
+            .iter()
+            .min_by(|a, b| a.einf.total_cmp(&b.einf))
+            .expect("rows");
+        let fastest = mine
+            .iter()
+            .filter(|r| r.einf <= 2.0 * best.einf)
+            .min_by(|a, b| a.wall_ms.total_cmp(&b.wall_ms))
+            .expect("rows");
+        println!(
+            "{name}: lowest Einf {} ({:.3e}); fastest within 2x of it: {} ({:.0} ms)",
+            best.method, best.einf, fastest.method, fastest.wall_ms
+        );
+    }
+    println!("\nwrote target/pareto.csv and target/pareto.png");
+}
