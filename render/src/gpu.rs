@@ -16,7 +16,37 @@ use crate::error::{RenderError, Result};
 use crate::scene::PreparedScene;
 use crate::shaders::{self, LightLayout};
 
-const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba32Float;
+/// The colour target: 32-bit float where the adapter can render to it, else 16-bit
+/// (GL backends cannot render to `Rgba32Float`).
+fn color_format_for(adapter: &wgpu::Adapter) -> wgpu::TextureFormat {
+    let f32_ok = adapter
+        .get_texture_format_features(wgpu::TextureFormat::Rgba32Float)
+        .allowed_usages
+        .contains(wgpu::TextureUsages::RENDER_ATTACHMENT);
+    if f32_ok {
+        wgpu::TextureFormat::Rgba32Float
+    } else {
+        wgpu::TextureFormat::Rgba16Float
+    }
+}
+
+/// IEEE half to f32.
+fn f16_to_f32(h: u16) -> f32 {
+    let sign = if h & 0x8000 != 0 { -1.0 } else { 1.0 };
+    let exp = ((h >> 10) & 0x1f) as i32;
+    let frac = (h & 0x3ff) as f32;
+    match exp {
+        0 => sign * frac * (2.0f32).powi(-24),
+        31 => {
+            if frac == 0.0 {
+                sign * f32::INFINITY
+            } else {
+                f32::NAN
+            }
+        }
+        _ => sign * (1.0 + frac / 1024.0) * (2.0f32).powi(exp - 15),
+    }
+}
 const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 
 /// The uniform block `Globals` of `shaders/common.wgsl`.
@@ -66,6 +96,7 @@ pub struct GpuRenderer {
     device: wgpu::Device,
     queue: wgpu::Queue,
     info: wgpu::AdapterInfo,
+    color_format: wgpu::TextureFormat,
     pipelines: Mutex<HashMap<u64, Arc<CachedPipeline>>>,
 }
 
@@ -86,6 +117,7 @@ impl GpuRenderer {
             )
             .map_err(|e| RenderError::NoGpu(e.to_string()))?;
         let info = adapter.get_info();
+        let color_format = color_format_for(&adapter);
         let limits = adapter.limits();
         if limits.max_storage_buffers_per_shader_stage < 4 {
             return Err(RenderError::NoGpu(format!(
@@ -108,8 +140,47 @@ impl GpuRenderer {
             device,
             queue,
             info,
+            color_format,
             pipelines: Mutex::new(HashMap::new()),
         })
+    }
+
+    /// Renders an 8×8 lit sphere: an adapter that cannot run the preview pipeline is
+    /// found at start, not on a user's request.
+    pub fn self_test(&self) -> Result<()> {
+        let scene = proto::Scene {
+            width_px: 8,
+            height_px: 8,
+            camera: proto::Camera::default(),
+            lights: vec![proto::Light::Directional {
+                dir_to_light_world: [0.0, 1.0, 1.0],
+                irradiance_rgb: [1.0; 3],
+            }],
+            objects: vec![proto::SceneObject {
+                geometry: proto::Geometry::Sphere,
+                material: proto::MaterialRef::Analytic {
+                    model: "lambert".into(),
+                    params: Default::default(),
+                },
+                translate_world: [0.0; 3],
+                scale: 1.0,
+            }],
+            background_rgb: [0.0; 3],
+        };
+        let prepared = crate::scene::prepare(
+            &scene,
+            &crate::scene::InlineMaterials,
+            crate::scene::FileAccess::Denied,
+        )?;
+        let (pixels, _) = self.render(&prepared)?;
+        if pixels[4 * 8 + 4][0] > 0.0 {
+            Ok(())
+        } else {
+            Err(RenderError::NoGpu(format!(
+                "{}: the self-test render came back black",
+                self.description()
+            )))
+        }
     }
 
     /// "name (backend, device type)".
@@ -193,7 +264,7 @@ impl GpuRenderer {
                     entry_point: Some(fs),
                     compilation_options: Default::default(),
                     targets: &[Some(wgpu::ColorTargetState {
-                        format: COLOR_FORMAT,
+                        format: self.color_format,
                         blend: None,
                         write_mask: wgpu::ColorWrites::ALL,
                     })],
@@ -436,7 +507,7 @@ impl GpuRenderer {
             mip_level_count: 1,
             sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
-            format: COLOR_FORMAT,
+            format: self.color_format,
             usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
             view_formats: &[],
         });
@@ -499,7 +570,12 @@ impl GpuRenderer {
             }
         }
         // Rows are padded to wgpu's copy alignment.
-        let unpadded = w as u64 * 16;
+        let texel_bytes: u64 = if self.color_format == wgpu::TextureFormat::Rgba32Float {
+            16
+        } else {
+            8
+        };
+        let unpadded = w as u64 * texel_bytes;
         let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT as u64;
         let padded = unpadded.div_ceil(align) * align;
         let readback = device.create_buffer(&wgpu::BufferDescriptor {
@@ -545,7 +621,15 @@ impl GpuRenderer {
             for row in 0..h as usize {
                 let start = row * padded as usize;
                 let row_bytes = &bytes[start..start + unpadded as usize];
-                pixels.extend(bytemuck::pod_collect_to_vec::<u8, [f32; 4]>(row_bytes));
+                if texel_bytes == 16 {
+                    pixels.extend(bytemuck::pod_collect_to_vec::<u8, [f32; 4]>(row_bytes));
+                } else {
+                    pixels.extend(row_bytes.chunks_exact(8).map(|t| {
+                        std::array::from_fn(|c| {
+                            f16_to_f32(u16::from_le_bytes([t[2 * c], t[2 * c + 1]]))
+                        })
+                    }));
+                }
             }
         }
         readback.unmap();

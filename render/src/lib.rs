@@ -58,13 +58,14 @@ pub struct Renderer {
 }
 
 impl Renderer {
-    /// Opens a GPU device, or falls back to the CPU and remembers why.
+    /// Opens a GPU device and renders a tiny scene on it, or falls back to the CPU (no
+    /// adapter, or an adapter that cannot run the preview pipeline) and remembers why.
     /// `SPECULA_RENDERER=cpu` forces the CPU path.
     pub fn new() -> Renderer {
         if std::env::var("SPECULA_RENDERER").is_ok_and(|v| v == "cpu") {
             return Renderer::cpu("SPECULA_RENDERER=cpu");
         }
-        match gpu::GpuRenderer::new() {
+        match gpu::GpuRenderer::new().and_then(|g| g.self_test().map(|()| g)) {
             Ok(g) => Renderer {
                 gpu: Some(g),
                 cpu_reason: String::new(),
