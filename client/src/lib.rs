@@ -95,31 +95,8 @@ impl Client {
         url: &str,
         result: Result<ureq::http::Response<ureq::Body>, ureq::Error>,
     ) -> Result<T> {
-        let mut response = result.map_err(|e| ClientError::Unreachable {
-            url: url.into(),
-            message: e.to_string(),
-        })?;
-        let status = response.status().as_u16();
-        let text = response
-            .body_mut()
-            .with_config()
-            .limit(MAX_BODY_BYTES)
-            .read_to_string()
-            .map_err(|e| ClientError::Decode {
-                url: url.into(),
-                message: e.to_string(),
-            })?;
-        if status >= 400 {
-            return Err(match serde_json::from_str::<Problem>(&text) {
-                Ok(p) => ClientError::Api(Box::new(p)),
-                Err(_) => ClientError::Http {
-                    status,
-                    url: url.into(),
-                    body: text,
-                },
-            });
-        }
-        serde_json::from_str(&text).map_err(|e| ClientError::Decode {
+        let fetched = self.finish_bytes(url, result)?;
+        serde_json::from_slice(&fetched.bytes).map_err(|e| ClientError::Decode {
             url: url.into(),
             message: e.to_string(),
         })

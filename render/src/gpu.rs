@@ -145,6 +145,28 @@ impl GpuRenderer {
         })
     }
 
+    /// Waits for the submitted work, maps a `MAP_READ` buffer and copies its bytes out.
+    fn read_back(&self, buffer: &wgpu::Buffer) -> Result<Vec<u8>> {
+        let device_err = |e: &dyn std::fmt::Display| RenderError::Device(e.to_string());
+        let slice = buffer.slice(..);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| device_err(&e))?;
+        rx.recv()
+            .map_err(|e| device_err(&e))?
+            .map_err(|e| device_err(&e))?;
+        let bytes = slice
+            .get_mapped_range()
+            .map_err(|e| device_err(&e))?
+            .to_vec();
+        buffer.unmap();
+        Ok(bytes)
+    }
+
     /// Renders an 8×8 lit sphere: an adapter that cannot run the preview pipeline is
     /// found at start, not on a user's request.
     pub fn self_test(&self) -> Result<()> {
@@ -602,37 +624,21 @@ impl GpuRenderer {
             extent,
         );
         self.queue.submit([encoder.finish()]);
-        let slice = readback.slice(..);
-        let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| RenderError::Device(e.to_string()))?;
-        rx.recv()
-            .map_err(|e| RenderError::Device(e.to_string()))?
-            .map_err(|e| RenderError::Device(e.to_string()))?;
+        let bytes = self.read_back(&readback)?;
         let mut pixels = Vec::with_capacity((w * h) as usize);
-        {
-            let bytes = slice
-                .get_mapped_range()
-                .map_err(|e| RenderError::Device(e.to_string()))?;
-            for row in 0..h as usize {
-                let start = row * padded as usize;
-                let row_bytes = &bytes[start..start + unpadded as usize];
-                if texel_bytes == 16 {
-                    pixels.extend(bytemuck::pod_collect_to_vec::<u8, [f32; 4]>(row_bytes));
-                } else {
-                    pixels.extend(row_bytes.chunks_exact(8).map(|t| {
-                        std::array::from_fn(|c| {
-                            f16_to_f32(u16::from_le_bytes([t[2 * c], t[2 * c + 1]]))
-                        })
-                    }));
-                }
+        for row in 0..h as usize {
+            let start = row * padded as usize;
+            let row_bytes = &bytes[start..start + unpadded as usize];
+            if texel_bytes == 16 {
+                pixels.extend(bytemuck::pod_collect_to_vec::<u8, [f32; 4]>(row_bytes));
+            } else {
+                pixels.extend(row_bytes.chunks_exact(8).map(|t| {
+                    std::array::from_fn(|c| {
+                        f16_to_f32(u16::from_le_bytes([t[2 * c], t[2 * c + 1]]))
+                    })
+                }));
             }
         }
-        readback.unmap();
         Ok((pixels, stats))
     }
 }
@@ -756,23 +762,6 @@ pub fn eval_exported(
     }
     encoder.copy_buffer_to_buffer(&output, 0, &readback, 0, size);
     gpu.queue.submit([encoder.finish()]);
-    let slice = readback.slice(..);
-    let (tx, rx) = std::sync::mpsc::channel();
-    slice.map_async(wgpu::MapMode::Read, move |r| {
-        let _ = tx.send(r);
-    });
-    device
-        .poll(wgpu::PollType::wait_indefinitely())
-        .map_err(|e| RenderError::Device(e.to_string()))?;
-    rx.recv()
-        .map_err(|e| RenderError::Device(e.to_string()))?
-        .map_err(|e| RenderError::Device(e.to_string()))?;
-    let values: Vec<[f32; 4]> = {
-        let bytes = slice
-            .get_mapped_range()
-            .map_err(|e| RenderError::Device(e.to_string()))?;
-        bytemuck::pod_collect_to_vec(&bytes)
-    };
-    readback.unmap();
+    let values: Vec<[f32; 4]> = bytemuck::pod_collect_to_vec(&gpu.read_back(&readback)?);
     Ok(values.into_iter().map(|v| [v[0], v[1], v[2]]).collect())
 }

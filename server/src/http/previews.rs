@@ -132,19 +132,40 @@ async fn load_measured(state: &AppState, measurement: &str) -> Result<RenderMate
     .map_err(|e| AppError::Internal(format!("loading a measurement: {e}")))?
 }
 
+/// Refuses query parameters other than `allowed`, naming them.
+fn only_keys(q: &HashMap<String, String>, allowed: &[&str]) -> Result<(), AppError> {
+    match q.keys().find(|k| !allowed.contains(&k.as_str())) {
+        Some(key) => Err(AppError::BadRequest(format!(
+            "unknown query parameter {key:?} ({})",
+            allowed.join(", ")
+        ))),
+        None => Ok(()),
+    }
+}
+
+/// The cached PNG for `key` as a response, if the cache holds it.
+async fn cached_response(
+    state: &AppState,
+    headers: &HeaderMap,
+    key: &str,
+    renderer: &str,
+) -> Option<Response> {
+    let png = state.renders.cached(key).await?;
+    let preview = Preview {
+        png,
+        cache: CacheStatus::Hit,
+        stats: None,
+    };
+    Some(png_response(headers, key, preview, renderer, &[]))
+}
+
 /// `scene`, `light`, `size` and `version` from a query, each checked.
 fn preset_scene(
     state: &AppState,
     q: &HashMap<String, String>,
     material: MaterialRef,
 ) -> Result<Scene, AppError> {
-    for key in q.keys() {
-        if !["scene", "light", "size", "version"].contains(&key.as_str()) {
-            return Err(AppError::BadRequest(format!(
-                "unknown query parameter {key:?} (scene, light, size, version)"
-            )));
-        }
-    }
+    only_keys(q, &["scene", "light", "size", "version"])?;
     let size: u32 = match q.get("size") {
         None => 512,
         Some(s) => s
@@ -272,13 +293,8 @@ async fn render_scene(
             &[],
         ));
     }
-    if let Some(png) = state.renders.cached(&key).await {
-        let preview = Preview {
-            png,
-            cache: CacheStatus::Hit,
-            stats: None,
-        };
-        return Ok(png_response(headers, &key, preview, &description, &[]));
+    if let Some(response) = cached_response(state, headers, &key, &description).await {
+        return Ok(response);
     }
     // Validate before queueing, so a bad scene is a 400 and not a queued failure.
     let prepared = render::prepare(&scene, &resolved, FileAccess::Denied).map_err(scene_error)?;
@@ -372,13 +388,8 @@ pub(super) async fn compare(
     };
     keyed.hashes.push(m.measurement.clone().unwrap_or_default());
     let key = cache_key("compare", &fit, &keyed, &description)?;
-    if let Some(png) = state.renders.cached(&key).await {
-        let preview = Preview {
-            png,
-            cache: CacheStatus::Hit,
-            stats: None,
-        };
-        return Ok(png_response(&headers, &key, preview, &description, &[]));
+    if let Some(response) = cached_response(&state, &headers, &key, &description).await {
+        return Ok(response);
     }
     let more = resolve_refs(&state, &caller, &measured).await?;
     resolved.materials.extend(more.materials);
@@ -429,13 +440,7 @@ pub(super) async fn code(
     Query(q): Query<HashMap<String, String>>,
     headers: HeaderMap,
 ) -> Result<Response, AppError> {
-    for key in q.keys() {
-        if !["lang", "version"].contains(&key.as_str()) {
-            return Err(AppError::BadRequest(format!(
-                "unknown query parameter {key:?} (lang, version)"
-            )));
-        }
-    }
+    only_keys(&q, &["lang", "version"])?;
     let lang = q.get("lang").map_or("wgsl", String::as_str);
     let target = render::codegen::ExportTarget::parse(lang).ok_or_else(|| {
         AppError::BadRequest(format!(
@@ -484,13 +489,7 @@ pub(super) async fn plot(
     Query(q): Query<HashMap<String, String>>,
     headers: HeaderMap,
 ) -> Result<Response, AppError> {
-    for key in q.keys() {
-        if key != "version" {
-            return Err(AppError::BadRequest(format!(
-                "unknown query parameter {key:?} (version)"
-            )));
-        }
-    }
+    only_keys(&q, &["version"])?;
     let kind = kind.strip_suffix(".png").unwrap_or(&kind).to_string();
     if !["isf", "curves", "convergence"].contains(&kind.as_str()) {
         return Err(AppError::BadRequest(format!(
