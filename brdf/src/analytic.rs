@@ -4,7 +4,10 @@
 //! conserving. Directions are unit vectors in the local frame (n = z); each model
 //! returns ρ(l, v) in sr⁻¹ per RGB channel, and 0 below the horizon.
 
+use std::collections::BTreeMap;
 use std::f64::consts::PI;
+
+use proto::ParamValue;
 
 use crate::error::{BrdfError, Result};
 use crate::geometry::Vec3;
@@ -105,24 +108,7 @@ impl AnalyticModel {
     /// repeatable). Colours are one value or three. Unknown or out-of-range parameters
     /// are errors that name the parameter.
     pub fn from_params(model: &str, params: &[(String, String)]) -> Result<Self> {
-        let known: &[&str] = match model {
-            "lambert" => &["kd"],
-            "blinn-phong" | "blinn" => &["kd", "ks", "exponent", "f0"],
-            "cook-torrance" | "beckmann" => &["kd", "ks", "roughness", "f0"],
-            "ggx" => &["kd", "ks", "alpha", "f0"],
-            "ashikhmin-shirley" => &["rd", "rs", "exponent"],
-            "ward" => &["kd", "ks", "alpha"],
-            "lafortune" => &["kd", "lobe"],
-            other => {
-                return Err(BrdfError::param(
-                    "model",
-                    format!(
-                        "unknown model {other:?}; expected one of {}",
-                        Self::NAMES.join(", ")
-                    ),
-                ));
-            }
-        };
+        let known = known_params(model)?;
         for (key, _) in params {
             if !known.contains(&key.as_str()) {
                 return Err(BrdfError::param(
@@ -283,6 +269,107 @@ impl AnalyticModel {
                 Ok(())
             }
         }
+    }
+}
+
+/// The parameters `model` takes, by their conventional names.
+fn known_params(model: &str) -> Result<&'static [&'static str]> {
+    Ok(match model {
+        "lambert" => &["kd"],
+        "blinn-phong" | "blinn" => &["kd", "ks", "exponent", "f0"],
+        "cook-torrance" | "beckmann" => &["kd", "ks", "roughness", "f0"],
+        "ggx" => &["kd", "ks", "alpha", "f0"],
+        "ashikhmin-shirley" => &["rd", "rs", "exponent"],
+        "ward" => &["kd", "ks", "alpha"],
+        "lafortune" => &["kd", "lobe"],
+        other => {
+            return Err(BrdfError::param(
+                "model",
+                format!(
+                    "unknown model {other:?}; expected one of {}",
+                    AnalyticModel::NAMES.join(", ")
+                ),
+            ));
+        }
+    })
+}
+
+impl AnalyticModel {
+    /// Every parameter of the model as the analytic document stores it (colours as
+    /// r, g, b, the rest as numbers). Lafortune lobes have no document form yet.
+    pub fn doc_params(&self) -> Result<BTreeMap<String, ParamValue>> {
+        use ParamValue::{Rgb as C, Scalar as S};
+        let list: Vec<(&str, ParamValue)> = match self {
+            AnalyticModel::Lambert { kd } => vec![("kd", C(*kd))],
+            AnalyticModel::BlinnPhong {
+                kd,
+                ks,
+                exponent,
+                f0,
+            } => vec![
+                ("kd", C(*kd)),
+                ("ks", C(*ks)),
+                ("exponent", S(*exponent)),
+                ("f0", S(*f0)),
+            ],
+            AnalyticModel::CookTorrance {
+                kd,
+                ks,
+                roughness,
+                f0,
+            } => vec![
+                ("kd", C(*kd)),
+                ("ks", C(*ks)),
+                ("roughness", S(*roughness)),
+                ("f0", S(*f0)),
+            ],
+            AnalyticModel::Ggx { kd, ks, alpha, f0 } => vec![
+                ("kd", C(*kd)),
+                ("ks", C(*ks)),
+                ("alpha", S(*alpha)),
+                ("f0", S(*f0)),
+            ],
+            AnalyticModel::AshikhminShirley { rd, rs, exponent } => {
+                vec![("rd", C(*rd)), ("rs", C(*rs)), ("exponent", S(*exponent))]
+            }
+            AnalyticModel::Ward { kd, ks, alpha } => {
+                vec![("kd", C(*kd)), ("ks", C(*ks)), ("alpha", S(*alpha))]
+            }
+            AnalyticModel::Lafortune { .. } => {
+                return Err(BrdfError::InvalidMaterial(
+                    "Lafortune lobes have no analytic-document form".into(),
+                ));
+            }
+        };
+        Ok(list.into_iter().map(|(k, v)| (k.to_string(), v)).collect())
+    }
+
+    /// The inverse of [`AnalyticModel::doc_params`]: every parameter of `model` must be
+    /// given (a document states its model completely), and nothing else.
+    pub fn from_doc_params(model: &str, params: &BTreeMap<String, ParamValue>) -> Result<Self> {
+        let known = known_params(model)?;
+        if model == "lafortune" {
+            return Err(BrdfError::InvalidMaterial(
+                "Lafortune lobes have no analytic-document form".into(),
+            ));
+        }
+        if let Some(missing) = known.iter().find(|k| !params.contains_key(**k)) {
+            return Err(BrdfError::param(
+                *missing,
+                format!("missing: a {model} term needs {}", known.join(", ")),
+            ));
+        }
+        let text: Vec<(String, String)> = params
+            .iter()
+            .map(|(k, v)| {
+                let v = match v {
+                    ParamValue::Scalar(x) => format!("{x}"),
+                    ParamValue::Rgb([r, g, b]) => format!("{r},{g},{b}"),
+                };
+                (k.clone(), v)
+            })
+            .collect();
+        Self::from_params(model, &text)
     }
 }
 

@@ -15,6 +15,7 @@
 //! Errors are always reported in ISF space over every raw valid sample (E₂, E∞ of SPEC §7),
 //! so analytic and rational fits compare on equal terms.
 
+use std::ops::ControlFlow;
 use std::time::{Duration, Instant};
 
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt, TerminationReason};
@@ -22,6 +23,7 @@ use nalgebra::{DMatrix, DVector, Dyn, Owned};
 
 use crate::analytic::{AnalyticModel, Brdf, Rgb};
 use crate::error::{BrdfError, Result};
+use crate::fit::Source;
 use crate::geometry::Vec3;
 use crate::measurement::Measurement;
 
@@ -213,6 +215,96 @@ impl AnalyticFit {
         }
         out
     }
+}
+
+impl AnalyticFit {
+    /// The library document of this fit: the model, every term's parameters, the
+    /// settings, the errors and how the solver ran.
+    pub fn material(
+        &self,
+        name: Option<String>,
+        source: &Source,
+        opts: &AnalyticFitOptions,
+    ) -> Result<proto::AnalyticMaterial> {
+        let lobes = self
+            .lobes
+            .iter()
+            .map(AnalyticModel::doc_params)
+            .collect::<Result<Vec<_>>>()?;
+        Ok(proto::AnalyticMaterial {
+            format: proto::ANALYTIC_FORMAT.into(),
+            version: proto::ANALYTIC_VERSION,
+            name,
+            model: opts.model.name().into(),
+            lobes,
+            provenance: proto::AnalyticProvenance {
+                source_sha256: source.sha256.clone(),
+                source_format: source.format.clone(),
+                source_name: source.name.clone(),
+                conversion: source.conversion.clone(),
+                settings: proto::AnalyticSettings {
+                    lobes: opts.lobes,
+                    shared_lobe: opts.shared_lobe,
+                    objective: opts.objective.name().into(),
+                    max_samples: opts.max_samples as u64,
+                    time_budget_s: opts.time_budget.as_secs_f64(),
+                },
+                errors: proto::Channel::ALL
+                    .iter()
+                    .zip(&self.errors)
+                    .map(|(&channel, e)| proto::RawChannelErrors {
+                        channel,
+                        e2_raw: e.e2,
+                        einf_raw: e.einf,
+                    })
+                    .collect(),
+                parameters: self.parameter_count as u32,
+                starts: self.starts as u32,
+                evaluations: self.evaluations as u64,
+                wall_ms: self.wall_ms,
+                stopped_because: self.stopped_because.clone(),
+                generator: format!("specula {}", env!("CARGO_PKG_VERSION")),
+            },
+        })
+    }
+}
+
+/// The largest number of terms an analytic document may sum.
+pub const MAX_DOCUMENT_TERMS: usize = 16;
+
+/// The terms of an analytic document, validated: the format and version, a fittable
+/// model, and every term's parameters complete and in range.
+pub fn models_of(doc: &proto::AnalyticMaterial) -> Result<Vec<AnalyticModel>> {
+    let bad = |m: String| BrdfError::InvalidMaterial(m);
+    if doc.format != proto::ANALYTIC_FORMAT {
+        return Err(bad(format!(
+            "format is {:?}, expected {:?}",
+            doc.format,
+            proto::ANALYTIC_FORMAT
+        )));
+    }
+    if doc.version != proto::ANALYTIC_VERSION {
+        return Err(bad(format!(
+            "version {} is not supported (this build reads {})",
+            doc.version,
+            proto::ANALYTIC_VERSION
+        )));
+    }
+    ModelKind::parse(&doc.model)?;
+    if doc.lobes.is_empty() || doc.lobes.len() > MAX_DOCUMENT_TERMS {
+        return Err(bad(format!(
+            "lobes: {} terms, expected 1 to {MAX_DOCUMENT_TERMS}",
+            doc.lobes.len()
+        )));
+    }
+    doc.lobes
+        .iter()
+        .enumerate()
+        .map(|(i, params)| {
+            AnalyticModel::from_doc_params(&doc.model, params)
+                .map_err(|e| bad(format!("lobes[{i}]: {e}")))
+        })
+        .collect()
 }
 
 /// A valid sample.
@@ -490,8 +582,32 @@ fn termination(t: &TerminationReason) -> String {
     }
 }
 
+/// One finished solver start, as observers see it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StartEvent {
+    /// The measurement channels fitted together (0 = r).
+    pub channels: Vec<usize>,
+    /// Starts finished so far over the whole fit, this one included.
+    pub start: usize,
+    /// ½‖residuals‖² of this start's result.
+    pub cost: f64,
+    pub evaluations: usize,
+    pub elapsed_ms: f64,
+}
+
 /// Fits `opts.model` to a measurement.
 pub fn fit_analytic(m: &Measurement, opts: &AnalyticFitOptions) -> Result<AnalyticFit> {
+    fit_analytic_observed(m, opts, &|_| ControlFlow::Continue(()))
+}
+
+/// [`fit_analytic`], telling `observer` about every finished start. When the observer
+/// breaks (a cancelled job), no further start runs and the best model so far is
+/// returned with `stopped_because` = `cancelled`.
+pub fn fit_analytic_observed(
+    m: &Measurement,
+    opts: &AnalyticFitOptions,
+    observer: &(dyn Fn(&StartEvent) -> ControlFlow<()> + Sync),
+) -> Result<AnalyticFit> {
     if !(1..=2).contains(&opts.lobes) {
         return Err(BrdfError::param(
             "lobes",
@@ -539,6 +655,7 @@ pub fn fit_analytic(m: &Measurement, opts: &AnalyticFitOptions) -> Result<Analyt
     let mut starts = 0;
     let mut stopped = String::new();
     let mut parameter_count = 0;
+    let mut cancelled = false;
     for channels in &groups {
         let layout = Layout {
             model: opts.model,
@@ -552,7 +669,7 @@ pub fn fit_analytic(m: &Measurement, opts: &AnalyticFitOptions) -> Result<Analyt
             .map_or(vec![0.0], |(_, _, _, _, s)| s.to_vec());
         let mut best: Option<(f64, Vec<f64>, String)> = None;
         for shape0 in shapes {
-            if started.elapsed() > opts.time_budget && best.is_some() {
+            if best.is_some() && (cancelled || started.elapsed() > opts.time_budget) {
                 break;
             }
             let kd_start: Vec<f64> = channels.iter().map(|&c| kd0[c]).collect();
@@ -576,12 +693,20 @@ pub fn fit_analytic(m: &Measurement, opts: &AnalyticFitOptions) -> Result<Analyt
                     termination(&report.termination),
                 ));
             }
+            let event = StartEvent {
+                channels: channels.clone(),
+                start: starts,
+                cost,
+                evaluations: report.number_of_evaluations,
+                elapsed_ms: started.elapsed().as_secs_f64() * 1e3,
+            };
+            cancelled |= observer(&event).is_break();
         }
         let (_, x, why) = best.ok_or_else(|| BrdfError::FitFailed {
             channel: "all",
             message: "no start gave a finite objective".into(),
         })?;
-        stopped = why;
+        stopped = if cancelled { "cancelled".into() } else { why };
         lobes_per_group.push((layout, x, channels.clone()));
     }
     // Assemble per-channel models into RGB lobes.

@@ -81,7 +81,7 @@ impl BrdfError {
         }
     }
 
-    pub(crate) fn param(name: impl Into<String>, message: impl Into<String>) -> Self {
+    pub fn param(name: impl Into<String>, message: impl Into<String>) -> Self {
         BrdfError::InvalidParameter {
             name: name.into(),
             message: message.into(),

@@ -116,6 +116,13 @@ impl FitOptions {
                         .to_string(),
                 ));
             }
+            Form::Analytic => {
+                return Err(BrdfError::param(
+                    "form",
+                    "analytic is not an ISF form; fit an analytic model with brdf::analytic_fit"
+                        .to_string(),
+                ));
+            }
         };
         if self.coefficients < min || self.coefficients > MAX_COEFFICIENTS {
             return Err(BrdfError::param(
@@ -472,8 +479,8 @@ pub fn fit(data: &IsfData, opts: &FitOptions, observer: &dyn FitObserver) -> Res
                     }
                 }
             }
-            // `validate` refuses `Bezier`; it never gets here.
-            Form::Surface | Form::Bezier => {
+            // `validate` refuses `Bezier` and `Analytic`; they never get here.
+            Form::Surface | Form::Bezier | Form::Analytic => {
                 for (m, n) in surface_splits(opts.coefficients, data.channels[c].clusters.len()) {
                     jobs.push(Job {
                         channel: c,
@@ -581,8 +588,8 @@ pub fn fit(data: &IsfData, opts: &FitOptions, observer: &dyn FitObserver) -> Res
             ),
         };
         match opts.form {
-            // `validate` refuses `Bezier`; it never gets here.
-            Form::Surface | Form::Bezier => {
+            // `validate` refuses `Bezier` and `Analytic`; they never get here.
+            Form::Surface | Form::Bezier | Form::Analytic => {
                 let best = mine
                     .iter()
                     .min_by(|a, b| {

@@ -8,6 +8,7 @@ pub mod analytic;
 pub mod analytic_fit;
 pub mod basis;
 pub mod cluster;
+pub mod compare;
 pub mod dca;
 pub mod error;
 pub mod fit;

@@ -104,3 +104,74 @@ fn every_variant_runs_and_reports_isf_errors() {
             .contains("lobes")
     );
 }
+
+#[test]
+fn the_analytic_document_round_trips_and_evaluates_like_the_fit() {
+    let truth = AnalyticModel::Ward {
+        kd: [0.2, 0.3, 0.4],
+        ks: [0.1, 0.1, 0.1],
+        alpha: 0.25,
+    };
+    let m = Measurement::Merl(MerlBrdf::tabulate(|l, v| truth.eval(l, v)));
+    for (lobes, shared_lobe) in [(1, true), (2, true), (1, false)] {
+        let options = AnalyticFitOptions {
+            model: ModelKind::Ward,
+            lobes,
+            shared_lobe,
+            max_samples: 2000,
+            ..Default::default()
+        };
+        let fit = fit_analytic(&m, &options).expect("fit");
+        let source = brdf::fit::Source {
+            sha256: "ab".repeat(32),
+            format: "merl_binary".into(),
+            name: Some("ward.binary".into()),
+            conversion: None,
+        };
+        let doc = fit
+            .material(Some("ward".into()), &source, &options)
+            .expect("document");
+        let text = serde_json::to_string(&proto::MaterialDocument::from(doc.clone())).unwrap();
+        let back: proto::MaterialDocument = serde_json::from_str(&text).unwrap();
+        assert_eq!(back.form(), proto::Form::Analytic);
+        let proto::MaterialDocument::Analytic(back) = back else {
+            panic!("read back as ISF: {text}")
+        };
+        assert_eq!(*back, doc);
+        let terms = brdf::analytic_fit::models_of(&back).expect("valid document");
+        assert_eq!(terms.len(), fit.lobes.len());
+        let (l, v) = (
+            brdf::geometry::Vec3::new(0.3, 0.1, 0.95).normalized(),
+            brdf::geometry::Vec3::new(-0.2, 0.0, 0.98).normalized(),
+        );
+        let mut sum = [0.0; 3];
+        for t in &terms {
+            let r = t.eval(l, v);
+            (0..3).for_each(|c| sum[c] += r[c]);
+        }
+        let want = fit.eval(l, v);
+        for c in 0..3 {
+            assert!((sum[c] - want[c]).abs() <= 1e-12 * want[c].abs().max(1.0));
+        }
+        assert_eq!(back.provenance.parameters as usize, fit.parameter_count);
+        assert_eq!(back.provenance.errors.len(), 3);
+    }
+}
+
+#[test]
+fn an_analytic_document_with_a_missing_or_foreign_parameter_is_refused_by_name() {
+    let mut params = std::collections::BTreeMap::new();
+    params.insert("kd".to_string(), proto::ParamValue::Rgb([0.1; 3]));
+    params.insert("ks".to_string(), proto::ParamValue::Rgb([0.5; 3]));
+    params.insert("f0".to_string(), proto::ParamValue::Scalar(0.04));
+    let err = AnalyticModel::from_doc_params("ggx", &params).unwrap_err();
+    assert!(err.to_string().contains("alpha"), "{err}");
+    params.insert("alpha".to_string(), proto::ParamValue::Scalar(0.2));
+    assert!(AnalyticModel::from_doc_params("ggx", &params).is_ok());
+    params.insert("roughness".to_string(), proto::ParamValue::Scalar(0.2));
+    let err = AnalyticModel::from_doc_params("ggx", &params).unwrap_err();
+    assert!(err.to_string().contains("roughness"), "{err}");
+    params.remove("roughness");
+    params.insert("alpha".to_string(), proto::ParamValue::Scalar(-1.0));
+    assert!(AnalyticModel::from_doc_params("ggx", &params).is_err());
+}

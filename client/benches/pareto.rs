@@ -4,12 +4,13 @@
 //! `target/pareto.png` (E∞ against wall time; `docs/benchmarks.md` shows a copy).
 //! `cargo bench -p specula-client --bench pareto`.
 
-use std::time::Instant;
+use std::ops::ControlFlow;
 
 use brdf::Measurement;
 use brdf::analytic::{AnalyticModel, Brdf as _, LafortuneLobe};
-use brdf::analytic_fit::{AnalyticFitOptions, ModelKind, fit_analytic};
-use brdf::fit::{FitOptions, fit_measurement, no_observer};
+use brdf::analytic_fit::ModelKind;
+use brdf::compare::{CompareOptions, compare};
+use brdf::fit::Source;
 use brdf::merl::MerlBrdf;
 
 fn suite() -> Vec<(&'static str, AnalyticModel)> {
@@ -93,47 +94,36 @@ struct Row {
 
 fn main() {
     let mut rows = Vec::new();
-    for (name, model) in suite() {
-        let m = Measurement::Merl(MerlBrdf::tabulate(|l, v| model.eval(l, v)));
-        for budget in [5u32, 10] {
-            let opts = FitOptions {
-                coefficients: budget,
-                ..Default::default()
-            };
-            let t = Instant::now();
-            let (_, out) = fit_measurement(&m, &opts, &no_observer).expect("isf fit");
-            let wall_ms = t.elapsed().as_secs_f64() * 1e3;
-            let ch = &out.report.channels;
-            rows.push(Row {
-                material: name,
-                method: format!("isf {budget}"),
-                kind: 0,
-                coefficients: out.report.coefficients as usize,
-                e2: ch.iter().map(|c| c.e2_raw).sum::<f64>() / 3.0,
-                einf: ch.iter().map(|c| c.einf_raw).sum::<f64>() / 3.0,
-                wall_ms,
-            });
-        }
-        for kind in [
+    let options = CompareOptions {
+        budgets: vec![5, 10],
+        models: vec![
             ModelKind::Ggx,
             ModelKind::CookTorrance,
             ModelKind::BlinnPhong,
             ModelKind::Ward,
             ModelKind::AshikhminShirley,
-        ] {
-            let options = AnalyticFitOptions {
-                model: kind,
-                ..Default::default()
-            };
-            let fit = fit_analytic(&m, &options).expect("analytic fit");
+        ],
+        ..Default::default()
+    };
+    for (name, model) in suite() {
+        let m = Measurement::Merl(MerlBrdf::tabulate(|l, v| model.eval(l, v)));
+        let source = Source {
+            sha256: String::new(),
+            format: "merl_binary".into(),
+            name: Some(name.into()),
+            conversion: None,
+        };
+        let outcome =
+            compare(&m, &source, &options, &|_| ControlFlow::Continue(())).expect("comparison");
+        for r in outcome.rows {
             rows.push(Row {
                 material: name,
-                method: kind.name().to_string(),
-                kind: 1,
-                coefficients: fit.parameter_count,
-                e2: fit.errors.iter().map(|e| e.e2).sum::<f64>() / 3.0,
-                einf: fit.errors.iter().map(|e| e.einf).sum::<f64>() / 3.0,
-                wall_ms: fit.wall_ms,
+                method: r.method.replace("isf curves", "isf"),
+                kind: (r.kind == "analytic") as usize,
+                coefficients: r.coefficients as usize,
+                e2: r.e2,
+                einf: r.einf,
+                wall_ms: r.wall_ms,
             });
         }
     }

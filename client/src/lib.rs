@@ -323,12 +323,56 @@ impl Client {
         self.get_json(&format!("/v1/materials{suffix}"))
     }
 
+    /// ISF budgets and analytic models fitted side by side on a stored measurement
+    /// (`budgets`, `models`: comma-separated lists).
+    pub fn comparison(
+        &self,
+        measurement: &str,
+        budgets: &str,
+        models: &str,
+        lobes: u32,
+    ) -> Result<proto::Comparison> {
+        self.get_json(&comparison_path(measurement, "", budgets, models, lobes))
+    }
+
+    /// The render of a comparison: measured | best ISF | best analytic, `size` px each.
+    pub fn comparison_render_png(
+        &self,
+        measurement: &str,
+        budgets: &str,
+        models: &str,
+        lobes: u32,
+        size: u32,
+    ) -> Result<Fetched> {
+        let url = self.url(&format!(
+            "{}&size={size}",
+            comparison_path(measurement, "-render.png", budgets, models, lobes)
+        ));
+        let result = self.auth(self.agent.get(&url)).call();
+        self.finish_bytes(&url, result)
+    }
+
     /// Changes name, description or tags (a new version).
     pub fn patch_material(&self, id: &str, patch: &MaterialPatch) -> Result<Material> {
         let url = self.url(&format!("/v1/materials/{id}"));
         let result = self.auth(self.agent.patch(&url)).send_json(patch);
         self.finish(&url, result)
     }
+}
+
+fn comparison_path(
+    measurement: &str,
+    suffix: &str,
+    budgets: &str,
+    models: &str,
+    lobes: u32,
+) -> String {
+    format!(
+        "/v1/measurements/{}/comparison{suffix}?budgets={}&models={}&lobes={lobes}",
+        percent_encode(measurement),
+        percent_encode(budgets),
+        percent_encode(models)
+    )
 }
 
 /// Percent-encodes a query value.

@@ -119,6 +119,9 @@ enum Command {
         /// Side of each panel of the render.
         #[arg(long, default_value_t = 256)]
         size: u32,
+        /// Compare on the server: FILE is uploaded first (or is a measurement id).
+        #[arg(long)]
+        remote: bool,
     },
     /// Make a curves material editable: each boundary curve becomes a rational quadratic
     /// Bézier (SPEC §8) with the same σ(0, 0). `specula fit EDITED.json` refits it.
@@ -337,9 +340,6 @@ fn main() -> std::process::ExitCode {
     };
     let result = match cli.command {
         Command::Synth(a) => synth(a),
-        Command::Fit(a) if a.remote && a.model.is_some() => Err(anyhow::anyhow!(
-            "--model with --remote: analytic fits run locally for now (the service fits ISF materials)"
-        )),
         Command::Fit(a) if a.remote => remote_fit(&remote, a),
         Command::Fit(a) if a.model.is_some() => fit_analytic(a),
         Command::Fit(a) => fit(a),
@@ -363,7 +363,16 @@ fn main() -> std::process::ExitCode {
             lobes,
             prefix,
             size,
-        } => compare(&file, &budgets, &models, lobes, &prefix, size),
+            remote: on_server,
+        } => compare(CompareArgs {
+            file: &file,
+            budgets: &budgets,
+            models: &models,
+            lobes,
+            prefix: &prefix,
+            size,
+            remote: on_server.then_some(&remote),
+        }),
         Command::Convert {
             input,
             output,
@@ -454,9 +463,8 @@ fn synth(a: SynthArgs) -> Result<()> {
 fn read_measurement(path: &Path) -> Result<(Measurement, Vec<u8>, &'static str)> {
     let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
     if bytes.iter().find(|b| !b.is_ascii_whitespace()) == Some(&b'{') {
-        let doc = read_material_file(path)?;
-        let model = IsfModel::from_material(&doc)?;
-        let merl = MerlBrdf::tabulate(|l, v| model.eval_brdf(l, v));
+        let rho = brdf_of(&read_material_file(path)?)?;
+        let merl = MerlBrdf::tabulate(rho);
         return Ok((Measurement::Merl(merl), bytes, "edited"));
     }
     let options = READ_OPTIONS.get().copied().unwrap_or_default();
@@ -593,11 +601,7 @@ impl FitArgs {
 }
 
 fn eval(a: EvalArgs) -> Result<()> {
-    let text = std::fs::read_to_string(&a.material)
-        .with_context(|| format!("reading {}", a.material.display()))?;
-    let material: proto::IsfMaterial = serde_json::from_str(&text)
-        .with_context(|| format!("{} is not an ISF material document", a.material.display()))?;
-    let model = IsfModel::from_material(&material)?;
+    let rho = brdf_of(&read_material_file(&a.material)?)?;
     let reader: Box<dyn BufRead> = if a.directions == Path::new("-") {
         Box::new(std::io::stdin().lock())
     } else {
@@ -632,10 +636,13 @@ fn eval(a: EvalArgs) -> Result<()> {
             );
         };
         let (l, v) = (Vec3::from_spherical(ti, pi), Vec3::from_spherical(to, po));
-        let rgb = if a.cosine_weighted {
-            model.eval_cosine_weighted(l, v)
+        // ρ, or ρ·cos θ_i (below the horizon both are 0).
+        let rgb = if l.z <= 0.0 || v.z <= 0.0 {
+            [0.0; 3]
+        } else if a.cosine_weighted {
+            rho(l, v).map(|x| x * l.z)
         } else {
-            model.eval_brdf(l, v)
+            rho(l, v)
         };
         writeln!(out, "{:e} {:e} {:e}", rgb[0], rgb[1], rgb[2])?;
     }
@@ -815,14 +822,28 @@ fn remote_fit(remote: &Remote, a: FitArgs) -> Result<()> {
     } else {
         a.file.display().to_string()
     };
-    let request = proto::FitRequest {
-        measurement,
-        form: Some(a.form.into()),
-        coeffs: Some(a.coeffs),
-        basis: Some(a.basis.into()),
-        name: a.name.clone(),
-        tags: None,
-        time_budget_s: Some(a.time_budget),
+    let request = match &a.model {
+        // The same flags as a local analytic fit.
+        Some(model) => proto::FitRequest {
+            measurement,
+            kind: Some(proto::FitKind::Analytic),
+            model: Some(model.clone()),
+            lobes: Some(a.lobes),
+            objective: Some(a.objective.clone()),
+            per_channel: Some(a.per_channel),
+            name: a.name.clone(),
+            time_budget_s: Some(a.time_budget),
+            ..Default::default()
+        },
+        None => proto::FitRequest {
+            measurement,
+            form: Some(a.form.into()),
+            coeffs: Some(a.coeffs),
+            basis: Some(a.basis.into()),
+            name: a.name.clone(),
+            time_budget_s: Some(a.time_budget),
+            ..Default::default()
+        },
     };
     let created = client.fit(&request)?;
     // A live progress line from the job's event stream (hidden when stderr is not a terminal).
@@ -844,6 +865,12 @@ fn remote_fit(remote: &Remote, a: FitArgs) -> Result<()> {
                     degrees[0], degrees[1], record.delta
                 ));
             }
+            proto::JobEvent::AnalyticStart { channels, start, cost, .. } => {
+                iterations += 1;
+                bar.set_message(format!(
+                    "fitting: solver start {start} on channels {channels}: cost {cost:.3e}"
+                ));
+            }
             proto::JobEvent::State { state, material, error } => {
                 bar.set_message(format!("job {}", state.as_str()));
                 last = Some((*state, material.clone(), error.clone()));
@@ -853,16 +880,25 @@ fn remote_fit(remote: &Remote, a: FitArgs) -> Result<()> {
     })?;
     bar.finish_and_clear();
     eprintln!(
-        "job {} {} after {iterations} DCA iterations",
+        "job {} {} after {iterations} {}",
         created.id,
-        last.as_ref().map_or("ended", |l| l.0.as_str())
+        last.as_ref().map_or("ended", |l| l.0.as_str()),
+        if a.model.is_some() {
+            "solver starts"
+        } else {
+            "DCA iterations"
+        }
     );
     let job = client.job(&created.id)?;
     match (job.state, job.material) {
         (proto::JobState::Succeeded, Some(material)) => {
             if a.json {
+                // The fit report of an ISF fit; an analytic document carries its own.
                 let m = client.material(&material, None)?;
-                println!("{}", serde_json::to_string(&m.report)?);
+                match (&m.report, &m.document) {
+                    (Some(report), _) => println!("{}", serde_json::to_string(report)?),
+                    (None, doc) => println!("{}", serde_json::to_string(doc)?),
+                }
             } else {
                 println!("{material}");
             }
@@ -896,20 +932,76 @@ fn jobs(remote: &Remote) -> Result<()> {
     Ok(())
 }
 
-/// Reads a material file: an ISF document, or a library record holding one.
-fn read_material_file(path: &Path) -> Result<proto::IsfMaterial> {
+/// Reads a material file: an ISF or analytic document, or a library record holding
+/// one. The document's `format` field says which, so errors name the right schema.
+fn read_material_file(path: &Path) -> Result<proto::MaterialDocument> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    if let Ok(m) = serde_json::from_str::<proto::IsfMaterial>(&text) {
-        return Ok(m);
-    }
-    match serde_json::from_str::<proto::Material>(&text) {
-        Ok(record) => Ok(record.document),
-        Err(e) => bail!(
-            "{} is neither an ISF material document nor a library record: {e}",
+    let value: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("{} is not JSON", path.display()))?;
+    let (doc, what) = match value.get("document") {
+        Some(doc) => (doc.clone(), "the library record's document"),
+        None => (value, "the document"),
+    };
+    match doc.get("format").and_then(|f| f.as_str()) {
+        Some(proto::ISF_FORMAT) => Ok(proto::MaterialDocument::Isf(Box::new(
+            serde_json::from_value(doc).with_context(|| {
+                format!("{}: {what} is not a valid ISF material", path.display())
+            })?,
+        ))),
+        Some(proto::ANALYTIC_FORMAT) => Ok(proto::MaterialDocument::Analytic(Box::new(
+            serde_json::from_value(doc).with_context(|| {
+                format!(
+                    "{}: {what} is not a valid analytic material",
+                    path.display()
+                )
+            })?,
+        ))),
+        Some(other) => bail!(
+            "{}: {what} has format {other:?}; expected {:?} or {:?}",
+            path.display(),
+            proto::ISF_FORMAT,
+            proto::ANALYTIC_FORMAT
+        ),
+        None => bail!(
+            "{}: {what} has no \"format\" field: not a Specula material document or library record",
             path.display()
         ),
     }
+}
+
+/// Reads an ISF material file; an analytic one is refused by name.
+fn read_isf_file(path: &Path) -> Result<proto::IsfMaterial> {
+    match read_material_file(path)? {
+        proto::MaterialDocument::Isf(m) => Ok(*m),
+        proto::MaterialDocument::Analytic(m) => bail!(
+            "{} is an analytic {} material; this command needs an ISF material (curves, surface or bezier)",
+            path.display(),
+            m.model
+        ),
+    }
+}
+
+/// ρ(l, v), as a document of either kind evaluates it.
+type BrdfFn = Box<dyn Fn(Vec3, Vec3) -> [f64; 3] + Send + Sync>;
+
+/// ρ(l, v) of a material document of either kind.
+fn brdf_of(doc: &proto::MaterialDocument) -> Result<BrdfFn> {
+    Ok(match doc {
+        proto::MaterialDocument::Isf(m) => {
+            let model = IsfModel::from_material(m)?;
+            Box::new(move |l, v| model.eval_brdf(l, v))
+        }
+        proto::MaterialDocument::Analytic(m) => {
+            let terms = brdf::analytic_fit::models_of(m)?;
+            Box::new(move |l, v| {
+                terms.iter().fold([0.0; 3], |acc, t| {
+                    let rho = t.eval(l, v);
+                    [acc[0] + rho[0], acc[1] + rho[1], acc[2] + rho[2]]
+                })
+            })
+        }
+    })
 }
 
 fn write_output(output: Option<&Path>, text: String) -> Result<()> {
@@ -942,8 +1034,8 @@ fn get(
         };
         let code = if local {
             let doc = read_material_file(Path::new(id))?;
-            let title = format!("Specula material {}", doc.name.as_deref().unwrap_or(id));
-            render::RenderMaterial::from_isf(&doc)?.export(target, &title)?
+            let title = format!("Specula material {}", doc.name().unwrap_or(id));
+            render::RenderMaterial::from_document(&doc)?.export(target, &title)?
         } else {
             remote.client().code(id, version, format)?
         };
@@ -1102,7 +1194,7 @@ fn preview(remote: &Remote, a: PreviewArgs) -> Result<()> {
     };
     let png = if local {
         let fit = match &a.material {
-            Some(path) => Some(std::sync::Arc::new(render::RenderMaterial::from_isf(
+            Some(path) => Some(std::sync::Arc::new(render::RenderMaterial::from_document(
                 &read_material_file(Path::new(path))?,
             )?)),
             None => None,
@@ -1208,7 +1300,7 @@ fn preview(remote: &Remote, a: PreviewArgs) -> Result<()> {
 }
 
 fn bezier(input: &Path, output: &Path) -> Result<()> {
-    let doc = read_material_file(input)?;
+    let doc = read_isf_file(input)?;
     let model = IsfModel::from_material(&doc)?;
     let Some(edited) = model.to_bezier() else {
         bail!(
@@ -1250,7 +1342,7 @@ fn plot(
             let Some(mpath) = measurement else {
                 bail!("--kind {kind} on a material file needs --measurement FILE");
             };
-            let model = IsfModel::from_material(&read_material_file(path)?)?;
+            let model = IsfModel::from_material(&read_isf_file(path)?)?;
             let (m, _, _) = read_measurement(mpath)?;
             let data = IsfData::from_measurement(&m, ClusterSettings::default())?;
             if kind == "isf" {
@@ -1338,18 +1430,17 @@ fn fit_analytic(a: FitArgs) -> Result<()> {
         a.file.file_name().map(|n| n.to_string_lossy().into_owned()),
     );
     let fit = brdf::analytic_fit::fit_analytic(&measurement, &options)?;
-    let report = analytic_report(&fit, &options, &source);
-    let output = a.output.clone().unwrap_or_else(|| {
-        PathBuf::from(format!(
-            "{}.analytic.json",
-            a.name.clone().unwrap_or_else(|| stem(&a.file))
-        ))
-    });
-    std::fs::write(&output, serde_json::to_string_pretty(&report)? + "\n")
+    let name = a.name.clone().unwrap_or_else(|| stem(&a.file));
+    let document = fit.material(Some(name.clone()), &source, &options)?;
+    let output = a
+        .output
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("{name}.analytic.json")));
+    std::fs::write(&output, serde_json::to_string_pretty(&document)? + "\n")
         .with_context(|| format!("writing {}", output.display()))?;
     let mut stdout = std::io::stdout().lock();
     if a.json {
-        writeln!(stdout, "{report}")?;
+        writeln!(stdout, "{}", serde_json::to_string(&document)?)?;
     } else {
         writeln!(
             stdout,
@@ -1386,204 +1477,112 @@ fn fit_analytic(a: FitArgs) -> Result<()> {
     Ok(())
 }
 
-/// The JSON of an analytic fit: the model and its parameters by their conventional
-/// names, the same error metrics as an ISF fit, and how the solver ran.
-fn analytic_report(
-    fit: &brdf::analytic_fit::AnalyticFit,
-    options: &brdf::analytic_fit::AnalyticFitOptions,
-    source: &Source,
-) -> serde_json::Value {
-    let params: serde_json::Map<String, serde_json::Value> = fit
-        .params
-        .iter()
-        .map(|p| {
-            let v = if p.value.len() == 1 {
-                serde_json::json!(p.value[0])
-            } else {
-                serde_json::json!(p.value)
-            };
-            (p.name.clone(), v)
-        })
-        .collect();
-    serde_json::json!({
-        "kind": "analytic",
-        "model": options.model.name(),
-        "lobes": options.lobes,
-        "shared_lobe": options.shared_lobe,
-        "objective": options.objective.name(),
-        "params": params,
-        "coefficients": fit.parameter_count,
-        "channels": fit.errors.iter().zip(["r", "g", "b"]).map(|(e, name)| serde_json::json!({
-            "channel": name, "e2_raw": e.e2, "einf_raw": e.einf,
-        })).collect::<Vec<_>>(),
-        "starts": fit.starts,
-        "evaluations": fit.evaluations,
-        "wall_ms": fit.wall_ms,
-        "stopped_because": fit.stopped_because,
-        "source": {"sha256": source.sha256, "format": source.format, "name": source.name},
-    })
-}
-
-/// One row of `specula compare`.
-#[derive(Debug, serde::Serialize)]
-struct CompareRow {
-    method: String,
-    kind: &'static str,
-    coefficients: u32,
-    /// Mean over channels of E₂ over every raw valid sample (ISF space).
-    e2: f64,
-    /// Mean over channels of E∞ over every raw valid sample.
-    einf: f64,
-    wall_ms: f64,
-}
-
-fn compare(
-    file: &Path,
-    budgets: &str,
-    models: &str,
+/// `specula compare`: here, or with `--remote` on the server (FILE is uploaded, or is
+/// a measurement id). Both print the same table and write the same files.
+struct CompareArgs<'a> {
+    file: &'a Path,
+    budgets: &'a str,
+    models: &'a str,
     lobes: u32,
-    prefix: &str,
+    prefix: &'a str,
     size: u32,
-) -> Result<()> {
-    let (measurement, _, format) = read_measurement(file)?;
-    let mut rows = Vec::new();
-    let mut best_isf: Option<(f64, IsfModel)> = None;
-    for b in budgets.split(',').map(str::trim).filter(|b| !b.is_empty()) {
-        let coefficients: u32 = b
-            .parse()
-            .with_context(|| format!("--budgets: {b:?} is not a number"))?;
-        let opts = FitOptions {
-            coefficients,
-            ..Default::default()
-        };
-        let (_, out) = brdf::fit::fit_measurement(&measurement, &opts, &brdf::fit::no_observer)?;
-        let r = &out.report;
-        let e2 = r.channels.iter().map(|c| c.e2_raw).sum::<f64>() / 3.0;
-        rows.push(CompareRow {
-            method: format!("isf curves {coefficients}"),
-            kind: "isf",
-            coefficients: r.coefficients,
-            e2,
-            einf: r.channels.iter().map(|c| c.einf_raw).sum::<f64>() / 3.0,
-            wall_ms: r.wall_ms,
-        });
-        if best_isf.as_ref().is_none_or(|(b, _)| e2 < *b) {
-            best_isf = Some((e2, out.model));
+    remote: Option<&'a Remote>,
+}
+
+fn compare(a: CompareArgs<'_>) -> Result<()> {
+    let prefix = a.prefix;
+    let (rows, render_png, label) = match a.remote {
+        Some(remote) => {
+            let client = remote.client();
+            let measurement = if a.file.exists() {
+                let info = client.upload_file(a.file)?;
+                eprintln!("uploaded {} as {}", a.file.display(), info.id);
+                info.id
+            } else {
+                a.file.display().to_string()
+            };
+            let table = client.comparison(&measurement, a.budgets, a.models, a.lobes)?;
+            let render = (table.best_isf.is_some() && table.best_analytic.is_some())
+                .then(|| {
+                    client.comparison_render_png(&measurement, a.budgets, a.models, a.lobes, a.size)
+                })
+                .transpose();
+            // Sample lists have no reference render: the table still stands.
+            let render = match render {
+                Ok(r) => r.map(|f| (f.bytes, f.renderer.unwrap_or_else(|| "the server".into()))),
+                Err(e) => {
+                    eprintln!("no render: {e}");
+                    None
+                }
+            };
+            (
+                table.rows,
+                render,
+                format!("measurement {measurement}, on the server"),
+            )
         }
-    }
-    let mut best_analytic: Option<(f64, AnalyticModel)> = None;
-    for name in models.split(',').map(str::trim).filter(|m| !m.is_empty()) {
-        let options = brdf::analytic_fit::AnalyticFitOptions {
-            model: brdf::analytic_fit::ModelKind::parse(name)?,
-            lobes,
-            ..Default::default()
-        };
-        let fit = brdf::analytic_fit::fit_analytic(&measurement, &options)?;
-        let e2 = fit.errors.iter().map(|e| e.e2).sum::<f64>() / 3.0;
-        rows.push(CompareRow {
-            method: format!("{name}{}", if lobes == 2 { " x2" } else { "" }),
-            kind: "analytic",
-            coefficients: fit.parameter_count as u32,
-            e2,
-            einf: fit.errors.iter().map(|e| e.einf).sum::<f64>() / 3.0,
-            wall_ms: fit.wall_ms,
-        });
-        if fit.lobes.len() == 1 && best_analytic.as_ref().is_none_or(|(b, _)| e2 < *b) {
-            best_analytic = Some((e2, fit.lobes[0].clone()));
+        None => {
+            let (measurement, bytes, format) = read_measurement(a.file)?;
+            let source = Source::of_bytes(
+                &bytes,
+                format,
+                a.file.file_name().map(|n| n.to_string_lossy().into_owned()),
+            );
+            let opts = brdf::compare::CompareOptions::parse(a.budgets, a.models, a.lobes)?;
+            let outcome = brdf::compare::compare(&measurement, &source, &opts, &|row| {
+                eprintln!("  {} done in {:.0} ms", row.method, row.wall_ms);
+                std::ops::ControlFlow::Continue(())
+            })?;
+            let render = match (&measurement, &outcome.best_isf, &outcome.best_analytic) {
+                (Measurement::Merl(merl), Some((isf, _)), Some((analytic, _))) => {
+                    let renderer = render::Renderer::new();
+                    let materials = [
+                        std::sync::Arc::new(render::RenderMaterial::Measured(std::sync::Arc::new(
+                            merl.clone(),
+                        ))),
+                        std::sync::Arc::new(render::RenderMaterial::Isf(Box::new(isf.clone()))),
+                        std::sync::Arc::new(render::RenderMaterial::Analytic(analytic.clone())),
+                    ];
+                    let (img, _) = renderer.strip(&materials, "sphere", "sun", a.size)?;
+                    Some((render::post::encode_png(&img)?, renderer.description()))
+                }
+                _ => None,
+            };
+            (
+                outcome.rows,
+                render,
+                format!("{} ({format})", a.file.display()),
+            )
         }
-    }
-    println!(
-        "{} ({format}): ISF-space errors over every raw valid sample, mean of r, g, b",
-        file.display()
-    );
+    };
+    println!("{label}: ISF-space errors over every raw valid sample, mean of r, g, b");
     println!(
         "{:<22} {:<9} {:>6} {:>11} {:>11} {:>10}",
         "method", "kind", "coeffs", "E2", "Einf", "wall ms"
     );
-    let mut csv = String::from("method,kind,coefficients,e2,einf,wall_ms\n");
     for r in &rows {
         println!(
             "{:<22} {:<9} {:>6} {:>11.4e} {:>11.4e} {:>10.1}",
             r.method, r.kind, r.coefficients, r.e2, r.einf, r.wall_ms
         );
-        csv.push_str(&format!(
-            "{},{},{},{},{},{}\n",
-            r.method, r.kind, r.coefficients, r.e2, r.einf, r.wall_ms
-        ));
     }
-    std::fs::write(format!("{prefix}.csv"), csv)
+    std::fs::write(format!("{prefix}.csv"), brdf::compare::to_csv(&rows))
         .with_context(|| format!("writing {prefix}.csv"))?;
     std::fs::write(
         format!("{prefix}.json"),
         serde_json::to_string_pretty(&rows)? + "\n",
     )
     .with_context(|| format!("writing {prefix}.json"))?;
-    let points: Vec<render::plot::Point> = rows
-        .iter()
-        .map(|r| render::plot::Point {
-            x: r.coefficients as f64,
-            y: r.e2.max(1e-30),
-            series: (r.kind == "analytic") as usize,
-            label: r.method.clone(),
-        })
-        .collect();
-    let chart = render::plot::scatter(
-        &points,
-        "e2 against coefficients (isf blue, analytic red)",
-        "coefficients",
-        "e2",
-        640,
-        360,
-    );
-    render::post::encode_png(&chart).and_then(|png| {
-        std::fs::write(format!("{prefix}.png"), png)
-            .map_err(|e| render::RenderError::Encode(e.to_string()))
-    })?;
+    std::fs::write(
+        format!("{prefix}.png"),
+        render::post::encode_png(&render::plot::comparison_chart(&rows))?,
+    )
+    .with_context(|| format!("writing {prefix}.png"))?;
     println!("wrote {prefix}.csv, {prefix}.json, {prefix}.png");
-    if let (Measurement::Merl(merl), Some((_, isf)), Some((_, analytic))) =
-        (&measurement, best_isf, best_analytic)
-    {
-        let renderer = render::Renderer::new();
-        let materials = [
-            render::RenderMaterial::Measured(std::sync::Arc::new(merl.clone())),
-            render::RenderMaterial::Isf(Box::new(isf)),
-            render::RenderMaterial::Analytic(analytic),
-        ];
-        let mut panels = Vec::new();
-        for m in materials {
-            let resolver = LocalMaterials {
-                fit: Some(std::sync::Arc::new(m)),
-                measured: None,
-            };
-            let scene = render::scene::preset(
-                "sphere",
-                "sun",
-                size,
-                proto::MaterialRef::Library {
-                    id: "file".into(),
-                    version: None,
-                },
-            )?;
-            let frame = renderer.render(&render::prepare(
-                &scene,
-                &resolver,
-                render::FileAccess::Allowed,
-            )?)?;
-            panels.push(frame.image.to_srgb8(frame.exposure_ev));
-        }
-        let mut out = image::RgbaImage::new(3 * size, size);
-        for (k, p) in panels.iter().enumerate() {
-            image::imageops::replace(&mut out, p, (k as u32 * size) as i64, 0);
-        }
-        std::fs::write(
-            format!("{prefix}-render.png"),
-            render::post::encode_png(&out)?,
-        )
-        .with_context(|| format!("writing {prefix}-render.png"))?;
-        println!(
-            "wrote {prefix}-render.png (measured | best ISF | best analytic, on {})",
-            renderer.description()
-        );
+    if let Some((png, renderer)) = render_png {
+        std::fs::write(format!("{prefix}-render.png"), png)
+            .with_context(|| format!("writing {prefix}-render.png"))?;
+        println!("wrote {prefix}-render.png (measured | best ISF | best analytic, on {renderer})");
     }
     Ok(())
 }

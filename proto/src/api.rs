@@ -3,7 +3,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::material::{Basis, Form, IsfMaterial};
+use crate::analytic::MaterialDocument;
+use crate::material::{Basis, Form};
 use crate::report::{FitReport, IterationRecord};
 
 /// A stored measurement: its id is the SHA-256 of its bytes.
@@ -33,11 +34,27 @@ pub struct MeasurementSummary {
 }
 
 /// `POST /v1/fits`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct FitRequest {
     /// The measurement id.
     pub measurement: String,
+    /// `isf` (the rational fit) or `analytic` [default: isf].
+    #[serde(default)]
+    pub kind: Option<FitKind>,
+    /// Analytic fits: `ggx`, `cook-torrance`, `blinn-phong`, `ward`, `ashikhmin-shirley`
+    /// or `lambert`.
+    #[serde(default)]
+    pub model: Option<String>,
+    /// Analytic fits: specular lobes, 1 or 2 [default: 1].
+    #[serde(default)]
+    pub lobes: Option<u32>,
+    /// Analytic fits: `ngan` or `isf` [default: ngan].
+    #[serde(default)]
+    pub objective: Option<String>,
+    /// Analytic fits: fit every channel on its own instead of one shared lobe shape.
+    #[serde(default)]
+    pub per_channel: Option<bool>,
     #[serde(default)]
     pub form: Option<Form>,
     /// Coefficient budget ("at most"): per curve for curves, in total for surface.
@@ -53,6 +70,18 @@ pub struct FitRequest {
     /// Wall-clock budget of the fit, seconds (capped by the server's limit).
     #[serde(default)]
     pub time_budget_s: Option<f64>,
+}
+
+/// Which fit a job runs.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(rename_all = "snake_case")]
+pub enum FitKind {
+    /// The rational ISF fit (Differential Correction).
+    #[default]
+    Isf,
+    /// A nonlinear least-squares fit of an analytic model.
+    Analytic,
 }
 
 /// The states of a job. These names are part of the API contract.
@@ -151,6 +180,16 @@ pub enum JobEvent {
         degrees: [u32; 2],
         record: IterationRecord,
     },
+    /// One solver start of an analytic fit finished.
+    AnalyticStart {
+        /// The channels fitted together, e.g. `rgb` or `g`.
+        channels: String,
+        start: u32,
+        /// ½‖residuals‖² of the start's result.
+        cost: f64,
+        evaluations: u64,
+        elapsed_ms: f64,
+    },
     /// The job changed state (the last event has a final state).
     State {
         state: JobState,
@@ -183,8 +222,8 @@ pub struct Material {
     #[serde(default)]
     pub shared: bool,
     pub created_ms: i64,
-    /// The ISF coefficients.
-    pub document: IsfMaterial,
+    /// The ISF coefficients (`specula-isf`) or the analytic model (`specula-analytic`).
+    pub document: MaterialDocument,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub report: Option<FitReport>,
 }

@@ -45,6 +45,9 @@ pub enum Form {
     /// Boundary curves edited as rational quadratic Béziers (SPEC §8), reconstructed as
     /// `curves` is. Made by editing, never by a fit; refit to get a rational form.
     Bezier,
+    /// Not an ISF form: an analytic model (a `specula-analytic` document). Listings and
+    /// filters use it; an ISF document never has it.
+    Analytic,
 }
 
 /// Polynomial bases. 1-D terms are indexed by k = 0..=degree; 2-D terms by the

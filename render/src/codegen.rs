@@ -483,16 +483,23 @@ pub fn isf(model: &IsfModel, lang: Lang, mode: Numbers) -> Result<Generated> {
     Ok(g.finish())
 }
 
-/// Analytic model code, term for term what `brdf::analytic` evaluates.
-pub fn analytic(model: &AnalyticModel, lang: Lang, mode: Numbers) -> Result<Generated> {
+/// Analytic model code, term for term what `brdf::analytic` evaluates: ρ is the sum of
+/// `terms` (one `specula_term_{i}` each when there are several, e.g. two lobes).
+pub fn analytic(terms: &[AnalyticModel], lang: Lang, mode: Numbers) -> Result<Generated> {
+    if terms.is_empty() {
+        return Err(RenderError::Material(
+            "an analytic material needs a term".into(),
+        ));
+    }
     let mut g = Gen::new(lang, mode);
-    let pi = "3.14159265358979";
-    let uses_fresnel = !matches!(
-        model,
-        AnalyticModel::Lambert { .. }
-            | AnalyticModel::Ward { .. }
-            | AnalyticModel::Lafortune { .. }
-    );
+    let uses_fresnel = terms.iter().any(|model| {
+        !matches!(
+            model,
+            AnalyticModel::Lambert { .. }
+                | AnalyticModel::Ward { .. }
+                | AnalyticModel::Lafortune { .. }
+        )
+    });
     if uses_fresnel {
         // Schlick: F = f0 + (1 − f0)(1 − cos θ)⁵.
         g.fn_open(
@@ -504,8 +511,34 @@ pub fn analytic(model: &AnalyticModel, lang: Lang, mode: Numbers) -> Result<Gene
         g.line("return f0 + (1.0 - f0) * m * m * m * m * m;");
         g.fn_close();
     }
-    g.fn_open("specula_brdf", &[("l", Ty::V3), ("v", Ty::V3)], Ty::V3);
-    horizon(&mut g);
+    if let [model] = terms {
+        analytic_term(&mut g, model, "specula_brdf")?;
+    } else {
+        let mut sum = Vec::new();
+        for (i, model) in terms.iter().enumerate() {
+            let name = format!("specula_term_{i}");
+            analytic_term(&mut g, model, &name)?;
+            sum.push(format!("{name}(l, v)"));
+        }
+        g.fn_open("specula_brdf", &[("l", Ty::V3), ("v", Ty::V3)], Ty::V3);
+        g.line(&format!("return {};", sum.join(" + ")));
+        g.fn_close();
+    }
+    g.fn_open(
+        "specula_cos_weighted",
+        &[("l", Ty::V3), ("v", Ty::V3)],
+        Ty::V3,
+    );
+    g.line("return specula_brdf(l, v) * max(l.z, 0.0);");
+    g.fn_close();
+    Ok(g.finish())
+}
+
+/// `fn {name}(l, v) -> vec3`: ρ of one analytic term.
+fn analytic_term(g: &mut Gen, model: &AnalyticModel, name: &str) -> Result<()> {
+    let pi = "3.14159265358979";
+    g.fn_open(name, &[("l", Ty::V3), ("v", Ty::V3)], Ty::V3);
+    horizon(g);
     g.let_(Ty::V3, "h", "normalize(l + v)");
     g.let_(Ty::F32, "ch", "clamp(h.z, 0.0, 1.0)");
     g.let_(Ty::F32, "ldh", "clamp(dot(l, h), 0.0, 1.0)");
@@ -528,7 +561,7 @@ pub fn analytic(model: &AnalyticModel, lang: Lang, mode: Numbers) -> Result<Gene
     };
     match model {
         AnalyticModel::Lambert { kd } => {
-            rgb(&mut g, "kd", *kd)?;
+            rgb(g, "kd", *kd)?;
             g.line(&format!("return kd / {pi};"));
         }
         AnalyticModel::BlinnPhong {
@@ -537,10 +570,10 @@ pub fn analytic(model: &AnalyticModel, lang: Lang, mode: Numbers) -> Result<Gene
             exponent,
             f0,
         } => {
-            rgb(&mut g, "kd", *kd)?;
-            rgb(&mut g, "ks", *ks)?;
-            scalar(&mut g, "e", *exponent)?;
-            scalar(&mut g, "f0", *f0)?;
+            rgb(g, "kd", *kd)?;
+            rgb(g, "ks", *ks)?;
+            scalar(g, "e", *exponent)?;
+            scalar(g, "f0", *f0)?;
             // D = (n + 2)/(2π)·(n·h)ⁿ, ρ_s = F·D/4.
             g.let_(
                 Ty::F32,
@@ -556,10 +589,10 @@ pub fn analytic(model: &AnalyticModel, lang: Lang, mode: Numbers) -> Result<Gene
             roughness,
             f0,
         } => {
-            rgb(&mut g, "kd", *kd)?;
-            rgb(&mut g, "ks", *ks)?;
-            scalar(&mut g, "m", *roughness)?;
-            scalar(&mut g, "f0", *f0)?;
+            rgb(g, "kd", *kd)?;
+            rgb(g, "ks", *ks)?;
+            scalar(g, "m", *roughness)?;
+            scalar(g, "f0", *f0)?;
             // Beckmann D and the V-cavity G.
             g.let_(Ty::F32, "m2", "m * m");
             g.let_(
@@ -580,10 +613,10 @@ pub fn analytic(model: &AnalyticModel, lang: Lang, mode: Numbers) -> Result<Gene
             g.line(&format!("return kd / {pi} + ks * spec;"));
         }
         AnalyticModel::Ggx { kd, ks, alpha, f0 } => {
-            rgb(&mut g, "kd", *kd)?;
-            rgb(&mut g, "ks", *ks)?;
-            scalar(&mut g, "alpha", *alpha)?;
-            scalar(&mut g, "f0", *f0)?;
+            rgb(g, "kd", *kd)?;
+            rgb(g, "ks", *ks)?;
+            scalar(g, "alpha", *alpha)?;
+            scalar(g, "f0", *f0)?;
             // D = α²/(π((n·h)²(α² − 1) + 1)²), G₂ = 1/(1 + Λ(l) + Λ(v)).
             g.let_(Ty::F32, "a2", "alpha * alpha");
             g.let_(Ty::F32, "dd", "ch * ch * (a2 - 1.0) + 1.0");
@@ -601,9 +634,9 @@ pub fn analytic(model: &AnalyticModel, lang: Lang, mode: Numbers) -> Result<Gene
             g.line(&format!("return kd / {pi} + ks * spec;"));
         }
         AnalyticModel::AshikhminShirley { rd, rs, exponent } => {
-            rgb(&mut g, "rd", *rd)?;
-            rgb(&mut g, "rs", *rs)?;
-            scalar(&mut g, "e", *exponent)?;
+            rgb(g, "rd", *rd)?;
+            rgb(g, "rs", *rs)?;
+            scalar(g, "e", *exponent)?;
             g.let_(
                 Ty::F32,
                 "lobe",
@@ -626,9 +659,9 @@ pub fn analytic(model: &AnalyticModel, lang: Lang, mode: Numbers) -> Result<Gene
             g.line(&format!("return lobe * {f} + shape * rd * (1.0 - rs);"));
         }
         AnalyticModel::Ward { kd, ks, alpha } => {
-            rgb(&mut g, "kd", *kd)?;
-            rgb(&mut g, "ks", *ks)?;
-            scalar(&mut g, "alpha", *alpha)?;
+            rgb(g, "kd", *kd)?;
+            rgb(g, "ks", *ks)?;
+            scalar(g, "alpha", *alpha)?;
             g.let_(Ty::F32, "a2", "alpha * alpha");
             g.let_(
                 Ty::F32,
@@ -638,11 +671,11 @@ pub fn analytic(model: &AnalyticModel, lang: Lang, mode: Numbers) -> Result<Gene
             g.line(&format!("return kd / {pi} + ks * spec;"));
         }
         AnalyticModel::Lafortune { kd, lobes } => {
-            rgb(&mut g, "kd", *kd)?;
+            rgb(g, "kd", *kd)?;
             g.var_(Ty::V3, "acc", &format!("kd / {pi}"));
             for (i, lobe) in lobes.iter().enumerate() {
                 let (cxy, cz, e) = (g.num(lobe.c_xy)?, g.num(lobe.c_z)?, g.num(lobe.exponent)?);
-                rgb(&mut g, &format!("w{i}"), lobe.weight)?;
+                rgb(g, &format!("w{i}"), lobe.weight)?;
                 g.let_(
                     Ty::F32,
                     &format!("dot{i}"),
@@ -656,14 +689,7 @@ pub fn analytic(model: &AnalyticModel, lang: Lang, mode: Numbers) -> Result<Gene
         }
     }
     g.fn_close();
-    g.fn_open(
-        "specula_cos_weighted",
-        &[("l", Ty::V3), ("v", Ty::V3)],
-        Ty::V3,
-    );
-    g.line("return specula_brdf(l, v) * max(l.z, 0.0);");
-    g.fn_close();
-    Ok(g.finish())
+    Ok(())
 }
 
 /// A self-contained export of `body` (from [`isf`] or [`analytic`] in baked mode) with a

@@ -59,7 +59,8 @@ pub fn random_isf(form: Form, basis: Basis, seed: u64) -> IsfModel {
                 s_curve: curve(),
             }
         }
-        Form::Surface => {
+        // Analytic is not an ISF form: a surface stands in.
+        Form::Surface | Form::Analytic => {
             let (m, n) = (3 + c as u32 % 2, 2);
             ChannelSigma::Surface(Rational2 {
                 basis,
@@ -79,6 +80,25 @@ pub fn random_isf(form: Form, basis: Basis, seed: u64) -> IsfModel {
 }
 
 /// The analytic models with typical parameters, one of each kind.
+/// A two-lobe GGX, as a two-lobe analytic fit gives it: a broad lobe carrying the
+/// diffuse term and a sharp one.
+pub fn two_lobe_ggx() -> Vec<AnalyticModel> {
+    vec![
+        AnalyticModel::Ggx {
+            kd: [0.2, 0.1, 0.05],
+            ks: [0.3; 3],
+            alpha: 0.3,
+            f0: 0.04,
+        },
+        AnalyticModel::Ggx {
+            kd: [0.0; 3],
+            ks: [0.8; 3],
+            alpha: 0.05,
+            f0: 0.5,
+        },
+    ]
+}
+
 pub fn analytic_models() -> Vec<AnalyticModel> {
     vec![
         AnalyticModel::Lambert {

@@ -28,6 +28,7 @@ pub mod post;
 pub mod scene;
 pub mod shaders;
 
+use std::sync::Arc;
 use std::time::Instant;
 
 pub use error::{RenderError, Result};
@@ -134,6 +135,54 @@ impl Renderer {
             exposure_ev: scene.exposure_ev,
             stats,
         })
+    }
+
+    /// Renders each material on the same preset scene (`scene`, `light`, `size_px`
+    /// square) and puts the panels side by side, left to right, e.g. measured | best
+    /// ISF | best analytic. Returns the strip and the summed render statistics.
+    pub fn strip(
+        &self,
+        materials: &[Arc<RenderMaterial>],
+        scene: &str,
+        light: &str,
+        size_px: u32,
+    ) -> Result<(image::RgbaImage, proto::RenderStats)> {
+        /// Resolves every reference to the one material of a panel.
+        struct One(Arc<RenderMaterial>);
+        impl MaterialResolver for One {
+            fn resolve(&self, _: &proto::MaterialRef) -> Result<Arc<RenderMaterial>> {
+                Ok(Arc::clone(&self.0))
+            }
+        }
+        let preset = scene::preset(
+            scene,
+            light,
+            size_px,
+            proto::MaterialRef::Library {
+                id: "panel".into(),
+                version: None,
+            },
+        )?;
+        let mut out = image::RgbaImage::new(size_px * materials.len() as u32, size_px);
+        let mut total: Option<proto::RenderStats> = None;
+        for (k, m) in materials.iter().enumerate() {
+            let prepared = prepare(&preset, &One(Arc::clone(m)), FileAccess::Denied)?;
+            let frame = self.render(&prepared)?;
+            let panel = frame.image.to_srgb8(frame.exposure_ev);
+            image::imageops::replace(&mut out, &panel, (k as u32 * size_px) as i64, 0);
+            total = Some(match total {
+                None => frame.stats,
+                Some(mut t) => {
+                    t.render_ms += frame.stats.render_ms;
+                    t.pipelines += frame.stats.pipelines;
+                    t.pipelines_created += frame.stats.pipelines_created;
+                    t.shader_bytes += frame.stats.shader_bytes;
+                    t
+                }
+            });
+        }
+        let stats = total.ok_or_else(|| RenderError::Scene("a strip needs a material".into()))?;
+        Ok((out, stats))
     }
 }
 

@@ -8,7 +8,7 @@ use brdf::analytic::{AnalyticModel, Brdf as _};
 use brdf::geometry::Vec3;
 use brdf::merl::MerlBrdf;
 use brdf::model::IsfModel;
-use proto::IsfMaterial;
+use proto::{AnalyticMaterial, IsfMaterial, MaterialDocument};
 
 use crate::codegen::{self, ExportTarget, Generated, Numbers};
 use crate::error::{RenderError, Result};
@@ -18,8 +18,9 @@ use crate::error::{RenderError, Result};
 pub enum RenderMaterial {
     /// A fitted (or edited) ISF material.
     Isf(Box<IsfModel>),
-    /// An analytic reference BRDF.
-    Analytic(AnalyticModel),
+    /// An analytic BRDF: the sum of these terms (a second lobe, a channel fitted on
+    /// its own, is another term).
+    Analytic(Vec<AnalyticModel>),
     /// Raw measured MERL data, looked up at the nearest bin.
     Measured(Arc<MerlBrdf>),
 }
@@ -32,16 +33,38 @@ impl RenderMaterial {
 
     /// An analytic model from `specula synth`-style named parameters.
     pub fn analytic(model: &str, params: &[(String, String)]) -> Result<Self> {
-        Ok(RenderMaterial::Analytic(AnalyticModel::from_params(
+        Ok(RenderMaterial::Analytic(vec![AnalyticModel::from_params(
             model, params,
+        )?]))
+    }
+
+    /// Validates a stored analytic document.
+    pub fn from_analytic(doc: &AnalyticMaterial) -> Result<Self> {
+        Ok(RenderMaterial::Analytic(brdf::analytic_fit::models_of(
+            doc,
         )?))
+    }
+
+    /// Validates a library material's document, of either kind.
+    pub fn from_document(doc: &MaterialDocument) -> Result<Self> {
+        match doc {
+            MaterialDocument::Isf(m) => Self::from_isf(m),
+            MaterialDocument::Analytic(m) => Self::from_analytic(m),
+        }
     }
 
     /// What a renderer multiplies incident radiance by, in the local frame (n = z).
     pub fn cos_weighted(&self, dir_in: Vec3, dir_out: Vec3) -> [f64; 3] {
         match self {
             RenderMaterial::Isf(m) => m.eval_cosine_weighted(dir_in, dir_out),
-            RenderMaterial::Analytic(m) => m.eval(dir_in, dir_out).map(|v| v * dir_in.z.max(0.0)),
+            RenderMaterial::Analytic(terms) => {
+                let mut sum = [0.0; 3];
+                for t in terms {
+                    let rho = t.eval(dir_in, dir_out);
+                    (0..3).for_each(|c| sum[c] += rho[c] * dir_in.z.max(0.0));
+                }
+                sum
+            }
             RenderMaterial::Measured(m) => {
                 if dir_in.z <= 0.0 || dir_out.z <= 0.0 {
                     [0.0; 3]
@@ -56,7 +79,10 @@ impl RenderMaterial {
     pub fn kind(&self) -> String {
         match self {
             RenderMaterial::Isf(m) => format!("isf {:?} {:?}", m.form, m.basis).to_lowercase(),
-            RenderMaterial::Analytic(m) => format!("analytic {}", m.name()),
+            RenderMaterial::Analytic(terms) => {
+                let names: Vec<&str> = terms.iter().map(|t| t.name()).collect();
+                format!("analytic {}", names.join(" + "))
+            }
             RenderMaterial::Measured(_) => "measured merl".into(),
         }
     }

@@ -534,3 +534,25 @@ pub fn scatter(
     }
     img
 }
+
+/// E₂ against coefficient count for a comparison table: ISF fits blue, analytic red,
+/// each point labelled with its method.
+pub fn comparison_chart(rows: &[proto::ComparisonRow]) -> RgbaImage {
+    let points: Vec<Point> = rows
+        .iter()
+        .map(|r| Point {
+            x: r.coefficients as f64,
+            y: r.e2.max(1e-30),
+            series: (r.kind == "analytic") as usize,
+            label: r.method.clone(),
+        })
+        .collect();
+    scatter(
+        &points,
+        "e2 against coefficients (isf blue, analytic red)",
+        "coefficients",
+        "e2",
+        640,
+        360,
+    )
+}

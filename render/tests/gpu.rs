@@ -332,14 +332,21 @@ fn exported_code_evaluates_to_the_brdf_values() {
     }
     materials.push(("fitted ggx".into(), (*fixtures().fitted).clone()));
     for m in fixtures::analytic_models() {
-        materials.push((m.name().into(), RenderMaterial::Analytic(m)));
+        materials.push((m.name().into(), RenderMaterial::Analytic(vec![m])));
     }
+    materials.push((
+        "two-lobe ggx".into(),
+        RenderMaterial::Analytic(fixtures::two_lobe_ggx()),
+    ));
     for (name, m) in &materials {
         let expected: Vec<[f64; 3]> = dirs
             .iter()
             .map(|(l, v)| match m {
                 RenderMaterial::Isf(isf) => isf.eval_brdf(*l, *v),
-                RenderMaterial::Analytic(a) => brdf::analytic::Brdf::eval(a, *l, *v),
+                RenderMaterial::Analytic(terms) => terms.iter().fold([0.0; 3], |acc, a| {
+                    let rho = brdf::analytic::Brdf::eval(a, *l, *v);
+                    [acc[0] + rho[0], acc[1] + rho[1], acc[2] + rho[2]]
+                }),
                 RenderMaterial::Measured(_) => unreachable!(),
             })
             .collect();

@@ -53,9 +53,13 @@ fn materials() -> Vec<(String, RenderMaterial)> {
     for m in fixtures::analytic_models() {
         out.push((
             format!("analytic {}", m.name()),
-            RenderMaterial::Analytic(m),
+            RenderMaterial::Analytic(vec![m]),
         ));
     }
+    out.push((
+        "analytic two-lobe ggx".into(),
+        RenderMaterial::Analytic(fixtures::two_lobe_ggx()),
+    ));
     out
 }
 
@@ -135,9 +139,24 @@ fn scene_shaders_hold_only_what_the_scene_uses() {
     )));
     assert!(!mono.shader_module().expect("module").code.contains("crby"));
     // Analytic models carry only their own terms.
-    let lambert = codegen::analytic(&fixtures::analytic_models()[0], Lang::Wgsl, Numbers::Buffer)
-        .expect("lambert");
+    let lambert = codegen::analytic(
+        &fixtures::analytic_models()[..1],
+        Lang::Wgsl,
+        Numbers::Buffer,
+    )
+    .expect("lambert");
     assert!(!lambert.code.contains("fresnel") && lambert.numbers.len() == 3);
+    assert!(!lambert.code.contains("specula_term_"));
+    // Two lobes: one function per term, one Fresnel, summed.
+    let two = codegen::analytic(&fixtures::two_lobe_ggx(), Lang::Wgsl, Numbers::Buffer)
+        .expect("two lobes");
+    assert!(
+        two.code
+            .contains("specula_term_0(l, v) + specula_term_1(l, v)")
+    );
+    assert_eq!(two.code.matches("fn specula_fresnel").count(), 1);
+    assert_eq!(two.numbers.len(), 2 * 8);
+    assert!(codegen::analytic(&[], Lang::Wgsl, Numbers::Buffer).is_err());
 }
 
 #[test]

@@ -1,6 +1,6 @@
 //! The demo library: on a first start (no material, no job), a few measurements are
-//! generated from analytic BRDFs and fitted by the workers, so a new user has
-//! materials to fetch within seconds.
+//! generated from analytic BRDFs and fitted by the workers (ISF fits, and one analytic
+//! GGX fit beside them), so a new user has materials to fetch within seconds.
 
 use brdf::analytic::{AnalyticModel, Brdf};
 use brdf::merl::MerlBrdf;
@@ -77,17 +77,32 @@ pub async fn seed(state: &AppState) -> Result<(), AppError> {
             .jobs
             .submit(
                 FitRequest {
-                    measurement: digest,
-                    form: None,
+                    measurement: digest.clone(),
                     coeffs: Some(8),
-                    basis: None,
                     name: Some(name.into()),
                     tags: Some(tags),
-                    time_budget_s: None,
+                    ..Default::default()
                 },
                 None,
             )
             .await?;
+        // The analytic baseline beside one ISF fit, so the library shows both kinds.
+        if name == "demo-red-plastic" {
+            state
+                .jobs
+                .submit(
+                    FitRequest {
+                        measurement: digest,
+                        kind: Some(proto::FitKind::Analytic),
+                        model: Some("ggx".into()),
+                        name: Some(format!("{name}-ggx")),
+                        tags: Some(vec!["demo".into(), "analytic".into()]),
+                        ..Default::default()
+                    },
+                    None,
+                )
+                .await?;
+        }
     }
     Ok(())
 }

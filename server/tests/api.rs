@@ -284,10 +284,12 @@ async fn a_fit_job_becomes_a_versioned_material() {
     assert_eq!(status, StatusCode::OK);
     let m: Material = serde_json::from_slice(&body).expect("material");
     assert_eq!(
-        (m.version, m.name.as_str(), m.document.format.as_str()),
-        (1, "test", proto::ISF_FORMAT)
+        (m.version, m.name.as_str(), m.document.form()),
+        (1, "test", proto::Form::Curves)
     );
-    brdf::model::IsfModel::from_material(&m.document).expect("an evaluable document");
+    let isf = m.document.isf().expect("an ISF document");
+    assert_eq!(isf.format, proto::ISF_FORMAT);
+    brdf::model::IsfModel::from_material(isf).expect("an evaluable document");
     let etag = headers.get(header::ETAG).expect("etag").clone();
     let cached = Request::get(format!("/v1/materials/{material_id}"))
         .header(header::IF_NONE_MATCH, etag.clone())
@@ -349,6 +351,205 @@ async fn a_fit_job_becomes_a_versioned_material() {
         (status, problem(&body).code.as_str()),
         (StatusCode::NOT_FOUND, "material_version.not_found")
     );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_analytic_fit_is_a_library_material_that_renders_exports_and_compares() {
+    let st = state("analytic", |_| {}).await;
+    let (_, _, body) = send(&st, upload(text_measurement(0.2))).await;
+    let info: MeasurementInfo = serde_json::from_slice(&body).expect("info");
+    // Bad requests say which field is wrong, and queue nothing.
+    for (request, needle) in [
+        (serde_json::json!({"kind": "analytic"}), "model"),
+        (
+            serde_json::json!({"kind": "analytic", "model": "phong-ish"}),
+            "phong-ish",
+        ),
+        (
+            serde_json::json!({"kind": "analytic", "model": "ggx", "lobes": 3}),
+            "lobes",
+        ),
+        (
+            serde_json::json!({"kind": "analytic", "model": "ggx", "coeffs": 8}),
+            "coeffs",
+        ),
+        (
+            serde_json::json!({"kind": "analytic", "model": "ggx", "objective": "l1"}),
+            "objective",
+        ),
+        (serde_json::json!({"model": "ggx"}), "kind"),
+        (serde_json::json!({"kind": "spline"}), "kind"),
+    ] {
+        let mut request = request;
+        request["measurement"] = serde_json::json!(info.id);
+        let (status, _, body) = send(&st, json_req("POST", "/v1/fits", request.clone())).await;
+        assert_eq!(status, StatusCode::BAD_REQUEST, "{request}");
+        let p = problem(&body);
+        assert!(p.detail.contains(needle), "{request}: {}", p.detail);
+    }
+    assert!(st.store.jobs(10, None).await.expect("jobs").is_empty());
+
+    let (status, _, body) = send(
+        &st,
+        json_req(
+            "POST",
+            "/v1/fits",
+            serde_json::json!({"measurement": info.id, "kind": "analytic", "model": "ggx", "objective": "isf", "tags": ["analytic"]}),
+        ),
+    )
+    .await;
+    assert_eq!(
+        status,
+        StatusCode::ACCEPTED,
+        "{}",
+        String::from_utf8_lossy(&body)
+    );
+    let created: proto::JobCreated = serde_json::from_slice(&body).expect("created");
+    let job = wait_final(&st, &created.id).await;
+    assert_eq!(job.state, JobState::Succeeded, "{job:?}");
+    assert!(
+        job.progress.iterations >= 2,
+        "one progress step per solver start"
+    );
+    let id = job.material.expect("material");
+    let (status, _, body) = send(&st, get(&format!("/v1/materials/{id}"))).await;
+    assert_eq!(status, StatusCode::OK);
+    let m: Material = serde_json::from_slice(&body).expect("material");
+    assert_eq!(m.form, proto::Form::Analytic);
+    let proto::MaterialDocument::Analytic(doc) = &m.document else {
+        panic!("not an analytic document: {m:?}")
+    };
+    assert_eq!(
+        (doc.format.as_str(), doc.model.as_str()),
+        (proto::ANALYTIC_FORMAT, "ggx")
+    );
+    // The generating GGX had alpha 0.2: the fit recovers it.
+    let Some(proto::ParamValue::Scalar(alpha)) = doc.lobes[0].get("alpha") else {
+        panic!("no alpha: {:?}", doc.lobes)
+    };
+    assert!((alpha - 0.2).abs() < 0.02, "alpha {alpha}");
+    assert_eq!(
+        doc.lobes[0].keys().collect::<Vec<_>>(),
+        ["alpha", "f0", "kd", "ks"],
+        "exactly the parameters GGX needs"
+    );
+    assert_eq!(doc.provenance.source_sha256, info.id);
+    assert_eq!(doc.provenance.parameters, 8);
+    assert!(
+        doc.provenance.errors.iter().all(|e| e.e2_raw < 1e-2),
+        "{:?}",
+        doc.provenance.errors
+    );
+    // Listed, filtered by form, patched into a new version like any material.
+    let (_, _, body) = send(&st, get("/v1/materials?form=analytic")).await;
+    let list: Vec<MaterialSummary> = serde_json::from_slice(&body).expect("list");
+    assert_eq!(list.len(), 1);
+    assert_eq!(
+        (list[0].coefficients, list[0].form),
+        (8, proto::Form::Analytic)
+    );
+    let (status, _, body) = send(
+        &st,
+        json_req(
+            "PATCH",
+            &format!("/v1/materials/{id}"),
+            serde_json::json!({"description": "baseline"}),
+        ),
+    )
+    .await;
+    assert_eq!(status, StatusCode::OK, "{}", String::from_utf8_lossy(&body));
+    let m2: Material = serde_json::from_slice(&body).expect("material");
+    assert_eq!((m2.version, &m2.document), (2, &m.document));
+    // Exported as code with only its model's terms, and previewed.
+    for lang in ["wgsl", "glsl", "hlsl", "brdf-explorer"] {
+        let (status, _, body) =
+            send(&st, get(&format!("/v1/materials/{id}/code?lang={lang}"))).await;
+        assert_eq!(status, StatusCode::OK, "{lang}");
+        let text = String::from_utf8(body).expect("utf-8");
+        assert!(
+            text.contains("specula_brdf") && text.contains("alpha"),
+            "{lang}: {text}"
+        );
+        assert!(!text.contains("specula_sigma"), "{lang}: no ISF terms");
+    }
+    let (status, headers, png) = send(
+        &st,
+        get(&format!("/v1/materials/{id}/preview.png?size=32&light=sun")),
+    )
+    .await;
+    assert_eq!(status, StatusCode::OK, "{}", String::from_utf8_lossy(&png));
+    assert_eq!(headers[header::CONTENT_TYPE], "image/png");
+    // ISF plots do not apply, and say so.
+    let (status, _, body) = send(&st, get(&format!("/v1/materials/{id}/plots/isf.png"))).await;
+    assert_eq!(status, StatusCode::BAD_REQUEST);
+    assert!(problem(&body).detail.contains("analytic"));
+
+    // The comparison of ISF budgets and analytic models on the measurement.
+    let uri = format!(
+        "/v1/measurements/{}/comparison?budgets=4&models=ggx,lambert",
+        info.id
+    );
+    let (status, _, body) = send(&st, get(&uri)).await;
+    assert_eq!(status, StatusCode::OK, "{}", String::from_utf8_lossy(&body));
+    let table: proto::Comparison = serde_json::from_slice(&body).expect("comparison");
+    let methods: Vec<&str> = table.rows.iter().map(|r| r.method.as_str()).collect();
+    assert_eq!(methods, ["isf curves 4", "ggx", "lambert"]);
+    let ggx = &table.rows[1];
+    let lambert = &table.rows[2];
+    assert!(
+        ggx.e2 < lambert.e2 && ggx.coefficients == 8,
+        "{:?}",
+        table.rows
+    );
+    assert!(table.best_isf.is_some());
+    assert_eq!(
+        table.best_analytic.as_ref().map(|d| d.model.as_str()),
+        Some("ggx")
+    );
+    let (status, _, body) = send(&st, get(&uri.replace("comparison?", "comparison.csv?"))).await;
+    assert_eq!(status, StatusCode::OK);
+    let csv = String::from_utf8(body).expect("csv");
+    assert_eq!(csv.lines().count(), 4, "{csv}");
+    assert!(csv.starts_with("method,kind,coefficients,e2,einf,wall_ms"));
+    let (status, _, png) = send(&st, get(&uri.replace("comparison?", "comparison.png?"))).await;
+    assert_eq!(status, StatusCode::OK);
+    assert!(image::load_from_memory(&png).is_ok());
+    // Sample lists have no reference render; the error says so.
+    let (status, _, body) = send(
+        &st,
+        get(&uri.replace("comparison?", "comparison-render.png?size=32&")),
+    )
+    .await;
+    assert_eq!(status, StatusCode::BAD_REQUEST);
+    assert!(
+        problem(&body).detail.contains("MERL"),
+        "{}",
+        problem(&body).detail
+    );
+    for (q, needle) in [
+        ("budgets=x", "budgets"),
+        ("models=phong-ish", "phong-ish"),
+        ("lobes=5", "lobes"),
+        ("colour=red", "colour"),
+    ] {
+        let (status, _, body) = send(
+            &st,
+            get(&format!("/v1/measurements/{}/comparison?{q}", info.id)),
+        )
+        .await;
+        assert_eq!(status, StatusCode::BAD_REQUEST, "{q}");
+        assert!(
+            problem(&body).detail.contains(needle),
+            "{q}: {}",
+            problem(&body).detail
+        );
+    }
+    let (status, _, _) = send(
+        &st,
+        get(&format!("/v1/measurements/{}/comparison", "0".repeat(64))),
+    )
+    .await;
+    assert_eq!(status, StatusCode::NOT_FOUND);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -458,12 +659,8 @@ async fn a_job_left_running_by_a_stopped_server_is_requeued_and_finished() {
         store.put_measurement(info, &staged).await.expect("put");
         let request = proto::FitRequest {
             measurement: id,
-            form: None,
             coeffs: Some(5),
-            basis: None,
-            name: None,
-            tags: None,
-            time_budget_s: None,
+            ..Default::default()
         };
         store.create_job(request, None).await.expect("job");
         let running = store.claim_job().await.expect("claim").expect("a job");
@@ -624,6 +821,8 @@ async fn the_api_is_described_as_openapi() {
         "/v1/materials/{id}/versions/{version}",
         "/healthz",
         "/readyz",
+        "/v1/measurements/{id}/comparison",
+        "/v1/measurements/{id}/comparison-render.png",
     ] {
         assert!(
             doc["paths"][path].is_object(),
@@ -632,6 +831,10 @@ async fn the_api_is_described_as_openapi() {
     }
     for schema in [
         "IsfMaterial",
+        "AnalyticMaterial",
+        "MaterialDocument",
+        "Comparison",
+        "FitKind",
         "FitRequest",
         "Job",
         "JobState",
@@ -651,7 +854,7 @@ async fn demo_library(st: &AppState) -> Vec<MaterialSummary> {
     for _ in 0..1200 {
         let (_, _, body) = send(st, get("/v1/materials")).await;
         let list: Vec<MaterialSummary> = serde_json::from_slice(&body).expect("list");
-        if list.len() == 3 {
+        if list.len() == 4 {
             return list;
         }
         tokio::time::sleep(Duration::from_millis(100)).await;

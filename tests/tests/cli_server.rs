@@ -245,15 +245,93 @@ fn upload_fit_fetch_and_evaluate_through_a_real_socket() {
         &dir,
     );
     assert!(ok, "{err}");
-    let fit: serde_json::Value = serde_json::from_str(out.trim()).expect("analytic report");
-    let alpha = fit["params"]["alpha"].as_f64().expect("alpha");
+    let fit: serde_json::Value = serde_json::from_str(out.trim()).expect("analytic document");
+    assert_eq!(fit["format"], "specula-analytic", "{out}");
+    let alpha = fit["lobes"][0]["alpha"].as_f64().expect("alpha");
     assert!((alpha - 0.05).abs() < 0.005, "{out}");
     assert!(
-        fit["channels"][0]["e2_raw"]
+        fit["provenance"]["errors"][0]["e2_raw"]
             .as_f64()
             .is_some_and(|e| e < 1e-3),
         "{out}"
     );
+    // The written document renders and exports like an ISF material file.
+    let (ok, out, err) = run(&["get", "m.analytic.json", "--format", "glsl"], &url, &dir);
+    assert!(ok && out.contains("specula_brdf"), "{out}{err}");
+    // The same flags on the server: a library material, fetched and exported by id.
+    let (ok, out, err) = run(
+        &[
+            "fit",
+            "m.binary",
+            "--model",
+            "ggx",
+            "--lobes",
+            "2",
+            "--remote",
+            "--name",
+            "e2e-ggx-x2",
+        ],
+        &url,
+        &dir,
+    );
+    assert!(ok, "{err}");
+    let analytic_id = out.trim().to_string();
+    let (ok, out, err) = run(&["get", &analytic_id, "--document"], &url, &dir);
+    assert!(ok, "{err}");
+    let doc: serde_json::Value = serde_json::from_str(&out).expect("document");
+    assert_eq!(
+        (
+            doc["model"].as_str(),
+            doc["provenance"]["settings"]["lobes"].as_u64()
+        ),
+        (Some("ggx"), Some(2)),
+        "{out}"
+    );
+    let (ok, out, err) = run(&["get", &analytic_id, "--format", "wgsl"], &url, &dir);
+    assert!(
+        ok && out.contains("specula_term_0(l, v) + specula_term_1(l, v)"),
+        "{out}{err}"
+    );
+    let (ok, _, err) = run(
+        &[
+            "preview",
+            &analytic_id,
+            "--size",
+            "32",
+            "-o",
+            "analytic.png",
+        ],
+        &url,
+        &dir,
+    );
+    assert!(ok && dir.join("analytic.png").is_file(), "{err}");
+    let (ok, out, _) = run(&["ls", "--q", "e2e-ggx-x2"], &url, &dir);
+    assert!(ok && out.contains("analytic"), "{out}");
+    // The service's comparison, with the same table and files.
+    let (ok, out, err) = run(
+        &[
+            "compare",
+            "m.binary",
+            "--remote",
+            "--budgets",
+            "5",
+            "--models",
+            "ggx",
+            "--prefix",
+            "rcmp",
+            "--size",
+            "32",
+        ],
+        &url,
+        &dir,
+    );
+    assert!(
+        ok && out.contains("isf curves 5") && out.contains("ggx"),
+        "{out}{err}"
+    );
+    for f in ["rcmp.csv", "rcmp.json", "rcmp.png", "rcmp-render.png"] {
+        assert!(dir.join(f).is_file(), "{f}: {out}{err}");
+    }
     let (ok, out, err) = run(
         &[
             "compare",

@@ -76,6 +76,7 @@ pub(super) async fn cancel(
 fn sse_event(event: &JobEvent) -> Event {
     let name = match event {
         JobEvent::Iteration { .. } => "iteration",
+        JobEvent::AnalyticStart { .. } => "analytic_start",
         JobEvent::State { .. } => "state",
     };
     Event::default()
@@ -86,7 +87,7 @@ fn sse_event(event: &JobEvent) -> Event {
 
 /// The current state first, then every event of the job until a final state.
 #[utoipa::path(get, path = "/v1/jobs/{id}/events", tag = "jobs", params(("id" = String, Path, description = "Job id")),
-    responses((status = 200, description = "Server-sent events: `iteration` and `state` (JSON data)", body = JobEvent,
+    responses((status = 200, description = "Server-sent events: `iteration`, `analytic_start` and `state` (JSON data)", body = JobEvent,
         content_type = "text/event-stream"), (status = 404, description = "Unknown job", body = proto::Problem, content_type = "application/problem+json")))]
 pub(super) async fn events(
     State(state): State<AppState>,

@@ -24,7 +24,7 @@ pub fn router() -> Router<AppState> {
 #[utoipa::path(get, path = "/v1/materials", tag = "materials",
     params(("tag" = Option<String>, Query, description = "Only materials with this tag"),
         ("q" = Option<String>, Query, description = "Text in name or description"),
-        ("form" = Option<String>, Query, description = "curves or surface"),
+        ("form" = Option<String>, Query, description = "curves, surface, bezier or analytic"),
         ("sort" = Option<String>, Query, description = "created (default), name or error")),
     responses((status = 200, description = "The library", body = Vec<proto::MaterialSummary>), (status = 400, description = "Invalid query", body = proto::Problem, content_type = "application/problem+json")))]
 pub(super) async fn list(
@@ -38,9 +38,10 @@ pub(super) async fn list(
         Some("curves") => Some(proto::Form::Curves),
         Some("surface") => Some(proto::Form::Surface),
         Some("bezier") => Some(proto::Form::Bezier),
+        Some("analytic") => Some(proto::Form::Analytic),
         Some(other) => {
             return Err(AppError::BadRequest(format!(
-                "form={other:?}: expected curves, surface or bezier"
+                "form={other:?}: expected curves, surface, bezier or analytic"
             )));
         }
     };

@@ -2,6 +2,7 @@
 //! whole service for a given state; tests drive it with `oneshot`.
 
 mod auth;
+mod comparisons;
 mod fits;
 mod health;
 mod jobs;
@@ -55,6 +56,7 @@ pub fn app(state: AppState) -> Router {
         .merge(jobs::router())
         .merge(materials::router())
         .merge(previews::router())
+        .merge(comparisons::router())
         .merge(measurements::read_router())
         .layer(axum::extract::DefaultBodyLimit::max(json_limit))
         .layer(tower_http::timeout::TimeoutLayer::with_status_code(

@@ -6,11 +6,13 @@ use axum::http::HeaderMap;
 use axum::routing::get;
 use utoipa::OpenApi;
 
-use super::{AppState, fits, health, jobs, json_with_etag, materials, measurements, previews};
+use super::{
+    AppState, comparisons, fits, health, jobs, json_with_etag, materials, measurements, previews,
+};
 
 #[derive(OpenApi)]
 #[openapi(
-    info(title = "Specula", description = "Measured BRDFs in, fitted ISF materials out: uploads, fit jobs and a versioned material library."),
+    info(title = "Specula", description = "Measured BRDFs in, fitted ISF and analytic materials out: uploads, fit jobs and a versioned material library."),
     paths(
         measurements::upload,
         measurements::read,
@@ -29,12 +31,17 @@ use super::{AppState, fits, health, jobs, json_with_etag, materials, measurement
         previews::code,
         previews::plot,
         previews::scene_preview,
+        comparisons::json,
+        comparisons::csv,
+        comparisons::chart,
+        comparisons::side_by_side,
         health::healthz,
         health::readyz,
     ),
     tags(
         (name = "measurements", description = "Upload and read measured BRDFs"),
-        (name = "fits", description = "Queue ISF fits"),
+        (name = "fits", description = "Queue ISF and analytic fits"),
+        (name = "comparisons", description = "ISF and analytic fits side by side on one measurement"),
         (name = "jobs", description = "Follow and cancel fit jobs"),
         (name = "materials", description = "The material library"),
         (name = "previews", description = "Rendered previews, comparisons and shader code"),

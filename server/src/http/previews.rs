@@ -88,7 +88,7 @@ async fn resolve_refs(
                     .map_err(|e| AppError::Internal(format!("serialising a material: {e}")))?;
                 out.hashes.push(sha256_hex(&doc));
                 Arc::new(
-                    RenderMaterial::from_isf(&m.document).map_err(|e| {
+                    RenderMaterial::from_document(&m.document).map_err(|e| {
                         AppError::BadScene(format!("objects[{i}].material {id}: {e}"))
                     })?,
                 )
@@ -113,7 +113,10 @@ async fn resolve_refs(
 }
 
 /// The measured MERL data behind a material, for reference renders.
-async fn load_measured(state: &AppState, measurement: &str) -> Result<RenderMaterial, AppError> {
+pub(super) async fn load_measured(
+    state: &AppState,
+    measurement: &str,
+) -> Result<RenderMaterial, AppError> {
     let path = state.store.measurement_blob(measurement);
     tokio::task::spawn_blocking(move || {
         let file = std::fs::File::open(&path).map_err(|e| {
@@ -133,7 +136,7 @@ async fn load_measured(state: &AppState, measurement: &str) -> Result<RenderMate
 }
 
 /// Refuses query parameters other than `allowed`, naming them.
-fn only_keys(q: &HashMap<String, String>, allowed: &[&str]) -> Result<(), AppError> {
+pub(super) fn only_keys(q: &HashMap<String, String>, allowed: &[&str]) -> Result<(), AppError> {
     match q.keys().find(|k| !allowed.contains(&k.as_str())) {
         Some(key) => Err(AppError::BadRequest(format!(
             "unknown query parameter {key:?} ({})",
@@ -144,7 +147,7 @@ fn only_keys(q: &HashMap<String, String>, allowed: &[&str]) -> Result<(), AppErr
 }
 
 /// The cached PNG for `key` as a response, if the cache holds it.
-async fn cached_response(
+pub(super) async fn cached_response(
     state: &AppState,
     headers: &HeaderMap,
     key: &str,
@@ -225,7 +228,7 @@ fn cache_key(
         .collect())
 }
 
-fn png_response(
+pub(super) fn png_response(
     headers: &HeaderMap,
     key: &str,
     preview: Preview,
@@ -449,8 +452,8 @@ pub(super) async fn code(
         ))
     })?;
     let m = super::materials::visible(&state, &caller, &id, version_of(&q)?).await?;
-    let material =
-        RenderMaterial::from_isf(&m.document).map_err(|e| AppError::Internal(e.to_string()))?;
+    let material = RenderMaterial::from_document(&m.document)
+        .map_err(|e| AppError::Internal(e.to_string()))?;
     let title = format!("Specula material {} \"{}\" v{}", m.id, m.name, m.version);
     let text = material
         .export(target, &title)
@@ -497,6 +500,11 @@ pub(super) async fn plot(
         )));
     }
     let m = super::materials::visible(&state, &caller, &id, version_of(&q)?).await?;
+    let Some(isf) = m.document.isf() else {
+        return Err(AppError::BadRequest(format!(
+            "material {id} is an analytic model, not an ISF fit: the {kind} plot is drawn over the ISF's (r, s) space; use preview.png or compare.png"
+        )));
+    };
     let doc = serde_json::to_vec(&m.document).map_err(|e| AppError::Internal(e.to_string()))?;
     let mut hasher = Sha256::new();
     for part in [
@@ -513,8 +521,8 @@ pub(super) async fn plot(
         .iter()
         .map(|b| format!("{b:02x}"))
         .collect();
-    let model = brdf::model::IsfModel::from_material(&m.document)
-        .map_err(|e| AppError::Internal(e.to_string()))?;
+    let model =
+        brdf::model::IsfModel::from_material(isf).map_err(|e| AppError::Internal(e.to_string()))?;
     let measurement_path = match (&kind[..], &m.measurement) {
         ("convergence", _) => None,
         (_, Some(id)) => Some(state.store.measurement_blob(id)),
@@ -530,7 +538,7 @@ pub(super) async fn plot(
             "material {id} has no fit report (it was not fitted here)"
         )));
     }
-    let quantization = m.document.provenance.settings.quantization;
+    let quantization = isf.provenance.settings.quantization;
     let preview = state
         .renders
         .render(&key, move |_| {

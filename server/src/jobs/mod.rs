@@ -12,8 +12,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
+use brdf::analytic_fit::{AnalyticFit, AnalyticFitOptions, StartEvent};
 use brdf::fit::{FitEvent, FitOptions, Part, Source};
-use proto::{FitRequest, Job, JobEvent, JobProgress, JobState};
+use proto::{FitKind, FitRequest, Job, JobEvent, JobProgress, JobState};
 use tokio::sync::{Notify, broadcast};
 
 use crate::error::AppError;
@@ -74,6 +75,7 @@ impl Jobs {
                 id: request.measurement,
             });
         }
+        validate_kind(&request)?;
         if let Some(c) = request.coeffs
             && !(2..=brdf::fit::MAX_COEFFICIENTS).contains(&c)
         {
@@ -237,16 +239,11 @@ impl Jobs {
             table.remove(&job.id);
         }
         let (state, material, error) = match outcome {
-            Ok(Ok(Ok(out)))
-                if cancel.load(Ordering::Relaxed)
-                    || out.report.stopped_because == proto::StopReason::Cancelled =>
-            {
-                (
-                    JobState::Cancelled,
-                    None,
-                    Some("cancelled while running".to_string()),
-                )
-            }
+            Ok(Ok(Ok(out))) if cancel.load(Ordering::Relaxed) || out.was_cancelled() => (
+                JobState::Cancelled,
+                None,
+                Some("cancelled while running".to_string()),
+            ),
             Ok(Ok(Ok(out))) => match self.store_material(&job, info.as_ref(), out).await {
                 Ok(id) => (JobState::Succeeded, Some(id), None),
                 Err(e) => (
@@ -316,9 +313,18 @@ impl Jobs {
             format,
             name: info.and_then(|i| i.name.clone()),
         };
-        let document = out
-            .output
-            .material(Some(name.clone()), source, &out.options);
+        let (document, report) = match out {
+            FitDone::Isf { output, options } => (
+                output.material(Some(name.clone()), source, &options).into(),
+                Some(output.report),
+            ),
+            FitDone::Analytic { fit, options } => (
+                fit.material(Some(name.clone()), &source, &options)
+                    .map_err(|e| AppError::Internal(e.to_string()))?
+                    .into(),
+                None,
+            ),
+        };
         let material = self
             .store
             .create_material(NewMaterial {
@@ -327,7 +333,7 @@ impl Jobs {
                 tags: job.request.tags.clone().unwrap_or_default(),
                 measurement: Some(job.measurement.clone()),
                 document,
-                report: Some(out.output.report.clone()),
+                report,
                 team: job.team.clone(),
             })
             .await?;
@@ -347,16 +353,104 @@ impl Jobs {
 
 /// A finished fit and the options it ran with.
 #[derive(Debug)]
-pub struct FitDone {
-    pub output: brdf::fit::FitOutput,
-    pub options: FitOptions,
+pub enum FitDone {
+    Isf {
+        output: Box<brdf::fit::FitOutput>,
+        options: FitOptions,
+    },
+    Analytic {
+        fit: Box<AnalyticFit>,
+        options: AnalyticFitOptions,
+    },
 }
 
-impl std::ops::Deref for FitDone {
-    type Target = brdf::fit::FitOutput;
-    fn deref(&self) -> &Self::Target {
-        &self.output
+impl FitDone {
+    /// True when the fit stopped because it was asked to (it still holds its best model).
+    fn was_cancelled(&self) -> bool {
+        match self {
+            FitDone::Isf { output, .. } => {
+                output.report.stopped_because == proto::StopReason::Cancelled
+            }
+            FitDone::Analytic { fit, .. } => fit.stopped_because == "cancelled",
+        }
     }
+}
+
+/// Checks the fields that belong to the other kind of fit are absent, and the analytic
+/// settings parse, so a bad request is a 400 before it is queued.
+fn validate_kind(request: &FitRequest) -> Result<(), AppError> {
+    match request.kind.unwrap_or_default() {
+        FitKind::Isf => {
+            let analytic_only = [
+                ("model", request.model.is_some()),
+                ("lobes", request.lobes.is_some()),
+                ("objective", request.objective.is_some()),
+                ("per_channel", request.per_channel.is_some()),
+            ];
+            if let Some((field, _)) = analytic_only.iter().find(|(_, set)| *set) {
+                return Err(AppError::BadRequest(format!(
+                    "{field} applies to analytic fits; add \"kind\": \"analytic\""
+                )));
+            }
+            if request.form == Some(proto::Form::Analytic) {
+                return Err(AppError::BadRequest(
+                    "form analytic is not an ISF form; send \"kind\": \"analytic\" with a model"
+                        .into(),
+                ));
+            }
+            Ok(())
+        }
+        FitKind::Analytic => {
+            let isf_only = [
+                ("form", request.form.is_some()),
+                ("coeffs", request.coeffs.is_some()),
+                ("basis", request.basis.is_some()),
+            ];
+            if let Some((field, _)) = isf_only.iter().find(|(_, set)| *set) {
+                return Err(AppError::BadRequest(format!(
+                    "{field} applies to ISF fits, not to kind analytic"
+                )));
+            }
+            analytic_options(request, 60.0)
+                .map(|_| ())
+                .map_err(|e| AppError::BadRequest(e.to_string()))
+        }
+    }
+}
+
+/// The options of an analytic fit request.
+fn analytic_options(
+    request: &FitRequest,
+    budget_s: f64,
+) -> Result<AnalyticFitOptions, brdf::BrdfError> {
+    let model = request.model.as_deref().ok_or_else(|| {
+        brdf::BrdfError::param(
+            "model",
+            format!(
+                "an analytic fit needs a model, one of {:?}",
+                brdf::analytic_fit::ModelKind::NAMES
+            ),
+        )
+    })?;
+    let lobes = request.lobes.unwrap_or(1);
+    if !(1..=2).contains(&lobes) {
+        return Err(brdf::BrdfError::param(
+            "lobes",
+            format!("{lobes} must be 1 or 2"),
+        ));
+    }
+    let defaults = AnalyticFitOptions::default();
+    Ok(AnalyticFitOptions {
+        model: brdf::analytic_fit::ModelKind::parse(model)?,
+        lobes,
+        shared_lobe: !request.per_channel.unwrap_or(false),
+        objective: match request.objective.as_deref() {
+            Some(o) => brdf::analytic_fit::Objective::parse(o)?,
+            None => defaults.objective,
+        },
+        time_budget: Duration::try_from_secs_f64(budget_s).unwrap_or(defaults.time_budget),
+        ..defaults
+    })
 }
 
 fn part_name(part: Part) -> &'static str {
@@ -381,6 +475,34 @@ fn fit_blocking(
         .map_err(|e| format!("the measurement's blob is unreadable: {e}"))?;
     let measurement =
         brdf::Measurement::read(std::io::BufReader::new(file)).map_err(|e| e.to_string())?;
+    if request.kind == Some(FitKind::Analytic) {
+        let options = analytic_options(request, budget_s).map_err(|e| e.to_string())?;
+        let observer = |ev: &StartEvent| {
+            if let Ok(mut p) = progress.lock() {
+                p.iterations += 1;
+                p.last_delta = ev.cost;
+                p.elapsed_ms = started.elapsed().as_secs_f64() * 1e3;
+            }
+            emit(JobEvent::AnalyticStart {
+                channels: ev.channels.iter().map(|&c| ["r", "g", "b"][c]).collect(),
+                start: ev.start as u32,
+                cost: ev.cost,
+                evaluations: ev.evaluations as u64,
+                elapsed_ms: ev.elapsed_ms,
+            });
+            if cancel.load(Ordering::Relaxed) {
+                ControlFlow::Break(())
+            } else {
+                ControlFlow::Continue(())
+            }
+        };
+        let fit = brdf::analytic_fit::fit_analytic_observed(&measurement, &options, &observer)
+            .map_err(|e| e.to_string())?;
+        return Ok(FitDone::Analytic {
+            fit: Box::new(fit),
+            options,
+        });
+    }
     let defaults = FitOptions::default();
     let options = FitOptions {
         form: request.form.unwrap_or(defaults.form),
@@ -409,5 +531,8 @@ fn fit_blocking(
     };
     let (_, output) =
         brdf::fit::fit_measurement(&measurement, &options, &observer).map_err(|e| e.to_string())?;
-    Ok(FitDone { output, options })
+    Ok(FitDone::Isf {
+        output: Box::new(output),
+        options,
+    })
 }

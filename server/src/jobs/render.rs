@@ -37,7 +37,7 @@ pub struct Renders {
     force_cpu: bool,
     slots: Arc<Semaphore>,
     /// Requests running or waiting.
-    in_system: AtomicUsize,
+    in_system: Arc<AtomicUsize>,
     workers: usize,
     queue_capacity: usize,
     cache_dir: PathBuf,
@@ -55,7 +55,7 @@ impl Renders {
             force_cpu,
             renderer: OnceCell::new(),
             slots: Arc::new(Semaphore::new(workers.max(1))),
-            in_system: AtomicUsize::new(0),
+            in_system: Arc::new(AtomicUsize::new(0)),
             workers: workers.max(1),
             queue_capacity,
             cache_dir,
@@ -88,13 +88,13 @@ impl Renders {
             .cloned()
     }
 
-    fn cache_path(&self, key: &str) -> PathBuf {
-        self.cache_dir.join(format!("{key}.png"))
+    fn cache_path(&self, key: &str, ext: &str) -> PathBuf {
+        self.cache_dir.join(format!("{key}.{ext}"))
     }
 
     /// The cached PNG for `key`, if any.
     pub async fn cached(&self, key: &str) -> Option<Vec<u8>> {
-        tokio::fs::read(self.cache_path(key)).await.ok()
+        tokio::fs::read(self.cache_path(key, "png")).await.ok()
     }
 
     /// The cached PNG for `key`, or the result of `job` run on the render queue (and
@@ -104,7 +104,17 @@ impl Renders {
     where
         F: FnOnce(&Renderer) -> Result<(Vec<u8>, proto::RenderStats), AppError> + Send + 'static,
     {
-        let path = self.cache_path(key);
+        self.run_cached(key, "png", job).await
+    }
+
+    /// The cached bytes for `key` (a file ending `.{ext}`), or the result of `job` run
+    /// on the render queue (and then cached): previews, plots, and comparisons, whose
+    /// fits run on this queue too so that one bound covers every slow read.
+    pub async fn run_cached<F>(&self, key: &str, ext: &str, job: F) -> Result<Preview, AppError>
+    where
+        F: FnOnce(&Renderer) -> Result<(Vec<u8>, proto::RenderStats), AppError> + Send + 'static,
+    {
+        let path = self.cache_path(key, ext);
         if let Ok(png) = tokio::fs::read(&path).await {
             return Ok(Preview {
                 png,
@@ -114,29 +124,38 @@ impl Renders {
         }
         // Admission: `workers` renders run and at most `queue_capacity` more wait.
         let admitted = self.in_system.fetch_add(1, Ordering::SeqCst);
-        let _leave = Leave(&self.in_system);
+        let leave = Leave(Arc::clone(&self.in_system));
         if admitted >= self.queue_capacity + self.workers {
             return Err(AppError::RenderQueueFull {
                 capacity: self.queue_capacity,
             });
         }
-        let _permit = Arc::clone(&self.slots)
-            .acquire_owned()
-            .await
-            .map_err(|e| AppError::Internal(format!("render queue closed: {e}")))?;
         let renderer = self.renderer().await?;
-        let (png, stats) = tokio::task::spawn_blocking(move || job(&renderer))
-            .await
-            .map_err(|e| AppError::Internal(format!("render task: {e}")))??;
-        // Write-then-rename, so a reader never sees half a file.
-        if tokio::fs::create_dir_all(&self.cache_dir).await.is_ok() {
-            let tmp = self
-                .cache_dir
-                .join(format!("{key}.{}.tmp", crate::store::new_id()));
-            if tokio::fs::write(&tmp, &png).await.is_ok() {
+        let slots = Arc::clone(&self.slots);
+        let cache_dir = self.cache_dir.clone();
+        let tmp = cache_dir.join(format!("{key}.{}.tmp", crate::store::new_id()));
+        // The work runs in its own task: a request that times out or disconnects does
+        // not waste it, the result still reaches the cache and a retry is a hit.
+        let task = tokio::spawn(async move {
+            let _leave = leave;
+            let _permit = slots
+                .acquire_owned()
+                .await
+                .map_err(|e| AppError::Internal(format!("render queue closed: {e}")))?;
+            let (bytes, stats) = tokio::task::spawn_blocking(move || job(&renderer))
+                .await
+                .map_err(|e| AppError::Internal(format!("render task: {e}")))??;
+            // Write-then-rename, so a reader never sees half a file.
+            if tokio::fs::create_dir_all(&cache_dir).await.is_ok()
+                && tokio::fs::write(&tmp, &bytes).await.is_ok()
+            {
                 let _ = tokio::fs::rename(&tmp, &path).await;
             }
-        }
+            Ok::<_, AppError>((bytes, stats))
+        });
+        let (png, stats) = task
+            .await
+            .map_err(|e| AppError::Internal(format!("render task: {e}")))??;
         Ok(Preview {
             png,
             cache: CacheStatus::Miss,
@@ -146,9 +165,9 @@ impl Renders {
 }
 
 /// Leaves the render queue when dropped (also on error and cancellation).
-struct Leave<'a>(&'a AtomicUsize);
+struct Leave(Arc<AtomicUsize>);
 
-impl Drop for Leave<'_> {
+impl Drop for Leave {
     fn drop(&mut self) {
         self.0.fetch_sub(1, Ordering::SeqCst);
     }

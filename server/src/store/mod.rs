@@ -11,8 +11,8 @@ use std::path::{Path, PathBuf};
 use std::pin::Pin;
 
 use proto::{
-    FitReport, FitRequest, IsfMaterial, Job, JobProgress, JobState, Material, MaterialPatch,
-    MaterialSummary, MeasurementInfo,
+    FitReport, FitRequest, Job, JobProgress, JobState, Material, MaterialPatch, MaterialSummary,
+    MeasurementInfo,
 };
 
 pub use sqlite::SqliteStore;
@@ -47,7 +47,7 @@ pub struct NewMaterial {
     pub description: String,
     pub tags: Vec<String>,
     pub measurement: Option<String>,
-    pub document: IsfMaterial,
+    pub document: proto::MaterialDocument,
     pub report: Option<FitReport>,
     /// The owning team; `None` in single-team mode.
     pub team: Option<String>,

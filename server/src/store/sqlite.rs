@@ -128,6 +128,7 @@ fn form_name(form: proto::Form) -> &'static str {
         proto::Form::Curves => "curves",
         proto::Form::Surface => "surface",
         proto::Form::Bezier => "bezier",
+        proto::Form::Analytic => "analytic",
     }
 }
 
@@ -335,7 +336,7 @@ impl Store for SqliteStore {
             )
             .bind(&id)
             .bind(&m.measurement)
-            .bind(form_name(m.document.form))
+            .bind(form_name(m.document.form()))
             .bind(now)
             .bind(&m.team)
                 .execute(&mut *tx)
@@ -399,14 +400,21 @@ impl Store for SqliteStore {
                         continue;
                     }
                 }
-                let einf = m
-                    .document
-                    .provenance
-                    .errors
-                    .iter()
-                    .map(|e| e.einf)
-                    .fold(0.0f64, f64::max);
-                let coefficients = m.report.as_ref().map_or(0, |r| r.coefficients);
+                // ISF: E∞ over cluster medians, as the fit reports it; analytic fits
+                // report raw-sample errors only.
+                let (einf, coefficients) = match &m.document {
+                    proto::MaterialDocument::Isf(d) => (
+                        d.provenance
+                            .errors
+                            .iter()
+                            .map(|e| e.einf)
+                            .fold(0.0f64, f64::max),
+                        m.report.as_ref().map_or(0, |r| r.coefficients),
+                    ),
+                    proto::MaterialDocument::Analytic(d) => {
+                        (m.document.einf_raw(), d.provenance.parameters)
+                    }
+                };
                 out.push(MaterialSummary {
                     id: m.id,
                     latest_version: m.latest_version,
