@@ -335,11 +335,22 @@ impl AnalyticModel {
             AnalyticModel::Ward { kd, ks, alpha } => {
                 vec![("kd", C(*kd)), ("ks", C(*ks)), ("alpha", S(*alpha))]
             }
-            AnalyticModel::Lafortune { .. } => {
-                return Err(BrdfError::InvalidMaterial(
-                    "Lafortune lobes have no analytic-document form".into(),
-                ));
-            }
+            // One lobe per document term.
+            AnalyticModel::Lafortune { kd, lobes } => match lobes.as_slice() {
+                [lobe] => vec![
+                    ("kd", C(*kd)),
+                    ("weight", C(lobe.weight)),
+                    ("c_xy", S(lobe.c_xy)),
+                    ("c_z", S(lobe.c_z)),
+                    ("exponent", S(lobe.exponent)),
+                ],
+                _ => {
+                    return Err(BrdfError::InvalidMaterial(format!(
+                        "a Lafortune term holds one lobe in a document, this one has {}",
+                        lobes.len()
+                    )));
+                }
+            },
         };
         Ok(list.into_iter().map(|(k, v)| (k.to_string(), v)).collect())
     }
@@ -347,17 +358,43 @@ impl AnalyticModel {
     /// The inverse of [`AnalyticModel::doc_params`]: every parameter of `model` must be
     /// given (a document states its model completely), and nothing else.
     pub fn from_doc_params(model: &str, params: &BTreeMap<String, ParamValue>) -> Result<Self> {
-        let known = known_params(model)?;
-        if model == "lafortune" {
-            return Err(BrdfError::InvalidMaterial(
-                "Lafortune lobes have no analytic-document form".into(),
-            ));
-        }
+        let known: &[&str] = if model == "lafortune" {
+            &["kd", "weight", "c_xy", "c_z", "exponent"]
+        } else {
+            known_params(model)?
+        };
         if let Some(missing) = known.iter().find(|k| !params.contains_key(**k)) {
             return Err(BrdfError::param(
                 *missing,
                 format!("missing: a {model} term needs {}", known.join(", ")),
             ));
+        }
+        if let Some(extra) = params.keys().find(|k| !known.contains(&k.as_str())) {
+            return Err(BrdfError::param(
+                extra.clone(),
+                format!("not a parameter of {model} (it takes {})", known.join(", ")),
+            ));
+        }
+        if model == "lafortune" {
+            let rgb = |k: &str| match params[k] {
+                ParamValue::Rgb(c) => c,
+                ParamValue::Scalar(x) => [x; 3],
+            };
+            let scalar = |k: &str| match params[k] {
+                ParamValue::Scalar(x) => Ok(x),
+                ParamValue::Rgb(_) => Err(BrdfError::param(k, "expected one number")),
+            };
+            let m = AnalyticModel::Lafortune {
+                kd: rgb("kd"),
+                lobes: vec![LafortuneLobe {
+                    c_xy: scalar("c_xy")?,
+                    c_z: scalar("c_z")?,
+                    exponent: scalar("exponent")?,
+                    weight: rgb("weight"),
+                }],
+            };
+            m.validate()?;
+            return Ok(m);
         }
         let text: Vec<(String, String)> = params
             .iter()

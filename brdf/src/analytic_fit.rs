@@ -21,7 +21,7 @@ use std::time::{Duration, Instant};
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt, TerminationReason};
 use nalgebra::{DMatrix, DVector, Dyn, Owned};
 
-use crate::analytic::{AnalyticModel, Brdf, Rgb};
+use crate::analytic::{AnalyticModel, Brdf, LafortuneLobe, Rgb};
 use crate::error::{BrdfError, Result};
 use crate::fit::Source;
 use crate::geometry::Vec3;
@@ -36,16 +36,18 @@ pub enum ModelKind {
     Ggx,
     Ward,
     AshikhminShirley,
+    Lafortune,
 }
 
 impl ModelKind {
-    pub const NAMES: [&'static str; 6] = [
+    pub const NAMES: [&'static str; 7] = [
         "lambert",
         "blinn-phong",
         "cook-torrance",
         "ggx",
         "ward",
         "ashikhmin-shirley",
+        "lafortune",
     ];
 
     pub fn parse(name: &str) -> Result<ModelKind> {
@@ -56,6 +58,7 @@ impl ModelKind {
             "ggx" => ModelKind::Ggx,
             "ward" => ModelKind::Ward,
             "ashikhmin-shirley" => ModelKind::AshikhminShirley,
+            "lafortune" => ModelKind::Lafortune,
             other => {
                 return Err(BrdfError::param(
                     "model",
@@ -73,6 +76,7 @@ impl ModelKind {
             ModelKind::Ggx => "ggx",
             ModelKind::Ward => "ward",
             ModelKind::AshikhminShirley => "ashikhmin-shirley",
+            ModelKind::Lafortune => "lafortune",
         }
     }
 
@@ -80,6 +84,7 @@ impl ModelKind {
     fn albedo_names(self) -> (&'static str, &'static str) {
         match self {
             ModelKind::AshikhminShirley => ("rd", "rs"),
+            ModelKind::Lafortune => ("kd", "weight"),
             _ => ("kd", "ks"),
         }
     }
@@ -88,21 +93,102 @@ impl ModelKind {
     fn ks_max(self) -> f64 {
         match self {
             ModelKind::AshikhminShirley => 1.0,
+            ModelKind::Lafortune => 1e3,
             _ => KS_MAX,
         }
     }
 
-    /// The lobe-shape parameter: name, range, log-spaced, starting values.
-    fn shape(self) -> Option<(&'static str, f64, f64, bool, &'static [f64])> {
+    /// The lobe-shape parameters: name, range, log-spaced.
+    fn shape_params(self) -> &'static [(&'static str, f64, f64, bool)] {
         match self {
-            ModelKind::Lambert => None,
-            ModelKind::BlinnPhong => Some(("exponent", 1.0, 1e5, true, &[10.0, 100.0, 1000.0])),
-            ModelKind::CookTorrance => Some(("roughness", 1e-3, 1.0, true, &[0.05, 0.15, 0.4])),
-            ModelKind::Ggx => Some(("alpha", 1e-3, 1.0, true, &[0.03, 0.15, 0.4])),
-            ModelKind::Ward => Some(("alpha", 1e-3, 1.0, true, &[0.05, 0.15, 0.4])),
-            ModelKind::AshikhminShirley => {
-                Some(("exponent", 1.0, 1e5, true, &[10.0, 100.0, 1000.0]))
+            ModelKind::Lambert => &[],
+            ModelKind::BlinnPhong | ModelKind::AshikhminShirley => &[("exponent", 1.0, 1e5, true)],
+            ModelKind::CookTorrance => &[("roughness", 1e-3, 1.0, true)],
+            ModelKind::Ggx | ModelKind::Ward => &[("alpha", 1e-3, 1.0, true)],
+            // (c_xy, c_z) = (cos β, sin β): the lobe's axis. A unit (c_xy, c_z) keeps
+            // the dot product ≤ 1 (Cauchy–Schwarz on (|l_xy|, l_z)·(|v_xy|, v_z)), so dotⁿ
+            // never overflows, and the scale that (c_xy, c_z) would share with the
+            // weight is the weight's alone: every parameter is identifiable.
+            // β > π/2 is a forward (specular) lobe, β < π/2 a retro-reflective one.
+            ModelKind::Lafortune => &[
+                ("beta", 0.0, std::f64::consts::PI, false),
+                ("exponent", 1.0, 1e4, true),
+            ],
+        }
+    }
+
+    /// The first lobe's shape at each solver start (one start each).
+    fn starts(self) -> Vec<Vec<f64>> {
+        let each = |v: &[f64]| v.iter().map(|&x| vec![x]).collect();
+        match self {
+            ModelKind::Lambert => vec![vec![]],
+            ModelKind::BlinnPhong | ModelKind::AshikhminShirley => each(&[10.0, 100.0, 1000.0]),
+            ModelKind::CookTorrance | ModelKind::Ward => each(&[0.05, 0.15, 0.4]),
+            ModelKind::Ggx => each(&[0.03, 0.15, 0.4]),
+            // Forward lobes of two widths, and a retro-reflective one.
+            ModelKind::Lafortune => {
+                let (forward, retro) = (0.75 * std::f64::consts::PI, 0.25 * std::f64::consts::PI);
+                vec![vec![forward, 20.0], vec![forward, 300.0], vec![retro, 20.0]]
             }
+        }
+    }
+
+    /// The second lobe's start from the first's, so the two start apart: three times
+    /// sharper, or for Lafortune the opposite direction (forward ↔ retro).
+    fn second_start(self, first: &[f64]) -> Vec<f64> {
+        match self {
+            ModelKind::Lafortune => vec![std::f64::consts::PI - first[0], first[1]],
+            _ => first
+                .iter()
+                .zip(self.shape_params())
+                .map(|(&v, &(_, _, hi, _))| (v * 3.0).min(hi * 0.9))
+                .collect(),
+        }
+    }
+
+    /// The analytic model of one lobe from its decoded parameters (`shape` in the order
+    /// of [`ModelKind::shape_params`]).
+    fn build(self, kd: Rgb, ks: Rgb, shape: &[f64], f0: f64) -> AnalyticModel {
+        let s = |i: usize| shape.get(i).copied().unwrap_or(0.0);
+        match self {
+            ModelKind::Lambert => AnalyticModel::Lambert { kd },
+            ModelKind::BlinnPhong => AnalyticModel::BlinnPhong {
+                kd,
+                ks,
+                exponent: s(0),
+                f0,
+            },
+            ModelKind::CookTorrance => AnalyticModel::CookTorrance {
+                kd,
+                ks,
+                roughness: s(0),
+                f0,
+            },
+            ModelKind::Ggx => AnalyticModel::Ggx {
+                kd,
+                ks,
+                alpha: s(0),
+                f0,
+            },
+            ModelKind::Ward => AnalyticModel::Ward {
+                kd,
+                ks,
+                alpha: s(0),
+            },
+            ModelKind::AshikhminShirley => AnalyticModel::AshikhminShirley {
+                rd: kd,
+                rs: ks,
+                exponent: s(0),
+            },
+            ModelKind::Lafortune => AnalyticModel::Lafortune {
+                kd,
+                lobes: vec![LafortuneLobe {
+                    c_xy: s(0).cos(),
+                    c_z: s(0).sin(),
+                    exponent: s(1),
+                    weight: ks,
+                }],
+            },
         }
     }
 
@@ -339,8 +425,8 @@ fn from_range(p: f64, lo: f64, hi: f64, log: bool) -> f64 {
     (t / (1.0 - t)).ln()
 }
 
-/// One decoded lobe: ks per channel, shape, f0.
-type Lobe = (Vec<f64>, f64, f64);
+/// One decoded lobe: ks per channel, the shape parameters, f0.
+type Lobe = (Vec<f64>, Vec<f64>, f64);
 
 /// Parameter layout for `channels` channels fitted together with one lobe shape.
 #[derive(Debug, Clone)]
@@ -357,7 +443,7 @@ impl Layout {
     /// kd per channel, then per lobe: ks per channel, shape, f0.
     fn count(&self) -> usize {
         let per_lobe =
-            self.channels + self.model.shape().map_or(0, |_| 1) + self.model.has_f0() as usize;
+            self.channels + self.model.shape_params().len() + self.model.has_f0() as usize;
         self.channels
             + if self.model == ModelKind::Lambert {
                 0
@@ -375,19 +461,22 @@ impl Layout {
         let mut k = self.channels;
         let mut lobes = Vec::new();
         if self.model != ModelKind::Lambert {
+            let ks_max = self.model.ks_max();
             for _ in 0..self.lobes {
                 let ks: Vec<f64> = x[k..k + self.channels]
                     .iter()
-                    .map(|&u| to_range(u, 0.0, KS_MAX, false))
+                    .map(|&u| to_range(u, 0.0, ks_max, false))
                     .collect();
                 k += self.channels;
-                let shape = match self.model.shape() {
-                    Some((_, lo, hi, log, _)) => {
+                let shape: Vec<f64> = self
+                    .model
+                    .shape_params()
+                    .iter()
+                    .map(|&(_, lo, hi, log)| {
                         k += 1;
                         to_range(x[k - 1], lo, hi, log)
-                    }
-                    None => 0.0,
-                };
+                    })
+                    .collect();
                 let f0 = if self.model.has_f0() {
                     k += 1;
                     to_range(x[k - 1], 0.0, 1.0, false)
@@ -413,63 +502,39 @@ impl Layout {
             .enumerate()
             .map(|(i, (ks, shape, f0))| {
                 let kd = if i == 0 { kd } else { [0.0; 3] };
-                let ks = rgb(ks);
-                match self.model {
-                    ModelKind::BlinnPhong => AnalyticModel::BlinnPhong {
-                        kd,
-                        ks,
-                        exponent: *shape,
-                        f0: *f0,
-                    },
-                    ModelKind::CookTorrance => AnalyticModel::CookTorrance {
-                        kd,
-                        ks,
-                        roughness: *shape,
-                        f0: *f0,
-                    },
-                    ModelKind::Ggx => AnalyticModel::Ggx {
-                        kd,
-                        ks,
-                        alpha: *shape,
-                        f0: *f0,
-                    },
-                    ModelKind::Ward => AnalyticModel::Ward {
-                        kd,
-                        ks,
-                        alpha: *shape,
-                    },
-                    ModelKind::AshikhminShirley => AnalyticModel::AshikhminShirley {
-                        rd: kd,
-                        rs: ks,
-                        exponent: *shape,
-                    },
-                    ModelKind::Lambert => AnalyticModel::Lambert { kd },
-                }
+                self.model.build(kd, rgb(ks), shape, *f0)
             })
             .collect()
     }
 
-    /// A start: kd from the dimmest samples, ks 1, the given shape (the second lobe at
-    /// twice the shape, so the two lobes start apart), f0 0.5.
-    fn start(&self, kd0: &[f64], shape0: f64) -> Vec<f64> {
+    /// A start: kd from the dimmest samples, ks 0.5, the given shape for the first lobe
+    /// ([`ModelKind::second_start`] for the second), f0 0.5.
+    fn start(&self, kd0: &[f64], shape0: &[f64]) -> Vec<f64> {
         let mut x: Vec<f64> = kd0
             .iter()
             .map(|&k| from_range(k.clamp(1e-3, KD_MAX * 0.99), 0.0, KD_MAX, false))
             .collect();
         if self.model != ModelKind::Lambert {
+            let ks_max = self.model.ks_max();
             for lobe in 0..self.lobes {
-                let ks_max = self.model.ks_max();
                 x.extend(
                     (0..self.channels)
                         .map(|_| from_range(0.5_f64.min(0.5 * ks_max), 0.0, ks_max, false)),
                 );
-                if let Some((_, lo, hi, log, _)) = self.model.shape() {
-                    let s = if lobe == 0 {
-                        shape0
+                let shape = if lobe == 0 {
+                    shape0.to_vec()
+                } else {
+                    self.model.second_start(shape0)
+                };
+                for (&v, &(_, lo, hi, log)) in shape.iter().zip(self.model.shape_params()) {
+                    // Inside the range: the logistic map's ends are at infinity.
+                    let margin = 0.01 * (hi - lo);
+                    let v = if log {
+                        v.clamp(lo * 1.01, hi * 0.99)
                     } else {
-                        (shape0 * 3.0).min(hi * 0.9)
+                        v.clamp(lo + margin, hi - margin)
                     };
-                    x.push(from_range(s.clamp(lo * 1.01, hi * 0.99), lo, hi, log));
+                    x.push(from_range(v, lo, hi, log));
                 }
                 if self.model.has_f0() {
                     x.push(from_range(0.5, 0.0, 1.0, false));
@@ -663,10 +728,7 @@ pub fn fit_analytic_observed(
             channels: channels.len(),
         };
         parameter_count += layout.count();
-        let shapes: Vec<f64> = opts
-            .model
-            .shape()
-            .map_or(vec![0.0], |(_, _, _, _, s)| s.to_vec());
+        let shapes = opts.model.starts();
         let mut best: Option<(f64, Vec<f64>, String)> = None;
         for shape0 in shapes {
             if best.is_some() && (cancelled || started.elapsed() > opts.time_budget) {
@@ -678,7 +740,7 @@ pub fn fit_analytic_observed(
                 obs: &obs,
                 channels,
                 objective: opts.objective,
-                x: DVector::from_vec(layout.start(&kd_start, shape0)),
+                x: DVector::from_vec(layout.start(&kd_start, &shape0)),
             };
             let (solved, report) = LevenbergMarquardt::new()
                 .with_patience(60)
@@ -720,7 +782,9 @@ pub fn fit_analytic_observed(
     for lobe in 0..n_lobes {
         let mut rgb_kd = [0.0; 3];
         let mut rgb_ks = [0.0; 3];
-        let mut shape = [0.0; 3];
+        let n_shape = opts.model.shape_params().len();
+        // shape[p][c]: shape parameter p of channel c.
+        let mut shape = vec![[0.0; 3]; n_shape];
         let mut f0 = [0.0; 3];
         for (layout, x, channels) in &lobes_per_group {
             let (kd, ls) = layout.decode(x);
@@ -728,7 +792,9 @@ pub fn fit_analytic_observed(
                 rgb_kd[c] = if lobe == 0 { kd[i] } else { 0.0 };
                 if let Some((ks, s, f)) = ls.get(lobe) {
                     rgb_ks[c] = ks[i];
-                    shape[c] = *s;
+                    for (p, v) in s.iter().enumerate() {
+                        shape[p][c] = *v;
+                    }
                     f0[c] = *f;
                 }
             }
@@ -756,10 +822,22 @@ pub fn fit_analytic_observed(
                 name: format!("{}{suffix}", opts.model.albedo_names().1),
                 value: rgb_ks.to_vec(),
             });
-            if let Some((name, ..)) = opts.model.shape() {
+            for (p, (name, ..)) in opts.model.shape_params().iter().enumerate() {
+                if *name == "beta" {
+                    // Reported as Lafortune's own coefficients.
+                    params.push(NamedParam {
+                        name: format!("c_xy{suffix}"),
+                        value: one_or_three(shape[p].map(f64::cos)),
+                    });
+                    params.push(NamedParam {
+                        name: format!("c_z{suffix}"),
+                        value: one_or_three(shape[p].map(f64::sin)),
+                    });
+                    continue;
+                }
                 params.push(NamedParam {
                     name: format!("{name}{suffix}"),
-                    value: one_or_three(shape),
+                    value: one_or_three(shape[p]),
                 });
             }
             if opts.model.has_f0() {
@@ -781,34 +859,11 @@ pub fn fit_analytic_observed(
                     std::array::from_fn(|k| if k == c { v[k] } else { 0.0 })
                 }
             };
-            let (kd, ks, s, f) = (pick(rgb_kd), pick(rgb_ks), shape[c], f0[c]);
-            lobes.push(match opts.model {
-                ModelKind::Lambert => AnalyticModel::Lambert { kd },
-                ModelKind::BlinnPhong => AnalyticModel::BlinnPhong {
-                    kd,
-                    ks,
-                    exponent: s,
-                    f0: f,
-                },
-                ModelKind::CookTorrance => AnalyticModel::CookTorrance {
-                    kd,
-                    ks,
-                    roughness: s,
-                    f0: f,
-                },
-                ModelKind::Ggx => AnalyticModel::Ggx {
-                    kd,
-                    ks,
-                    alpha: s,
-                    f0: f,
-                },
-                ModelKind::Ward => AnalyticModel::Ward { kd, ks, alpha: s },
-                ModelKind::AshikhminShirley => AnalyticModel::AshikhminShirley {
-                    rd: kd,
-                    rs: ks,
-                    exponent: s,
-                },
-            });
+            let shape_c: Vec<f64> = shape.iter().map(|p| p[c]).collect();
+            lobes.push(
+                opts.model
+                    .build(pick(rgb_kd), pick(rgb_ks), &shape_c, f0[c]),
+            );
         }
     }
     let mut fit = AnalyticFit {

@@ -175,3 +175,57 @@ fn an_analytic_document_with_a_missing_or_foreign_parameter_is_refused_by_name()
     params.insert("alpha".to_string(), proto::ParamValue::Scalar(-1.0));
     assert!(AnalyticModel::from_doc_params("ggx", &params).is_err());
 }
+
+#[test]
+fn lafortune_fits_recover_forward_and_retro_reflective_lobes() {
+    use brdf::analytic::LafortuneLobe;
+    // The fit's (c_xy, c_z) is a unit vector (its scale is the weight's), so the test
+    // checks the exponent, the lobe axis c_z/|c_xy| and the error.
+    for (c_xy, lobes) in [(-0.7, 1), (0.6, 1)] {
+        let truth = AnalyticModel::Lafortune {
+            kd: [0.1, 0.15, 0.2],
+            lobes: vec![LafortuneLobe {
+                c_xy,
+                c_z: 0.65,
+                exponent: 30.0,
+                weight: [0.6, 0.5, 0.4],
+            }],
+        };
+        let m = Measurement::Merl(MerlBrdf::tabulate(|l, v| truth.eval(l, v)));
+        let options = AnalyticFitOptions {
+            model: ModelKind::Lafortune,
+            lobes,
+            max_samples: 4000,
+            ..Default::default()
+        };
+        let fit = fit_analytic(&m, &options).expect("fit");
+        let (fx, fz, n) = (
+            param(&fit, "c_xy")[0],
+            param(&fit, "c_z")[0],
+            param(&fit, "exponent")[0],
+        );
+        assert!((n - 30.0).abs() < 1.5, "exponent {n} ({c_xy})");
+        assert!(fx.signum() == c_xy.signum(), "lobe direction {fx} ({c_xy})");
+        let axis = fz / fx.abs();
+        assert!(
+            (axis - 0.65 / c_xy.abs()).abs() < 0.02,
+            "axis {axis} ({c_xy})"
+        );
+        assert!(fit.errors.iter().all(|e| e.e2 < 1e-4), "{:?}", fit.errors);
+        assert_eq!(fit.parameter_count, 3 + 3 + 2);
+        // Its document round-trips term for term.
+        let source = brdf::fit::Source {
+            sha256: "cd".repeat(32),
+            format: "merl_binary".into(),
+            name: None,
+            conversion: None,
+        };
+        let doc = fit.material(None, &source, &options).expect("document");
+        assert_eq!(
+            doc.lobes[0].keys().collect::<Vec<_>>(),
+            ["c_xy", "c_z", "exponent", "kd", "weight"]
+        );
+        let terms = brdf::analytic_fit::models_of(&doc).expect("valid");
+        assert_eq!(terms, fit.lobes);
+    }
+}

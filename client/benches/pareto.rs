@@ -102,6 +102,7 @@ fn main() {
             ModelKind::BlinnPhong,
             ModelKind::Ward,
             ModelKind::AshikhminShirley,
+            ModelKind::Lafortune,
         ],
         ..Default::default()
     };

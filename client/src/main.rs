@@ -289,7 +289,8 @@ struct FitArgs {
     #[arg(long)]
     remote: bool,
     /// Fit an analytic model instead of the ISF: lambert, blinn-phong, cook-torrance,
-    /// ggx or ward (Levenberg–Marquardt, several starts, bounded parameters).
+    /// ggx, ward, ashikhmin-shirley or lafortune (Levenberg–Marquardt, several starts,
+    /// bounded parameters). Writes a `specula-analytic` document.
     #[arg(long)]
     model: Option<String>,
     /// Specular lobes of the analytic model (1 or 2).

@@ -28,12 +28,14 @@ pub struct AnalyticMaterial {
     pub version: u32,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub name: Option<String>,
-    /// `lambert`, `blinn-phong`, `cook-torrance`, `ggx`, `ward` or `ashikhmin-shirley`.
+    /// `lambert`, `blinn-phong`, `cook-torrance`, `ggx`, `ward`, `ashikhmin-shirley` or
+    /// `lafortune`.
     pub model: String,
     /// The summed terms, each with exactly the parameters `model` takes: `kd`, `ks`
     /// (`rd`, `rs` for Ashikhmin–Shirley) as r, g, b; `alpha` (GGX, Ward),
     /// `roughness` (Cook–Torrance's Beckmann m), `exponent` (Blinn–Phong,
-    /// Ashikhmin–Shirley) and `f0` (Schlick) as numbers. The first term carries the
+    /// Ashikhmin–Shirley, Lafortune) and `f0` (Schlick) as numbers; Lafortune terms
+    /// hold `kd`, `weight` (r, g, b), `c_xy`, `c_z` and `exponent`, one lobe each. The first term carries the
     /// diffuse albedo; a second lobe, or a channel fitted on its own, is another term.
     pub lobes: Vec<BTreeMap<String, ParamValue>>,
     pub provenance: AnalyticProvenance,

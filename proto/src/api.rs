@@ -42,8 +42,8 @@ pub struct FitRequest {
     /// `isf` (the rational fit) or `analytic` [default: isf].
     #[serde(default)]
     pub kind: Option<FitKind>,
-    /// Analytic fits: `ggx`, `cook-torrance`, `blinn-phong`, `ward`, `ashikhmin-shirley`
-    /// or `lambert`.
+    /// Analytic fits: `ggx`, `cook-torrance`, `blinn-phong`, `ward`, `ashikhmin-shirley`,
+    /// `lafortune` or `lambert`.
     #[serde(default)]
     pub model: Option<String>,
     /// Analytic fits: specular lobes, 1 or 2 [default: 1].
