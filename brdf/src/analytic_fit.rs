@@ -105,15 +105,13 @@ impl ModelKind {
             ModelKind::BlinnPhong | ModelKind::AshikhminShirley => &[("exponent", 1.0, 1e5, true)],
             ModelKind::CookTorrance => &[("roughness", 1e-3, 1.0, true)],
             ModelKind::Ggx | ModelKind::Ward => &[("alpha", 1e-3, 1.0, true)],
-            // (c_xy, c_z) = (cos β, sin β): the lobe's axis. A unit (c_xy, c_z) keeps
-            // the dot product ≤ 1 (Cauchy–Schwarz on (|l_xy|, l_z)·(|v_xy|, v_z)), so dotⁿ
-            // never overflows, and the scale that (c_xy, c_z) would share with the
-            // weight is the weight's alone: every parameter is identifiable.
-            // β > π/2 is a forward (specular) lobe, β < π/2 a retro-reflective one.
-            ModelKind::Lafortune => &[
-                ("beta", 0.0, std::f64::consts::PI, false),
-                ("exponent", 1.0, 1e4, true),
-            ],
+            // The lobe axis κ = c_xy/c_z, with max(|c_xy|, c_z) = 1 (`lafortune_axis`):
+            // |c_xy|, c_z ≤ 1 keep the dot product ≤ 1 (Cauchy–Schwarz on
+            // (|l_xy|, l_z)·(|v_xy|, v_z)), so dotⁿ never overflows, while the peak still
+            // reaches 1; the scale (c_xy, c_z) would share with the weight is the
+            // weight's alone, so every parameter is identifiable. κ < 0 is a forward
+            // (specular) lobe, κ > 0 a retro-reflective one.
+            ModelKind::Lafortune => &[("axis", -4.0, 4.0, false), ("exponent", 1.0, 1e4, true)],
         }
     }
 
@@ -126,10 +124,7 @@ impl ModelKind {
             ModelKind::CookTorrance | ModelKind::Ward => each(&[0.05, 0.15, 0.4]),
             ModelKind::Ggx => each(&[0.03, 0.15, 0.4]),
             // Forward lobes of two widths, and a retro-reflective one.
-            ModelKind::Lafortune => {
-                let (forward, retro) = (0.75 * std::f64::consts::PI, 0.25 * std::f64::consts::PI);
-                vec![vec![forward, 20.0], vec![forward, 300.0], vec![retro, 20.0]]
-            }
+            ModelKind::Lafortune => vec![vec![-1.0, 20.0], vec![-1.0, 300.0], vec![1.0, 20.0]],
         }
     }
 
@@ -137,7 +132,7 @@ impl ModelKind {
     /// sharper, or for Lafortune the opposite direction (forward ↔ retro).
     fn second_start(self, first: &[f64]) -> Vec<f64> {
         match self {
-            ModelKind::Lafortune => vec![std::f64::consts::PI - first[0], first[1]],
+            ModelKind::Lafortune => vec![-first[0], first[1]],
             _ => first
                 .iter()
                 .zip(self.shape_params())
@@ -183,8 +178,8 @@ impl ModelKind {
             ModelKind::Lafortune => AnalyticModel::Lafortune {
                 kd,
                 lobes: vec![LafortuneLobe {
-                    c_xy: s(0).cos(),
-                    c_z: s(0).sin(),
+                    c_xy: lafortune_axis(s(0)).0,
+                    c_z: lafortune_axis(s(0)).1,
                     exponent: s(1),
                     weight: ks,
                 }],
@@ -423,6 +418,16 @@ fn from_range(p: f64, lo: f64, hi: f64, log: bool) -> f64 {
     };
     let t = t.clamp(1e-6, 1.0 - 1e-6);
     (t / (1.0 - t)).ln()
+}
+
+/// (c_xy, c_z) of a Lafortune lobe with axis κ = c_xy/c_z, scaled so that
+/// max(|c_xy|, c_z) = 1: (κ, 1) for |κ| ≤ 1, (sign κ, 1/|κ|) beyond.
+fn lafortune_axis(kappa: f64) -> (f64, f64) {
+    if kappa.abs() <= 1.0 {
+        (kappa, 1.0)
+    } else {
+        (kappa.signum(), 1.0 / kappa.abs())
+    }
 }
 
 /// One decoded lobe: ks per channel, the shape parameters, f0.
@@ -823,15 +828,15 @@ pub fn fit_analytic_observed(
                 value: rgb_ks.to_vec(),
             });
             for (p, (name, ..)) in opts.model.shape_params().iter().enumerate() {
-                if *name == "beta" {
+                if *name == "axis" {
                     // Reported as Lafortune's own coefficients.
                     params.push(NamedParam {
                         name: format!("c_xy{suffix}"),
-                        value: one_or_three(shape[p].map(f64::cos)),
+                        value: one_or_three(shape[p].map(|k| lafortune_axis(k).0)),
                     });
                     params.push(NamedParam {
                         name: format!("c_z{suffix}"),
-                        value: one_or_three(shape[p].map(f64::sin)),
+                        value: one_or_three(shape[p].map(|k| lafortune_axis(k).1)),
                     });
                     continue;
                 }

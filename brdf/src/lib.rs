@@ -13,6 +13,7 @@ pub mod dca;
 pub mod error;
 pub mod fit;
 pub mod geometry;
+pub mod highlight;
 pub mod isf;
 pub mod lp;
 pub mod measured;

@@ -179,8 +179,8 @@ fn an_analytic_document_with_a_missing_or_foreign_parameter_is_refused_by_name()
 #[test]
 fn lafortune_fits_recover_forward_and_retro_reflective_lobes() {
     use brdf::analytic::LafortuneLobe;
-    // The fit's (c_xy, c_z) is a unit vector (its scale is the weight's), so the test
-    // checks the exponent, the lobe axis c_z/|c_xy| and the error.
+    // The fit's (c_xy, c_z) has max(|c_xy|, c_z) = 1 (its scale is the weight's), so
+    // the test checks the exponent, the lobe axis c_z/|c_xy| and the error.
     for (c_xy, lobes) in [(-0.7, 1), (0.6, 1)] {
         let truth = AnalyticModel::Lafortune {
             kd: [0.1, 0.15, 0.2],
