@@ -14,6 +14,7 @@ pub mod error;
 pub mod fit;
 pub mod geometry;
 pub mod highlight;
+pub mod highlight_asset;
 pub mod isf;
 pub mod lp;
 pub mod measured;

@@ -383,3 +383,97 @@ fn layer_edits_paint_blur_and_import() {
             .is_err()
     );
 }
+
+#[test]
+fn the_asset_round_trips_fits_the_thesis_budget_and_refuses_damage_by_name() {
+    use brdf::highlight_asset::{PRESETS, apply, from_asset, preset, to_asset};
+    for name in PRESETS {
+        let h = preset(name, 40).expect("preset");
+        let asset = to_asset(&h, Some(name.into())).expect("asset");
+        let json = serde_json::to_vec(&asset).expect("json");
+        // Thesis: 3 keys, ≤ 60 points and the textures in under 40 KB.
+        assert!(json.len() < 40 * 1024, "{name}: {} bytes", json.len());
+        let back = from_asset(&serde_json::from_slice(&json).expect("parse")).expect("valid");
+        // Layers are 8-bit in the file: after one trip the model is stable.
+        let again = to_asset(&back, Some(name.into())).expect("asset");
+        assert_eq!(again, asset, "{name}");
+        for k in Key::ALL {
+            assert_eq!(back.key(k).curve, h.key(k).curve, "{name} curve");
+            for (a, b) in back
+                .key(k)
+                .layers
+                .intensity
+                .iter()
+                .zip(&h.key(k).layers.intensity)
+            {
+                assert!((a - b).abs() <= 0.5 / 255.0 + 1e-6);
+            }
+        }
+    }
+    let clover = to_asset(&preset("clover", 40).expect("clover"), None).expect("asset");
+    assert_ne!(
+        clover.keys[0].layers.colour_png,
+        clover.keys[1].layers.colour_png
+    );
+    // Damage is refused, naming the place.
+    let mut bad = clover.clone();
+    bad.keys[1].layers.colour_png = "not base64!".into();
+    let e = from_asset(&bad).unwrap_err().to_string();
+    assert!(e.contains("keys[t].layers.colour_png"), "{e}");
+    let mut bad = clover.clone();
+    bad.keys[2].curve.truncate(2);
+    assert!(
+        from_asset(&bad)
+            .unwrap_err()
+            .to_string()
+            .contains("keys[b].curve")
+    );
+    let mut bad = clover.clone();
+    bad.keys.swap(0, 1);
+    assert!(
+        from_asset(&bad)
+            .unwrap_err()
+            .to_string()
+            .contains("n, t, b")
+    );
+    let mut bad = clover.clone();
+    bad.keys[0].layers.size = 64;
+    assert!(
+        from_asset(&bad)
+            .unwrap_err()
+            .to_string()
+            .contains("size 64")
+    );
+    // Edits: a failed edit leaves the model as it was.
+    let mut h = preset("circle", 40).expect("circle");
+    let before = h.clone();
+    let e = apply(
+        &mut h,
+        &proto::HighlightEdit::Scale {
+            factor: -1.0,
+            key: None,
+        },
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("scale"), "{e}");
+    assert_eq!(h, before);
+    apply(
+        &mut h,
+        &proto::HighlightEdit::Scale {
+            factor: 0.5,
+            key: Some("t".into()),
+        },
+    )
+    .expect("scale");
+    assert!((h.key(Key::T).curve.radius(1.0) - 0.1).abs() < 1e-12);
+    assert!((h.key(Key::N).curve.radius(1.0) - 0.2).abs() < 1e-12);
+    let e = apply(
+        &mut h,
+        &proto::HighlightEdit::Scale {
+            factor: 0.5,
+            key: Some("q".into()),
+        },
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("\"q\""), "{e}");
+}

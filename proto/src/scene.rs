@@ -214,6 +214,16 @@ pub enum MaterialRef {
     /// The measurement a library material was fitted from (its source file), rendered by
     /// nearest-bin lookup: the reference a fit is judged against.
     Measured { material_id: String },
+    /// A library highlight asset by id (its latest version, or `version`).
+    Highlight {
+        id: String,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        version: Option<u32>,
+    },
+    /// A highlight asset given inline.
+    InlineHighlight {
+        asset: Box<crate::highlight::HighlightAsset>,
+    },
 }
 
 /// Preset scene names (`?scene=`).

@@ -44,11 +44,26 @@ enum Ty {
     V3,
 }
 
-/// Generated code and, in [`Numbers::Buffer`] mode, the numbers it reads.
+/// Generated code and, in [`Numbers::Buffer`] mode, the numbers it reads (and the
+/// textures, for materials that read textures).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Generated {
     pub code: String,
     pub numbers: Vec<f32>,
+    pub textures: Option<MaterialTextures>,
+}
+
+/// The textures of a highlight material (`shaders/highlight.wgsl`): its keys' curves,
+/// one row of (θ, R, left tangent, right tangent) texels per key, and its keys' layers,
+/// one array layer of (colour, intensity) texels per key.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MaterialTextures {
+    pub curve_width: u32,
+    pub curve_rows: u32,
+    pub curves: Vec<[f32; 4]>,
+    pub layer_size: u32,
+    pub layer_count: u32,
+    pub layers: Vec<[u8; 4]>,
 }
 
 struct Gen {
@@ -72,6 +87,7 @@ impl Gen {
         Generated {
             code,
             numbers: self.numbers,
+            textures: None,
         }
     }
 
@@ -775,4 +791,65 @@ impl ExportTarget {
             _ => "text/plain; charset=utf-8",
         }
     }
+}
+
+/// The highlight module: `shaders/highlight.wgsl` with its key count, the numbers it reads
+/// and its textures. Keys that all hold the same configuration (the default, replicated)
+/// are stored and evaluated once.
+pub fn highlight(h: &brdf::highlight::Highlight) -> Result<Generated> {
+    let keys: Vec<&brdf::highlight::LightingConfig> =
+        if h.keys[1] == h.keys[0] && h.keys[2] == h.keys[0] {
+            vec![&h.keys[0]]
+        } else {
+            h.keys.iter().collect()
+        };
+    let size = keys[0].layers.size;
+    if keys.iter().any(|k| k.layers.size != size) {
+        return Err(RenderError::Material(
+            "every key of a highlight must have layers of the same size".into(),
+        ));
+    }
+    let width = keys
+        .iter()
+        .map(|k| k.curve.points().len())
+        .max()
+        .unwrap_or(3);
+    let mut curves = vec![[0.0f32; 4]; width * keys.len()];
+    let mut numbers = vec![0.0f32; 12];
+    numbers[..3].copy_from_slice(&h.kd.map(|v| v as f32));
+    numbers[3] = h.specular_scale as f32;
+    let mut layers = Vec::with_capacity(size * size * keys.len());
+    for (k, key) in keys.iter().enumerate() {
+        for (i, p) in key.curve.points().iter().enumerate() {
+            curves[k * width + i] = [
+                p.theta_rad as f32,
+                p.radius as f32,
+                p.tangent_left as f32,
+                p.tangent_right as f32,
+            ];
+        }
+        numbers[4 + k] = key.curve.points().len() as f32;
+        numbers[8 + k] =
+            f32::from(key.layers.parametrization == brdf::highlight::Parametrization::Polar);
+        let unorm = |v: f32| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
+        for (c, i) in key.layers.colour.iter().zip(&key.layers.intensity) {
+            layers.push([unorm(c[0]), unorm(c[1]), unorm(c[2]), unorm(*i)]);
+        }
+    }
+    Ok(Generated {
+        code: format!(
+            "const HL_KEYS: u32 = {}u;\n{}",
+            keys.len(),
+            crate::shaders::HIGHLIGHT
+        ),
+        numbers,
+        textures: Some(MaterialTextures {
+            curve_width: width as u32,
+            curve_rows: keys.len() as u32,
+            curves,
+            layer_size: size as u32,
+            layer_count: keys.len() as u32,
+            layers,
+        }),
+    })
 }

@@ -308,6 +308,77 @@ impl GpuRenderer {
         Ok(entry)
     }
 
+    /// A highlight's textures: the curves (`Rgba32Float`, read texel by texel), the
+    /// layers (`Rgba8Unorm` array, filtered bilinearly) and the two samplers (the polar
+    /// layers wrap around the angle axis, the cartesian ones clamp).
+    fn material_textures(
+        &self,
+        t: &crate::codegen::MaterialTextures,
+    ) -> (
+        wgpu::TextureView,
+        wgpu::TextureView,
+        wgpu::Sampler,
+        wgpu::Sampler,
+    ) {
+        let curves = self.device.create_texture_with_data(
+            &self.queue,
+            &wgpu::TextureDescriptor {
+                label: Some("highlight curves"),
+                size: wgpu::Extent3d {
+                    width: t.curve_width,
+                    height: t.curve_rows,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: wgpu::TextureFormat::Rgba32Float,
+                usage: wgpu::TextureUsages::TEXTURE_BINDING,
+                view_formats: &[],
+            },
+            wgpu::util::TextureDataOrder::LayerMajor,
+            bytemuck::cast_slice(&t.curves),
+        );
+        let layers = self.device.create_texture_with_data(
+            &self.queue,
+            &wgpu::TextureDescriptor {
+                label: Some("highlight layers"),
+                size: wgpu::Extent3d {
+                    width: t.layer_size,
+                    height: t.layer_size,
+                    depth_or_array_layers: t.layer_count,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: wgpu::TextureFormat::Rgba8Unorm,
+                usage: wgpu::TextureUsages::TEXTURE_BINDING,
+                view_formats: &[],
+            },
+            wgpu::util::TextureDataOrder::LayerMajor,
+            bytemuck::cast_slice(&t.layers),
+        );
+        let sampler = |u: wgpu::AddressMode| {
+            self.device.create_sampler(&wgpu::SamplerDescriptor {
+                label: Some("highlight layers"),
+                address_mode_u: u,
+                address_mode_v: wgpu::AddressMode::ClampToEdge,
+                mag_filter: wgpu::FilterMode::Linear,
+                min_filter: wgpu::FilterMode::Linear,
+                ..Default::default()
+            })
+        };
+        (
+            curves.create_view(&Default::default()),
+            layers.create_view(&wgpu::TextureViewDescriptor {
+                dimension: Some(wgpu::TextureViewDimension::D2Array),
+                ..Default::default()
+            }),
+            sampler(wgpu::AddressMode::Repeat),
+            sampler(wgpu::AddressMode::ClampToEdge),
+        )
+    }
+
     /// Renders linear RGBA, row-major, top row first.
     pub fn render(&self, scene: &PreparedScene) -> Result<(Vec<[f32; 4]>, GpuStats)> {
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
@@ -434,13 +505,35 @@ impl GpuRenderer {
                     wgpu::BufferUsages::UNIFORM
                 },
             });
+            let texture_views = module.textures.as_ref().map(|t| self.material_textures(t));
+            let mut material_entries = vec![wgpu::BindGroupEntry {
+                binding: 0,
+                resource: data.as_entire_binding(),
+            }];
+            if let Some((curves, layers, wrap, clamp)) = &texture_views {
+                material_entries.extend([
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: wgpu::BindingResource::TextureView(curves),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 2,
+                        resource: wgpu::BindingResource::TextureView(layers),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 3,
+                        resource: wgpu::BindingResource::Sampler(wrap),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 4,
+                        resource: wgpu::BindingResource::Sampler(clamp),
+                    },
+                ]);
+            }
             let group1 = device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("material"),
                 layout: &pipeline.pipeline.get_bind_group_layout(1),
-                entries: &[wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: data.as_entire_binding(),
-                }],
+                entries: &material_entries,
             });
             let mut entries = vec![wgpu::BindGroupEntry {
                 binding: 0,

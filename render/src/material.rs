@@ -6,6 +6,7 @@ use std::sync::Arc;
 
 use brdf::analytic::{AnalyticModel, Brdf as _};
 use brdf::geometry::Vec3;
+use brdf::highlight::Highlight;
 use brdf::merl::MerlBrdf;
 use brdf::model::IsfModel;
 use proto::{AnalyticMaterial, IsfMaterial, MaterialDocument};
@@ -23,6 +24,8 @@ pub enum RenderMaterial {
     Analytic(Vec<AnalyticModel>),
     /// Raw measured MERL data, looked up at the nearest bin.
     Measured(Arc<MerlBrdf>),
+    /// A sketched highlight asset plus its diffuse term.
+    Highlight(Arc<Highlight>),
 }
 
 impl RenderMaterial {
@@ -43,6 +46,13 @@ impl RenderMaterial {
         Ok(RenderMaterial::Analytic(brdf::analytic_fit::models_of(
             doc,
         )?))
+    }
+
+    /// Validates a highlight asset.
+    pub fn from_highlight(asset: &proto::HighlightAsset) -> Result<Self> {
+        Ok(RenderMaterial::Highlight(Arc::new(
+            brdf::highlight_asset::from_asset(asset)?,
+        )))
     }
 
     /// Validates a library material's document, of either kind.
@@ -72,6 +82,7 @@ impl RenderMaterial {
                     m.eval(dir_in, dir_out).map(|v| v * dir_in.z)
                 }
             }
+            RenderMaterial::Highlight(h) => h.eval(dir_in, dir_out).map(|v| v * dir_in.z.max(0.0)),
         }
     }
 
@@ -84,6 +95,10 @@ impl RenderMaterial {
                 format!("analytic {}", names.join(" + "))
             }
             RenderMaterial::Measured(_) => "measured merl".into(),
+            RenderMaterial::Highlight(h) => {
+                let replicated = h.keys[1] == h.keys[0] && h.keys[2] == h.keys[0];
+                format!("highlight {} keys", if replicated { 1 } else { 3 })
+            }
         }
     }
 
@@ -104,8 +119,10 @@ impl RenderMaterial {
                 Ok(Generated {
                     code: crate::shaders::MERL.to_string(),
                     numbers,
+                    textures: None,
                 })
             }
+            RenderMaterial::Highlight(h) => codegen::highlight(h),
         }
     }
 
@@ -118,6 +135,11 @@ impl RenderMaterial {
             RenderMaterial::Measured(_) => {
                 return Err(RenderError::Material(
                     "a raw measurement has no code form; export a fitted material".into(),
+                ));
+            }
+            RenderMaterial::Highlight(_) => {
+                return Err(RenderError::Material(
+                    "a highlight renders from its textures; share the asset file (specula highlight push) instead of code".into(),
                 ));
             }
         };

@@ -80,7 +80,12 @@ pub fn resolve_inline(reference: &MaterialRef) -> Option<Result<Arc<RenderMateri
                 params.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
             Some(RenderMaterial::analytic(model, &params).map(Arc::new))
         }
-        MaterialRef::Library { .. } | MaterialRef::Measured { .. } => None,
+        MaterialRef::InlineHighlight { asset } => {
+            Some(RenderMaterial::from_highlight(asset).map(Arc::new))
+        }
+        MaterialRef::Library { .. }
+        | MaterialRef::Measured { .. }
+        | MaterialRef::Highlight { .. } => None,
     }
 }
 

@@ -15,6 +15,8 @@ pub const MAIN: &str = include_str!("../../shaders/main.wgsl");
 pub const BACKGROUND_ENV: &str = include_str!("../../shaders/background_env.wgsl");
 /// The measured-MERL material module.
 pub const MERL: &str = include_str!("../../shaders/merl.wgsl");
+/// The sketched-highlight material module (`HL_KEYS` is prepended by `codegen::highlight`).
+pub const HIGHLIGHT: &str = include_str!("../../shaders/highlight.wgsl");
 
 /// Which light code a pipeline contains.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

@@ -124,7 +124,53 @@ fn scenes() -> Vec<(&'static str, Scene)> {
     // An octahedron as a user OBJ mesh (no normals: they are computed).
     let obj = "v 1 0 0\nv -1 0 0\nv 0 1 0\nv 0 -1 0\nv 0 0 1\nv 0 0 -1\n\
                f 1 3 5\nf 3 2 5\nf 2 4 5\nf 4 1 5\nf 3 1 6\nf 2 3 6\nf 4 2 6\nf 1 4 6\n";
+    // The thesis's highlight scenarios, as assets (their layers are 8-bit PNGs).
+    let highlight = |preset: &str| MaterialRef::InlineHighlight {
+        asset: Box::new(
+            brdf::highlight_asset::to_asset(
+                &brdf::highlight_asset::preset(preset, 40).expect("preset"),
+                Some(preset.into()),
+            )
+            .expect("asset"),
+        ),
+    };
+    let sun = |dir: [f32; 3]| Light::Directional {
+        dir_to_light_world: dir,
+        irradiance_rgb: [2.0; 3],
+    };
     vec![
+        (
+            "highlight-clover-sun",
+            base(
+                vec![object(Geometry::Sphere, highlight("clover"), [0.0; 3], 1.0)],
+                vec![sun([0.3, 0.5, 1.0])],
+            ),
+        ),
+        (
+            "highlight-dispersion-grazing",
+            base(
+                vec![object(
+                    Geometry::Sphere,
+                    highlight("dispersion"),
+                    [0.0; 3],
+                    1.0,
+                )],
+                vec![sun([1.0, 0.3, 0.4])],
+            ),
+        ),
+        (
+            "highlight-smiley-sun-point",
+            base(
+                vec![object(Geometry::Sphere, highlight("smiley"), [0.0; 3], 1.0)],
+                vec![
+                    sun([0.0, 0.2, 1.0]),
+                    Light::Point {
+                        position_world: [-1.5, 1.0, 2.5],
+                        intensity_rgb: [6.0; 3],
+                    },
+                ],
+            ),
+        ),
         (
             "obj-octahedron-point",
             base(
@@ -347,7 +393,7 @@ fn exported_code_evaluates_to_the_brdf_values() {
                     let rho = brdf::analytic::Brdf::eval(a, *l, *v);
                     [acc[0] + rho[0], acc[1] + rho[1], acc[2] + rho[2]]
                 }),
-                RenderMaterial::Measured(_) => unreachable!(),
+                RenderMaterial::Measured(_) | RenderMaterial::Highlight(_) => unreachable!(),
             })
             .collect();
         for target in [

@@ -92,6 +92,25 @@ fn every_scene_shader_validates() {
         .map(|(name, m)| (name, m.shader_module().expect("module").code))
         .collect();
     modules.push(("measured".into(), shaders::MERL.to_string()));
+    // Highlights: one key (replicated, the default) and three distinct keys.
+    for preset in ["circle", "clover"] {
+        let h = brdf::highlight_asset::preset(preset, 24).expect("preset");
+        let module = RenderMaterial::Highlight(std::sync::Arc::new(h))
+            .shader_module()
+            .expect("module");
+        let keys = if preset == "circle" { 1 } else { 3 };
+        assert!(
+            module
+                .code
+                .starts_with(&format!("const HL_KEYS: u32 = {keys}u;"))
+        );
+        let t = module.textures.as_ref().expect("textures");
+        assert_eq!(
+            (t.curve_rows, t.layer_count, t.curve_width),
+            (keys, keys, 24)
+        );
+        modules.push((format!("highlight {preset}"), module.code));
+    }
     for (name, code) in &modules {
         for layout in layouts {
             validate_wgsl(
