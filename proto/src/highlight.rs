@@ -220,7 +220,11 @@ pub struct HighlightRecord {
     #[serde(default)]
     pub shared: bool,
     pub created_ms: i64,
-    /// The edits that made this version from the previous one (empty for version 1).
+    /// The version the edits apply to: the previous one, or the one a revert went back
+    /// to (0 for version 1).
+    #[serde(default)]
+    pub base_version: u32,
+    /// The edits that made this version from `base_version` (empty for version 1).
     #[serde(default)]
     pub edits: Vec<HighlightEdit>,
     pub asset: HighlightAsset,
@@ -276,4 +280,7 @@ pub struct HighlightPatch {
     pub name: Option<String>,
     #[serde(default)]
     pub tags: Option<Vec<String>>,
+    /// Share with every team (owner only).
+    #[serde(default)]
+    pub shared: Option<bool>,
 }

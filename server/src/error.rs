@@ -34,6 +34,12 @@ pub enum AppError {
     Render(String),
     #[error("job {id} is already {state}")]
     Conflict { id: String, state: String },
+    #[error("invalid highlight: {0}")]
+    BadHighlight(String),
+    #[error(
+        "highlight {id} changed (now at version {latest}) while this edit was made; reload and retry"
+    )]
+    EditConflict { id: String, latest: u32 },
     #[error("store: {0}")]
     Store(#[from] StoreError),
     #[error("internal error: {0}")]
@@ -60,6 +66,8 @@ impl AppError {
             AppError::BadScene(_) => (StatusCode::BAD_REQUEST, "scene.invalid".into()),
             AppError::Render(_) => (StatusCode::INTERNAL_SERVER_ERROR, "render.failed".into()),
             AppError::Conflict { .. } => (StatusCode::CONFLICT, "job.conflict".into()),
+            AppError::BadHighlight(_) => (StatusCode::BAD_REQUEST, "highlight.invalid".into()),
+            AppError::EditConflict { .. } => (StatusCode::CONFLICT, "highlight.conflict".into()),
             AppError::AuthMissing => (StatusCode::UNAUTHORIZED, "auth.missing".into()),
             AppError::AuthInvalid => (StatusCode::UNAUTHORIZED, "auth.invalid".into()),
             AppError::Forbidden(_) => (StatusCode::FORBIDDEN, "auth.forbidden".into()),

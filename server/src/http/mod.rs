@@ -5,6 +5,7 @@ mod auth;
 mod comparisons;
 mod fits;
 mod health;
+mod highlights;
 mod jobs;
 mod materials;
 mod measurements;
@@ -57,6 +58,7 @@ pub fn app(state: AppState) -> Router {
         .merge(materials::router())
         .merge(previews::router())
         .merge(comparisons::router())
+        .merge(highlights::router())
         .merge(measurements::read_router())
         .layer(axum::extract::DefaultBodyLimit::max(json_limit))
         .layer(tower_http::timeout::TimeoutLayer::with_status_code(

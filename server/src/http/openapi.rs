@@ -7,7 +7,8 @@ use axum::routing::get;
 use utoipa::OpenApi;
 
 use super::{
-    AppState, comparisons, fits, health, jobs, json_with_etag, materials, measurements, previews,
+    AppState, comparisons, fits, health, highlights, jobs, json_with_etag, materials, measurements,
+    previews,
 };
 
 #[derive(OpenApi)]
@@ -35,12 +36,18 @@ use super::{
         comparisons::csv,
         comparisons::chart,
         comparisons::side_by_side,
+        highlights::create,
+        highlights::list,
+        highlights::read,
+        highlights::patch,
+        highlights::preview,
         health::healthz,
         health::readyz,
     ),
     tags(
         (name = "measurements", description = "Upload and read measured BRDFs"),
         (name = "fits", description = "Queue ISF and analytic fits"),
+        (name = "highlights", description = "Sketched highlight assets: create, edit (replayable, undoable), preview"),
         (name = "comparisons", description = "ISF and analytic fits side by side on one measurement"),
         (name = "jobs", description = "Follow and cancel fit jobs"),
         (name = "materials", description = "The material library"),

@@ -93,6 +93,15 @@ async fn resolve_refs(
                     })?,
                 )
             }
+            MaterialRef::Highlight { id, version } => {
+                let h = super::highlights::visible(state, caller, id, *version).await?;
+                let doc = serde_json::to_vec(&h.asset)
+                    .map_err(|e| AppError::Internal(format!("serialising a highlight: {e}")))?;
+                out.hashes.push(sha256_hex(&doc));
+                Arc::new(RenderMaterial::from_highlight(&h.asset).map_err(|e| {
+                    AppError::BadScene(format!("objects[{i}].material highlight {id}: {e}"))
+                })?)
+            }
             MaterialRef::Measured { material_id } => {
                 let m = super::materials::visible(state, caller, material_id, None).await?;
                 let measurement = m.measurement.ok_or_else(|| {
@@ -188,7 +197,7 @@ fn preset_scene(
         .map_err(|e| AppError::BadRequest(e.to_string()))
 }
 
-fn version_of(q: &HashMap<String, String>) -> Result<Option<u32>, AppError> {
+pub(super) fn version_of(q: &HashMap<String, String>) -> Result<Option<u32>, AppError> {
     q.get("version")
         .map(|v| {
             v.parse::<u32>().ok().filter(|n| *n >= 1).ok_or_else(|| {
@@ -273,6 +282,19 @@ pub(super) fn png_response(
     response
 }
 
+/// A preset scene around one material or highlight, rendered through the queue and cache.
+pub(super) async fn render_preset(
+    state: &AppState,
+    caller: &Caller,
+    headers: &HeaderMap,
+    q: &HashMap<String, String>,
+    material: MaterialRef,
+) -> Result<Response, AppError> {
+    let scene = preset_scene(state, q, material)?;
+    let resolved = resolve_refs(state, caller, &scene).await?;
+    render_scene(state, headers, scene, resolved).await
+}
+
 /// Renders `scene` (resolved by `resolved`) through the queue and cache.
 async fn render_scene(
     state: &AppState,
@@ -332,9 +354,14 @@ pub(super) async fn preview(
     headers: HeaderMap,
 ) -> Result<Response, AppError> {
     let version = version_of(&q)?;
-    let scene = preset_scene(&state, &q, MaterialRef::Library { id, version })?;
-    let resolved = resolve_refs(&state, &caller, &scene).await?;
-    render_scene(&state, &headers, scene, resolved).await
+    render_preset(
+        &state,
+        &caller,
+        &headers,
+        &q,
+        MaterialRef::Library { id, version },
+    )
+    .await
 }
 
 #[utoipa::path(post, path = "/v1/previews", tag = "previews", request_body = Scene,

@@ -53,6 +53,20 @@ pub struct NewMaterial {
     pub team: Option<String>,
 }
 
+/// A highlight version to store.
+#[derive(Debug, Clone)]
+pub struct NewHighlightVersion {
+    pub name: String,
+    pub tags: Vec<String>,
+    /// The version the edits apply to (0 for a new highlight).
+    pub base_version: u32,
+    /// The edits that made it from `base_version`.
+    pub edits: Vec<proto::HighlightEdit>,
+    pub asset: proto::HighlightAsset,
+    /// Visible to every team (`None`: unchanged, or false for a new highlight).
+    pub shared: Option<bool>,
+}
+
 /// Filters of `GET /v1/materials`.
 #[derive(Debug, Clone, Default)]
 pub struct MaterialQuery {
@@ -114,6 +128,29 @@ pub trait Store: Send + Sync + std::fmt::Debug {
     /// Applies a patch as a new version; `None` when the material does not exist.
     fn patch_material(&self, id: &str, patch: MaterialPatch) -> StoreFuture<'_, Option<Material>>;
     fn material_count(&self) -> StoreFuture<'_, u64>;
+
+    /// Stores a new highlight at version 1, owned by `team`.
+    fn create_highlight(
+        &self,
+        first: NewHighlightVersion,
+        team: Option<String>,
+    ) -> StoreFuture<'_, proto::HighlightRecord>;
+    /// A highlight at `version`, or its latest.
+    fn highlight(
+        &self,
+        id: &str,
+        version: Option<u32>,
+    ) -> StoreFuture<'_, Option<proto::HighlightRecord>>;
+    /// Every highlight this team may see (`None`: all).
+    fn highlights(&self, viewer: Option<String>) -> StoreFuture<'_, Vec<proto::HighlightSummary>>;
+    /// Adds version `after + 1`, only if `after` is still the latest (else `Ok(None)`:
+    /// someone else edited it first, and nothing is stored).
+    fn add_highlight_version(
+        &self,
+        id: &str,
+        after: u32,
+        next: NewHighlightVersion,
+    ) -> StoreFuture<'_, Option<proto::HighlightRecord>>;
 
     fn create_team(&self, name: &str) -> StoreFuture<'_, proto::Team>;
     fn team_by_name(&self, name: &str) -> StoreFuture<'_, Option<proto::Team>>;

@@ -16,8 +16,8 @@ use sqlx::sqlite::{
 
 use super::blobs::Blobs;
 use super::{
-    MaterialQuery, NewMaterial, Store, StoreError, StoreFuture, StoreResult, TokenGrant, new_id,
-    new_token, now_ms, token_hash,
+    MaterialQuery, NewHighlightVersion, NewMaterial, Store, StoreError, StoreFuture, StoreResult,
+    TokenGrant, new_id, new_token, now_ms, token_hash,
 };
 
 /// SQLite + blob directory under one data directory.
@@ -107,6 +107,42 @@ impl SqliteStore {
             document: json("material document", &document)?,
             report: report.map(|r| json("material report", &r)).transpose()?,
         })
+    }
+
+    async fn highlight_at(
+        &self,
+        id: &str,
+        version: Option<u32>,
+    ) -> StoreResult<Option<proto::HighlightRecord>> {
+        let row = sqlx::query(
+            "SELECT h.id, h.team_id, h.shared, h.latest_version, v.version, v.name, v.tags, v.base_version, v.edits, v.asset, v.created_ms \
+             FROM highlights h JOIN highlight_versions v ON v.highlight_id = h.id \
+             AND v.version = COALESCE(?2, h.latest_version) WHERE h.id = ?1",
+        )
+        .bind(id)
+        .bind(version.map(i64::from))
+        .fetch_optional(&self.pool)
+        .await?;
+        let Some(row) = row else { return Ok(None) };
+        let tags: String = row.try_get("tags")?;
+        let edits: String = row.try_get("edits")?;
+        let asset: String = row.try_get("asset")?;
+        let v: i64 = row.try_get("version")?;
+        let latest: i64 = row.try_get("latest_version")?;
+        let base: i64 = row.try_get("base_version")?;
+        Ok(Some(proto::HighlightRecord {
+            base_version: base as u32,
+            id: row.try_get("id")?,
+            version: v as u32,
+            latest_version: latest as u32,
+            name: row.try_get("name")?,
+            tags: json("highlight tags", &tags)?,
+            team: row.try_get("team_id")?,
+            shared: row.try_get("shared")?,
+            created_ms: row.try_get("created_ms")?,
+            edits: json("highlight edits", &edits)?,
+            asset: json("highlight asset", &asset)?,
+        }))
     }
 
     async fn material_at(&self, id: &str, version: Option<u32>) -> StoreResult<Option<Material>> {
@@ -495,6 +531,130 @@ impl Store for SqliteStore {
                 .fetch_one(&self.pool)
                 .await?;
             Ok(n as u64)
+        })
+    }
+
+    fn create_highlight(
+        &self,
+        first: NewHighlightVersion,
+        team: Option<String>,
+    ) -> StoreFuture<'_, proto::HighlightRecord> {
+        Box::pin(async move {
+            let id = new_id();
+            let now = now_ms();
+            let mut tx = self.pool.begin().await?;
+            sqlx::query(
+                "INSERT INTO highlights (id, team_id, shared, latest_version, created_ms) VALUES (?1, ?2, ?3, 1, ?4)",
+            )
+            .bind(&id)
+            .bind(&team)
+            .bind(first.shared.unwrap_or(false))
+            .bind(now)
+            .execute(&mut *tx)
+            .await?;
+            sqlx::query(
+                "INSERT INTO highlight_versions (highlight_id, version, name, tags, base_version, edits, asset, created_ms) \
+                 VALUES (?1, 1, ?2, ?3, 0, ?4, ?5, ?6)",
+            )
+            .bind(&id)
+            .bind(&first.name)
+            .bind(to_json(&first.tags))
+            .bind(to_json(&first.edits))
+            .bind(to_json(&first.asset))
+            .bind(now)
+            .execute(&mut *tx)
+            .await?;
+            tx.commit().await?;
+            self.highlight_at(&id, None)
+                .await?
+                .ok_or_else(|| corrupt("highlight", "vanished after insert"))
+        })
+    }
+
+    fn highlight(
+        &self,
+        id: &str,
+        version: Option<u32>,
+    ) -> StoreFuture<'_, Option<proto::HighlightRecord>> {
+        let id = id.to_string();
+        Box::pin(async move { self.highlight_at(&id, version).await })
+    }
+
+    fn highlights(&self, viewer: Option<String>) -> StoreFuture<'_, Vec<proto::HighlightSummary>> {
+        Box::pin(async move {
+            let rows = sqlx::query(
+                "SELECT h.id, h.team_id, h.shared, h.latest_version, h.created_ms, v.name, v.tags, length(v.asset) AS bytes \
+                 FROM highlights h JOIN highlight_versions v ON v.highlight_id = h.id AND v.version = h.latest_version \
+                 ORDER BY h.created_ms DESC, h.id",
+            )
+            .fetch_all(&self.pool)
+            .await?;
+            let mut out = Vec::new();
+            for row in &rows {
+                let team: Option<String> = row.try_get("team_id")?;
+                let shared: bool = row.try_get("shared")?;
+                if let Some(v) = &viewer
+                    && !(shared || team.is_none() || team.as_ref() == Some(v))
+                {
+                    continue;
+                }
+                let tags: String = row.try_get("tags")?;
+                let latest: i64 = row.try_get("latest_version")?;
+                let bytes: i64 = row.try_get("bytes")?;
+                out.push(proto::HighlightSummary {
+                    id: row.try_get("id")?,
+                    latest_version: latest as u32,
+                    name: row.try_get("name")?,
+                    tags: json("highlight tags", &tags)?,
+                    bytes: bytes as u64,
+                    shared,
+                    created_ms: row.try_get("created_ms")?,
+                });
+            }
+            Ok(out)
+        })
+    }
+
+    fn add_highlight_version(
+        &self,
+        id: &str,
+        after: u32,
+        next: NewHighlightVersion,
+    ) -> StoreFuture<'_, Option<proto::HighlightRecord>> {
+        let id = id.to_string();
+        Box::pin(async move {
+            let mut tx = self.pool.begin().await?;
+            let version = i64::from(after) + 1;
+            // The compare-and-set that makes concurrent edits safe: only one wins.
+            let moved = sqlx::query(
+                "UPDATE highlights SET latest_version = ?1, shared = COALESCE(?2, shared) WHERE id = ?3 AND latest_version = ?4",
+            )
+            .bind(version)
+            .bind(next.shared)
+            .bind(&id)
+            .bind(i64::from(after))
+            .execute(&mut *tx)
+            .await?
+            .rows_affected();
+            if moved == 0 {
+                return Ok(None);
+            }
+            sqlx::query(
+                "INSERT INTO highlight_versions (highlight_id, version, name, tags, base_version, edits, asset, created_ms) \
+                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)",
+            )
+            .bind(&id)
+            .bind(version)
+            .bind(&next.name)
+            .bind(to_json(&next.tags))
+            .bind(i64::from(next.base_version))
+            .bind(to_json(&next.edits))
+            .bind(to_json(&next.asset))
+            .bind(now_ms())
+            .execute(&mut *tx)
+            .await?;
+            tx.commit().await?;
+            self.highlight_at(&id, None).await
         })
     }
 
