@@ -390,7 +390,7 @@ fn the_asset_round_trips_fits_the_thesis_budget_and_refuses_damage_by_name() {
     for name in PRESETS {
         let h = preset(name, 40).expect("preset");
         let asset = to_asset(&h, Some(name.into())).expect("asset");
-        let json = serde_json::to_vec(&asset).expect("json");
+        let json = serde_json::to_vec_pretty(&asset).expect("json");
         // Thesis: 3 keys, ≤ 60 points and the textures in under 40 KB.
         assert!(json.len() < 40 * 1024, "{name}: {} bytes", json.len());
         let back = from_asset(&serde_json::from_slice(&json).expect("parse")).expect("valid");

@@ -323,6 +323,56 @@ impl Client {
         self.get_json(&format!("/v1/materials{suffix}"))
     }
 
+    /// Creates a highlight from a preset or an asset (`POST /v1/highlights`).
+    pub fn create_highlight(&self, new: &proto::NewHighlight) -> Result<proto::HighlightRecord> {
+        let url = self.url("/v1/highlights");
+        let result = self.auth(self.agent.post(&url)).send_json(new);
+        self.finish(&url, result)
+    }
+
+    /// A highlight at its latest version, or at `version`.
+    pub fn highlight(&self, id: &str, version: Option<u32>) -> Result<proto::HighlightRecord> {
+        let mut path = format!("/v1/highlights/{}", percent_encode(id));
+        if let Some(v) = version {
+            path.push_str(&format!("?version={v}"));
+        }
+        self.get_json(&path)
+    }
+
+    /// Every highlight the caller may see.
+    pub fn highlights(&self) -> Result<Vec<proto::HighlightSummary>> {
+        self.get_json("/v1/highlights")
+    }
+
+    /// Applies edits (or a revert) as one new version.
+    pub fn patch_highlight(
+        &self,
+        id: &str,
+        patch: &proto::HighlightPatch,
+    ) -> Result<proto::HighlightRecord> {
+        let url = self.url(&format!("/v1/highlights/{}", percent_encode(id)));
+        let result = self.auth(self.agent.patch(&url)).send_json(patch);
+        self.finish(&url, result)
+    }
+
+    /// A preset preview of a library highlight.
+    pub fn highlight_preview_png(
+        &self,
+        id: &str,
+        scene: &str,
+        light: &str,
+        size: u32,
+    ) -> Result<Fetched> {
+        let url = self.url(&format!(
+            "/v1/highlights/{}/preview.png?scene={}&light={}&size={size}",
+            percent_encode(id),
+            percent_encode(scene),
+            percent_encode(light)
+        ));
+        let result = self.auth(self.agent.get(&url)).call();
+        self.finish_bytes(&url, result)
+    }
+
     /// ISF budgets and analytic models fitted side by side on a stored measurement
     /// (`budgets`, `models`: comma-separated lists).
     pub fn comparison(

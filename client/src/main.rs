@@ -4,6 +4,8 @@
 //! (through the typed `client` library): `upload`, `fit --remote`, `jobs`, `get`, `ls`,
 //! `tag` and `login`.
 
+mod highlight;
+
 use std::io::{BufRead, Write};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -150,6 +152,12 @@ enum Command {
     },
     /// Remember the server URL (and token) for later commands.
     Login,
+    /// Sketched highlight assets (SPEC §9): new, fit-stroke, paint, layer, scale,
+    /// shape, filter, edit, push, get. `specula preview` renders them too.
+    Highlight {
+        #[command(subcommand)]
+        command: highlight::HighlightCommand,
+    },
     /// Run the server (`specula-server`, installed beside this binary) with these arguments.
     Serve {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
@@ -392,6 +400,7 @@ fn main() -> std::process::ExitCode {
             remove,
         } => tag(&remote, &material, &tags, remove),
         Command::Login => login(&remote),
+        Command::Highlight { command } => highlight::run(&remote, command),
         Command::Serve { args } => serve(&args),
     };
     match result {
@@ -971,6 +980,25 @@ fn read_material_file(path: &Path) -> Result<proto::MaterialDocument> {
     }
 }
 
+/// A file to render: a material document or record, or a highlight asset.
+fn read_render_material(path: &Path) -> Result<render::RenderMaterial> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    if serde_json::from_str::<serde_json::Value>(&text)
+        .ok()
+        .and_then(|v| v.get("format").and_then(|f| f.as_str().map(str::to_string)))
+        .as_deref()
+        == Some(proto::HIGHLIGHT_FORMAT)
+    {
+        let asset = highlight::read_asset(path)?;
+        return render::RenderMaterial::from_highlight(&asset)
+            .with_context(|| format!("{} is not a valid highlight asset", path.display()));
+    }
+    Ok(render::RenderMaterial::from_document(&read_material_file(
+        path,
+    )?)?)
+}
+
 /// Reads an ISF material file; an analytic one is refused by name.
 fn read_isf_file(path: &Path) -> Result<proto::IsfMaterial> {
     match read_material_file(path)? {
@@ -1195,9 +1223,7 @@ fn preview(remote: &Remote, a: PreviewArgs) -> Result<()> {
     };
     let png = if local {
         let fit = match &a.material {
-            Some(path) => Some(std::sync::Arc::new(render::RenderMaterial::from_document(
-                &read_material_file(Path::new(path))?,
-            )?)),
+            Some(path) => Some(std::sync::Arc::new(read_render_material(Path::new(path))?)),
             None => None,
         };
         let measured = match &a.measurement {
@@ -1286,7 +1312,15 @@ fn preview(remote: &Remote, a: PreviewArgs) -> Result<()> {
                 .with_context(|| format!("{} is not a scene", path.display()))?;
             client.render_scene(&scene)?
         } else {
-            client.preview_png(id, &a.scene, &a.light, a.size, a.compare)?
+            match client.preview_png(id, &a.scene, &a.light, a.size, a.compare) {
+                // Not a material: a highlight has the same previews.
+                Err(client::ClientError::Api(p))
+                    if p.code == "material.not_found" && !a.compare =>
+                {
+                    client.highlight_preview_png(id, &a.scene, &a.light, a.size)?
+                }
+                other => other?,
+            }
         };
         eprintln!(
             "rendered by the server ({}, cache {})",

@@ -20,8 +20,18 @@ fn specula_bin() -> PathBuf {
 }
 
 fn run(args: &[&str], server: &str, dir: &Path) -> (bool, String, String) {
+    run_env(args, server, dir, &[])
+}
+
+fn run_env(
+    args: &[&str],
+    server: &str,
+    dir: &Path,
+    env: &[(&str, &str)],
+) -> (bool, String, String) {
     let out = Command::new(specula_bin())
         .args(args)
+        .envs(env.iter().copied())
         .env("SPECULA_SERVER", server)
         .env("XDG_CONFIG_HOME", dir.join("config"))
         .current_dir(dir)
@@ -431,5 +441,245 @@ fn upload_fit_fetch_and_evaluate_through_a_real_socket() {
     assert!(!ok && err.contains("measurement.truncated"), "{err}");
     let (ok, _, err) = run(&["jobs"], "http://127.0.0.1:9", &dir);
     assert!(!ok && err.contains("cannot reach the server"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Starts a server with its embedded store on a loopback port.
+fn start_server(dir: &Path, demo: bool) -> (tokio::runtime::Runtime, String) {
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .expect("runtime");
+    let mut config = server::Config::for_tests(dir.join("data"));
+    config.demo = demo;
+    let addr = runtime.block_on(async {
+        let state = server::build(config).await.expect("server");
+        let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
+            .await
+            .expect("bind");
+        let addr = listener.local_addr().expect("addr");
+        tokio::spawn(async move { axum::serve(listener, server::app(state)).await });
+        addr
+    });
+    (runtime, format!("http://{addr}"))
+}
+
+/// Mean |a − b| over the RGB of two same-sized PNGs, in 8-bit steps, and the brightest
+/// channel difference from the background of `a` (that the highlight is there at all).
+fn png_difference(dir: &Path, a: &str, b: &str) -> (f64, u8) {
+    let load = |f: &str| image::open(dir.join(f)).expect("png").to_rgb8();
+    let (ia, ib) = (load(a), load(b));
+    assert_eq!(ia.dimensions(), ib.dimensions());
+    let mut sum = 0u64;
+    for (p, q) in ia.pixels().zip(ib.pixels()) {
+        for c in 0..3 {
+            sum += u64::from(p.0[c].abs_diff(q.0[c]));
+        }
+    }
+    let peak = ia.pixels().flat_map(|p| p.0).max().unwrap_or(0);
+    (sum as f64 / (3 * ia.pixels().len()) as f64, peak)
+}
+
+/// The thesis's highlight scenarios (ch. 2), built with the CLI as a new user would, each
+/// preview rendered on the GPU path and checked against the CPU reference.
+#[test]
+fn the_thesis_highlight_scenarios_from_the_cli() {
+    let dir = std::env::temp_dir().join(format!("specula-e2e-hl-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let (_runtime, url) = start_server(&dir, false);
+    let ok = |args: &[&str]| {
+        let (ok, out, err) = run(args, &url, &dir);
+        assert!(ok, "{args:?}: {out}{err}");
+        out
+    };
+    // Both renderers, same scene: the GPU path within tolerance of the CPU reference.
+    let check = |file: &str, light: &str, name: &str| {
+        let gpu = format!("{name}.png");
+        let cpu = format!("{name}-cpu.png");
+        ok(&[
+            "preview", file, "--light", light, "--size", "128", "-o", &gpu,
+        ]);
+        let (okc, out, err) = run_env(
+            &[
+                "preview", file, "--light", light, "--size", "128", "-o", &cpu,
+            ],
+            &url,
+            &dir,
+            &[("SPECULA_RENDERER", "cpu")],
+        );
+        assert!(okc, "{out}{err}");
+        let (mean, peak) = png_difference(&dir, &gpu, &cpu);
+        assert!(
+            mean < 1.0,
+            "{name}: GPU and CPU differ by {mean} steps on average"
+        );
+        assert!(peak > 100, "{name}: nothing bright in the render");
+    };
+
+    // Fig. 2.6: the four-leaf clover, green at n, blue at t, red at b, larger at t, b.
+    ok(&[
+        "highlight",
+        "new",
+        "--shape",
+        "petals",
+        "--points",
+        "40",
+        "-o",
+        "clover.json",
+    ]);
+    for (key, colour) in [("n", "#00ff00"), ("t", "#0000ff"), ("b", "#ff0000")] {
+        let g = format!("polar:{colour},{colour}");
+        ok(&[
+            "highlight",
+            "paint",
+            "clover.json",
+            "--key",
+            key,
+            "--gradient",
+            &g,
+        ]);
+    }
+    ok(&["highlight", "scale", "clover.json", "1.4", "--key", "t"]);
+    ok(&["highlight", "scale", "clover.json", "1.4", "--key", "b"]);
+    check("clover.json", "sun", "clover");
+    // The light's direction picks the colour: the sun preset lights mostly from n.
+    let clover: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("clover.json")).expect("json"))
+            .expect("asset");
+    assert_eq!(clover["keys"].as_array().map(Vec::len), Some(3));
+    assert!(
+        std::fs::metadata(dir.join("clover.json"))
+            .expect("file")
+            .len()
+            < 40 * 1024
+    );
+
+    // Fig. 2.8: dispersion, round and white at normal incidence, rectangular and
+    // rainbow at grazing.
+    ok(&[
+        "highlight",
+        "new",
+        "--shape",
+        "circle",
+        "-o",
+        "dispersion.json",
+    ]);
+    for key in ["t", "b"] {
+        ok(&[
+            "highlight",
+            "shape",
+            "dispersion.json",
+            "--key",
+            key,
+            "--shape",
+            "rectangle",
+        ]);
+        ok(&[
+            "highlight",
+            "paint",
+            "dispersion.json",
+            "--key",
+            key,
+            "--gradient",
+            "linear:#ff0000,#ff9900,#ffff00,#00ff00,#0066ff,#8000ff",
+        ]);
+    }
+    check("dispersion.json", "env", "dispersion");
+
+    // Fig. 2.9: a bitmap layer (a smiley) deformed by editing the curve.
+    let mut smiley = image::RgbImage::new(64, 64);
+    for (x, y, p) in smiley.enumerate_pixels_mut() {
+        let (u, v) = (x as f64 / 32.0 - 1.0, y as f64 / 32.0 - 1.0);
+        let r = (u * u + v * v).sqrt();
+        let eye = ((u + 0.35).powi(2) + (v + 0.3).powi(2)).sqrt() < 0.12
+            || ((u - 0.35).powi(2) + (v + 0.3).powi(2)).sqrt() < 0.12;
+        let mouth = (r - 0.5).abs() < 0.07 && v > 0.15;
+        let ring = (r - 0.85).abs() < 0.07;
+        *p = if eye || mouth || ring {
+            image::Rgb([255; 3])
+        } else {
+            image::Rgb([0; 3])
+        };
+    }
+    smiley.save(dir.join("smiley.png")).expect("smiley");
+    ok(&["highlight", "new", "--shape", "circle", "-o", "smiley.json"]);
+    ok(&[
+        "highlight",
+        "layer",
+        "smiley.json",
+        "--image",
+        "smiley.png",
+        "--layer",
+        "intensity",
+    ]);
+    ok(&[
+        "highlight",
+        "paint",
+        "smiley.json",
+        "--gradient",
+        "polar:#ffdd44,#ffdd44",
+    ]);
+    check("smiley.json", "sun", "smiley");
+    // An hourglass stroke replaces the circle: the same bitmap, deformed.
+    let stroke: String = (0..120)
+        .map(|k| {
+            let t = std::f64::consts::TAU * k as f64 / 120.0;
+            let r = 0.2 * (0.55 + 0.45 * (2.0 * t).cos().abs());
+            format!("{} {}\n", r * t.cos(), r * t.sin())
+        })
+        .collect();
+    std::fs::write(dir.join("hourglass.txt"), stroke).expect("stroke");
+    std::fs::copy(dir.join("smiley.json"), dir.join("sad.json")).expect("copy");
+    ok(&[
+        "highlight",
+        "fit-stroke",
+        "sad.json",
+        "--key",
+        "n",
+        "--stroke",
+        "hourglass.txt",
+    ]);
+    check("sad.json", "sun", "sad");
+    let (mean, _) = png_difference(&dir, "smiley.png", "sad.png");
+    assert!(
+        mean > 0.05,
+        "the curve edit must change the render ({mean})"
+    );
+
+    // Into the library: pushed, previewed by id, fetched back, edited by the service.
+    let id = ok(&["highlight", "push", "clover.json", "--tag", "fig-2.6"])
+        .trim()
+        .to_string();
+    ok(&[
+        "preview",
+        &id,
+        "--light",
+        "sun",
+        "--size",
+        "64",
+        "-o",
+        "pushed.png",
+    ]);
+    ok(&["highlight", "get", &id, "-o", "back.json"]);
+    let back: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("back.json")).expect("json"))
+            .expect("asset");
+    assert_eq!(back["keys"], clover["keys"]);
+    // Bad input is refused with the reason.
+    let (okb, _, err) = run(&["highlight", "scale", "clover.json", "0"], &url, &dir);
+    assert!(!okb && err.contains("scale"), "{err}");
+    let (okb, _, err) = run(
+        &[
+            "highlight",
+            "paint",
+            "clover.json",
+            "--gradient",
+            "polar:#zz0000",
+        ],
+        &url,
+        &dir,
+    );
+    assert!(!okb && err.contains("#rrggbb"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
