@@ -47,6 +47,10 @@ for _ in $(seq 1 50); do
 JSON
     "$target/specula" --server "http://127.0.0.1:$port" preview --remote --scene-file "$data/scene.json" -o "$data/smoke.png"
     echo "smoke: the release server renders previews"
+    "$target/specula" highlight new --shape clover -o "$data/clover.json"
+    id=$("$target/specula" --server "http://127.0.0.1:$port" highlight push "$data/clover.json")
+    "$target/specula" --server "http://127.0.0.1:$port" preview "$id" --size 64 -o "$data/clover.png"
+    echo "smoke: the release server stores and renders highlight assets"
     exit 0
   fi
   sleep 0.2

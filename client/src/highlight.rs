@@ -111,6 +111,8 @@ pub enum HighlightCommand {
         #[arg(long)]
         tag: Vec<String>,
     },
+    /// List the library's highlights.
+    Ls,
     /// Fetch a library highlight's asset.
     Get {
         id: String,
@@ -386,6 +388,24 @@ pub fn run(remote: &Remote, command: HighlightCommand) -> Result<()> {
                 asset: Some(asset),
             })?;
             println!("{}", record.id);
+            Ok(())
+        }
+        HighlightCommand::Ls => {
+            let list = remote.client().highlights()?;
+            println!(
+                "{:<34} {:<4} {:<24} {:>8} tags",
+                "highlight", "ver", "name", "bytes"
+            );
+            for h in list {
+                println!(
+                    "{:<34} {:<4} {:<24} {:>8} {}",
+                    h.id,
+                    h.latest_version,
+                    h.name,
+                    h.bytes,
+                    h.tags.join(",")
+                );
+            }
             Ok(())
         }
         HighlightCommand::Get {

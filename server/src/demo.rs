@@ -1,6 +1,7 @@
 //! The demo library: on a first start (no material, no job), a few measurements are
 //! generated from analytic BRDFs and fitted by the workers (ISF fits, and one analytic
-//! GGX fit beside them), so a new user has materials to fetch within seconds.
+//! GGX fit beside them), so a new user has materials to fetch within seconds; the thesis's
+//! three highlight scenarios are there as highlight assets.
 
 use brdf::analytic::{AnalyticModel, Brdf};
 use brdf::merl::MerlBrdf;
@@ -48,6 +49,30 @@ pub async fn seed(state: &AppState) -> Result<(), AppError> {
         return Ok(());
     }
     tracing::info!("first start: fitting the demo library");
+    // The thesis's highlight scenarios (Figs. 2.6, 2.8, 2.9) as demo highlight assets.
+    for preset in ["clover", "dispersion", "smiley"] {
+        let asset = tokio::task::spawn_blocking(move || {
+            brdf::highlight_asset::preset(preset, 40)
+                .and_then(|h| brdf::highlight_asset::to_asset(&h, Some(preset.into())))
+        })
+        .await
+        .map_err(|e| AppError::Internal(format!("demo task: {e}")))?
+        .map_err(|e| AppError::Internal(format!("demo highlight {preset}: {e}")))?;
+        state
+            .store
+            .create_highlight(
+                crate::store::NewHighlightVersion {
+                    name: format!("demo-{preset}"),
+                    tags: vec!["demo".into(), "highlight".into()],
+                    base_version: 0,
+                    edits: Vec::new(),
+                    asset,
+                    shared: None,
+                },
+                None,
+            )
+            .await?;
+    }
     for (name, tags, model) in demo_models() {
         let staging = state.store.staging_dir().join(format!("demo-{}", new_id()));
         let path = staging.clone();

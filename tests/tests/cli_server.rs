@@ -128,15 +128,20 @@ fn upload_fit_fetch_and_evaluate_through_a_real_socket() {
     let mut demo = String::new();
     for _ in 0..120 {
         let (_, out, _) = run(&["ls", "--tag", "demo"], &url, &dir);
-        if out.lines().count() >= 4 {
+        if out.lines().count() >= 5 {
             demo = out;
             break;
         }
         std::thread::sleep(Duration::from_millis(500));
     }
     assert!(
-        demo.contains("demo-gold-ggx"),
+        demo.contains("demo-gold-ggx") && demo.contains("demo-red-plastic-ggx"),
         "demo library missing: {demo}"
+    );
+    let (ok, out, err) = run(&["highlight", "ls"], &url, &dir);
+    assert!(
+        ok && out.contains("demo-clover") && out.contains("demo-smiley"),
+        "{out}{err}"
     );
 
     // Previews and code of the library, through the real socket: a PNG rendered by the
