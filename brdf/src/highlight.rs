@@ -82,6 +82,8 @@ pub struct ControlPoint {
 
 /// The most control points a spline may have.
 pub const MAX_POINTS: usize = 256;
+/// The most points a stroke (fitted or painted) may have.
+pub const MAX_STROKE_POINTS: usize = 8192;
 /// The smallest radius R(θ) evaluates to (the distance field divides by it).
 pub const MIN_RADIUS: f64 = 1e-4;
 
@@ -276,6 +278,15 @@ impl PolarSpline {
     /// part is smooth); the others, and so the curve's continuity at the arc's ends, stay.
     /// Stroke points outside the arc are ignored.
     pub fn fit_stroke(&self, stroke: &[[f64; 2]], arc: Option<(f64, f64)>) -> Result<PolarSpline> {
+        if stroke.len() > MAX_STROKE_POINTS {
+            return Err(BrdfError::param(
+                "stroke",
+                format!(
+                    "{} points; a stroke has at most {MAX_STROKE_POINTS}",
+                    stroke.len()
+                ),
+            ));
+        }
         let inside = |theta: f64| match arc {
             None => true,
             Some((from, to)) => {
@@ -470,11 +481,8 @@ impl Gradient {
         let stops = match self {
             Gradient::Polar(s) | Gradient::Linear { stops: s, .. } => s,
         };
-        if stops.is_empty() {
-            return Err(BrdfError::param(
-                "gradient",
-                "needs at least one colour stop",
-            ));
+        if stops.is_empty() || stops.len() > 64 {
+            return Err(BrdfError::param("gradient", "needs 1 to 64 colour stops"));
         }
         for w in stops.windows(2) {
             if w[1].at < w[0].at {
@@ -637,6 +645,17 @@ impl Layers {
         }
         if points.iter().flatten().any(|v| !v.is_finite()) {
             return Err(BrdfError::param("brush", "stroke points must be finite"));
+        }
+        // Every texel is tested against every dab: bound the work of one stroke.
+        if points.len() > MAX_STROKE_POINTS || points.len() * self.size * self.size > 1 << 28 {
+            return Err(BrdfError::param(
+                "brush",
+                format!(
+                    "{} dabs on {}² texels is too much for one stroke (at most {MAX_STROKE_POINTS} dabs, 2^28 dab-texels)",
+                    points.len(),
+                    self.size
+                ),
+            ));
         }
         for j in 0..self.size {
             for i in 0..self.size {

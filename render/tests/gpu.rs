@@ -329,7 +329,13 @@ fn gpu_matches_the_cpu_reference() {
 fn pipelines_are_built_for_the_scene_and_cached() {
     let Some(gpu) = gpu() else { return };
     let all = scenes();
-    let two = prepare(&all[5].1);
+    let by_name = |name: &str| {
+        &all.iter()
+            .find(|(n, _)| *n == name)
+            .unwrap_or_else(|| panic!("no scene {name}"))
+            .1
+    };
+    let two = prepare(by_name("two-materials-plane-and-sphere"));
     let (_, first) = gpu.render(&two).expect("render");
     // Two materials under one light layout, plus the visible sky.
     assert_eq!(first.pipelines, 3, "{first:?}");
@@ -337,7 +343,7 @@ fn pipelines_are_built_for_the_scene_and_cached() {
     assert_eq!(again.pipelines_created, 0, "{again:?}");
     assert_eq!(again.shader_bytes, first.shader_bytes);
     // A scene lit by one sun has no environment code: smaller shaders, no background.
-    let sun = prepare(&all[4].1);
+    let sun = prepare(by_name("ggx-ball-sun-point"));
     let (_, s) = gpu.render(&sun).expect("render");
     assert_eq!(s.pipelines, 1);
 }

@@ -929,6 +929,58 @@ async fn teams_see_their_own_and_shared_materials_only() {
         tokio::time::sleep(Duration::from_millis(100)).await;
     };
     assert_eq!(job.team.as_deref(), Some(a.id.as_str()));
+    // Highlights follow the same rules: the owner's, until shared by the owner.
+    let (status, _, body) = send(
+        &st,
+        with_token(
+            json_req(
+                "POST",
+                "/v1/highlights",
+                serde_json::json!({"preset": "star"}),
+            ),
+            &a_write,
+        ),
+    )
+    .await;
+    assert_eq!(
+        status,
+        StatusCode::CREATED,
+        "{}",
+        String::from_utf8_lossy(&body)
+    );
+    let star: proto::HighlightRecord = serde_json::from_slice(&body).expect("record");
+    assert_eq!(star.team.as_deref(), Some(a.id.as_str()));
+    let uri = format!("/v1/highlights/{}", star.id);
+    assert_eq!(
+        send(&st, with_token(get(&uri), &b_write)).await.0,
+        StatusCode::NOT_FOUND
+    );
+    let (_, _, body) = send(&st, with_token(get("/v1/highlights"), &b_write)).await;
+    assert_eq!(body, b"[]");
+    let share = serde_json::json!({"shared": true});
+    let (status, _, _) = send(
+        &st,
+        with_token(json_req("PATCH", &uri, share.clone()), &b_write),
+    )
+    .await;
+    assert_eq!(
+        status,
+        StatusCode::NOT_FOUND,
+        "another team cannot even see it"
+    );
+    let (status, _, _) = send(&st, with_token(json_req("PATCH", &uri, share), &a_write)).await;
+    assert_eq!(status, StatusCode::OK);
+    assert_eq!(
+        send(&st, with_token(get(&uri), &b_read)).await.0,
+        StatusCode::OK
+    );
+    let edit = serde_json::json!({"edits": [{"op": "scale", "factor": 0.5}]});
+    let (status, _, _) = send(&st, with_token(json_req("PATCH", &uri, edit), &b_read)).await;
+    assert_eq!(
+        status,
+        StatusCode::FORBIDDEN,
+        "a read-only token cannot edit"
+    );
     let material = job.material.expect("material");
 
     // Team B cannot see A's job or material, nor list it, nor change it.
