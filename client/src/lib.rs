@@ -1,5 +1,9 @@
 //! The typed client of the Specula API (`/v1`), on `proto`'s wire types. The CLI talks to
-//! a server only through it; errors come back as the server's problem bodies.
+//! a server only through it; errors come back as the server's problem bodies. With the
+//! `studio` feature (on by default) it also holds the desktop app, [`studio`].
+
+#[cfg(feature = "studio")]
+pub mod studio;
 
 use std::io::BufRead;
 use std::ops::ControlFlow;
@@ -296,6 +300,13 @@ impl Client {
             }
         }
         Ok(())
+    }
+
+    /// `GET /healthz`: whether the server answers.
+    pub fn health(&self) -> Result<()> {
+        let url = self.url("/healthz");
+        let result = self.auth(self.agent.get(&url)).call();
+        self.finish_bytes(&url, result).map(|_| ())
     }
 
     /// A material at its latest version, or at `version`.

@@ -152,6 +152,13 @@ enum Command {
     },
     /// Remember the server URL (and token) for later commands.
     Login,
+    /// Specula Studio, the desktop app. With no `--server` (and no saved login) it starts
+    /// a local server with its embedded store (`--data-dir`) and opens on it.
+    Studio {
+        /// Data directory of the local server [default: ./specula-data].
+        #[arg(long)]
+        data_dir: Option<PathBuf>,
+    },
     /// Sketched highlight assets (SPEC §9): new, fit-stroke, paint, layer, scale,
     /// shape, filter, edit, push, get. `specula preview` renders them too.
     Highlight {
@@ -401,6 +408,7 @@ fn main() -> std::process::ExitCode {
         } => tag(&remote, &material, &tags, remove),
         Command::Login => login(&remote),
         Command::Highlight { command } => highlight::run(&remote, command),
+        Command::Studio { data_dir } => studio(&remote, data_dir),
         Command::Serve { args } => serve(&args),
     };
     match result {
@@ -1135,6 +1143,59 @@ fn tag(remote: &Remote, id: &str, tags: &[String], remove: bool) -> Result<()> {
 }
 
 /// `specula serve …` runs `specula-server …` from the same directory as this binary.
+/// Opens the Studio on the given server, or on a local one started for it.
+fn studio(remote: &Remote, data_dir: Option<PathBuf>) -> Result<()> {
+    let client = remote.client();
+    let mut local = None;
+    if client.health().is_err() {
+        if remote.server.is_some() {
+            bail!("the server at {} does not answer", client.base_url());
+        }
+        // The embedded default: a local server on a free loopback port.
+        let exe = std::env::current_exe().context("locating the specula binary")?;
+        let server = exe.with_file_name(format!("specula-server{}", std::env::consts::EXE_SUFFIX));
+        let port = std::net::TcpListener::bind("127.0.0.1:0")
+            .and_then(|l| l.local_addr())
+            .context("finding a free port")?
+            .port();
+        let data = data_dir.unwrap_or_else(|| PathBuf::from("specula-data"));
+        eprintln!(
+            "starting {} on 127.0.0.1:{port} (data in {})",
+            server.display(),
+            data.display()
+        );
+        let child = std::process::Command::new(&server)
+            .args(["--bind", &format!("127.0.0.1:{port}"), "--data-dir"])
+            .arg(&data)
+            .spawn()
+            .with_context(|| {
+                format!(
+                    "running {} (build it with `cargo build --release -p specula-server`)",
+                    server.display()
+                )
+            })?;
+        local = Some(child);
+        let url = format!("http://127.0.0.1:{port}");
+        let started = std::time::Instant::now();
+        let local_client = client::Client::new(&url, None);
+        while local_client.health().is_err() {
+            if started.elapsed() > Duration::from_secs(30) {
+                bail!("the local server did not start within 30 s");
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        let result = client::studio::run(local_client)
+            .map_err(|e| anyhow::anyhow!("the Studio window: {e}"));
+        if let Some(mut c) = local {
+            let _ = c.kill();
+        }
+        return result;
+    }
+    let result = client::studio::run(client).map_err(|e| anyhow::anyhow!("the Studio window: {e}"));
+    drop(local);
+    result
+}
+
 fn serve(args: &[String]) -> Result<()> {
     let exe = std::env::current_exe().context("locating the specula binary")?;
     let server = exe.with_file_name(format!("specula-server{}", std::env::consts::EXE_SUFFIX));
