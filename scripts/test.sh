@@ -9,13 +9,21 @@ if ! command -v cargo >/dev/null 2>&1; then
   exit 1
 fi
 # The render tests run wgpu on the CPU through Mesa's lavapipe (Vulkan); the LP solvers
-# are pure Rust and SQLite is compiled in, so that is the only system package.
+# are pure Rust and SQLite is compiled in.
 if ! ls /usr/share/vulkan/icd.d/lvp_icd*.json >/dev/null 2>&1; then
   echo "installing mesa-vulkan-drivers (lavapipe) for the render tests"
   sudo_cmd=""
   if [ "$(id -u)" -ne 0 ]; then sudo_cmd="sudo"; fi
   $sudo_cmd apt-get update -qq
   DEBIAN_FRONTEND=noninteractive $sudo_cmd apt-get install -y -qq mesa-vulkan-drivers libvulkan1 >/dev/null
+fi
+# The Studio's smoke check opens its window on a virtual X server.
+if ! command -v xvfb-run >/dev/null 2>&1; then
+  echo "installing xvfb for the Studio smoke check"
+  sudo_cmd=""
+  if [ "$(id -u)" -ne 0 ]; then sudo_cmd="sudo"; fi
+  $sudo_cmd apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo_cmd apt-get install -y -qq xvfb xauth >/dev/null
 fi
 # The reader tests compare with an independent numpy evaluation (brdf/tests/reference_eval.py).
 if ! python3 -c "import numpy" >/dev/null 2>&1; then
@@ -51,6 +59,8 @@ JSON
     id=$("$target/specula" --server "http://127.0.0.1:$port" highlight push "$data/clover.json")
     "$target/specula" --server "http://127.0.0.1:$port" preview "$id" --size 64 -o "$data/clover.png"
     echo "smoke: the release server stores and renders highlight assets"
+    SPECULA_STUDIO_EXIT_AFTER_FRAMES=5 timeout 120 xvfb-run -a "$target/specula" --server "http://127.0.0.1:$port" studio
+    echo "smoke: Specula Studio opens and renders frames under Xvfb"
     exit 0
   fi
   sleep 0.2

@@ -908,9 +908,26 @@ impl std::fmt::Debug for Studio {
     }
 }
 
-impl eframe::App for Studio {
+/// The window, and the smoke check `SPECULA_STUDIO_EXIT_AFTER_FRAMES=N` (close after N
+/// frames, so CI can check that the app starts and renders under Xvfb).
+struct Window {
+    studio: Studio,
+    frames: u64,
+    exit_after: Option<u64>,
+}
+
+impl eframe::App for Window {
     fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
-        self.show(ui);
+        self.studio.show(ui);
+        self.frames += 1;
+        if let Some(n) = self.exit_after {
+            if self.frames >= n {
+                eprintln!("specula studio: rendered {} frames, closing", self.frames);
+                ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
+            } else {
+                ui.ctx().request_repaint();
+            }
+        }
     }
 }
 
@@ -925,7 +942,15 @@ pub fn run(client: Client) -> Result<(), String> {
     eframe::run_native(
         "Specula Studio",
         options,
-        Box::new(|_cc| Ok(Box::new(Studio::new(client)))),
+        Box::new(|_cc| {
+            Ok(Box::new(Window {
+                studio: Studio::new(client),
+                frames: 0,
+                exit_after: std::env::var("SPECULA_STUDIO_EXIT_AFTER_FRAMES")
+                    .ok()
+                    .and_then(|v| v.parse().ok()),
+            }))
+        }),
     )
     .map_err(|e| e.to_string())
 }
