@@ -953,10 +953,18 @@ fn jobs(remote: &Remote) -> Result<()> {
 /// Reads a material file: an ISF or analytic document, or a library record holding
 /// one. The document's `format` field says which, so errors name the right schema.
 fn read_material_file(path: &Path) -> Result<proto::MaterialDocument> {
+    material_document(path, read_json(path)?)
+}
+
+/// A file's JSON.
+fn read_json(path: &Path) -> Result<serde_json::Value> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let value: serde_json::Value =
-        serde_json::from_str(&text).with_context(|| format!("{} is not JSON", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("{} is not JSON", path.display()))
+}
+
+/// The material document in the JSON read from `path` (for the messages).
+fn material_document(path: &Path, value: serde_json::Value) -> Result<proto::MaterialDocument> {
     let (doc, what) = match value.get("document") {
         Some(doc) => (doc.clone(), "the library record's document"),
         None => (value, "the document"),
@@ -990,20 +998,16 @@ fn read_material_file(path: &Path) -> Result<proto::MaterialDocument> {
 
 /// A file to render: a material document or record, or a highlight asset.
 fn read_render_material(path: &Path) -> Result<render::RenderMaterial> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    if serde_json::from_str::<serde_json::Value>(&text)
-        .ok()
-        .and_then(|v| v.get("format").and_then(|f| f.as_str().map(str::to_string)))
-        .as_deref()
-        == Some(proto::HIGHLIGHT_FORMAT)
-    {
-        let asset = highlight::read_asset(path)?;
+    // The file is read and parsed once; its `format` says which kind it is.
+    let value = read_json(path)?;
+    if value.get("format").and_then(|f| f.as_str()) == Some(proto::HIGHLIGHT_FORMAT) {
+        let asset: proto::HighlightAsset = serde_json::from_value(value)
+            .with_context(|| format!("{} is not a highlight asset", path.display()))?;
         return render::RenderMaterial::from_highlight(&asset)
             .with_context(|| format!("{} is not a valid highlight asset", path.display()));
     }
-    Ok(render::RenderMaterial::from_document(&read_material_file(
-        path,
+    Ok(render::RenderMaterial::from_document(&material_document(
+        path, value,
     )?)?)
 }
 

@@ -6,6 +6,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
 
+mod common;
+
 /// The `specula` binary, built by `cargo test --workspace` beside this test.
 fn specula_bin() -> PathBuf {
     let exe = std::env::current_exe().expect("test executable");
@@ -48,23 +50,7 @@ fn run_env(
 fn upload_fit_fetch_and_evaluate_through_a_real_socket() {
     let dir = std::env::temp_dir().join(format!("specula-e2e-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("dir");
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .expect("runtime");
-    let mut config = server::Config::for_tests(dir.join("data"));
-    config.demo = true;
-    let addr = runtime.block_on(async {
-        let state = server::build(config).await.expect("server");
-        let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
-            .await
-            .expect("bind");
-        let addr = listener.local_addr().expect("addr");
-        tokio::spawn(async move { axum::serve(listener, server::app(state)).await });
-        addr
-    });
-    let url = format!("http://{addr}");
+    let (_runtime, url) = common::start_server(&dir, true);
 
     let (ok, _, err) = run(
         &[
@@ -449,27 +435,6 @@ fn upload_fit_fetch_and_evaluate_through_a_real_socket() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// Starts a server with its embedded store on a loopback port.
-fn start_server(dir: &Path, demo: bool) -> (tokio::runtime::Runtime, String) {
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .expect("runtime");
-    let mut config = server::Config::for_tests(dir.join("data"));
-    config.demo = demo;
-    let addr = runtime.block_on(async {
-        let state = server::build(config).await.expect("server");
-        let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
-            .await
-            .expect("bind");
-        let addr = listener.local_addr().expect("addr");
-        tokio::spawn(async move { axum::serve(listener, server::app(state)).await });
-        addr
-    });
-    (runtime, format!("http://{addr}"))
-}
-
 /// Mean |a − b| over the RGB of two same-sized PNGs, in 8-bit steps, and the brightest
 /// channel difference from the background of `a` (that the highlight is there at all).
 fn png_difference(dir: &Path, a: &str, b: &str) -> (f64, u8) {
@@ -492,7 +457,7 @@ fn png_difference(dir: &Path, a: &str, b: &str) -> (f64, u8) {
 fn the_thesis_highlight_scenarios_from_the_cli() {
     let dir = std::env::temp_dir().join(format!("specula-e2e-hl-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("dir");
-    let (_runtime, url) = start_server(&dir, false);
+    let (_runtime, url) = common::start_server(&dir, false);
     let ok = |args: &[&str]| {
         let (ok, out, err) = run(args, &url, &dir);
         assert!(ok, "{args:?}: {out}{err}");

@@ -3,7 +3,6 @@
 //! its live progress, sketch a stroke on the sketching plane, undo and redo, and save
 //! the highlight to the library.
 
-use std::path::Path;
 use std::time::{Duration, Instant};
 
 use client::studio::{Detail, Studio, Tab};
@@ -11,25 +10,7 @@ use eframe::egui;
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
 
-fn start_server(dir: &Path) -> (tokio::runtime::Runtime, String) {
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .expect("runtime");
-    let mut config = server::Config::for_tests(dir.join("data"));
-    config.demo = true;
-    let addr = runtime.block_on(async {
-        let state = server::build(config).await.expect("server");
-        let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
-            .await
-            .expect("bind");
-        let addr = listener.local_addr().expect("addr");
-        tokio::spawn(async move { axum::serve(listener, server::app(state)).await });
-        addr
-    });
-    (runtime, format!("http://{addr}"))
-}
+mod common;
 
 /// Steps the UI until `done` holds (the workers answer on their own threads).
 fn wait(harness: &mut Harness<'_, Studio>, what: &str, done: impl Fn(&Studio) -> bool) {
@@ -59,7 +40,7 @@ fn type_into(harness: &mut Harness<'_, Studio>, label: &str, text: &str) {
 fn the_studio_browses_fits_and_edits_against_a_real_server() {
     let dir = std::env::temp_dir().join(format!("specula-studio-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("dir");
-    let (_runtime, url) = start_server(&dir);
+    let (_runtime, url) = common::start_server(&dir, true);
     let studio = Studio::new(client::Client::new(&url, None));
     let mut harness = Harness::builder()
         .with_size(egui::vec2(1100.0, 720.0))

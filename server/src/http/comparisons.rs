@@ -231,19 +231,8 @@ pub(super) async fn side_by_side(
     headers: HeaderMap,
 ) -> Result<Response, AppError> {
     only_keys(&q, &["budgets", "models", "lobes", "size"])?;
-    let size: u32 = match q.remove("size") {
-        None => 256,
-        Some(s) => s
-            .parse()
-            .ok()
-            .filter(|n| (16..=state.config.max_preview_px).contains(n))
-            .ok_or_else(|| {
-                AppError::BadRequest(format!(
-                    "size={s:?}: expected an integer in 16..={}",
-                    state.config.max_preview_px
-                ))
-            })?,
-    };
+    let size = super::previews::size_of(&state, &q, 256)?;
+    q.remove("size");
     let (table, key) = comparison(&state, &id, &q).await?;
     let (Some(isf), Some(analytic)) = (table.best_isf, table.best_analytic) else {
         return Err(AppError::BadRequest(

@@ -171,15 +171,14 @@ pub(super) async fn cached_response(
     Some(png_response(headers, key, preview, renderer, &[]))
 }
 
-/// `scene`, `light`, `size` and `version` from a query, each checked.
-fn preset_scene(
+/// `size` from a query (`default` when absent), checked against the server's limit.
+pub(super) fn size_of(
     state: &AppState,
     q: &HashMap<String, String>,
-    material: MaterialRef,
-) -> Result<Scene, AppError> {
-    only_keys(q, &["scene", "light", "size", "version"])?;
-    let size: u32 = match q.get("size") {
-        None => 512,
+    default: u32,
+) -> Result<u32, AppError> {
+    match q.get("size") {
+        None => Ok(default),
         Some(s) => s
             .parse()
             .ok()
@@ -189,8 +188,18 @@ fn preset_scene(
                     "size={s:?}: expected an integer in 16..={}",
                     state.config.max_preview_px
                 ))
-            })?,
-    };
+            }),
+    }
+}
+
+/// `scene`, `light`, `size` and `version` from a query, each checked.
+fn preset_scene(
+    state: &AppState,
+    q: &HashMap<String, String>,
+    material: MaterialRef,
+) -> Result<Scene, AppError> {
+    only_keys(q, &["scene", "light", "size", "version"])?;
+    let size = size_of(state, q, 512)?;
     let scene = q.get("scene").map_or("sphere", String::as_str);
     let light = q.get("light").map_or("env", String::as_str);
     render::scene::preset(scene, light, size, material)

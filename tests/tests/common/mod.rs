@@ -1,0 +1,24 @@
+//! What the end-to-end tests share: a real server on a loopback port.
+
+use std::path::Path;
+
+/// Starts a server with its embedded store on a loopback port.
+pub fn start_server(dir: &Path, demo: bool) -> (tokio::runtime::Runtime, String) {
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .expect("runtime");
+    let mut config = server::Config::for_tests(dir.join("data"));
+    config.demo = demo;
+    let addr = runtime.block_on(async {
+        let state = server::build(config).await.expect("server");
+        let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
+            .await
+            .expect("bind");
+        let addr = listener.local_addr().expect("addr");
+        tokio::spawn(async move { axum::serve(listener, server::app(state)).await });
+        addr
+    });
+    (runtime, format!("http://{addr}"))
+}
