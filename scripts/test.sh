@@ -59,8 +59,18 @@ JSON
     id=$("$target/specula" --server "http://127.0.0.1:$port" highlight push "$data/clover.json")
     "$target/specula" --server "http://127.0.0.1:$port" preview "$id" --size 64 -o "$data/clover.png"
     echo "smoke: the release server stores and renders highlight assets"
-    SPECULA_STUDIO_EXIT_AFTER_FRAMES=5 timeout 120 xvfb-run -a "$target/specula" --server "http://127.0.0.1:$port" studio
-    echo "smoke: Specula Studio opens and renders frames under Xvfb"
+    # The Studio opens the pushed highlight in its 3-D viewer, which renders on the
+    # window's own wgpu device and draws through egui_wgpu.
+    studio=$(XDG_CONFIG_HOME="$data" SPECULA_STUDIO_EXIT_AFTER_FRAMES=5 timeout 120 \
+      xvfb-run -a "$target/specula" --server "http://127.0.0.1:$port" studio --open "$id" 2>&1) \
+      || { echo "$studio" >&2; exit 1; }
+    echo "$studio" | tail -n 2
+    if ! echo "$studio" | grep -q "viewer: [1-9][0-9]* renders (egui_wgpu on"; then
+      echo "smoke: the Studio's viewer did not render through egui_wgpu" >&2
+      exit 1
+    fi
+    test -s "$data/specula/studio.json"
+    echo "smoke: Specula Studio opens under Xvfb, renders its viewer through egui_wgpu and keeps its settings"
     exit 0
   fi
   sleep 0.2

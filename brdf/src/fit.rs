@@ -1358,3 +1358,24 @@ fn median_spread(ch: &ChannelData, scale: f64) -> f64 {
     spreads.sort_by(f64::total_cmp);
     spreads[spreads.len() / 2]
 }
+
+/// The errors of SPEC §7 of any ISF model (an edited one included) against a
+/// measurement, per channel: what a stored edit reports in place of its fit's errors.
+pub fn model_errors(model: &IsfModel, m: &Measurement) -> Result<Vec<proto::ChannelErrors>> {
+    let data = IsfData::from_measurement(m, ClusterSettings::default())?;
+    Ok((0..3)
+        .into_par_iter()
+        .map(|c| {
+            let e = channel_errors(&data.channels[c], data.exact_grid, &|r, s| {
+                model.channels[c].sigma(r, s)
+            });
+            proto::ChannelErrors {
+                channel: proto::Channel::ALL[c],
+                e2: e.e2,
+                einf: e.einf,
+                e2_raw: e.e2_raw,
+                einf_raw: e.einf_raw,
+            }
+        })
+        .collect())
+}

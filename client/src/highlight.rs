@@ -6,7 +6,6 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
-use base64::Engine as _;
 use proto::{GradientKind, GradientStop, HighlightEdit, LayerName};
 
 use crate::Remote;
@@ -326,17 +325,11 @@ pub fn run(remote: &Remote, command: HighlightCommand) -> Result<()> {
             image,
             layer,
         } => {
-            // Any image the `image` crate reads, re-encoded as the PNG the edit carries.
-            let img = image::open(&image)
-                .with_context(|| format!("{} is not a readable image", image.display()))?;
-            let mut png = Vec::new();
-            img.to_rgb8()
-                .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
-                .with_context(|| format!("re-encoding {}", image.display()))?;
+            let png = client::png_base64_of_image(&image).map_err(anyhow::Error::msg)?;
             edit_file(
                 &file,
                 &[HighlightEdit::ImportLayer {
-                    png: base64::engine::general_purpose::STANDARD.encode(png),
+                    png,
                     layer: layer_name(&layer)?,
                     key,
                 }],

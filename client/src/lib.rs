@@ -447,3 +447,16 @@ fn percent_encode(s: &str) -> String {
         })
         .collect()
 }
+
+/// Any image the `image` crate reads, re-encoded as the base64 PNG a highlight's
+/// `import_layer` edit carries.
+pub fn png_base64_of_image(path: &Path) -> std::result::Result<String, String> {
+    use base64::Engine as _;
+    let img = image::open(path)
+        .map_err(|e| format!("{} is not a readable image: {e}", path.display()))?;
+    let mut png = Vec::new();
+    img.to_rgb8()
+        .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+        .map_err(|e| format!("re-encoding {}: {e}", path.display()))?;
+    Ok(base64::engine::general_purpose::STANDARD.encode(png))
+}

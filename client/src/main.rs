@@ -158,6 +158,9 @@ enum Command {
         /// Data directory of the local server [default: ./specula-data].
         #[arg(long)]
         data_dir: Option<PathBuf>,
+        /// Open this material or highlight (name or id) in the 3-D viewer at start.
+        #[arg(long)]
+        open: Option<String>,
     },
     /// Sketched highlight assets (SPEC §9): new, fit-stroke, paint, layer, scale,
     /// shape, filter, edit, push, get. `specula preview` renders them too.
@@ -408,7 +411,7 @@ fn main() -> std::process::ExitCode {
         } => tag(&remote, &material, &tags, remove),
         Command::Login => login(&remote),
         Command::Highlight { command } => highlight::run(&remote, command),
-        Command::Studio { data_dir } => studio(&remote, data_dir),
+        Command::Studio { data_dir, open } => studio(&remote, data_dir, open),
         Command::Serve { args } => serve(&args),
     };
     match result {
@@ -1148,7 +1151,7 @@ fn tag(remote: &Remote, id: &str, tags: &[String], remove: bool) -> Result<()> {
 
 /// `specula serve …` runs `specula-server …` from the same directory as this binary.
 /// Opens the Studio on the given server, or on a local one started for it.
-fn studio(remote: &Remote, data_dir: Option<PathBuf>) -> Result<()> {
+fn studio(remote: &Remote, data_dir: Option<PathBuf>, open: Option<String>) -> Result<()> {
     let client = remote.client();
     let mut local = None;
     if client.health().is_err() {
@@ -1188,14 +1191,15 @@ fn studio(remote: &Remote, data_dir: Option<PathBuf>) -> Result<()> {
             }
             std::thread::sleep(Duration::from_millis(100));
         }
-        let result = client::studio::run(local_client)
+        let result = client::studio::run(local_client, open)
             .map_err(|e| anyhow::anyhow!("the Studio window: {e}"));
         if let Some(mut c) = local {
             let _ = c.kill();
         }
         return result;
     }
-    let result = client::studio::run(client).map_err(|e| anyhow::anyhow!("the Studio window: {e}"));
+    let result =
+        client::studio::run(client, open).map_err(|e| anyhow::anyhow!("the Studio window: {e}"));
     drop(local);
     result
 }

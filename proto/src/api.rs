@@ -259,6 +259,15 @@ pub struct MaterialPatch {
     /// Share with every team (owner only).
     #[serde(default)]
     pub shared: Option<bool>,
+    /// A new document for the new version: an edited material (e.g. Bézier curves
+    /// from the Studio's curve editor, or a refit of them). Validated like a file; when
+    /// the material has a measurement, its errors are recomputed against it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub document: Option<MaterialDocument>,
+    /// With `document`: the version the edit started from. The patch is refused (409)
+    /// when the material has moved on since.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub base_version: Option<u32>,
 }
 
 /// A team of a shared server.

@@ -10,15 +10,7 @@ use std::time::Instant;
 use proto::{Camera, Geometry, Light, MaterialRef, Scene, SceneObject};
 use render::gpu::GpuRenderer;
 use render::material::RenderMaterial;
-use render::scene::{FileAccess, MaterialResolver};
-
-struct Fitted(Arc<RenderMaterial>);
-
-impl MaterialResolver for Fitted {
-    fn resolve(&self, _: &MaterialRef) -> render::Result<Arc<RenderMaterial>> {
-        Ok(self.0.clone())
-    }
-}
+use render::scene::{FileAccess, SingleMaterial};
 
 fn scene(size: u32, spp: u32) -> Scene {
     Scene {
@@ -54,7 +46,7 @@ fn main() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(512);
     let merl = render::fixtures::ggx_measurement();
-    let fitted = Fitted(Arc::new(RenderMaterial::Isf(Box::new(
+    let fitted = SingleMaterial(Arc::new(RenderMaterial::Isf(Box::new(
         render::fixtures::fitted_ggx(&merl),
     ))));
     let t = Instant::now();

@@ -2,7 +2,9 @@
 //! lavapipe / llvmpipe on the CPU; `WGPU_BACKEND` picks the backend), pipelines built
 //! from exactly what a scene contains and cached by their WGSL, rendering into an
 //! `Rgba32Float` texture that is copied back to the host (after wgpu's
-//! `render_to_texture` example).
+//! `render_to_texture` example). A viewer that shares its device with the renderer
+//! ([`GpuRenderer::with_device`], e.g. the Studio on eframe's device) gets the frame as
+//! a display-encoded texture instead ([`GpuRenderer::render_display`]): no read-back.
 
 use std::collections::HashMap;
 use std::collections::hash_map::DefaultHasher;
@@ -98,9 +100,38 @@ pub struct GpuRenderer {
     info: wgpu::AdapterInfo,
     color_format: wgpu::TextureFormat,
     pipelines: Mutex<HashMap<u64, Arc<CachedPipeline>>>,
+    display: Mutex<Option<Arc<wgpu::RenderPipeline>>>,
 }
 
+/// The format of [`GpuRenderer::render_display`]'s textures: 8-bit, holding
+/// sRGB-encoded (gamma) values, as egui's textures do.
+pub const DISPLAY_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
+
 impl GpuRenderer {
+    /// A renderer on a device someone else opened (a window's), sharing its queue.
+    pub fn with_device(
+        adapter: &wgpu::Adapter,
+        device: wgpu::Device,
+        queue: wgpu::Queue,
+    ) -> Result<GpuRenderer> {
+        let info = adapter.get_info();
+        let limits = device.limits();
+        if limits.max_storage_buffers_per_shader_stage < 4 {
+            return Err(RenderError::NoGpu(format!(
+                "device on {} allows {} storage buffers per stage; previews need 4",
+                info.name, limits.max_storage_buffers_per_shader_stage
+            )));
+        }
+        Ok(GpuRenderer {
+            device,
+            queue,
+            info,
+            color_format: color_format_for(adapter),
+            pipelines: Mutex::new(HashMap::new()),
+            display: Mutex::new(None),
+        })
+    }
+
     /// Opens the first adapter wgpu offers (any kind, software included).
     pub fn new() -> Result<GpuRenderer> {
         let instance =
@@ -142,6 +173,7 @@ impl GpuRenderer {
             info,
             color_format,
             pipelines: Mutex::new(HashMap::new()),
+            display: Mutex::new(None),
         })
     }
 
@@ -389,7 +421,240 @@ impl GpuRenderer {
         out
     }
 
+    /// Renders into a texture of [`DISPLAY_FORMAT`] (scaled by 2^`exposure_ev`, sRGB
+    /// encoded by `shaders/display.wgsl`) that stays on the device: a viewer on the same
+    /// device draws it as it is. The work is submitted, not waited for.
+    pub fn render_display(
+        &self,
+        scene: &PreparedScene,
+        exposure_ev: f32,
+    ) -> Result<(wgpu::Texture, GpuStats)> {
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let out = self.render_display_inner(scene, exposure_ev);
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(RenderError::Device(e.to_string()));
+        }
+        out
+    }
+
+    fn display_pipeline(&self) -> Result<Arc<wgpu::RenderPipeline>> {
+        if let Some(p) = self.display.lock().ok().and_then(|p| p.clone()) {
+            return Ok(p);
+        }
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let module = self
+            .device
+            .create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some("specula display"),
+                source: wgpu::ShaderSource::Wgsl(shaders::DISPLAY.into()),
+            });
+        let pipeline = Arc::new(self.device.create_render_pipeline(
+            &wgpu::RenderPipelineDescriptor {
+                label: Some("display"),
+                layout: None,
+                vertex: wgpu::VertexState {
+                    module: &module,
+                    entry_point: Some("vs_display"),
+                    compilation_options: Default::default(),
+                    buffers: &[],
+                },
+                primitive: Default::default(),
+                depth_stencil: None,
+                multisample: Default::default(),
+                fragment: Some(wgpu::FragmentState {
+                    module: &module,
+                    entry_point: Some("fs_display"),
+                    compilation_options: Default::default(),
+                    targets: &[Some(wgpu::ColorTargetState {
+                        format: DISPLAY_FORMAT,
+                        blend: None,
+                        write_mask: wgpu::ColorWrites::ALL,
+                    })],
+                }),
+                multiview_mask: None,
+                cache: None,
+            },
+        ));
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(RenderError::Pipeline(e.to_string()));
+        }
+        if let Ok(mut p) = self.display.lock() {
+            *p = Some(Arc::clone(&pipeline));
+        }
+        Ok(pipeline)
+    }
+
+    fn render_display_inner(
+        &self,
+        scene: &PreparedScene,
+        exposure_ev: f32,
+    ) -> Result<(wgpu::Texture, GpuStats)> {
+        let (mut encoder, hdr, stats) = self.encode(scene)?;
+        let pipeline = self.display_pipeline()?;
+        let out = self.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("display"),
+            size: hdr.size(),
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: DISPLAY_FORMAT,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+                | wgpu::TextureUsages::TEXTURE_BINDING
+                | wgpu::TextureUsages::COPY_SRC,
+            view_formats: &[],
+        });
+        let scale: [f32; 4] = [exposure_ev.exp2(), 0.0, 0.0, 0.0];
+        let uniform = self
+            .device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("display"),
+                contents: bytemuck::cast_slice(&scale),
+                usage: wgpu::BufferUsages::UNIFORM,
+            });
+        let hdr_view = hdr.create_view(&Default::default());
+        let group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("display"),
+            layout: &pipeline.get_bind_group_layout(0),
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: wgpu::BindingResource::TextureView(&hdr_view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: uniform.as_entire_binding(),
+                },
+            ],
+        });
+        let out_view = out.create_view(&Default::default());
+        {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("display"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &out_view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: None,
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_pipeline(&pipeline);
+            pass.set_bind_group(0, &group, &[]);
+            pass.draw(0..3, 0..1);
+        }
+        self.queue.submit([encoder.finish()]);
+        Ok((out, stats))
+    }
+
+    /// Waits until the device has finished the work submitted so far.
+    pub fn wait_idle(&self) -> Result<()> {
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map(|_| ())
+            .map_err(|e| RenderError::Device(e.to_string()))
+    }
+
+    /// Reads a [`DISPLAY_FORMAT`] texture back as RGBA8 rows (for tests and checks).
+    pub fn read_display(&self, texture: &wgpu::Texture) -> Result<Vec<u8>> {
+        let (w, h) = (texture.width(), texture.height());
+        let unpadded = w as u64 * 4;
+        let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT as u64;
+        let padded = unpadded.div_ceil(align) * align;
+        let readback = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("display readback"),
+            size: padded * h as u64,
+            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+            mapped_at_creation: false,
+        });
+        let mut encoder = self.device.create_command_encoder(&Default::default());
+        encoder.copy_texture_to_buffer(
+            texture.as_image_copy(),
+            wgpu::TexelCopyBufferInfo {
+                buffer: &readback,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(padded as u32),
+                    rows_per_image: Some(h),
+                },
+            },
+            texture.size(),
+        );
+        self.queue.submit([encoder.finish()]);
+        let bytes = self.read_back(&readback)?;
+        Ok(bytes
+            .chunks(padded as usize)
+            .flat_map(|row| row[..unpadded as usize].to_vec())
+            .collect())
+    }
+
     fn render_inner(&self, scene: &PreparedScene) -> Result<(Vec<[f32; 4]>, GpuStats)> {
+        let (w, h) = (scene.width_px, scene.height_px);
+        let device = &self.device;
+        let (mut encoder, color, stats) = self.encode(scene)?;
+        let extent = color.size();
+        // Rows are padded to wgpu's copy alignment.
+        let texel_bytes: u64 = if self.color_format == wgpu::TextureFormat::Rgba32Float {
+            16
+        } else {
+            8
+        };
+        let unpadded = w as u64 * texel_bytes;
+        let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT as u64;
+        let padded = unpadded.div_ceil(align) * align;
+        let readback = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size: padded * h as u64,
+            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+            mapped_at_creation: false,
+        });
+        encoder.copy_texture_to_buffer(
+            wgpu::TexelCopyTextureInfo {
+                texture: &color,
+                mip_level: 0,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
+            },
+            wgpu::TexelCopyBufferInfo {
+                buffer: &readback,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(padded as u32),
+                    rows_per_image: Some(h),
+                },
+            },
+            extent,
+        );
+        self.queue.submit([encoder.finish()]);
+        let bytes = self.read_back(&readback)?;
+        let mut pixels = Vec::with_capacity((w * h) as usize);
+        for row in 0..h as usize {
+            let start = row * padded as usize;
+            let row_bytes = &bytes[start..start + unpadded as usize];
+            if texel_bytes == 16 {
+                pixels.extend(bytemuck::pod_collect_to_vec::<u8, [f32; 4]>(row_bytes));
+            } else {
+                pixels.extend(row_bytes.chunks_exact(8).map(|t| {
+                    std::array::from_fn(|c| {
+                        f16_to_f32(u16::from_le_bytes([t[2 * c], t[2 * c + 1]]))
+                    })
+                }));
+            }
+        }
+        Ok((pixels, stats))
+    }
+
+    /// Records the scene's render pass into a new encoder: the linear HDR colour
+    /// texture (the renderer's colour format) it draws into, and the statistics.
+    fn encode(
+        &self,
+        scene: &PreparedScene,
+    ) -> Result<(wgpu::CommandEncoder, wgpu::Texture, GpuStats)> {
         let device = &self.device;
         let (w, h) = (scene.width_px, scene.height_px);
         let cam = &scene.camera;
@@ -623,7 +888,9 @@ impl GpuRenderer {
             sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
             format: self.color_format,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+                | wgpu::TextureUsages::COPY_SRC
+                | wgpu::TextureUsages::TEXTURE_BINDING,
             view_formats: &[],
         });
         let depth = device.create_texture(&wgpu::TextureDescriptor {
@@ -684,55 +951,7 @@ impl GpuRenderer {
                 pass.draw_indexed(0..*count, 0, 0..1);
             }
         }
-        // Rows are padded to wgpu's copy alignment.
-        let texel_bytes: u64 = if self.color_format == wgpu::TextureFormat::Rgba32Float {
-            16
-        } else {
-            8
-        };
-        let unpadded = w as u64 * texel_bytes;
-        let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT as u64;
-        let padded = unpadded.div_ceil(align) * align;
-        let readback = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("readback"),
-            size: padded * h as u64,
-            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-            mapped_at_creation: false,
-        });
-        encoder.copy_texture_to_buffer(
-            wgpu::TexelCopyTextureInfo {
-                texture: &color,
-                mip_level: 0,
-                origin: wgpu::Origin3d::ZERO,
-                aspect: wgpu::TextureAspect::All,
-            },
-            wgpu::TexelCopyBufferInfo {
-                buffer: &readback,
-                layout: wgpu::TexelCopyBufferLayout {
-                    offset: 0,
-                    bytes_per_row: Some(padded as u32),
-                    rows_per_image: Some(h),
-                },
-            },
-            extent,
-        );
-        self.queue.submit([encoder.finish()]);
-        let bytes = self.read_back(&readback)?;
-        let mut pixels = Vec::with_capacity((w * h) as usize);
-        for row in 0..h as usize {
-            let start = row * padded as usize;
-            let row_bytes = &bytes[start..start + unpadded as usize];
-            if texel_bytes == 16 {
-                pixels.extend(bytemuck::pod_collect_to_vec::<u8, [f32; 4]>(row_bytes));
-            } else {
-                pixels.extend(row_bytes.chunks_exact(8).map(|t| {
-                    std::array::from_fn(|c| {
-                        f16_to_f32(u16::from_le_bytes([t[2 * c], t[2 * c + 1]]))
-                    })
-                }));
-            }
-        }
-        Ok((pixels, stats))
+        Ok((encoder, color, stats))
     }
 }
 

@@ -34,7 +34,7 @@ use std::time::Instant;
 pub use error::{RenderError, Result};
 pub use material::RenderMaterial;
 pub use post::LinearImage;
-pub use scene::{FileAccess, MaterialResolver, PreparedScene, prepare};
+pub use scene::{FileAccess, MaterialResolver, PreparedScene, SingleMaterial, prepare};
 
 /// A finished render.
 #[derive(Debug, Clone)]
@@ -147,13 +147,6 @@ impl Renderer {
         light: &str,
         size_px: u32,
     ) -> Result<(image::RgbaImage, proto::RenderStats)> {
-        /// Resolves every reference to the one material of a panel.
-        struct One(Arc<RenderMaterial>);
-        impl MaterialResolver for One {
-            fn resolve(&self, _: &proto::MaterialRef) -> Result<Arc<RenderMaterial>> {
-                Ok(Arc::clone(&self.0))
-            }
-        }
         let preset = scene::preset(
             scene,
             light,
@@ -166,7 +159,7 @@ impl Renderer {
         let mut out = image::RgbaImage::new(size_px * materials.len() as u32, size_px);
         let mut total: Option<proto::RenderStats> = None;
         for (k, m) in materials.iter().enumerate() {
-            let prepared = prepare(&preset, &One(Arc::clone(m)), FileAccess::Denied)?;
+            let prepared = prepare(&preset, &SingleMaterial(Arc::clone(m)), FileAccess::Denied)?;
             let frame = self.render(&prepared)?;
             let panel = frame.image.to_srgb8(frame.exposure_ev);
             image::imageops::replace(&mut out, &panel, (k as u32 * size_px) as i64, 0);

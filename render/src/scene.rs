@@ -57,6 +57,17 @@ pub trait MaterialResolver {
     fn resolve(&self, reference: &MaterialRef) -> Result<Arc<RenderMaterial>>;
 }
 
+/// Resolves every reference to one material: a panel of a strip, or the material an
+/// interactive viewer shows on its own scene.
+#[derive(Debug, Clone)]
+pub struct SingleMaterial(pub Arc<RenderMaterial>);
+
+impl MaterialResolver for SingleMaterial {
+    fn resolve(&self, _: &MaterialRef) -> Result<Arc<RenderMaterial>> {
+        Ok(Arc::clone(&self.0))
+    }
+}
+
 /// Resolves inline ISF documents and analytic models; refuses library references.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct InlineMaterials;

@@ -13,6 +13,8 @@ pub const LIGHT_ENV: &str = include_str!("../../shaders/light_env.wgsl");
 pub const MAIN: &str = include_str!("../../shaders/main.wgsl");
 /// The visible environment (its own small pipeline).
 pub const BACKGROUND_ENV: &str = include_str!("../../shaders/background_env.wgsl");
+/// Exposure and sRGB encoding on the GPU, for viewers that keep the render there.
+pub const DISPLAY: &str = include_str!("../../shaders/display.wgsl");
 /// The measured-MERL material module.
 pub const MERL: &str = include_str!("../../shaders/merl.wgsl");
 /// The sketched-highlight material module (`HL_KEYS` is prepended by `codegen::highlight`).

@@ -424,3 +424,33 @@ fn exported_code_evaluates_to_the_brdf_values() {
         }
     }
 }
+
+/// The viewer path (`render_display`, the frame kept on the device and encoded there)
+/// gives the pixels the host path gives after `to_srgb8`, to within one 8-bit step.
+#[test]
+fn the_display_texture_matches_host_encoding() {
+    let Some(g) = gpu() else { return };
+    for (name, scene) in scenes().into_iter().take(3) {
+        let prepared = prepare(&scene);
+        let (linear, _) = g.render(&prepared).expect("render");
+        let host = LinearImage {
+            width: prepared.width_px,
+            height: prepared.height_px,
+            pixels: linear,
+        }
+        .to_srgb8(prepared.exposure_ev);
+        let (texture, _) = g
+            .render_display(&prepared, prepared.exposure_ev)
+            .expect("display render");
+        assert_eq!(texture.format(), render::gpu::DISPLAY_FORMAT);
+        let device = g.read_display(&texture).expect("read back");
+        assert_eq!(device.len(), host.as_raw().len(), "{name}");
+        let worst = device
+            .iter()
+            .zip(host.as_raw())
+            .map(|(a, b)| a.abs_diff(*b))
+            .max()
+            .unwrap_or(0);
+        assert!(worst <= 1, "{name}: differs by {worst} steps");
+    }
+}

@@ -120,6 +120,7 @@ fn every_scene_shader_validates() {
         }
     }
     validate_wgsl(shaders::BACKGROUND_ENV, "background");
+    validate_wgsl(shaders::DISPLAY, "display");
 }
 
 #[test]

@@ -37,9 +37,16 @@ pub enum AppError {
     #[error("invalid highlight: {0}")]
     BadHighlight(String),
     #[error(
-        "highlight {id} changed (now at version {latest}) while this edit was made; reload and retry"
+        "{what} {id} changed (now at version {latest}) while this edit was made; reload and retry"
     )]
-    EditConflict { id: String, latest: u32 },
+    EditConflict {
+        /// `highlight` or `material`.
+        what: &'static str,
+        id: String,
+        latest: u32,
+    },
+    #[error("invalid material document: {0}")]
+    BadDocument(String),
     #[error("store: {0}")]
     Store(#[from] StoreError),
     #[error("internal error: {0}")]
@@ -67,7 +74,10 @@ impl AppError {
             AppError::Render(_) => (StatusCode::INTERNAL_SERVER_ERROR, "render.failed".into()),
             AppError::Conflict { .. } => (StatusCode::CONFLICT, "job.conflict".into()),
             AppError::BadHighlight(_) => (StatusCode::BAD_REQUEST, "highlight.invalid".into()),
-            AppError::EditConflict { .. } => (StatusCode::CONFLICT, "highlight.conflict".into()),
+            AppError::EditConflict { what, .. } => {
+                (StatusCode::CONFLICT, format!("{what}.conflict"))
+            }
+            AppError::BadDocument(_) => (StatusCode::BAD_REQUEST, "material.invalid".into()),
             AppError::AuthMissing => (StatusCode::UNAUTHORIZED, "auth.missing".into()),
             AppError::AuthInvalid => (StatusCode::UNAUTHORIZED, "auth.invalid".into()),
             AppError::Forbidden(_) => (StatusCode::FORBIDDEN, "auth.forbidden".into()),

@@ -1410,3 +1410,126 @@ async fn every_measured_format_uploads_and_corrupted_ones_are_refused() {
     let left = std::fs::read_dir(&staging).map(|d| d.count()).unwrap_or(0);
     assert_eq!(left, 0, "staging files left in {}", staging.display());
 }
+
+/// The curve editor's save: a Bézier edit of a fitted material becomes a new version
+/// whose errors are measured again against the material's measurement; a negative
+/// curve, a malformed document and an edit of a stale version are refused, and nothing
+/// stored changes.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_edited_document_is_checked_and_measured_again() {
+    let st = state("edit-doc", |_| {}).await;
+    let (_, _, body) = send(&st, upload(text_measurement(0.2))).await;
+    let info: MeasurementInfo = serde_json::from_slice(&body).expect("info");
+    let (_, _, body) = send(
+        &st,
+        json_req(
+            "POST",
+            "/v1/fits",
+            serde_json::json!({"measurement": info.id, "form": "curves", "coeffs": 5}),
+        ),
+    )
+    .await;
+    let created: proto::JobCreated = serde_json::from_slice(&body).expect("created");
+    let job = wait_final(&st, &created.id).await;
+    let id = job.material.expect("material");
+    let uri = format!("/v1/materials/{id}");
+    let (_, _, body) = send(&st, get(&uri)).await;
+    let fitted: Material = serde_json::from_slice(&body).expect("material");
+    let isf = fitted.document.isf().expect("isf").clone();
+    let model = brdf::model::IsfModel::from_material(&isf).expect("model");
+    let edited = model.to_bezier().expect("curves have boundary curves");
+    let mut doc = edited.to_material(isf.name.clone(), isf.provenance.clone(), [[0.0; 2]; 3]);
+    doc.provenance.settings.form = proto::Form::Bezier;
+    // Raise the red s-curve's control point: the edit moves away from the data.
+    let red = doc.channels[0].bezier.as_mut().expect("bezier");
+    red.s_curve.control[1] *= 3.0;
+    red.s_curve.control[1] += 0.5;
+
+    let negative = {
+        let mut d = doc.clone();
+        d.channels[1]
+            .bezier
+            .as_mut()
+            .expect("bezier")
+            .r_curve
+            .control[1] = -50.0;
+        d
+    };
+    let (status, _, body) = send(
+        &st,
+        json_req(
+            "PATCH",
+            &uri,
+            serde_json::json!({"document": negative, "base_version": 1}),
+        ),
+    )
+    .await;
+    assert_eq!(status, StatusCode::BAD_REQUEST);
+    let p = problem(&body);
+    assert_eq!(p.code, "material.invalid");
+    assert!(p.detail.contains("channel g"), "{}", p.detail);
+
+    let mut malformed = serde_json::to_value(&doc).expect("json");
+    malformed["channels"][2]["bezier"]["r_curve"]["weight"] = serde_json::json!(-1.0);
+    let (status, _, body) = send(
+        &st,
+        json_req("PATCH", &uri, serde_json::json!({"document": malformed})),
+    )
+    .await;
+    assert_eq!(status, StatusCode::BAD_REQUEST);
+    assert!(problem(&body).detail.contains("weight"));
+
+    let (status, _, body) = send(
+        &st,
+        json_req(
+            "PATCH",
+            &uri,
+            serde_json::json!({"document": doc, "base_version": 1}),
+        ),
+    )
+    .await;
+    assert_eq!(status, StatusCode::OK, "{}", String::from_utf8_lossy(&body));
+    let saved: Material = serde_json::from_slice(&body).expect("material");
+    assert_eq!(
+        (saved.version, saved.document.form()),
+        (2, proto::Form::Bezier)
+    );
+    assert!(
+        saved.report.is_none(),
+        "the fit's report described version 1"
+    );
+    let errors = &saved.document.isf().expect("isf").provenance.errors;
+    assert!(
+        errors[0].einf > isf.provenance.errors[0].einf * 2.0,
+        "red moved away from the data: {} vs {}",
+        errors[0].einf,
+        isf.provenance.errors[0].einf
+    );
+    assert!(
+        errors[1].einf < isf.provenance.errors[1].einf * 3.0 + 1.0,
+        "green is close to its fit: {} vs {}",
+        errors[1].einf,
+        isf.provenance.errors[1].einf
+    );
+
+    // Version 1 keeps its curves; a second edit based on version 1 is a conflict.
+    let (_, _, body) = send(&st, get(&format!("{uri}/versions/1"))).await;
+    let v1: Material = serde_json::from_slice(&body).expect("v1");
+    assert_eq!(v1.document, fitted.document);
+    assert_eq!(v1.form, proto::Form::Curves);
+    let (status, _, body) = send(
+        &st,
+        json_req(
+            "PATCH",
+            &uri,
+            serde_json::json!({"document": doc, "base_version": 1}),
+        ),
+    )
+    .await;
+    assert_eq!(status, StatusCode::CONFLICT);
+    assert_eq!(problem(&body).code, "material.conflict");
+    let (_, _, body) = send(&st, get("/v1/materials?form=bezier")).await;
+    let list: Vec<MaterialSummary> = serde_json::from_slice(&body).expect("list");
+    assert_eq!(list.len(), 1);
+    assert_eq!(list[0].coefficients, 21, "7 Bézier numbers per channel");
+}

@@ -218,7 +218,11 @@ pub(super) async fn patch(
                 .highlight(&id, None)
                 .await?
                 .map_or(latest.latest_version, |h| h.latest_version);
-            Err(AppError::EditConflict { id, latest: now })
+            Err(AppError::EditConflict {
+                what: "highlight",
+                id,
+                latest: now,
+            })
         }
     }
 }

@@ -1,5 +1,6 @@
 //! `/v1/materials`: the library. Read by id (latest or a given version), list and
-//! search, and `PATCH` name, description and tags, each change a new version.
+//! search, and `PATCH` name, description, tags or the document itself (an edit from the
+//! Studio's curve editor, checked and re-measured), each change a new version.
 
 use std::collections::HashMap;
 
@@ -128,7 +129,7 @@ pub(super) async fn read_version(
 #[utoipa::path(patch, path = "/v1/materials/{id}", tag = "materials", params(("id" = String, Path, description = "Material id")),
     request_body = MaterialPatch,
     responses((status = 200, description = "The new version", body = Material),
-        (status = 400, description = "Invalid patch", body = proto::Problem, content_type = "application/problem+json"), (status = 403, description = "Not the owner", body = proto::Problem, content_type = "application/problem+json"), (status = 404, description = "Unknown material", body = proto::Problem, content_type = "application/problem+json")))]
+        (status = 400, description = "Invalid patch or document", body = proto::Problem, content_type = "application/problem+json"), (status = 409, description = "The material moved on since base_version", body = proto::Problem, content_type = "application/problem+json"), (status = 403, description = "Not the owner", body = proto::Problem, content_type = "application/problem+json"), (status = 404, description = "Unknown material", body = proto::Problem, content_type = "application/problem+json")))]
 pub(super) async fn patch(
     State(state): State<AppState>,
     caller: Caller,
@@ -152,13 +153,89 @@ pub(super) async fn patch(
             "material {id} belongs to another team (or to none)"
         )));
     }
-    let m = state
-        .store
-        .patch_material(&id, p)
-        .await?
-        .ok_or(AppError::NotFound {
-            what: "material",
-            id,
-        })?;
-    Ok(Json(m))
+    let mut p = p;
+    if let Some(doc) = p.document.take() {
+        p.document = Some(checked_document(&state, &current, doc).await?);
+    }
+    let base = p.base_version;
+    match state.store.patch_material(&id, p).await? {
+        Some(m) => Ok(Json(m)),
+        None => match state.store.material(&id, None).await? {
+            Some(now) if base.is_some() => Err(AppError::EditConflict {
+                what: "material",
+                id,
+                latest: now.latest_version,
+            }),
+            _ => Err(AppError::NotFound {
+                what: "material",
+                id,
+            }),
+        },
+    }
+}
+
+/// Validates an edited document as a material file is validated, checks that σ stays
+/// finite and ≥ 0 over the whole (r, s) triangle (an edit must not make a pole or a
+/// negative lobe), and recomputes an ISF document's errors (SPEC §7) against the
+/// material's measurement, when it has one: an edit reports how far it moved from the
+/// data.
+async fn checked_document(
+    state: &AppState,
+    current: &Material,
+    doc: proto::MaterialDocument,
+) -> Result<proto::MaterialDocument, AppError> {
+    let bad = |e: String| AppError::BadDocument(e);
+    match doc {
+        proto::MaterialDocument::Analytic(a) => {
+            brdf::analytic_fit::models_of(&a).map_err(|e| bad(e.to_string()))?;
+            Ok(proto::MaterialDocument::Analytic(a))
+        }
+        proto::MaterialDocument::Isf(mut d) => {
+            let model = brdf::model::IsfModel::from_material(&d).map_err(|e| bad(e.to_string()))?;
+            check_sigma_nonnegative(&model).map_err(bad)?;
+            if let Some(measurement) = &current.measurement {
+                let blob = state.store.measurement_blob(measurement);
+                let errors = tokio::task::spawn_blocking(move || {
+                    let file = std::fs::File::open(&blob)
+                        .map_err(|e| format!("the measurement's blob is unreadable: {e}"))?;
+                    let m = brdf::Measurement::read(std::io::BufReader::new(file))
+                        .map_err(|e| e.to_string())?;
+                    brdf::fit::model_errors(&model, &m).map_err(|e| e.to_string())
+                })
+                .await
+                .map_err(|e| AppError::Internal(e.to_string()))?
+                .map_err(AppError::Internal)?;
+                d.provenance.errors = errors;
+            }
+            Ok(proto::MaterialDocument::Isf(d))
+        }
+    }
+}
+
+/// σ(r, s) on a 64-step grid of the triangle r + s ≤ 1, every channel: finite, and
+/// ≥ 0 up to the LP's round-off (10⁻⁶ of the channel's largest value).
+fn check_sigma_nonnegative(model: &brdf::model::IsfModel) -> Result<(), String> {
+    const STEPS: usize = 64;
+    let grid: Vec<(f64, f64)> = (0..=STEPS)
+        .flat_map(|i| {
+            (0..=STEPS - i).map(move |j| (i as f64 / STEPS as f64, j as f64 / STEPS as f64))
+        })
+        .collect();
+    let mut largest = [0.0f64; 3];
+    for &(r, s) in &grid {
+        for (c, v) in model.sigma(r, s).into_iter().enumerate() {
+            largest[c] = largest[c].max(v.abs());
+        }
+    }
+    for &(r, s) in &grid {
+        for (c, v) in model.sigma(r, s).into_iter().enumerate() {
+            if !v.is_finite() || v < -1e-6 * largest[c] {
+                return Err(format!(
+                    "channel {} has sigma {v} at r = {r:.3}, s = {s:.3}: an edited material must stay finite and >= 0",
+                    ["r", "g", "b"][c]
+                ));
+            }
+        }
+    }
+    Ok(())
 }

@@ -86,9 +86,9 @@ impl SqliteStore {
     }
 
     fn material_from_row(row: &SqliteRow) -> StoreResult<Material> {
-        let form: String = row.try_get("form")?;
         let tags: String = row.try_get("tags")?;
         let document: String = row.try_get("document")?;
+        let document: proto::MaterialDocument = json("material document", &document)?;
         let report: Option<String> = row.try_get("report")?;
         let version: i64 = row.try_get("version")?;
         let latest: i64 = row.try_get("latest_version")?;
@@ -99,12 +99,13 @@ impl SqliteStore {
             name: row.try_get("name")?,
             description: row.try_get("description")?,
             tags: json("material tags", &tags)?,
-            form: json(&format!("material form {form}"), &format!("\"{form}\""))?,
+            // Each version's own form: an edit can turn curves into Bézier curves.
+            form: document.form(),
             measurement: row.try_get("measurement_id")?,
             team: row.try_get("team_id")?,
             shared: row.try_get::<i64, _>("shared")? != 0,
             created_ms: row.try_get("created_ms")?,
-            document: json("material document", &document)?,
+            document,
             report: report.map(|r| json("material report", &r)).transpose()?,
         })
     }
@@ -445,7 +446,18 @@ impl Store for SqliteStore {
                             .iter()
                             .map(|e| e.einf)
                             .fold(0.0f64, f64::max),
-                        m.report.as_ref().map_or(0, |r| r.coefficients),
+                        m.report.as_ref().map_or_else(
+                            || {
+                                brdf::model::IsfModel::from_material(d).map_or(0, |model| {
+                                    model
+                                        .channels
+                                        .iter()
+                                        .map(|c| c.coefficient_count() as u32)
+                                        .sum()
+                                })
+                            },
+                            |r| r.coefficients,
+                        ),
                     ),
                     proto::MaterialDocument::Analytic(d) => {
                         (m.document.einf_raw(), d.provenance.parameters)
@@ -488,6 +500,11 @@ impl Store for SqliteStore {
             .await?;
             let Some(row) = row else { return Ok(None) };
             let version: i64 = row.try_get("version")?;
+            // With a base version this is a compare-and-set: an edit made on an older
+            // version loses (the caller reports the conflict).
+            if patch.base_version.is_some_and(|b| i64::from(b) != version) {
+                return Ok(None);
+            }
             let name: String = patch.name.clone().map_or_else(|| row.try_get("name"), Ok)?;
             let description: String = patch
                 .description
@@ -497,8 +514,13 @@ impl Store for SqliteStore {
                 Some(t) => to_json(t),
                 None => row.try_get("tags")?,
             };
-            let document: String = row.try_get("document")?;
-            let report: Option<String> = row.try_get("report")?;
+            // A new document replaces the fit's: the report described the fit that made
+            // the old one, so the edited version has none.
+            let (document, report, form): (String, Option<String>, Option<&str>) =
+                match &patch.document {
+                    Some(doc) => (to_json(doc), None, Some(form_name(doc.form()))),
+                    None => (row.try_get("document")?, row.try_get("report")?, None),
+                };
             let next = version + 1;
             sqlx::query(
                 "INSERT INTO material_versions (material_id, version, name, description, tags, document, report, created_ms) \
@@ -514,10 +536,13 @@ impl Store for SqliteStore {
             .bind(now_ms())
             .execute(&mut *tx)
             .await?;
-            sqlx::query("UPDATE materials SET latest_version = ?2, shared = COALESCE(?3, shared) WHERE id = ?1")
+            sqlx::query(
+                "UPDATE materials SET latest_version = ?2, shared = COALESCE(?3, shared), form = COALESCE(?4, form) WHERE id = ?1",
+            )
                 .bind(&id)
                 .bind(next)
                 .bind(patch.shared.map(i64::from))
+                .bind(form)
                 .execute(&mut *tx)
                 .await?;
             tx.commit().await?;

@@ -1,0 +1,829 @@
+//! The Studio's ISF curve editor (SPEC §8): a curves material's two boundary curves
+//! σ_r(r) = σ(r, 0) and σ_s(s) = σ(0, s), per channel, as rational quadratic Béziers
+//! through P₀ = (0, σ(0, 0)), P₁ (the control point, with its weight w) and P₂ = (1, 0).
+//! Drag P₁ anywhere above the axis, drag P₀ up or down (it is shared by both curves, so
+//! **continuity at (0, 0) holds by construction**), or type the numbers; the weight
+//! slider pulls the curve towards P₁. Every change is an undoable step, and the preview
+//! (fitted | edited) re-renders on a worker thread. Save stores the edit as a new
+//! version of the material (the service checks it and measures its errors against the
+//! material's measurement); Refit turns the edit back into rational curves by the DCA,
+//! on a worker thread, and saves that.
+
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use brdf::model::{ChannelSigma, IsfModel, QuadBezier};
+use eframe::egui;
+
+use super::{Msg, Worker, describe, renderer};
+
+/// Which boundary curve.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Curve {
+    /// σ_r(r) = σ(r, 0).
+    R,
+    /// σ_s(s) = σ(0, s).
+    S,
+}
+
+/// Which point of a curve is dragged.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Handle {
+    Start,
+    Control,
+}
+
+/// Side of the preview panels, pixels.
+const PREVIEW_PX: u32 = 160;
+
+/// The curve editor's state.
+pub struct CurveEditor {
+    pub material_id: String,
+    /// The version the edit started from (the save is a compare-and-set on it).
+    pub base_version: u32,
+    pub name: String,
+    /// The document it came from (its provenance goes with the edit).
+    pub source: proto::IsfMaterial,
+    /// The model as fitted, for reference.
+    pub fitted: IsfModel,
+    /// The Bézier model being edited.
+    pub model: IsfModel,
+    history: Vec<IsfModel>,
+    future: Vec<IsfModel>,
+    /// The channel edited (0 r, 1 g, 2 b).
+    pub channel: usize,
+    /// Apply each change to all three channels, scaled by each channel's σ(0, 0).
+    pub all_channels: bool,
+    pub log_scale: bool,
+    drag: Option<(Curve, Handle, IsfModel)>,
+    /// The vertical scale while a drag runs (so the canvas does not rescale under it).
+    frozen_y_max: Option<f64>,
+    pub preview: Option<egui::TextureHandle>,
+    pub render_ms: Option<f64>,
+    busy: bool,
+    dirty: bool,
+    pub busy_refit: bool,
+    pub status: Option<String>,
+    pub error: Option<String>,
+}
+
+impl CurveEditor {
+    /// Opens a library material's curves: a curves material is approximated by Béziers
+    /// (`IsfModel::to_bezier`), a Bézier material is edited as it is.
+    pub fn open(m: &proto::Material) -> Result<CurveEditor, String> {
+        let proto::MaterialDocument::Isf(doc) = &m.document else {
+            return Err(format!(
+                "{} is an analytic material: only ISF curves have boundary curves to edit",
+                m.name
+            ));
+        };
+        let fitted = IsfModel::from_material(doc).map_err(|e| e.to_string())?;
+        let model = match doc.form {
+            proto::Form::Bezier => fitted.clone(),
+            proto::Form::Curves => fitted.to_bezier().ok_or("no boundary curves")?,
+            proto::Form::Surface | proto::Form::Analytic => {
+                return Err(format!(
+                    "{} is a surface fit: only the curves form has boundary curves to edit (refit it with the curves form)",
+                    m.name
+                ));
+            }
+        };
+        Ok(CurveEditor {
+            material_id: m.id.clone(),
+            base_version: m.version,
+            name: m.name.clone(),
+            source: (**doc).clone(),
+            fitted,
+            model,
+            history: Vec::new(),
+            future: Vec::new(),
+            channel: 0,
+            all_channels: true,
+            log_scale: false,
+            drag: None,
+            frozen_y_max: None,
+            preview: None,
+            render_ms: None,
+            busy: false,
+            dirty: true,
+            busy_refit: false,
+            status: None,
+            error: None,
+        })
+    }
+
+    /// The edited channel's curves: (σ(0, 0), σ_r, σ_s).
+    pub fn curves(&self, channel: usize) -> (f64, QuadBezier, QuadBezier) {
+        match &self.model.channels[channel] {
+            ChannelSigma::Bezier {
+                sigma00,
+                r_curve,
+                s_curve,
+            } => (*sigma00, *r_curve, *s_curve),
+            // `open` only builds Bézier models.
+            _ => {
+                let flat = QuadBezier {
+                    y0: 0.0,
+                    control: [0.5, 0.0],
+                    weight: 1.0,
+                };
+                (0.0, flat, flat)
+            }
+        }
+    }
+
+    /// Applies `change` to the edited channel's (σ(0, 0), σ_r, σ_s), or to every
+    /// channel: the others get the same abscissa and weight, and heights scaled by
+    /// their own σ(0, 0) over the edited one's, so their colour ratio is kept.
+    fn change(&mut self, change: impl Fn(&mut f64, &mut QuadBezier, &mut QuadBezier)) {
+        let (y00, r0, s0) = self.curves(self.channel);
+        let (mut y, mut r, mut s) = (y00, r0, s0);
+        change(&mut y, &mut r, &mut s);
+        // σ ≥ 0: heights stay above the axis; weights stay positive.
+        y = y.max(0.0);
+        for c in [&mut r, &mut s] {
+            c.control = [c.control[0].clamp(0.0, 1.0), c.control[1].max(0.0)];
+            c.weight = c.weight.clamp(1e-3, 1e3);
+            c.y0 = y;
+        }
+        for ch in 0..3 {
+            if ch == self.channel {
+                self.model.channels[ch] = ChannelSigma::Bezier {
+                    sigma00: y,
+                    r_curve: r,
+                    s_curve: s,
+                };
+                continue;
+            }
+            if !self.all_channels {
+                continue;
+            }
+            let (cy, cr, cs) = self.curves(ch);
+            let k = if y00 > 0.0 { cy / y00 } else { 1.0 };
+            self.model.channels[ch] = ChannelSigma::Bezier {
+                sigma00: y * k,
+                r_curve: scaled_curve(r, r0, cr, k, y * k),
+                s_curve: scaled_curve(s, s0, cs, k, y * k),
+            };
+        }
+        self.dirty = true;
+    }
+
+    fn checkpoint(&mut self) {
+        self.history.push(self.model.clone());
+        self.future.clear();
+        self.status = None;
+    }
+
+    /// Moves a curve's control point P₁ (one undoable step).
+    pub fn set_control(&mut self, curve: Curve, control: [f64; 2]) {
+        self.checkpoint();
+        self.change(|_, r, s| pick(curve, r, s).control = control);
+    }
+
+    /// Sets a curve's weight w (one undoable step).
+    pub fn set_weight(&mut self, curve: Curve, weight: f64) {
+        self.checkpoint();
+        self.change(|_, r, s| pick(curve, r, s).weight = weight);
+    }
+
+    /// Moves the shared start point P₀ = (0, σ(0, 0)) of both curves (one step).
+    pub fn set_sigma00(&mut self, sigma00: f64) {
+        self.checkpoint();
+        self.change(|y, _, _| *y = sigma00);
+    }
+
+    pub fn can_undo(&self) -> bool {
+        !self.history.is_empty()
+    }
+
+    pub fn undo(&mut self) -> bool {
+        let Some(previous) = self.history.pop() else {
+            return false;
+        };
+        self.future
+            .push(std::mem::replace(&mut self.model, previous));
+        self.dirty = true;
+        true
+    }
+
+    pub fn redo(&mut self) -> bool {
+        let Some(next) = self.future.pop() else {
+            return false;
+        };
+        self.history.push(std::mem::replace(&mut self.model, next));
+        self.dirty = true;
+        true
+    }
+
+    /// The edited material as a `specula-isf` document of form `bezier`.
+    pub fn document(&self) -> proto::IsfMaterial {
+        let mut provenance = self.source.provenance.clone();
+        provenance.settings.form = proto::Form::Bezier;
+        self.model
+            .to_material(self.source.name.clone(), provenance, [[0.0; 2]; 3])
+    }
+
+    /// Re-renders fitted | edited when something changed and no render runs.
+    pub fn pump(&mut self, worker: &Worker) {
+        if !self.dirty || self.busy {
+            return;
+        }
+        self.dirty = false;
+        self.busy = true;
+        let panels = [
+            Arc::new(render::RenderMaterial::Isf(Box::new(self.fitted.clone()))),
+            Arc::new(render::RenderMaterial::Isf(Box::new(self.model.clone()))),
+        ];
+        worker.spawn_local(move || {
+            let start = Instant::now();
+            let result = renderer()
+                .strip(&panels, "sphere", "sun", PREVIEW_PX)
+                .map(|(img, _)| {
+                    let size = [img.width() as usize, img.height() as usize];
+                    (
+                        egui::ColorImage::from_rgba_unmultiplied(size, img.as_raw()),
+                        start.elapsed().as_secs_f64() * 1e3,
+                    )
+                })
+                .map_err(|e| e.to_string());
+            Msg::CurvesRendered(result)
+        });
+    }
+
+    pub fn rendered(
+        &mut self,
+        ctx: &egui::Context,
+        result: Result<(egui::ColorImage, f64), String>,
+    ) {
+        self.busy = false;
+        match result {
+            Ok((img, ms)) => {
+                self.preview = Some(ctx.load_texture("curves", img, egui::TextureOptions::LINEAR));
+                self.render_ms = Some(ms);
+            }
+            Err(e) => self.error = Some(e),
+        }
+    }
+
+    /// Saves the edit as a new version.
+    pub fn save(&mut self, worker: &Worker) {
+        let (id, base, doc) = (self.material_id.clone(), self.base_version, self.document());
+        self.status = Some("saving…".into());
+        worker.spawn(move |c| {
+            Msg::CurvesSaved(
+                c.patch_material(
+                    &id,
+                    &proto::MaterialPatch {
+                        document: Some(proto::MaterialDocument::Isf(Box::new(doc))),
+                        base_version: Some(base),
+                        ..Default::default()
+                    },
+                )
+                .map(Box::new)
+                .map_err(|e| describe(&e)),
+            )
+        });
+    }
+
+    /// Refits the edited curves to rational curves (the DCA on the edit tabulated on the
+    /// MERL grid, with the source's coefficient budget) and saves that as a new version.
+    pub fn refit(&mut self, worker: &Worker) {
+        let (id, base, model, source) = (
+            self.material_id.clone(),
+            self.base_version,
+            self.model.clone(),
+            self.source.clone(),
+        );
+        self.busy_refit = true;
+        self.status = Some("refitting the edit to rational curves…".into());
+        worker.spawn(move |c| {
+            let fitted = refit_blocking(&model, &source);
+            Msg::CurvesSaved(fitted.and_then(|doc| {
+                c.patch_material(
+                    &id,
+                    &proto::MaterialPatch {
+                        document: Some(proto::MaterialDocument::Isf(Box::new(doc))),
+                        base_version: Some(base),
+                        ..Default::default()
+                    },
+                )
+                .map(Box::new)
+                .map_err(|e| describe(&e))
+            }))
+        });
+    }
+
+    /// A save came back: the editor now edits the new version.
+    pub fn saved(&mut self, result: Result<Box<proto::Material>, String>) -> Option<String> {
+        self.busy_refit = false;
+        match result {
+            Ok(m) => {
+                self.base_version = m.version;
+                self.status = Some(format!("Saved as version {} of {}", m.version, m.id));
+                if let proto::MaterialDocument::Isf(doc) = &m.document
+                    && doc.form == proto::Form::Curves
+                    && let Ok(fitted) = IsfModel::from_material(doc)
+                {
+                    // A refit: keep editing its Bézier approximation.
+                    if let Some(bz) = fitted.to_bezier() {
+                        self.model = bz;
+                        self.dirty = true;
+                    }
+                    self.source = (**doc).clone();
+                }
+                self.error = None;
+                Some(m.id.clone())
+            }
+            Err(e) => {
+                self.status = None;
+                self.error = Some(e);
+                None
+            }
+        }
+    }
+
+    /// The editor tab.
+    pub fn ui(&mut self, ui: &mut egui::Ui, worker: &Worker) {
+        egui::Panel::right("curves-side")
+            .default_size(2.0 * PREVIEW_PX as f32 + 30.0)
+            .show(ui, |ui| {
+                ui.heading("Fitted | edited");
+                if let Some(t) = &self.preview {
+                    let w = 2.0 * PREVIEW_PX as f32;
+                    ui.add(egui::Image::new(t).fit_to_exact_size(egui::vec2(w, w / 2.0)));
+                }
+                if let Some(ms) = self.render_ms {
+                    ui.label(format!("rendered in {ms:.0} ms"));
+                }
+                ui.label(format!("{} steps", self.history.len()));
+                ui.horizontal(|ui| {
+                    if ui.button("Save curves").clicked() {
+                        self.save(worker);
+                    }
+                    if ui
+                        .add_enabled(!self.busy_refit, egui::Button::new("Refit to rational"))
+                        .clicked()
+                    {
+                        self.refit(worker);
+                    }
+                });
+                if let Some(s) = &self.status {
+                    ui.label(s.clone());
+                }
+                if let Some(e) = &self.error {
+                    ui.colored_label(egui::Color32::from_rgb(220, 80, 60), e.clone());
+                }
+            });
+        egui::CentralPanel::default().show(ui, |ui| {
+            ui.heading(format!(
+                "Curves of {} (from version {})",
+                self.name, self.base_version
+            ));
+            ui.horizontal(|ui| {
+                ui.label("Channel");
+                for (c, name) in ["Red", "Green", "Blue"].into_iter().enumerate() {
+                    ui.selectable_value(&mut self.channel, c, name);
+                }
+                ui.checkbox(&mut self.all_channels, "Edit all channels together");
+                ui.checkbox(&mut self.log_scale, "Log scale");
+                if ui
+                    .add_enabled(self.can_undo(), egui::Button::new("Undo step"))
+                    .clicked()
+                {
+                    self.undo();
+                }
+                if ui
+                    .add_enabled(!self.future.is_empty(), egui::Button::new("Redo step"))
+                    .clicked()
+                {
+                    self.redo();
+                }
+            });
+            ui.label("Drag P₁ (the square) to reshape a curve, P₀ (the circle) to move σ(0, 0).");
+            ui.horizontal(|ui| {
+                self.canvas(ui, Curve::R);
+                self.canvas(ui, Curve::S);
+            });
+            self.numbers_ui(ui);
+        });
+        self.pump(worker);
+    }
+
+    /// Exact values, typed.
+    fn numbers_ui(&mut self, ui: &mut egui::Ui) {
+        let (y, r, s) = self.curves(self.channel);
+        let mut values = [
+            y,
+            r.control[0],
+            r.control[1],
+            r.weight,
+            s.control[0],
+            s.control[1],
+            s.weight,
+        ];
+        let labels = [
+            "sigma(0,0)",
+            "r control x",
+            "r control y",
+            "r weight",
+            "s control x",
+            "s control y",
+            "s weight",
+        ];
+        let (mut changed, mut started) = (None, false);
+        egui::Grid::new("curve-numbers")
+            .num_columns(2)
+            .show(ui, |ui| {
+                for (k, label) in labels.iter().enumerate() {
+                    let l = ui.label(*label);
+                    let speed = if k == 0 || k == 2 || k == 5 {
+                        (y.abs() * 0.005).max(1e-4)
+                    } else {
+                        0.005
+                    };
+                    let resp = ui
+                        .add(
+                            egui::DragValue::new(&mut values[k])
+                                .speed(speed)
+                                .max_decimals(5),
+                        )
+                        .labelled_by(l.id);
+                    if resp.drag_started() {
+                        started = true;
+                    }
+                    if resp.changed() {
+                        // A typed value is one step; a drag is one step from its start.
+                        changed = Some((k, !resp.dragged()));
+                    }
+                    ui.end_row();
+                }
+            });
+        if started {
+            self.checkpoint();
+        }
+        let Some((k, step)) = changed else { return };
+        if step {
+            self.checkpoint();
+        }
+        match k {
+            0 => self.change(|y, _, _| *y = values[0]),
+            1 | 2 => self.change(|_, r, _| r.control = [values[1], values[2]]),
+            3 => self.change(|_, r, _| r.weight = values[3]),
+            4 | 5 => self.change(|_, _, s| s.control = [values[4], values[5]]),
+            _ => self.change(|_, _, s| s.weight = values[6]),
+        }
+    }
+
+    /// The largest height any channel's curves or control points reach.
+    fn y_max(&self) -> f64 {
+        let mut m = 0.0f64;
+        for c in 0..3 {
+            let (y, r, s) = self.curves(c);
+            m = m.max(y).max(r.control[1]).max(s.control[1]);
+            m = m.max(self.fitted.channels[c].sigma(0.0, 0.0));
+        }
+        if m > 0.0 { m * 1.1 } else { 1.0 }
+    }
+
+    /// How a canvas of `rect` maps (x, σ) to the screen.
+    pub fn mapping(&self, rect: egui::Rect) -> Mapping {
+        let y_max = self.frozen_y_max.unwrap_or_else(|| self.y_max());
+        Mapping {
+            plot: rect.shrink(12.0),
+            y_max,
+            y_min: y_max * 1e-4,
+            log: self.log_scale,
+        }
+    }
+
+    /// Where a curve's control point P₁ is drawn on a canvas of `rect`.
+    pub fn control_on_screen(&self, curve: Curve, rect: egui::Rect) -> egui::Pos2 {
+        let (_, r, s) = self.curves(self.channel);
+        let c = pick_copy(curve, r, s).control;
+        self.mapping(rect).to_screen(c[0], c[1])
+    }
+
+    /// One curve's canvas: x ∈ [0, 1] across, σ up (linear, or log₁₀ over four decades).
+    fn canvas(&mut self, ui: &mut egui::Ui, curve: Curve) {
+        let size = egui::vec2(300.0, 220.0);
+        let (rect, response) = ui.allocate_exact_size(size, egui::Sense::drag());
+        let title = match curve {
+            Curve::R => "r curve sigma(r, 0)",
+            Curve::S => "s curve sigma(0, s)",
+        };
+        response.widget_info(|| egui::WidgetInfo::labeled(egui::WidgetType::Other, true, title));
+        let map = self.mapping(rect);
+        let to_screen = |x: f64, y: f64| map.to_screen(x, y);
+        let from_screen = |p: egui::Pos2| map.from_screen(p);
+        let painter = ui.painter_at(rect);
+        painter.rect_filled(rect, 4.0, egui::Color32::from_gray(24));
+        painter.text(
+            rect.left_top() + egui::vec2(6.0, 2.0),
+            egui::Align2::LEFT_TOP,
+            title,
+            egui::FontId::proportional(12.0),
+            egui::Color32::GRAY,
+        );
+        let colours = [
+            egui::Color32::from_rgb(230, 90, 80),
+            egui::Color32::from_rgb(90, 200, 110),
+            egui::Color32::from_rgb(90, 140, 240),
+        ];
+        for c in 0..3 {
+            let (_, r, s) = self.curves(c);
+            let bz = pick_copy(curve, r, s);
+            let edited: Vec<egui::Pos2> = (0..=96)
+                .map(|k| {
+                    let p = bz.point(k as f64 / 96.0);
+                    to_screen(p[0], p[1])
+                })
+                .collect();
+            let fitted: Vec<egui::Pos2> = (0..=96)
+                .map(|k| {
+                    let x = k as f64 / 96.0;
+                    let y = match curve {
+                        Curve::R => self.fitted.channels[c].sigma(x, 0.0),
+                        Curve::S => self.fitted.channels[c].sigma(0.0, x),
+                    };
+                    to_screen(x, y)
+                })
+                .collect();
+            let faint = colours[c].gamma_multiply(0.35);
+            painter.add(egui::Shape::line(fitted, egui::Stroke::new(1.0, faint)));
+            let width = if c == self.channel { 2.5 } else { 1.0 };
+            painter.add(egui::Shape::line(
+                edited,
+                egui::Stroke::new(width, colours[c]),
+            ));
+        }
+        let (y0, r, s) = self.curves(self.channel);
+        let bz = pick_copy(curve, r, s);
+        let p0 = to_screen(0.0, y0);
+        let p1 = to_screen(bz.control[0], bz.control[1]);
+        let p2 = to_screen(1.0, 0.0);
+        painter.add(egui::Shape::dashed_line(
+            &[p0, p1, p2],
+            egui::Stroke::new(1.0, egui::Color32::LIGHT_GRAY),
+            4.0,
+            3.0,
+        ));
+        painter.circle_filled(p0, 5.0, egui::Color32::WHITE);
+        painter.rect_filled(
+            egui::Rect::from_center_size(p1, egui::vec2(9.0, 9.0)),
+            1.0,
+            egui::Color32::WHITE,
+        );
+        // Dragging: the handle nearest the press (within 14 px) follows the pointer; the
+        // whole drag is one undoable step.
+        if response.drag_started()
+            && let Some(pos) = ui
+                .input(|i| i.pointer.press_origin())
+                .or_else(|| response.interact_pointer_pos())
+        {
+            let handle = if pos.distance(p1) <= 14.0 {
+                Some(Handle::Control)
+            } else if pos.distance(p0) <= 14.0 {
+                Some(Handle::Start)
+            } else {
+                None
+            };
+            self.drag = handle.map(|h| (curve, h, self.model.clone()));
+            if self.drag.is_some() {
+                self.frozen_y_max = Some(map.y_max);
+            }
+        }
+        if response.dragged()
+            && let (Some((c, handle, _)), Some(pos)) =
+                (self.drag.clone(), response.interact_pointer_pos())
+            && c == curve
+        {
+            let [x, y] = from_screen(pos);
+            match handle {
+                Handle::Control => self.change(|_, r, s| pick(curve, r, s).control = [x, y]),
+                Handle::Start => self.change(|y0, _, _| *y0 = y),
+            }
+        }
+        if response.drag_stopped()
+            && let Some((c, _, before)) = self.drag.take()
+            && c == curve
+        {
+            self.frozen_y_max = None;
+            if before != self.model {
+                self.history.push(before);
+                self.future.clear();
+            }
+        }
+    }
+}
+
+impl std::fmt::Debug for CurveEditor {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("CurveEditor")
+            .field("material_id", &self.material_id)
+            .field("base_version", &self.base_version)
+            .field("channel", &self.channel)
+            .field("steps", &self.history.len())
+            .field("status", &self.status)
+            .field("error", &self.error)
+            .finish_non_exhaustive()
+    }
+}
+
+/// A canvas's map between (x, σ) and the screen: x across, σ up, linear or log₁₀.
+#[derive(Debug, Clone, Copy)]
+pub struct Mapping {
+    plot: egui::Rect,
+    y_max: f64,
+    y_min: f64,
+    log: bool,
+}
+
+impl Mapping {
+    pub fn to_screen(&self, x: f64, y: f64) -> egui::Pos2 {
+        let t = if self.log {
+            ((y.max(self.y_min) / self.y_min).log10() / (self.y_max / self.y_min).log10())
+                .clamp(0.0, 1.0)
+        } else {
+            (y / self.y_max).clamp(0.0, 1.0)
+        };
+        egui::pos2(
+            self.plot.min.x + x as f32 * self.plot.width(),
+            self.plot.max.y - t as f32 * self.plot.height(),
+        )
+    }
+
+    pub fn from_screen(&self, p: egui::Pos2) -> [f64; 2] {
+        let x = f64::from((p.x - self.plot.min.x) / self.plot.width()).clamp(0.0, 1.0);
+        let t = f64::from((self.plot.max.y - p.y) / self.plot.height()).clamp(0.0, 1.05);
+        let y = if self.log {
+            self.y_min * (self.y_max / self.y_min).powf(t)
+        } else {
+            t * self.y_max
+        };
+        [x, y]
+    }
+}
+
+fn pick<'a>(curve: Curve, r: &'a mut QuadBezier, s: &'a mut QuadBezier) -> &'a mut QuadBezier {
+    match curve {
+        Curve::R => r,
+        Curve::S => s,
+    }
+}
+
+fn pick_copy(curve: Curve, r: QuadBezier, s: QuadBezier) -> QuadBezier {
+    match curve {
+        Curve::R => r,
+        Curve::S => s,
+    }
+}
+
+/// Another channel's curve after the edited channel's curve went from `before` to
+/// `after`: the same abscissa and weight, its own height moved by the change × k.
+fn scaled_curve(
+    after: QuadBezier,
+    before: QuadBezier,
+    own: QuadBezier,
+    k: f64,
+    y0: f64,
+) -> QuadBezier {
+    QuadBezier {
+        y0,
+        control: [
+            after.control[0],
+            (own.control[1] + (after.control[1] - before.control[1]) * k).max(0.0),
+        ],
+        weight: after.weight,
+    }
+}
+
+/// The DCA refit of an edited model: tabulated on the MERL grid, fitted in the curves
+/// form with the source's coefficient budget, with the source's provenance.
+pub fn refit_blocking(
+    model: &IsfModel,
+    source: &proto::IsfMaterial,
+) -> Result<proto::IsfMaterial, String> {
+    let merl = brdf::merl::MerlBrdf::tabulate(|l, v| model.eval_brdf(l, v));
+    let defaults = brdf::fit::FitOptions::default();
+    let opts = brdf::fit::FitOptions {
+        form: proto::Form::Curves,
+        coefficients: source.provenance.settings.coefficients.max(3),
+        time_budget: Duration::from_secs(60),
+        ..defaults
+    };
+    let (_, out) = brdf::fit::fit_measurement(
+        &brdf::Measurement::Merl(merl),
+        &opts,
+        &brdf::fit::no_observer,
+    )
+    .map_err(|e| e.to_string())?;
+    let provenance = &source.provenance;
+    Ok(out.material(
+        source.name.clone(),
+        brdf::fit::Source {
+            sha256: provenance.source_sha256.clone(),
+            format: "edited".into(),
+            name: provenance.source_name.clone(),
+            conversion: provenance.conversion.clone(),
+        },
+        &opts,
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn editor() -> CurveEditor {
+        let fitted = render::fixtures::fitted_ggx(&render::fixtures::ggx_measurement());
+        let provenance = proto::Provenance {
+            source_sha256: "0".repeat(64),
+            source_format: "merl_binary".into(),
+            source_name: None,
+            conversion: None,
+            settings: brdf::fit::FitOptions {
+                coefficients: 5,
+                ..Default::default()
+            }
+            .settings(),
+            errors: Vec::new(),
+            generator: "test".into(),
+        };
+        let doc = fitted.to_material(Some("t".into()), provenance, [[0.0; 2]; 3]);
+        let m = proto::Material {
+            id: "m".into(),
+            version: 1,
+            latest_version: 1,
+            name: "t".into(),
+            description: String::new(),
+            tags: Vec::new(),
+            form: proto::Form::Curves,
+            measurement: None,
+            team: None,
+            shared: false,
+            created_ms: 0,
+            document: proto::MaterialDocument::Isf(Box::new(doc)),
+            report: None,
+        };
+        CurveEditor::open(&m).expect("curves open")
+    }
+
+    #[test]
+    fn edits_keep_continuity_positivity_and_undo() {
+        let mut e = editor();
+        let start = e.model.clone();
+        e.channel = 1;
+        e.set_sigma00(0.9);
+        for c in 0..3 {
+            let (y, r, s) = e.curves(c);
+            assert_eq!((r.y0, s.y0), (y, y), "P0 is shared by both curves");
+            assert!((r.eval(0.0) - y).abs() < 1e-12 && (s.eval(0.0) - y).abs() < 1e-12);
+            assert!(r.eval(1.0).abs() < 1e-9, "P2 = (1, 0)");
+        }
+        assert!((e.curves(1).0 - 0.9).abs() < 1e-12);
+        e.set_control(Curve::S, [0.3, -5.0]);
+        assert_eq!(e.curves(1).2.control, [0.3, 0.0], "heights stay >= 0");
+        e.set_weight(Curve::R, 4.0);
+        assert!(
+            (0..3).all(|c| e.curves(c).1.weight == 4.0),
+            "all channels move together"
+        );
+        e.all_channels = false;
+        e.set_weight(Curve::R, 2.0);
+        assert_eq!(e.curves(0).1.weight, 4.0);
+        assert_eq!(e.curves(1).1.weight, 2.0);
+        let doc = e.document();
+        assert_eq!(doc.form, proto::Form::Bezier);
+        let back = IsfModel::from_material(&doc).expect("a valid document");
+        assert_eq!(back.channels, e.model.channels, "the document round-trips");
+        for _ in 0..4 {
+            assert!(e.undo());
+        }
+        assert!(!e.undo());
+        assert_eq!(e.model, start);
+        assert!(e.redo());
+        assert!((e.curves(1).0 - 0.9).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_refit_of_an_unedited_curve_reproduces_it() {
+        let e = editor();
+        let doc = refit_blocking(&e.model, &e.source).expect("refit");
+        assert_eq!(doc.form, proto::Form::Curves);
+        let refit = IsfModel::from_material(&doc).expect("valid");
+        for c in 0..3 {
+            for k in 0..=10 {
+                let x = k as f64 / 10.0;
+                let (want, got) = (
+                    e.model.channels[c].sigma(x, 0.0),
+                    refit.channels[c].sigma(x, 0.0),
+                );
+                assert!(
+                    (want - got).abs() <= 0.05 * e.curves(c).0.max(1e-9) + 1e-6,
+                    "channel {c} r = {x}: {want} vs {got}"
+                );
+            }
+        }
+    }
+}

@@ -1,0 +1,752 @@
+//! The Studio's 3-D viewer: the selected material or highlight on a sphere, shader ball
+//! or plane, with an orbit camera (drag the image, scroll to zoom), a light-direction
+//! gizmo (drag the sun on the disk that faces the camera), and a choice of lighting (a
+//! directional sun, the procedural sky with its sun at the gizmo's direction, or an
+//! `.hdr`/`.exr` environment file). It renders with `render::Renderer` (the same WGSL as
+//! the service's previews, on the GPU or lavapipe, else the CPU reference) **on a worker
+//! thread**: one render in flight, and a change made while it runs is rendered as soon as
+//! it ends, so dragging never queues stale frames. Beside it: the service's
+//! measured | fit | difference comparison, the ISF plots, and picking on the sphere, which
+//! reports the highlight's key weights (l_z², l_x², l_y²) at the picked point.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use brdf::highlight::Key;
+use eframe::egui;
+use proto::{Camera, EnvironmentMap, Geometry, Light, MaterialRef, Scene, SceneObject};
+use render::math::{CameraFrame, V3, dot, normalize, tangent_frame};
+
+use super::{Msg, Worker, load_png, renderer};
+
+/// Side of the viewer's render, pixels.
+pub const VIEW_PX: u32 = 256;
+
+/// What the viewer shows.
+#[derive(Debug, Clone)]
+pub struct Subject {
+    pub name: String,
+    /// Library id (a material's or a highlight's).
+    pub id: String,
+    pub highlight: bool,
+    pub material: Arc<render::RenderMaterial>,
+}
+
+/// How the scene is lit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum Lighting {
+    Sun,
+    Sky,
+    File,
+}
+
+/// The object the material is shown on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum Shape {
+    Sphere,
+    ShaderBall,
+    Plane,
+}
+
+/// The viewer's settings (kept between sessions).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ViewSettings {
+    pub yaw_deg: f32,
+    pub pitch_deg: f32,
+    pub distance: f32,
+    /// Unit vector towards the light, world frame (y up).
+    pub dir_to_light_world: V3,
+    pub lighting: Lighting,
+    pub env_path: String,
+    pub shape: Shape,
+}
+
+impl Default for ViewSettings {
+    fn default() -> Self {
+        ViewSettings {
+            yaw_deg: 0.0,
+            pitch_deg: 11.0,
+            distance: 4.3,
+            dir_to_light_world: normalize([0.6, 0.7, 0.8]),
+            lighting: Lighting::Sun,
+            env_path: String::new(),
+            shape: Shape::Sphere,
+        }
+    }
+}
+
+impl ViewSettings {
+    /// Camera on a sphere of radius `distance` around the origin:
+    /// p = d·(cos φ sin θ, sin φ, cos φ cos θ), θ = yaw, φ = pitch.
+    pub fn camera(&self) -> Camera {
+        let (yaw, pitch) = (self.yaw_deg.to_radians(), self.pitch_deg.to_radians());
+        let d = self.distance;
+        Camera {
+            position: [
+                d * pitch.cos() * yaw.sin(),
+                d * pitch.sin(),
+                d * pitch.cos() * yaw.cos(),
+            ],
+            target: [0.0; 3],
+            fov_y_deg: 34.0,
+            ..Camera::default()
+        }
+    }
+
+    pub fn frame(&self) -> CameraFrame {
+        let c = self.camera();
+        CameraFrame::new(c.position, c.target, c.up, c.fov_y_deg, 1.0)
+    }
+
+    /// The scene the viewer renders; every object reference resolves to the subject.
+    pub fn scene(&self, size_px: u32) -> Scene {
+        let l = self.dir_to_light_world;
+        // The sky's sun: azimuth from +x towards +z, elevation above the horizon.
+        let sky = |map| Light::Environment {
+            map,
+            intensity: 1.0,
+            samples_per_pixel: 64,
+            visible: true,
+        };
+        let lights = match self.lighting {
+            Lighting::Sun => vec![Light::Directional {
+                dir_to_light_world: l,
+                irradiance_rgb: [3.0; 3],
+            }],
+            Lighting::Sky => vec![sky(EnvironmentMap::Sky {
+                sun_elevation_deg: l[1].clamp(-1.0, 1.0).asin().to_degrees(),
+                sun_azimuth_deg: l[2].atan2(l[0]).to_degrees(),
+            })],
+            Lighting::File => vec![sky(EnvironmentMap::File {
+                path: self.env_path.trim().to_string(),
+            })],
+        };
+        let geometry = match self.shape {
+            Shape::Sphere => Geometry::Sphere,
+            Shape::ShaderBall => Geometry::ShaderBall,
+            Shape::Plane => Geometry::Plane,
+        };
+        Scene {
+            width_px: size_px,
+            height_px: size_px,
+            camera: self.camera(),
+            lights,
+            objects: vec![SceneObject {
+                geometry,
+                material: MaterialRef::Library {
+                    id: "viewer".into(),
+                    version: None,
+                },
+                translate_world: [0.0; 3],
+                scale: 1.0,
+            }],
+            background_rgb: [0.02, 0.02, 0.025],
+        }
+    }
+
+    /// The highlight's key weights where the primary ray through (x, y) (pixels of a
+    /// `size_px` square) meets the unit sphere, with the light in that point's local
+    /// frame (t, b, n) — the frame the renderers use. `None` off the sphere.
+    pub fn pick(&self, x: f32, y: f32, size_px: u32) -> Option<Pick> {
+        let frame = self.frame();
+        let d = frame.ray_dir(x, y, size_px, size_px);
+        let o = frame.position;
+        // |o + t·d|² = 1: t² + 2(o·d)t + |o|² − 1 = 0, nearest root.
+        let b = dot(o, d);
+        let c = dot(o, o) - 1.0;
+        let disc = b * b - c;
+        if disc < 0.0 {
+            return None;
+        }
+        let t = -b - disc.sqrt();
+        if t <= 0.0 {
+            return None;
+        }
+        let n = normalize([o[0] + t * d[0], o[1] + t * d[1], o[2] + t * d[2]]);
+        let (tangent, bitangent) = tangent_frame(n);
+        let l = self.dir_to_light_world;
+        let local = brdf::geometry::Vec3::new(
+            f64::from(dot(l, tangent)),
+            f64::from(dot(l, bitangent)),
+            f64::from(dot(l, n)),
+        );
+        Some(Pick {
+            normal_world: n,
+            lit: local.z > 0.0,
+            weights: Key::weights(local),
+            dominant: brdf::highlight::Highlight::dominant_key(local),
+        })
+    }
+}
+
+/// What picking found.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pick {
+    pub normal_world: V3,
+    /// Whether the light is above the surface there.
+    pub lit: bool,
+    /// (n, t, b) key weights.
+    pub weights: [f64; 3],
+    pub dominant: Key,
+}
+
+impl Pick {
+    pub fn describe(&self) -> String {
+        let [n, t, b] = self.weights.map(|w| w * 100.0);
+        format!(
+            "key {} dominates here (n {n:.0} %, t {t:.0} %, b {b:.0} %){}",
+            self.dominant.name(),
+            if self.lit {
+                ""
+            } else {
+                "; the light is below the surface"
+            }
+        )
+    }
+}
+
+/// The viewer drawing through `egui_wgpu`: a renderer on the window's own device, whose
+/// frames stay on the device as textures registered with egui's renderer (no read-back,
+/// no upload). Without it (no wgpu window, as in most tests) frames come back through
+/// `render::Renderer` as images.
+pub struct GpuView {
+    renderer: Arc<render::gpu::GpuRenderer>,
+    egui: Arc<egui::mutex::RwLock<eframe::egui_wgpu::Renderer>>,
+    device: eframe::egui_wgpu::wgpu::Device,
+    pub texture: Option<egui::TextureId>,
+}
+
+impl std::fmt::Debug for GpuView {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("GpuView")
+            .field("renderer", &self.renderer.description())
+            .field("texture", &self.texture)
+            .finish_non_exhaustive()
+    }
+}
+
+impl GpuView {
+    /// The renderer on `state`'s device, checked by its self-test.
+    pub fn new(state: &eframe::egui_wgpu::RenderState) -> Result<GpuView, String> {
+        let renderer = render::gpu::GpuRenderer::with_device(
+            &state.adapter,
+            state.device.clone(),
+            state.queue.clone(),
+        )
+        .and_then(|g| g.self_test().map(|()| g))
+        .map_err(|e| e.to_string())?;
+        Ok(GpuView {
+            renderer: Arc::new(renderer),
+            egui: Arc::clone(&state.renderer),
+            device: state.device.clone(),
+            texture: None,
+        })
+    }
+
+    pub fn description(&self) -> String {
+        format!("egui_wgpu on {}", self.renderer.description())
+    }
+}
+
+/// The viewer's state.
+#[derive(Default)]
+pub struct Viewer {
+    /// Set when the window's wgpu device runs the renderer.
+    pub gpu: Option<GpuView>,
+    /// Why it does not, when it was tried.
+    pub gpu_fallback: Option<String>,
+    pub subject: Option<Subject>,
+    pub settings: ViewSettings,
+    pub image: Option<egui::TextureHandle>,
+    pub render_ms: Option<f64>,
+    pub renderer: String,
+    busy: bool,
+    dirty: bool,
+    pub compare: Option<egui::TextureHandle>,
+    pub plot: Option<(String, egui::TextureHandle)>,
+    pub pick: Option<Pick>,
+    pub error: Option<String>,
+    pub env_path_draft: String,
+    /// Renders finished so far.
+    pub renders: u64,
+}
+
+impl std::fmt::Debug for Viewer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Viewer")
+            .field("subject", &self.subject.as_ref().map(|s| &s.name))
+            .field("settings", &self.settings)
+            .field("rendered", &self.texture_id().is_some())
+            .field("on_device", &self.gpu.is_some())
+            .field("render_ms", &self.render_ms)
+            .field("compare", &self.compare.is_some())
+            .field("plot", &self.plot.as_ref().map(|p| &p.0))
+            .field("pick", &self.pick)
+            .field("error", &self.error)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Viewer {
+    /// Shows `subject` from now on.
+    pub fn show_subject(&mut self, subject: Subject) {
+        self.subject = Some(subject);
+        self.compare = None;
+        self.plot = None;
+        self.pick = None;
+        self.error = None;
+        self.dirty = true;
+    }
+
+    /// Asks for a render with the current settings.
+    pub fn invalidate(&mut self) {
+        self.dirty = true;
+    }
+
+    /// Starts the pending render, if any and none is running.
+    pub fn pump(&mut self, worker: &Worker) {
+        if !self.dirty || self.busy {
+            return;
+        }
+        let Some(subject) = &self.subject else {
+            return;
+        };
+        self.dirty = false;
+        self.busy = true;
+        let scene = self.settings.scene(VIEW_PX);
+        let material = Arc::clone(&subject.material);
+        if let Some(gpu) = &self.gpu {
+            let (renderer, egui_renderer, device, previous) = (
+                Arc::clone(&gpu.renderer),
+                Arc::clone(&gpu.egui),
+                gpu.device.clone(),
+                gpu.texture,
+            );
+            let description = gpu.description();
+            worker.spawn_local(move || {
+                let start = Instant::now();
+                let result = render::prepare(
+                    &scene,
+                    &render::SingleMaterial(material),
+                    render::FileAccess::Allowed,
+                )
+                .and_then(|prepared| renderer.render_display(&prepared, prepared.exposure_ev))
+                .and_then(|(texture, _)| renderer.wait_idle().map(|()| texture))
+                .map(|texture| {
+                    let view = texture.create_view(&Default::default());
+                    let filter = eframe::egui_wgpu::wgpu::FilterMode::Linear;
+                    let mut r = egui_renderer.write();
+                    let id = match previous {
+                        Some(id) => {
+                            r.update_egui_texture_from_wgpu_texture(&device, &view, filter, id);
+                            id
+                        }
+                        None => r.register_native_texture(&device, &view, filter),
+                    };
+                    (id, start.elapsed().as_secs_f64() * 1e3, description)
+                })
+                .map_err(|e| e.to_string());
+                Msg::ViewedOnDevice(result)
+            });
+            return;
+        }
+        worker.spawn_local(move || {
+            let start = Instant::now();
+            let r = renderer();
+            let result = render::prepare(
+                &scene,
+                &render::SingleMaterial(material),
+                render::FileAccess::Allowed,
+            )
+            .and_then(|prepared| r.render(&prepared))
+            .map(|frame| {
+                let img = frame.image.to_srgb8(frame.exposure_ev);
+                let size = [img.width() as usize, img.height() as usize];
+                (
+                    egui::ColorImage::from_rgba_unmultiplied(size, img.as_raw()),
+                    start.elapsed().as_secs_f64() * 1e3,
+                    r.description(),
+                )
+            })
+            .map_err(|e| e.to_string());
+            Msg::Viewed(result)
+        });
+    }
+
+    /// A render came back.
+    pub fn rendered(
+        &mut self,
+        ctx: &egui::Context,
+        result: Result<(egui::ColorImage, f64, String), String>,
+    ) {
+        self.busy = false;
+        self.renders += 1;
+        match result {
+            Ok((img, ms, renderer)) => {
+                self.image = Some(ctx.load_texture("viewer", img, egui::TextureOptions::LINEAR));
+                self.render_ms = Some(ms);
+                self.renderer = renderer;
+                self.error = None;
+            }
+            Err(e) => self.error = Some(e),
+        }
+    }
+
+    /// A render on the window's device came back as a registered texture.
+    pub fn rendered_on_device(&mut self, result: Result<(egui::TextureId, f64, String), String>) {
+        self.busy = false;
+        self.renders += 1;
+        match (result, &mut self.gpu) {
+            (Ok((id, ms, renderer)), Some(gpu)) => {
+                gpu.texture = Some(id);
+                self.render_ms = Some(ms);
+                self.renderer = renderer;
+                self.error = None;
+            }
+            (Ok(_), None) => {}
+            (Err(e), _) => {
+                // The device path failed: say so and fall back to host renders.
+                self.gpu_fallback = Some(e.clone());
+                self.gpu = None;
+                self.error = Some(e);
+                self.dirty = true;
+            }
+        }
+    }
+
+    /// The texture to draw: the device's, else the last host render's.
+    fn texture_id(&self) -> Option<egui::TextureId> {
+        match &self.gpu {
+            Some(g) => g.texture,
+            None => self.image.as_ref().map(|t| t.id()),
+        }
+    }
+
+    /// Fetches measured | fit | difference from the service.
+    pub fn request_compare(&mut self, worker: &Worker) {
+        let Some(s) = &self.subject else { return };
+        let id = s.id.clone();
+        let light = match self.settings.lighting {
+            Lighting::Sun => "sun",
+            Lighting::Sky | Lighting::File => "env",
+        };
+        let scene = match self.settings.shape {
+            Shape::Sphere => "sphere",
+            Shape::ShaderBall => "shader_ball",
+            Shape::Plane => "plane",
+        };
+        worker.spawn(move |c| {
+            Msg::Compared(
+                c.preview_png(&id, scene, light, 192, true)
+                    .map(|f| f.bytes)
+                    .map_err(|e| super::describe(&e)),
+            )
+        });
+    }
+
+    /// Fetches an ISF plot (`isf`: the (r, s) heat map, `curves`: the boundary curves).
+    pub fn request_plot(&mut self, worker: &Worker, kind: &'static str) {
+        let Some(s) = &self.subject else { return };
+        let id = s.id.clone();
+        worker.spawn(move |c| {
+            Msg::Plotted(
+                kind,
+                c.plot_png(&id, kind)
+                    .map(|f| f.bytes)
+                    .map_err(|e| super::describe(&e)),
+            )
+        });
+    }
+
+    pub fn compared(&mut self, ctx: &egui::Context, result: Result<Vec<u8>, String>) {
+        match result.and_then(|png| load_png(ctx, "compare", &png)) {
+            Ok(t) => {
+                self.compare = Some(t);
+                self.error = None;
+            }
+            Err(e) => self.error = Some(e),
+        }
+    }
+
+    pub fn plotted(&mut self, ctx: &egui::Context, kind: &str, result: Result<Vec<u8>, String>) {
+        match result.and_then(|png| load_png(ctx, "plot", &png)) {
+            Ok(t) => {
+                self.plot = Some((kind.to_string(), t));
+                self.error = None;
+            }
+            Err(e) => self.error = Some(e),
+        }
+    }
+
+    /// The viewer tab.
+    pub fn ui(&mut self, ui: &mut egui::Ui, worker: &Worker) {
+        let before = self.settings.clone();
+        egui::Panel::right("viewer-side")
+            .default_size(420.0)
+            .show(ui, |ui| self.side_ui(ui, worker));
+        egui::CentralPanel::default().show(ui, |ui| {
+            match &self.subject {
+                None => {
+                    ui.label("Select a material or a highlight in the library, then View in 3-D.");
+                }
+                Some(s) => {
+                    ui.heading(format!("Viewing {}", s.name));
+                }
+            }
+            self.controls_ui(ui);
+            self.image_ui(ui);
+            if let Some(ms) = self.render_ms {
+                ui.label(format!("rendered in {ms:.0} ms ({})", self.renderer));
+            }
+            if let Some(p) = &self.pick {
+                ui.label(p.describe());
+            }
+            if let Some(e) = &self.error {
+                ui.colored_label(egui::Color32::from_rgb(220, 80, 60), e.clone());
+            }
+        });
+        if self.settings != before {
+            self.dirty = true;
+        }
+        self.pump(worker);
+    }
+
+    fn controls_ui(&mut self, ui: &mut egui::Ui) {
+        let s = &mut self.settings;
+        ui.horizontal(|ui| {
+            ui.label("Object");
+            ui.selectable_value(&mut s.shape, Shape::Sphere, "Sphere");
+            ui.selectable_value(&mut s.shape, Shape::ShaderBall, "Shader ball");
+            ui.selectable_value(&mut s.shape, Shape::Plane, "Plane");
+        });
+        ui.horizontal(|ui| {
+            ui.label("Lighting");
+            ui.selectable_value(&mut s.lighting, Lighting::Sun, "Sun");
+            ui.selectable_value(&mut s.lighting, Lighting::Sky, "Sky");
+            ui.selectable_value(&mut s.lighting, Lighting::File, "Environment file");
+        });
+        if s.lighting == Lighting::File {
+            // The path is used once loaded, not at every keystroke.
+            ui.horizontal(|ui| {
+                let label = ui.label("Environment map (.hdr or .exr path)");
+                ui.add(egui::TextEdit::singleline(&mut self.env_path_draft).hint_text("path"))
+                    .labelled_by(label.id);
+                if ui.button("Load map").clicked() {
+                    s.env_path = self.env_path_draft.trim().to_string();
+                }
+            });
+        }
+        ui.horizontal(|ui| {
+            ui.add(egui::Slider::new(&mut s.yaw_deg, -180.0..=180.0).text("yaw°"));
+            ui.add(egui::Slider::new(&mut s.pitch_deg, -85.0..=85.0).text("pitch°"));
+            ui.add(egui::Slider::new(&mut s.distance, 2.0..=12.0).text("distance"));
+        });
+    }
+
+    /// The render: drag to orbit, scroll to zoom, click to pick.
+    fn image_ui(&mut self, ui: &mut egui::Ui) {
+        let side = VIEW_PX as f32;
+        let (rect, response) =
+            ui.allocate_exact_size(egui::vec2(side, side), egui::Sense::click_and_drag());
+        response
+            .widget_info(|| egui::WidgetInfo::labeled(egui::WidgetType::Other, true, "3-D view"));
+        let painter = ui.painter_at(rect);
+        painter.rect_filled(rect, 0.0, egui::Color32::from_gray(12));
+        if let Some(id) = self.texture_id() {
+            painter.image(
+                id,
+                rect,
+                egui::Rect::from_min_max(egui::pos2(0.0, 0.0), egui::pos2(1.0, 1.0)),
+                egui::Color32::WHITE,
+            );
+        } else if self.subject.is_some() {
+            painter.text(
+                rect.center(),
+                egui::Align2::CENTER_CENTER,
+                "rendering…",
+                egui::FontId::proportional(14.0),
+                egui::Color32::GRAY,
+            );
+        }
+        let s = &mut self.settings;
+        if response.dragged() {
+            let d = response.drag_delta();
+            s.yaw_deg = (s.yaw_deg - d.x * 0.5 + 540.0).rem_euclid(360.0) - 180.0;
+            s.pitch_deg = (s.pitch_deg + d.y * 0.5).clamp(-85.0, 85.0);
+        }
+        if response.hovered() {
+            let scroll = ui.input(|i| i.smooth_scroll_delta.y);
+            if scroll != 0.0 {
+                s.distance = (s.distance * (1.0 - scroll * 0.002)).clamp(2.0, 12.0);
+            }
+        }
+        if response.clicked()
+            && let Some(pos) = response.interact_pointer_pos()
+        {
+            let (x, y) = (pos.x - rect.min.x, pos.y - rect.min.y);
+            self.pick = if s.shape == Shape::Sphere {
+                s.pick(
+                    x * VIEW_PX as f32 / side,
+                    y * VIEW_PX as f32 / side,
+                    VIEW_PX,
+                )
+            } else {
+                None
+            };
+        }
+    }
+
+    fn side_ui(&mut self, ui: &mut egui::Ui, worker: &Worker) {
+        ui.heading("Light");
+        ui.label("Drag the sun on the disk (it faces the camera; hollow: behind the object).");
+        self.gizmo_ui(ui);
+        ui.separator();
+        let material = self.subject.as_ref().is_some_and(|s| !s.highlight);
+        ui.horizontal(|ui| {
+            if ui
+                .add_enabled(material, egui::Button::new("Compare with measurement"))
+                .clicked()
+            {
+                self.request_compare(worker);
+            }
+            if ui
+                .add_enabled(material, egui::Button::new("ISF heat map"))
+                .clicked()
+            {
+                self.request_plot(worker, "isf");
+            }
+            if ui
+                .add_enabled(material, egui::Button::new("Boundary curves"))
+                .clicked()
+            {
+                self.request_plot(worker, "curves");
+            }
+        });
+        if let Some(t) = &self.compare {
+            ui.label("measured | fit | difference");
+            let w = ui.available_width().min(576.0);
+            ui.add(egui::Image::new(t).fit_to_exact_size(egui::vec2(w, w / 3.0)));
+        }
+        if let Some((kind, t)) = &self.plot {
+            ui.label(if kind == "isf" {
+                "σ(r, s), log scale"
+            } else {
+                "boundary curves σ(r, 0) and σ(0, s)"
+            });
+            let size = t.size_vec2();
+            let w = ui.available_width().min(size.x);
+            ui.add(egui::Image::new(t).fit_to_exact_size(egui::vec2(w, w * size.y / size.x)));
+        }
+    }
+
+    /// The light gizmo: the hemisphere facing the camera, seen from the camera.
+    /// A direction l shows at (l·right, l·up); a drag to (u, v) with u² + v² ≤ 1 sets
+    /// l = u·right + v·up + √(1 − u² − v²)·back.
+    fn gizmo_ui(&mut self, ui: &mut egui::Ui) {
+        let side = 140.0;
+        let (rect, response) = ui.allocate_exact_size(egui::vec2(side, side), egui::Sense::drag());
+        response.widget_info(|| {
+            egui::WidgetInfo::labeled(egui::WidgetType::Other, true, "Light direction")
+        });
+        let painter = ui.painter_at(rect);
+        let radius = side * 0.45;
+        let center = rect.center();
+        painter.circle_filled(center, radius, egui::Color32::from_gray(30));
+        painter.circle_stroke(center, radius, egui::Stroke::new(1.0, egui::Color32::GRAY));
+        let frame = self.settings.frame();
+        let back = [-frame.forward[0], -frame.forward[1], -frame.forward[2]];
+        if let Some(pos) = response.interact_pointer_pos()
+            && response.dragged()
+        {
+            let mut u = (pos.x - center.x) / radius;
+            let mut v = (center.y - pos.y) / radius;
+            let len = (u * u + v * v).sqrt();
+            if len > 0.999 {
+                (u, v) = (u / len * 0.999, v / len * 0.999);
+            }
+            let w = (1.0 - u * u - v * v).max(0.0).sqrt();
+            self.settings.dir_to_light_world = normalize([
+                u * frame.right[0] + v * frame.up[0] + w * back[0],
+                u * frame.right[1] + v * frame.up[1] + w * back[1],
+                u * frame.right[2] + v * frame.up[2] + w * back[2],
+            ]);
+        }
+        let l = self.settings.dir_to_light_world;
+        let dot_pos = egui::pos2(
+            center.x + dot(l, frame.right) * radius,
+            center.y - dot(l, frame.up) * radius,
+        );
+        let sun = egui::Color32::from_rgb(255, 210, 90);
+        if dot(l, back) >= 0.0 {
+            painter.circle_filled(dot_pos, 6.0, sun);
+        } else {
+            painter.circle_stroke(dot_pos, 6.0, egui::Stroke::new(2.0, sun));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_default_camera_matches_the_preview_preset() {
+        let c = ViewSettings::default().camera();
+        // The service's sphere preset sits at (0, 0.8, 4.2).
+        assert!((c.position[0]).abs() < 1e-6);
+        assert!((c.position[1] - 0.82).abs() < 0.02, "{:?}", c.position);
+        assert!((c.position[2] - 4.22).abs() < 0.02, "{:?}", c.position);
+    }
+
+    #[test]
+    fn picking_the_centre_facing_the_light_gives_key_n() {
+        let s = ViewSettings {
+            pitch_deg: 0.0,
+            dir_to_light_world: [0.0, 0.0, 1.0],
+            ..ViewSettings::default()
+        };
+        let p = s
+            .pick(VIEW_PX as f32 / 2.0, VIEW_PX as f32 / 2.0, VIEW_PX)
+            .expect("the centre is on the sphere");
+        assert!((p.normal_world[2] - 1.0).abs() < 1e-3, "{p:?}");
+        assert_eq!(p.dominant, Key::N);
+        assert!(p.weights[0] > 0.99 && p.lit);
+        // A grazing light at the centre: tangent keys dominate, the n weight vanishes.
+        let grazing = ViewSettings {
+            dir_to_light_world: [1.0, 0.0, 0.0],
+            ..s.clone()
+        };
+        let p = grazing
+            .pick(VIEW_PX as f32 / 2.0, VIEW_PX as f32 / 2.0, VIEW_PX)
+            .expect("on the sphere");
+        assert!(p.weights[0] < 1e-3 && p.dominant != Key::N, "{p:?}");
+        assert!((p.weights.iter().sum::<f64>() - 1.0).abs() < 1e-6);
+        assert!(
+            s.pick(1.0, 1.0, VIEW_PX).is_none(),
+            "a corner misses the sphere"
+        );
+    }
+
+    #[test]
+    fn the_sky_sun_follows_the_gizmo() {
+        let s = ViewSettings {
+            lighting: Lighting::Sky,
+            dir_to_light_world: normalize([0.0, 1.0, 1.0]),
+            ..ViewSettings::default()
+        };
+        match &s.scene(64).lights[0] {
+            Light::Environment {
+                map:
+                    EnvironmentMap::Sky {
+                        sun_elevation_deg,
+                        sun_azimuth_deg,
+                    },
+                ..
+            } => {
+                assert!((sun_elevation_deg - 45.0).abs() < 1e-3);
+                assert!((sun_azimuth_deg - 90.0).abs() < 1e-3);
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+}

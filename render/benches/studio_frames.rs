@@ -1,0 +1,168 @@
+//! What one Specula Studio interaction costs to show: the viewer's 256² frame (sun
+//! light) on the host path (render, read back, encode on the CPU, as a window-less
+//! Studio does) and on the device path (`render_display`: encode on the device, no
+//! read-back, as the Studio on a wgpu window does), side by side in one run; the curve
+//! editor's fitted | edited strip and the highlight editor's result (160² panels); and
+//! the CPU reference for scale. Median of repeated warm frames, milliseconds.
+//! `cargo bench -p specula-render --bench studio_frames`.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use proto::{Camera, Geometry, Light, MaterialRef, Scene, SceneObject};
+use render::gpu::GpuRenderer;
+use render::material::RenderMaterial;
+use render::scene::{FileAccess, SingleMaterial, prepare};
+use render::{LinearImage, Renderer, fixtures};
+
+fn median_ms(runs: usize, mut f: impl FnMut()) -> f64 {
+    f();
+    let mut t: Vec<f64> = (0..runs)
+        .map(|_| {
+            let start = Instant::now();
+            f();
+            start.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    t.sort_by(f64::total_cmp);
+    t[t.len() / 2]
+}
+
+/// The viewer's default view: the camera at yaw 0, pitch 11°, distance 4.3, the sun.
+fn viewer_scene() -> Scene {
+    Scene {
+        width_px: 256,
+        height_px: 256,
+        camera: Camera {
+            position: [0.0, 0.82, 4.22],
+            target: [0.0; 3],
+            fov_y_deg: 34.0,
+            ..Camera::default()
+        },
+        lights: vec![Light::Directional {
+            dir_to_light_world: [0.6, 0.7, 0.8],
+            irradiance_rgb: [3.0; 3],
+        }],
+        objects: vec![SceneObject {
+            geometry: Geometry::Sphere,
+            material: MaterialRef::Library {
+                id: "viewer".into(),
+                version: None,
+            },
+            translate_world: [0.0; 3],
+            scale: 1.0,
+        }],
+        background_rgb: [0.02, 0.02, 0.025],
+    }
+}
+
+fn main() {
+    let runs: usize = std::env::var("SPECULA_BENCH_RUNS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(15);
+    let fitted = fixtures::fitted_ggx(&fixtures::ggx_measurement());
+    let edited = fitted.to_bezier().expect("curves are editable");
+    let highlight = brdf::highlight_asset::preset("clover", 40).expect("clover");
+    let materials: Vec<(&str, Arc<RenderMaterial>)> = vec![
+        (
+            "ISF curves (GGX fit)",
+            Arc::new(RenderMaterial::Isf(Box::new(fitted))),
+        ),
+        (
+            "ISF Bézier (edited)",
+            Arc::new(RenderMaterial::Isf(Box::new(edited))),
+        ),
+        (
+            "highlight (clover)",
+            Arc::new(RenderMaterial::Highlight(Arc::new(highlight))),
+        ),
+        (
+            "analytic GGX",
+            Arc::new(RenderMaterial::Analytic(vec![fixtures::ggx_reference()])),
+        ),
+    ];
+    let renderer = Renderer::new();
+    let gpu = GpuRenderer::new().ok();
+    println!("renderer: {}", renderer.description());
+    println!("median of {runs} warm frames, ms\n");
+    println!(
+        "| frame | host path (render + read back + encode) | device path (render_display) | device / host | CPU reference |"
+    );
+    println!("|---|---:|---:|---:|---:|");
+    let scene = viewer_scene();
+    for (name, m) in &materials {
+        let prepared =
+            prepare(&scene, &SingleMaterial(Arc::clone(m)), FileAccess::Denied).expect("scene");
+        let host = median_ms(runs, || {
+            let frame = renderer.render(&prepared).expect("render");
+            std::hint::black_box(frame.image.to_srgb8(frame.exposure_ev));
+        });
+        let device = gpu.as_ref().map(|g| {
+            median_ms(runs, || {
+                let (t, _) = g
+                    .render_display(&prepared, prepared.exposure_ev)
+                    .expect("display render");
+                g.wait_idle().expect("idle");
+                std::hint::black_box(t);
+            })
+        });
+        let cpu = median_ms(runs.min(5), || {
+            let img = LinearImage {
+                width: prepared.width_px,
+                height: prepared.height_px,
+                pixels: render::cpu::render(&prepared),
+            };
+            std::hint::black_box(img.to_srgb8(prepared.exposure_ev));
+        });
+        match device {
+            Some(d) => println!(
+                "| viewer 256², {name} | {host:.1} | {d:.1} | {:.2} | {cpu:.1} |",
+                d / host
+            ),
+            None => println!("| viewer 256², {name} | {host:.1} | - | - | {cpu:.1} |"),
+        }
+    }
+    let strip = median_ms(runs, || {
+        std::hint::black_box(
+            renderer
+                .strip(
+                    &[Arc::clone(&materials[0].1), Arc::clone(&materials[1].1)],
+                    "sphere",
+                    "sun",
+                    160,
+                )
+                .expect("strip"),
+        );
+    });
+    let result = median_ms(runs, || {
+        std::hint::black_box(
+            renderer
+                .strip(&[Arc::clone(&materials[2].1)], "sphere", "sun", 160)
+                .expect("strip"),
+        );
+    });
+    // One orbit step as the viewer runs it: prepare the scene (mesh, material) and
+    // render on the device.
+    let step = gpu.as_ref().map(|g| {
+        median_ms(runs, || {
+            let prepared = prepare(
+                &scene,
+                &SingleMaterial(Arc::clone(&materials[0].1)),
+                FileAccess::Denied,
+            )
+            .expect("scene");
+            let (t, _) = g
+                .render_display(&prepared, prepared.exposure_ev)
+                .expect("display render");
+            g.wait_idle().expect("idle");
+            std::hint::black_box(t);
+        })
+    });
+    println!("\n| editor preview | ms |\n|---|---:|");
+    if let Some(step) = step {
+        println!("| viewer orbit step: prepare + device frame, ISF curves | {step:.1} |");
+    }
+    println!("| curve editor: fitted \\| edited, 2 × 160² | {strip:.1} |");
+    println!("| highlight editor: 3-D result, 160² | {result:.1} |");
+}
