@@ -371,6 +371,12 @@ fn an_unreachable_server_is_said_plainly() {
 /// written to `target/studio-snapshots/viewer.png` for inspection.
 #[test]
 fn the_viewer_draws_through_egui_wgpu_like_the_cpu_reference() {
+    // As the render crate's GPU tests: lavapipe is installed by scripts/test.sh, and a
+    // machine with no Vulkan or GL driver at all opts out explicitly.
+    if std::env::var("SPECULA_SKIP_GPU_TESTS").is_ok_and(|v| v == "1") {
+        eprintln!("skipping: SPECULA_SKIP_GPU_TESTS=1");
+        return;
+    }
     let dir = std::env::temp_dir().join(format!("specula-studio-wgpu-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("dir");
     let (_runtime, url) = common::start_server(&dir, true);
