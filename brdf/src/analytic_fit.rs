@@ -886,6 +886,39 @@ pub fn fit_analytic_observed(
     Ok(fit)
 }
 
+/// The raw-sample errors an analytic fit reports, of any sum of terms (an edited
+/// document's included) against a measurement: what a stored edit reports in place of
+/// its fit's errors.
+pub fn analytic_errors(
+    terms: &[AnalyticModel],
+    m: &Measurement,
+) -> Result<Vec<proto::RawChannelErrors>> {
+    let mut all = Vec::new();
+    m.for_each_sample(|l, v, rho| {
+        if l.z > 0.0 && v.z > 0.0 && rho.iter().all(|x| *x >= 0.0 && x.is_finite()) {
+            all.push(Obs { l, v, rho });
+        }
+    });
+    if all.is_empty() {
+        return Err(BrdfError::Empty("no valid sample to compare with".into()));
+    }
+    let errors = isf_errors(&all, |l, v| {
+        terms.iter().fold([0.0; 3], |acc, t| {
+            let rho = t.eval(l, v);
+            std::array::from_fn(|c| acc[c] + rho[c])
+        })
+    });
+    Ok(proto::Channel::ALL
+        .iter()
+        .zip(&errors)
+        .map(|(&channel, e)| proto::RawChannelErrors {
+            channel,
+            e2_raw: e.e2,
+            einf_raw: e.einf,
+        })
+        .collect())
+}
+
 /// E₂ = mean (σ − σ̂)² / mean σ², E∞ = max (σ − σ̂)² / mean σ² per channel, σ = t·ρ.
 fn isf_errors(all: &[Obs], model: impl Fn(Vec3, Vec3) -> Rgb) -> [ChannelError; 3] {
     let mut sum_sq = [0.0f64; 3];
@@ -914,6 +947,28 @@ fn isf_errors(all: &[Obs], model: impl Fn(Vec3, Vec3) -> Rgb) -> [ChannelError; 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_generating_model_has_no_error_and_another_has_some() {
+        let ggx = AnalyticModel::Ggx {
+            kd: [0.1; 3],
+            ks: [1.0; 3],
+            alpha: 0.2,
+            f0: 0.04,
+        };
+        let merl = crate::merl::MerlBrdf::tabulate(|l, v| ggx.eval(l, v));
+        let m = Measurement::Merl(merl);
+        let exact = analytic_errors(std::slice::from_ref(&ggx), &m).expect("errors");
+        assert!(exact.iter().all(|e| e.einf_raw < 1e-6), "{exact:?}");
+        let rougher = AnalyticModel::Ggx {
+            kd: [0.1; 3],
+            ks: [1.0; 3],
+            alpha: 0.4,
+            f0: 0.04,
+        };
+        let off = analytic_errors(&[rougher], &m).expect("errors");
+        assert!(off.iter().all(|e| e.einf_raw > 1e-3), "{off:?}");
+    }
 
     #[test]
     fn ranges_round_trip() {

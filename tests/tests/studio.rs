@@ -338,7 +338,9 @@ fn the_studio_browses_fits_and_edits_against_a_real_server() {
         .expect("png");
     type_into(&mut harness, "Image file", &png.display().to_string());
     harness.get_by_label("Import as colour layer").click();
-    harness.run_ok();
+    wait(&mut harness, "the imported layer", |s| {
+        s.editor.edits.len() == 7 || s.editor.error.is_some()
+    });
     assert_eq!(
         harness.state().editor.edits.len(),
         7,

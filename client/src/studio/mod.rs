@@ -57,6 +57,8 @@ pub enum Msg {
     Plotted(&'static str, Result<Vec<u8>, String>),
     CurvesRendered(Result<(egui::ColorImage, f64), String>),
     CurvesSaved(Result<Box<proto::Material>, String>),
+    /// An image read for the highlight editor, as its import edit.
+    Imported(Result<HighlightEdit, String>),
     /// A folder listed for the file browser.
     Listed(PathBuf, Result<Vec<(String, bool)>, String>),
     /// A library material or highlight opened for viewing (`highlight`), with the
@@ -704,6 +706,8 @@ impl Studio {
                     }
                 }
                 Msg::Opened(Err(e)) => self.error = Some(e),
+                Msg::Imported(Ok(edit)) => self.edit(edit),
+                Msg::Imported(Err(e)) => self.editor.error = Some(e),
                 Msg::Listed(dir, Ok(entries)) => self.browser = Some((dir, entries)),
                 Msg::Listed(_, Err(e)) => self.error = Some(e),
             }
@@ -1616,14 +1620,17 @@ impl Studio {
             )
             .labelled_by(l.id);
             if ui.button("Import as colour layer").clicked() {
-                match crate::png_base64_of_image(std::path::Path::new(self.import_path.trim())) {
-                    Ok(png) => self.edit(HighlightEdit::ImportLayer {
-                        png,
-                        layer: proto::LayerName::Colour,
-                        key: self.key_name(),
-                    }),
-                    Err(e) => self.editor.error = Some(e),
-                }
+                // Read and re-encode on a worker; the edit is applied when it is back.
+                let (path, key) = (PathBuf::from(self.import_path.trim()), self.key_name());
+                self.worker().spawn_local(move || {
+                    Msg::Imported(crate::png_base64_of_image(&path).map(|png| {
+                        HighlightEdit::ImportLayer {
+                            png,
+                            layer: proto::LayerName::Colour,
+                            key,
+                        }
+                    }))
+                });
             }
         });
     }

@@ -176,9 +176,9 @@ pub(super) async fn patch(
 
 /// Validates an edited document as a material file is validated, checks that σ stays
 /// finite and ≥ 0 over the whole (r, s) triangle (an edit must not make a pole or a
-/// negative lobe), and recomputes an ISF document's errors (SPEC §7) against the
-/// material's measurement, when it has one: an edit reports how far it moved from the
-/// data.
+/// negative lobe), and recomputes the document's errors (SPEC §7 for the ISF, the raw
+/// sample errors for an analytic model) against the material's measurement, when it has
+/// one: an edit reports how far it moved from the data.
 async fn checked_document(
     state: &AppState,
     current: &Material,
@@ -186,8 +186,18 @@ async fn checked_document(
 ) -> Result<proto::MaterialDocument, AppError> {
     let bad = |e: String| AppError::BadDocument(e);
     match doc {
-        proto::MaterialDocument::Analytic(a) => {
-            brdf::analytic_fit::models_of(&a).map_err(|e| bad(e.to_string()))?;
+        proto::MaterialDocument::Analytic(mut a) => {
+            let terms = brdf::analytic_fit::models_of(&a).map_err(|e| bad(e.to_string()))?;
+            if let Some(measurement) = &current.measurement {
+                let blob = state.store.measurement_blob(measurement);
+                a.provenance.errors = tokio::task::spawn_blocking(move || {
+                    let m = crate::store::read_measurement_blob(&blob)?;
+                    brdf::analytic_fit::analytic_errors(&terms, &m).map_err(|e| e.to_string())
+                })
+                .await
+                .map_err(|e| AppError::Internal(e.to_string()))?
+                .map_err(AppError::Internal)?;
+            }
             Ok(proto::MaterialDocument::Analytic(a))
         }
         proto::MaterialDocument::Isf(mut d) => {
@@ -196,10 +206,7 @@ async fn checked_document(
             if let Some(measurement) = &current.measurement {
                 let blob = state.store.measurement_blob(measurement);
                 let errors = tokio::task::spawn_blocking(move || {
-                    let file = std::fs::File::open(&blob)
-                        .map_err(|e| format!("the measurement's blob is unreadable: {e}"))?;
-                    let m = brdf::Measurement::read(std::io::BufReader::new(file))
-                        .map_err(|e| e.to_string())?;
+                    let m = crate::store::read_measurement_blob(&blob)?;
                     brdf::fit::model_errors(&model, &m).map_err(|e| e.to_string())
                 })
                 .await

@@ -471,10 +471,7 @@ fn fit_blocking(
     started: std::time::Instant,
     emit: &(dyn Fn(JobEvent) + Sync),
 ) -> Result<FitDone, String> {
-    let file = std::fs::File::open(blob)
-        .map_err(|e| format!("the measurement's blob is unreadable: {e}"))?;
-    let measurement =
-        brdf::Measurement::read(std::io::BufReader::new(file)).map_err(|e| e.to_string())?;
+    let measurement = crate::store::read_measurement_blob(blob)?;
     if request.kind == Some(FitKind::Analytic) {
         let options = analytic_options(request, budget_s).map_err(|e| e.to_string())?;
         let observer = |ev: &StartEvent| {

@@ -40,6 +40,13 @@ pub type StoreResult<T> = Result<T, StoreError>;
 /// A boxed future, so that the trait stays object safe.
 pub type StoreFuture<'a, T> = Pin<Box<dyn Future<Output = StoreResult<T>> + Send + 'a>>;
 
+/// A stored measurement's bytes, parsed (blocking: call it on a blocking thread).
+pub fn read_measurement_blob(blob: &Path) -> Result<brdf::Measurement, String> {
+    let file = std::fs::File::open(blob)
+        .map_err(|e| format!("the measurement's blob is unreadable: {e}"))?;
+    brdf::Measurement::read(std::io::BufReader::new(file)).map_err(|e| e.to_string())
+}
+
 /// A new material, as a finished fit produces it.
 #[derive(Debug, Clone)]
 pub struct NewMaterial {
