@@ -167,8 +167,9 @@ impl QuadBezier {
         ]
     }
 
-    /// The best control point and weight (least squares over 64 abscissae) for a curve
-    /// through (0, f(0)) and (1, 0): how a fitted rational curve becomes editable.
+    /// The best control point and weight (least squares over 64 abscissae, the weight in
+    /// [10⁻³, 10³]) for a curve through (0, f(0)) and (1, 0): how a fitted rational curve
+    /// becomes editable.
     pub fn approximate(f: impl Fn(f64) -> f64) -> QuadBezier {
         let y0 = f(0.0);
         let xs: Vec<f64> = (0..64).map(|k| (k as f64 + 0.5) / 64.0).collect();
@@ -215,7 +216,9 @@ impl QuadBezier {
                     match k {
                         0 => b.control[0] = (b.control[0] + sign * step[0]).clamp(0.0, 1.0),
                         1 => b.control[1] += sign * step[1],
-                        _ => b.weight = (b.weight * (1.0 + sign * step[2])).max(1e-3),
+                        // Weights stay within [10⁻³, 10³]: beyond, the curve is the
+                        // control polygon itself, and an editor cannot handle it.
+                        _ => b.weight = (b.weight * (1.0 + sign * step[2])).clamp(1e-3, 1e3),
                     }
                     let c = cost(&b);
                     if c < best_cost {

@@ -460,5 +460,30 @@ fn the_viewer_draws_through_egui_wgpu_like_the_cpu_reference() {
         "the drawn frame differs from the CPU reference: mean {mean:.4}, p99 {p99:.4}"
     );
     eprintln!("egui_wgpu frame vs CPU reference: mean |d| {mean:.4}, p99 {p99:.4}");
+
+    // The editors, rendered the same way and written beside it for inspection.
+    harness.state_mut().tab = Tab::Highlight;
+    wait(&mut harness, "the highlight result", |s| {
+        s.editor.preview.is_some()
+    });
+    let _ = harness
+        .render()
+        .expect("render")
+        .save(snapshots.join("highlight-editor.png"));
+    let id = harness
+        .state()
+        .viewer
+        .subject
+        .as_ref()
+        .map(|s| s.id.clone())
+        .expect("subject");
+    harness.state_mut().open(id, false, true);
+    wait(&mut harness, "the curve editor", |s| {
+        s.curves.as_ref().is_some_and(|c| c.preview.is_some())
+    });
+    let _ = harness
+        .render()
+        .expect("render")
+        .save(snapshots.join("curve-editor.png"));
     let _ = std::fs::remove_dir_all(&dir);
 }

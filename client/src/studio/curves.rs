@@ -442,17 +442,28 @@ impl CurveEditor {
                     } else {
                         0.005
                     };
-                    let resp = ui
-                        .add(
+                    // Weights span six decades: a logarithmic slider.
+                    let widget: egui::Response = if k == 3 || k == 6 {
+                        ui.add(egui::Slider::new(&mut values[k], 1e-3..=1e3).logarithmic(true))
+                    } else {
+                        ui.add(
                             egui::DragValue::new(&mut values[k])
                                 .speed(speed)
                                 .max_decimals(5),
                         )
-                        .labelled_by(l.id);
+                    };
+                    let resp = widget.labelled_by(l.id);
                     if resp.drag_started() {
                         started = true;
                     }
-                    if resp.changed() {
+                    // Only the user's own changes count (a widget may normalise a
+                    // value it shows).
+                    let touched = resp.dragged()
+                        || resp.drag_stopped()
+                        || resp.has_focus()
+                        || resp.lost_focus()
+                        || resp.is_pointer_button_down_on();
+                    if resp.changed() && touched {
                         // A typed value is one step; a drag is one step from its start.
                         changed = Some((k, !resp.dragged()));
                     }
@@ -475,15 +486,28 @@ impl CurveEditor {
         }
     }
 
-    /// The largest height any channel's curves or control points reach.
+    /// The largest height any channel's curves (edited and fitted) or control points
+    /// reach, sampled at 65 abscissae.
     fn y_max(&self) -> f64 {
         let mut m = 0.0f64;
         for c in 0..3 {
             let (y, r, s) = self.curves(c);
             m = m.max(y).max(r.control[1]).max(s.control[1]);
-            m = m.max(self.fitted.channels[c].sigma(0.0, 0.0));
+            let fitted = &self.fitted.channels[c];
+            for k in 0..=64 {
+                let x = k as f64 / 64.0;
+                m = m
+                    .max(fitted.sigma(x, 0.0))
+                    .max(fitted.sigma(0.0, x))
+                    .max(r.eval(x))
+                    .max(s.eval(x));
+            }
         }
-        if m > 0.0 { m * 1.1 } else { 1.0 }
+        if m.is_finite() && m > 0.0 {
+            m * 1.1
+        } else {
+            1.0
+        }
     }
 
     /// How a canvas of `rect` maps (x, σ) to the screen.
@@ -698,6 +722,10 @@ fn scaled_curve(
     }
 }
 
+/// How long a refit may run: it is interactive, and the DCA's best model so far is kept
+/// when the budget ends.
+pub const REFIT_BUDGET: Duration = Duration::from_secs(20);
+
 /// The DCA refit of an edited model: tabulated on the MERL grid, fitted in the curves
 /// form with the source's coefficient budget, with the source's provenance.
 pub fn refit_blocking(
@@ -709,7 +737,7 @@ pub fn refit_blocking(
     let opts = brdf::fit::FitOptions {
         form: proto::Form::Curves,
         coefficients: source.provenance.settings.coefficients.max(3),
-        time_budget: Duration::from_secs(60),
+        time_budget: REFIT_BUDGET,
         ..defaults
     };
     let (_, out) = brdf::fit::fit_measurement(
