@@ -287,15 +287,33 @@ pub struct AnalyticFit {
 impl AnalyticFit {
     /// ρ(l, v) of the fitted model.
     pub fn eval(&self, l: Vec3, v: Vec3) -> Rgb {
-        let mut out = [0.0; 3];
-        for lobe in &self.lobes {
-            let r = lobe.eval(l, v);
-            for c in 0..3 {
-                out[c] += r[c];
-            }
-        }
-        out
+        sum_of_terms(&self.lobes, l, v)
     }
+}
+
+/// ρ(l, v) of a sum of terms.
+fn sum_of_terms(terms: &[AnalyticModel], l: Vec3, v: Vec3) -> Rgb {
+    let mut out = [0.0; 3];
+    for t in terms {
+        let r = t.eval(l, v);
+        for c in 0..3 {
+            out[c] += r[c];
+        }
+    }
+    out
+}
+
+/// Per-channel errors as documents store them.
+fn raw_errors(errors: &[ChannelError; 3]) -> Vec<proto::RawChannelErrors> {
+    proto::Channel::ALL
+        .iter()
+        .zip(errors)
+        .map(|(&channel, e)| proto::RawChannelErrors {
+            channel,
+            e2_raw: e.e2,
+            einf_raw: e.einf,
+        })
+        .collect()
 }
 
 impl AnalyticFit {
@@ -330,15 +348,7 @@ impl AnalyticFit {
                     max_samples: opts.max_samples as u64,
                     time_budget_s: opts.time_budget.as_secs_f64(),
                 },
-                errors: proto::Channel::ALL
-                    .iter()
-                    .zip(&self.errors)
-                    .map(|(&channel, e)| proto::RawChannelErrors {
-                        channel,
-                        e2_raw: e.e2,
-                        einf_raw: e.einf,
-                    })
-                    .collect(),
+                errors: raw_errors(&self.errors),
                 parameters: self.parameter_count as u32,
                 starts: self.starts as u32,
                 evaluations: self.evaluations as u64,
@@ -685,12 +695,7 @@ pub fn fit_analytic_observed(
         ));
     }
     let started = Instant::now();
-    let mut all = Vec::new();
-    m.for_each_sample(|l, v, rho| {
-        if l.z > 0.0 && v.z > 0.0 && rho.iter().all(|x| *x >= 0.0 && x.is_finite()) {
-            all.push(Obs { l, v, rho });
-        }
-    });
+    let all = valid_samples(m);
     if all.is_empty() {
         return Err(BrdfError::Empty("no valid sample to fit".into()));
     }
@@ -893,30 +898,24 @@ pub fn analytic_errors(
     terms: &[AnalyticModel],
     m: &Measurement,
 ) -> Result<Vec<proto::RawChannelErrors>> {
+    let all = valid_samples(m);
+    if all.is_empty() {
+        return Err(BrdfError::Empty("no valid sample to compare with".into()));
+    }
+    Ok(raw_errors(&isf_errors(&all, |l, v| {
+        sum_of_terms(terms, l, v)
+    })))
+}
+
+/// Every measured sample above the horizon with finite, non-negative values.
+fn valid_samples(m: &Measurement) -> Vec<Obs> {
     let mut all = Vec::new();
     m.for_each_sample(|l, v, rho| {
         if l.z > 0.0 && v.z > 0.0 && rho.iter().all(|x| *x >= 0.0 && x.is_finite()) {
             all.push(Obs { l, v, rho });
         }
     });
-    if all.is_empty() {
-        return Err(BrdfError::Empty("no valid sample to compare with".into()));
-    }
-    let errors = isf_errors(&all, |l, v| {
-        terms.iter().fold([0.0; 3], |acc, t| {
-            let rho = t.eval(l, v);
-            std::array::from_fn(|c| acc[c] + rho[c])
-        })
-    });
-    Ok(proto::Channel::ALL
-        .iter()
-        .zip(&errors)
-        .map(|(&channel, e)| proto::RawChannelErrors {
-            channel,
-            e2_raw: e.e2,
-            einf_raw: e.einf,
-        })
-        .collect())
+    all
 }
 
 /// E₂ = mean (σ − σ̂)² / mean σ², E∞ = max (σ − σ̂)² / mean σ² per channel, σ = t·ρ.

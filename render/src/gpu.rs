@@ -562,17 +562,29 @@ impl GpuRenderer {
 
     /// Reads a [`DISPLAY_FORMAT`] texture back as RGBA8 rows (for tests and checks).
     pub fn read_display(&self, texture: &wgpu::Texture) -> Result<Vec<u8>> {
+        let encoder = self.device.create_command_encoder(&Default::default());
+        self.copy_out(encoder, texture, 4)
+    }
+
+    /// Appends a copy of `texture` to `encoder`, submits it and returns the texels,
+    /// row-major, top row first, without wgpu's row padding (rows are padded to
+    /// `COPY_BYTES_PER_ROW_ALIGNMENT` in the buffer).
+    fn copy_out(
+        &self,
+        mut encoder: wgpu::CommandEncoder,
+        texture: &wgpu::Texture,
+        texel_bytes: u64,
+    ) -> Result<Vec<u8>> {
         let (w, h) = (texture.width(), texture.height());
-        let unpadded = w as u64 * 4;
+        let unpadded = w as u64 * texel_bytes;
         let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT as u64;
         let padded = unpadded.div_ceil(align) * align;
         let readback = self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("display readback"),
+            label: Some("readback"),
             size: padded * h as u64,
             usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
             mapped_at_creation: false,
         });
-        let mut encoder = self.device.create_command_encoder(&Default::default());
         encoder.copy_texture_to_buffer(
             texture.as_image_copy(),
             wgpu::TexelCopyBufferInfo {
@@ -589,63 +601,27 @@ impl GpuRenderer {
         let bytes = self.read_back(&readback)?;
         Ok(bytes
             .chunks(padded as usize)
-            .flat_map(|row| row[..unpadded as usize].to_vec())
+            .flat_map(|row| &row[..unpadded as usize])
+            .copied()
             .collect())
     }
 
     fn render_inner(&self, scene: &PreparedScene) -> Result<(Vec<[f32; 4]>, GpuStats)> {
-        let (w, h) = (scene.width_px, scene.height_px);
-        let device = &self.device;
-        let (mut encoder, color, stats) = self.encode(scene)?;
-        let extent = color.size();
-        // Rows are padded to wgpu's copy alignment.
-        let texel_bytes: u64 = if self.color_format == wgpu::TextureFormat::Rgba32Float {
-            16
+        let (encoder, color, stats) = self.encode(scene)?;
+        let f32_texels = self.color_format == wgpu::TextureFormat::Rgba32Float;
+        let bytes = self.copy_out(encoder, &color, if f32_texels { 16 } else { 8 })?;
+        let pixels = if f32_texels {
+            bytemuck::pod_collect_to_vec::<u8, [f32; 4]>(&bytes)
         } else {
-            8
-        };
-        let unpadded = w as u64 * texel_bytes;
-        let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT as u64;
-        let padded = unpadded.div_ceil(align) * align;
-        let readback = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("readback"),
-            size: padded * h as u64,
-            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-            mapped_at_creation: false,
-        });
-        encoder.copy_texture_to_buffer(
-            wgpu::TexelCopyTextureInfo {
-                texture: &color,
-                mip_level: 0,
-                origin: wgpu::Origin3d::ZERO,
-                aspect: wgpu::TextureAspect::All,
-            },
-            wgpu::TexelCopyBufferInfo {
-                buffer: &readback,
-                layout: wgpu::TexelCopyBufferLayout {
-                    offset: 0,
-                    bytes_per_row: Some(padded as u32),
-                    rows_per_image: Some(h),
-                },
-            },
-            extent,
-        );
-        self.queue.submit([encoder.finish()]);
-        let bytes = self.read_back(&readback)?;
-        let mut pixels = Vec::with_capacity((w * h) as usize);
-        for row in 0..h as usize {
-            let start = row * padded as usize;
-            let row_bytes = &bytes[start..start + unpadded as usize];
-            if texel_bytes == 16 {
-                pixels.extend(bytemuck::pod_collect_to_vec::<u8, [f32; 4]>(row_bytes));
-            } else {
-                pixels.extend(row_bytes.chunks_exact(8).map(|t| {
+            bytes
+                .chunks_exact(8)
+                .map(|t| {
                     std::array::from_fn(|c| {
                         f16_to_f32(u16::from_le_bytes([t[2 * c], t[2 * c + 1]]))
                     })
-                }));
-            }
-        }
+                })
+                .collect()
+        };
         Ok((pixels, stats))
     }
 

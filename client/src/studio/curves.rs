@@ -270,20 +270,7 @@ impl CurveEditor {
     pub fn save(&mut self, worker: &Worker) {
         let (id, base, doc) = (self.material_id.clone(), self.base_version, self.document());
         self.status = Some("saving…".into());
-        worker.spawn(move |c| {
-            Msg::CurvesSaved(
-                c.patch_material(
-                    &id,
-                    &proto::MaterialPatch {
-                        document: Some(proto::MaterialDocument::Isf(Box::new(doc))),
-                        base_version: Some(base),
-                        ..Default::default()
-                    },
-                )
-                .map(Box::new)
-                .map_err(|e| describe(&e)),
-            )
-        });
+        worker.spawn(move |c| Msg::CurvesSaved(store_version(c, &id, base, doc)));
     }
 
     /// Refits the edited curves to rational curves (the DCA on the edit tabulated on the
@@ -298,19 +285,9 @@ impl CurveEditor {
         self.busy_refit = true;
         self.status = Some("refitting the edit to rational curves…".into());
         worker.spawn(move |c| {
-            let fitted = refit_blocking(&model, &source);
-            Msg::CurvesSaved(fitted.and_then(|doc| {
-                c.patch_material(
-                    &id,
-                    &proto::MaterialPatch {
-                        document: Some(proto::MaterialDocument::Isf(Box::new(doc))),
-                        base_version: Some(base),
-                        ..Default::default()
-                    },
-                )
-                .map(Box::new)
-                .map_err(|e| describe(&e))
-            }))
+            Msg::CurvesSaved(
+                refit_blocking(&model, &source).and_then(|doc| store_version(c, &id, base, doc)),
+            )
         });
     }
 
@@ -652,6 +629,25 @@ impl std::fmt::Debug for CurveEditor {
             .field("error", &self.error)
             .finish_non_exhaustive()
     }
+}
+
+/// Stores `doc` as the next version of material `id`, if `base` is still its latest.
+fn store_version(
+    c: &crate::Client,
+    id: &str,
+    base: u32,
+    doc: proto::IsfMaterial,
+) -> Result<Box<proto::Material>, String> {
+    c.patch_material(
+        id,
+        &proto::MaterialPatch {
+            document: Some(proto::MaterialDocument::Isf(Box::new(doc))),
+            base_version: Some(base),
+            ..Default::default()
+        },
+    )
+    .map(Box::new)
+    .map_err(|e| describe(&e))
 }
 
 /// A canvas's map between (x, σ) and the screen: x across, σ up, linear or log₁₀.

@@ -604,15 +604,7 @@ impl Studio {
                     self.error = Some(e);
                 }
                 Msg::Thumb(id, Ok(png)) => {
-                    let tex = image::load_from_memory(&png).ok().map(|img| {
-                        let rgba = img.to_rgba8();
-                        let size = [rgba.width() as usize, rgba.height() as usize];
-                        ctx.load_texture(
-                            format!("thumb-{id}"),
-                            egui::ColorImage::from_rgba_unmultiplied(size, rgba.as_raw()),
-                            egui::TextureOptions::LINEAR,
-                        )
-                    });
+                    let tex = load_png(ctx, &format!("thumb-{id}"), &png).ok();
                     self.thumbs.insert(id, tex);
                 }
                 Msg::Thumb(id, Err(_)) => {

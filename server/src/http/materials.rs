@@ -223,19 +223,23 @@ async fn checked_document(
 /// ≥ 0 up to the LP's round-off (10⁻⁶ of the channel's largest value).
 fn check_sigma_nonnegative(model: &brdf::model::IsfModel) -> Result<(), String> {
     const STEPS: usize = 64;
-    let grid: Vec<(f64, f64)> = (0..=STEPS)
+    // σ at every grid point, evaluated once.
+    let grid: Vec<(f64, f64, [f64; 3])> = (0..=STEPS)
         .flat_map(|i| {
-            (0..=STEPS - i).map(move |j| (i as f64 / STEPS as f64, j as f64 / STEPS as f64))
+            (0..=STEPS - i).map(move |j| {
+                let (r, s) = (i as f64 / STEPS as f64, j as f64 / STEPS as f64);
+                (r, s, model.sigma(r, s))
+            })
         })
         .collect();
     let mut largest = [0.0f64; 3];
-    for &(r, s) in &grid {
-        for (c, v) in model.sigma(r, s).into_iter().enumerate() {
+    for (_, _, sigma) in &grid {
+        for (c, v) in sigma.iter().enumerate() {
             largest[c] = largest[c].max(v.abs());
         }
     }
-    for &(r, s) in &grid {
-        for (c, v) in model.sigma(r, s).into_iter().enumerate() {
+    for &(r, s, sigma) in &grid {
+        for (c, v) in sigma.into_iter().enumerate() {
             if !v.is_finite() || v < -1e-6 * largest[c] {
                 return Err(format!(
                     "channel {} has sigma {v} at r = {r:.3}, s = {s:.3}: an edited material must stay finite and >= 0",
