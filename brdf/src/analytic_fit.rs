@@ -121,8 +121,10 @@ impl ModelKind {
         match self {
             ModelKind::Lambert => vec![vec![]],
             ModelKind::BlinnPhong | ModelKind::AshikhminShirley => each(&[10.0, 100.0, 1000.0]),
-            ModelKind::CookTorrance | ModelKind::Ward => each(&[0.05, 0.15, 0.4]),
-            ModelKind::Ggx => each(&[0.03, 0.15, 0.4]),
+            // A sharp start too: from 0.03 the solver cannot reach a mirror-like lobe
+            // (α ≈ 0.005), whose samples all sit in the first θ_h bins.
+            ModelKind::CookTorrance | ModelKind::Ward => each(&[0.008, 0.05, 0.15, 0.4]),
+            ModelKind::Ggx => each(&[0.006, 0.03, 0.15, 0.4]),
             // Forward lobes of two widths, and a retro-reflective one.
             ModelKind::Lafortune => vec![vec![-1.0, 20.0], vec![-1.0, 300.0], vec![1.0, 20.0]],
         }
@@ -265,6 +267,8 @@ pub struct NamedParam {
 pub struct ChannelError {
     pub e2: f64,
     pub einf: f64,
+    /// The rendering error Elog over the raw valid samples below 80° (SPEC §10).
+    pub elog: Option<f64>,
 }
 
 /// The result of an analytic fit.
@@ -312,6 +316,7 @@ fn raw_errors(errors: &[ChannelError; 3]) -> Vec<proto::RawChannelErrors> {
             channel,
             e2_raw: e.e2,
             einf_raw: e.einf,
+            elog: e.elog,
         })
         .collect()
 }
@@ -879,7 +884,11 @@ pub fn fit_analytic_observed(
     let mut fit = AnalyticFit {
         lobes,
         params,
-        errors: [ChannelError { e2: 0.0, einf: 0.0 }; 3],
+        errors: [ChannelError {
+            e2: 0.0,
+            einf: 0.0,
+            elog: None,
+        }; 3],
         parameter_count,
         evaluations,
         starts,
@@ -887,6 +896,9 @@ pub fn fit_analytic_observed(
         stopped_because: stopped,
     };
     fit.errors = isf_errors(&all, |l, v| fit.eval(l, v));
+    let mut errors = fit.errors;
+    with_elog(&mut errors, m, &|l, v| fit.eval(l, v));
+    fit.errors = errors;
     fit.wall_ms = started.elapsed().as_secs_f64() * 1e3;
     Ok(fit)
 }
@@ -902,9 +914,22 @@ pub fn analytic_errors(
     if all.is_empty() {
         return Err(BrdfError::Empty("no valid sample to compare with".into()));
     }
-    Ok(raw_errors(&isf_errors(&all, |l, v| {
-        sum_of_terms(terms, l, v)
-    })))
+    let mut errors = isf_errors(&all, |l, v| sum_of_terms(terms, l, v));
+    with_elog(&mut errors, m, &|l, v| sum_of_terms(terms, l, v));
+    Ok(raw_errors(&errors))
+}
+
+/// Adds each channel's Elog (SPEC §10) to `errors`.
+fn with_elog(
+    errors: &mut [ChannelError; 3],
+    m: &Measurement,
+    model: &(dyn Fn(Vec3, Vec3) -> Rgb + Sync),
+) {
+    if let Some(e) = crate::fidelity::ElogSamples::from_measurement(m).elog_of_brdf(model) {
+        for c in 0..3 {
+            errors[c].elog = Some(e.channels[c]);
+        }
+    }
 }
 
 /// Every measured sample above the horizon with finite, non-negative values.
@@ -939,6 +964,7 @@ fn isf_errors(all: &[Obs], model: impl Fn(Vec3, Vec3) -> Rgb) -> [ChannelError; 
         ChannelError {
             e2: sum_sq[c] / n / norm,
             einf: max_sq[c] / norm,
+            elog: None,
         }
     })
 }

@@ -1,6 +1,8 @@
 //! Side-by-side fits of one measurement: a set of ISF coefficient budgets and a set of
-//! analytic models, each reported with the same ISF-space metrics (E₂, E∞ over every raw
-//! valid sample, mean of r, g, b), its coefficient count and its wall time. The CLI's
+//! analytic models, each reported with the rendering error Elog and the measurement's
+//! (r, s) floor (SPEC §10), the same ISF-space metrics (E₂, E∞ over every raw valid
+//! sample, mean of r, g, b), its coefficient count and its wall time. The best fit of
+//! each kind is the one with the lowest Elog. The CLI's
 //! `specula compare`, the Pareto benchmark and the service's comparison endpoint all
 //! build their tables here, so they agree.
 
@@ -11,6 +13,7 @@ use proto::{AnalyticMaterial, Comparison, ComparisonRow, IsfMaterial};
 use crate::analytic::AnalyticModel;
 use crate::analytic_fit::{AnalyticFitOptions, ModelKind, fit_analytic};
 use crate::error::{BrdfError, Result};
+use crate::fidelity::ElogSamples;
 use crate::fit::{FitOptions, Source, fit_measurement, no_observer};
 use crate::measurement::Measurement;
 use crate::model::IsfModel;
@@ -143,8 +146,10 @@ pub fn compare(
         best_isf: None,
         best_analytic: None,
     };
-    let mut best_isf_e2 = f64::INFINITY;
-    let mut best_analytic_e2 = f64::INFINITY;
+    let samples = ElogSamples::from_measurement(m);
+    let floor = samples.floor().overall;
+    let mut best_isf_elog = f64::INFINITY;
+    let mut best_analytic_elog = f64::INFINITY;
     for &coefficients in &opts.budgets {
         let fit_opts = FitOptions {
             coefficients,
@@ -153,15 +158,18 @@ pub fn compare(
         let (_, fit) = fit_measurement(m, &fit_opts, &no_observer)?;
         let report = &fit.report;
         let row = ComparisonRow {
-            method: format!("isf {:?} {coefficients}", fit_opts.form).to_lowercase(),
+            method: format!("isf {:?} {coefficients}", report.form).to_lowercase(),
             kind: "isf".into(),
             coefficients: report.coefficients,
             e2: mean(report.channels.iter().map(|c| c.e2_raw)),
             einf: mean(report.channels.iter().map(|c| c.einf_raw)),
             wall_ms: report.wall_ms,
+            elog: Some(samples.elog_of_model(&fit.model).overall),
+            elog_floor: Some(floor),
         };
-        if row.e2 < best_isf_e2 {
-            best_isf_e2 = row.e2;
+        let elog = row.elog.unwrap_or(f64::INFINITY);
+        if elog < best_isf_elog || out.best_isf.is_none() {
+            best_isf_elog = elog;
             let name = format!(
                 "{} ({})",
                 source.name.as_deref().unwrap_or("measurement"),
@@ -194,9 +202,14 @@ pub fn compare(
             e2: mean(fit.errors.iter().map(|e| e.e2)),
             einf: mean(fit.errors.iter().map(|e| e.einf)),
             wall_ms: fit.wall_ms,
+            elog: samples
+                .elog_of_brdf(&|l, v| fit.eval(l, v))
+                .map(|e| e.overall),
+            elog_floor: Some(floor),
         };
-        if row.e2 < best_analytic_e2 {
-            best_analytic_e2 = row.e2;
+        let elog = row.elog.unwrap_or(f64::INFINITY);
+        if elog < best_analytic_elog || out.best_analytic.is_none() {
+            best_analytic_elog = elog;
             let name = format!(
                 "{} ({})",
                 source.name.as_deref().unwrap_or("measurement"),
@@ -221,11 +234,19 @@ fn mean(values: impl Iterator<Item = f64>) -> f64 {
 
 /// The table as CSV, one header line and one line per row.
 pub fn to_csv(rows: &[ComparisonRow]) -> String {
-    let mut csv = String::from("method,kind,coefficients,e2,einf,wall_ms\n");
+    let mut csv = String::from("method,kind,coefficients,elog,elog_floor,e2,einf,wall_ms\n");
+    let opt = |v: Option<f64>| v.map(|v| v.to_string()).unwrap_or_default();
     for r in rows {
         csv.push_str(&format!(
-            "{},{},{},{},{},{}\n",
-            r.method, r.kind, r.coefficients, r.e2, r.einf, r.wall_ms
+            "{},{},{},{},{},{},{},{}\n",
+            r.method,
+            r.kind,
+            r.coefficients,
+            opt(r.elog),
+            opt(r.elog_floor),
+            r.e2,
+            r.einf,
+            r.wall_ms
         ));
     }
     csv
@@ -259,6 +280,8 @@ mod tests {
             e2: 0.5,
             einf: 1.5,
             wall_ms: 10.0,
+            elog: Some(0.02),
+            elog_floor: None,
         };
         let csv = to_csv(&[row.clone(), row]);
         assert_eq!(csv.lines().count(), 3);

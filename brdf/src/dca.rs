@@ -34,6 +34,9 @@ pub struct RationalProblem {
     pub domain_den: Vec<f64>,
     /// Linear equalities a·(p, q) = b over the M + N coefficients.
     pub equalities: Vec<(Vec<f64>, f64)>,
+    /// Weights w_k > 0 of the weighted error max_k |f_k − P/Q(x_k)|/w_k (SPEC §10);
+    /// empty for w_k = 1, the thesis's absolute L∞.
+    pub weights: Vec<f64>,
     /// The q that makes Q ≡ 1 in this basis (the fallback start).
     pub q_one: Vec<f64>,
     pub basis: Basis,
@@ -65,6 +68,7 @@ impl RationalProblem {
             domain_num: fill(domain, degrees.0, m),
             domain_den: fill(domain, degrees.1, n),
             equalities: Vec::new(),
+            weights: Vec::new(),
             q_one: q_one(basis, n),
             basis,
         }
@@ -100,6 +104,7 @@ impl RationalProblem {
             domain_num: fill(domain, degrees.0, m),
             domain_den: fill(domain, degrees.1, n),
             equalities: Vec::new(),
+            weights: Vec::new(),
             q_one: n_one,
             basis,
         }
@@ -107,6 +112,16 @@ impl RationalProblem {
 
     fn data_len(&self) -> usize {
         self.values.len()
+    }
+    /// w_k, 1 when the problem is unweighted.
+    fn weight(&self, k: usize) -> f64 {
+        self.weights.get(k).copied().unwrap_or(1.0)
+    }
+    /// The largest |f_k|/w_k: the weighted error of P ≡ 0, which bounds the LP's z.
+    fn weighted_scale(&self) -> f64 {
+        (0..self.data_len())
+            .map(|k| self.values[k].abs() / self.weight(k))
+            .fold(0.0f64, f64::max)
     }
     fn domain_len(&self) -> usize {
         self.domain_den.len() / self.n
@@ -173,7 +188,8 @@ impl DcaObserver for NoObserver {
 pub struct DcaOutcome {
     pub p: Vec<f64>,
     pub q: Vec<f64>,
-    /// max_k |f_k − P/Q(x_k)|, in the units of the problem's values.
+    /// max_k |f_k − P/Q(x_k)|/w_k, in the units of the problem's values (divided by
+    /// the weights of a weighted problem).
     pub delta: f64,
     pub iterations: u32,
     pub history: Vec<IterationRecord>,
@@ -317,24 +333,31 @@ fn solve_step(
             1.0,
             p_bound(problem.basis) * Q_BOUND_PAPAMARKOS,
         ),
-        Step::Dca { .. } => (-1.0, 1.0, -Z_BOUND, eps_q, p_bound(problem.basis)),
+        Step::Dca { .. } => (-1.0, 1.0, f64::NEG_INFINITY, eps_q, p_bound(problem.basis)),
     };
+    // Weighted errors can exceed the unweighted ones by max 1/w_k: z gets that room.
+    let z_bound = Z_BOUND * problem.weighted_scale().max(1.0);
+    let z_lo = z_lo.max(-z_bound);
     let mut lower = vec![-pb; m];
     lower.extend(std::iter::repeat_n(q_lo, n));
     lower.push(z_lo);
     let mut upper = vec![pb; m];
     upper.extend(std::iter::repeat_n(q_hi, n));
-    upper.push(Z_BOUND);
+    upper.push(z_bound);
     let mut objective = vec![0.0; cols];
     objective[cols - 1] = 1.0;
     let batch = (2 * cols).max(8);
     let (mut p_at, mut q_at) = (Vec::new(), Vec::new());
+    // Row k: ±(f Q − P) − δ w_k Q ≤ z · w_k Q_i (SPEC §10); Papamarkos: |f Q − P| ≤ z w_k.
     let weight = |k: usize| match step {
-        Step::Papamarkos => (0.0, 1.0),
+        Step::Papamarkos => (0.0, problem.weight(k)),
         Step::Dca {
             delta,
             q_prev_at_data,
-        } => (delta, q_prev_at_data[k]),
+        } => (
+            delta * problem.weight(k),
+            problem.weight(k) * q_prev_at_data[k],
+        ),
     };
     for _round in 0..MAX_ROUNDS {
         let mut lp = DenseLp::new(lower.clone(), upper.clone(), objective.clone());
@@ -342,7 +365,8 @@ fn solve_step(
             let phi = &problem.data_num[k * m..(k + 1) * m];
             let psi = &problem.data_den[k * n..(k + 1) * n];
             let f = problem.values[k];
-            // (f − δ)·Q − P ≤ z·w and P − (f + δ)·Q ≤ z·w, with w = Q_i(x_k) (δ = 0, w = 1 for Papamarkos).
+            // (f − δw_k)·Q − P ≤ z·w and P − (f + δw_k)·Q ≤ z·w, with w = w_k·Q_i(x_k)
+            // (δ = 0, w = w_k for Papamarkos).
             let (delta, w) = weight(k);
             let mut plus = Vec::with_capacity(cols);
             plus.extend(phi.iter().map(|v| -v));
@@ -459,7 +483,7 @@ fn solve_step(
     )))
 }
 
-/// δ = max_k |f_k − P/Q(x_k)|, or ∞ when Q ≤ 0 at a data point.
+/// δ = max_k |f_k − P/Q(x_k)|/w_k, or ∞ when Q ≤ 0 at a data point.
 fn max_error(problem: &RationalProblem, p: &[f64], q: &[f64], q_at: &mut Vec<f64>) -> f64 {
     let mut p_at = Vec::new();
     matvec(&problem.data_num, problem.m, p, &mut p_at);
@@ -469,7 +493,7 @@ fn max_error(problem: &RationalProblem, p: &[f64], q: &[f64], q_at: &mut Vec<f64
         if q_at[k] <= 0.0 || !q_at[k].is_finite() {
             return f64::INFINITY;
         }
-        delta = delta.max((problem.values[k] - p_at[k] / q_at[k]).abs());
+        delta = delta.max((problem.values[k] - p_at[k] / q_at[k]).abs() / problem.weight(k));
     }
     delta
 }
@@ -519,7 +543,7 @@ pub fn solve_from(
         }
     }
     // δ at this level is the LP solvers' own precision: the data are matched exactly.
-    let exact = EXACT_RELATIVE * problem.values.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    let exact = EXACT_RELATIVE * problem.weighted_scale();
 
     // The start: Papamarkos's single LP (feasible, pole-free), else P = 0, Q = 1.
     let mut current: Option<(Vec<f64>, Vec<f64>, f64)> = None;

@@ -11,6 +11,7 @@ pub mod cluster;
 pub mod compare;
 pub mod dca;
 pub mod error;
+pub mod fidelity;
 pub mod fit;
 pub mod geometry;
 pub mod highlight;

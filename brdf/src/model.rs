@@ -253,7 +253,16 @@ pub enum ChannelSigma {
 }
 
 impl ChannelSigma {
+    /// σ(r, s), never negative and always finite: a BRDF is never negative, and a
+    /// numerator that dips below 0 between the LP's domain points (by the solver's
+    /// tolerance) or an overflow would otherwise reach a renderer as NaN or black.
     pub fn sigma(&self, r: f64, s: f64) -> f64 {
+        let v = self.sigma_unclamped(r, s);
+        if v.is_finite() && v > 0.0 { v } else { 0.0 }
+    }
+
+    /// σ(r, s) as the rational model computes it, before the clamp to [0, ∞).
+    pub fn sigma_unclamped(&self, r: f64, s: f64) -> f64 {
         match self {
             ChannelSigma::Bezier {
                 sigma00,
@@ -313,6 +322,12 @@ impl IsfModel {
     /// σ(r, s) of every channel.
     pub fn sigma(&self, r: f64, s: f64) -> [f64; 3] {
         std::array::from_fn(|c| self.channels[c].sigma(r, s))
+    }
+
+    /// σ(r, s) of every channel as the rational models compute it, before the clamp to
+    /// [0, ∞): what a check of an edited or fitted model must look at.
+    pub fn sigma_unclamped(&self, r: f64, s: f64) -> [f64; 3] {
+        std::array::from_fn(|c| self.channels[c].sigma_unclamped(r, s))
     }
 
     /// ρ(l, v) ≈ σ(r, s)·ψ_ε(1 − r − s) (eq. 3.1), in sr⁻¹; 0 below the horizon.
@@ -763,6 +778,7 @@ mod tests {
                 tolerance: 0.0,
                 quantization: 0.0,
                 lp_backend: String::new(),
+                objective: None,
             },
             errors: Vec::new(),
             generator: "test".into(),

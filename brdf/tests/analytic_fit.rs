@@ -229,3 +229,28 @@ fn lafortune_fits_recover_forward_and_retro_reflective_lobes() {
         assert_eq!(terms, fit.lobes);
     }
 }
+
+#[test]
+fn ggx_recovers_alpha_from_mirror_like_to_rough() {
+    // The baseline must not fail on its own family: α within 10 % from 0.005 to 1.
+    for alpha in [0.005, 0.02, 0.1, 0.4, 1.0] {
+        let truth = AnalyticModel::Ggx {
+            kd: [0.05, 0.1, 0.2],
+            ks: [1.0; 3],
+            alpha,
+            f0: 0.5,
+        };
+        let m = Measurement::Merl(MerlBrdf::tabulate(|l, v| truth.eval(l, v)));
+        let options = AnalyticFitOptions {
+            max_samples: 4000,
+            ..Default::default()
+        };
+        let fit = fit_analytic(&m, &options).expect("fit");
+        let got = param(&fit, "alpha")[0];
+        assert!(
+            (got - alpha).abs() <= 0.1 * alpha,
+            "alpha {alpha}: fitted {got} ({:?})",
+            fit.params
+        );
+    }
+}

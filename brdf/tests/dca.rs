@@ -249,3 +249,63 @@ fn an_infeasible_warm_start_is_ignored() {
     assert!(again.delta <= cold.delta * (1.0 + 1e-9));
     assert!(again.lp_solves <= 3, "{}", again.lp_solves);
 }
+
+#[test]
+fn weighted_dca_finds_the_minimax_relative_constant_of_exp() {
+    // The best constant c for max |eˣ − c|/eˣ on [0, 1] equioscillates at both ends:
+    // c − 1 = 1 − c/e, so c = 2e/(e + 1) and the relative error is (e − 1)/(e + 1).
+    let e = std::f64::consts::E;
+    let f = |x: f64| x.exp() / e;
+    let mut p = problem(Basis::Chebyshev, (0, 0), f, 101);
+    p.weights = p.values.clone();
+    let out = dca::solve(&p, &DcaSettings::default(), &NoObserver).expect("fit");
+    let expected = (e - 1.0) / (e + 1.0);
+    assert!(
+        (out.delta - expected).abs() < 1e-6,
+        "delta {} against {expected}",
+        out.delta
+    );
+    let c = out.p[0] / out.q[0] * e;
+    assert!((c - 2.0 * e / (e + 1.0)).abs() < 1e-5, "c = {c}");
+}
+
+#[test]
+fn weighted_dca_line_equioscillates_in_relative_error() {
+    // A line p(x) against f = 1/(1 + 4x) in relative error |f − p|/f: the best line
+    // has n + 2 = 3 alternation points of equal weighted error and alternating sign.
+    let f = |x: f64| 1.0 / (1.0 + 4.0 * x);
+    let n = 401;
+    let mut p = problem(Basis::Chebyshev, (1, 0), f, n);
+    p.weights = p.values.clone();
+    let out = dca::solve(&p, &DcaSettings::default(), &NoObserver).expect("fit");
+    let relative: Vec<f64> = errors(&p, &out, f, n)
+        .iter()
+        .zip(grid(n))
+        .map(|(d, x)| d / f(x))
+        .collect();
+    let max = relative.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    assert!(
+        (max - out.delta).abs() < 1e-6 * max.max(1.0),
+        "{max} vs {}",
+        out.delta
+    );
+    // Walk the extremal points: signs must alternate at least twice.
+    let mut signs: Vec<f64> = Vec::new();
+    for &v in &relative {
+        if v.abs() >= 0.999 * max {
+            let s = v.signum();
+            if signs.last() != Some(&s) {
+                signs.push(s);
+            }
+        }
+    }
+    assert!(signs.len() >= 3, "alternation {signs:?} (max {max})");
+    // The unweighted (absolute) best line has a different, larger relative error.
+    let plain = problem(Basis::Chebyshev, (1, 0), f, n);
+    let abs_out = dca::solve(&plain, &DcaSettings::default(), &NoObserver).expect("fit");
+    let abs_relative = errors(&plain, &abs_out, f, n)
+        .iter()
+        .zip(grid(n))
+        .fold(0.0f64, |a, (d, x)| a.max((d / f(x)).abs()));
+    assert!(abs_relative > max * 1.05, "{abs_relative} vs {max}");
+}

@@ -23,10 +23,14 @@ fn ggx(alpha: f64) -> AnalyticModel {
     }
 }
 
+/// The thesis's fit (absolute L∞, the form as asked): these tests check its
+/// properties; `tests/fidelity.rs` checks the render objective that is the default.
 fn opts(form: Form, coefficients: u32) -> FitOptions {
     FitOptions {
         form,
         coefficients,
+        objective: fit::Objective::Absolute,
+        auto_form: false,
         ..FitOptions::default()
     }
 }

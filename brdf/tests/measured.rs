@@ -279,9 +279,14 @@ fn the_real_files_fit_pole_free_with_errors_reported() {
     let acryl =
         measured::read(&shared("acryl_blue.brdf"), ReadOptions::default()).expect("cornell");
     let out = fit_ok(&acryl.data, proto::Form::Surface, 16);
+    // The default objective is the rendering error (SPEC §10): judged by Elog over the raw
+    // samples (one-lobe GGX reaches 0.027 on this file), with E₂ over the raw samples
+    // still bounded.
     assert!(
-        out.report.channels.iter().all(|c| c.e2 < 0.5),
-        "{:?}",
+        out.report.elog.is_some_and(|e| e < 0.027)
+            && out.report.channels.iter().all(|c| c.e2_raw < 0.5),
+        "{:?} {:?}",
+        out.report.elog,
         out.report.channels
     );
 }

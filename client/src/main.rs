@@ -222,6 +222,9 @@ struct SynthArgs {
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
 enum FormArg {
+    /// Curves, or the surface form where it renders better (scattered data) or where the
+    /// curves form cannot represent a channel; the report says which and why.
+    Auto,
     Curves,
     Surface,
 }
@@ -236,7 +239,7 @@ enum BasisArg {
 impl From<FormArg> for proto::Form {
     fn from(f: FormArg) -> Self {
         match f {
-            FormArg::Curves => proto::Form::Curves,
+            FormArg::Auto | FormArg::Curves => proto::Form::Curves,
             FormArg::Surface => proto::Form::Surface,
         }
     }
@@ -256,7 +259,7 @@ impl From<BasisArg> for proto::Basis {
 struct FitArgs {
     /// The measurement file.
     file: PathBuf,
-    #[arg(long, value_enum, default_value = "curves")]
+    #[arg(long, value_enum, default_value = "auto")]
     form: FormArg,
     /// Coefficient budget ("at most"): per curve for curves, in total for surface.
     #[arg(long, default_value_t = 10)]
@@ -314,9 +317,11 @@ struct FitArgs {
     /// Specular lobes of the analytic model (1 or 2).
     #[arg(long, default_value_t = 1)]
     lobes: u32,
-    /// Analytic objective: ngan (cosine-weighted ρ, θ beyond 80° dropped) or isf (σ).
-    #[arg(long, default_value = "ngan")]
-    objective: String,
+    /// ISF: render (the weighted DCA of SPEC §10, degrees and form chosen by Elog; the
+    /// default) or absolute (the thesis's L∞ of σ). Analytic: ngan (cosine-weighted ρ,
+    /// θ beyond 80° dropped; the default) or isf (σ).
+    #[arg(long)]
+    objective: Option<String>,
     /// Fit every channel's lobe shape on its own instead of one shape with RGB albedos.
     #[arg(long)]
     per_channel: bool,
@@ -502,6 +507,8 @@ fn stem(path: &Path) -> String {
 fn fit(a: FitArgs) -> Result<()> {
     let opts = FitOptions {
         form: a.form.into(),
+        auto_form: matches!(a.form, FormArg::Auto),
+        objective: brdf::fit::Objective::parse(a.objective.as_deref().unwrap_or("render"))?,
         basis: a.basis.into(),
         coefficients: a.coeffs,
         reparametrization: Reparam::parse(&a.reparam)?,
@@ -550,7 +557,7 @@ fn fit(a: FitArgs) -> Result<()> {
         .channels
         .iter()
         .any(|ch| ch.r_axis.len().min(ch.s_axis.len()) < brdf::cluster::MIN_AXIS_CLUSTERS);
-    if opts.form == proto::Form::Curves && sparse_axes {
+    if opts.form == proto::Form::Curves && !opts.auto_form && sparse_axes {
         eprintln!(
             "warning: {} has few samples on the boundary axes (s = 0 or r = 0); the curves form \
              reconstructs the surface from them. For sparse data --form surface fits better.",
@@ -575,15 +582,26 @@ fn fit(a: FitArgs) -> Result<()> {
         writeln!(
             stdout,
             "{} form, {:?} basis, {} coefficients, {:.1} ms, stopped because {:?}",
-            a.form_name(),
+            format!("{:?}", report.form).to_lowercase(),
             report.basis,
             report.coefficients,
             report.wall_ms,
             report.stopped_because
         )?;
+        if let Some(note) = &report.form_note {
+            writeln!(stdout, "form: {note}")?;
+        }
+        if let (Some(elog), Some(floor)) = (report.elog, report.elog_floor) {
+            writeln!(
+                stdout,
+                "Elog {elog:.4} (the rendering error, SPEC §10; {} objective); (r, s) floor of the measurement {floor:.4}, {:.2}x",
+                report.objective.as_deref().unwrap_or("render"),
+                elog / floor.max(f64::MIN_POSITIVE)
+            )?;
+        }
         writeln!(
             stdout,
-            "channel  degrees            E2         Einf       E2(raw)    Einf(raw)  iters  stop"
+            "channel  degrees            Elog     E2         Einf       E2(raw)    Einf(raw)  iters  stop"
         )?;
         for c in &report.channels {
             let deg = match (c.degrees.surface, c.degrees.r_curve, c.degrees.s_curve) {
@@ -596,9 +614,10 @@ fn fit(a: FitArgs) -> Result<()> {
             };
             writeln!(
                 stdout,
-                "{:<8} {:<18} {:<10.4e} {:<10.4e} {:<10.4e} {:<10.4e} {:<6} {:?}",
+                "{:<8} {:<18} {:<8.4} {:<10.4e} {:<10.4e} {:<10.4e} {:<10.4e} {:<6} {:?}",
                 format!("{:?}", c.channel),
                 deg,
+                c.elog.unwrap_or(f64::NAN),
                 c.e2,
                 c.einf,
                 c.e2_raw,
@@ -610,15 +629,6 @@ fn fit(a: FitArgs) -> Result<()> {
         writeln!(stdout, "wrote {}", output.display())?;
     }
     Ok(())
-}
-
-impl FitArgs {
-    fn form_name(&self) -> &'static str {
-        match self.form {
-            FormArg::Curves => "curves",
-            FormArg::Surface => "surface",
-        }
-    }
 }
 
 fn eval(a: EvalArgs) -> Result<()> {
@@ -850,7 +860,7 @@ fn remote_fit(remote: &Remote, a: FitArgs) -> Result<()> {
             kind: Some(proto::FitKind::Analytic),
             model: Some(model.clone()),
             lobes: Some(a.lobes),
-            objective: Some(a.objective.clone()),
+            objective: Some(a.objective.clone().unwrap_or_else(|| "ngan".into())),
             per_channel: Some(a.per_channel),
             name: a.name.clone(),
             time_budget_s: Some(a.time_budget),
@@ -858,7 +868,8 @@ fn remote_fit(remote: &Remote, a: FitArgs) -> Result<()> {
         },
         None => proto::FitRequest {
             measurement,
-            form: Some(a.form.into()),
+            form: (!matches!(a.form, FormArg::Auto)).then(|| a.form.into()),
+            objective: a.objective.clone(),
             coeffs: Some(a.coeffs),
             basis: Some(a.basis.into()),
             name: a.name.clone(),
@@ -1523,7 +1534,7 @@ fn fit_analytic(a: FitArgs) -> Result<()> {
         model,
         lobes: a.lobes,
         shared_lobe: !a.per_channel,
-        objective: brdf::analytic_fit::Objective::parse(&a.objective)?,
+        objective: brdf::analytic_fit::Objective::parse(a.objective.as_deref().unwrap_or("ngan"))?,
         time_budget: Duration::try_from_secs_f64(a.time_budget).unwrap_or(Duration::from_secs(120)),
         ..Default::default()
     };
@@ -1659,15 +1670,26 @@ fn compare(a: CompareArgs<'_>) -> Result<()> {
             )
         }
     };
-    println!("{label}: ISF-space errors over every raw valid sample, mean of r, g, b");
     println!(
-        "{:<22} {:<9} {:>6} {:>11} {:>11} {:>10}",
-        "method", "kind", "coeffs", "E2", "Einf", "wall ms"
+        "{label}: Elog, the rendering error below 80° (SPEC §10), and ISF-space errors over every raw valid sample, mean of r, g, b"
+    );
+    if let Some(floor) = rows.iter().find_map(|r| r.elog_floor) {
+        println!("(r, s) floor of the measurement: Elog {floor:.4}");
+    }
+    println!(
+        "{:<22} {:<9} {:>6} {:>9} {:>11} {:>11} {:>10}",
+        "method", "kind", "coeffs", "Elog", "E2", "Einf", "wall ms"
     );
     for r in &rows {
         println!(
-            "{:<22} {:<9} {:>6} {:>11.4e} {:>11.4e} {:>10.1}",
-            r.method, r.kind, r.coefficients, r.e2, r.einf, r.wall_ms
+            "{:<22} {:<9} {:>6} {:>9.4} {:>11.4e} {:>11.4e} {:>10.1}",
+            r.method,
+            r.kind,
+            r.coefficients,
+            r.elog.unwrap_or(f64::NAN),
+            r.e2,
+            r.einf,
+            r.wall_ms
         );
     }
     std::fs::write(format!("{prefix}.csv"), brdf::compare::to_csv(&rows))

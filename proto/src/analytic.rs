@@ -97,6 +97,9 @@ pub struct RawChannelErrors {
     pub channel: Channel,
     pub e2_raw: f64,
     pub einf_raw: f64,
+    /// The rendering error Elog over the raw valid samples below 80° (SPEC §10).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub elog: Option<f64>,
 }
 
 /// The document of a library material: an ISF fit or an analytic model. Each carries
@@ -188,6 +191,12 @@ pub struct ComparisonRow {
     /// Mean over r, g, b of E∞ over every raw valid sample.
     pub einf: f64,
     pub wall_ms: f64,
+    /// The rendering error Elog over the raw valid samples below 80° (SPEC §10).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub elog: Option<f64>,
+    /// The measurement's (r, s) floor: the Elog no ISF beats at that resolution.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub elog_floor: Option<f64>,
 }
 
 /// A comparison of fits on one measurement.
@@ -196,10 +205,10 @@ pub struct ComparisonRow {
 pub struct Comparison {
     pub measurement: String,
     pub rows: Vec<ComparisonRow>,
-    /// The ISF fit with the lowest E₂, as a material document.
+    /// The ISF fit with the lowest Elog, as a material document.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub best_isf: Option<IsfMaterial>,
-    /// The analytic fit with the lowest E₂, as a material document.
+    /// The analytic fit with the lowest Elog, as a material document.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub best_analytic: Option<AnalyticMaterial>,
 }

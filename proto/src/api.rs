@@ -49,7 +49,9 @@ pub struct FitRequest {
     /// Analytic fits: specular lobes, 1 or 2 [default: 1].
     #[serde(default)]
     pub lobes: Option<u32>,
-    /// Analytic fits: `ngan` or `isf` [default: ngan].
+    /// Analytic fits: `ngan` or `isf` [default: ngan]. ISF fits: `render` (the weighted
+    /// DCA of SPEC §10, splits and form chosen by Elog) or `absolute` (the thesis's L∞)
+    /// [default: render].
     #[serde(default)]
     pub objective: Option<String>,
     /// Analytic fits: fit every channel on its own instead of one shared lobe shape.

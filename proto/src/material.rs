@@ -242,6 +242,11 @@ pub struct FitSettings {
     /// Quantization step of (r, s) for scattered data (MERL uses exact grid classes).
     pub quantization: f64,
     pub lp_backend: String,
+    /// What the DCA minimised: `render` (the weighted DCA that linearises Elog, with
+    /// degrees and form chosen by Elog; SPEC §10) or `absolute` (the thesis's L∞).
+    /// Absent in documents written before the objective existed (they used `absolute`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub objective: Option<String>,
 }
 
 /// SPEC §7 errors of one channel.
@@ -257,4 +262,10 @@ pub struct ChannelErrors {
     pub e2_raw: f64,
     /// E∞ over every raw valid sample.
     pub einf_raw: f64,
+    /// The rendering error Elog over the raw valid samples below 80° (SPEC §10).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub elog: Option<f64>,
+    /// The (r, s) floor of the measurement: the Elog no function of (r, s) beats.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub elog_floor: Option<f64>,
 }

@@ -88,6 +88,12 @@ pub struct ChannelReport {
     pub einf_raw: f64,
     /// max |σ − σ̂| / max σ over the cluster medians.
     pub relative_linf: f64,
+    /// The rendering error Elog of this channel over the raw valid samples below 80°
+    /// (SPEC §10), and the (r, s) floor of the measurement for the same samples.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub elog: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub elog_floor: Option<f64>,
     /// Set for the curves form.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub curve_linf: Option<CurveErrors>,
@@ -159,4 +165,16 @@ pub struct FitReport {
     pub clusters: ClusterSummary,
     pub lp_backend: String,
     pub lp_solves: u64,
+    /// Elog over all three channels (SPEC §10), and the measurement's (r, s) floor.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub elog: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub elog_floor: Option<f64>,
+    /// `render` or `absolute` (see `FitSettings::objective`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub objective: Option<String>,
+    /// Why the form differs from the one asked for, or which forms were compared:
+    /// e.g. a fallback to the surface form for a channel with σ(0, 0) = 0.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub form_note: Option<String>,
 }

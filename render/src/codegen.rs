@@ -182,6 +182,18 @@ impl Gen {
 }
 
 /// A float literal every language parses: always with an exponent, negatives bracketed.
+/// `return` of a σ that is never negative and never NaN: a comparison with NaN is
+/// false, so `x > 0 ? x : 0` maps NaN and negatives to 0 (where `max` is undefined
+/// for NaN in GLSL and HLSL).
+fn return_nonnegative(g: &mut Gen, expr: &str) {
+    g.let_(Ty::F32, "sigma", expr);
+    let clamped = match g.lang {
+        Lang::Wgsl => "select(0.0, sigma, sigma > 0.0)",
+        Lang::Glsl | Lang::Hlsl => "(sigma > 0.0) ? sigma : 0.0",
+    };
+    g.line(&format!("return {clamped};"));
+}
+
 fn lit(v: f64) -> String {
     let s = format!("{:.9e}", v as f32);
     if v < 0.0 { format!("({s})") } else { s }
@@ -373,7 +385,7 @@ fn channel_fn(g: &mut Gen, basis: Basis, name: &str, sigma: &ChannelSigma) -> Re
                 let fr = bezier_1d(g, r_curve, "u", "er")?;
                 let fs = bezier_1d(g, s_curve, "s", "es")?;
                 let s00 = g.num(*sigma00)?;
-                g.line(&format!("return {fs} * {fr} / {s00};"));
+                return_nonnegative(g, &format!("{fs} * {fr} / {s00}"));
             }
         }
         ChannelSigma::Curves {
@@ -391,7 +403,7 @@ fn channel_fn(g: &mut Gen, basis: Basis, name: &str, sigma: &ChannelSigma) -> Re
                 let fr = rational_1d(g, basis, r_curve, "u", "cr")?;
                 let fs = rational_1d(g, basis, s_curve, "s", "cs")?;
                 let s00 = g.num(*sigma00)?;
-                g.line(&format!("return {fs} * {fr} / {s00};"));
+                return_nonnegative(g, &format!("{fs} * {fr} / {s00}"));
             }
         }
         ChannelSigma::Surface(rat) => {
@@ -439,7 +451,7 @@ fn channel_fn(g: &mut Gen, basis: Basis, name: &str, sigma: &ChannelSigma) -> Re
                     g.let_(Ty::F32, "q", &q);
                 }
             }
-            g.line("return p / q;");
+            return_nonnegative(g, "p / q");
         }
     }
     g.fn_close();

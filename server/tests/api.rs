@@ -493,7 +493,19 @@ async fn an_analytic_fit_is_a_library_material_that_renders_exports_and_compares
     assert_eq!(status, StatusCode::OK, "{}", String::from_utf8_lossy(&body));
     let table: proto::Comparison = serde_json::from_slice(&body).expect("comparison");
     let methods: Vec<&str> = table.rows.iter().map(|r| r.method.as_str()).collect();
-    assert_eq!(methods, ["isf curves 4", "ggx", "lambert"]);
+    // The ISF row names the form the default fit chose (surface or curves on this
+    // scattered measurement, whichever renders better), then the analytic models.
+    assert!(
+        ["isf curves 4", "isf surface 4"].contains(&methods[0])
+            && methods[1..] == ["ggx", "lambert"],
+        "{methods:?}"
+    );
+    assert!(
+        table
+            .rows
+            .iter()
+            .all(|r| r.elog.is_some() && r.elog_floor.is_some())
+    );
     let ggx = &table.rows[1];
     let lambert = &table.rows[2];
     assert!(

@@ -732,6 +732,8 @@ pub fn refit_blocking(
     let defaults = brdf::fit::FitOptions::default();
     let opts = brdf::fit::FitOptions {
         form: proto::Form::Curves,
+        // The curve editor refits to curves: no fallback to another form.
+        auto_form: false,
         coefficients: source.provenance.settings.coefficients.max(3),
         time_budget: REFIT_BUDGET,
         ..defaults

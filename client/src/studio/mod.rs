@@ -1145,8 +1145,13 @@ impl Studio {
                             proto::MaterialDocument::Isf(d) => {
                                 for e in &d.provenance.errors {
                                     ui.label(format!(
-                                        "{:?}: E2 {:.3e}, Einf {:.3e}",
-                                        e.channel, e.e2, e.einf
+                                        "{:?}: Elog {}{}, E2 {:.3e}, Einf {:.3e}",
+                                        e.channel,
+                                        e.elog.map_or("-".into(), |v| format!("{v:.4}")),
+                                        e.elog_floor
+                                            .map_or(String::new(), |f| format!(" (floor {f:.4})")),
+                                        e.e2,
+                                        e.einf
                                     ));
                                 }
                                 ui.label(format!(
@@ -1159,8 +1164,11 @@ impl Studio {
                                 ui.label(format!("analytic {} ({} terms)", d.model, d.lobes.len()));
                                 for e in &d.provenance.errors {
                                     ui.label(format!(
-                                        "{:?}: E2 {:.3e}, Einf {:.3e}",
-                                        e.channel, e.e2_raw, e.einf_raw
+                                        "{:?}: Elog {}, E2 {:.3e}, Einf {:.3e}",
+                                        e.channel,
+                                        e.elog.map_or("-".into(), |v| format!("{v:.4}")),
+                                        e.e2_raw,
+                                        e.einf_raw
                                     ));
                                 }
                             }
@@ -1171,6 +1179,15 @@ impl Studio {
                                     "fit: {} coefficients, {:.0} ms, {:?}",
                                     r.coefficients, r.wall_ms, r.stopped_because
                                 ));
+                                if let (Some(elog), Some(floor)) = (r.elog, r.elog_floor) {
+                                    ui.label(format!(
+                                        "renders at Elog {elog:.4}, {:.2}x the (r, s) floor {floor:.4}",
+                                        elog / floor.max(f64::MIN_POSITIVE)
+                                    ));
+                                }
+                                if let Some(note) = &r.form_note {
+                                    ui.label(format!("form: {note}"));
+                                }
                             }
                             None => {
                                 ui.label("edited: no fit report (errors measured on save)");

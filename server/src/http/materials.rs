@@ -228,7 +228,7 @@ fn check_sigma_nonnegative(model: &brdf::model::IsfModel) -> Result<(), String> 
         .flat_map(|i| {
             (0..=STEPS - i).map(move |j| {
                 let (r, s) = (i as f64 / STEPS as f64, j as f64 / STEPS as f64);
-                (r, s, model.sigma(r, s))
+                (r, s, model.sigma_unclamped(r, s))
             })
         })
         .collect();

@@ -384,13 +384,19 @@ fn validate_kind(request: &FitRequest) -> Result<(), AppError> {
             let analytic_only = [
                 ("model", request.model.is_some()),
                 ("lobes", request.lobes.is_some()),
-                ("objective", request.objective.is_some()),
                 ("per_channel", request.per_channel.is_some()),
             ];
             if let Some((field, _)) = analytic_only.iter().find(|(_, set)| *set) {
                 return Err(AppError::BadRequest(format!(
                     "{field} applies to analytic fits; add \"kind\": \"analytic\""
                 )));
+            }
+            if let Some(objective) = &request.objective {
+                brdf::fit::Objective::parse(objective).map_err(|_| {
+                    AppError::BadRequest(format!(
+                        "objective {objective:?}: an ISF fit takes render or absolute (ngan and isf are analytic objectives)"
+                    ))
+                })?;
             }
             if request.form == Some(proto::Form::Analytic) {
                 return Err(AppError::BadRequest(
@@ -503,6 +509,12 @@ fn fit_blocking(
     let defaults = FitOptions::default();
     let options = FitOptions {
         form: request.form.unwrap_or(defaults.form),
+        // A form asked for is kept; without one the fit picks the form that renders best.
+        auto_form: request.form.is_none(),
+        objective: match &request.objective {
+            Some(name) => brdf::fit::Objective::parse(name).map_err(|e| e.to_string())?,
+            None => defaults.objective,
+        },
         basis: request.basis.unwrap_or(defaults.basis),
         coefficients: request.coeffs.unwrap_or(defaults.coefficients),
         time_budget: Duration::try_from_secs_f64(budget_s).unwrap_or(defaults.time_budget),

@@ -1,7 +1,15 @@
-//! The ISF fit end to end (SPEC §3–§7): from clustered ISF data to a validated,
+//! The ISF fit end to end (SPEC §3–§7, §10): from clustered ISF data to a validated,
 //! pole-free `IsfModel` and its report. Per channel and per degree split the fits are
 //! independent DCA runs, so they all run in parallel; the selection afterwards is
 //! deterministic, so the same input always gives the same coefficients.
+//!
+//! The default objective is the render objective (`objective`): a weighted DCA that
+//! linearises `Elog`, degree splits and the form chosen by `Elog` on raw samples, and a
+//! fallback to the surface form where the curves form cannot represent a channel. The
+//! thesis's absolute L∞ fit stays available as [`Objective::Absolute`].
+
+mod gauss_newton;
+mod objective;
 
 use std::ops::ControlFlow;
 use std::time::{Duration, Instant};
@@ -16,10 +24,12 @@ use crate::basis::{self, Basis, MAX_DEGREE};
 use crate::cluster::{ChannelData, ClusterSettings, IsfData};
 use crate::dca::{self, DcaObserver, DcaOutcome, DcaSettings, RationalProblem, WarmStart};
 use crate::error::{BrdfError, CHANNEL_NAMES, Result};
+use crate::fidelity::ElogSamples;
 use crate::isf::contract;
 use crate::lp::LpBackend;
 use crate::measurement::Measurement;
 use crate::model::{ChannelSigma, IsfModel, Rational1, Rational2, homography};
+use objective::ChannelScorer;
 
 /// How a curve's variable is reparametrized before fitting (SPEC §4).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -56,10 +66,50 @@ impl Reparam {
     }
 }
 
+/// What the DCA minimises, and how degree splits and forms are chosen.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Objective {
+    /// The weighted DCA of SPEC §10 with weights that linearise `Elog`; degree splits
+    /// (and, with `auto_form`, the form) chosen by `Elog` on raw samples.
+    Render,
+    /// The thesis: absolute L∞ of σ, degree splits chosen by L∞.
+    Absolute,
+}
+
+impl Objective {
+    /// `render` or `absolute`.
+    pub fn parse(text: &str) -> Result<Objective> {
+        match text {
+            "render" => Ok(Objective::Render),
+            "absolute" => Ok(Objective::Absolute),
+            other => Err(BrdfError::param(
+                "objective",
+                format!("{other:?}: expected render or absolute"),
+            )),
+        }
+    }
+    pub fn name(self) -> &'static str {
+        match self {
+            Objective::Render => "render",
+            Objective::Absolute => "absolute",
+        }
+    }
+}
+
+/// Samples the render objective scores candidates on (a fixed random subsample).
+pub const SELECTION_SAMPLES: usize = 25_000;
+
 /// Everything a fit can be told.
 #[derive(Debug, Clone, Copy)]
 pub struct FitOptions {
+    /// The form asked for; with `auto_form` the one tried first.
     pub form: Form,
+    /// Never fail on a representable measurement and pick the form that renders best:
+    /// a channel the curves form cannot represent (σ(0, 0) = 0 with signal elsewhere,
+    /// too few samples on an axis) makes the material a surface; with the render
+    /// objective the surface form is also fitted and kept when its `Elog` is lower.
+    pub auto_form: bool,
+    pub objective: Objective,
     pub basis: Basis,
     /// "At most" this many coefficients: per curve for curves, in total for surface.
     pub coefficients: u32,
@@ -84,6 +134,8 @@ impl Default for FitOptions {
     fn default() -> Self {
         FitOptions {
             form: Form::Curves,
+            auto_form: true,
+            objective: Objective::Render,
             basis: Basis::Chebyshev,
             coefficients: 10,
             reparametrization: Reparam::Auto,
@@ -171,6 +223,7 @@ impl FitOptions {
             tolerance: self.tolerance,
             quantization: self.cluster.quantization,
             lp_backend: self.backend.name().into(),
+            objective: Some(self.objective.name().into()),
         }
     }
 }
@@ -264,6 +317,8 @@ impl FitOutput {
                 einf: c.einf,
                 e2_raw: c.e2_raw,
                 einf_raw: c.einf_raw,
+                elog: c.elog,
+                elog_floor: c.elog_floor,
             })
             .collect();
         let provenance = proto::Provenance {
@@ -313,8 +368,10 @@ pub fn fit_measurement(
     opts.validate()?;
     let started = Instant::now();
     let data = IsfData::from_measurement(m, opts.cluster)?;
+    let all = ElogSamples::from_measurement(m);
+    let select = all.subsample_of(SELECTION_SAMPLES, 1);
     let project_ms = started.elapsed().as_secs_f64() * 1e3;
-    let mut out = fit(&data, opts, observer)?;
+    let mut out = fit_scored(&data, &select, &all, opts, observer)?;
     out.report.stages.cluster_ms = project_ms;
     out.report.wall_ms += project_ms;
     Ok((data, out))
@@ -329,6 +386,10 @@ const CHECK_2D_STEPS: usize = 512;
 const TOP_PER_BUDGET: usize = 3;
 const REFINEMENTS: usize = 4;
 const MAX_REJECTIONS_REPORTED: usize = 8;
+// Surface candidates (best by Elog) polished on the raw samples, render objective.
+const SURFACE_POLISHED: usize = 3;
+// Surface splits of at most this many coefficients are fitted by the DCA (render).
+const SURFACE_DCA_BUDGET: u32 = 8;
 
 fn grid_1d(n: usize) -> Vec<f64> {
     (0..n).map(|i| i as f64 / (n - 1) as f64).collect()
@@ -352,21 +413,33 @@ struct CurveData {
     /// max σ over the curve (its normalisation).
     scale: f64,
     kappa: f64,
+    /// DCA weights in units of `scale` (empty: absolute L∞).
+    weights: Vec<f64>,
 }
 
 impl CurveData {
-    fn new(x: Vec<f64>, sigma: Vec<f64>, reparam: Reparam) -> CurveData {
+    fn new(x: Vec<f64>, sigma: Vec<f64>, reparam: Reparam, objective: Objective) -> CurveData {
         let scale = sigma.iter().fold(0.0f64, |a, &v| a.max(v));
         let kappa = match reparam {
             Reparam::Off => 1.0,
             Reparam::Kappa(k) => k,
             Reparam::Auto => auto_kappa(&x, &sigma),
         };
+        // On both axes t = 1 − x: s = 0 gives t = 1 − r, r = 0 gives t = 1 − s.
+        let weights = match objective {
+            Objective::Render if scale > 0.0 => x
+                .iter()
+                .zip(&sigma)
+                .map(|(&x, &v)| objective::render_weight(1.0 - x, v, scale))
+                .collect(),
+            Objective::Render | Objective::Absolute => Vec::new(),
+        };
         CurveData {
             x,
             sigma,
             scale,
             kappa,
+            weights,
         }
     }
 }
@@ -438,9 +511,132 @@ struct Job {
     degrees: (u32, u32),
 }
 
-/// Fits clustered ISF data.
+/// Fits clustered ISF data. With no measurement at hand, `Elog` is estimated from the
+/// clusters' raw samples with cosθ_i = cosθ_o = √t; [`fit_measurement`] uses the
+/// measured directions.
 pub fn fit(data: &IsfData, opts: &FitOptions, observer: &dyn FitObserver) -> Result<FitOutput> {
+    let all = objective::samples_of_data(data);
+    let select = all.subsample_of(SELECTION_SAMPLES, 1);
+    fit_scored(data, &select, &all, opts, observer)
+}
+
+/// Fits clustered ISF data, scoring candidates by `Elog` on `select` (render
+/// objective) and reporting `Elog` and the (r, s) floor over `report`.
+pub fn fit_scored(
+    data: &IsfData,
+    select: &ElogSamples,
+    report: &ElogSamples,
+    opts: &FitOptions,
+    observer: &dyn FitObserver,
+) -> Result<FitOutput> {
     opts.validate()?;
+    let started = Instant::now();
+    let scorers: Option<Vec<ChannelScorer>> = (opts.objective == Objective::Render).then(|| {
+        (0..3)
+            .map(|c| ChannelScorer::new(select, c, opts.epsilon))
+            .collect()
+    });
+    let scorers = scorers.as_deref();
+    let surface_opts = FitOptions {
+        form: Form::Surface,
+        coefficients: match opts.form {
+            Form::Curves => surface_budget(opts.coefficients),
+            _ => opts.coefficients,
+        },
+        ..*opts
+    };
+    let curves_obstacle = (opts.form == Form::Curves)
+        .then(|| {
+            (0..3).find_map(|c| {
+                curve_inputs(&data.channels[c], c, opts.reparametrization, opts.objective).err()
+            })
+        })
+        .flatten();
+    let (mut out, note) = match (opts.auto_form, curves_obstacle) {
+        (false, _) => (fit_form(data, scorers, opts, observer)?, None),
+        (true, Some(obstacle)) => (
+            fit_form(data, scorers, &surface_opts, observer)?,
+            Some(format!(
+                "the curves form cannot represent this measurement ({obstacle}); fitted the surface form with {} coefficients instead",
+                surface_opts.coefficients
+            )),
+        ),
+        (true, None) if opts.form != Form::Curves => {
+            (fit_form(data, scorers, opts, observer)?, None)
+        }
+        (true, None) => {
+            let curves = fit_form(data, scorers, opts, observer);
+            match (curves, scorers) {
+                (Err(e), _) => (
+                    fit_form(data, scorers, &surface_opts, observer)?,
+                    Some(format!(
+                        "the curves fit failed ({e}); fitted the surface form with {} coefficients instead",
+                        surface_opts.coefficients
+                    )),
+                ),
+                (Ok(curves), None) => (curves, None),
+                // On a full grid the boundary axes are exact and dense: the curves form
+                // is the thesis's best there, and the surface costs seconds more.
+                (Ok(curves), Some(_)) if data.exact_grid => (curves, None),
+                (Ok(curves), Some(_)) => {
+                    // The render objective keeps whichever form renders better.
+                    match fit_form(data, scorers, &surface_opts, observer) {
+                        Ok(surface) => {
+                            let (ec, es) = (
+                                select.elog_of_model(&curves.model).overall,
+                                select.elog_of_model(&surface.model).overall,
+                            );
+                            if es < ec {
+                                (
+                                    surface,
+                                    Some(format!(
+                                        "surface ({} coefficients, Elog {es:.4}) renders better than curves (Elog {ec:.4}) on this measurement",
+                                        surface_opts.coefficients
+                                    )),
+                                )
+                            } else {
+                                (
+                                    curves,
+                                    Some(format!(
+                                        "curves (Elog {ec:.4}) render better than surface ({} coefficients, Elog {es:.4}) on this measurement",
+                                        surface_opts.coefficients
+                                    )),
+                                )
+                            }
+                        }
+                        Err(_) => (curves, None),
+                    }
+                }
+            }
+        }
+    };
+    // Elog and the floor over the reported samples (SPEC §10).
+    let elog = report.elog_of_model(&out.model);
+    let floor = report.floor();
+    for (c, ch) in out.report.channels.iter_mut().enumerate() {
+        ch.elog = Some(elog.channels[c]);
+        ch.elog_floor = Some(floor.channels[c]);
+    }
+    out.report.elog = Some(elog.overall);
+    out.report.elog_floor = Some(floor.overall);
+    out.report.objective = Some(opts.objective.name().into());
+    out.report.form_note = note;
+    out.report.wall_ms = started.elapsed().as_secs_f64() * 1e3;
+    Ok(out)
+}
+
+/// The surface budget that stands in for a curves budget of `per_curve` coefficients.
+fn surface_budget(per_curve: u32) -> u32 {
+    (per_curve * 6 / 5).clamp(6, MAX_COEFFICIENTS)
+}
+
+/// Fits one form (`opts.form`), choosing splits by `Elog` when `scorers` are given.
+fn fit_form(
+    data: &IsfData,
+    scorers: Option<&[ChannelScorer]>,
+    opts: &FitOptions,
+    observer: &dyn FitObserver,
+) -> Result<FitOutput> {
     let started = Instant::now();
     let deadline = started + opts.time_budget;
     let cancelled = std::sync::atomic::AtomicBool::new(false);
@@ -459,7 +655,8 @@ pub fn fit(data: &IsfData, opts: &FitOptions, observer: &dyn FitObserver) -> Res
     for (c, ch) in data.channels.iter().enumerate() {
         channel_max[c] = ch.clusters.iter().fold(0.0f64, |a, k| a.max(k.sigma));
         if opts.form == Form::Curves {
-            let (r_data, s_data, f00) = curve_inputs(ch, c, opts.reparametrization)?;
+            let (r_data, s_data, f00) =
+                curve_inputs(ch, c, opts.reparametrization, opts.objective)?;
             sigma00[c] = f00;
             curves.push([r_data, s_data]);
         }
@@ -481,7 +678,14 @@ pub fn fit(data: &IsfData, opts: &FitOptions, observer: &dyn FitObserver) -> Res
             }
             // `validate` refuses `Bezier` and `Analytic`; they never get here.
             Form::Surface | Form::Bezier | Form::Analytic => {
-                for (m, n) in surface_splits(opts.coefficients, data.channels[c].clusters.len()) {
+                // The render objective fits the small splits by the DCA (large ones
+                // take seconds of LPs each) and reaches larger degrees by Gauss–Newton
+                // from the best of them (`gauss_newton::climb_surface`).
+                let dca_budget = match opts.objective {
+                    Objective::Render => opts.coefficients.min(SURFACE_DCA_BUDGET),
+                    Objective::Absolute => opts.coefficients,
+                };
+                for (m, n) in surface_splits(dca_budget, data.channels[c].clusters.len()) {
                     jobs.push(Job {
                         channel: c,
                         part: Part::Surface,
@@ -550,6 +754,7 @@ pub fn fit(data: &IsfData, opts: &FitOptions, observer: &dyn FitObserver) -> Res
                     Part::Surface => fit_surface(
                         job,
                         &data.channels[job.channel],
+                        opts.objective,
                         channel_max[job.channel],
                         opts.basis,
                         &settings,
@@ -565,7 +770,7 @@ pub fn fit(data: &IsfData, opts: &FitOptions, observer: &dyn FitObserver) -> Res
 
     // Selection, per channel.
     let select_started = Instant::now();
-    let select_channel = |c: usize| -> Result<(ChannelSigma, Vec<&Candidate>)> {
+    let select_channel = |c: usize| -> Result<(ChannelSigma, Vec<Candidate>)> {
         let mine: Vec<&Candidate> = candidates
             .iter()
             .filter(|k| k.channel == c && k.sigma.is_some())
@@ -589,6 +794,59 @@ pub fn fit(data: &IsfData, opts: &FitOptions, observer: &dyn FitObserver) -> Res
         };
         match opts.form {
             // `validate` refuses `Bezier` and `Analytic`; they never get here.
+            Form::Surface | Form::Bezier | Form::Analytic if scorers.is_some() => {
+                let scorer = &scorers.map(|s| &s[c]).ok_or_else(|| fail("surface"))?;
+                let scored: Vec<(f64, &Candidate)> = mine
+                    .par_iter()
+                    .filter_map(|k| match &k.sigma {
+                        Some(CandidateModel::Surface(rat)) => {
+                            Some((scorer.mean_sq(&|i| rat.eval(scorer.r[i], scorer.s[i])), *k))
+                        }
+                        _ => None,
+                    })
+                    .collect();
+                let mut scored = scored;
+                scored.sort_by(|a, b| {
+                    a.0.total_cmp(&b.0)
+                        .then(coefficient_count(a.1).cmp(&coefficient_count(b.1)))
+                        .then(a.1.degrees.cmp(&b.1.degrees))
+                });
+                // The best few are polished on the raw samples for Elog (a refit is kept
+                // only when it helps); the best after polishing wins.
+                let polished: Vec<(f64, &Candidate, Rational2)> = scored
+                    .iter()
+                    .take(SURFACE_POLISHED)
+                    .filter_map(|&(_, k)| match &k.sigma {
+                        Some(CandidateModel::Surface(rat)) => {
+                            let (rat, e) =
+                                gauss_newton::refine_surface(scorer, rat.clone(), opts.eps_q);
+                            Some((e, k, rat))
+                        }
+                        _ => None,
+                    })
+                    .collect();
+                let (e, best, rat) = polished
+                    .into_iter()
+                    .min_by(|a, b| {
+                        a.0.total_cmp(&b.0)
+                            .then(coefficient_count(a.1).cmp(&coefficient_count(b.1)))
+                            .then(a.1.degrees.cmp(&b.1.degrees))
+                    })
+                    .ok_or_else(|| fail("surface"))?;
+                // Degrees beyond those the DCA fitted are reached by Gauss–Newton alone,
+                // one degree at a time from the best polished surface (zero-padded, so
+                // each climb starts from the same function), within the budget.
+                let (rat, _) = gauss_newton::climb_surface(
+                    scorer,
+                    rat,
+                    e,
+                    opts.coefficients as usize,
+                    opts.eps_q,
+                );
+                let mut chosen = best.clone();
+                chosen.degrees = (rat.num_degree, rat.den_degree);
+                Ok((ChannelSigma::Surface(rat), vec![chosen]))
+            }
             Form::Surface | Form::Bezier | Form::Analytic => {
                 let best = mine
                     .iter()
@@ -602,7 +860,7 @@ pub fn fit(data: &IsfData, opts: &FitOptions, observer: &dyn FitObserver) -> Res
                 let Some(CandidateModel::Surface(rat)) = &best.sigma else {
                     return Err(fail("surface"));
                 };
-                Ok((ChannelSigma::Surface(rat.clone()), vec![*best]))
+                Ok((ChannelSigma::Surface(rat.clone()), vec![(*best).clone()]))
             }
             Form::Curves => {
                 let rs: Vec<&Candidate> = mine
@@ -621,29 +879,47 @@ pub fn fit(data: &IsfData, opts: &FitOptions, observer: &dyn FitObserver) -> Res
                 if ss.is_empty() {
                     return Err(fail("s-curve"));
                 }
-                let (r_best, s_best) =
-                    select_curves(&data.channels[c], sigma00[c], &rs, &ss, opts.coefficients);
+                let (r_best, s_best) = match scorers {
+                    Some(scorers) => select_curves_render(&scorers[c], sigma00[c], &rs, &ss),
+                    None => {
+                        select_curves(&data.channels[c], sigma00[c], &rs, &ss, opts.coefficients)
+                    }
+                };
                 let (Some(CandidateModel::Curve(r)), Some(CandidateModel::Curve(s))) =
                     (&r_best.sigma, &s_best.sigma)
                 else {
                     return Err(fail("curve"));
                 };
+                // The render objective polishes the chosen pair on the raw samples.
+                let (r, s) = match scorers {
+                    Some(scorers) => {
+                        let (r, s, _) = gauss_newton::refine(
+                            &scorers[c],
+                            sigma00[c],
+                            r.clone(),
+                            s.clone(),
+                            opts.eps_q,
+                        );
+                        (r, s)
+                    }
+                    None => (r.clone(), s.clone()),
+                };
                 Ok((
                     ChannelSigma::Curves {
                         sigma00: sigma00[c],
-                        r_curve: r.clone(),
-                        s_curve: s.clone(),
+                        r_curve: r,
+                        s_curve: s,
                     },
-                    vec![s_best, r_best],
+                    vec![s_best.clone(), r_best.clone()],
                 ))
             }
         }
     };
     // Channels are independent: select them in parallel, then fail on the first error.
-    let selected: Vec<Result<(ChannelSigma, Vec<&Candidate>)>> =
+    let selected: Vec<Result<(ChannelSigma, Vec<Candidate>)>> =
         (0..3).into_par_iter().map(select_channel).collect();
     let mut channels: Vec<ChannelSigma> = Vec::new();
-    let mut chosen_parts: Vec<Vec<&Candidate>> = Vec::new();
+    let mut chosen_parts: Vec<Vec<Candidate>> = Vec::new();
     for result in selected {
         let (sigma, parts) = result?;
         channels.push(sigma);
@@ -738,6 +1014,8 @@ pub fn fit(data: &IsfData, opts: &FitOptions, observer: &dyn FitObserver) -> Res
             e2_raw: errs.e2_raw,
             einf_raw: errs.einf_raw,
             relative_linf: errs.relative_linf,
+            elog: None,
+            elog_floor: None,
             curve_linf: curve_errors,
             degrees,
             coefficients: model.channels[c].coefficient_count() as u32,
@@ -798,6 +1076,10 @@ pub fn fit(data: &IsfData, opts: &FitOptions, observer: &dyn FitObserver) -> Res
             .filter_map(|k| k.outcome.as_ref())
             .map(|o| o.lp_solves)
             .sum(),
+        elog: None,
+        elog_floor: None,
+        objective: None,
+        form_note: None,
     };
     Ok(FitOutput {
         model,
@@ -819,6 +1101,7 @@ fn curve_inputs(
     ch: &ChannelData,
     c: usize,
     reparam: Reparam,
+    objective: Objective,
 ) -> Result<(CurveData, CurveData, f64)> {
     let axis = |ids: &[u32], coord: &dyn Fn(usize) -> f64| -> (Vec<f64>, Vec<f64>) {
         ids.iter()
@@ -854,8 +1137,8 @@ fn curve_inputs(
         });
     }
     Ok((
-        CurveData::new(rx, rf, reparam),
-        CurveData::new(sx, sf, reparam),
+        CurveData::new(rx, rf, reparam, objective),
+        CurveData::new(sx, sf, reparam, objective),
         f00,
     ))
 }
@@ -1012,6 +1295,7 @@ fn fit_curve(
         basis::eval_1d(basis, m, 1.0, &mut phi1);
         phi1.extend(std::iter::repeat_n(0.0, n as usize + 1));
         problem.equalities.push((phi1, 0.0));
+        problem.weights = cd.weights.clone();
         problem
     };
     let check = |p: &[f64], q: &[f64]| {
@@ -1040,9 +1324,11 @@ fn fit_curve(
     cand
 }
 
+#[allow(clippy::too_many_arguments)]
 fn fit_surface(
     job: &Job,
     ch: &ChannelData,
+    objective: Objective,
     scale: f64,
     basis: Basis,
     settings: &DcaSettings,
@@ -1063,14 +1349,38 @@ fn fit_surface(
         cand.relative_linf = 0.0;
         return cand;
     }
-    let pts: Vec<[f64; 2]> = ch.clusters.iter().map(|k| [k.r, k.s]).collect();
-    let values: Vec<f64> = ch.clusters.iter().map(|k| k.sigma / scale).collect();
+    // The render objective fits a large surface on representative clusters (and
+    // measures it on all of them); the thesis's L∞ needs every cluster.
+    let members: Vec<usize> = match objective {
+        Objective::Render => objective::representative_clusters(ch),
+        Objective::Absolute => (0..ch.clusters.len()).collect(),
+    };
+    let pts: Vec<[f64; 2]> = members
+        .iter()
+        .map(|&i| [ch.clusters[i].r, ch.clusters[i].s])
+        .collect();
+    let values: Vec<f64> = members
+        .iter()
+        .map(|&i| ch.clusters[i].sigma / scale)
+        .collect();
+    let weights: Vec<f64> = match objective {
+        Objective::Render => members
+            .iter()
+            .map(|&i| {
+                let k = &ch.clusters[i];
+                objective::render_weight(1.0 - k.r - k.s, k.sigma, scale)
+            })
+            .collect(),
+        Objective::Absolute => Vec::new(),
+    };
     let domain = grid_triangle(DOMAIN_2D_STEPS);
     let check_grid = grid_triangle(CHECK_2D_STEPS);
     let build = |extra: &[usize]| {
         let mut dom = domain.clone();
         dom.extend(extra.iter().map(|&i| check_grid[i]));
-        RationalProblem::new_2d(basis, (m, n), &pts, &values, &dom)
+        let mut problem = RationalProblem::new_2d(basis, (m, n), &pts, &values, &dom);
+        problem.weights = weights.clone();
+        problem
     };
     let check = |p: &[f64], q: &[f64]| {
         let rat = Rational2 {
@@ -1099,6 +1409,46 @@ fn fit_surface(
         Err(e) => cand.rejected = Some(e),
     }
     cand
+}
+
+/// The render objective's pair: every fitted r- and s-curve is evaluated at the
+/// scorer's samples, and the pair is chosen by coordinate descent on `Elog`, from the
+/// curves that are best by their own (weighted) L∞.
+fn select_curves_render<'a>(
+    scorer: &ChannelScorer,
+    sigma00: f64,
+    rs: &[&'a Candidate],
+    ss: &[&'a Candidate],
+) -> (&'a Candidate, &'a Candidate) {
+    let values = |cands: &[&'a Candidate], x: &[f64]| -> Vec<Vec<f64>> {
+        cands
+            .par_iter()
+            .map(|k| match &k.sigma {
+                Some(CandidateModel::Curve(c)) => x.iter().map(|&x| c.eval(x)).collect(),
+                _ => vec![f64::NAN; x.len()],
+            })
+            .collect()
+    };
+    let (r_values, s_values) = (values(rs, &scorer.u), values(ss, &scorer.s));
+    let best_own = |cands: &[&'a Candidate]| {
+        (0..cands.len())
+            .min_by(|&a, &b| {
+                cands[a]
+                    .relative_linf
+                    .total_cmp(&cands[b].relative_linf)
+                    .then(cands[a].degrees.cmp(&cands[b].degrees))
+            })
+            .unwrap_or(0)
+    };
+    let inv00 = if sigma00 > 0.0 { 1.0 / sigma00 } else { 0.0 };
+    let ((i, j), _) = objective::descend_pair(
+        scorer,
+        &r_values,
+        &s_values,
+        inv00,
+        (best_own(rs), best_own(ss)),
+    );
+    (rs[i], ss[j])
 }
 
 /// Picks the r- and s-curve pair whose reconstructed surface has the lowest L∞ over the
@@ -1363,6 +1713,8 @@ fn median_spread(ch: &ChannelData, scale: f64) -> f64 {
 /// measurement, per channel: what a stored edit reports in place of its fit's errors.
 pub fn model_errors(model: &IsfModel, m: &Measurement) -> Result<Vec<proto::ChannelErrors>> {
     let data = IsfData::from_measurement(m, ClusterSettings::default())?;
+    let samples = ElogSamples::from_measurement(m);
+    let (elog, floor) = (samples.elog_of_model(model), samples.floor());
     Ok((0..3)
         .into_par_iter()
         .map(|c| {
@@ -1375,6 +1727,8 @@ pub fn model_errors(model: &IsfModel, m: &Measurement) -> Result<Vec<proto::Chan
                 einf: e.einf,
                 e2_raw: e.e2_raw,
                 einf_raw: e.einf_raw,
+                elog: Some(elog.channels[c]),
+                elog_floor: Some(floor.channels[c]),
             }
         })
         .collect())

@@ -1,0 +1,650 @@
+//! Refinement of the boundary curves on raw samples for `Elog` (SPEC §10): a
+//! Gauss–Newton fit of the separable σ̃(r, s) = σ_s(s)·σ_r(u)/σ(0, 0) to the log
+//! residuals ln(1 + σ̃ ψ cosθ_i) − ln(1 + ρ cosθ_i) of the scorer's samples.
+//!
+//! With one curve fixed, σ̃ is a_k·C(x_k) for the other curve C = P/Q. Linearising the
+//! log residual around the current σ̂ gives the working response
+//! y_k = σ̂_k + (T_k − ln(1 + σ̂_k F_k))·(1 + σ̂_k F_k)/F_k and the weight
+//! g_k = F_k/(1 + σ̂_k F_k) (F_k = ψ_ε(t) cosθ_i, T_k = ln(1 + ρ_k cosθ_i)); the rational
+//! fit a·P/Q ≈ y is made linear as Sanathanan–Koerner do, dividing each row by the
+//! previous Q: Σ_k (g_k (a_k P(x_k) − y_k Q(x_k)) / Q_i(x_k))² → min, subject to the
+//! curves form's equalities (C(0) = σ(0, 0), C(1) = 0) and Q(0) = 1, one small KKT
+//! system per step. A step is kept only if the result is pole-free and non-negative on a
+//! dense grid and lowers `Elog`; otherwise the DCA's curves stand.
+
+use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
+
+use crate::basis;
+use crate::model::{Rational1, Rational2, homography};
+
+use super::objective::{ChannelScorer, chunks};
+
+/// Alternations (r-curve, then s-curve) and SK steps per curve.
+const ROUNDS: usize = 3;
+const SK_STEPS: usize = 3;
+/// Validation grid of a refined curve (as the DCA's check set).
+const CHECK_POINTS: usize = 16385;
+/// A fixed factor below this (relative to σ(0, 0)) cannot move σ̃: the row is dropped.
+const MIN_FACTOR: f64 = 1e-4;
+/// Points and weight (a share of the data's) of the pull toward the DCA's curve.
+const REG_POINTS: usize = 65;
+const REG_TRIANGLE_STEPS: usize = 24;
+const REG_SHARE: f64 = 0.01;
+/// Pinning rounds per step, points pinned per round, and the grids they are chosen on.
+const PIN_ROUNDS: usize = 4;
+const PINS_PER_ROUND: usize = 3;
+const PIN_GRID: usize = 2049;
+const PIN_TRIANGLE_STEPS: usize = 128;
+/// SK steps of a surface refit, and its validation grid (as the DCA's check set).
+const SURFACE_STEPS: usize = 4;
+const CHECK_TRIANGLE_STEPS: usize = 512;
+
+/// Refines the pair; returns it (unchanged when no step helped) and its mean square.
+pub(crate) fn refine(
+    scorer: &ChannelScorer,
+    sigma00: f64,
+    r_curve: Rational1,
+    s_curve: Rational1,
+    eps_q: f64,
+) -> (Rational1, Rational1, f64) {
+    let score = |r: &Rational1, s: &Rational1| {
+        scorer.mean_sq(&|k| s.eval(scorer.s[k]) * r.eval(scorer.u[k]) / sigma00)
+    };
+    let mut best = score(&r_curve, &s_curve);
+    let (mut r_curve, mut s_curve) = (r_curve, s_curve);
+    if sigma00 <= 0.0 || scorer.len() < 64 {
+        return (r_curve, s_curve, best);
+    }
+    for _ in 0..ROUNDS {
+        let mut improved = false;
+        for refit_r in [true, false] {
+            let (fixed, moving) = if refit_r {
+                (&s_curve, &r_curve)
+            } else {
+                (&r_curve, &s_curve)
+            };
+            let (factor, x): (Vec<f64>, Vec<f64>) = (0..scorer.len())
+                .map(|k| {
+                    if refit_r {
+                        (fixed.eval(scorer.s[k]) / sigma00, scorer.u[k])
+                    } else {
+                        (fixed.eval(scorer.u[k]) / sigma00, scorer.s[k])
+                    }
+                })
+                .unzip();
+            let Some(new) = refit_curve(scorer, &factor, &x, moving, sigma00, eps_q) else {
+                continue;
+            };
+            let (r_try, s_try) = if refit_r {
+                (new, s_curve.clone())
+            } else {
+                (r_curve.clone(), new)
+            };
+            let e = score(&r_try, &s_try);
+            if e < best * (1.0 - 1e-9) {
+                best = e;
+                (r_curve, s_curve) = (r_try, s_try);
+                improved = true;
+            }
+        }
+        if !improved {
+            break;
+        }
+    }
+    (r_curve, s_curve, best)
+}
+
+/// One Sanathanan–Koerner step, shared by curves and surfaces: `row_at(k, row)` fills
+/// the weighted row g_k (a_k φ(x_k), −y_k ψ(x_k))/Q_i(x_k) of sample `k` (false skips
+/// it); `reg` holds (φ, ψ, P₀, Q₀) at the regularisation points, the start's values
+/// in the units fixed by the last equality; `eqs` the equalities a·(p, q) = b.
+/// Returns the minimiser of the weighted squares plus the pull toward the start.
+fn sk_step(
+    samples: usize,
+    (lm, ln): (usize, usize),
+    row_at: &(dyn Fn(usize, &mut [f64]) -> bool + Sync),
+    reg: &[(Vec<f64>, Vec<f64>, f64, f64)],
+    eqs: &[(Vec<f64>, f64)],
+) -> Option<Vec<f64>> {
+    let dim = lm + ln;
+    let partial: Vec<Vec<f64>> = chunks(samples)
+        .into_par_iter()
+        .map(|range| {
+            let mut h = vec![0.0f64; dim * dim];
+            let mut row = vec![0.0f64; dim];
+            for k in range {
+                if !row_at(k, &mut row) {
+                    continue;
+                }
+                for i in 0..dim {
+                    if row[i] == 0.0 {
+                        continue;
+                    }
+                    for j in i..dim {
+                        h[i * dim + j] += row[i] * row[j];
+                    }
+                }
+            }
+            h
+        })
+        .collect();
+    // Summed in chunk order, so the refit is deterministic.
+    let mut normal = vec![0.0f64; dim * dim];
+    for h in &partial {
+        for (u, v) in normal.iter_mut().zip(h) {
+            *u += v;
+        }
+    }
+    // Beyond the samples (θ > 80° never counts) nothing holds Q away from 0: a light
+    // Tikhonov term pulls (P, Q) toward the DCA's model on a grid of the whole domain,
+    // with a small share of the data's weight, so the refit keeps its shape there.
+    let (mut h_reg, mut b_reg) = (vec![0.0f64; dim * dim], vec![0.0f64; dim]);
+    for (phi, psi, p0, q0) in reg {
+        for (offset, values, target) in [(0, phi, *p0), (lm, psi, *q0)] {
+            for a in 0..values.len() {
+                b_reg[offset + a] += values[a] * target;
+                for b in 0..values.len() {
+                    h_reg[(offset + a) * dim + offset + b] += values[a] * values[b];
+                }
+            }
+        }
+    }
+    let trace_of = |h: &[f64]| (0..dim).map(|i| h[i * dim + i]).sum::<f64>();
+    let data_trace = trace_of(&normal);
+    if !(data_trace.is_finite() && data_trace > 0.0) {
+        return None;
+    }
+    let alpha = REG_SHARE * data_trace / trace_of(&h_reg).max(1e-300);
+    let ridge = 1e-12 * data_trace / dim as f64;
+    let size = dim + eqs.len();
+    let mut kkt = DMatrix::<f64>::zeros(size, size);
+    let mut rhs = DVector::<f64>::zeros(size);
+    for i in 0..dim {
+        for j in 0..dim {
+            let (a, b) = (i.min(j), i.max(j));
+            kkt[(i, j)] = normal[a * dim + b] + alpha * h_reg[i * dim + j];
+        }
+        kkt[(i, i)] += ridge;
+        rhs[i] = alpha * b_reg[i];
+    }
+    for (e, (row, b)) in eqs.iter().enumerate() {
+        for (j, v) in row.iter().enumerate() {
+            kkt[(dim + e, j)] = *v;
+            kkt[(j, dim + e)] = *v;
+        }
+        rhs[dim + e] = *b;
+    }
+    let solution = kkt.lu().solve(&rhs)?;
+    let out: Vec<f64> = solution.rows(0, dim).iter().copied().collect();
+    out.iter().all(|v| v.is_finite()).then_some(out)
+}
+
+/// P ≥ 0 and Q ≥ ε are linear in the coefficients and the equalities hold at both
+/// ends, so a step from the last valid model toward the solution stays valid when it is
+/// short enough: the step is halved until `make` gives a valid model (a line search on
+/// feasibility). Coefficients are rescaled to |q_j| ≤ 1, as the DCA stores them.
+fn line_search<M>(
+    current: &[f64],
+    target: &[f64],
+    lm: usize,
+    make: &dyn Fn(Vec<f64>, Vec<f64>) -> M,
+    valid: &dyn Fn(&M) -> bool,
+) -> Option<M> {
+    let mut step = 1.0;
+    for _ in 0..6 {
+        let blend: Vec<f64> = current
+            .iter()
+            .zip(target)
+            .map(|(a, b)| a + step * (b - a))
+            .collect();
+        let q_max = blend[lm..].iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        if q_max > 0.0 {
+            let trial = make(
+                blend[..lm].iter().map(|v| v / q_max).collect(),
+                blend[lm..].iter().map(|v| v / q_max).collect(),
+            );
+            if valid(&trial) {
+                return Some(trial);
+            }
+        }
+        step *= 0.5;
+    }
+    None
+}
+
+/// A step toward the SK solution that stays valid. While the line search finds none,
+/// the solution's worst violations on a grid are pinned as equalities (P(y) = 0 where
+/// P went negative, Q(y) = the current Q(y) where Q fell below ε) and it is solved
+/// again: an active set for the constraints the least-squares system cannot hold.
+fn constrained_step<M>(
+    solve: &dyn Fn(&[(Vec<f64>, f64)]) -> Option<Vec<f64>>,
+    current: &[f64],
+    lm: usize,
+    make: &dyn Fn(Vec<f64>, Vec<f64>) -> M,
+    valid: &dyn Fn(&M) -> bool,
+    violations: &dyn Fn(&[f64]) -> Vec<(Vec<f64>, f64)>,
+) -> Option<M> {
+    let mut extra: Vec<(Vec<f64>, f64)> = Vec::new();
+    for _ in 0..PIN_ROUNDS {
+        let target = solve(&extra)?;
+        if let Some(m) = line_search(current, &target, lm, make, valid) {
+            return Some(m);
+        }
+        let pinned = violations(&target);
+        if pinned.is_empty() {
+            return None;
+        }
+        extra.extend(pinned);
+    }
+    None
+}
+
+/// The equalities that pin the worst violations of `target` at `points` (basis values
+/// (φ, ψ) per point), at most [`PINS_PER_ROUND`], in the units of `current`.
+fn pins(
+    target: &[f64],
+    current: &[f64],
+    lm: usize,
+    points: &[(Vec<f64>, Vec<f64>)],
+    eps_q: f64,
+) -> Vec<(Vec<f64>, f64)> {
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(u, v)| u * v).sum::<f64>();
+    let q_max = target[lm..].iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    if q_max <= 0.0 {
+        return Vec::new();
+    }
+    let values: Vec<(f64, f64)> = points
+        .iter()
+        .map(|(phi, psi)| (dot(phi, &target[..lm]), dot(psi, &target[lm..])))
+        .collect();
+    let max = values
+        .iter()
+        .map(|(p, q)| (p / q).abs())
+        .filter(|v| v.is_finite())
+        .fold(0.0f64, f64::max);
+    // (violation, point, is a Q violation)
+    let mut bad: Vec<(f64, usize, bool)> = Vec::new();
+    for (i, &(p, q)) in values.iter().enumerate() {
+        if q < eps_q * q_max {
+            bad.push((eps_q * q_max - q, i, true));
+        } else if p < -1e-7 * max * q {
+            bad.push((-p / q, i, false));
+        }
+    }
+    bad.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    let dim = target.len();
+    let mut out: Vec<(Vec<f64>, f64)> = Vec::new();
+    let mut used: Vec<usize> = Vec::new();
+    for (_, i, is_q) in bad {
+        // Neighbours of a pinned point are the same violation.
+        if used.iter().any(|&u| u.abs_diff(i) <= 2) {
+            continue;
+        }
+        let (phi, psi) = &points[i];
+        let mut row = vec![0.0; dim];
+        if is_q {
+            row[lm..].copy_from_slice(psi);
+            out.push((row, dot(psi, &current[lm..])));
+        } else {
+            row[..lm].copy_from_slice(phi);
+            out.push((row, 0.0));
+        }
+        used.push(i);
+        if out.len() == PINS_PER_ROUND {
+            break;
+        }
+    }
+    out
+}
+
+/// The working response and weight of sample `k` at the current σ̂ (module docs).
+fn linearised(scorer: &ChannelScorer, k: usize, sigma_hat: f64) -> (f64, f64) {
+    let sigma_hat = sigma_hat.max(0.0);
+    let f = scorer.factor_at(k);
+    let t = scorer.target_at(k);
+    let lin = 1.0 + sigma_hat * f;
+    let y = sigma_hat + (t - (sigma_hat * f).ln_1p()) * lin / f.max(1e-300);
+    (y, f / lin)
+}
+
+/// SK steps for one curve with the other's factor `a_k` at abscissae `x_k`.
+fn refit_curve(
+    scorer: &ChannelScorer,
+    factor: &[f64],
+    x: &[f64],
+    start: &Rational1,
+    sigma00: f64,
+    eps_q: f64,
+) -> Option<Rational1> {
+    let basis = start.basis;
+    let (m, n) = start.degrees();
+    let (lm, ln) = (m as usize + 1, n as usize + 1);
+    let kappa = start.kappa;
+    let xp: Vec<f64> = x.iter().map(|&v| homography(v, kappa)).collect();
+    // The start in the mapped variable x' (κ = 1 evaluates at x' itself), scaled so
+    // that Q(x' = 0) = 1, the refit's normalisation.
+    let mapped = |c: &Rational1| Rational1 {
+        kappa: 1.0,
+        ..c.clone()
+    };
+    let q0 = mapped(start).parts(0.0).1;
+    let (mut phi, mut psi) = (vec![0.0; lm], vec![0.0; ln]);
+    let reg: Vec<(Vec<f64>, Vec<f64>, f64, f64)> = (0..REG_POINTS)
+        .map(|i| {
+            let y = i as f64 / (REG_POINTS - 1) as f64;
+            basis::eval_1d(basis, m, y, &mut phi);
+            basis::eval_1d(basis, n, y, &mut psi);
+            let (p, q) = mapped(start).parts(y);
+            (phi.clone(), psi.clone(), p / q0, q / q0)
+        })
+        .collect();
+    // Equalities: P(0) − σ00·Q(0) = 0, P(1) = 0, Q(0) = 1 (x' = 0 and 1 are the ends).
+    let (mut phi0, mut psi0) = (vec![0.0; lm], vec![0.0; ln]);
+    basis::eval_1d(basis, m, 0.0, &mut phi0);
+    basis::eval_1d(basis, n, 0.0, &mut psi0);
+    let mut phi1 = vec![0.0; lm];
+    basis::eval_1d(basis, m, 1.0, &mut phi1);
+    let eqs = [
+        (
+            phi0.iter()
+                .copied()
+                .chain(psi0.iter().map(|v| -sigma00 * v))
+                .collect::<Vec<f64>>(),
+            0.0,
+        ),
+        (phi1.iter().copied().chain(vec![0.0; ln]).collect(), 0.0),
+        (vec![0.0; lm].into_iter().chain(psi0.clone()).collect(), 1.0),
+    ];
+    let mut curve = start.clone();
+    for _ in 0..SK_STEPS {
+        let row_at = |k: usize, row: &mut [f64]| -> bool {
+            let a = factor[k];
+            if !(a.is_finite() && a > MIN_FACTOR) {
+                return false;
+            }
+            let (p_prev, q_prev) = curve.parts(x[k]);
+            if !(q_prev > 0.0 && p_prev.is_finite()) {
+                return false;
+            }
+            let (y, g) = linearised(scorer, k, a * p_prev / q_prev);
+            let g = g / q_prev;
+            let (phi, psi) = row.split_at_mut(lm);
+            basis::eval_1d(basis, m, xp[k], phi);
+            basis::eval_1d(basis, n, xp[k], psi);
+            phi.iter_mut().for_each(|v| *v *= g * a);
+            psi.iter_mut().for_each(|v| *v *= -g * y);
+            true
+        };
+        let q_now = mapped(&curve).parts(0.0).1;
+        let current: Vec<f64> = curve
+            .numerator
+            .iter()
+            .chain(&curve.denominator)
+            .map(|v| v / q_now)
+            .collect();
+        let make = |numerator: Vec<f64>, denominator: Vec<f64>| Rational1 {
+            basis,
+            numerator,
+            denominator,
+            kappa,
+        };
+        let solve = |extra: &[(Vec<f64>, f64)]| {
+            let all: Vec<(Vec<f64>, f64)> =
+                eqs.iter().cloned().chain(extra.iter().cloned()).collect();
+            sk_step(scorer.len(), (lm, ln), &row_at, &reg, &all)
+        };
+        let points: Vec<(Vec<f64>, Vec<f64>)> = (0..PIN_GRID)
+            .map(|i| {
+                let y = i as f64 / (PIN_GRID - 1) as f64;
+                let (mut phi, mut psi) = (vec![0.0; lm], vec![0.0; ln]);
+                basis::eval_1d(basis, m, y, &mut phi);
+                basis::eval_1d(basis, n, y, &mut psi);
+                (phi, psi)
+            })
+            .collect();
+        let next = constrained_step(
+            &solve,
+            &current,
+            lm,
+            &make,
+            &|c| valid_on(c, &points, eps_q),
+            &|target| pins(target, &current, lm, &points, eps_q),
+        );
+        match next {
+            Some(next) => curve = next,
+            None => break,
+        }
+    }
+    // The line search checked the coarser pin grid; the result must pass the dense one.
+    (curve != *start && valid_curve(&curve, eps_q)).then_some(curve)
+}
+
+/// Refines a surface P/Q on the raw samples the same way (no fixed factor; the only
+/// equality is the normalisation Q(0, 0) = 1). Returns it, unchanged when no step
+/// helped, and its mean square.
+pub(crate) fn refine_surface(
+    scorer: &ChannelScorer,
+    start: Rational2,
+    eps_q: f64,
+) -> (Rational2, f64) {
+    let score = |rat: &Rational2| scorer.mean_sq(&|k| rat.eval(scorer.r[k], scorer.s[k]));
+    let mut best = score(&start);
+    // Each step starts from the last iterate; `kept` is the best one.
+    if scorer.len() < 64 {
+        return (start, best);
+    }
+    let basis = start.basis;
+    let (m, n) = (start.num_degree, start.den_degree);
+    let (lm, ln) = (basis::count_2d(m), basis::count_2d(n));
+    let q0 = start.parts(0.0, 0.0).1;
+    if q0.is_nan() || q0 <= 0.0 {
+        return (start, best);
+    }
+    let (mut phi, mut psi) = (vec![0.0; lm], vec![0.0; ln]);
+    let steps = REG_TRIANGLE_STEPS;
+    let mut reg = Vec::new();
+    for i in 0..=steps {
+        for j in 0..=steps - i {
+            let (r, s) = (i as f64 / steps as f64, j as f64 / steps as f64);
+            basis::eval_2d(basis, m, r, s, &mut phi);
+            basis::eval_2d(basis, n, r, s, &mut psi);
+            let (p, q) = start.parts(r, s);
+            reg.push((phi.clone(), psi.clone(), p / q0, q / q0));
+        }
+    }
+    basis::eval_2d(basis, n, 0.0, 0.0, &mut psi);
+    let eqs = [(
+        vec![0.0; lm]
+            .into_iter()
+            .chain(psi.iter().copied())
+            .collect::<Vec<f64>>(),
+        1.0,
+    )];
+    let pin_points: Vec<(Vec<f64>, Vec<f64>)> = {
+        let steps = PIN_TRIANGLE_STEPS;
+        let mut out = Vec::new();
+        for i in 0..=steps {
+            for j in 0..=steps - i {
+                let (r, s) = (i as f64 / steps as f64, j as f64 / steps as f64);
+                let (mut phi, mut psi) = (vec![0.0; lm], vec![0.0; ln]);
+                basis::eval_2d(basis, m, r, s, &mut phi);
+                basis::eval_2d(basis, n, r, s, &mut psi);
+                out.push((phi, psi));
+            }
+        }
+        out
+    };
+    let mut surface = start.clone();
+    let mut kept = start.clone();
+    for _ in 0..SURFACE_STEPS {
+        let row_at = |k: usize, row: &mut [f64]| -> bool {
+            let (r, s) = (scorer.r[k], scorer.s[k]);
+            let (p_prev, q_prev) = surface.parts(r, s);
+            if !(q_prev > 0.0 && p_prev.is_finite()) {
+                return false;
+            }
+            let (y, g) = linearised(scorer, k, p_prev / q_prev);
+            let g = g / q_prev;
+            let (phi, psi) = row.split_at_mut(lm);
+            basis::eval_2d(basis, m, r, s, phi);
+            basis::eval_2d(basis, n, r, s, psi);
+            phi.iter_mut().for_each(|v| *v *= g);
+            psi.iter_mut().for_each(|v| *v *= -g * y);
+            true
+        };
+        let q_now = surface.parts(0.0, 0.0).1;
+        let current: Vec<f64> = surface
+            .numerator
+            .iter()
+            .chain(&surface.denominator)
+            .map(|v| v / q_now)
+            .collect();
+        let make = |numerator: Vec<f64>, denominator: Vec<f64>| Rational2 {
+            basis,
+            num_degree: m,
+            den_degree: n,
+            numerator,
+            denominator,
+        };
+        let solve = |extra: &[(Vec<f64>, f64)]| {
+            let all: Vec<(Vec<f64>, f64)> =
+                eqs.iter().cloned().chain(extra.iter().cloned()).collect();
+            sk_step(scorer.len(), (lm, ln), &row_at, &reg, &all)
+        };
+        let Some(next) = constrained_step(
+            &solve,
+            &current,
+            lm,
+            &make,
+            &|r| valid_on(r, &pin_points, eps_q),
+            &|target| pins(target, &current, lm, &pin_points, eps_q),
+        ) else {
+            break;
+        };
+        let e = score(&next);
+        surface = next;
+        if e >= best {
+            break;
+        }
+        best = e;
+        kept = surface.clone();
+    }
+    // The line search checked the coarser pin grid; the result must pass the dense one.
+    if valid_surface(&kept, eps_q) {
+        (kept, best)
+    } else {
+        let e = score(&start);
+        (start, e)
+    }
+}
+
+/// Raises a polished surface's degrees one at a time by Gauss–Newton alone: each
+/// neighbour (m + 1, n) or (m, n + 1) within `budget` coefficients starts from the
+/// current surface padded with zero coefficients (the same function: graded terms of a
+/// higher degree come after those of a lower one) and is refined; the best neighbour is
+/// kept while it lowers `Elog` by at least 0.5 %. `score` is the start's mean square.
+pub(crate) fn climb_surface(
+    scorer: &ChannelScorer,
+    start: Rational2,
+    score: f64,
+    budget: usize,
+    eps_q: f64,
+) -> (Rational2, f64) {
+    let (mut current, mut best) = (start, score);
+    loop {
+        let (m, n) = (current.num_degree, current.den_degree);
+        let neighbours: Vec<(u32, u32)> = [(m + 1, n), (m, n + 1)]
+            .into_iter()
+            .filter(|&(a, b)| {
+                a <= basis::MAX_DEGREE
+                    && b <= basis::MAX_DEGREE
+                    && basis::count_2d(a) + basis::count_2d(b) <= budget
+            })
+            .collect();
+        let tried: Vec<(Rational2, f64)> = neighbours
+            .iter()
+            .map(|&(a, b)| {
+                let mut padded = current.clone();
+                padded.num_degree = a;
+                padded.den_degree = b;
+                padded.numerator.resize(basis::count_2d(a), 0.0);
+                padded.denominator.resize(basis::count_2d(b), 0.0);
+                refine_surface(scorer, padded, eps_q)
+            })
+            .collect();
+        let Some((next, e)) = tried.into_iter().min_by(|a, b| a.1.total_cmp(&b.1)) else {
+            break;
+        };
+        // Elog is the square root of the mean square: 0.5 % of Elog is ~1 % of it.
+        if e < best * 0.99 {
+            (current, best) = (next, e);
+        } else {
+            break;
+        }
+    }
+    (current, best)
+}
+
+/// Pole-free (Q ≥ ε_Q/2) and non-negative (to 1e-6 of the curve's maximum) on the
+/// dense check grid, as every fitted curve must be.
+fn valid_curve(curve: &Rational1, eps_q: f64) -> bool {
+    let parts: Vec<(f64, f64)> = (0..CHECK_POINTS)
+        .into_par_iter()
+        .map(|i| curve.parts(i as f64 / (CHECK_POINTS - 1) as f64))
+        .collect();
+    valid_parts(&parts, eps_q)
+}
+
+/// The same on the DCA's dense triangle check grid.
+fn valid_surface(rat: &Rational2, eps_q: f64) -> bool {
+    let steps = CHECK_TRIANGLE_STEPS;
+    let parts: Vec<(f64, f64)> = (0..=steps)
+        .into_par_iter()
+        .flat_map_iter(|i| {
+            (0..=steps - i)
+                .map(move |j| rat.parts(i as f64 / steps as f64, j as f64 / steps as f64))
+        })
+        .collect();
+    valid_parts(&parts, eps_q)
+}
+
+/// Coefficients of a model as (p, q) slices, for checks on precomputed basis values.
+trait Coefficients {
+    fn pq(&self) -> (&[f64], &[f64]);
+}
+
+impl Coefficients for Rational1 {
+    fn pq(&self) -> (&[f64], &[f64]) {
+        (&self.numerator, &self.denominator)
+    }
+}
+
+impl Coefficients for Rational2 {
+    fn pq(&self) -> (&[f64], &[f64]) {
+        (&self.numerator, &self.denominator)
+    }
+}
+
+/// The validity test at `points` (basis values (φ, ψ) per point, in the model's own
+/// variable): the coarse check of the line search.
+fn valid_on<M: Coefficients>(model: &M, points: &[(Vec<f64>, Vec<f64>)], eps_q: f64) -> bool {
+    let (p, q) = model.pq();
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(u, v)| u * v).sum::<f64>();
+    let parts: Vec<(f64, f64)> = points
+        .iter()
+        .map(|(phi, psi)| (dot(phi, p), dot(psi, q)))
+        .collect();
+    valid_parts(&parts, eps_q)
+}
+
+fn valid_parts(parts: &[(f64, f64)], eps_q: f64) -> bool {
+    let max = parts
+        .iter()
+        .map(|(p, q)| (p / q).abs())
+        .fold(0.0f64, f64::max);
+    max.is_finite()
+        && parts
+            .iter()
+            .all(|&(p, q)| q >= eps_q / 2.0 && p.is_finite() && p >= -1e-6 * max * q)
+}
