@@ -2,7 +2,7 @@
 //! `cargo bench -p specula-brdf --bench fidelity` writes (`target/fidelity.csv`, or the
 //! path given as the first argument) and draws every fit's Elog divided by the one-lobe
 //! GGX fit's Elog on the same material (below 1: the fit renders better than GGX) against
-//! its wall time, to `target/fidelity.png` (a copy is in `docs/fidelity.png`).
+//! its wall time, to `target/fidelity.png`.
 //! `cargo bench -p specula-render --bench fidelity_chart`.
 
 use std::collections::HashMap;
@@ -74,7 +74,7 @@ fn main() {
     );
     let out = format!("{target}/fidelity.png");
     match render::post::encode_png(&chart) {
-        Ok(png) if std::fs::write(&out, png).is_ok() => println!("wrote {out}"),
+        Ok(png) if std::fs::write(&out, &png).is_ok() => println!("wrote {out}"),
         _ => println!("could not write {out}"),
     }
 }

@@ -522,7 +522,7 @@ async fn an_analytic_fit_is_a_library_material_that_renders_exports_and_compares
     assert_eq!(status, StatusCode::OK);
     let csv = String::from_utf8(body).expect("csv");
     assert_eq!(csv.lines().count(), 4, "{csv}");
-    assert!(csv.starts_with("method,kind,coefficients,e2,einf,wall_ms"));
+    assert!(csv.starts_with("method,kind,coefficients,elog,elog_floor,e2,einf,wall_ms"));
     let (status, _, png) = send(&st, get(&uri.replace("comparison?", "comparison.png?"))).await;
     assert_eq!(status, StatusCode::OK);
     assert!(image::load_from_memory(&png).is_ok());

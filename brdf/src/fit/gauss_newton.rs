@@ -217,13 +217,16 @@ fn line_search<M>(
 /// the solution's worst violations on a grid are pinned as equalities (P(y) = 0 where
 /// P went negative, Q(y) = the current Q(y) where Q fell below ε) and it is solved
 /// again: an active set for the constraints the least-squares system cannot hold.
+/// A linear equality a·(p, q) = b.
+type Equality = (Vec<f64>, f64);
+
 fn constrained_step<M>(
-    solve: &dyn Fn(&[(Vec<f64>, f64)]) -> Option<Vec<f64>>,
+    solve: &dyn Fn(&[Equality]) -> Option<Vec<f64>>,
     current: &[f64],
     lm: usize,
     make: &dyn Fn(Vec<f64>, Vec<f64>) -> M,
     valid: &dyn Fn(&M) -> bool,
-    violations: &dyn Fn(&[f64]) -> Vec<(Vec<f64>, f64)>,
+    violations: &dyn Fn(&[f64]) -> Vec<Equality>,
 ) -> Option<M> {
     let mut extra: Vec<(Vec<f64>, f64)> = Vec::new();
     for _ in 0..PIN_ROUNDS {

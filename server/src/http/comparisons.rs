@@ -163,7 +163,7 @@ pub(super) async fn json(
         ("budgets" = Option<String>, Query, description = "As for the JSON"),
         ("models" = Option<String>, Query, description = "As for the JSON"),
         ("lobes" = Option<u32>, Query, description = "As for the JSON")),
-    responses((status = 200, description = "method,kind,coefficients,e2,einf,wall_ms", content_type = "text/csv"),
+    responses((status = 200, description = "method,kind,coefficients,elog,elog_floor,e2,einf,wall_ms", content_type = "text/csv"),
         (status = 400, description = "Bad settings", body = proto::Problem, content_type = "application/problem+json"),
         (status = 404, description = "Unknown measurement", body = proto::Problem, content_type = "application/problem+json")))]
 pub(super) async fn csv(
