@@ -379,13 +379,7 @@ fn refit_curve(
             psi.iter_mut().for_each(|v| *v *= -g * y);
             true
         };
-        let q_now = mapped(&curve).parts(0.0).1;
-        let current: Vec<f64> = curve
-            .numerator
-            .iter()
-            .chain(&curve.denominator)
-            .map(|v| v / q_now)
-            .collect();
+        let current = in_units_of_q(&curve, mapped(&curve).parts(0.0).1);
         let make = |numerator: Vec<f64>, denominator: Vec<f64>| Rational1 {
             basis,
             numerator,
@@ -496,13 +490,7 @@ pub(crate) fn refine_surface(
             psi.iter_mut().for_each(|v| *v *= -g * y);
             true
         };
-        let q_now = surface.parts(0.0, 0.0).1;
-        let current: Vec<f64> = surface
-            .numerator
-            .iter()
-            .chain(&surface.denominator)
-            .map(|v| v / q_now)
-            .collect();
+        let current = in_units_of_q(&surface, surface.parts(0.0, 0.0).1);
         let make = |numerator: Vec<f64>, denominator: Vec<f64>| Rational2 {
             basis,
             num_degree: m,
@@ -627,6 +615,13 @@ impl Coefficients for Rational2 {
     fn pq(&self) -> (&[f64], &[f64]) {
         (&self.numerator, &self.denominator)
     }
+}
+
+/// The coefficients (p, q) divided by `q0`: in the units where the refit's
+/// normalisation (Q = 1 at its reference point) holds.
+fn in_units_of_q<M: Coefficients>(model: &M, q0: f64) -> Vec<f64> {
+    let (p, q) = model.pq();
+    p.iter().chain(q).map(|v| v / q0).collect()
 }
 
 /// The validity test at `points` (basis values (φ, ψ) per point, in the model's own
