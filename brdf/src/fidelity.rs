@@ -53,12 +53,16 @@ impl ElogSamples {
     /// Every valid sample of `m` with θ_i, θ_o < 80°.
     pub fn from_measurement(m: &Measurement) -> ElogSamples {
         let cos_max = MAX_THETA_DEG.to_radians().cos();
-        let keep = |l: Vec3, v: Vec3, rgb: [f64; 3]| -> Option<(Vec3, Vec3, [f64; 3])> {
-            (l.z > cos_max && v.z > cos_max && rgb.iter().any(|&x| x >= 0.0))
-                .then(|| (l, v, rgb.map(|x| if x.is_finite() { x } else { -1.0 })))
+        // A kept sample with its Stark coordinates (r ≥ 0, s ∈ [0, 1]).
+        let keep = |l: Vec3, v: Vec3, rgb: [f64; 3]| -> Option<(Vec3, Vec3, [f64; 3], f64, f64)> {
+            (l.z > cos_max && v.z > cos_max && rgb.iter().any(|&x| x >= 0.0)).then(|| {
+                let st = Stark::from_directions(l, v);
+                let rgb = rgb.map(|x| if x.is_finite() { x } else { -1.0 });
+                (l, v, rgb, st.r.max(0.0), st.s.clamp(0.0, 1.0))
+            })
         };
         // A MERL grid is 1.46 M bins: its directions are computed in parallel (in order).
-        let picked: Vec<(Vec3, Vec3, [f64; 3])> = match m {
+        let picked: Vec<(Vec3, Vec3, [f64; 3], f64, f64)> = match m {
             Measurement::Merl(grid) => (0..merl::SAMPLES)
                 .into_par_iter()
                 .with_min_len(8192)
@@ -75,11 +79,19 @@ impl ElogSamples {
                 out
             }
         };
-        let mut all = ElogSamples::default();
-        for (l, v, rgb) in picked {
-            let st = Stark::from_directions(l, v);
-            all.r.push(st.r.max(0.0));
-            all.s.push(st.s.clamp(0.0, 1.0));
+        let n = picked.len();
+        let mut all = ElogSamples {
+            r: Vec::with_capacity(n),
+            s: Vec::with_capacity(n),
+            cos_in: Vec::with_capacity(n),
+            cos_out: Vec::with_capacity(n),
+            dir_in: Vec::with_capacity(n),
+            dir_out: Vec::with_capacity(n),
+            rho: Vec::with_capacity(n),
+        };
+        for (l, v, rgb, r, s) in picked {
+            all.r.push(r);
+            all.s.push(s);
             all.cos_in.push(l.z);
             all.cos_out.push(v.z);
             all.dir_in.push(l);

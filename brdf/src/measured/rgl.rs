@@ -265,11 +265,14 @@ struct Warp {
     conditional_cdf: Vec<f32>,
 }
 
-/// Interpolation weights and base slice of a parameter vector.
+/// Interpolation weights and base slice of a parameter vector. Only the parameters that
+/// fall strictly between two tabulated values interpolate; an exact hit (t = 0 or 1) is
+/// folded into `slice`, so a lookup visits 2^`active` corners, never a zero-weight one.
 struct ParamWeights {
-    w: [[f32; 2]; 3],
+    /// (stride in slices, t) of each interpolating parameter, in parameter order.
+    active: [(usize, f32); 3],
+    count: usize,
     slice: usize,
-    dims: usize,
 }
 
 impl Warp {
@@ -365,24 +368,30 @@ impl Warp {
 
     fn weights(&self, params: &[f32]) -> ParamWeights {
         let mut pw = ParamWeights {
-            w: [[1.0, 0.0]; 3],
+            active: [(0, 0.0); 3],
+            count: 0,
             slice: 0,
-            dims: self.param_values.len(),
         };
         for (d, values) in self.param_values.iter().enumerate() {
             if values.len() == 1 {
                 continue;
             }
             let p = params[d];
-            // The last index i ≤ len − 2 with values[i] ≤ p (0 when none is).
-            let i = values[1..values.len() - 1]
-                .iter()
-                .take_while(|v| **v <= p)
-                .count();
+            // The last index i ≤ len − 2 with values[i] ≤ p (0 when none is); the values
+            // are strictly increasing (checked in `new`).
+            let i = values[1..values.len() - 1].partition_point(|v| *v <= p);
             let (p0, p1) = (values[i], values[i + 1]);
             let t = ((p - p0) / (p1 - p0)).clamp(0.0, 1.0);
-            pw.w[d] = [1.0 - t, t];
-            pw.slice += self.param_strides[d] * i;
+            let stride = self.param_strides[d];
+            if t == 0.0 {
+                pw.slice += stride * i;
+            } else if t == 1.0 {
+                pw.slice += stride * (i + 1);
+            } else {
+                pw.slice += stride * i;
+                pw.active[pw.count] = (stride, t);
+                pw.count += 1;
+            }
         }
         pw
     }
@@ -391,17 +400,18 @@ impl Warp {
     /// table's length per slice.
     fn lookup(&self, table: &[f32], index: usize, slice_len: usize, pw: &ParamWeights) -> f32 {
         let mut sum = 0.0f32;
-        for corner in 0..(1usize << pw.dims) {
+        for corner in 0..(1usize << pw.count) {
             let mut weight = 1.0f32;
             let mut slice = pw.slice;
-            for d in 0..pw.dims {
-                let bit = (corner >> d) & 1;
-                weight *= pw.w[d][bit];
-                slice += bit * self.param_strides[d];
+            for (d, &(stride, t)) in pw.active[..pw.count].iter().enumerate() {
+                if (corner >> d) & 1 == 1 {
+                    weight *= t;
+                    slice += stride;
+                } else {
+                    weight *= 1.0 - t;
+                }
             }
-            if weight != 0.0 {
-                sum += weight * table[slice * slice_len + index];
-            }
+            sum += weight * table[slice * slice_len + index];
         }
         sum
     }
