@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# A short, bounded libFuzzer run of every measurement parser and of the highlight asset
-# reader (fuzz/fuzz_targets/*): each
+# A short, bounded libFuzzer run of every measurement parser, of the highlight asset
+# reader and of the API's JSON bodies (fuzz/fuzz_targets/*): each
 # target runs for FUZZ_SECONDS (default 10) from a seed corpus of the real files and
 # generated fixtures; a crash fails the script. Longer runs:
 #   cd fuzz && RUSTC_BOOTSTRAP=1 cargo fuzz run sniff
@@ -20,7 +20,10 @@ cp ../shared/data/paper_white_rgb.bsdf ../shared/data/acryl_blue.brdf "$corpus/s
 printf 'SOURCE x\nNUM_POINTS 1\nVARS theta_i,phi_i,theta_s,phi_s,R,G,B\n0.1,0,0.2,3.1,0.5,0.5,0.5\n' > "$corpus/seed/a.astm"
 printf '0.1 0 0.2 3.1 0.5 0.5 0.5\n' > "$corpus/seed/t.txt"
 printf '# num wls\n3\n400 500 600\n0.1 0 0.2 3.1 0.5 0.5 0.5\n' > "$corpus/seed/c.brdf"
-printf '[{"op":"scale","factor":0.5},{"op":"fit_stroke","key":"n","points":[[0.1,0],[0,0.1],[-0.1,0]]}]' > "$corpus/seed/edits.json"
+printf '{"measurement":"ab","coeffs":8,"tags":["x"]}' > "$corpus/seed/fit.json"
+printf '{"width_px":8,"height_px":8,"objects":[{"geometry":{"kind":"sphere"},"material":{"kind":"analytic","model":"ggx"}}]}' > "$corpus/seed/scene.json"
+printf '{"name":"n","tags":["a"],"base_version":1}' > "$corpus/seed/patch.json"
+printf '{"edits":[{"op":"scale","factor":0.5},{"op":"fit_stroke","key":"n","points":[[0.1,0],[0,0.1],[-0.1,0]]}]}' > "$corpus/seed/edits.json"
 cd fuzz
 cargo fuzz build --release 2>&1 | tail -1
 for target in $(cargo fuzz list); do

@@ -36,6 +36,15 @@ pub enum BrdfError {
         k: usize,
         offset: u64,
     },
+    #[error(
+        "value {value:e} sr^-1 in the {channel} channel at {at} is beyond {limit:e} sr^-1, the largest BRDF value accepted (the fit's arithmetic and the f32 shaders would overflow)"
+    )]
+    ValueOutOfRange {
+        value: f64,
+        limit: f64,
+        channel: &'static str,
+        at: String,
+    },
     #[error("text samples, line {line}: {message}")]
     TextSyntax { line: usize, message: String },
     #[error(

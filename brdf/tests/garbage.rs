@@ -65,7 +65,19 @@ fn degenerate_measurements_fit_or_fail_cleanly() {
         b"1.5707963 0 1.5707963 3.14159 5.0 5.0 5.0\n0.0 0 0.0 0 1e300 1e300 1e300\n",
     ];
     for (k, text) in cases.iter().enumerate() {
-        let m = Measurement::read(*text).expect("valid text");
+        // 1e300 would overflow the fit's sums: it is refused on reading, with its place.
+        let m = match Measurement::read(*text) {
+            Ok(m) => m,
+            Err(e) => {
+                assert_eq!(k, 4, "case {k}: {e}");
+                assert!(
+                    matches!(e, brdf::BrdfError::ValueOutOfRange { .. })
+                        && e.to_string().contains("sample 2"),
+                    "{e}"
+                );
+                continue;
+            }
+        };
         for form in [proto::Form::Curves, proto::Form::Surface] {
             let opts = brdf::fit::FitOptions {
                 form,

@@ -36,6 +36,7 @@ pub struct MeasurementSummary {
 /// `POST /v1/fits`.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
 pub struct FitRequest {
     /// The measurement id.
     pub measurement: String,
@@ -251,6 +252,7 @@ pub struct MaterialSummary {
 /// `PATCH /v1/materials/{id}`: every given field replaces the current one.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
 pub struct MaterialPatch {
     #[serde(default)]
     pub name: Option<String>,

@@ -248,6 +248,7 @@ pub struct HighlightSummary {
 /// `POST /v1/highlights`: from a preset, or from an asset.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
 pub struct NewHighlight {
     #[serde(default)]
     pub name: Option<String>,
@@ -269,6 +270,7 @@ pub struct NewHighlight {
 /// `PATCH /v1/highlights/{id}`: edits applied in order, giving one new version.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
 pub struct HighlightPatch {
     #[serde(default)]
     pub edits: Vec<HighlightEdit>,

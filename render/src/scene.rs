@@ -309,9 +309,18 @@ fn prepare_camera(c: &Camera, aspect: f32) -> Result<CameraFrame> {
             "camera.exposure_ev must be in -32..=32".into(),
         ));
     }
-    if length(crate::math::sub(c.target, c.position)) < 1e-6 {
+    let view = crate::math::sub(c.target, c.position);
+    if length(view) < 1e-6 {
         return Err(RenderError::Scene(
             "camera.target equals camera.position".into(),
+        ));
+    }
+    // The frame is built from view × up: an up along the view (or zero) leaves it undefined.
+    let up_len = length(c.up);
+    let side = crate::math::cross(view, c.up);
+    if up_len < 1e-6 || length(side) < 1e-4 * length(view) * up_len {
+        return Err(RenderError::Scene(
+            "camera.up is zero or parallel to the view direction (target − position)".into(),
         ));
     }
     Ok(CameraFrame::new(

@@ -45,6 +45,24 @@ pub struct Config {
     /// Largest preview side, in pixels.
     #[arg(long, env = "SPECULA_MAX_PREVIEW_PX", default_value_t = 2048)]
     pub max_preview_px: u32,
+    /// Most light samples per pixel a preview scene may ask for.
+    #[arg(long, env = "SPECULA_MAX_PREVIEW_SPP", default_value_t = 1024)]
+    pub max_preview_spp: u32,
+    /// Most work one preview may ask for, in millions of pixel × sample × object
+    /// (a 2048² preset sphere at 256 samples is about 1,074).
+    #[arg(long, env = "SPECULA_MAX_PREVIEW_MEGASAMPLES", default_value_t = 1100)]
+    pub max_preview_megasamples: u64,
+    /// Open connections at once; past it the longest-idle one is closed (and, when every
+    /// one is busy, the new one). Kept below the process's open-file limit.
+    #[arg(long, env = "SPECULA_MAX_CONNECTIONS", default_value_t = 1024)]
+    pub max_connections: usize,
+    /// Seconds a client has to send a request's headers, and that an idle keep-alive
+    /// connection stays open.
+    #[arg(long, env = "SPECULA_IDLE_TIMEOUT_S", default_value_t = 15)]
+    pub idle_timeout_s: u64,
+    /// Slowest accepted upload, bytes per second on average after a 10 s grace (408 below).
+    #[arg(long, env = "SPECULA_MIN_UPLOAD_BYTES_PER_S", default_value_t = 16 * 1024)]
+    pub min_upload_bytes_per_s: u64,
     /// Fit a small demo library from generated measurements at first start.
     #[arg(long, env = "SPECULA_DEMO", default_value_t = true, action = clap::ArgAction::Set)]
     pub demo: bool,
@@ -67,6 +85,11 @@ impl Config {
             render_queue: 16,
             renderer: "auto".into(),
             max_preview_px: 2048,
+            max_preview_spp: 1024,
+            max_preview_megasamples: 1100,
+            max_connections: 1024,
+            idle_timeout_s: 15,
+            min_upload_bytes_per_s: 16 * 1024,
             demo: false,
         }
     }

@@ -97,7 +97,7 @@ pub async fn seed(state: &AppState) -> Result<(), AppError> {
             summary,
             created_ms: now_ms(),
         };
-        state.store.put_measurement(info, &staging).await?;
+        state.store.put_measurement(info, &staging, None).await?;
         state
             .jobs
             .submit(

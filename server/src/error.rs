@@ -18,6 +18,10 @@ pub enum AppError {
     BadRequest(String),
     #[error("the upload exceeds {limit} bytes")]
     TooLarge { limit: u64 },
+    #[error(
+        "the upload is too slow: {received} bytes arrived, below the floor of {min_bytes_per_s} bytes/s on average (after a 10 s grace)"
+    )]
+    SlowUpload { min_bytes_per_s: u64, received: u64 },
     #[error("the fit queue is full ({capacity} jobs); retry later")]
     QueueFull { capacity: usize, retry_after_s: u64 },
     #[error("authentication required: send Authorization: Bearer <token>")]
@@ -66,6 +70,7 @@ impl AppError {
             AppError::TooLarge { .. } => {
                 (StatusCode::PAYLOAD_TOO_LARGE, "request.too_large".into())
             }
+            AppError::SlowUpload { .. } => (StatusCode::REQUEST_TIMEOUT, "request.too_slow".into()),
             AppError::QueueFull { .. } => (StatusCode::TOO_MANY_REQUESTS, "queue.full".into()),
             AppError::RenderQueueFull { .. } => {
                 (StatusCode::TOO_MANY_REQUESTS, "render_queue.full".into())
@@ -81,6 +86,10 @@ impl AppError {
             AppError::AuthMissing => (StatusCode::UNAUTHORIZED, "auth.missing".into()),
             AppError::AuthInvalid => (StatusCode::UNAUTHORIZED, "auth.invalid".into()),
             AppError::Forbidden(_) => (StatusCode::FORBIDDEN, "auth.forbidden".into()),
+            AppError::Store(StoreError::Invalid { .. }) => (
+                StatusCode::UNPROCESSABLE_ENTITY,
+                "store.invalid_value".into(),
+            ),
             AppError::Store(_) => (StatusCode::INTERNAL_SERVER_ERROR, "store.failed".into()),
             AppError::Internal(_) => (StatusCode::INTERNAL_SERVER_ERROR, "internal".into()),
         }
@@ -95,6 +104,7 @@ fn measurement_code(e: &brdf::BrdfError) -> &'static str {
         E::MerlTruncated { .. } => "measurement.truncated",
         E::MerlTrailing { .. } => "measurement.trailing_bytes",
         E::MerlNonFinite { .. } => "measurement.non_finite",
+        E::ValueOutOfRange { .. } => "measurement.out_of_range",
         E::TextSyntax { .. } => "measurement.syntax",
         E::AllInvalid { .. } => "measurement.all_invalid",
         E::Empty(_) => "measurement.empty",

@@ -8,6 +8,7 @@ pub mod demo;
 pub mod error;
 pub mod http;
 pub mod jobs;
+pub mod serve;
 pub mod store;
 
 use std::sync::Arc;

@@ -3,7 +3,7 @@
 
 use anyhow::Context;
 use clap::Parser;
-use server::store::Store as _;
+use server::store::TeamStore as _;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -39,6 +39,12 @@ enum Admin {
         #[arg(long)]
         read_only: bool,
     },
+    /// List the live tokens: id, team, read-write or read-only, creation time (never
+    /// the token itself; only its hash is stored).
+    ListTokens,
+    /// Revoke a token, by the id `list-tokens` shows or by the token itself; it is
+    /// refused from the next request on.
+    RevokeToken { id_or_token: String },
 }
 
 async fn admin(config: &server::Config, command: Admin) -> anyhow::Result<()> {
@@ -66,8 +72,61 @@ async fn admin(config: &server::Config, command: Admin) -> anyhow::Result<()> {
             );
             println!("{token}");
         }
+        Admin::ListTokens => {
+            let tokens = store.tokens().await?;
+            if tokens.is_empty() {
+                eprintln!("no tokens");
+            }
+            println!(
+                "{:<16}  {:<10}  {:<24}  created (UTC)",
+                "id", "access", "team"
+            );
+            for t in tokens {
+                let access = if t.can_write {
+                    "read-write"
+                } else {
+                    "read-only"
+                };
+                println!(
+                    "{:<16}  {:<10}  {:<24}  {}",
+                    t.id,
+                    access,
+                    t.team.name,
+                    utc_from_ms(t.created_ms)
+                );
+            }
+        }
+        Admin::RevokeToken { id_or_token } => match store.revoke_token(&id_or_token).await? {
+            0 => anyhow::bail!(
+                "no live token has id {id_or_token:?} (give the {}-digit id that list-tokens shows, or the token itself)",
+                server::store::TOKEN_ID_HEX
+            ),
+            _ => println!("revoked {id_or_token}"),
+        },
     }
     Ok(())
+}
+
+/// `YYYY-MM-DD HH:MM:SS` (UTC) of milliseconds since the Unix epoch (civil-from-days,
+/// H. Hinnant's algorithm).
+fn utc_from_ms(ms: i64) -> String {
+    let secs = ms.div_euclid(1000);
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!(
+        "{year:04}-{month:02}-{day:02} {:02}:{:02}:{:02}",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
 }
 
 fn main() -> std::process::ExitCode {
@@ -123,11 +182,11 @@ async fn run() -> anyhow::Result<()> {
         .await
         .with_context(|| format!("binding {bind}"))?;
     tracing::info!(addr = %listener.local_addr()?, data_dir = %state.config.data_dir.display(), "listening");
-    axum::serve(listener, server::app(state))
-        .with_graceful_shutdown(async {
-            let _ = tokio::signal::ctrl_c().await;
-        })
-        .await
-        .context("serving")?;
+    let limits = server::serve::ConnectionLimits::of(&state.config);
+    server::serve::serve(listener, server::app(state), limits, async {
+        let _ = tokio::signal::ctrl_c().await;
+    })
+    .await
+    .context("serving")?;
     Ok(())
 }

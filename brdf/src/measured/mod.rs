@@ -179,8 +179,50 @@ pub fn read(bytes: &[u8], options: ReadOptions) -> Result<Measured> {
     })
 }
 
-/// Every channel must hold at least one measured value.
+/// The largest BRDF value a measurement may hold, in sr⁻¹. A perfect mirror seen
+/// through a 0.01° aperture is about 1e7; beyond this the fit's sums of squares and
+/// the f32 arithmetic of every shader overflow.
+pub const MAX_RHO_SR: f64 = 1e8;
+
+/// Every value must be at most [`MAX_RHO_SR`] (the first one beyond is named with its
+/// place), and every channel must hold at least one measured value.
 fn check_channels(m: &Measurement) -> Result<()> {
+    let too_large = |value: f64, channel: usize, at: String| BrdfError::ValueOutOfRange {
+        value,
+        limit: MAX_RHO_SR,
+        channel: crate::error::CHANNEL_NAMES[channel],
+        at,
+    };
+    match m {
+        Measurement::Merl(grid) => {
+            for c in 0..3 {
+                if let Some((idx, v)) = (0..merl::SAMPLES)
+                    .filter_map(|idx| grid.value(c, idx).map(|v| (idx, v)))
+                    .find(|&(_, v)| v > MAX_RHO_SR)
+                {
+                    let (i, j, k) = merl::unindex(idx);
+                    return Err(too_large(
+                        v,
+                        c,
+                        format!(
+                            "MERL bin {idx} (theta_h index {i}, theta_d index {j}, phi_d index {k})"
+                        ),
+                    ));
+                }
+            }
+        }
+        Measurement::Samples(set) => {
+            for (n, sample) in set.samples.iter().enumerate() {
+                if let Some(c) = (0..3).find(|&c| sample.rgb[c] > MAX_RHO_SR) {
+                    return Err(too_large(
+                        sample.rgb[c],
+                        c,
+                        format!("sample {} (in file order)", n + 1),
+                    ));
+                }
+            }
+        }
+    }
     let mut any = [false; 3];
     m.for_each_sample(|_, _, rgb| {
         for c in 0..3 {

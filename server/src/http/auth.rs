@@ -35,6 +35,21 @@ impl Caller {
         }
     }
 
+    /// The one check of every write to a library item (edit, revert, rename, tag,
+    /// share): a writing token of the owning team. Items from before teams existed
+    /// (`owner` = `None`) are read-only once teams exist.
+    pub fn require_owner(&self, what: &str, id: &str, owner: Option<&str>) -> Result<(), AppError> {
+        self.require_write()?;
+        if self.can_change(owner) {
+            Ok(())
+        } else {
+            Err(AppError::Forbidden(match owner {
+                Some(_) => format!("{what} {id} belongs to another team"),
+                None => format!("{what} {id} predates teams and is read-only"),
+            }))
+        }
+    }
+
     /// May this caller change something owned by `owner`?
     pub fn can_change(&self, owner: Option<&str>) -> bool {
         match (&self.team, owner) {

@@ -86,18 +86,25 @@ fn settings(
 /// The comparison's table, from the cache or computed on the render queue.
 async fn comparison(
     state: &AppState,
+    caller: &Caller,
     id: &str,
     q: &HashMap<String, String>,
 ) -> Result<(Comparison, String), AppError> {
     let (opts, key) = settings(state, id, q)?;
     let info = state
         .store
-        .measurement(id)
+        .measurement(id, caller.team.clone())
         .await?
         .ok_or_else(|| AppError::NotFound {
             what: "measurement",
             id: id.into(),
         })?;
+    // Computing one runs several fits: expensive work, for writing tokens only.
+    if !caller.can_write && !state.renders.is_cached(&key, "json").await {
+        return Err(AppError::Forbidden(
+            "this comparison is not computed yet, and computing it runs fits: a read-only token may only read computed comparisons".into(),
+        ));
+    }
     let blob = state.store.measurement_blob(id);
     let measurement_id = id.to_string();
     let done = state
@@ -150,12 +157,12 @@ async fn comparison(
         (status = 429, description = "Render queue full", body = proto::Problem, content_type = "application/problem+json")))]
 pub(super) async fn json(
     State(state): State<AppState>,
-    _caller: Caller,
+    caller: Caller,
     Path(id): Path<String>,
     Query(q): Query<HashMap<String, String>>,
 ) -> Result<Json<Comparison>, AppError> {
     only_keys(&q, &KEYS)?;
-    Ok(Json(comparison(&state, &id, &q).await?.0))
+    Ok(Json(comparison(&state, &caller, &id, &q).await?.0))
 }
 
 #[utoipa::path(get, path = "/v1/measurements/{id}/comparison.csv", tag = "comparisons",
@@ -168,12 +175,12 @@ pub(super) async fn json(
         (status = 404, description = "Unknown measurement", body = proto::Problem, content_type = "application/problem+json")))]
 pub(super) async fn csv(
     State(state): State<AppState>,
-    _caller: Caller,
+    caller: Caller,
     Path(id): Path<String>,
     Query(q): Query<HashMap<String, String>>,
 ) -> Result<Response, AppError> {
     only_keys(&q, &KEYS)?;
-    let (table, _) = comparison(&state, &id, &q).await?;
+    let (table, _) = comparison(&state, &caller, &id, &q).await?;
     Ok((
         [(header::CONTENT_TYPE, HeaderValue::from_static("text/csv"))],
         brdf::compare::to_csv(&table.rows),
@@ -191,13 +198,13 @@ pub(super) async fn csv(
         (status = 404, description = "Unknown measurement", body = proto::Problem, content_type = "application/problem+json")))]
 pub(super) async fn chart(
     State(state): State<AppState>,
-    _caller: Caller,
+    caller: Caller,
     Path(id): Path<String>,
     Query(q): Query<HashMap<String, String>>,
     headers: HeaderMap,
 ) -> Result<Response, AppError> {
     only_keys(&q, &KEYS)?;
-    let (table, key) = comparison(&state, &id, &q).await?;
+    let (table, key) = comparison(&state, &caller, &id, &q).await?;
     let png = render::post::encode_png(&render::plot::comparison_chart(&table.rows))
         .map_err(|e| AppError::Render(e.to_string()))?;
     let preview = crate::jobs::render::Preview {
@@ -225,7 +232,7 @@ pub(super) async fn chart(
         (status = 404, description = "Unknown measurement", body = proto::Problem, content_type = "application/problem+json")))]
 pub(super) async fn side_by_side(
     State(state): State<AppState>,
-    _caller: Caller,
+    caller: Caller,
     Path(id): Path<String>,
     Query(mut q): Query<HashMap<String, String>>,
     headers: HeaderMap,
@@ -233,7 +240,7 @@ pub(super) async fn side_by_side(
     only_keys(&q, &["budgets", "models", "lobes", "size"])?;
     let size = super::previews::size_of(&state, &q, 256)?;
     q.remove("size");
-    let (table, key) = comparison(&state, &id, &q).await?;
+    let (table, key) = comparison(&state, &caller, &id, &q).await?;
     let (Some(isf), Some(analytic)) = (table.best_isf, table.best_analytic) else {
         return Err(AppError::BadRequest(
             "the render shows the best ISF beside the best analytic fit: give at least one budget and one model".into(),

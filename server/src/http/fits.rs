@@ -6,7 +6,7 @@ use axum::routing::post;
 use axum::{Json, Router};
 use proto::{FitRequest, JobCreated};
 
-use super::{AppState, Caller, JsonBody};
+use super::{AppState, Caller, JsonBody, limits};
 use crate::error::AppError;
 
 pub fn router() -> Router<AppState> {
@@ -22,6 +22,12 @@ pub(super) async fn create(
     JsonBody(request): JsonBody<FitRequest>,
 ) -> Result<(StatusCode, Json<JobCreated>), AppError> {
     caller.require_write()?;
+    if let Some(name) = &request.name {
+        limits::check_name("name", name)?;
+    }
+    if let Some(tags) = &request.tags {
+        limits::check_tags(tags)?;
+    }
     let job = state.jobs.submit(request, caller.team).await?;
     Ok((
         StatusCode::ACCEPTED,

@@ -24,7 +24,13 @@ pub(super) async fn readyz(
 ) -> Result<Json<serde_json::Value>, AppError> {
     let materials = state.store.material_count().await?;
     let queued = state.store.queued_jobs().await?;
-    Ok(Json(
-        serde_json::json!({ "status": "ready", "materials": materials, "queued_jobs": queued }),
-    ))
+    // Rows the listings skipped: the service answers, but an operator should look.
+    let undecodable = state.store.undecodable_rows();
+    Ok(Json(serde_json::json!({
+        "status": "ready",
+        "materials": materials,
+        "queued_jobs": queued,
+        "undecodable_rows": undecodable.len(),
+        "undecodable": undecodable,
+    })))
 }

@@ -15,7 +15,7 @@ use axum::{Json, Router};
 use proto::{HighlightPatch, HighlightRecord, HighlightSummary, MaterialRef, NewHighlight};
 
 use super::previews::{only_keys, render_preset, version_of};
-use super::{AppState, Caller, JsonBody, json_with_etag};
+use super::{AppState, Caller, JsonBody, json_with_etag, limits};
 use crate::error::AppError;
 use crate::store::NewHighlightVersion;
 
@@ -46,15 +46,6 @@ pub(super) async fn visible(
             },
         }),
     }
-}
-
-fn check_name(name: &str) -> Result<(), AppError> {
-    if name.trim().is_empty() || name.len() > 200 {
-        return Err(AppError::BadRequest(
-            "name must be 1 to 200 characters".into(),
-        ));
-    }
-    Ok(())
 }
 
 #[utoipa::path(post, path = "/v1/highlights", tag = "highlights", request_body = NewHighlight,
@@ -104,7 +95,11 @@ pub(super) async fn create(
         }
     };
     let name = new.name.clone().unwrap_or(default_name);
-    check_name(&name)?;
+    limits::check_name("name", &name)?;
+    if let Some(tags) = &new.tags {
+        limits::check_tags(tags)?;
+    }
+    limits::check_numbers("asset", &asset).map_err(AppError::BadHighlight)?;
     let record = state
         .store
         .create_highlight(
@@ -162,8 +157,21 @@ pub(super) async fn patch(
     Path(id): Path<String>,
     JsonBody(p): JsonBody<HighlightPatch>,
 ) -> Result<Response, AppError> {
-    caller.require_write()?;
     let latest = visible(&state, &caller, &id, None).await?;
+    caller.require_owner("highlight", &id, latest.team.as_deref())?;
+    if p.edits.is_empty()
+        && p.revert_to.is_none()
+        && p.name.is_none()
+        && p.tags.is_none()
+        && p.shared.is_none()
+    {
+        return Err(AppError::BadRequest(
+            "the patch changes nothing: give edits, revert_to, name, tags or shared".into(),
+        ));
+    }
+    if let Some(tags) = &p.tags {
+        limits::check_tags(tags)?;
+    }
     if p.edits.len() > 256 {
         return Err(AppError::BadRequest(format!(
             "{} edits in one patch; at most 256",
@@ -177,7 +185,7 @@ pub(super) async fn patch(
     };
     let edits = p.edits.clone();
     let name = p.name.clone().unwrap_or_else(|| latest.name.clone());
-    check_name(&name)?;
+    limits::check_name("name", &name)?;
     let asset = tokio::task::spawn_blocking(move || -> Result<proto::HighlightAsset, AppError> {
         let mut model = brdf::highlight_asset::from_asset(&base)
             .map_err(|e| AppError::Internal(format!("the stored asset is unreadable: {e}")))?;
@@ -190,11 +198,7 @@ pub(super) async fn patch(
     })
     .await
     .map_err(|e| AppError::Internal(format!("applying edits: {e}")))??;
-    if p.shared.is_some() && caller.team.is_some() && latest.team != caller.team {
-        return Err(AppError::Forbidden(
-            "only the owning team can share a highlight".into(),
-        ));
-    }
+    limits::check_numbers("asset", &asset).map_err(AppError::BadHighlight)?;
     let record = state
         .store
         .add_highlight_version(

@@ -68,8 +68,8 @@ pub(super) async fn cancel(
     caller: Caller,
     Path(id): Path<String>,
 ) -> Result<Json<Job>, AppError> {
-    caller.require_write()?;
-    visible_job(&state, &caller, &id).await?;
+    let job = visible_job(&state, &caller, &id).await?;
+    caller.require_owner("job", &id, job.team.as_deref())?;
     Ok(Json(state.jobs.cancel(&id).await?))
 }
 

@@ -11,7 +11,7 @@ use axum::routing::get;
 use axum::{Json, Router};
 use proto::{Material, MaterialPatch};
 
-use super::{AppState, Caller, JsonBody, json_with_etag};
+use super::{AppState, Caller, JsonBody, json_with_etag, limits};
 use crate::error::AppError;
 use crate::store::MaterialQuery;
 
@@ -137,22 +137,25 @@ pub(super) async fn patch(
     JsonBody(p): JsonBody<MaterialPatch>,
 ) -> Result<Json<Material>, AppError> {
     caller.require_write()?;
-    if p.name.as_ref().is_some_and(|n| n.trim().is_empty()) {
-        return Err(AppError::BadRequest("name must not be empty".into()));
+    if p == (MaterialPatch {
+        base_version: p.base_version,
+        ..MaterialPatch::default()
+    }) {
+        return Err(AppError::BadRequest(
+            "the patch changes nothing: give name, description, tags, shared or document".into(),
+        ));
     }
-    if let Some(tags) = &p.tags
-        && let Some(bad) = tags.iter().find(|t| t.trim().is_empty() || t.len() > 64)
-    {
-        return Err(AppError::BadRequest(format!(
-            "tag {bad:?} must be 1 to 64 characters"
-        )));
+    if let Some(name) = &p.name {
+        limits::check_name("name", name)?;
+    }
+    if let Some(description) = &p.description {
+        limits::check_description(description)?;
+    }
+    if let Some(tags) = &p.tags {
+        limits::check_tags(tags)?;
     }
     let current = visible(&state, &caller, &id, None).await?;
-    if !caller.can_change(current.team.as_deref()) {
-        return Err(AppError::Forbidden(format!(
-            "material {id} belongs to another team (or to none)"
-        )));
-    }
+    caller.require_owner("material", &id, current.team.as_deref())?;
     let mut p = p;
     if let Some(doc) = p.document.take() {
         p.document = Some(checked_document(&state, &current, doc).await?);
@@ -185,6 +188,7 @@ async fn checked_document(
     doc: proto::MaterialDocument,
 ) -> Result<proto::MaterialDocument, AppError> {
     let bad = |e: String| AppError::BadDocument(e);
+    check_renderable(&doc).map_err(bad)?;
     match doc {
         proto::MaterialDocument::Analytic(mut a) => {
             let terms = brdf::analytic_fit::models_of(&a).map_err(|e| bad(e.to_string()))?;
@@ -219,6 +223,22 @@ async fn checked_document(
     }
 }
 
+/// Every number of the document within ±[`limits::MAX_NUMBER`], and the document
+/// exports to every shader language: an edit the renderer or an export would refuse is
+/// refused here, before it is stored.
+fn check_renderable(doc: &proto::MaterialDocument) -> Result<(), String> {
+    limits::check_numbers("document", doc)?;
+    let material = render::RenderMaterial::from_document(doc).map_err(|e| e.to_string())?;
+    for name in render::codegen::ExportTarget::NAMES {
+        if let Some(target) = render::codegen::ExportTarget::parse(name) {
+            material
+                .export(target, "check")
+                .map_err(|e| format!("the {name} export fails: {e}"))?;
+        }
+    }
+    Ok(())
+}
+
 /// σ(r, s) on a 64-step grid of the triangle r + s ≤ 1, every channel: finite, and
 /// ≥ 0 up to the LP's round-off (10⁻⁶ of the channel's largest value).
 fn check_sigma_nonnegative(model: &brdf::model::IsfModel) -> Result<(), String> {
@@ -240,9 +260,9 @@ fn check_sigma_nonnegative(model: &brdf::model::IsfModel) -> Result<(), String> 
     }
     for &(r, s, sigma) in &grid {
         for (c, v) in sigma.into_iter().enumerate() {
-            if !v.is_finite() || v < -1e-6 * largest[c] {
+            if !v.is_finite() || v.abs() > limits::MAX_NUMBER || v < -1e-6 * largest[c] {
                 return Err(format!(
-                    "channel {} has sigma {v} at r = {r:.3}, s = {s:.3}: an edited material must stay finite and >= 0",
+                    "channel {} has sigma {v} at r = {r:.3}, s = {s:.3}: an edited material must stay finite (within ±1e30) and >= 0",
                     ["r", "g", "b"][c]
                 ));
             }

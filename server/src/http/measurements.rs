@@ -62,6 +62,7 @@ pub(super) async fn upload(
 ) -> Result<Response, AppError> {
     caller.require_write()?;
     let limit = state.config.max_upload_bytes;
+    let min_rate = state.config.min_upload_bytes_per_s;
     let staged = Staged(
         state
             .store
@@ -87,7 +88,7 @@ pub(super) async fn upload(
                 let name = field.file_name().map(str::to_string);
                 let stream =
                     field.map(|chunk| chunk.map_err(|e| std::io::Error::other(e.to_string())));
-                let (digest, bytes) = stream_to_file(stream, &staged.0, limit).await?;
+                let (digest, bytes) = stream_to_file(stream, &staged.0, limit, min_rate).await?;
                 found = Some((digest, bytes, name));
                 break;
             }
@@ -98,7 +99,7 @@ pub(super) async fn upload(
     } else {
         let stream = Body::into_data_stream(request.into_body())
             .map(|chunk| chunk.map_err(|e| std::io::Error::other(e.to_string())));
-        let (digest, bytes) = stream_to_file(stream, &staged.0, limit).await?;
+        let (digest, bytes) = stream_to_file(stream, &staged.0, limit, min_rate).await?;
         (digest, bytes, None)
     };
     if bytes == 0 {
@@ -118,7 +119,10 @@ pub(super) async fn upload(
         summary,
         created_ms: now_ms(),
     };
-    let (info, created) = state.store.put_measurement(info, &staged.0).await?;
+    let (info, created) = state
+        .store
+        .put_measurement(info, &staged.0, caller.team.clone())
+        .await?;
     let status = if created {
         StatusCode::CREATED
     } else {
@@ -127,17 +131,41 @@ pub(super) async fn upload(
     Ok((status, Json(info)).into_response())
 }
 
-/// Writes a byte stream to `path` (fsynced), hashing as it goes; refuses past `limit`.
+/// Time an upload gets before its average rate must pass the floor.
+const UPLOAD_GRACE: std::time::Duration = std::time::Duration::from_secs(10);
+
+/// Writes a byte stream to `path` (created 0600, fsynced), hashing as it goes; refuses
+/// past `limit` bytes, or when the average rate falls below `min_rate` bytes/s.
 async fn stream_to_file(
     mut stream: impl Stream<Item = std::io::Result<axum::body::Bytes>> + Unpin,
     path: &FsPath,
     limit: u64,
+    min_rate: u64,
 ) -> Result<(String, u64), AppError> {
     let io = |e: std::io::Error| AppError::Internal(format!("staging the upload: {e}"));
-    let mut file = tokio::fs::File::create(path).await.map_err(io)?;
+    let mut options = tokio::fs::OpenOptions::new();
+    options.write(true).create_new(true);
+    #[cfg(unix)]
+    options.mode(0o600);
+    let mut file = options.open(path).await.map_err(io)?;
     let mut hasher = Sha256::new();
     let mut bytes = 0u64;
-    while let Some(chunk) = stream.next().await {
+    // The body-rate floor: after a grace period the average rate must stay above
+    // `min_rate` bytes/s, so slow clients cannot hold upload slots for ever. The next
+    // chunk is awaited until the moment the average would fall below the floor.
+    let started = tokio::time::Instant::now();
+    let min_rate = min_rate.max(1);
+    loop {
+        let deadline = started
+            + UPLOAD_GRACE
+            + std::time::Duration::from_secs_f64(bytes as f64 / min_rate as f64);
+        let Ok(next) = tokio::time::timeout_at(deadline, stream.next()).await else {
+            return Err(AppError::SlowUpload {
+                min_bytes_per_s: min_rate,
+                received: bytes,
+            });
+        };
+        let Some(chunk) = next else { break };
         let chunk = chunk.map_err(|e| {
             if e.to_string().contains("length limit") {
                 AppError::TooLarge { limit }
@@ -207,13 +235,13 @@ pub(crate) fn summary_of(m: &brdf::Measurement) -> Result<MeasurementSummary, Ap
         (status = 304, description = "Not modified (If-None-Match)"), (status = 404, description = "Unknown measurement", body = proto::Problem, content_type = "application/problem+json")))]
 pub(super) async fn read(
     State(state): State<AppState>,
-    _caller: Caller,
+    caller: Caller,
     Path(id): Path<String>,
     headers: HeaderMap,
 ) -> Result<Response, AppError> {
     let info = state
         .store
-        .measurement(&id)
+        .measurement(&id, caller.team)
         .await?
         .ok_or(AppError::NotFound {
             what: "measurement",
@@ -228,11 +256,11 @@ pub(super) async fn read(
         (status = 304, description = "Not modified (If-None-Match)"), (status = 404, description = "Unknown measurement", body = proto::Problem, content_type = "application/problem+json")))]
 pub(super) async fn data(
     State(state): State<AppState>,
-    _caller: Caller,
+    caller: Caller,
     Path(id): Path<String>,
     headers: HeaderMap,
 ) -> Result<Response, AppError> {
-    if state.store.measurement(&id).await?.is_none() {
+    if state.store.measurement(&id, caller.team).await?.is_none() {
         return Err(AppError::NotFound {
             what: "measurement",
             id,

@@ -7,6 +7,7 @@ mod fits;
 mod health;
 mod highlights;
 mod jobs;
+pub mod limits;
 mod materials;
 mod measurements;
 pub mod openapi;
@@ -77,6 +78,7 @@ pub fn app(state: AppState) -> Router {
                 id: "this path".into(),
             }
         })
+        .layer(axum::middleware::map_response(problem_for_bare_errors))
         .layer(
             tower::ServiceBuilder::new()
                 .layer(SetRequestIdLayer::new(request_id.clone(), MakeRequestUuid))
@@ -87,6 +89,51 @@ pub fn app(state: AppState) -> Router {
                 )),
         )
         .with_state(state)
+}
+
+/// Every error answer is problem+json: errors that come from layers and extractors
+/// rather than handlers (a 408 from the timeout, a 405, a path that is not UTF-8, a body
+/// limit) are rewritten into the same body, their text kept as the detail.
+async fn problem_for_bare_errors(response: Response) -> Response {
+    let status = response.status();
+    let is_problem = response
+        .headers()
+        .get(header::CONTENT_TYPE)
+        .is_some_and(|v| {
+            v.as_bytes()
+                .starts_with(proto::problem::PROBLEM_CONTENT_TYPE.as_bytes())
+        });
+    if !(status.is_client_error() || status.is_server_error()) || is_problem {
+        return response;
+    }
+    let (mut parts, body) = response.into_parts();
+    let text = axum::body::to_bytes(body, 4096).await.unwrap_or_default();
+    let reason = status.canonical_reason().unwrap_or("error");
+    let detail = match String::from_utf8_lossy(&text).trim() {
+        "" => match status {
+            StatusCode::REQUEST_TIMEOUT => {
+                "the request took longer than this server's request timeout".to_string()
+            }
+            _ => reason.to_string(),
+        },
+        t => t.to_string(),
+    };
+    let code = format!("http.{}", status.as_u16());
+    let problem = proto::Problem {
+        kind: format!("/problems/http-{}", status.as_u16()),
+        title: reason.into(),
+        code,
+        status: status.as_u16(),
+        detail,
+        location: None,
+    };
+    let body = serde_json::to_vec(&problem).unwrap_or_default();
+    parts.headers.remove(header::CONTENT_LENGTH);
+    parts.headers.insert(
+        header::CONTENT_TYPE,
+        HeaderValue::from_static(proto::problem::PROBLEM_CONTENT_TYPE),
+    );
+    Response::from_parts(parts, axum::body::Body::from(body))
 }
 
 /// JSON with an ETag; answers 304 when `If-None-Match` already holds it.

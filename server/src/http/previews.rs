@@ -192,6 +192,52 @@ pub(super) fn size_of(
     }
 }
 
+/// A posted scene within the server's limits: each side at most `max_preview_px`, each
+/// environment at most `max_preview_spp` samples, and pixels × samples × objects at
+/// most `max_preview_megasamples` million.
+fn check_scene_budget(state: &AppState, scene: &Scene) -> Result<(), AppError> {
+    let c = &state.config;
+    for (name, px) in [("width_px", scene.width_px), ("height_px", scene.height_px)] {
+        if !(1..=c.max_preview_px).contains(&px) {
+            return Err(AppError::BadScene(format!(
+                "{name} {px} is outside 1..={} (this server's --max-preview-px)",
+                c.max_preview_px
+            )));
+        }
+    }
+    let mut spp_total = 0u64;
+    for (i, light) in scene.lights.iter().enumerate() {
+        if let proto::Light::Environment {
+            samples_per_pixel, ..
+        } = light
+        {
+            if *samples_per_pixel > c.max_preview_spp {
+                return Err(AppError::BadScene(format!(
+                    "lights[{i}].samples_per_pixel {samples_per_pixel} is above {} (this server's --max-preview-spp)",
+                    c.max_preview_spp
+                )));
+            }
+            spp_total += u64::from(*samples_per_pixel);
+        }
+    }
+    // No light: the default sky at its default samples.
+    if scene.lights.is_empty() {
+        spp_total = 256;
+    }
+    let work = u64::from(scene.width_px)
+        * u64::from(scene.height_px)
+        * spp_total.max(1)
+        * (scene.objects.len() as u64).max(1);
+    if work > c.max_preview_megasamples.saturating_mul(1_000_000) {
+        return Err(AppError::BadScene(format!(
+            "the scene asks for {:.0} million pixel × sample × object; this server renders at most {} million per preview (--max-preview-megasamples)",
+            work as f64 / 1e6,
+            c.max_preview_megasamples
+        )));
+    }
+    Ok(())
+}
+
 /// `scene`, `light`, `size` and `version` from a query, each checked.
 fn preset_scene(
     state: &AppState,
@@ -384,6 +430,10 @@ pub(super) async fn scene_preview(
     headers: HeaderMap,
     JsonBody(scene): JsonBody<Scene>,
 ) -> Result<Response, AppError> {
+    // A custom scene is expensive work: writing tokens only, within the same limits
+    // as the preset previews.
+    caller.require_write()?;
+    check_scene_budget(&state, &scene)?;
     let resolved = resolve_refs(&state, &caller, &scene).await?;
     render_scene(&state, &headers, scene, resolved).await
 }

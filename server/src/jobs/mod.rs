@@ -35,6 +35,9 @@ pub struct Jobs {
     events: broadcast::Sender<(String, JobEvent)>,
     cancels: Mutex<HashMap<String, Arc<AtomicBool>>>,
     wake: Notify,
+    /// Serialises the capacity check with the insert, so a burst cannot overfill the
+    /// queue (this process is the queue's only writer of new jobs).
+    admission: tokio::sync::Mutex<()>,
 }
 
 impl Jobs {
@@ -46,6 +49,7 @@ impl Jobs {
             events,
             cancels: Mutex::new(HashMap::new()),
             wake: Notify::new(),
+            admission: tokio::sync::Mutex::new(()),
         })
     }
 
@@ -66,7 +70,7 @@ impl Jobs {
     pub async fn submit(&self, request: FitRequest, team: Option<String>) -> Result<Job, AppError> {
         if self
             .store
-            .measurement(&request.measurement)
+            .measurement(&request.measurement, team.clone())
             .await?
             .is_none()
         {
@@ -91,6 +95,7 @@ impl Jobs {
                 "time_budget_s {t} must be a positive number"
             )));
         }
+        let _admitted = self.admission.lock().await;
         let queued = self.store.queued_jobs().await? as usize;
         if queued >= self.limits.queue_capacity {
             return Err(AppError::QueueFull {
@@ -194,7 +199,7 @@ impl Jobs {
         let blob = self.store.measurement_blob(&job.measurement);
         let info = self
             .store
-            .measurement(&job.measurement)
+            .measurement(&job.measurement, job.team.clone())
             .await
             .ok()
             .flatten();

@@ -92,6 +92,13 @@ impl Renders {
         self.cache_dir.join(format!("{key}.{ext}"))
     }
 
+    /// Whether `key` (a file ending `.{ext}`) is in the cache.
+    pub async fn is_cached(&self, key: &str, ext: &str) -> bool {
+        tokio::fs::try_exists(self.cache_path(key, ext))
+            .await
+            .unwrap_or(false)
+    }
+
     /// The cached PNG for `key`, if any.
     pub async fn cached(&self, key: &str) -> Option<Vec<u8>> {
         tokio::fs::read(self.cache_path(key, "png")).await.ok()
@@ -134,14 +141,22 @@ impl Renders {
         let slots = Arc::clone(&self.slots);
         let cache_dir = self.cache_dir.clone();
         let tmp = cache_dir.join(format!("{key}.{}.tmp", crate::store::new_id()));
-        // The work runs in its own task: a request that times out or disconnects does
-        // not waste it, the result still reaches the cache and a retry is a hit.
+        // The work runs in its own task: a request that times out or disconnects while
+        // its render runs does not waste it (the result still reaches the cache and a
+        // retry is a hit), but one that leaves while it waits gives up its turn.
+        let waiting = Arc::new(std::sync::atomic::AtomicBool::new(true));
+        let abandoned = Abandoned(Arc::clone(&waiting));
         let task = tokio::spawn(async move {
             let _leave = leave;
             let _permit = slots
                 .acquire_owned()
                 .await
                 .map_err(|e| AppError::Internal(format!("render queue closed: {e}")))?;
+            if !waiting.load(Ordering::SeqCst) {
+                return Err(AppError::Internal(
+                    "the client left before its render started".into(),
+                ));
+            }
             let (bytes, stats) = tokio::task::spawn_blocking(move || job(&renderer))
                 .await
                 .map_err(|e| AppError::Internal(format!("render task: {e}")))??;
@@ -156,11 +171,22 @@ impl Renders {
         let (png, stats) = task
             .await
             .map_err(|e| AppError::Internal(format!("render task: {e}")))??;
+        // (Dropping `abandoned` now is harmless: the render is past its check.)
+        drop(abandoned);
         Ok(Preview {
             png,
             cache: CacheStatus::Miss,
             stats: Some(stats),
         })
+    }
+}
+
+/// Marks a waiting render as unwanted when the request that asked for it is dropped.
+struct Abandoned(Arc<std::sync::atomic::AtomicBool>);
+
+impl Drop for Abandoned {
+    fn drop(&mut self) {
+        self.0.store(false, Ordering::SeqCst);
     }
 }
 

@@ -12,12 +12,31 @@ pub struct Blobs {
 }
 
 impl Blobs {
+    /// Opens the blob directories (created 0700) and removes what a killed upload left
+    /// in `staging/`: at start nothing is being staged, so everything there is a leftover.
     pub fn open(root: PathBuf) -> StoreResult<Blobs> {
         for dir in [root.join("staging"), root.join("blobs")] {
             std::fs::create_dir_all(&dir).map_err(|source| StoreError::Blob {
                 path: dir.clone(),
                 source,
             })?;
+            restrict(&dir, 0o700);
+        }
+        let staging = root.join("staging");
+        let leftovers = std::fs::read_dir(&staging).map_err(|source| StoreError::Blob {
+            path: staging.clone(),
+            source,
+        })?;
+        let mut removed = 0u64;
+        for entry in leftovers.flatten() {
+            if entry.file_type().is_ok_and(|t| t.is_file())
+                && std::fs::remove_file(entry.path()).is_ok()
+            {
+                removed += 1;
+            }
+        }
+        if removed > 0 {
+            tracing::warn!(files = removed, dir = %staging.display(), "removed staging leftovers of interrupted uploads");
         }
         Ok(Blobs { root })
     }
@@ -45,11 +64,27 @@ impl Blobs {
         }
         let dir = target.parent().unwrap_or(&self.root).to_path_buf();
         std::fs::create_dir_all(&dir).map_err(io(&dir))?;
+        restrict(&dir, 0o700);
         std::fs::rename(staged, &target).map_err(io(&target))?;
+        restrict(&target, 0o600);
         // Make the rename itself durable.
         if let Ok(d) = std::fs::File::open(&dir) {
             let _ = d.sync_all();
         }
         Ok(())
     }
+}
+
+/// Sets `path`'s permission bits (Unix; best effort: a filesystem without them is left
+/// as it is). Stored data is readable by the service's user only.
+pub fn restrict(path: &Path, mode: u32) {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        if let Err(e) = std::fs::set_permissions(path, std::fs::Permissions::from_mode(mode)) {
+            tracing::warn!(path = %path.display(), error = %e, "could not restrict permissions");
+        }
+    }
+    #[cfg(not(unix))]
+    let _ = (path, mode);
 }

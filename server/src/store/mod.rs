@@ -32,6 +32,9 @@ pub enum StoreError {
     },
     #[error("corrupt record {what}: {message}")]
     Corrupt { what: String, message: String },
+    /// A value that cannot be stored as it is (nothing was written).
+    #[error("cannot store the {what}: {message}")]
+    Invalid { what: String, message: String },
 }
 
 /// `Result` with [`StoreError`].
@@ -94,16 +97,54 @@ pub struct TokenGrant {
     pub can_write: bool,
 }
 
+/// A token as `admin list-tokens` shows it: never the token itself, only an id (the
+/// first 16 hex digits of its SHA-256) that `admin revoke-token` takes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TokenInfo {
+    pub id: String,
+    pub team: proto::Team,
+    pub can_write: bool,
+    pub created_ms: i64,
+}
+
+/// How many hex digits of a token's hash name it in `admin list-tokens`.
+pub const TOKEN_ID_HEX: usize = 16;
+
+/// Teams and their API tokens (part of every [`Store`]).
+pub trait TeamStore: Send + Sync {
+    fn create_team(&self, name: &str) -> StoreFuture<'_, proto::Team>;
+    fn team_by_name(&self, name: &str) -> StoreFuture<'_, Option<proto::Team>>;
+    fn team_count(&self) -> StoreFuture<'_, u64>;
+    /// Stores the hash of a new token and returns the token, which is never stored.
+    fn create_token(&self, team_id: &str, can_write: bool) -> StoreFuture<'_, String>;
+    fn token_grant(&self, token: &str) -> StoreFuture<'_, Option<TokenGrant>>;
+    /// Every live token, oldest first.
+    fn tokens(&self) -> StoreFuture<'_, Vec<TokenInfo>>;
+    /// Revokes the tokens whose id (see [`TokenInfo::id`]) or whose full value is
+    /// `id_or_token`; the number revoked (0 or 1: an id prefix shorter than
+    /// [`TOKEN_ID_HEX`] is refused as ambiguous).
+    fn revoke_token(&self, id_or_token: &str) -> StoreFuture<'_, u64>;
+}
+
 /// The storage the service runs on.
-pub trait Store: Send + Sync + std::fmt::Debug {
+pub trait Store: TeamStore + std::fmt::Debug {
     /// Stores a measurement whose bytes are in the file `staged` (moved into the blob
-    /// store on success). Idempotent: a known id returns the stored record and `false`.
+    /// store on success) as `team`'s (`None`: without a team, visible to all). The
+    /// bytes are stored once per hash; each team has its own record (name, time).
+    /// Idempotent per team: a record the team already has is returned with `false`.
     fn put_measurement(
         &self,
         info: MeasurementInfo,
         staged: &Path,
+        team: Option<String>,
     ) -> StoreFuture<'_, (MeasurementInfo, bool)>;
-    fn measurement(&self, id: &str) -> StoreFuture<'_, Option<MeasurementInfo>>;
+    /// `viewer`'s record of a measurement (its own, or one without a team); `None`
+    /// for `viewer` means any record (single-team mode and the workers).
+    fn measurement(
+        &self,
+        id: &str,
+        viewer: Option<String>,
+    ) -> StoreFuture<'_, Option<MeasurementInfo>>;
     /// The path of a measurement's bytes.
     fn measurement_blob(&self, id: &str) -> PathBuf;
     /// A directory on the blob store's filesystem for staging uploads.
@@ -131,7 +172,13 @@ pub trait Store: Send + Sync + std::fmt::Debug {
     fn create_material(&self, material: NewMaterial) -> StoreFuture<'_, Material>;
     /// A material at `version`, or its latest.
     fn material(&self, id: &str, version: Option<u32>) -> StoreFuture<'_, Option<Material>>;
+    /// The materials `query` selects. A row that cannot be decoded is skipped (and
+    /// logged, and counted in [`Store::undecodable_rows`]): one bad row never fails
+    /// the list.
     fn materials(&self, query: MaterialQuery) -> StoreFuture<'_, Vec<MaterialSummary>>;
+    /// Rows that listings skipped because they could not be decoded (`what id: why`),
+    /// at most [`MAX_UNDECODABLE_REPORTED`] of them, for `/readyz`.
+    fn undecodable_rows(&self) -> Vec<String>;
     /// Applies a patch as a new version; `None` when the material does not exist.
     fn patch_material(&self, id: &str, patch: MaterialPatch) -> StoreFuture<'_, Option<Material>>;
     fn material_count(&self) -> StoreFuture<'_, u64>;
@@ -158,14 +205,10 @@ pub trait Store: Send + Sync + std::fmt::Debug {
         after: u32,
         next: NewHighlightVersion,
     ) -> StoreFuture<'_, Option<proto::HighlightRecord>>;
-
-    fn create_team(&self, name: &str) -> StoreFuture<'_, proto::Team>;
-    fn team_by_name(&self, name: &str) -> StoreFuture<'_, Option<proto::Team>>;
-    fn team_count(&self) -> StoreFuture<'_, u64>;
-    /// Stores the hash of a new token and returns the token, which is never stored.
-    fn create_token(&self, team_id: &str, can_write: bool) -> StoreFuture<'_, String>;
-    fn token_grant(&self, token: &str) -> StoreFuture<'_, Option<TokenGrant>>;
 }
+
+/// How many undecodable rows `/readyz` names.
+pub const MAX_UNDECODABLE_REPORTED: usize = 32;
 
 /// SHA-256 of a token, as stored.
 pub fn token_hash(token: &str) -> String {

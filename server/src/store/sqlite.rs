@@ -14,10 +14,12 @@ use sqlx::sqlite::{
     SqliteSynchronous,
 };
 
+mod teams;
+
 use super::blobs::Blobs;
 use super::{
     MaterialQuery, NewHighlightVersion, NewMaterial, Store, StoreError, StoreFuture, StoreResult,
-    TokenGrant, new_id, new_token, now_ms, token_hash,
+    new_id, now_ms,
 };
 
 /// SQLite + blob directory under one data directory.
@@ -25,6 +27,8 @@ use super::{
 pub struct SqliteStore {
     pool: SqlitePool,
     blobs: Blobs,
+    /// Rows a listing skipped (`what id: why`), for `/readyz`.
+    undecodable: std::sync::Arc<std::sync::Mutex<std::collections::BTreeSet<String>>>,
 }
 
 fn corrupt(what: &str, e: impl std::fmt::Display) -> StoreError {
@@ -38,11 +42,69 @@ fn json<T: serde::de::DeserializeOwned>(what: &str, text: &str) -> StoreResult<T
     serde_json::from_str(text).map_err(|e| corrupt(what, e))
 }
 
-fn to_json<T: serde::Serialize>(value: &T) -> String {
-    serde_json::to_string(value).unwrap_or_else(|_| "null".into())
+/// `value` as the JSON that is stored, only if it reads back as the same value: JSON
+/// has no NaN or ∞ (serde writes `null`), and a row that cannot be read back would
+/// break every read of it.
+fn encode<T: serde::Serialize + serde::de::DeserializeOwned>(
+    what: &str,
+    value: &T,
+) -> StoreResult<String> {
+    let invalid = |message: String| StoreError::Invalid {
+        what: what.into(),
+        message,
+    };
+    let text = serde_json::to_string(value).map_err(|e| invalid(e.to_string()))?;
+    let back: T = serde_json::from_str(&text).map_err(|e| {
+        invalid(format!(
+            "it does not read back ({e}); a non-finite number is the usual cause"
+        ))
+    })?;
+    let again = serde_json::to_string(&back).map_err(|e| invalid(e.to_string()))?;
+    if again != text {
+        return Err(invalid(
+            "it does not read back as the same value (a non-finite number?)".into(),
+        ));
+    }
+    Ok(text)
 }
 
 impl SqliteStore {
+    /// A measurement record: `team`'s own, else (unless `exact`) the team-less one;
+    /// with no team given, the oldest record of any team.
+    async fn measurement_of(
+        &self,
+        id: &str,
+        team: Option<&str>,
+        exact: bool,
+    ) -> StoreResult<Option<MeasurementInfo>> {
+        let select = "SELECT m.id, m.format, o.name, m.bytes, m.summary, o.created_ms \
+             FROM measurements m JOIN measurement_owners o ON o.measurement_id = m.id WHERE m.id = ?1";
+        let sql = match (team, exact) {
+            (None, _) => format!("{select} ORDER BY o.created_ms LIMIT 1"),
+            (Some(_), true) => format!("{select} AND o.team_id = ?2"),
+            (Some(_), false) => {
+                format!("{select} AND o.team_id IN (?2, '') ORDER BY o.team_id = '' LIMIT 1")
+            }
+        };
+        let mut query = sqlx::query(&sql).bind(id);
+        if let Some(team) = team {
+            query = query.bind(team);
+        }
+        let Some(row) = query.fetch_optional(&self.pool).await? else {
+            return Ok(None);
+        };
+        let summary: String = row.try_get("summary")?;
+        let bytes: i64 = row.try_get("bytes")?;
+        Ok(Some(MeasurementInfo {
+            id: row.try_get("id")?,
+            format: row.try_get("format")?,
+            name: row.try_get("name")?,
+            bytes: bytes as u64,
+            summary: json("measurement summary", &summary)?,
+            created_ms: row.try_get("created_ms")?,
+        }))
+    }
+
     /// Opens (creating if needed) the store in `data_dir` and runs the migrations.
     pub async fn open(data_dir: &Path) -> StoreResult<SqliteStore> {
         std::fs::create_dir_all(data_dir).map_err(|source| StoreError::Blob {
@@ -61,10 +123,28 @@ impl SqliteStore {
             .connect_with(options)
             .await?;
         sqlx::migrate!("./migrations").run(&pool).await?;
+        super::blobs::restrict(data_dir, 0o700);
+        for file in ["specula.db", "specula.db-wal", "specula.db-shm"] {
+            let path = data_dir.join(file);
+            if path.exists() {
+                super::blobs::restrict(&path, 0o600);
+            }
+        }
         Ok(SqliteStore {
             pool,
             blobs: Blobs::open(data_dir.to_path_buf())?,
+            undecodable: Default::default(),
         })
+    }
+
+    /// Logs a row a listing skips and remembers it for `/readyz`.
+    fn skip_row(&self, what: &str, id: &str, e: &StoreError) {
+        tracing::error!(what, id, error = %e, "skipping an undecodable row");
+        if let Ok(mut set) = self.undecodable.lock()
+            && set.len() < super::MAX_UNDECODABLE_REPORTED
+        {
+            set.insert(format!("{what} {id}: {e}"));
+        }
     }
 
     fn job_from_row(row: &SqliteRow) -> StoreResult<Job> {
@@ -174,58 +254,59 @@ impl Store for SqliteStore {
         &self,
         info: MeasurementInfo,
         staged: &Path,
+        team: Option<String>,
     ) -> StoreFuture<'_, (MeasurementInfo, bool)> {
         let staged = staged.to_path_buf();
         Box::pin(async move {
-            if let Some(existing) = self.measurement(&info.id).await? {
+            let team = team.unwrap_or_default();
+            let known: Option<i64> = sqlx::query_scalar("SELECT 1 FROM measurements WHERE id = ?1")
+                .bind(&info.id)
+                .fetch_optional(&self.pool)
+                .await?;
+            if known.is_some() {
                 let _ = std::fs::remove_file(&staged);
-                return Ok((existing, false));
+            } else {
+                // Blob first, then the row: a row never points at a missing blob.
+                self.blobs.commit(&info.id, &staged)?;
             }
-            // Blob first, then the row: a row never points at a missing blob.
-            self.blobs.commit(&info.id, &staged)?;
-            let inserted = sqlx::query(
-                "INSERT INTO measurements (id, format, name, bytes, summary, created_ms) VALUES (?1, ?2, ?3, ?4, ?5, ?6) \
+            // The bytes' row keeps no uploader's name or time: those are per team.
+            sqlx::query(
+                "INSERT INTO measurements (id, format, name, bytes, summary, created_ms) VALUES (?1, ?2, NULL, ?3, ?4, ?5) \
                  ON CONFLICT(id) DO NOTHING",
             )
             .bind(&info.id)
             .bind(&info.format)
-            .bind(&info.name)
             .bind(info.bytes as i64)
-            .bind(to_json(&info.summary))
+            .bind(encode("measurement summary", &info.summary)?)
+            .bind(info.created_ms)
+            .execute(&self.pool)
+            .await?;
+            let inserted = sqlx::query(
+                "INSERT INTO measurement_owners (measurement_id, team_id, name, created_ms) VALUES (?1, ?2, ?3, ?4) \
+                 ON CONFLICT(measurement_id, team_id) DO NOTHING",
+            )
+            .bind(&info.id)
+            .bind(&team)
+            .bind(&info.name)
             .bind(info.created_ms)
             .execute(&self.pool)
             .await?
             .rows_affected();
-            if inserted == 0 {
-                let existing = self
-                    .measurement(&info.id)
-                    .await?
-                    .ok_or_else(|| corrupt("measurement", "vanished"))?;
-                return Ok((existing, false));
-            }
-            Ok((info, true))
+            let record = self
+                .measurement_of(&info.id, Some(&team), true)
+                .await?
+                .ok_or_else(|| corrupt("measurement", "vanished"))?;
+            Ok((record, inserted > 0))
         })
     }
 
-    fn measurement(&self, id: &str) -> StoreFuture<'_, Option<MeasurementInfo>> {
+    fn measurement(
+        &self,
+        id: &str,
+        viewer: Option<String>,
+    ) -> StoreFuture<'_, Option<MeasurementInfo>> {
         let id = id.to_string();
-        Box::pin(async move {
-            let row = sqlx::query("SELECT id, format, name, bytes, summary, created_ms FROM measurements WHERE id = ?1")
-                .bind(&id)
-                .fetch_optional(&self.pool)
-                .await?;
-            let Some(row) = row else { return Ok(None) };
-            let summary: String = row.try_get("summary")?;
-            let bytes: i64 = row.try_get("bytes")?;
-            Ok(Some(MeasurementInfo {
-                id: row.try_get("id")?,
-                format: row.try_get("format")?,
-                name: row.try_get("name")?,
-                bytes: bytes as u64,
-                summary: json("measurement summary", &summary)?,
-                created_ms: row.try_get("created_ms")?,
-            }))
-        })
+        Box::pin(async move { self.measurement_of(&id, viewer.as_deref(), false).await })
     }
 
     fn measurement_blob(&self, id: &str) -> PathBuf {
@@ -257,8 +338,8 @@ impl Store for SqliteStore {
             )
             .bind(&job.id)
             .bind(&job.measurement)
-            .bind(to_json(&job.request))
-            .bind(to_json(&job.progress))
+            .bind(encode("job request", &job.request)?)
+            .bind(encode("job progress", &job.progress)?)
             .bind(now)
             .bind(&job.team)
             .execute(&self.pool)
@@ -317,7 +398,7 @@ impl Store for SqliteStore {
         Box::pin(async move {
             sqlx::query("UPDATE jobs SET progress = ?2, updated_ms = ?3 WHERE id = ?1 AND state = 'running'")
                 .bind(&id)
-                .bind(to_json(&progress))
+                .bind(encode("job progress", &progress)?)
                 .bind(now_ms())
                 .execute(&self.pool)
                 .await?;
@@ -385,9 +466,9 @@ impl Store for SqliteStore {
             .bind(&id)
             .bind(&m.name)
             .bind(&m.description)
-            .bind(to_json(&m.tags))
-            .bind(to_json(&m.document))
-            .bind(m.report.as_ref().map(to_json))
+            .bind(encode("material tags", &m.tags)?)
+            .bind(encode("material document", &m.document)?)
+            .bind(m.report.as_ref().map(|r| encode("material report", r)).transpose()?)
             .bind(now)
             .execute(&mut *tx)
             .await?;
@@ -414,7 +495,14 @@ impl Store for SqliteStore {
             .await?;
             let mut out = Vec::new();
             for row in &rows {
-                let m = Self::material_from_row(row)?;
+                let m = match Self::material_from_row(row) {
+                    Ok(m) => m,
+                    Err(e) => {
+                        let id: String = row.try_get("id").unwrap_or_default();
+                        self.skip_row("material", &id, &e);
+                        continue;
+                    }
+                };
                 if q.tag
                     .as_ref()
                     .is_some_and(|t| !m.tags.iter().any(|x| x == t))
@@ -511,14 +599,18 @@ impl Store for SqliteStore {
                 .clone()
                 .map_or_else(|| row.try_get("description"), Ok)?;
             let tags: String = match &patch.tags {
-                Some(t) => to_json(t),
+                Some(t) => encode("material tags", t)?,
                 None => row.try_get("tags")?,
             };
             // A new document replaces the fit's: the report described the fit that made
             // the old one, so the edited version has none.
             let (document, report, form): (String, Option<String>, Option<&str>) =
                 match &patch.document {
-                    Some(doc) => (to_json(doc), None, Some(form_name(doc.form()))),
+                    Some(doc) => (
+                        encode("material document", doc)?,
+                        None,
+                        Some(form_name(doc.form())),
+                    ),
                     None => (row.try_get("document")?, row.try_get("report")?, None),
                 };
             let next = version + 1;
@@ -548,6 +640,13 @@ impl Store for SqliteStore {
             tx.commit().await?;
             self.material_at(&id, None).await
         })
+    }
+
+    fn undecodable_rows(&self) -> Vec<String> {
+        self.undecodable
+            .lock()
+            .map(|set| set.iter().cloned().collect())
+            .unwrap_or_default()
     }
 
     fn material_count(&self) -> StoreFuture<'_, u64> {
@@ -583,9 +682,9 @@ impl Store for SqliteStore {
             )
             .bind(&id)
             .bind(&first.name)
-            .bind(to_json(&first.tags))
-            .bind(to_json(&first.edits))
-            .bind(to_json(&first.asset))
+            .bind(encode("highlight tags", &first.tags)?)
+            .bind(encode("highlight edits", &first.edits)?)
+            .bind(encode("highlight asset", &first.asset)?)
             .bind(now)
             .execute(&mut *tx)
             .await?;
@@ -623,18 +722,27 @@ impl Store for SqliteStore {
                 {
                     continue;
                 }
-                let tags: String = row.try_get("tags")?;
-                let latest: i64 = row.try_get("latest_version")?;
-                let bytes: i64 = row.try_get("bytes")?;
-                out.push(proto::HighlightSummary {
-                    id: row.try_get("id")?,
-                    latest_version: latest as u32,
-                    name: row.try_get("name")?,
-                    tags: json("highlight tags", &tags)?,
-                    bytes: bytes as u64,
-                    shared,
-                    created_ms: row.try_get("created_ms")?,
-                });
+                let summary = (|| -> StoreResult<proto::HighlightSummary> {
+                    let tags: String = row.try_get("tags")?;
+                    let latest: i64 = row.try_get("latest_version")?;
+                    let bytes: i64 = row.try_get("bytes")?;
+                    Ok(proto::HighlightSummary {
+                        id: row.try_get("id")?,
+                        latest_version: latest as u32,
+                        name: row.try_get("name")?,
+                        tags: json("highlight tags", &tags)?,
+                        bytes: bytes as u64,
+                        shared,
+                        created_ms: row.try_get("created_ms")?,
+                    })
+                })();
+                match summary {
+                    Ok(summary) => out.push(summary),
+                    Err(e) => {
+                        let id: String = row.try_get("id").unwrap_or_default();
+                        self.skip_row("highlight", &id, &e);
+                    }
+                }
             }
             Ok(out)
         })
@@ -671,89 +779,15 @@ impl Store for SqliteStore {
             .bind(&id)
             .bind(version)
             .bind(&next.name)
-            .bind(to_json(&next.tags))
+            .bind(encode("highlight tags", &next.tags)?)
             .bind(i64::from(next.base_version))
-            .bind(to_json(&next.edits))
-            .bind(to_json(&next.asset))
+            .bind(encode("highlight edits", &next.edits)?)
+            .bind(encode("highlight asset", &next.asset)?)
             .bind(now_ms())
             .execute(&mut *tx)
             .await?;
             tx.commit().await?;
             self.highlight_at(&id, None).await
-        })
-    }
-
-    fn create_team(&self, name: &str) -> StoreFuture<'_, proto::Team> {
-        let name = name.to_string();
-        Box::pin(async move {
-            let team = proto::Team { id: new_id(), name };
-            sqlx::query("INSERT INTO teams (id, name, created_ms) VALUES (?1, ?2, ?3)")
-                .bind(&team.id)
-                .bind(&team.name)
-                .bind(now_ms())
-                .execute(&self.pool)
-                .await?;
-            Ok(team)
-        })
-    }
-
-    fn team_by_name(&self, name: &str) -> StoreFuture<'_, Option<proto::Team>> {
-        let name = name.to_string();
-        Box::pin(async move {
-            let row = sqlx::query("SELECT id, name FROM teams WHERE name = ?1")
-                .bind(&name)
-                .fetch_optional(&self.pool)
-                .await?;
-            row.map(|r| {
-                Ok(proto::Team {
-                    id: r.try_get("id")?,
-                    name: r.try_get("name")?,
-                })
-            })
-            .transpose()
-        })
-    }
-
-    fn team_count(&self) -> StoreFuture<'_, u64> {
-        Box::pin(async move {
-            let n: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM teams")
-                .fetch_one(&self.pool)
-                .await?;
-            Ok(n as u64)
-        })
-    }
-
-    fn create_token(&self, team_id: &str, can_write: bool) -> StoreFuture<'_, String> {
-        let team_id = team_id.to_string();
-        Box::pin(async move {
-            let token = new_token()?;
-            sqlx::query(
-                "INSERT INTO tokens (hash, team_id, can_write, created_ms) VALUES (?1, ?2, ?3, ?4)",
-            )
-            .bind(token_hash(&token))
-            .bind(&team_id)
-            .bind(i64::from(can_write))
-            .bind(now_ms())
-            .execute(&self.pool)
-            .await?;
-            Ok(token)
-        })
-    }
-
-    fn token_grant(&self, token: &str) -> StoreFuture<'_, Option<TokenGrant>> {
-        let hash = token_hash(token);
-        Box::pin(async move {
-            let row = sqlx::query("SELECT team_id, can_write FROM tokens WHERE hash = ?1")
-                .bind(&hash)
-                .fetch_optional(&self.pool)
-                .await?;
-            row.map(|r| {
-                Ok(TokenGrant {
-                    team: r.try_get("team_id")?,
-                    can_write: r.try_get::<i64, _>("can_write")? != 0,
-                })
-            })
-            .transpose()
         })
     }
 }

@@ -17,7 +17,11 @@ pub fn start_server(dir: &Path, demo: bool) -> (tokio::runtime::Runtime, String)
             .await
             .expect("bind");
         let addr = listener.local_addr().expect("addr");
-        tokio::spawn(async move { axum::serve(listener, server::app(state)).await });
+        let limits = server::serve::ConnectionLimits::of(&state.config);
+        let app = server::app(state);
+        tokio::spawn(async move {
+            server::serve::serve(listener, app, limits, std::future::pending()).await
+        });
         addr
     });
     (runtime, format!("http://{addr}"))

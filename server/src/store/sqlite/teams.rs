@@ -1,0 +1,128 @@
+//! Teams and API tokens in the embedded backend. Only a token's SHA-256 is stored; the
+//! id `admin list-tokens` shows is a prefix of that hash, so listing reveals nothing
+//! that authenticates.
+
+use sqlx::Row;
+
+use super::super::{
+    StoreFuture, TOKEN_ID_HEX, TeamStore, TokenGrant, TokenInfo, new_id, new_token, now_ms,
+    token_hash,
+};
+use super::SqliteStore;
+
+impl TeamStore for SqliteStore {
+    fn create_team(&self, name: &str) -> StoreFuture<'_, proto::Team> {
+        let name = name.to_string();
+        Box::pin(async move {
+            let team = proto::Team { id: new_id(), name };
+            sqlx::query("INSERT INTO teams (id, name, created_ms) VALUES (?1, ?2, ?3)")
+                .bind(&team.id)
+                .bind(&team.name)
+                .bind(now_ms())
+                .execute(&self.pool)
+                .await?;
+            Ok(team)
+        })
+    }
+
+    fn team_by_name(&self, name: &str) -> StoreFuture<'_, Option<proto::Team>> {
+        let name = name.to_string();
+        Box::pin(async move {
+            let row = sqlx::query("SELECT id, name FROM teams WHERE name = ?1")
+                .bind(&name)
+                .fetch_optional(&self.pool)
+                .await?;
+            row.map(|r| {
+                Ok(proto::Team {
+                    id: r.try_get("id")?,
+                    name: r.try_get("name")?,
+                })
+            })
+            .transpose()
+        })
+    }
+
+    fn team_count(&self) -> StoreFuture<'_, u64> {
+        Box::pin(async move {
+            let n: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM teams")
+                .fetch_one(&self.pool)
+                .await?;
+            Ok(n as u64)
+        })
+    }
+
+    fn create_token(&self, team_id: &str, can_write: bool) -> StoreFuture<'_, String> {
+        let team_id = team_id.to_string();
+        Box::pin(async move {
+            let token = new_token()?;
+            sqlx::query(
+                "INSERT INTO tokens (hash, team_id, can_write, created_ms) VALUES (?1, ?2, ?3, ?4)",
+            )
+            .bind(token_hash(&token))
+            .bind(&team_id)
+            .bind(i64::from(can_write))
+            .bind(now_ms())
+            .execute(&self.pool)
+            .await?;
+            Ok(token)
+        })
+    }
+
+    fn token_grant(&self, token: &str) -> StoreFuture<'_, Option<TokenGrant>> {
+        let hash = token_hash(token);
+        Box::pin(async move {
+            let row = sqlx::query("SELECT team_id, can_write FROM tokens WHERE hash = ?1")
+                .bind(&hash)
+                .fetch_optional(&self.pool)
+                .await?;
+            row.map(|r| {
+                Ok(TokenGrant {
+                    team: r.try_get("team_id")?,
+                    can_write: r.try_get::<i64, _>("can_write")? != 0,
+                })
+            })
+            .transpose()
+        })
+    }
+
+    fn tokens(&self) -> StoreFuture<'_, Vec<TokenInfo>> {
+        Box::pin(async move {
+            let rows = sqlx::query(
+                "SELECT t.hash, t.can_write, t.created_ms, m.id AS team_id, m.name AS team_name \
+                 FROM tokens t JOIN teams m ON m.id = t.team_id ORDER BY t.created_ms, t.hash",
+            )
+            .fetch_all(&self.pool)
+            .await?;
+            rows.iter()
+                .map(|r| {
+                    let hash: String = r.try_get("hash")?;
+                    Ok(TokenInfo {
+                        id: hash.chars().take(TOKEN_ID_HEX).collect(),
+                        team: proto::Team {
+                            id: r.try_get("team_id")?,
+                            name: r.try_get("team_name")?,
+                        },
+                        can_write: r.try_get::<i64, _>("can_write")? != 0,
+                        created_ms: r.try_get("created_ms")?,
+                    })
+                })
+                .collect()
+        })
+    }
+
+    fn revoke_token(&self, id_or_token: &str) -> StoreFuture<'_, u64> {
+        let given = id_or_token.trim().to_string();
+        Box::pin(async move {
+            let query = if given.starts_with("spk_") {
+                sqlx::query("DELETE FROM tokens WHERE hash = ?1").bind(token_hash(&given))
+            } else if given.len() == TOKEN_ID_HEX && given.chars().all(|c| c.is_ascii_hexdigit()) {
+                sqlx::query("DELETE FROM tokens WHERE substr(hash, 1, ?2) = ?1")
+                    .bind(given.to_ascii_lowercase())
+                    .bind(TOKEN_ID_HEX as i64)
+            } else {
+                return Ok(0);
+            };
+            Ok(query.execute(&self.pool).await?.rows_affected())
+        })
+    }
+}

@@ -1,0 +1,136 @@
+//! What the server's integration tests share: a state on a temporary data directory,
+//! `oneshot` requests, generated measurements and problem bodies.
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use axum::body::Body;
+use axum::http::{Request, StatusCode, header};
+use brdf::analytic::{AnalyticModel, Brdf};
+use http_body_util::BodyExt;
+use proto::{Job, Problem};
+use server::{AppState, Config};
+use tower::ServiceExt;
+
+pub fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!(
+        "specula-api-{name}-{}-{}",
+        std::process::id(),
+        server::store::new_id()
+    ));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir
+}
+
+pub async fn state(name: &str, tweak: impl FnOnce(&mut Config)) -> AppState {
+    let mut config = Config::for_tests(temp_dir(name));
+    tweak(&mut config);
+    server::build(config).await.expect("server state")
+}
+
+pub async fn send(
+    state: &AppState,
+    request: Request<Body>,
+) -> (StatusCode, axum::http::HeaderMap, Vec<u8>) {
+    let response = server::app(state.clone())
+        .oneshot(request)
+        .await
+        .expect("response");
+    let status = response.status();
+    let headers = response.headers().clone();
+    let body = response
+        .into_body()
+        .collect()
+        .await
+        .expect("body")
+        .to_bytes()
+        .to_vec();
+    (status, headers, body)
+}
+
+pub fn get(uri: &str) -> Request<Body> {
+    Request::get(uri).body(Body::empty()).expect("request")
+}
+
+pub fn json_req(method: &str, uri: &str, body: serde_json::Value) -> Request<Body> {
+    Request::builder()
+        .method(method)
+        .uri(uri)
+        .header(header::CONTENT_TYPE, "application/json")
+        .body(Body::from(body.to_string()))
+        .expect("request")
+}
+
+pub fn upload(bytes: Vec<u8>) -> Request<Body> {
+    Request::post("/v1/measurements?name=test")
+        .header(header::CONTENT_TYPE, "application/octet-stream")
+        .body(Body::from(bytes))
+        .expect("request")
+}
+
+/// A scattered GGX measurement in the text format, with samples on both axes.
+pub fn text_measurement(alpha: f64) -> Vec<u8> {
+    let model = AnalyticModel::Ggx {
+        kd: [0.1, 0.2, 0.3],
+        ks: [1.0; 3],
+        alpha,
+        f0: 0.04,
+    };
+    let mut rng = brdf::rng::SplitMix64::new(3);
+    let mut samples = Vec::new();
+    for k in 0..20000 {
+        let ti = rng.uniform() * 1.5;
+        let (to, po) = match k % 10 {
+            0 => (ti, std::f64::consts::PI),
+            1 => (ti, 0.0),
+            _ => (rng.uniform() * 1.5, rng.uniform() * std::f64::consts::TAU),
+        };
+        let s = brdf::text::Sample {
+            theta_in_rad: ti,
+            phi_in_rad: 0.0,
+            theta_out_rad: to,
+            phi_out_rad: po,
+            rgb: [0.0; 3],
+        };
+        samples.push(brdf::text::Sample {
+            rgb: model.eval(s.dir_in(), s.dir_out()),
+            ..s
+        });
+    }
+    let mut out = Vec::new();
+    brdf::text::SampleSet { samples }
+        .write(&mut out)
+        .expect("write");
+    out
+}
+
+pub fn problem(body: &[u8]) -> Problem {
+    serde_json::from_slice(body).unwrap_or_else(|e| {
+        panic!(
+            "not a problem body ({e}): {}",
+            String::from_utf8_lossy(body)
+        )
+    })
+}
+
+pub async fn wait_final(state: &AppState, id: &str) -> Job {
+    for _ in 0..600 {
+        let (status, _, body) = send(state, get(&format!("/v1/jobs/{id}"))).await;
+        assert_eq!(status, StatusCode::OK);
+        let job: Job = serde_json::from_slice(&body).expect("job");
+        if job.state.is_final() {
+            return job;
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    panic!("job {id} did not finish in 60 s");
+}
+
+pub fn with_token(mut req: Request<Body>, token: &str) -> Request<Body> {
+    req.headers_mut().insert(
+        header::AUTHORIZATION,
+        format!("Bearer {token}").parse().expect("header"),
+    );
+    req
+}
