@@ -42,7 +42,8 @@ fn main() {
     let rows: Vec<Row> = text.lines().skip(1).filter_map(parse).collect();
     let ggx: HashMap<&str, f64> = rows
         .iter()
-        .filter(|r| r.method == "ggx 1 lobe" && r.elog.is_finite() && r.elog > 0.0)
+        // A synthetic GGX material is fitted exactly (Elog ~1e-16): no ratio to read there.
+        .filter(|r| r.method == "ggx 1 lobe" && r.elog.is_finite() && r.elog > 1e-9)
         .map(|r| (r.material.as_str(), r.elog))
         .collect();
     let points: Vec<render::plot::Point> = rows
@@ -51,10 +52,11 @@ fn main() {
         .filter_map(|r| {
             let reference = ggx.get(r.material.as_str())?;
             let (series, label) = match r.method.as_str() {
-                "isf default" => (0, "D"),
-                "ggx 2 lobes" => (1, "G2"),
-                "isf absolute (thesis)" => (2, "A"),
-                _ => (2, "S16"),
+                // Lower case: the plot font has no capital D, A, S or X.
+                "isf default" => (0, "d"),
+                "ggx 2 lobes" => (1, "g2"),
+                "isf absolute (thesis)" => (2, "a"),
+                _ => (2, "s16"),
             };
             Some(render::plot::Point {
                 x: r.wall_ms,
@@ -66,9 +68,9 @@ fn main() {
         .collect();
     let chart = render::plot::scatter(
         &points,
-        "Elog / Elog(GGX 1 lobe) against wall ms: D default ISF (blue), A absolute, S16 surface-16 (green), G2 two-lobe GGX (red)",
+        "elog / elog(ggx 1 lobe) vs wall ms: d default, a absolute, s16, g2 ggx 2 lobes",
         "wall ms",
-        "Elog / GGX",
+        "elog / ggx",
         900,
         420,
     );
