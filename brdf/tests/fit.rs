@@ -347,8 +347,17 @@ fn a_degenerate_exact_fit_respects_the_time_budget() {
         time_budget: std::time::Duration::from_secs(3),
         ..FitOptions::default()
     };
+    let started = std::time::Instant::now();
     let out = fit::fit(&data, &options, &fit::no_observer)
         .expect("a budgeted fit returns its best model");
+    // The budget is checked before every LP; the validation and the report come on top.
+    // A generous bound (a loaded CI machine) that still catches a fit that ignores it.
+    let elapsed = started.elapsed();
+    assert!(
+        elapsed < options.time_budget * 4 + std::time::Duration::from_secs(5),
+        "{elapsed:?} for a budget of {:?}",
+        options.time_budget
+    );
     for c in &out.report.channels {
         assert!(c.einf.is_finite(), "{c:?}");
         assert!(

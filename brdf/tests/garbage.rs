@@ -89,7 +89,15 @@ fn degenerate_measurements_fit_or_fail_cleanly() {
                     out.report.channels.iter().all(|c| !c.einf.is_nan()),
                     "case {k} {form:?}"
                 ),
-                Err(e) => assert!(!e.to_string().is_empty(), "case {k} {form:?}"),
+                // Too little data is a clear refusal that names what is missing,
+                // never an LP or I/O failure.
+                Err(e) => assert!(
+                    matches!(
+                        e,
+                        brdf::BrdfError::Empty(_) | brdf::BrdfError::FitFailed { .. }
+                    ),
+                    "case {k} {form:?}: {e}"
+                ),
             }
         }
     }

@@ -959,6 +959,20 @@ async fn the_api_is_described_as_openapi() {
             "{path} missing from the OpenAPI document"
         );
     }
+    // Every operation has its own id (client generators and validators need that).
+    let mut ids = Vec::new();
+    for (path, item) in doc["paths"].as_object().expect("paths") {
+        for (method, op) in item.as_object().expect("path item") {
+            let id = op["operationId"].as_str();
+            assert!(id.is_some(), "{method} {path} has no operationId");
+            ids.extend(id.map(str::to_string));
+        }
+    }
+    let operations = ids.len();
+    ids.sort();
+    ids.dedup();
+    assert_eq!(ids.len(), operations, "repeated operationIds: {ids:?}");
+    assert!(operations >= 28, "{operations} operations");
     for schema in [
         "IsfMaterial",
         "AnalyticMaterial",

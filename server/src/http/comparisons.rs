@@ -146,7 +146,7 @@ async fn comparison(
     Ok((table, key))
 }
 
-#[utoipa::path(get, path = "/v1/measurements/{id}/comparison", tag = "comparisons",
+#[utoipa::path(get, operation_id = "compare_fits", path = "/v1/measurements/{id}/comparison", tag = "comparisons",
     params(("id" = String, Path, description = "Measurement id"),
         ("budgets" = Option<String>, Query, description = "ISF coefficient budgets, comma-separated (default 4,8)"),
         ("models" = Option<String>, Query, description = "Analytic models, comma-separated (default ggx,blinn-phong)"),
@@ -165,7 +165,7 @@ pub(super) async fn json(
     Ok(Json(comparison(&state, &caller, &id, &q).await?.0))
 }
 
-#[utoipa::path(get, path = "/v1/measurements/{id}/comparison.csv", tag = "comparisons",
+#[utoipa::path(get, operation_id = "compare_fits_csv", path = "/v1/measurements/{id}/comparison.csv", tag = "comparisons",
     params(("id" = String, Path, description = "Measurement id"),
         ("budgets" = Option<String>, Query, description = "As for the JSON"),
         ("models" = Option<String>, Query, description = "As for the JSON"),
@@ -188,7 +188,7 @@ pub(super) async fn csv(
         .into_response())
 }
 
-#[utoipa::path(get, path = "/v1/measurements/{id}/comparison.png", tag = "comparisons",
+#[utoipa::path(get, operation_id = "compare_fits_chart", path = "/v1/measurements/{id}/comparison.png", tag = "comparisons",
     params(("id" = String, Path, description = "Measurement id"),
         ("budgets" = Option<String>, Query, description = "As for the JSON"),
         ("models" = Option<String>, Query, description = "As for the JSON"),
@@ -221,7 +221,7 @@ pub(super) async fn chart(
     ))
 }
 
-#[utoipa::path(get, path = "/v1/measurements/{id}/comparison-render.png", tag = "comparisons",
+#[utoipa::path(get, operation_id = "compare_renders", path = "/v1/measurements/{id}/comparison-render.png", tag = "comparisons",
     params(("id" = String, Path, description = "Measurement id"),
         ("budgets" = Option<String>, Query, description = "As for the JSON"),
         ("models" = Option<String>, Query, description = "As for the JSON"),

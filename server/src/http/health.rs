@@ -13,12 +13,12 @@ pub fn router() -> Router<AppState> {
         .route("/readyz", get(readyz))
 }
 
-#[utoipa::path(get, path = "/healthz", tag = "health", responses((status = 200, description = "The process answers")))]
+#[utoipa::path(get, operation_id = "healthz", path = "/healthz", tag = "health", responses((status = 200, description = "The process answers")))]
 pub(super) async fn healthz() -> Json<serde_json::Value> {
     Json(serde_json::json!({ "status": "ok" }))
 }
 
-#[utoipa::path(get, path = "/readyz", tag = "health", responses((status = 200, description = "The store answers"), (status = 500, description = "The store failed", body = proto::Problem, content_type = "application/problem+json")))]
+#[utoipa::path(get, operation_id = "readyz", path = "/readyz", tag = "health", responses((status = 200, description = "The store answers"), (status = 500, description = "The store failed", body = proto::Problem, content_type = "application/problem+json")))]
 pub(super) async fn readyz(
     State(state): State<AppState>,
 ) -> Result<Json<serde_json::Value>, AppError> {

@@ -48,7 +48,7 @@ pub(super) async fn visible(
     }
 }
 
-#[utoipa::path(post, path = "/v1/highlights", tag = "highlights", request_body = NewHighlight,
+#[utoipa::path(post, operation_id = "create_highlight", path = "/v1/highlights", tag = "highlights", request_body = NewHighlight,
     responses((status = 201, description = "Created at version 1", body = HighlightRecord),
         (status = 400, description = "Unknown preset or invalid asset", body = proto::Problem, content_type = "application/problem+json")))]
 pub(super) async fn create(
@@ -117,7 +117,7 @@ pub(super) async fn create(
     Ok((StatusCode::CREATED, Json(record)))
 }
 
-#[utoipa::path(get, path = "/v1/highlights", tag = "highlights",
+#[utoipa::path(get, operation_id = "list_highlights", path = "/v1/highlights", tag = "highlights",
     responses((status = 200, description = "Every visible highlight, newest first", body = [HighlightSummary])))]
 pub(super) async fn list(
     State(state): State<AppState>,
@@ -128,7 +128,7 @@ pub(super) async fn list(
     Ok(json_with_etag(&headers, &list))
 }
 
-#[utoipa::path(get, path = "/v1/highlights/{id}", tag = "highlights",
+#[utoipa::path(get, operation_id = "read_highlight", path = "/v1/highlights/{id}", tag = "highlights",
     params(("id" = String, Path, description = "Highlight id"),
         ("version" = Option<u32>, Query, description = "Version (default: latest)")),
     responses((status = 200, description = "The asset at that version, with the edits that made it", body = HighlightRecord),
@@ -145,7 +145,7 @@ pub(super) async fn read(
     Ok(json_with_etag(&headers, &h))
 }
 
-#[utoipa::path(patch, path = "/v1/highlights/{id}", tag = "highlights", request_body = HighlightPatch,
+#[utoipa::path(patch, operation_id = "patch_highlight", path = "/v1/highlights/{id}", tag = "highlights", request_body = HighlightPatch,
     params(("id" = String, Path, description = "Highlight id")),
     responses((status = 200, description = "The new version", body = HighlightRecord),
         (status = 400, description = "An invalid edit (named by its index); nothing is stored", body = proto::Problem, content_type = "application/problem+json"),
@@ -231,7 +231,7 @@ pub(super) async fn patch(
     }
 }
 
-#[utoipa::path(get, path = "/v1/highlights/{id}/preview.png", tag = "highlights",
+#[utoipa::path(get, operation_id = "preview_highlight", path = "/v1/highlights/{id}/preview.png", tag = "highlights",
     params(("id" = String, Path, description = "Highlight id"),
         ("scene" = Option<String>, Query, description = "sphere (default), plane or shader_ball"),
         ("light" = Option<String>, Query, description = "env (default), sun or point"),

@@ -26,7 +26,7 @@ pub fn events_router() -> Router<AppState> {
     Router::new().route("/v1/jobs/{id}/events", get(events))
 }
 
-#[utoipa::path(get, path = "/v1/jobs", tag = "jobs",
+#[utoipa::path(get, operation_id = "list_jobs", path = "/v1/jobs", tag = "jobs",
     responses((status = 200, description = "The newest jobs", body = Vec<Job>)))]
 pub(super) async fn list(
     State(state): State<AppState>,
@@ -48,7 +48,7 @@ async fn visible_job(state: &AppState, caller: &Caller, id: &str) -> Result<Job,
     }
 }
 
-#[utoipa::path(get, path = "/v1/jobs/{id}", tag = "jobs", params(("id" = String, Path, description = "Job id")),
+#[utoipa::path(get, operation_id = "read_job", path = "/v1/jobs/{id}", tag = "jobs", params(("id" = String, Path, description = "Job id")),
     responses((status = 200, description = "State, progress and material", body = Job), (status = 404, description = "Unknown job", body = proto::Problem, content_type = "application/problem+json")))]
 pub(super) async fn read(
     State(state): State<AppState>,
@@ -60,7 +60,7 @@ pub(super) async fn read(
     Ok(json_with_etag(&headers, &job))
 }
 
-#[utoipa::path(delete, path = "/v1/jobs/{id}", tag = "jobs", params(("id" = String, Path, description = "Job id")),
+#[utoipa::path(delete, operation_id = "cancel_job", path = "/v1/jobs/{id}", tag = "jobs", params(("id" = String, Path, description = "Job id")),
     responses((status = 200, description = "Cancelled (a running fit stops at its next DCA iteration)", body = Job),
         (status = 404, description = "Unknown job", body = proto::Problem, content_type = "application/problem+json"), (status = 409, description = "Already final", body = proto::Problem, content_type = "application/problem+json")))]
 pub(super) async fn cancel(
@@ -86,7 +86,7 @@ fn sse_event(event: &JobEvent) -> Event {
 }
 
 /// The current state first, then every event of the job until a final state.
-#[utoipa::path(get, path = "/v1/jobs/{id}/events", tag = "jobs", params(("id" = String, Path, description = "Job id")),
+#[utoipa::path(get, operation_id = "job_events", path = "/v1/jobs/{id}/events", tag = "jobs", params(("id" = String, Path, description = "Job id")),
     responses((status = 200, description = "Server-sent events: `iteration`, `analytic_start` and `state` (JSON data)", body = JobEvent,
         content_type = "text/event-stream"), (status = 404, description = "Unknown job", body = proto::Problem, content_type = "application/problem+json")))]
 pub(super) async fn events(

@@ -22,7 +22,7 @@ pub fn router() -> Router<AppState> {
         .route("/v1/materials/{id}/versions/{version}", get(read_version))
 }
 
-#[utoipa::path(get, path = "/v1/materials", tag = "materials",
+#[utoipa::path(get, operation_id = "list_materials", path = "/v1/materials", tag = "materials",
     params(("tag" = Option<String>, Query, description = "Only materials with this tag"),
         ("q" = Option<String>, Query, description = "Text in name or description"),
         ("form" = Option<String>, Query, description = "curves, surface, bezier or analytic"),
@@ -96,7 +96,7 @@ pub(super) async fn visible(
     }
 }
 
-#[utoipa::path(get, path = "/v1/materials/{id}", tag = "materials", params(("id" = String, Path, description = "Material id")),
+#[utoipa::path(get, operation_id = "read_material", path = "/v1/materials/{id}", tag = "materials", params(("id" = String, Path, description = "Material id")),
     responses((status = 200, description = "The latest version", body = Material),
         (status = 304, description = "Not modified (If-None-Match)"), (status = 404, description = "Unknown material", body = proto::Problem, content_type = "application/problem+json")))]
 pub(super) async fn read(
@@ -109,7 +109,7 @@ pub(super) async fn read(
     Ok(json_with_etag(&headers, &m))
 }
 
-#[utoipa::path(get, path = "/v1/materials/{id}/versions/{version}", tag = "materials",
+#[utoipa::path(get, operation_id = "read_material_version", path = "/v1/materials/{id}/versions/{version}", tag = "materials",
     params(("id" = String, Path, description = "Material id"), ("version" = u32, Path, description = "Version, from 1")),
     responses((status = 200, description = "That version", body = Material),
         (status = 304, description = "Not modified (If-None-Match)"), (status = 404, description = "Unknown material or version", body = proto::Problem, content_type = "application/problem+json")))]
@@ -126,7 +126,7 @@ pub(super) async fn read_version(
     Ok(json_with_etag(&headers, &m))
 }
 
-#[utoipa::path(patch, path = "/v1/materials/{id}", tag = "materials", params(("id" = String, Path, description = "Material id")),
+#[utoipa::path(patch, operation_id = "patch_material", path = "/v1/materials/{id}", tag = "materials", params(("id" = String, Path, description = "Material id")),
     request_body = MaterialPatch,
     responses((status = 200, description = "The new version", body = Material),
         (status = 400, description = "Invalid patch or document", body = proto::Problem, content_type = "application/problem+json"), (status = 409, description = "The material moved on since base_version", body = proto::Problem, content_type = "application/problem+json"), (status = 403, description = "Not the owner", body = proto::Problem, content_type = "application/problem+json"), (status = 404, description = "Unknown material", body = proto::Problem, content_type = "application/problem+json")))]

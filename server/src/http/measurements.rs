@@ -47,7 +47,7 @@ impl Drop for Staged {
     }
 }
 
-#[utoipa::path(post, path = "/v1/measurements", tag = "measurements",
+#[utoipa::path(post, operation_id = "upload_measurement", path = "/v1/measurements", tag = "measurements",
     params(("name" = Option<String>, Query, description = "Display name of the measurement")),
     request_body(content = Vec<u8>, content_type = "application/octet-stream",
         description = "A MERL .binary file or text samples (or multipart/form-data with a `file` field)"),
@@ -229,7 +229,7 @@ pub(crate) fn summary_of(m: &brdf::Measurement) -> Result<MeasurementSummary, Ap
     })
 }
 
-#[utoipa::path(get, path = "/v1/measurements/{id}", tag = "measurements",
+#[utoipa::path(get, operation_id = "read_measurement", path = "/v1/measurements/{id}", tag = "measurements",
     params(("id" = String, Path, description = "SHA-256 of the bytes")),
     responses((status = 200, description = "Metadata and summary", body = MeasurementInfo),
         (status = 304, description = "Not modified (If-None-Match)"), (status = 404, description = "Unknown measurement", body = proto::Problem, content_type = "application/problem+json")))]
@@ -250,7 +250,7 @@ pub(super) async fn read(
     Ok(json_with_etag(&headers, &info))
 }
 
-#[utoipa::path(get, path = "/v1/measurements/{id}/data", tag = "measurements",
+#[utoipa::path(get, operation_id = "measurement_data", path = "/v1/measurements/{id}/data", tag = "measurements",
     params(("id" = String, Path, description = "SHA-256 of the bytes")),
     responses((status = 200, description = "The bytes", body = Vec<u8>, content_type = "application/octet-stream"),
         (status = 304, description = "Not modified (If-None-Match)"), (status = 404, description = "Unknown measurement", body = proto::Problem, content_type = "application/problem+json")))]

@@ -391,7 +391,7 @@ async fn render_scene(
     Ok(png_response(headers, &key, preview, &description, &[]))
 }
 
-#[utoipa::path(get, path = "/v1/materials/{id}/preview.png", tag = "previews",
+#[utoipa::path(get, operation_id = "preview_material", path = "/v1/materials/{id}/preview.png", tag = "previews",
     params(("id" = String, Path, description = "Material id"),
         ("scene" = Option<String>, Query, description = "sphere (default), plane or shader_ball"),
         ("light" = Option<String>, Query, description = "env (default: the procedural sky), sun or point"),
@@ -419,7 +419,7 @@ pub(super) async fn preview(
     .await
 }
 
-#[utoipa::path(post, path = "/v1/previews", tag = "previews", request_body = Scene,
+#[utoipa::path(post, operation_id = "preview_scene", path = "/v1/previews", tag = "previews", request_body = Scene,
     responses((status = 200, description = "PNG of the scene", content_type = "image/png"),
         (status = 400, description = "Invalid scene", body = proto::Problem, content_type = "application/problem+json"),
         (status = 404, description = "A referenced material does not exist", body = proto::Problem, content_type = "application/problem+json"),
@@ -438,7 +438,7 @@ pub(super) async fn scene_preview(
     render_scene(&state, &headers, scene, resolved).await
 }
 
-#[utoipa::path(get, path = "/v1/materials/{id}/compare.png", tag = "previews",
+#[utoipa::path(get, operation_id = "compare_material_render", path = "/v1/materials/{id}/compare.png", tag = "previews",
     params(("id" = String, Path, description = "Material id"),
         ("scene" = Option<String>, Query, description = "sphere (default), plane or shader_ball"),
         ("light" = Option<String>, Query, description = "env (default), sun or point"),
@@ -515,7 +515,7 @@ pub(super) async fn compare(
     Ok(png_response(&headers, &key, preview, &description, &[]))
 }
 
-#[utoipa::path(get, path = "/v1/materials/{id}/code", tag = "previews",
+#[utoipa::path(get, operation_id = "material_code", path = "/v1/materials/{id}/code", tag = "previews",
     params(("id" = String, Path, description = "Material id"),
         ("lang" = Option<String>, Query, description = "wgsl (default), glsl, hlsl or brdf-explorer"),
         ("version" = Option<u32>, Query, description = "Material version (default: latest)")),
@@ -564,7 +564,7 @@ pub(super) async fn code(
     Ok(response)
 }
 
-#[utoipa::path(get, path = "/v1/materials/{id}/plots/{kind}", tag = "previews",
+#[utoipa::path(get, operation_id = "material_plot", path = "/v1/materials/{id}/plots/{kind}", tag = "previews",
     params(("id" = String, Path, description = "Material id"),
         ("kind" = String, Path, description = "isf.png (heat map over (r, s), measured beside fit), curves.png (boundary curves with the measured medians) or convergence.png (δ per DCA iteration)"),
         ("version" = Option<u32>, Query, description = "Material version (default: latest)")),
