@@ -1,0 +1,184 @@
+//! `specula preview`: a material rendered here (wgpu, or the CPU reference) or on the
+//! server, on a preset or custom scene.
+
+use crate::*;
+
+#[derive(clap::Args, Debug)]
+pub(crate) struct PreviewArgs {
+    /// A library material id, or a material file to render here.
+    pub(crate) material: Option<String>,
+    /// The PNG to write.
+    #[arg(short, long)]
+    pub(crate) output: PathBuf,
+    /// Side of the image (of each panel with --compare), pixels.
+    #[arg(long, default_value_t = 512)]
+    pub(crate) size: u32,
+    /// sphere, plane or shader_ball.
+    #[arg(long, default_value = "sphere")]
+    pub(crate) scene: String,
+    /// env (the procedural sky), sun or point.
+    #[arg(long, default_value = "env")]
+    pub(crate) light: String,
+    /// Measured | fit | difference side by side. A library id uses its stored
+    /// measurement; a material file needs --measurement.
+    #[arg(long)]
+    pub(crate) compare: bool,
+    /// The MERL file a local material was fitted to (with --compare).
+    #[arg(long)]
+    pub(crate) measurement: Option<PathBuf>,
+    /// Render this scene JSON (proto::Scene) instead of a preset; local scenes may use
+    /// inline and analytic materials and .hdr/.exr environment files.
+    #[arg(long)]
+    pub(crate) scene_file: Option<PathBuf>,
+    /// Render the --scene-file on the server (`POST /v1/previews`), where its library
+    /// references resolve.
+    #[arg(long)]
+    pub(crate) remote: bool,
+}
+
+/// Resolves a local scene's references: `library` ids name the material file given on
+/// the command line, `measured` the --measurement file.
+pub(crate) struct LocalMaterials {
+    fit: Option<std::sync::Arc<render::RenderMaterial>>,
+    measured: Option<std::sync::Arc<render::RenderMaterial>>,
+}
+
+impl render::MaterialResolver for LocalMaterials {
+    fn resolve(
+        &self,
+        r: &proto::MaterialRef,
+    ) -> render::Result<std::sync::Arc<render::RenderMaterial>> {
+        let missing =
+            |what: &str| render::RenderError::Scene(format!("a local render has no {what}"));
+        match r {
+            proto::MaterialRef::Library { .. } => {
+                self.fit.clone().ok_or_else(|| missing("material file"))
+            }
+            proto::MaterialRef::Measured { .. } => self
+                .measured
+                .clone()
+                .ok_or_else(|| missing("--measurement file")),
+            inline => render::scene::resolve_inline(inline)
+                .unwrap_or_else(|| Err(missing("such material"))),
+        }
+    }
+}
+
+pub(crate) fn preview(remote: &Remote, a: PreviewArgs) -> Result<()> {
+    let local = match (&a.material, &a.scene_file) {
+        (_, Some(_)) => !a.remote,
+        (Some(m), None) => Path::new(m).is_file(),
+        (None, None) => bail!("give a material (an id or a file), or --scene-file"),
+    };
+    let png = if local {
+        let fit = match &a.material {
+            Some(path) => Some(std::sync::Arc::new(read_render_material(Path::new(path))?)),
+            None => None,
+        };
+        let measured = match &a.measurement {
+            Some(path) => match Measurement::read(std::io::BufReader::new(
+                std::fs::File::open(path).with_context(|| format!("opening {}", path.display()))?,
+            ))
+            .with_context(|| format!("reading {}", path.display()))?
+            {
+                Measurement::Merl(m) => Some(std::sync::Arc::new(
+                    render::RenderMaterial::Measured(std::sync::Arc::new(m)),
+                )),
+                _ => bail!(
+                    "{}: only MERL measurements render as references",
+                    path.display()
+                ),
+            },
+            None => None,
+        };
+        let resolver = LocalMaterials { fit, measured };
+        let scene = match &a.scene_file {
+            Some(path) => {
+                let text = std::fs::read_to_string(path)
+                    .with_context(|| format!("reading {}", path.display()))?;
+                serde_json::from_str::<proto::Scene>(&text)
+                    .with_context(|| format!("{} is not a scene", path.display()))?
+            }
+            None => {
+                if resolver.fit.is_none() {
+                    bail!("give a material (an id or a file), or --scene-file");
+                }
+                render::scene::preset(
+                    &a.scene,
+                    &a.light,
+                    a.size,
+                    proto::MaterialRef::Library {
+                        id: "file".into(),
+                        version: None,
+                    },
+                )?
+            }
+        };
+        let renderer = render::Renderer::new();
+        let fit_scene = render::prepare(&scene, &resolver, render::FileAccess::Allowed)?;
+        let frame = renderer.render(&fit_scene)?;
+        eprintln!(
+            "rendered {}x{} on {} in {:.0} ms ({} pipelines, {} bytes of WGSL)",
+            scene.width_px,
+            scene.height_px,
+            renderer.description(),
+            frame.stats.render_ms,
+            frame.stats.pipelines,
+            frame.stats.shader_bytes
+        );
+        if a.compare {
+            if resolver.measured.is_none() {
+                bail!("--compare on a material file needs --measurement FILE.binary");
+            }
+            let mut reference = scene.clone();
+            for o in &mut reference.objects {
+                o.material = proto::MaterialRef::Measured {
+                    material_id: "file".into(),
+                };
+            }
+            let reference = renderer.render(&render::prepare(
+                &reference,
+                &resolver,
+                render::FileAccess::Allowed,
+            )?)?;
+            let (img, diff) =
+                render::post::side_by_side(&reference.image, &frame.image, frame.exposure_ev)?;
+            eprintln!(
+                "measured | fit | difference: mean |d| {:.4}, max {:.4} (heat scale {:.4})",
+                diff.mean_abs, diff.max_abs, diff.heat_scale
+            );
+            render::post::encode_png(&img)?
+        } else {
+            frame.png()?
+        }
+    } else {
+        let id = a.material.as_deref().unwrap_or_default();
+        let client = remote.client();
+        let fetched = if let Some(path) = &a.scene_file {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("reading {}", path.display()))?;
+            let scene: proto::Scene = serde_json::from_str(&text)
+                .with_context(|| format!("{} is not a scene", path.display()))?;
+            client.render_scene(&scene)?
+        } else {
+            match client.preview_png(id, &a.scene, &a.light, a.size, a.compare) {
+                // Not a material: a highlight has the same previews.
+                Err(client::ClientError::Api(p))
+                    if p.code == "material.not_found" && !a.compare =>
+                {
+                    client.highlight_preview_png(id, &a.scene, &a.light, a.size)?
+                }
+                other => other?,
+            }
+        };
+        eprintln!(
+            "rendered by the server ({}, cache {})",
+            fetched.renderer.as_deref().unwrap_or("unknown renderer"),
+            fetched.cache.as_deref().unwrap_or("-")
+        );
+        fetched.bytes
+    };
+    std::fs::write(&a.output, &png).with_context(|| format!("writing {}", a.output.display()))?;
+    println!("{}", a.output.display());
+    Ok(())
+}

@@ -1,0 +1,365 @@
+//! The commands that talk to a server through the typed `client` library: `login`,
+//! `upload`, `fit --remote`, `jobs`, `get`, `ls`, `tag`, and launching `studio` and
+//! `serve`.
+
+use crate::*;
+
+/// Where the server is, from flags, the environment or the saved login.
+#[derive(Debug, Clone)]
+pub(crate) struct Remote {
+    pub(crate) server: Option<String>,
+    pub(crate) token: Option<String>,
+}
+
+#[derive(Debug, Default, serde::Serialize, serde::Deserialize)]
+pub(crate) struct SavedLogin {
+    pub(crate) server: Option<String>,
+    pub(crate) token: Option<String>,
+}
+
+pub(crate) fn login_path() -> Option<PathBuf> {
+    let base = std::env::var_os("XDG_CONFIG_HOME")
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".config")))?;
+    Some(base.join("specula").join("login.json"))
+}
+
+pub(crate) fn saved_login() -> SavedLogin {
+    login_path()
+        .and_then(|p| std::fs::read_to_string(p).ok())
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or_default()
+}
+
+impl Remote {
+    pub(crate) fn client(&self) -> client::Client {
+        let saved = saved_login();
+        let server = self
+            .server
+            .clone()
+            .or(saved.server)
+            .unwrap_or_else(|| "http://127.0.0.1:8080".into());
+        client::Client::new(&server, self.token.clone().or(saved.token))
+    }
+}
+
+pub(crate) fn login(remote: &Remote) -> Result<()> {
+    let client = remote.client();
+    let path = login_path().context("no HOME or XDG_CONFIG_HOME to keep the login in")?;
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let saved = SavedLogin {
+        server: Some(client.base_url().to_string()),
+        token: remote.token.clone(),
+    };
+    std::fs::write(&path, serde_json::to_string_pretty(&saved)?)
+        .with_context(|| format!("writing {}", path.display()))?;
+    let n = client.materials(None, None)?.len();
+    println!(
+        "logged in to {} ({n} materials visible); saved in {}",
+        client.base_url(),
+        path.display()
+    );
+    Ok(())
+}
+
+pub(crate) fn upload(remote: &Remote, file: &Path) -> Result<()> {
+    let info = remote.client().upload_file(file)?;
+    println!("{}", info.id);
+    eprintln!(
+        "{}: {} ({} bytes, {} samples)",
+        info.name.as_deref().unwrap_or("-"),
+        info.format,
+        info.bytes,
+        info.summary.samples
+    );
+    Ok(())
+}
+
+pub(crate) fn remote_fit(remote: &Remote, a: FitArgs) -> Result<()> {
+    let client = remote.client();
+    let measurement = if a.file.exists() {
+        let info = client.upload_file(&a.file)?;
+        eprintln!("uploaded {} as {}", a.file.display(), info.id);
+        info.id
+    } else {
+        a.file.display().to_string()
+    };
+    let request = match &a.model {
+        // The same flags as a local analytic fit.
+        Some(model) => proto::FitRequest {
+            measurement,
+            kind: Some(proto::FitKind::Analytic),
+            model: Some(model.clone()),
+            lobes: Some(a.lobes),
+            objective: Some(a.objective.clone().unwrap_or_else(|| "ngan".into())),
+            per_channel: Some(a.per_channel),
+            name: a.name.clone(),
+            time_budget_s: Some(a.time_budget),
+            ..Default::default()
+        },
+        None => proto::FitRequest {
+            measurement,
+            form: (!matches!(a.form, FormArg::Auto)).then(|| a.form.into()),
+            objective: a.objective.clone(),
+            coeffs: Some(a.coeffs),
+            basis: Some(a.basis.into()),
+            name: a.name.clone(),
+            time_budget_s: Some(a.time_budget),
+            ..Default::default()
+        },
+    };
+    let created = client.fit(&request)?;
+    // A live progress line from the job's event stream (hidden when stderr is not a terminal).
+    let bar = indicatif::ProgressBar::new_spinner();
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{spinner} {elapsed} {msg}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()),
+    );
+    bar.set_message(format!("job {} queued", created.id));
+    bar.enable_steady_tick(Duration::from_millis(120));
+    let mut iterations = 0u64;
+    let mut last = None;
+    client.follow(&created.id, |event| {
+        match event {
+            proto::JobEvent::Iteration { channel, part, degrees, record } => {
+                iterations += 1;
+                bar.set_message(format!(
+                    "fitting: {iterations} DCA iterations; channel {channel} {part} {}/{}: delta {:.3e}",
+                    degrees[0], degrees[1], record.delta
+                ));
+            }
+            proto::JobEvent::AnalyticStart { channels, start, cost, .. } => {
+                iterations += 1;
+                bar.set_message(format!(
+                    "fitting: solver start {start} on channels {channels}: cost {cost:.3e}"
+                ));
+            }
+            proto::JobEvent::State { state, material, error } => {
+                bar.set_message(format!("job {}", state.as_str()));
+                last = Some((*state, material.clone(), error.clone()));
+            }
+        }
+        std::ops::ControlFlow::Continue(())
+    })?;
+    bar.finish_and_clear();
+    eprintln!(
+        "job {} {} after {iterations} {}",
+        created.id,
+        last.as_ref().map_or("ended", |l| l.0.as_str()),
+        if a.model.is_some() {
+            "solver starts"
+        } else {
+            "DCA iterations"
+        }
+    );
+    let job = client.job(&created.id)?;
+    match (job.state, job.material) {
+        (proto::JobState::Succeeded, Some(material)) => {
+            if a.json {
+                // The fit report of an ISF fit; an analytic document carries its own.
+                let m = client.material(&material, None)?;
+                match (&m.report, &m.document) {
+                    (Some(report), _) => println!("{}", serde_json::to_string(report)?),
+                    (None, doc) => println!("{}", serde_json::to_string(doc)?),
+                }
+            } else {
+                println!("{material}");
+            }
+            Ok(())
+        }
+        (state, _) => bail!(
+            "job {} ended {}: {}",
+            created.id,
+            state.as_str(),
+            job.error.or(last.and_then(|l| l.2)).unwrap_or_default()
+        ),
+    }
+}
+
+pub(crate) fn jobs(remote: &Remote) -> Result<()> {
+    let jobs = remote.client().jobs()?;
+    println!(
+        "{:<34} {:<10} {:<10} {:<34} error",
+        "job", "state", "iters", "material"
+    );
+    for j in jobs {
+        println!(
+            "{:<34} {:<10} {:<10} {:<34} {}",
+            j.id,
+            j.state.as_str(),
+            j.progress.iterations,
+            j.material.as_deref().unwrap_or("-"),
+            j.error.as_deref().unwrap_or("")
+        );
+    }
+    Ok(())
+}
+
+pub(crate) fn get(
+    remote: &Remote,
+    id: &str,
+    version: Option<u32>,
+    format: &str,
+    document: bool,
+    output: Option<PathBuf>,
+) -> Result<()> {
+    let local = Path::new(id).is_file();
+    if format != "json" {
+        let Some(target) = render::codegen::ExportTarget::parse(format) else {
+            bail!(
+                "--format {format:?}: expected json or one of {:?}",
+                render::codegen::ExportTarget::NAMES
+            );
+        };
+        let code = if local {
+            let doc = read_material_file(Path::new(id))?;
+            let title = format!("Specula material {}", doc.name().unwrap_or(id));
+            render::RenderMaterial::from_document(&doc)?.export(target, &title)?
+        } else {
+            remote.client().code(id, version, format)?
+        };
+        return write_output(output.as_deref(), code);
+    }
+    if local {
+        let doc = read_material_file(Path::new(id))?;
+        return write_output(
+            output.as_deref(),
+            serde_json::to_string_pretty(&doc)? + "\n",
+        );
+    }
+    let m = remote.client().material(id, version)?;
+    let text = if document {
+        serde_json::to_string_pretty(&m.document)?
+    } else {
+        serde_json::to_string_pretty(&m)?
+    };
+    match output {
+        Some(path) => std::fs::write(&path, text + "\n")
+            .with_context(|| format!("writing {}", path.display()))?,
+        None => println!("{text}"),
+    }
+    Ok(())
+}
+
+pub(crate) fn ls(remote: &Remote, tag: Option<&str>, q: Option<&str>) -> Result<()> {
+    let list = remote.client().materials(tag, q)?;
+    println!(
+        "{:<34} {:<4} {:<24} {:<8} {:<7} {:<10} tags",
+        "material", "ver", "name", "form", "coeffs", "Einf"
+    );
+    for m in list {
+        println!(
+            "{:<34} {:<4} {:<24} {:<8} {:<7} {:<10.4e} {}",
+            m.id,
+            m.latest_version,
+            m.name,
+            format!("{:?}", m.form).to_lowercase(),
+            m.coefficients,
+            m.einf,
+            m.tags.join(",")
+        );
+    }
+    Ok(())
+}
+
+pub(crate) fn tag(remote: &Remote, id: &str, tags: &[String], remove: bool) -> Result<()> {
+    let client = remote.client();
+    let current = client.material(id, None)?;
+    let mut next = current.tags.clone();
+    for t in tags {
+        if remove {
+            next.retain(|x| x != t);
+        } else if !next.contains(t) {
+            next.push(t.clone());
+        }
+    }
+    let m = client.patch_material(
+        id,
+        &proto::MaterialPatch {
+            tags: Some(next),
+            ..Default::default()
+        },
+    )?;
+    println!("{} v{}: {}", m.id, m.version, m.tags.join(","));
+    Ok(())
+}
+
+/// `specula serve …` runs `specula-server …` from the same directory as this binary.
+/// Opens the Studio on the given server, or on a local one started for it.
+pub(crate) fn studio(
+    remote: &Remote,
+    data_dir: Option<PathBuf>,
+    open: Option<String>,
+) -> Result<()> {
+    let client = remote.client();
+    let mut local = None;
+    if client.health().is_err() {
+        if remote.server.is_some() {
+            bail!("the server at {} does not answer", client.base_url());
+        }
+        // The embedded default: a local server on a free loopback port.
+        let exe = std::env::current_exe().context("locating the specula binary")?;
+        let server = exe.with_file_name(format!("specula-server{}", std::env::consts::EXE_SUFFIX));
+        let port = std::net::TcpListener::bind("127.0.0.1:0")
+            .and_then(|l| l.local_addr())
+            .context("finding a free port")?
+            .port();
+        let data = data_dir.unwrap_or_else(|| PathBuf::from("specula-data"));
+        eprintln!(
+            "starting {} on 127.0.0.1:{port} (data in {})",
+            server.display(),
+            data.display()
+        );
+        let child = std::process::Command::new(&server)
+            .args(["--bind", &format!("127.0.0.1:{port}"), "--data-dir"])
+            .arg(&data)
+            .spawn()
+            .with_context(|| {
+                format!(
+                    "running {} (build it with `cargo build --release -p specula-server`)",
+                    server.display()
+                )
+            })?;
+        local = Some(child);
+        let url = format!("http://127.0.0.1:{port}");
+        let started = std::time::Instant::now();
+        let local_client = client::Client::new(&url, None);
+        while local_client.health().is_err() {
+            if started.elapsed() > Duration::from_secs(30) {
+                bail!("the local server did not start within 30 s");
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        let result = client::studio::run(local_client, open)
+            .map_err(|e| anyhow::anyhow!("the Studio window: {e}"));
+        if let Some(mut c) = local {
+            let _ = c.kill();
+        }
+        return result;
+    }
+    let result =
+        client::studio::run(client, open).map_err(|e| anyhow::anyhow!("the Studio window: {e}"));
+    drop(local);
+    result
+}
+
+pub(crate) fn serve(args: &[String]) -> Result<()> {
+    let exe = std::env::current_exe().context("locating the specula binary")?;
+    let server = exe.with_file_name(format!("specula-server{}", std::env::consts::EXE_SUFFIX));
+    if !server.exists() {
+        bail!(
+            "{} is missing: build it with `cargo build --release -p specula-server`",
+            server.display()
+        );
+    }
+    let status = std::process::Command::new(&server)
+        .args(args)
+        .status()
+        .with_context(|| format!("running {}", server.display()))?;
+    if !status.success() {
+        bail!("specula-server exited with {status}");
+    }
+    Ok(())
+}
