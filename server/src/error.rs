@@ -18,6 +18,9 @@ pub enum AppError {
     BadRequest(String),
     #[error("the upload exceeds {limit} bytes")]
     TooLarge { limit: u64 },
+    /// A JSON body over `--max-json-bytes`.
+    #[error("the request body is too large: {0} (see --max-json-bytes)")]
+    BodyTooLarge(String),
     #[error(
         "the upload is too slow: {received} bytes arrived, below the floor of {min_bytes_per_s} bytes/s on average (after a 10 s grace)"
     )]
@@ -67,7 +70,7 @@ impl AppError {
                 format!("{}.not_found", what.replace(' ', "_")),
             ),
             AppError::BadRequest(_) => (StatusCode::BAD_REQUEST, "request.invalid".into()),
-            AppError::TooLarge { .. } => {
+            AppError::TooLarge { .. } | AppError::BodyTooLarge(_) => {
                 (StatusCode::PAYLOAD_TOO_LARGE, "request.too_large".into())
             }
             AppError::SlowUpload { .. } => (StatusCode::REQUEST_TIMEOUT, "request.too_slow".into()),

@@ -480,6 +480,23 @@ async fn errors_from_layers_are_problem_json_and_a_degenerate_camera_is_refused(
     let (status, _, body) = send(&st, get("/v1/materials/%FF%FE")).await;
     assert_eq!(status.as_u16() / 100, 4);
     problem(&body);
+    // 414: a 20 KB query.
+    let long = format!("/v1/materials?q={}", "x".repeat(20_000));
+    let (status, _, body) = send(&st, get(&long)).await;
+    assert_eq!(status, StatusCode::URI_TOO_LONG);
+    let p = problem(&body);
+    assert_eq!(p.code, "http.414");
+    assert!(p.detail.contains("20016 bytes"), "{}", p.detail);
+    // 413: a JSON body over --max-json-bytes.
+    let big = serde_json::json!({"name": "x".repeat(2 * 1024 * 1024)});
+    let (status, _, body) = send(&st, json_req("POST", "/v1/fits", big)).await;
+    assert_eq!(
+        status,
+        StatusCode::PAYLOAD_TOO_LARGE,
+        "{}",
+        String::from_utf8_lossy(&body)
+    );
+    problem(&body);
     let scene = serde_json::json!({
         "width_px": 32, "height_px": 32,
         "camera": {"position": [0.0, 3.0, 0.0], "target": [0.0, 0.0, 0.0], "up": [0.0, 1.0, 0.0]},

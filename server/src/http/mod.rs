@@ -78,6 +78,7 @@ pub fn app(state: AppState) -> Router {
                 id: "this path".into(),
             }
         })
+        .layer(axum::middleware::from_fn(refuse_long_uris))
         .layer(axum::middleware::map_response(problem_for_bare_errors))
         .layer(
             tower::ServiceBuilder::new()
@@ -89,6 +90,29 @@ pub fn app(state: AppState) -> Router {
                 )),
         )
         .with_state(state)
+}
+
+/// The longest request target (path and query) served, in bytes. Far below hyper's own
+/// limit (64 KiB, answered without a body), so that a long URI gets a problem+json 414
+/// that says how long it was.
+pub const MAX_URI_BYTES: usize = 8 * 1024;
+
+async fn refuse_long_uris(
+    request: axum::extract::Request,
+    next: axum::middleware::Next,
+) -> Response {
+    let length = request
+        .uri()
+        .path_and_query()
+        .map_or(0, |pq| pq.as_str().len());
+    if length > MAX_URI_BYTES {
+        return (
+            StatusCode::URI_TOO_LONG,
+            format!("the request target is {length} bytes; at most {MAX_URI_BYTES} are served"),
+        )
+            .into_response();
+    }
+    next.run(request).await
 }
 
 /// Every error answer is problem+json: errors that come from layers and extractors
@@ -198,6 +222,9 @@ where
     async fn from_request(req: axum::extract::Request, state: &S) -> Result<Self, Self::Rejection> {
         match axum::Json::<T>::from_request(req, state).await {
             Ok(axum::Json(v)) => Ok(JsonBody(v)),
+            Err(e) if e.status() == StatusCode::PAYLOAD_TOO_LARGE => {
+                Err(AppError::BodyTooLarge(e.body_text()))
+            }
             Err(e) => Err(AppError::BadRequest(e.body_text())),
         }
     }
