@@ -418,3 +418,28 @@ fn warm_started_splits_reach_the_same_optimum() {
         );
     }
 }
+
+#[test]
+fn check_sigma_accepts_a_fitted_model_and_names_what_is_out_of_range() {
+    let data = IsfData::from_merl(&tabulate(&AnalyticModel::CookTorrance {
+        kd: [0.1, 0.2, 0.3],
+        ks: [0.5; 3],
+        roughness: 0.3,
+        f0: 0.1,
+    }));
+    let options = FitOptions {
+        coefficients: 4,
+        ..FitOptions::default()
+    };
+    let out = fit::fit(&data, &options, &fit::no_observer).expect("fit");
+    // A fitted model passes the same check an edited one must pass.
+    fit::check_sigma(&out.model, 1e30).expect("a fitted model is valid");
+    // Its σ is well above 1e-6 somewhere: with that bound the check names the channel
+    // and the place.
+    let e = fit::check_sigma(&out.model, 1e-6).expect_err("σ beyond the bound");
+    let text = e.to_string();
+    assert!(
+        text.contains("channel red") && text.contains("r = ") && text.contains("s = "),
+        "{text}"
+    );
+}

@@ -115,6 +115,37 @@ fn grid_triangle(steps: usize) -> Vec<[f64; 2]> {
     out
 }
 
+/// The one definition of a valid σ outside the fit, on the fit's own 2-D validation set
+/// (the (r, s) triangle in `CHECK_2D_STEPS` steps): σ finite, within ±`max_abs`, and
+/// ≥ 0 up to 1e-6 of the channel's largest |σ| at every point. An edited material must
+/// pass it before it is stored, exactly as a fitted one passes the fit's validation.
+pub fn check_sigma(model: &IsfModel, max_abs: f64) -> Result<()> {
+    let grid = grid_triangle(CHECK_2D_STEPS);
+    // σ at every validation point, evaluated once (in parallel).
+    let sigma: Vec<[f64; 3]> = grid
+        .par_iter()
+        .map(|&[r, s]| model.sigma_unclamped(r, s))
+        .collect();
+    let mut largest = [0.0f64; 3];
+    for v in &sigma {
+        for c in 0..3 {
+            largest[c] = largest[c].max(v[c].abs());
+        }
+    }
+    for (&[r, s], v) in grid.iter().zip(&sigma) {
+        for c in 0..3 {
+            let x = v[c];
+            if !x.is_finite() || x.abs() > max_abs || x < -1e-6 * largest[c] {
+                return Err(BrdfError::InvalidMaterial(format!(
+                    "channel {} has sigma {x} at r = {r:.3}, s = {s:.3}: sigma must stay finite (within ±{max_abs:e}) and >= 0",
+                    CHANNEL_NAMES[c]
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
 /// The data of one boundary curve.
 #[derive(Debug, Clone)]
 struct CurveData {

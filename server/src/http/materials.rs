@@ -178,8 +178,8 @@ pub(super) async fn patch(
 }
 
 /// Validates an edited document as a material file is validated, checks that σ stays
-/// finite and ≥ 0 over the whole (r, s) triangle (an edit must not make a pole or a
-/// negative lobe), and recomputes the document's errors (SPEC §7 for the ISF, the raw
+/// finite and ≥ 0 over the whole (r, s) triangle (`brdf::fit::check_sigma`, on the fit's
+/// own validation set: an edit must not make a pole or a negative lobe), and recomputes the document's errors (SPEC §7 for the ISF, the raw
 /// sample errors for an analytic model) against the material's measurement, when it has
 /// one: an edit reports how far it moved from the data.
 async fn checked_document(
@@ -206,7 +206,7 @@ async fn checked_document(
         }
         proto::MaterialDocument::Isf(mut d) => {
             let model = brdf::model::IsfModel::from_material(&d).map_err(|e| bad(e.to_string()))?;
-            check_sigma_nonnegative(&model).map_err(bad)?;
+            brdf::fit::check_sigma(&model, limits::MAX_NUMBER).map_err(|e| bad(e.to_string()))?;
             if let Some(measurement) = &current.measurement {
                 let blob = state.store.measurement_blob(measurement);
                 let errors = tokio::task::spawn_blocking(move || {
@@ -234,38 +234,6 @@ fn check_renderable(doc: &proto::MaterialDocument) -> Result<(), String> {
             material
                 .export(target, "check")
                 .map_err(|e| format!("the {name} export fails: {e}"))?;
-        }
-    }
-    Ok(())
-}
-
-/// σ(r, s) on a 64-step grid of the triangle r + s ≤ 1, every channel: finite, and
-/// ≥ 0 up to the LP's round-off (10⁻⁶ of the channel's largest value).
-fn check_sigma_nonnegative(model: &brdf::model::IsfModel) -> Result<(), String> {
-    const STEPS: usize = 64;
-    // σ at every grid point, evaluated once.
-    let grid: Vec<(f64, f64, [f64; 3])> = (0..=STEPS)
-        .flat_map(|i| {
-            (0..=STEPS - i).map(move |j| {
-                let (r, s) = (i as f64 / STEPS as f64, j as f64 / STEPS as f64);
-                (r, s, model.sigma_unclamped(r, s))
-            })
-        })
-        .collect();
-    let mut largest = [0.0f64; 3];
-    for (_, _, sigma) in &grid {
-        for (c, v) in sigma.iter().enumerate() {
-            largest[c] = largest[c].max(v.abs());
-        }
-    }
-    for &(r, s, sigma) in &grid {
-        for (c, v) in sigma.into_iter().enumerate() {
-            if !v.is_finite() || v.abs() > limits::MAX_NUMBER || v < -1e-6 * largest[c] {
-                return Err(format!(
-                    "channel {} has sigma {v} at r = {r:.3}, s = {s:.3}: an edited material must stay finite (within ±1e30) and >= 0",
-                    ["r", "g", "b"][c]
-                ));
-            }
         }
     }
     Ok(())
