@@ -294,7 +294,6 @@ pub(crate) fn studio(
     open: Option<String>,
 ) -> Result<()> {
     let client = remote.client();
-    let mut local = None;
     if client.health().is_err() {
         if remote.server.is_some() {
             bail!("the server at {} does not answer", client.base_url());
@@ -322,27 +321,34 @@ pub(crate) fn studio(
                     server.display()
                 )
             })?;
-        local = Some(child);
+        // Killed on every way out, the failed start included.
+        let mut child = KillOnDrop(child);
         let url = format!("http://127.0.0.1:{port}");
         let started = std::time::Instant::now();
         let local_client = client::Client::new(&url, None);
         while local_client.health().is_err() {
+            if let Ok(Some(status)) = child.0.try_wait() {
+                bail!("the local server exited before it answered ({status})");
+            }
             if started.elapsed() > Duration::from_secs(30) {
                 bail!("the local server did not start within 30 s");
             }
             std::thread::sleep(Duration::from_millis(100));
         }
-        let result = client::studio::run(local_client, open)
+        return client::studio::run(local_client, open)
             .map_err(|e| anyhow::anyhow!("the Studio window: {e}"));
-        if let Some(mut c) = local {
-            let _ = c.kill();
-        }
-        return result;
     }
-    let result =
-        client::studio::run(client, open).map_err(|e| anyhow::anyhow!("the Studio window: {e}"));
-    drop(local);
-    result
+    client::studio::run(client, open).map_err(|e| anyhow::anyhow!("the Studio window: {e}"))
+}
+
+/// A child process killed (and reaped) when dropped.
+struct KillOnDrop(std::process::Child);
+
+impl Drop for KillOnDrop {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
 }
 
 pub(crate) fn serve(args: &[String]) -> Result<()> {
