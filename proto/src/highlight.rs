@@ -268,7 +268,7 @@ pub struct NewHighlight {
 }
 
 /// `PATCH /v1/highlights/{id}`: edits applied in order, giving one new version.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct HighlightPatch {

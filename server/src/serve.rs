@@ -48,8 +48,9 @@ fn open_file_limit() -> Option<usize> {
     line.split_whitespace().nth(3)?.parse().ok()
 }
 
-/// One open connection, as the cap sees it.
-#[derive(Debug)]
+/// One open connection, as the cap sees it (shared by the registry and the connection's
+/// task).
+#[derive(Debug, Clone)]
 struct Tracked {
     /// Requests in flight (until their response body is finished or dropped).
     busy: Arc<AtomicUsize>,
@@ -154,14 +155,7 @@ fn admit(
         last_active_ms: Arc::new(AtomicU64::new(elapsed_ms(clock))),
         evict: Arc::new(Notify::new()),
     };
-    r.open.insert(
-        id,
-        Tracked {
-            busy: Arc::clone(&tracked.busy),
-            last_active_ms: Arc::clone(&tracked.last_active_ms),
-            evict: Arc::clone(&tracked.evict),
-        },
-    );
+    r.open.insert(id, tracked.clone());
     Some((id, tracked))
 }
 

@@ -193,21 +193,27 @@ fn check_channels(m: &Measurement) -> Result<()> {
         channel: crate::error::CHANNEL_NAMES[channel],
         at,
     };
+    // One pass over the values (no directions needed): the first value beyond the limit,
+    // channel by channel, and whether each channel holds a measured value at all.
+    let mut any = [false; 3];
     match m {
         Measurement::Merl(grid) => {
             for c in 0..3 {
-                if let Some((idx, v)) = (0..merl::SAMPLES)
-                    .filter_map(|idx| grid.value(c, idx).map(|v| (idx, v)))
-                    .find(|&(_, v)| v > MAX_RHO_SR)
-                {
-                    let (i, j, k) = merl::unindex(idx);
-                    return Err(too_large(
-                        v,
-                        c,
-                        format!(
-                            "MERL bin {idx} (theta_h index {i}, theta_d index {j}, phi_d index {k})"
-                        ),
-                    ));
+                for idx in 0..merl::SAMPLES {
+                    let Some(v) = grid.value(c, idx) else {
+                        continue;
+                    };
+                    any[c] = true;
+                    if v > MAX_RHO_SR {
+                        let (i, j, k) = merl::unindex(idx);
+                        return Err(too_large(
+                            v,
+                            c,
+                            format!(
+                                "MERL bin {idx} (theta_h index {i}, theta_d index {j}, phi_d index {k})"
+                            ),
+                        ));
+                    }
                 }
             }
         }
@@ -220,15 +226,12 @@ fn check_channels(m: &Measurement) -> Result<()> {
                         format!("sample {} (in file order)", n + 1),
                     ));
                 }
+                for c in 0..3 {
+                    any[c] |= sample.rgb[c] >= 0.0;
+                }
             }
         }
     }
-    let mut any = [false; 3];
-    m.for_each_sample(|_, _, rgb| {
-        for c in 0..3 {
-            any[c] |= rgb[c] >= 0.0;
-        }
-    });
     match any.iter().position(|a| !a) {
         Some(c) => Err(BrdfError::AllInvalid {
             channel: crate::error::CHANNEL_NAMES[c],

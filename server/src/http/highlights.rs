@@ -159,12 +159,7 @@ pub(super) async fn patch(
 ) -> Result<Response, AppError> {
     let latest = visible(&state, &caller, &id, None).await?;
     caller.require_owner("highlight", &id, latest.team.as_deref())?;
-    if p.edits.is_empty()
-        && p.revert_to.is_none()
-        && p.name.is_none()
-        && p.tags.is_none()
-        && p.shared.is_none()
-    {
+    if p == HighlightPatch::default() {
         return Err(AppError::BadRequest(
             "the patch changes nothing: give edits, revert_to, name, tags or shared".into(),
         ));

@@ -179,9 +179,10 @@ pub(super) async fn patch(
 
 /// Validates an edited document as a material file is validated, checks that σ stays
 /// finite and ≥ 0 over the whole (r, s) triangle (`brdf::fit::check_sigma`, on the fit's
-/// own validation set: an edit must not make a pole or a negative lobe), and recomputes the document's errors (SPEC §7 for the ISF, the raw
-/// sample errors for an analytic model) against the material's measurement, when it has
-/// one: an edit reports how far it moved from the data.
+/// own validation set: an edit must not make a pole or a negative lobe), and recomputes
+/// the document's errors (SPEC §7 for the ISF, the raw sample errors for an analytic
+/// model) against the material's measurement, when it has one: an edit reports how far
+/// it moved from the data.
 async fn checked_document(
     state: &AppState,
     current: &Material,

@@ -205,8 +205,15 @@ fn check_scene_budget(state: &AppState, scene: &Scene) -> Result<(), AppError> {
             )));
         }
     }
+    // The lights the renderer will use: with none given, its default sky.
+    let default_lights = [render::scene::default_environment()];
+    let lights = if scene.lights.is_empty() {
+        &default_lights[..]
+    } else {
+        &scene.lights[..]
+    };
     let mut spp_total = 0u64;
-    for (i, light) in scene.lights.iter().enumerate() {
+    for (i, light) in lights.iter().enumerate() {
         if let proto::Light::Environment {
             samples_per_pixel, ..
         } = light
@@ -219,10 +226,6 @@ fn check_scene_budget(state: &AppState, scene: &Scene) -> Result<(), AppError> {
             }
             spp_total += u64::from(*samples_per_pixel);
         }
-    }
-    // No light: the default sky at its default samples.
-    if scene.lights.is_empty() {
-        spp_total = 256;
     }
     let work = u64::from(scene.width_px)
         * u64::from(scene.height_px)
