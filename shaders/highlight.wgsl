@@ -8,8 +8,9 @@
 @group(1) @binding(0) var<uniform> material_data: array<vec4<f32>, 3>;
 @group(1) @binding(1) var hl_curves: texture_2d<f32>;
 @group(1) @binding(2) var hl_layers: texture_2d_array<f32>;
-@group(1) @binding(3) var hl_wrap: sampler;
-@group(1) @binding(4) var hl_clamp: sampler;
+// u repeats (polar layers wrap in θ), v clamps to the edge; Cartesian layers clamp u
+// themselves (one sampler per texture, as GL requires).
+@group(1) @binding(3) var hl_sampler: sampler;
 
 const HL_TAU: f32 = 6.28318530717959;
 
@@ -47,11 +48,14 @@ fn hl_layer(key: u32, d: f32, theta: f32) -> vec3<f32> {
     if (material_data[2u][key] > 0.5) {
         // Polar: u = θ/2π wraps, v = d.
         let u = (theta - HL_TAU * floor(theta / HL_TAU)) / HL_TAU;
-        c = textureSampleLevel(hl_layers, hl_wrap, vec2<f32>(u, d), i32(key), 0.0);
+        c = textureSampleLevel(hl_layers, hl_sampler, vec2<f32>(u, d), i32(key), 0.0);
     } else {
         // Cartesian: d(cos θ, sin θ) from [−1, 1]² onto [0, 1]².
         let uv = (d * vec2<f32>(cos(theta), sin(theta)) + 1.0) * 0.5;
-        c = textureSampleLevel(hl_layers, hl_clamp, uv, i32(key), 0.0);
+        // Clamp-to-edge in u: between the centres of the first and last texels.
+        let half_texel = 0.5 / f32(textureDimensions(hl_layers).x);
+        let u = clamp(uv.x, half_texel, 1.0 - half_texel);
+        c = textureSampleLevel(hl_layers, hl_sampler, vec2<f32>(u, uv.y), i32(key), 0.0);
     }
     return c.rgb * c.a;
 }

@@ -341,17 +341,12 @@ impl GpuRenderer {
     }
 
     /// A highlight's textures: the curves (`Rgba32Float`, read texel by texel), the
-    /// layers (`Rgba8Unorm` array, filtered bilinearly) and the two samplers (the polar
-    /// layers wrap around the angle axis, the cartesian ones clamp).
+    /// layers (`Rgba8Unorm` array, filtered bilinearly) and their one sampler (u repeats
+    /// for the polar layers' angle axis; the shader clamps u for the cartesian ones).
     fn material_textures(
         &self,
         t: &crate::codegen::MaterialTextures,
-    ) -> (
-        wgpu::TextureView,
-        wgpu::TextureView,
-        wgpu::Sampler,
-        wgpu::Sampler,
-    ) {
+    ) -> (wgpu::TextureView, wgpu::TextureView, wgpu::Sampler) {
         let curves = self.device.create_texture_with_data(
             &self.queue,
             &wgpu::TextureDescriptor {
@@ -390,24 +385,24 @@ impl GpuRenderer {
             wgpu::util::TextureDataOrder::LayerMajor,
             bytemuck::cast_slice(&t.layers),
         );
-        let sampler = |u: wgpu::AddressMode| {
-            self.device.create_sampler(&wgpu::SamplerDescriptor {
-                label: Some("highlight layers"),
-                address_mode_u: u,
-                address_mode_v: wgpu::AddressMode::ClampToEdge,
-                mag_filter: wgpu::FilterMode::Linear,
-                min_filter: wgpu::FilterMode::Linear,
-                ..Default::default()
-            })
-        };
+        // One sampler for the layers (GL binds each texture to one sampler): u repeats
+        // for polar layers, whose θ wraps; Cartesian layers clamp u in the shader to the
+        // edge texels' centres, which is exactly clamp-to-edge under linear filtering.
+        let sampler = self.device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("highlight layers"),
+            address_mode_u: wgpu::AddressMode::Repeat,
+            address_mode_v: wgpu::AddressMode::ClampToEdge,
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            ..Default::default()
+        });
         (
             curves.create_view(&Default::default()),
             layers.create_view(&wgpu::TextureViewDescriptor {
                 dimension: Some(wgpu::TextureViewDimension::D2Array),
                 ..Default::default()
             }),
-            sampler(wgpu::AddressMode::Repeat),
-            sampler(wgpu::AddressMode::ClampToEdge),
+            sampler,
         )
     }
 
@@ -751,7 +746,7 @@ impl GpuRenderer {
                 binding: 0,
                 resource: data.as_entire_binding(),
             }];
-            if let Some((curves, layers, wrap, clamp)) = &texture_views {
+            if let Some((curves, layers, sampler)) = &texture_views {
                 material_entries.extend([
                     wgpu::BindGroupEntry {
                         binding: 1,
@@ -763,11 +758,7 @@ impl GpuRenderer {
                     },
                     wgpu::BindGroupEntry {
                         binding: 3,
-                        resource: wgpu::BindingResource::Sampler(wrap),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 4,
-                        resource: wgpu::BindingResource::Sampler(clamp),
+                        resource: wgpu::BindingResource::Sampler(sampler),
                     },
                 ]);
             }
