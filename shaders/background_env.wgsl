@@ -10,6 +10,8 @@ struct Globals {
     cam_up: vec4<f32>,
     view: vec4<f32>,
     counts: vec4<u32>,
+    bsdf_counts: vec4<u32>,
+    env_scale: vec4<f32>,
 };
 
 @group(0) @binding(0) var<uniform> globals: Globals;

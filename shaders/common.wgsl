@@ -12,8 +12,12 @@ struct Globals {
     cam_up: vec4<f32>,
     // tan(fov_y/2), width/height, width, height
     view: vec4<f32>,
-    // samples per pixel, pool size, environment width, environment height
+    // light samples per pixel, pool size, environment width, environment height
     counts: vec4<u32>,
+    // BSDF samples per pixel, 0, 0, 0
+    bsdf_counts: vec4<u32>,
+    // environment intensity, 0, 0, 0
+    env_scale: vec4<f32>,
 };
 
 @group(0) @binding(0) var<uniform> globals: Globals;

@@ -1,24 +1,170 @@
-// Environment light: `globals.counts.x` samples per pixel out of a pool of
-// `globals.counts.y` importance-sampled directions, each weighted L/(pdf·spp). The
-// pixel's starting offset is hashed from its coordinates (`render::env::pool_index`).
+// Environment light by multiple importance sampling (`render::cpu::env_mis` is the same
+// estimator in Rust): `globals.counts.x` light samples from a pool of
+// `globals.counts.y` importance-sampled directions (each pixel starts at a hashed offset,
+// `render::env::pool_index`), and `globals.bsdf_counts.x` directions drawn from the
+// material's θ_h table (`render::sampling`). Each sample is weighted by the power
+// heuristic, w_a/(n_a p_a) = 1/(n_a p_a (1 + (n_b p_b / n_a p_a)²)).
 struct EnvSample {
-    dir_world: vec4<f32>,
-    weight_rgb: vec4<f32>,
+    // xyz: direction (world), w: its solid-angle pdf
+    dir_pdf: vec4<f32>,
+    // rgb: intensity · radiance
+    radiance: vec4<f32>,
 };
 
 @group(0) @binding(2) var<storage, read> env_samples: array<EnvSample>;
+// rgb: radiance, a: the texel's sampling density p(u, v).
+@group(0) @binding(3) var env_map: texture_2d<f32>;
+
+// The material's sampling table: params.x = cosine-lobe probability w_d; cdf holds the
+// upper edges c_1 … c_256 of the θ_h bins, u = sqrt(θ_h / (π/2)) uniform per bin.
+struct BsdfTable {
+    params: vec4<f32>,
+    cdf: array<vec4<f32>, 64>,
+};
+
+@group(1) @binding(4) var<uniform> bsdf_table: BsdfTable;
+
+const ENV_PI: f32 = 3.14159265358979;
+const BSDF_BINS: u32 = 256u;
+
+fn bsdf_cdf(k: u32) -> f32 {
+    if (k == 0u) {
+        return 0.0;
+    }
+    return bsdf_table.cdf[(k - 1u) / 4u][(k - 1u) % 4u];
+}
+
+// Direction to the light for view v from u ∈ [0,1)³; w = 0 when below the surface.
+fn bsdf_sample(v: vec3<f32>, u: vec3<f32>) -> vec4<f32> {
+    let w_d = bsdf_table.params.x;
+    if (u.x < w_d) {
+        // Malley's method: p = cos θ / π.
+        let r = sqrt(u.y);
+        let phi = 2.0 * ENV_PI * u.z;
+        let l = vec3<f32>(r * cos(phi), r * sin(phi), sqrt(max(1.0 - u.y, 0.0)));
+        return vec4<f32>(l, select(0.0, 1.0, l.z > 0.0));
+    }
+    var lo = 0u;
+    var hi = BSDF_BINS;
+    for (var step = 0u; step < 8u; step = step + 1u) {
+        let mid = (lo + hi) / 2u;
+        if (bsdf_cdf(mid) <= u.y) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let c0 = bsdf_cdf(lo);
+    let c1 = bsdf_cdf(lo + 1u);
+    var t = 0.5;
+    if (c1 > c0) {
+        t = clamp((u.y - c0) / (c1 - c0), 0.0, 1.0);
+    }
+    let uu = (f32(lo) + t) / f32(BSDF_BINS);
+    // θ_h = (π/2)·u², φ_h uniform; l = 2(v·h)h − v.
+    let theta_h = 0.5 * ENV_PI * uu * uu;
+    let phi_h = 2.0 * ENV_PI * u.z;
+    let st = sin(theta_h);
+    let h = vec3<f32>(st * cos(phi_h), st * sin(phi_h), cos(theta_h));
+    let vh = dot(v, h);
+    if (vh <= 0.0) {
+        return vec4<f32>(0.0);
+    }
+    let l = 2.0 * vh * h - v;
+    return vec4<f32>(l, select(0.0, 1.0, l.z > 0.0));
+}
+
+// p(l) = w_d cos θ_l/π + (1 − w_d)·[m_k·256/(π u)]/(2π sin θ_h)/(4 v·h).
+fn bsdf_pdf(l: vec3<f32>, v: vec3<f32>) -> f32 {
+    if (l.z <= 0.0) {
+        return 0.0;
+    }
+    let w_d = bsdf_table.params.x;
+    let diffuse = w_d * l.z / ENV_PI;
+    let hs = l + v;
+    let len = length(hs);
+    if (len <= 1e-12) {
+        return diffuse;
+    }
+    let h = hs / len;
+    let vh = dot(v, h);
+    if (h.z <= 0.0 || vh <= 0.0) {
+        return diffuse;
+    }
+    let theta_h = acos(min(h.z, 1.0));
+    let uu = clamp(sqrt(theta_h / (0.5 * ENV_PI)), 1e-4, 1.0);
+    let k = min(u32(uu * f32(BSDF_BINS)), BSDF_BINS - 1u);
+    let m = bsdf_cdf(k + 1u) - bsdf_cdf(k);
+    let sin_theta_h = sin(0.5 * ENV_PI * uu * uu);
+    let p_h = m * f32(BSDF_BINS) / (ENV_PI * uu) / (2.0 * ENV_PI * sin_theta_h);
+    return diffuse + (1.0 - w_d) * p_h / (4.0 * vh);
+}
+
+// The environment texel holding direction d (`render::env::EnvMap::texel_of`).
+fn env_texel(d: vec3<f32>) -> vec4<f32> {
+    var phi = atan2(d.z, d.x);
+    if (phi < 0.0) {
+        phi = phi + 2.0 * ENV_PI;
+    }
+    let theta = acos(clamp(d.y, -1.0, 1.0));
+    let u = min(phi / (2.0 * ENV_PI), 0.999999);
+    let v = min(theta / ENV_PI, 0.999999);
+    let w = globals.counts.z;
+    let h = globals.counts.w;
+    let i = min(u32(u * f32(w)), w - 1u);
+    let j = min(u32(v * f32(h)), h - 1u);
+    return textureLoad(env_map, vec2<u32>(i, j), 0);
+}
+
+// Pixel (x, y)'s k-th random triple: R₃ rotated by a hashed offset, in 32-bit fixed
+// point (`render::sampling::pixel_random`).
+fn pixel_random(pixel: vec2<u32>, k: u32) -> vec3<f32> {
+    let seed = hash_u32((pixel.x * 19349663u) ^ (pixel.y * 83492791u) ^ 0x9e3779b9u);
+    let o1 = hash_u32(seed);
+    let o2 = hash_u32(o1);
+    let bits = vec3<u32>(seed + k * 3518319155u, o1 + k * 2882110345u, o2 + k * 2360945575u);
+    return vec3<f32>(bits >> vec3<u32>(8u)) * (1.0 / 16777216.0);
+}
+
+fn mis_weight_over_pdf(n_a: f32, p_a: f32, n_b: f32, p_b: f32) -> f32 {
+    let a = n_a * p_a;
+    if (a <= 0.0) {
+        return 0.0;
+    }
+    let r = n_b * p_b / a;
+    return 1.0 / (a * (1.0 + r * r));
+}
 
 fn light_env(pixel: vec2<u32>, t: vec3<f32>, b: vec3<f32>, n: vec3<f32>, v: vec3<f32>) -> vec3<f32> {
-    let spp = globals.counts.x;
+    let n_l = globals.counts.x;
+    let n_b = globals.bsdf_counts.x;
     let pool = globals.counts.y;
     let offset = hash_u32((pixel.x * 73856093u) ^ (pixel.y * 19349663u));
     var sum = vec3<f32>(0.0);
-    for (var k = 0u; k < spp; k = k + 1u) {
+    for (var k = 0u; k < n_l; k = k + 1u) {
         let s = env_samples[(offset + k * 2654435761u) % pool];
-        let l = to_local(s.dir_world.xyz, t, b, n);
+        let l = to_local(s.dir_pdf.xyz, t, b, n);
         if (l.z > 0.0) {
-            sum = sum + specula_cos_weighted(l, v) * s.weight_rgb.rgb;
+            var p_b = 0.0;
+            if (n_b > 0u) {
+                p_b = bsdf_pdf(l, v);
+            }
+            let w = mis_weight_over_pdf(f32(n_l), s.dir_pdf.w, f32(n_b), p_b);
+            sum = sum + specula_cos_weighted(l, v) * (s.radiance.rgb * w);
         }
+    }
+    for (var k = 0u; k < n_b; k = k + 1u) {
+        let s = bsdf_sample(v, pixel_random(pixel, k));
+        if (s.w == 0.0) {
+            continue;
+        }
+        let l = s.xyz;
+        let d = normalize(t * l.x + b * l.y + n * l.z);
+        let texel = env_texel(d);
+        let sin_theta = max(sqrt(max(1.0 - d.y * d.y, 0.0)), 1e-6);
+        let p_l = texel.a / (2.0 * ENV_PI * ENV_PI * sin_theta);
+        let w = mis_weight_over_pdf(f32(n_b), bsdf_pdf(l, v), f32(n_l), p_l);
+        sum = sum + specula_cos_weighted(l, v) * (texel.rgb * globals.env_scale.x * w);
     }
     return sum;
 }

@@ -7,8 +7,9 @@
 use brdf::geometry::Vec3;
 use rayon::prelude::*;
 
-use crate::env::pool_index;
+use crate::env::{pdf_of_direction, pool_index};
 use crate::math::{V3, cross, dot, normalize, scale, sub, tangent_frame, transform_point};
+use crate::sampling::{mis_weight_over_pdf, pixel_random};
 use crate::scene::PreparedScene;
 
 /// One clip-space vertex with the attributes the fragment stage reads.
@@ -257,16 +258,78 @@ fn shade(scene: &PreparedScene, f: &Fragment, x: u32, y: u32) -> [f32; 3] {
         add_light(to_vec3(l, t, b, n), i.map(|v| v / dist2));
     }
     if let Some(env) = &scene.env {
-        let pool = env.samples.len() as u32;
-        for k in 0..env.samples_per_pixel {
-            let s = &env.samples[pool_index(x, y, k, pool) as usize];
-            let l = to_vec3([s.dir_world[0], s.dir_world[1], s.dir_world[2]], t, b, n);
-            if l.z > 0.0 {
-                add_light(l, [s.weight_rgb[0], s.weight_rgb[1], s.weight_rgb[2]]);
-            }
-        }
+        let c = env_mis(env, f.material, x, y, [t, b, n], v, |l| {
+            material.cos_weighted(l, v)
+        });
+        (0..3).for_each(|k| sum[k] += c[k]);
     }
     sum.map(|v| v as f32)
+}
+
+/// The environment light at one pixel by multiple importance sampling, as
+/// `light_env` in `shaders/light_env.wgsl`: n_l pool samples and n_b BSDF samples, each
+/// weighted by the power heuristic; `frame` is (t, b, n) in world space.
+fn env_mis(
+    env: &crate::scene::PreparedEnv,
+    material: usize,
+    x: u32,
+    y: u32,
+    frame: [V3; 3],
+    v: Vec3,
+    cos_weighted: impl Fn(Vec3) -> [f64; 3],
+) -> [f64; 3] {
+    let [t, b, n] = frame;
+    let sampler = &env.bsdf_samplers[material];
+    let (n_l, n_b) = (env.light_samples_per_pixel, env.bsdf_samples_per_pixel);
+    let v32 = [v.x as f32, v.y as f32, v.z as f32];
+    let pool = env.samples.len() as u32;
+    let mut sum = [0.0f64; 3];
+    let mut add = |l: Vec3, radiance: [f32; 4], weight_over_pdf: f32| {
+        let fcos = cos_weighted(l);
+        for c in 0..3 {
+            sum[c] += fcos[c] * (radiance[c] * weight_over_pdf) as f64;
+        }
+    };
+    // Light samples: f·cos·L·w_l/(n_l p_l).
+    for k in 0..n_l {
+        let s = &env.samples[pool_index(x, y, k, pool) as usize];
+        let d = s.dir_pdf_world;
+        let l = to_vec3([d[0], d[1], d[2]], t, b, n);
+        if l.z > 0.0 {
+            let l32 = [l.x as f32, l.y as f32, l.z as f32];
+            let p_b = if n_b > 0 { sampler.pdf(l32, v32) } else { 0.0 };
+            add(
+                l,
+                s.radiance_rgb,
+                mis_weight_over_pdf(n_l as f32, d[3], n_b as f32, p_b),
+            );
+        }
+    }
+    // BSDF samples: f·cos·L·w_b/(n_b p_b).
+    for k in 0..n_b {
+        let Some(l) = sampler.sample(v32, pixel_random(x, y, k)) else {
+            continue;
+        };
+        let d = normalize(std::array::from_fn(|c| {
+            t[c] * l[0] + b[c] * l[1] + n[c] * l[2]
+        }));
+        let texel = env.map.lookup(d);
+        let radiance = [
+            texel[0] * env.intensity,
+            texel[1] * env.intensity,
+            texel[2] * env.intensity,
+            0.0,
+        ];
+        let p_l = pdf_of_direction(&env.map, &env.texel_density, d);
+        let p_b = sampler.pdf(l, v32);
+        let l64 = Vec3::new(l[0] as f64, l[1] as f64, l[2] as f64);
+        add(
+            l64,
+            radiance,
+            mis_weight_over_pdf(n_b as f32, p_b, n_l as f32, p_l),
+        );
+    }
+    sum
 }
 
 fn background(scene: &PreparedScene, x: u32, y: u32) -> [f32; 3] {

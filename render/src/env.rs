@@ -137,13 +137,16 @@ pub fn uv(d: V3) -> (f32, f32) {
     )
 }
 
-/// One light sample: direction to the light and radiance / (pdf · samples per pixel),
-/// so that a pixel's estimate is Σ f(l, v)·cos θ_l·weight.
+/// One light sample: the direction to the light with its solid-angle pdf in `w`, and
+/// the radiance (times the light's intensity) arriving from it. The renderers weight it
+/// against BSDF sampling by multiple importance sampling (`render::sampling`).
 #[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 #[repr(C)]
 pub struct EnvSample {
-    pub dir_world: [f32; 4],
-    pub weight_rgb: [f32; 4],
+    /// xyz: unit direction (world); w: pdf(ω) in sr⁻¹.
+    pub dir_pdf_world: [f32; 4],
+    /// rgb: intensity·L(ω); a unused.
+    pub radiance_rgb: [f32; 4],
 }
 
 /// The importance-sampling tables of a map.
@@ -235,35 +238,42 @@ impl EnvSampler {
         (dir, (i, j), pdf)
     }
 
-    /// `count` samples from a Hammersley set (stratified in u1, radical inverse in u2),
-    /// each weighted for `samples_per_pixel` samples per pixel.
-    pub fn pool(
-        &self,
-        map: &EnvMap,
-        count: usize,
-        samples_per_pixel: u32,
-        intensity: f32,
-    ) -> Vec<EnvSample> {
+    /// `count` samples from a Hammersley set (stratified in u1, radical inverse in u2).
+    pub fn pool(&self, map: &EnvMap, count: usize, intensity: f32) -> Vec<EnvSample> {
         (0..count)
             .map(|k| {
                 let u1 = (k as f64 + 0.5) / count as f64;
                 let u2 = radical_inverse(k as u32);
                 let (dir, (i, j), pdf) = self.sample(u1, u2);
                 let radiance = map.texels[j * self.width + i];
-                let k_w = intensity as f64 / (pdf.max(1e-12) * samples_per_pixel as f64);
                 let dir = normalize(dir);
                 EnvSample {
-                    dir_world: [dir[0], dir[1], dir[2], 0.0],
-                    weight_rgb: [
-                        (radiance[0] as f64 * k_w) as f32,
-                        (radiance[1] as f64 * k_w) as f32,
-                        (radiance[2] as f64 * k_w) as f32,
+                    dir_pdf_world: [dir[0], dir[1], dir[2], pdf.max(1e-12) as f32],
+                    radiance_rgb: [
+                        radiance[0] * intensity,
+                        radiance[1] * intensity,
+                        radiance[2] * intensity,
                         0.0,
                     ],
                 }
             })
             .collect()
     }
+
+    /// The density per texel, p(u, v), row-major: what the shader reads from the
+    /// environment texture's alpha to evaluate `pdf`.
+    pub fn texel_density(&self) -> Vec<f32> {
+        self.density.iter().map(|d| *d as f32).collect()
+    }
+}
+
+/// The solid-angle pdf with which `EnvSampler::sample` draws direction `d`, from the
+/// per-texel density (`EnvSampler::texel_density`): p(ω) = p(u, v)/(2π² sin θ). f32, as
+/// the shader computes it.
+pub fn pdf_of_direction(map: &EnvMap, texel_density: &[f32], d: V3) -> f32 {
+    let (i, j) = map.texel_of(d);
+    let sin_theta = (1.0 - d[1] * d[1]).max(0.0).sqrt().max(1e-6);
+    texel_density[(j * map.width + i) as usize] / (2.0 * PI * PI * sin_theta)
 }
 
 /// Van der Corput radical inverse in base 2.
@@ -304,8 +314,12 @@ mod tests {
         let map = EnvMap::sky(30.0, 45.0);
         let sampler = EnvSampler::new(&map).expect("sampler");
         let n = 65_536;
-        let pool = sampler.pool(&map, n, 1, 1.0);
-        let estimate: f64 = pool.iter().map(|s| s.weight_rgb[1] as f64).sum::<f64>() / n as f64;
+        let pool = sampler.pool(&map, n, 1.0);
+        let estimate: f64 = pool
+            .iter()
+            .map(|s| s.radiance_rgb[1] as f64 / s.dir_pdf_world[3] as f64)
+            .sum::<f64>()
+            / n as f64;
         let (w, h) = (map.width as usize, map.height as usize);
         let mut exact = 0.0;
         for j in 0..h {
@@ -322,16 +336,33 @@ mod tests {
         );
     }
 
+    /// The pdf a BSDF-sampled direction is weighted with is the one its light sample
+    /// was drawn with.
+    #[test]
+    fn the_pdf_of_a_direction_is_the_pdf_it_was_sampled_with() {
+        let map = EnvMap::sky(30.0, 45.0);
+        let sampler = EnvSampler::new(&map).expect("sampler");
+        let density = sampler.texel_density();
+        for s in sampler.pool(&map, 2048, 1.0) {
+            let d = s.dir_pdf_world;
+            let p = pdf_of_direction(&map, &density, [d[0], d[1], d[2]]);
+            assert!((p / d[3] - 1.0).abs() < 1e-2, "{p} vs {}", d[3]);
+        }
+    }
+
     #[test]
     fn samples_concentrate_on_the_sun() {
         let map = EnvMap::sky(30.0, 45.0);
         let sampler = EnvSampler::new(&map).expect("sampler");
         let (el, az) = (30f32.to_radians(), 45f32.to_radians());
         let sun = [el.cos() * az.cos(), el.sin(), el.cos() * az.sin()];
-        let pool = sampler.pool(&map, 4096, 1, 1.0);
+        let pool = sampler.pool(&map, 4096, 1.0);
         let near = pool
             .iter()
-            .filter(|s| dot([s.dir_world[0], s.dir_world[1], s.dir_world[2]], sun) > 0.99)
+            .filter(|s| {
+                let d = s.dir_pdf_world;
+                dot([d[0], d[1], d[2]], sun) > 0.99
+            })
             .count();
         // The sun region is ~0.5 % of the sphere; importance sampling sends far more there.
         assert!(near > 400, "{near}");

@@ -62,6 +62,10 @@ struct Globals {
     cam_up: [f32; 4],
     view: [f32; 4],
     counts: [u32; 4],
+    /// BSDF samples per pixel, 0, 0, 0.
+    bsdf_counts: [u32; 4],
+    /// The environment light's intensity, 0, 0, 0.
+    env_scale: [f32; 4],
 }
 
 #[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
@@ -629,14 +633,16 @@ impl GpuRenderer {
         let device = &self.device;
         let (w, h) = (scene.width_px, scene.height_px);
         let cam = &scene.camera;
-        let (env_w, env_h, spp, pool) = match &scene.env {
+        let (env_w, env_h, light_spp, bsdf_spp, pool, intensity) = match &scene.env {
             Some(e) => (
                 e.map.width,
                 e.map.height,
-                e.samples_per_pixel,
+                e.light_samples_per_pixel,
+                e.bsdf_samples_per_pixel,
                 e.samples.len() as u32,
+                e.intensity,
             ),
-            None => (1, 1, 0, 1),
+            None => (1, 1, 0, 0, 1, 0.0),
         };
         let globals = Globals {
             view_proj: cam.view_proj(),
@@ -645,7 +651,9 @@ impl GpuRenderer {
             cam_right: [cam.right[0], cam.right[1], cam.right[2], 0.0],
             cam_up: [cam.up[0], cam.up[1], cam.up[2], 0.0],
             view: [cam.tan_half_fov_y, cam.aspect, w as f32, h as f32],
-            counts: [spp, pool, env_w, env_h],
+            counts: [light_spp, pool, env_w, env_h],
+            bsdf_counts: [bsdf_spp, 0, 0, 0],
+            env_scale: [intensity, 0.0, 0.0, 0.0],
         };
         let globals_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("globals"),
@@ -683,11 +691,13 @@ impl GpuRenderer {
                 contents: bytemuck::cast_slice::<EnvSample, u8>(&env.samples),
                 usage: wgpu::BufferUsages::STORAGE,
             });
+            // rgb: radiance; a: the sampling density p(u, v) of the texel.
             let texels: Vec<[f32; 4]> = env
                 .map
                 .texels
                 .iter()
-                .map(|t| [t[0], t[1], t[2], 1.0])
+                .zip(&env.texel_density)
+                .map(|(t, p)| [t[0], t[1], t[2], *p])
                 .collect();
             let texture = device.create_texture_with_data(
                 &self.queue,
@@ -716,7 +726,7 @@ impl GpuRenderer {
         let mut stats = GpuStats::default();
         let mut material_pipelines = Vec::with_capacity(scene.materials.len());
         let mut seen_sources: Vec<u64> = Vec::new();
-        for material in &scene.materials {
+        for (material_index, material) in scene.materials.iter().enumerate() {
             let module = material.shader_module()?;
             let source = shaders::object_shader(&module.code, layout);
             let pipeline = self.pipeline(&source, false, &mut stats.pipelines_created)?;
@@ -742,10 +752,23 @@ impl GpuRenderer {
                 },
             });
             let texture_views = module.textures.as_ref().map(|t| self.material_textures(t));
+            let table = scene.env.as_ref().map(|env| {
+                device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("bsdf sampling table"),
+                    contents: bytemuck::cast_slice(&env.bsdf_samplers[material_index].gpu_block()),
+                    usage: wgpu::BufferUsages::UNIFORM,
+                })
+            });
             let mut material_entries = vec![wgpu::BindGroupEntry {
                 binding: 0,
                 resource: data.as_entire_binding(),
             }];
+            if let Some(table) = &table {
+                material_entries.push(wgpu::BindGroupEntry {
+                    binding: 4,
+                    resource: table.as_entire_binding(),
+                });
+            }
             if let Some((curves, layers, sampler)) = &texture_views {
                 material_entries.extend([
                     wgpu::BindGroupEntry {
@@ -777,11 +800,17 @@ impl GpuRenderer {
                     resource: buf.as_entire_binding(),
                 });
             }
-            if let Some((samples, _, _)) = &env_res {
-                entries.push(wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: samples.as_entire_binding(),
-                });
+            if let Some((samples, map, _)) = &env_res {
+                entries.extend([
+                    wgpu::BindGroupEntry {
+                        binding: 2,
+                        resource: samples.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 3,
+                        resource: wgpu::BindingResource::TextureView(map),
+                    },
+                ]);
             }
             let group0 = device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("scene"),

@@ -25,6 +25,7 @@ pub mod material;
 pub mod math;
 pub mod plot;
 pub mod post;
+pub mod sampling;
 pub mod scene;
 pub mod shaders;
 

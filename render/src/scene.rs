@@ -11,6 +11,7 @@ use crate::error::{RenderError, Result};
 use crate::geometry::{self, Mesh};
 use crate::material::RenderMaterial;
 use crate::math::{CameraFrame, V3, length, normalize};
+use crate::sampling::BsdfSampler;
 
 /// Largest image side.
 pub const MAX_SIDE_PX: u32 = 4096;
@@ -29,9 +30,33 @@ pub struct PreparedObject {
 #[derive(Debug, Clone)]
 pub struct PreparedEnv {
     pub map: Arc<EnvMap>,
+    /// The light-sample pool, drawn once per scene.
     pub samples: Vec<EnvSample>,
-    pub samples_per_pixel: u32,
+    /// p(u, v) per texel (`EnvSampler::texel_density`), for the pdf of BSDF samples.
+    pub texel_density: Vec<f32>,
+    /// The light's intensity, which BSDF samples multiply the map by.
+    pub intensity: f32,
+    /// Light samples per pixel, from the pool.
+    pub light_samples_per_pixel: u32,
+    /// BSDF samples per pixel; 0 renders by light sampling alone.
+    pub bsdf_samples_per_pixel: u32,
+    /// One sampling table per entry of `PreparedScene::materials`.
+    pub bsdf_samplers: Vec<BsdfSampler>,
     pub visible: bool,
+}
+
+impl PreparedEnv {
+    /// Samples per pixel in all.
+    pub fn samples_per_pixel(&self) -> u32 {
+        self.light_samples_per_pixel + self.bsdf_samples_per_pixel
+    }
+
+    /// Renders with `light` light samples and `bsdf` BSDF samples per pixel (at least
+    /// one in all): `bsdf = 0` is the light-sampling-only estimator. The pool is kept.
+    pub fn set_samples_per_pixel(&mut self, light: u32, bsdf: u32) {
+        self.light_samples_per_pixel = light;
+        self.bsdf_samples_per_pixel = bsdf;
+    }
 }
 
 /// Everything a renderer needs, identical for the GPU and the CPU.
@@ -251,20 +276,25 @@ pub fn prepare(
                     },
                 });
                 let sampler = EnvSampler::new(&map)?;
-                let samples = sampler.pool(
-                    &map,
-                    pool_size(*samples_per_pixel),
-                    *samples_per_pixel,
-                    *intensity,
-                );
+                let samples = sampler.pool(&map, pool_size(*samples_per_pixel), *intensity);
+                // Half the samples from the light, half from the BSDF, combined by MIS;
+                // the materials' tables are filled in below, once they are all known.
+                let bsdf = samples_per_pixel / 2;
                 env = Some(PreparedEnv {
                     map,
                     samples,
-                    samples_per_pixel: *samples_per_pixel,
+                    texel_density: sampler.texel_density(),
+                    intensity: *intensity,
+                    light_samples_per_pixel: samples_per_pixel - bsdf,
+                    bsdf_samples_per_pixel: bsdf,
+                    bsdf_samplers: Vec::new(),
                     visible: *visible,
                 });
             }
         }
+    }
+    if let Some(env) = &mut env {
+        env.bsdf_samplers = materials.iter().map(|m| BsdfSampler::new(m)).collect();
     }
     Ok(PreparedScene {
         width_px: scene.width_px,

@@ -1,0 +1,183 @@
+//! Preview convergence: RMSE (8-bit sRGB) of a sphere under the procedural sky against
+//! a 16k-samples-per-pixel reference, for light sampling alone ("before") and for BSDF
+//! plus light sampling under MIS ("after"), at 64, 256 and 1024 samples per pixel, with
+//! the wall time of each render, side by side in one run. Materials: a mirror-like
+//! chrome (GGX α = 0.008), a Cook–Torrance plastic and a MERL table, each as the
+//! analytic model, its default ISF fit and the measured table where it applies.
+//! `cargo bench -p specula-render --bench convergence`; `SPECULA_BENCH_SIZE` sets the
+//! side (default 128), `SPECULA_BENCH_CPU=1` renders on the CPU reference instead.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use brdf::analytic::{AnalyticModel, Brdf as _};
+use brdf::merl::MerlBrdf;
+use proto::{Camera, Geometry, Light, MaterialRef, Scene, SceneObject};
+use render::gpu::GpuRenderer;
+use render::material::RenderMaterial;
+use render::scene::{FileAccess, PreparedScene, SingleMaterial};
+
+fn scene(size: u32, spp: u32) -> Scene {
+    Scene {
+        width_px: size,
+        height_px: size,
+        camera: Camera::default(),
+        lights: vec![Light::Environment {
+            map: Default::default(),
+            intensity: 1.0,
+            samples_per_pixel: spp,
+            visible: true,
+        }],
+        objects: vec![SceneObject {
+            geometry: Geometry::Sphere,
+            material: MaterialRef::Library {
+                id: "m".into(),
+                version: None,
+            },
+            translate_world: [0.0; 3],
+            scale: 1.0,
+        }],
+        background_rgb: [0.0; 3],
+    }
+}
+
+fn default_fit(model: &AnalyticModel) -> RenderMaterial {
+    let merl = MerlBrdf::tabulate(|l, v| model.eval(l, v));
+    let no_progress = |_: &brdf::fit::FitEvent| std::ops::ControlFlow::Continue(());
+    let options = brdf::fit::FitOptions::default();
+    match brdf::fit::fit_measurement(&brdf::Measurement::Merl(merl), &options, &no_progress) {
+        Ok((_, out)) => RenderMaterial::Isf(Box::new(out.model)),
+        Err(e) => panic!("fit: {e}"),
+    }
+}
+
+enum Renderer {
+    Gpu(Box<GpuRenderer>),
+    Cpu,
+}
+
+impl Renderer {
+    fn render(&self, prepared: &PreparedScene) -> (Vec<[f32; 4]>, f64) {
+        let t = Instant::now();
+        let pixels = match self {
+            Renderer::Gpu(g) => g.render(prepared).expect("render").0,
+            Renderer::Cpu => render::cpu::render(prepared),
+        };
+        (pixels, t.elapsed().as_secs_f64() * 1e3)
+    }
+}
+
+fn srgb8(pixels: &[[f32; 4]]) -> Vec<[f32; 3]> {
+    pixels
+        .iter()
+        .map(|p| std::array::from_fn(|c| (render::post::srgb_encode(p[c]) * 255.0).round()))
+        .collect()
+}
+
+/// RMSE over all channels and the count of "sparkle" pixels (a channel off by more
+/// than 64/255), in 8-bit sRGB.
+fn rmse(a: &[[f32; 3]], b: &[[f32; 3]]) -> (f64, usize) {
+    let mut sum = 0.0f64;
+    let mut sparkles = 0;
+    for (p, q) in a.iter().zip(b) {
+        let mut sparkle = false;
+        for c in 0..3 {
+            let d = (p[c] - q[c]) as f64;
+            sum += d * d;
+            sparkle |= d.abs() > 64.0;
+        }
+        sparkles += sparkle as usize;
+    }
+    ((sum / (3 * a.len()) as f64).sqrt(), sparkles)
+}
+
+fn prepared(material: &Arc<RenderMaterial>, size: u32, light: u32, bsdf: u32) -> PreparedScene {
+    let resolver = SingleMaterial(material.clone());
+    let mut p = render::prepare(
+        &scene(size, (light + bsdf).min(4096)),
+        &resolver,
+        FileAccess::Denied,
+    )
+    .expect("scene");
+    p.env
+        .as_mut()
+        .expect("env")
+        .set_samples_per_pixel(light, bsdf);
+    p
+}
+
+fn main() {
+    let size: u32 = std::env::var("SPECULA_BENCH_SIZE")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(128);
+    let renderer = if std::env::var("SPECULA_BENCH_CPU").is_ok() {
+        Renderer::Cpu
+    } else {
+        match GpuRenderer::new() {
+            Ok(g) => {
+                println!("adapter: {}", g.description());
+                Renderer::Gpu(Box::new(g))
+            }
+            Err(e) => {
+                println!("no adapter ({e}): CPU reference");
+                Renderer::Cpu
+            }
+        }
+    };
+    let chrome = AnalyticModel::Ggx {
+        kd: [0.0; 3],
+        ks: [1.0; 3],
+        alpha: 0.008,
+        f0: 0.9,
+    };
+    let plastic = AnalyticModel::CookTorrance {
+        kd: [0.5, 0.05, 0.05],
+        ks: [0.4; 3],
+        roughness: 0.15,
+        f0: 0.04,
+    };
+    let merl_plastic = MerlBrdf::tabulate(|l, v| plastic.eval(l, v));
+    let materials: Vec<(&str, RenderMaterial)> = vec![
+        (
+            "chrome GGX α 0.008, analytic",
+            RenderMaterial::Analytic(vec![chrome.clone()]),
+        ),
+        ("chrome GGX α 0.008, default ISF fit", default_fit(&chrome)),
+        (
+            "Cook–Torrance plastic, analytic",
+            RenderMaterial::Analytic(vec![plastic.clone()]),
+        ),
+        (
+            "Cook–Torrance plastic, default ISF fit",
+            default_fit(&plastic),
+        ),
+        (
+            "Cook–Torrance plastic, measured MERL table",
+            RenderMaterial::Measured(Arc::new(merl_plastic)),
+        ),
+    ];
+    println!(
+        "{size}x{size} sphere, procedural sky; RMSE in 8-bit sRGB against 8192 light + 8192 BSDF samples (MIS)\n"
+    );
+    println!(
+        "| material | spp | before: light only RMSE | sparkles | ms | after: MIS RMSE | sparkles | ms |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    for (name, material) in materials {
+        let material = Arc::new(material);
+        let (reference, ref_ms) = renderer.render(&prepared(&material, size, 8192, 8192));
+        let reference = srgb8(&reference);
+        for spp in [64u32, 256, 1024] {
+            let (before, before_ms) = renderer.render(&prepared(&material, size, spp, 0));
+            let (after, after_ms) =
+                renderer.render(&prepared(&material, size, spp - spp / 2, spp / 2));
+            let (b_rmse, b_sparkles) = rmse(&srgb8(&before), &reference);
+            let (a_rmse, a_sparkles) = rmse(&srgb8(&after), &reference);
+            println!(
+                "| {name} | {spp} | {b_rmse:.2} | {b_sparkles} | {before_ms:.0} | {a_rmse:.2} | {a_sparkles} | {after_ms:.0} |"
+            );
+        }
+        eprintln!("{name}: reference {ref_ms:.0} ms");
+    }
+}
