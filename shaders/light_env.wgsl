@@ -3,7 +3,8 @@
 // `globals.counts.y` importance-sampled directions (each pixel starts at a hashed offset,
 // `render::env::pool_index`), and `globals.bsdf_counts.x` directions drawn from the
 // material's θ_h table (`render::sampling`). Each sample is weighted by the power
-// heuristic, w_a/(n_a p_a) = 1/(n_a p_a (1 + (n_b p_b / n_a p_a)²)).
+// heuristic, w_a/(n_a p_a) = 1/(n_a p_a (1 + (n_b p_b / n_a p_a)²)). Both sequences
+// start at `globals.bsdf_counts.y`, so that progressive passes continue them.
 struct EnvSample {
     // xyz: direction (world), w: its solid-angle pdf
     dir_pdf: vec4<f32>,
@@ -139,10 +140,11 @@ fn light_env(pixel: vec2<u32>, t: vec3<f32>, b: vec3<f32>, n: vec3<f32>, v: vec3
     let n_l = globals.counts.x;
     let n_b = globals.bsdf_counts.x;
     let pool = globals.counts.y;
+    let first = globals.bsdf_counts.y;
     let offset = hash_u32((pixel.x * 73856093u) ^ (pixel.y * 19349663u));
     var sum = vec3<f32>(0.0);
     for (var k = 0u; k < n_l; k = k + 1u) {
-        let s = env_samples[(offset + k * 2654435761u) % pool];
+        let s = env_samples[(offset + (first + k) * 2654435761u) % pool];
         let l = to_local(s.dir_pdf.xyz, t, b, n);
         if (l.z > 0.0) {
             var p_b = 0.0;
@@ -154,7 +156,7 @@ fn light_env(pixel: vec2<u32>, t: vec3<f32>, b: vec3<f32>, n: vec3<f32>, v: vec3
         }
     }
     for (var k = 0u; k < n_b; k = k + 1u) {
-        let s = bsdf_sample(v, pixel_random(pixel, k));
+        let s = bsdf_sample(v, pixel_random(pixel, first + k));
         if (s.w == 0.0) {
             continue;
         }

@@ -62,6 +62,10 @@ pub struct Fetched {
     pub renderer: Option<String>,
     /// `X-Specula-Cache`: `hit` or `miss`.
     pub cache: Option<String>,
+    /// `X-Specula-Samples-Per-Pixel`: the environment samples the render reached.
+    pub samples_per_pixel: Option<String>,
+    /// `X-Specula-Noise-Srgb8`: its estimated RMS noise, for a progressive render.
+    pub noise_srgb8: Option<String>,
 }
 
 impl Client {
@@ -127,6 +131,8 @@ impl Client {
         };
         let renderer = header("x-specula-renderer");
         let cache = header("x-specula-cache");
+        let samples_per_pixel = header("x-specula-samples-per-pixel");
+        let noise_srgb8 = header("x-specula-noise-srgb8");
         let bytes = response
             .body_mut()
             .with_config()
@@ -151,6 +157,8 @@ impl Client {
             bytes,
             renderer,
             cache,
+            samples_per_pixel,
+            noise_srgb8,
         })
     }
 
@@ -162,14 +170,16 @@ impl Client {
         scene: &str,
         light: &str,
         size: u32,
+        spp: Option<u32>,
         compare: bool,
     ) -> Result<Fetched> {
         let kind = if compare { "compare" } else { "preview" };
         let url = self.url(&format!(
-            "/v1/materials/{}/{kind}.png?scene={}&light={}&size={size}",
+            "/v1/materials/{}/{kind}.png?scene={}&light={}&size={size}{}",
             percent_encode(id),
             percent_encode(scene),
-            percent_encode(light)
+            percent_encode(light),
+            spp_query(spp)
         ));
         let result = self.auth(self.agent.get(&url)).call();
         self.finish_bytes(&url, result)
@@ -373,12 +383,14 @@ impl Client {
         scene: &str,
         light: &str,
         size: u32,
+        spp: Option<u32>,
     ) -> Result<Fetched> {
         let url = self.url(&format!(
-            "/v1/highlights/{}/preview.png?scene={}&light={}&size={size}",
+            "/v1/highlights/{}/preview.png?scene={}&light={}&size={size}{}",
             percent_encode(id),
             percent_encode(scene),
-            percent_encode(light)
+            percent_encode(light),
+            spp_query(spp)
         ));
         let result = self.auth(self.agent.get(&url)).call();
         self.finish_bytes(&url, result)
@@ -459,4 +471,9 @@ pub fn png_base64_of_image(path: &Path) -> std::result::Result<String, String> {
         .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
         .map_err(|e| format!("re-encoding {}: {e}", path.display()))?;
     Ok(base64::engine::general_purpose::STANDARD.encode(png))
+}
+
+/// `&spp=N` for a preview with a fixed sample count; nothing for a progressive one.
+fn spp_query(spp: Option<u32>) -> String {
+    spp.map(|n| format!("&spp={n}")).unwrap_or_default()
 }

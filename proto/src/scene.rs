@@ -98,9 +98,12 @@ pub enum Light {
         /// Scale applied to the map's radiance.
         #[serde(default = "default_intensity")]
         intensity: f32,
-        /// Light samples per pixel (1..=4096).
-        #[serde(default = "default_samples")]
-        samples_per_pixel: u32,
+        /// Samples per pixel (1..=4096), half from the light and half from the
+        /// material, combined by multiple importance sampling. Absent: the renderer adds
+        /// passes until its noise estimate is below about 1/255 or its time budget
+        /// (about a second) is spent, and reports the samples it reached.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        samples_per_pixel: Option<u32>,
         /// Whether the map is seen behind the objects.
         #[serde(default = "default_true")]
         visible: bool,
@@ -109,10 +112,6 @@ pub enum Light {
 
 fn default_intensity() -> f32 {
     1.0
-}
-
-fn default_samples() -> u32 {
-    256
 }
 
 fn default_true() -> bool {
@@ -247,4 +246,11 @@ pub struct RenderStats {
     pub shader_bytes: u64,
     /// Wall time of the render, from scene to pixels, in milliseconds.
     pub render_ms: f64,
+    /// Environment samples per pixel rendered (0 without an environment light).
+    #[serde(default)]
+    pub samples_per_pixel: u32,
+    /// The estimated RMS noise of the image in 8-bit sRGB levels, from the spread of
+    /// its progressive passes; absent when the sample count was given (one pass).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub noise_srgb8: Option<f64>,
 }

@@ -25,7 +25,7 @@ fn scene(size: u32, spp: u32) -> Scene {
         lights: vec![Light::Environment {
             map: Default::default(),
             intensity: 1.0,
-            samples_per_pixel: spp,
+            samples_per_pixel: Some(spp),
             visible: true,
         }],
         objects: vec![SceneObject {
@@ -54,6 +54,26 @@ fn default_fit(model: &AnalyticModel) -> RenderMaterial {
 enum Renderer {
     Gpu(Box<GpuRenderer>),
     Cpu,
+}
+
+/// The default preview: 512² under the sky with no sample count (progressive).
+fn default_preview(renderer: &render::Renderer, material: &Arc<RenderMaterial>) -> String {
+    let mut s = scene(512, 1);
+    if let Light::Environment {
+        samples_per_pixel, ..
+    } = &mut s.lights[0]
+    {
+        *samples_per_pixel = None;
+    }
+    let p =
+        render::prepare(&s, &SingleMaterial(material.clone()), FileAccess::Denied).expect("scene");
+    let frame = renderer.render(&p).expect("render");
+    format!(
+        "{:.0} ms, {} spp, noise {:.2}",
+        frame.stats.render_ms,
+        frame.stats.samples_per_pixel,
+        frame.stats.noise_srgb8.unwrap_or(f64::NAN)
+    )
 }
 
 impl Renderer {
@@ -157,6 +177,25 @@ fn main() {
             RenderMaterial::Measured(Arc::new(merl_plastic)),
         ),
     ];
+    let materials: Vec<(&str, Arc<RenderMaterial>)> = materials
+        .into_iter()
+        .map(|(n, m)| (n, Arc::new(m)))
+        .collect();
+    let preview_renderer = match &renderer {
+        Renderer::Gpu(_) => render::Renderer::new(),
+        Renderer::Cpu => render::Renderer::cpu("SPECULA_BENCH_CPU"),
+    };
+    println!("| material | default 512² preview (progressive, 1 s budget) |");
+    println!("|---|---|");
+    for (name, material) in &materials {
+        // Twice: the first builds the pipelines.
+        let _ = default_preview(&preview_renderer, material);
+        println!(
+            "| {name} | {} |",
+            default_preview(&preview_renderer, material)
+        );
+    }
+    println!();
     println!(
         "{size}x{size} sphere, procedural sky; RMSE in 8-bit sRGB against 8192 light + 8192 BSDF samples (MIS)\n"
     );
@@ -165,7 +204,6 @@ fn main() {
     );
     println!("|---|---|---|---|---|---|---|---|");
     for (name, material) in materials {
-        let material = Arc::new(material);
         let (reference, ref_ms) = renderer.render(&prepared(&material, size, 8192, 8192));
         let reference = srgb8(&reference);
         for spp in [64u32, 256, 1024] {

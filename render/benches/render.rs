@@ -20,7 +20,7 @@ fn scene(size: u32, spp: u32) -> Scene {
         lights: vec![Light::Environment {
             map: Default::default(),
             intensity: 1.0,
-            samples_per_pixel: spp,
+            samples_per_pixel: Some(spp),
             visible: true,
         }],
         objects: vec![SceneObject {

@@ -62,7 +62,7 @@ struct Globals {
     cam_up: [f32; 4],
     view: [f32; 4],
     counts: [u32; 4],
-    /// BSDF samples per pixel, 0, 0, 0.
+    /// BSDF samples per pixel, the pass's first sample index, 0, 0.
     bsdf_counts: [u32; 4],
     /// The environment light's intensity, 0, 0, 0.
     env_scale: [f32; 4],
@@ -633,16 +633,17 @@ impl GpuRenderer {
         let device = &self.device;
         let (w, h) = (scene.width_px, scene.height_px);
         let cam = &scene.camera;
-        let (env_w, env_h, light_spp, bsdf_spp, pool, intensity) = match &scene.env {
+        let (env_w, env_h, light_spp, bsdf_spp, offset, pool, intensity) = match &scene.env {
             Some(e) => (
                 e.map.width,
                 e.map.height,
                 e.light_samples_per_pixel,
                 e.bsdf_samples_per_pixel,
+                e.sample_offset,
                 e.samples.len() as u32,
                 e.intensity,
             ),
-            None => (1, 1, 0, 0, 1, 0.0),
+            None => (1, 1, 0, 0, 0, 1, 0.0),
         };
         let globals = Globals {
             view_proj: cam.view_proj(),
@@ -652,7 +653,7 @@ impl GpuRenderer {
             cam_up: [cam.up[0], cam.up[1], cam.up[2], 0.0],
             view: [cam.tan_half_fov_y, cam.aspect, w as f32, h as f32],
             counts: [light_spp, pool, env_w, env_h],
-            bsdf_counts: [bsdf_spp, 0, 0, 0],
+            bsdf_counts: [bsdf_spp, offset, 0, 0],
             env_scale: [intensity, 0.0, 0.0, 0.0],
         };
         let globals_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {

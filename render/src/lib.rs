@@ -25,6 +25,7 @@ pub mod material;
 pub mod math;
 pub mod plot;
 pub mod post;
+pub mod progressive;
 pub mod sampling;
 pub mod scene;
 pub mod shaders;
@@ -96,37 +97,48 @@ impl Renderer {
         }
     }
 
+    /// Renders `scene`: in one pass when it gave a sample count, else progressively
+    /// ([`progressive`]) until converged or out of time.
     pub fn render(&self, scene: &PreparedScene) -> Result<Frame> {
         let start = Instant::now();
-        let (pixels, stats) = match &self.gpu {
-            Some(g) => {
-                let (pixels, s) = g.render(scene)?;
-                (
-                    pixels,
-                    proto::RenderStats {
-                        renderer: "gpu".into(),
-                        device: g.description(),
-                        pipelines: s.pipelines,
-                        pipelines_created: s.pipelines_created,
-                        shader_bytes: s.shader_bytes,
-                        render_ms: 0.0,
-                    },
-                )
+        let mut samples_per_pixel = scene.env.as_ref().map_or(0, |e| e.samples_per_pixel());
+        let mut noise_srgb8 = None;
+        let mut gpu_stats = gpu::GpuStats::default();
+        let mut render_pass = |s: &PreparedScene| -> Result<Vec<[f32; 4]>> {
+            match &self.gpu {
+                Some(g) => {
+                    let (pixels, stats) = g.render(s)?;
+                    gpu_stats.pipelines = stats.pipelines;
+                    gpu_stats.shader_bytes = stats.shader_bytes;
+                    gpu_stats.pipelines_created += stats.pipelines_created;
+                    Ok(pixels)
+                }
+                None => Ok(cpu::render(s)),
             }
-            None => (
-                cpu::render(scene),
-                proto::RenderStats {
-                    renderer: "cpu".into(),
-                    device: self.cpu_reason.clone(),
-                    pipelines: 0,
-                    pipelines_created: 0,
-                    shader_bytes: 0,
-                    render_ms: 0.0,
-                },
-            ),
         };
-        let mut stats = stats;
-        stats.render_ms = start.elapsed().as_secs_f64() * 1e3;
+        let pixels = match scene.env.as_ref().and_then(|e| e.progressive) {
+            Some(settings) => {
+                let done = progressive::render(scene, settings, &mut render_pass)?;
+                samples_per_pixel = done.samples_per_pixel;
+                noise_srgb8 = done.noise_srgb8;
+                done.pixels
+            }
+            None => render_pass(scene)?,
+        };
+        let (renderer, device) = match &self.gpu {
+            Some(g) => ("gpu", g.description()),
+            None => ("cpu", self.cpu_reason.clone()),
+        };
+        let stats = proto::RenderStats {
+            renderer: renderer.into(),
+            device,
+            pipelines: gpu_stats.pipelines,
+            pipelines_created: gpu_stats.pipelines_created,
+            shader_bytes: gpu_stats.shader_bytes,
+            render_ms: start.elapsed().as_secs_f64() * 1e3,
+            samples_per_pixel,
+            noise_srgb8,
+        };
         Ok(Frame {
             image: LinearImage {
                 width: scene.width_px,

@@ -42,7 +42,31 @@ pub struct PreparedEnv {
     pub bsdf_samples_per_pixel: u32,
     /// One sampling table per entry of `PreparedScene::materials`.
     pub bsdf_samplers: Vec<BsdfSampler>,
+    /// Where this pass's sample indices start (both strategies): progressive passes
+    /// continue the sequences instead of repeating them.
+    pub sample_offset: u32,
+    /// Set when the scene gave no sample count: render in passes until converged.
+    pub progressive: Option<Progressive>,
     pub visible: bool,
+}
+
+/// When a progressive render stops: at `target_noise_srgb8` estimated RMS noise, at
+/// `max_samples_per_pixel`, or when the next pass would end after `budget_ms`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Progressive {
+    pub target_noise_srgb8: f64,
+    pub budget_ms: f64,
+    pub max_samples_per_pixel: u32,
+}
+
+impl Default for Progressive {
+    fn default() -> Self {
+        Progressive {
+            target_noise_srgb8: 1.0,
+            budget_ms: 1000.0,
+            max_samples_per_pixel: 1024,
+        }
+    }
 }
 
 impl PreparedEnv {
@@ -251,11 +275,15 @@ pub fn prepare(
                 if !(intensity.is_finite() && *intensity >= 0.0) {
                     return bad(format!("{at}.intensity must be finite and >= 0"));
                 }
-                if !(1..=4096).contains(samples_per_pixel) {
+                if let Some(spp) = samples_per_pixel
+                    && !(1..=4096).contains(spp)
+                {
                     return bad(format!(
-                        "{at}.samples_per_pixel is {samples_per_pixel}; it must be in 1..=4096"
+                        "{at}.samples_per_pixel is {spp}; it must be in 1..=4096"
                     ));
                 }
+                let progressive = samples_per_pixel.is_none().then(Progressive::default);
+                let spp = samples_per_pixel.unwrap_or(Progressive::default().max_samples_per_pixel);
                 let map = Arc::new(match map {
                     EnvironmentMap::Sky {
                         sun_elevation_deg,
@@ -276,18 +304,20 @@ pub fn prepare(
                     },
                 });
                 let sampler = EnvSampler::new(&map)?;
-                let samples = sampler.pool(&map, pool_size(*samples_per_pixel), *intensity);
+                let samples = sampler.pool(&map, pool_size(spp), *intensity);
                 // Half the samples from the light, half from the BSDF, combined by MIS;
                 // the materials' tables are filled in below, once they are all known.
-                let bsdf = samples_per_pixel / 2;
+                let bsdf = spp / 2;
                 env = Some(PreparedEnv {
                     map,
                     samples,
                     texel_density: sampler.texel_density(),
                     intensity: *intensity,
-                    light_samples_per_pixel: samples_per_pixel - bsdf,
+                    light_samples_per_pixel: spp - bsdf,
                     bsdf_samples_per_pixel: bsdf,
                     bsdf_samplers: Vec::new(),
+                    sample_offset: 0,
+                    progressive,
                     visible: *visible,
                 });
             }
@@ -310,12 +340,12 @@ pub fn prepare(
     })
 }
 
-/// The default light: the procedural sky at 256 samples per pixel.
+/// The default light: the procedural sky, rendered progressively (no sample count).
 pub fn default_environment() -> Light {
     Light::Environment {
         map: EnvironmentMap::default(),
         intensity: 1.0,
-        samples_per_pixel: 256,
+        samples_per_pixel: None,
         visible: true,
     }
 }
@@ -377,6 +407,18 @@ fn prepare_mesh(object: &SceneObject) -> Result<Mesh> {
         Geometry::Obj { obj_text } => geometry::obj(obj_text)?,
     };
     Ok(mesh.transformed(object.scale, object.translate_world))
+}
+
+/// Gives every environment light of `scene` `samples_per_pixel` (`None`: progressive).
+pub fn set_samples_per_pixel(scene: &mut Scene, samples: Option<u32>) {
+    for light in &mut scene.lights {
+        if let Light::Environment {
+            samples_per_pixel, ..
+        } = light
+        {
+            *samples_per_pixel = samples;
+        }
+    }
 }
 
 /// A preset scene: `scene` ∈ `proto::SCENE_PRESETS`, `light` ∈ `proto::LIGHT_PRESETS`.

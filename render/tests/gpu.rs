@@ -80,7 +80,7 @@ fn env(spp: u32) -> Light {
     Light::Environment {
         map: Default::default(),
         intensity: 1.0,
-        samples_per_pixel: spp,
+        samples_per_pixel: Some(spp),
         visible: true,
     }
 }

@@ -1108,6 +1108,8 @@ async fn previews_comparisons_and_code_are_served_and_cached() {
         ("scene=teapot", "teapot"),
         ("light=laser", "laser"),
         ("colour=red", "colour"),
+        ("spp=0", "spp"),
+        ("spp=many", "spp"),
     ] {
         let (status, _, body) = send(
             &st,
@@ -1119,6 +1121,37 @@ async fn previews_comparisons_and_code_are_served_and_cached() {
     }
     let (status, _, _) = send(&st, get("/v1/materials/nope/preview.png")).await;
     assert_eq!(status, StatusCode::NOT_FOUND);
+
+    // Under the sky, a given sample count is rendered as asked; without one the render
+    // is progressive and says how far it went and how noisy it is.
+    let (status, headers, _) = send(
+        &st,
+        get(&format!("/v1/materials/{}/preview.png?size=32&spp=24", gold.id)),
+    )
+    .await;
+    assert_eq!(status, StatusCode::OK);
+    assert_eq!(headers["x-specula-samples-per-pixel"], "24");
+    assert!(headers.get("x-specula-noise-srgb8").is_none());
+    let (status, headers, _) = send(
+        &st,
+        get(&format!("/v1/materials/{}/preview.png?size=32", gold.id)),
+    )
+    .await;
+    assert_eq!(status, StatusCode::OK);
+    let spp: u32 = headers["x-specula-samples-per-pixel"]
+        .to_str()
+        .expect("ascii")
+        .parse()
+        .expect("a count");
+    assert!((4..=1024).contains(&spp), "{spp}");
+    if spp > 4 {
+        let noise: f64 = headers["x-specula-noise-srgb8"]
+            .to_str()
+            .expect("ascii")
+            .parse()
+            .expect("a number");
+        assert!(noise.is_finite() && noise >= 0.0, "{noise}");
+    }
 
     // A full scene with two materials, one from the library and one analytic.
     let scene = serde_json::json!({

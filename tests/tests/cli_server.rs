@@ -467,12 +467,14 @@ fn the_thesis_highlight_scenarios_from_the_cli() {
     let check = |file: &str, light: &str, name: &str| {
         let gpu = format!("{name}.png");
         let cpu = format!("{name}-cpu.png");
+        // A fixed sample count: a progressive render stops where its time runs out,
+        // which differs between the two renderers.
         ok(&[
-            "preview", file, "--light", light, "--size", "128", "-o", &gpu,
+            "preview", file, "--light", light, "--size", "128", "--spp", "64", "-o", &gpu,
         ]);
         let (okc, out, err) = run_env(
             &[
-                "preview", file, "--light", light, "--size", "128", "-o", &cpu,
+                "preview", file, "--light", light, "--size", "128", "--spp", "64", "-o", &cpu,
             ],
             &url,
             &dir,

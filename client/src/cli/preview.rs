@@ -19,6 +19,11 @@ pub(crate) struct PreviewArgs {
     /// env (the procedural sky), sun or point.
     #[arg(long, default_value = "env")]
     pub(crate) light: String,
+    /// Environment samples per pixel (1..=4096), half from the sky and half from the
+    /// material. Default: progressive, until the noise is about 1/255 or a second has
+    /// passed. Also applies to a --scene-file's environment lights.
+    #[arg(long)]
+    pub(crate) spp: Option<u32>,
     /// Measured | fit | difference side by side. A library id uses its stored
     /// measurement; a material file needs --measurement.
     #[arg(long)]
@@ -92,7 +97,7 @@ pub(crate) fn preview(remote: &Remote, a: PreviewArgs) -> Result<()> {
             None => None,
         };
         let resolver = LocalMaterials { fit, measured };
-        let scene = match &a.scene_file {
+        let mut scene = match &a.scene_file {
             Some(path) => {
                 let text = std::fs::read_to_string(path)
                     .with_context(|| format!("reading {}", path.display()))?;
@@ -114,17 +119,28 @@ pub(crate) fn preview(remote: &Remote, a: PreviewArgs) -> Result<()> {
                 )?
             }
         };
+        if a.spp.is_some() {
+            render::scene::set_samples_per_pixel(&mut scene, a.spp);
+        }
         let renderer = render::Renderer::new();
         let fit_scene = render::prepare(&scene, &resolver, render::FileAccess::Allowed)?;
         let frame = renderer.render(&fit_scene)?;
         eprintln!(
-            "rendered {}x{} on {} in {:.0} ms ({} pipelines, {} bytes of WGSL)",
+            "rendered {}x{} on {} in {:.0} ms ({} pipelines, {} bytes of WGSL){}",
             scene.width_px,
             scene.height_px,
             renderer.description(),
             frame.stats.render_ms,
             frame.stats.pipelines,
-            frame.stats.shader_bytes
+            frame.stats.shader_bytes,
+            samples_note(
+                frame.stats.samples_per_pixel,
+                frame
+                    .stats
+                    .noise_srgb8
+                    .map(|n| format!("{n:.2}"))
+                    .as_deref()
+            )
         );
         if a.compare {
             if resolver.measured.is_none() {
@@ -157,28 +173,46 @@ pub(crate) fn preview(remote: &Remote, a: PreviewArgs) -> Result<()> {
         let fetched = if let Some(path) = &a.scene_file {
             let text = std::fs::read_to_string(path)
                 .with_context(|| format!("reading {}", path.display()))?;
-            let scene: proto::Scene = serde_json::from_str(&text)
+            let mut scene: proto::Scene = serde_json::from_str(&text)
                 .with_context(|| format!("{} is not a scene", path.display()))?;
+            if a.spp.is_some() {
+                render::scene::set_samples_per_pixel(&mut scene, a.spp);
+            }
             client.render_scene(&scene)?
         } else {
-            match client.preview_png(id, &a.scene, &a.light, a.size, a.compare) {
+            match client.preview_png(id, &a.scene, &a.light, a.size, a.spp, a.compare) {
                 // Not a material: a highlight has the same previews.
                 Err(client::ClientError::Api(p))
                     if p.code == "material.not_found" && !a.compare =>
                 {
-                    client.highlight_preview_png(id, &a.scene, &a.light, a.size)?
+                    client.highlight_preview_png(id, &a.scene, &a.light, a.size, a.spp)?
                 }
                 other => other?,
             }
         };
+        let spp = fetched
+            .samples_per_pixel
+            .as_deref()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(0);
         eprintln!(
-            "rendered by the server ({}, cache {})",
+            "rendered by the server ({}, cache {}){}",
             fetched.renderer.as_deref().unwrap_or("unknown renderer"),
-            fetched.cache.as_deref().unwrap_or("-")
+            fetched.cache.as_deref().unwrap_or("-"),
+            samples_note(spp, fetched.noise_srgb8.as_deref())
         );
         fetched.bytes
     };
     std::fs::write(&a.output, &png).with_context(|| format!("writing {}", a.output.display()))?;
     println!("{}", a.output.display());
     Ok(())
+}
+
+/// ", 96 samples per pixel (noise ~1.4/255)" for a render under an environment light.
+fn samples_note(samples_per_pixel: u32, noise_srgb8: Option<&str>) -> String {
+    match (samples_per_pixel, noise_srgb8) {
+        (0, _) => String::new(),
+        (spp, None) => format!(", {spp} samples per pixel"),
+        (spp, Some(noise)) => format!(", {spp} samples per pixel (noise ~{noise}/255)"),
+    }
 }

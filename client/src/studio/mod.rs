@@ -764,9 +764,9 @@ impl Studio {
         let id = id.to_string();
         self.spawn(move |c| {
             let png = if highlight {
-                c.highlight_preview_png(&id, "sphere", "sun", 96)
+                c.highlight_preview_png(&id, "sphere", "sun", 96, None)
             } else {
-                c.preview_png(&id, "sphere", "sun", 96, false)
+                c.preview_png(&id, "sphere", "sun", 96, None, false)
             };
             Msg::Thumb(id, png.map(|f| f.bytes).map_err(|e| e.to_string()))
         });

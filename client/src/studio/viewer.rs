@@ -105,7 +105,7 @@ impl ViewSettings {
         let sky = |map| Light::Environment {
             map,
             intensity: 1.0,
-            samples_per_pixel: 64,
+            samples_per_pixel: Some(64),
             visible: true,
         };
         let lights = match self.lighting {
@@ -437,7 +437,7 @@ impl Viewer {
         };
         worker.spawn(move |c| {
             Msg::Compared(
-                c.preview_png(&id, scene, light, 192, true)
+                c.preview_png(&id, scene, light, 192, None, true)
                     .map(|f| f.bytes)
                     .map_err(|e| super::describe(&e)),
             )

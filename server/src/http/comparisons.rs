@@ -137,6 +137,8 @@ async fn comparison(
                     pipelines_created: 0,
                     shader_bytes: 0,
                     render_ms: started.elapsed().as_secs_f64() * 1e3,
+                    samples_per_pixel: 0,
+                    noise_srgb8: None,
                 },
             ))
         })

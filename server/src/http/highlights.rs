@@ -231,6 +231,7 @@ pub(super) async fn patch(
         ("scene" = Option<String>, Query, description = "sphere (default), plane or shader_ball"),
         ("light" = Option<String>, Query, description = "env (default), sun or point"),
         ("size" = Option<u32>, Query, description = "Side in pixels, 16..=2048 (default 512)"),
+        ("spp" = Option<u32>, Query, description = "Environment samples per pixel, 1..=--max-preview-spp (default: progressive, until the noise is ~1/255 or a second has passed; X-Specula-Samples-Per-Pixel says how many)"),
         ("version" = Option<u32>, Query, description = "Version (default: latest)")),
     responses((status = 200, description = "PNG; X-Specula-Renderer says gpu or cpu", content_type = "image/png"),
         (status = 400, description = "Invalid query", body = proto::Problem, content_type = "application/problem+json"),

@@ -218,13 +218,18 @@ fn check_scene_budget(state: &AppState, scene: &Scene) -> Result<(), AppError> {
             samples_per_pixel, ..
         } = light
         {
-            if *samples_per_pixel > c.max_preview_spp {
+            // A progressive render (no count) may reach the renderer's cap.
+            let spp = samples_per_pixel
+                .unwrap_or(render::scene::Progressive::default().max_samples_per_pixel);
+            if let Some(spp) = samples_per_pixel
+                && *spp > c.max_preview_spp
+            {
                 return Err(AppError::BadScene(format!(
-                    "lights[{i}].samples_per_pixel {samples_per_pixel} is above {} (this server's --max-preview-spp)",
+                    "lights[{i}].samples_per_pixel {spp} is above {} (this server's --max-preview-spp)",
                     c.max_preview_spp
                 )));
             }
-            spp_total += u64::from(*samples_per_pixel);
+            spp_total += u64::from(spp.min(c.max_preview_spp));
         }
     }
     let work = u64::from(scene.width_px)
@@ -241,18 +246,35 @@ fn check_scene_budget(state: &AppState, scene: &Scene) -> Result<(), AppError> {
     Ok(())
 }
 
-/// `scene`, `light`, `size` and `version` from a query, each checked.
+/// `scene`, `light`, `size`, `spp` and `version` from a query, each checked.
 fn preset_scene(
     state: &AppState,
     q: &HashMap<String, String>,
     material: MaterialRef,
 ) -> Result<Scene, AppError> {
-    only_keys(q, &["scene", "light", "size", "version"])?;
+    only_keys(q, &["scene", "light", "size", "spp", "version"])?;
     let size = size_of(state, q, 512)?;
     let scene = q.get("scene").map_or("sphere", String::as_str);
     let light = q.get("light").map_or("env", String::as_str);
-    render::scene::preset(scene, light, size, material)
-        .map_err(|e| AppError::BadRequest(e.to_string()))
+    let mut preset = render::scene::preset(scene, light, size, material)
+        .map_err(|e| AppError::BadRequest(e.to_string()))?;
+    render::scene::set_samples_per_pixel(&mut preset, spp_of(state, q)?);
+    Ok(preset)
+}
+
+/// `spp`: environment samples per pixel, 1..=--max-preview-spp; absent: progressive.
+fn spp_of(state: &AppState, q: &HashMap<String, String>) -> Result<Option<u32>, AppError> {
+    let max = state.config.max_preview_spp.min(4096);
+    q.get("spp")
+        .map(|s| {
+            s.parse()
+                .ok()
+                .filter(|n| (1..=max).contains(n))
+                .ok_or_else(|| {
+                    AppError::BadRequest(format!("spp={s:?}: expected an integer in 1..={max}"))
+                })
+        })
+        .transpose()
 }
 
 pub(super) fn version_of(q: &HashMap<String, String>) -> Result<Option<u32>, AppError> {
@@ -326,6 +348,15 @@ pub(super) fn png_response(
     put("x-specula-renderer", renderer.to_string());
     if let Some(s) = &preview.stats {
         put("x-specula-render-ms", format!("{:.1}", s.render_ms));
+        if s.samples_per_pixel > 0 {
+            put(
+                "x-specula-samples-per-pixel",
+                s.samples_per_pixel.to_string(),
+            );
+        }
+        if let Some(noise) = s.noise_srgb8 {
+            put("x-specula-noise-srgb8", format!("{noise:.2}"));
+        }
         put("x-specula-pipelines", s.pipelines.to_string());
         put("x-specula-shader-bytes", s.shader_bytes.to_string());
     }
@@ -399,6 +430,7 @@ async fn render_scene(
         ("scene" = Option<String>, Query, description = "sphere (default), plane or shader_ball"),
         ("light" = Option<String>, Query, description = "env (default: the procedural sky), sun or point"),
         ("size" = Option<u32>, Query, description = "Side in pixels, 16..=2048 (default 512)"),
+        ("spp" = Option<u32>, Query, description = "Environment samples per pixel, 1..=--max-preview-spp (default: progressive, until the noise is ~1/255 or a second has passed; X-Specula-Samples-Per-Pixel says how many)"),
         ("version" = Option<u32>, Query, description = "Material version (default: latest)")),
     responses((status = 200, description = "PNG; X-Specula-Renderer says gpu or cpu, X-Specula-Cache hit or miss", content_type = "image/png"),
         (status = 400, description = "Invalid query", body = proto::Problem, content_type = "application/problem+json"),
@@ -445,7 +477,8 @@ pub(super) async fn scene_preview(
     params(("id" = String, Path, description = "Material id"),
         ("scene" = Option<String>, Query, description = "sphere (default), plane or shader_ball"),
         ("light" = Option<String>, Query, description = "env (default), sun or point"),
-        ("size" = Option<u32>, Query, description = "Side of each panel, 16..=2048 (default 512)")),
+        ("size" = Option<u32>, Query, description = "Side of each panel, 16..=2048 (default 512)"),
+        ("spp" = Option<u32>, Query, description = "Environment samples per pixel, 1..=--max-preview-spp (default: progressive, until the noise is ~1/255 or a second has passed; X-Specula-Samples-Per-Pixel says how many)")),
     responses((status = 200, description = "PNG: measured | fit | |measured − fit| heat map; X-Specula-Mean-Abs-Diff", content_type = "image/png"),
         (status = 400, description = "Invalid query, or the material has no MERL measurement", body = proto::Problem, content_type = "application/problem+json"),
         (status = 404, description = "Unknown material", body = proto::Problem, content_type = "application/problem+json")))]
@@ -666,6 +699,8 @@ pub(super) async fn plot(
                     pipelines_created: 0,
                     shader_bytes: 0,
                     render_ms: 0.0,
+                    samples_per_pixel: 0,
+                    noise_srgb8: None,
                 },
             ))
         })

@@ -1,0 +1,253 @@
+//! Progressive rendering: a scene that gave no sample count is rendered in passes that
+//! continue the same sample sequences, until the estimated noise of the running mean is
+//! below a target or the next pass would overrun the time budget. The noise comes from
+//! the spread of the passes: with pass means m_i over n_i samples and N = Σ n_i,
+//!
+//!   M = Σ n_i m_i / N,  σ̂² = (Σ n_i m_i² − N M²)/(P − 1),  SE(M) = σ̂/√N,
+//!
+//! per pixel and channel (P passes), mapped to 8-bit sRGB levels through the display
+//! encoding at the scene's exposure and averaged as an RMS over the image.
+
+use std::time::Instant;
+
+use crate::post::srgb_encode;
+use crate::scene::{PreparedScene, Progressive};
+
+/// Samples per pixel of the first pass.
+const FIRST_PASS_SPP: u32 = 4;
+
+/// The accumulated image and what was reached.
+#[derive(Debug, Clone)]
+pub struct Converged {
+    pub pixels: Vec<[f32; 4]>,
+    pub samples_per_pixel: u32,
+    /// RMS noise estimate in 8-bit sRGB levels; `None` after a single pass.
+    pub noise_srgb8: Option<f64>,
+    pub passes: u32,
+}
+
+/// Running sums over the passes.
+struct Accumulator {
+    sum: Vec<[f64; 3]>,
+    sum_sq: Vec<[f64; 3]>,
+    samples: u32,
+    passes: u32,
+}
+
+impl Accumulator {
+    fn new(pixels: usize) -> Accumulator {
+        Accumulator {
+            sum: vec![[0.0; 3]; pixels],
+            sum_sq: vec![[0.0; 3]; pixels],
+            samples: 0,
+            passes: 0,
+        }
+    }
+
+    /// Adds a pass of `n` samples per pixel whose per-pixel means are `pass`.
+    fn add(&mut self, pass: &[[f32; 4]], n: u32) {
+        let w = n as f64;
+        for ((s, q), p) in self.sum.iter_mut().zip(&mut self.sum_sq).zip(pass) {
+            for c in 0..3 {
+                let m = p[c] as f64;
+                s[c] += w * m;
+                q[c] += w * m * m;
+            }
+        }
+        self.samples += n;
+        self.passes += 1;
+    }
+
+    fn mean(&self) -> Vec<[f32; 4]> {
+        let n = self.samples.max(1) as f64;
+        self.sum
+            .iter()
+            .map(|s| [(s[0] / n) as f32, (s[1] / n) as f32, (s[2] / n) as f32, 1.0])
+            .collect()
+    }
+
+    /// RMS over pixels and channels of 255·(srgb(k(M + SE)) − srgb(kM)), k = 2^ev.
+    fn noise_srgb8(&self, exposure_ev: f32) -> Option<f64> {
+        if self.passes < 2 {
+            return None;
+        }
+        let n = self.samples as f64;
+        let k = exposure_ev.exp2() as f64;
+        let mut total = 0.0f64;
+        for (s, q) in self.sum.iter().zip(&self.sum_sq) {
+            for c in 0..3 {
+                let mean = s[c] / n;
+                let variance = ((q[c] - n * mean * mean) / (self.passes - 1) as f64).max(0.0);
+                let se = (variance / n).sqrt();
+                let lo = srgb_encode((k * mean) as f32) as f64;
+                let hi = srgb_encode((k * (mean + se)) as f32) as f64;
+                total += (255.0 * (hi - lo)).powi(2);
+            }
+        }
+        Some((total / (3 * self.sum.len()) as f64).sqrt())
+    }
+}
+
+/// Renders `scene` progressively with `render_pass`, which draws the scene it is given
+/// (its environment's sample counts and offset set for that pass) and returns linear
+/// RGBA. The first pass has 4 samples per pixel; each later one at most doubles the
+/// total, and is only started when, at the last pass's speed, it ends within the budget.
+pub fn render<E>(
+    scene: &PreparedScene,
+    settings: Progressive,
+    mut render_pass: impl FnMut(&PreparedScene) -> Result<Vec<[f32; 4]>, E>,
+) -> Result<Converged, E> {
+    let start = Instant::now();
+    let mut pass_scene = scene.clone();
+    let mut acc = Accumulator::new((scene.width_px * scene.height_px) as usize);
+    let max_spp = settings.max_samples_per_pixel.max(2);
+    let mut pass_spp = FIRST_PASS_SPP.min(max_spp);
+    let mut noise = None;
+    loop {
+        if let Some(env) = pass_scene.env.as_mut() {
+            env.set_samples_per_pixel(pass_spp - pass_spp / 2, pass_spp / 2);
+            // Both strategies continue from where the previous passes stopped.
+            env.sample_offset = acc.samples / 2;
+        }
+        let pass_start = Instant::now();
+        let pixels = render_pass(&pass_scene)?;
+        let pass_ms = pass_start.elapsed().as_secs_f64() * 1e3;
+        acc.add(&pixels, pass_spp);
+        noise = acc.noise_srgb8(scene.exposure_ev).or(noise);
+        if noise.is_some_and(|n| n <= settings.target_noise_srgb8) || acc.samples >= max_spp {
+            break;
+        }
+        // The next pass: as many samples as fit in the time left, at most doubling the
+        // total and at most up to the cap, in pairs (one of each strategy).
+        let ms_per_spp = pass_ms / pass_spp as f64;
+        let left_ms = settings.budget_ms - start.elapsed().as_secs_f64() * 1e3;
+        let affordable = (left_ms / ms_per_spp.max(1e-6))
+            .floor()
+            .min(u32::MAX as f64) as u32;
+        let next = affordable.min(acc.samples).min(max_spp - acc.samples) / 2 * 2;
+        if next < 2 {
+            break;
+        }
+        pass_spp = next;
+    }
+    Ok(Converged {
+        pixels: acc.mean(),
+        samples_per_pixel: acc.samples,
+        noise_srgb8: noise,
+        passes: acc.passes,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::Arc;
+
+    fn sphere_under_the_sky(size: u32) -> PreparedScene {
+        let material = Arc::new(crate::RenderMaterial::Analytic(vec![
+            crate::fixtures::ggx_reference(),
+        ]));
+        let scene = crate::scene::preset(
+            "sphere",
+            "env",
+            size,
+            proto::MaterialRef::Library {
+                id: "m".into(),
+                version: None,
+            },
+        )
+        .expect("preset");
+        crate::prepare(
+            &scene,
+            &crate::SingleMaterial(material),
+            crate::FileAccess::Denied,
+        )
+        .expect("scene")
+    }
+
+    /// Passes continue the sample sequences, so that a progressive render to 64
+    /// samples is the single-pass render of 32 light and 32 BSDF samples.
+    #[test]
+    fn passes_add_up_to_the_single_pass_render() {
+        let scene = sphere_under_the_sky(24);
+        assert!(scene.env.as_ref().expect("env").progressive.is_some());
+        let settings = Progressive {
+            target_noise_srgb8: 0.0,
+            budget_ms: f64::INFINITY,
+            max_samples_per_pixel: 64,
+        };
+        let mut passes = Vec::new();
+        let done = render(&scene, settings, |s| {
+            passes.push(s.env.as_ref().expect("env").samples_per_pixel());
+            Ok::<_, ()>(crate::cpu::render(s))
+        })
+        .expect("render");
+        assert_eq!(passes, [4, 4, 8, 16, 32]);
+        assert_eq!((done.samples_per_pixel, done.passes), (64, 5));
+        assert!(done.noise_srgb8.is_some_and(|n| n > 0.0));
+        let mut single = scene.clone();
+        single
+            .env
+            .as_mut()
+            .expect("env")
+            .set_samples_per_pixel(32, 32);
+        let reference = crate::cpu::render(&single);
+        for (a, b) in done.pixels.iter().zip(&reference) {
+            for c in 0..3 {
+                assert!(
+                    (a[c] - b[c]).abs() <= 1e-4 * b[c].abs().max(1e-2),
+                    "{a:?} vs {b:?}"
+                );
+            }
+        }
+    }
+
+    /// A loose target stops after the two passes the estimate needs; a spent budget
+    /// stops after the first.
+    #[test]
+    fn rendering_stops_at_the_noise_target_or_the_budget() {
+        let scene = sphere_under_the_sky(16);
+        let cpu = |s: &PreparedScene| Ok::<_, ()>(crate::cpu::render(s));
+        let loose = Progressive {
+            target_noise_srgb8: 1e9,
+            budget_ms: f64::INFINITY,
+            max_samples_per_pixel: 1024,
+        };
+        let done = render(&scene, loose, cpu).expect("render");
+        assert_eq!((done.samples_per_pixel, done.passes), (8, 2));
+        let spent = Progressive {
+            target_noise_srgb8: 0.0,
+            budget_ms: 0.0,
+            max_samples_per_pixel: 1024,
+        };
+        let done = render(&scene, spent, cpu).expect("render");
+        assert_eq!(
+            (done.samples_per_pixel, done.passes, done.noise_srgb8),
+            (4, 1, None)
+        );
+    }
+
+    /// Passes of a known noise: pixel value 1/2 ± δ, δ alternating by pass. The mean
+    /// is ½ and the estimate shrinks as samples accumulate.
+    #[test]
+    fn the_noise_estimate_follows_the_spread_of_the_passes() {
+        let mut acc = Accumulator::new(4);
+        assert_eq!(acc.noise_srgb8(0.0), None);
+        let pass = |v: f32| vec![[v, v, v, 1.0]; 4];
+        acc.add(&pass(0.45), 4);
+        acc.add(&pass(0.55), 4);
+        let first = acc.noise_srgb8(0.0).expect("two passes");
+        assert!(first > 1.0, "{first}");
+        for k in 0..30 {
+            acc.add(&pass(if k % 2 == 0 { 0.45 } else { 0.55 }), 4);
+        }
+        let later = acc.noise_srgb8(0.0).expect("noise");
+        assert!(later < first / 3.0, "{later} vs {first}");
+        assert!((acc.mean()[0][0] - 0.5).abs() < 0.01);
+        // Identical passes: no noise.
+        let mut flat = Accumulator::new(2);
+        flat.add(&pass(0.3)[..2], 8);
+        flat.add(&pass(0.3)[..2], 8);
+        assert!(flat.noise_srgb8(0.0).expect("noise") < 1e-9);
+    }
+}
