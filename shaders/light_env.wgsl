@@ -2,9 +2,11 @@
 // estimator in Rust): `globals.counts.x` light samples from a pool of
 // `globals.counts.y` importance-sampled directions (each pixel starts at a hashed offset,
 // `render::env::pool_index`), and `globals.bsdf_counts.x` directions drawn from the
-// material's θ_h table (`render::sampling`). Each sample is weighted by the power
-// heuristic, w_a/(n_a p_a) = 1/(n_a p_a (1 + (n_b p_b / n_a p_a)²)). Both sequences
-// start at `globals.bsdf_counts.y`, so that progressive passes continue them.
+// material's θ_h table by `specula_sample` (`shaders/bsdf_sampling.wgsl`, appended).
+// Each sample is weighted by the power heuristic,
+//   w_a/(n_a p_a) = 1/(n_a p_a (1 + (n_b p_b / n_a p_a)²)).
+// Both sequences start at `globals.bsdf_counts.y`, so that progressive passes continue
+// them.
 struct EnvSample {
     // xyz: direction (world), w: its solid-angle pdf
     dir_pdf: vec4<f32>,
@@ -26,79 +28,17 @@ struct BsdfTable {
 @group(1) @binding(4) var<uniform> bsdf_table: BsdfTable;
 
 const ENV_PI: f32 = 3.14159265358979;
-const BSDF_BINS: u32 = 256u;
 
-fn bsdf_cdf(k: u32) -> f32 {
+// The accessors `shaders/bsdf_sampling.wgsl` reads its table through.
+fn specula_sampling_cdf(k: u32) -> f32 {
     if (k == 0u) {
         return 0.0;
     }
     return bsdf_table.cdf[(k - 1u) / 4u][(k - 1u) % 4u];
 }
 
-// Direction to the light for view v from u ∈ [0,1)³; w = 0 when below the surface.
-fn bsdf_sample(v: vec3<f32>, u: vec3<f32>) -> vec4<f32> {
-    let w_d = bsdf_table.params.x;
-    if (u.x < w_d) {
-        // Malley's method: p = cos θ / π.
-        let r = sqrt(u.y);
-        let phi = 2.0 * ENV_PI * u.z;
-        let l = vec3<f32>(r * cos(phi), r * sin(phi), sqrt(max(1.0 - u.y, 0.0)));
-        return vec4<f32>(l, select(0.0, 1.0, l.z > 0.0));
-    }
-    var lo = 0u;
-    var hi = BSDF_BINS;
-    for (var step = 0u; step < 8u; step = step + 1u) {
-        let mid = (lo + hi) / 2u;
-        if (bsdf_cdf(mid) <= u.y) {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    let c0 = bsdf_cdf(lo);
-    let c1 = bsdf_cdf(lo + 1u);
-    var t = 0.5;
-    if (c1 > c0) {
-        t = clamp((u.y - c0) / (c1 - c0), 0.0, 1.0);
-    }
-    let uu = (f32(lo) + t) / f32(BSDF_BINS);
-    // θ_h = (π/2)·u², φ_h uniform; l = 2(v·h)h − v.
-    let theta_h = 0.5 * ENV_PI * uu * uu;
-    let phi_h = 2.0 * ENV_PI * u.z;
-    let st = sin(theta_h);
-    let h = vec3<f32>(st * cos(phi_h), st * sin(phi_h), cos(theta_h));
-    let vh = dot(v, h);
-    if (vh <= 0.0) {
-        return vec4<f32>(0.0);
-    }
-    let l = 2.0 * vh * h - v;
-    return vec4<f32>(l, select(0.0, 1.0, l.z > 0.0));
-}
-
-// p(l) = w_d cos θ_l/π + (1 − w_d)·[m_k·256/(π u)]/(2π sin θ_h)/(4 v·h).
-fn bsdf_pdf(l: vec3<f32>, v: vec3<f32>) -> f32 {
-    if (l.z <= 0.0) {
-        return 0.0;
-    }
-    let w_d = bsdf_table.params.x;
-    let diffuse = w_d * l.z / ENV_PI;
-    let hs = l + v;
-    let len = length(hs);
-    if (len <= 1e-12) {
-        return diffuse;
-    }
-    let h = hs / len;
-    let vh = dot(v, h);
-    if (h.z <= 0.0 || vh <= 0.0) {
-        return diffuse;
-    }
-    let theta_h = acos(min(h.z, 1.0));
-    let uu = clamp(sqrt(theta_h / (0.5 * ENV_PI)), 1e-4, 1.0);
-    let k = min(u32(uu * f32(BSDF_BINS)), BSDF_BINS - 1u);
-    let m = bsdf_cdf(k + 1u) - bsdf_cdf(k);
-    let sin_theta_h = sin(0.5 * ENV_PI * uu * uu);
-    let p_h = m * f32(BSDF_BINS) / (ENV_PI * uu) / (2.0 * ENV_PI * sin_theta_h);
-    return diffuse + (1.0 - w_d) * p_h / (4.0 * vh);
+fn specula_sampling_lobe_weight() -> f32 {
+    return bsdf_table.params.x;
 }
 
 // The environment texel holding direction d (`render::env::EnvMap::texel_of`).
@@ -149,14 +89,14 @@ fn light_env(pixel: vec2<u32>, t: vec3<f32>, b: vec3<f32>, n: vec3<f32>, v: vec3
         if (l.z > 0.0) {
             var p_b = 0.0;
             if (n_b > 0u) {
-                p_b = bsdf_pdf(l, v);
+                p_b = specula_pdf(l, v);
             }
             let w = mis_weight_over_pdf(f32(n_l), s.dir_pdf.w, f32(n_b), p_b);
             sum = sum + specula_cos_weighted(l, v) * (s.radiance.rgb * w);
         }
     }
     for (var k = 0u; k < n_b; k = k + 1u) {
-        let s = bsdf_sample(v, pixel_random(pixel, first + k));
+        let s = specula_sample(v, pixel_random(pixel, first + k));
         if (s.w == 0.0) {
             continue;
         }
@@ -165,7 +105,7 @@ fn light_env(pixel: vec2<u32>, t: vec3<f32>, b: vec3<f32>, n: vec3<f32>, v: vec3
         let texel = env_texel(d);
         let sin_theta = max(sqrt(max(1.0 - d.y * d.y, 0.0)), 1e-6);
         let p_l = texel.a / (2.0 * ENV_PI * ENV_PI * sin_theta);
-        let w = mis_weight_over_pdf(f32(n_b), bsdf_pdf(l, v), f32(n_l), p_l);
+        let w = mis_weight_over_pdf(f32(n_b), specula_pdf(l, v), f32(n_l), p_l);
         sum = sum + specula_cos_weighted(l, v) * (texel.rgb * globals.env_scale.x * w);
     }
     return sum;

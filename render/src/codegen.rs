@@ -739,7 +739,8 @@ pub fn export(body: &str, title: &str, target: ExportTarget) -> String {
         ExportTarget::Wgsl | ExportTarget::Glsl | ExportTarget::Hlsl => {
             let _ = writeln!(
                 out,
-                "{comment} specula_brdf(l, v) is rho in 1/sr; specula_cos_weighted(l, v) is rho * cos(theta_l).\n"
+                "{comment} specula_brdf(l, v) is rho in 1/sr; specula_cos_weighted(l, v) is rho * cos(theta_l);\n\
+                 {comment} specula_sample(v, u) draws l for u in [0,1)^3 and specula_pdf(l, v) is its density.\n"
             );
             out.push_str(body);
         }

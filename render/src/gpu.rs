@@ -99,8 +99,8 @@ pub struct GpuStats {
 /// A wgpu device with its pipeline cache.
 #[derive(Debug)]
 pub struct GpuRenderer {
-    device: wgpu::Device,
-    queue: wgpu::Queue,
+    pub(crate) device: wgpu::Device,
+    pub(crate) queue: wgpu::Queue,
     info: wgpu::AdapterInfo,
     color_format: wgpu::TextureFormat,
     pipelines: Mutex<HashMap<u64, Arc<CachedPipeline>>>,
@@ -182,7 +182,7 @@ impl GpuRenderer {
     }
 
     /// Waits for the submitted work, maps a `MAP_READ` buffer and copies its bytes out.
-    fn read_back(&self, buffer: &wgpu::Buffer) -> Result<Vec<u8>> {
+    pub(crate) fn read_back(&self, buffer: &wgpu::Buffer) -> Result<Vec<u8>> {
         let device_err = |e: &dyn std::fmt::Display| RenderError::Device(e.to_string());
         let slice = buffer.slice(..);
         let (tx, rx) = std::sync::mpsc::channel();
@@ -950,127 +950,4 @@ impl GpuRenderer {
         }
         Ok((encoder, color, stats))
     }
-}
-
-/// Runs exported code's `specula_brdf` (or, for BRDF Explorer files, `BRDF(L, V, N, X, Y)`
-/// with N = z, X = x, Y = y) in a compute shader at each (l, v), and returns ρ per
-/// direction pair: the check that what users paste evaluates to our values.
-pub fn eval_exported(
-    gpu: &GpuRenderer,
-    code: &str,
-    target: crate::codegen::ExportTarget,
-    dirs: &[(brdf::geometry::Vec3, brdf::geometry::Vec3)],
-) -> Result<Vec<[f32; 3]>> {
-    use crate::codegen::ExportTarget;
-    let device = &gpu.device;
-    let source = match target {
-        ExportTarget::Wgsl => wgpu::ShaderSource::Wgsl(
-            format!(
-                "{code}\n@group(0) @binding(0) var<storage, read> dirs: array<vec4<f32>>;\n\
-                 @group(0) @binding(1) var<storage, read_write> results: array<vec4<f32>>;\n\
-                 @compute @workgroup_size(1)\nfn main(@builtin(global_invocation_id) id: vec3<u32>) {{\n\
-                 let i = id.x;\n results[i] = vec4<f32>(specula_brdf(dirs[2u * i].xyz, dirs[2u * i + 1u].xyz), 0.0);\n}}\n"
-            )
-            .into(),
-        ),
-        ExportTarget::Glsl | ExportTarget::BrdfExplorer => {
-            let (body, call) = if target == ExportTarget::BrdfExplorer {
-                let start = code
-                    .find("::begin shader")
-                    .ok_or_else(|| RenderError::Material("no ::begin shader".into()))?
-                    + "::begin shader".len();
-                let end = code
-                    .find("::end shader")
-                    .ok_or_else(|| RenderError::Material("no ::end shader".into()))?;
-                (
-                    code[start..end].to_string(),
-                    "BRDF(dirs[2 * i].xyz, dirs[2 * i + 1].xyz, vec3(0.0, 0.0, 1.0), vec3(1.0, 0.0, 0.0), vec3(0.0, 1.0, 0.0))",
-                )
-            } else {
-                (code.to_string(), "specula_brdf(dirs[2 * i].xyz, dirs[2 * i + 1].xyz)")
-            };
-            wgpu::ShaderSource::Glsl {
-                shader: format!(
-                    "#version 450\nlayout(local_size_x = 1) in;\n\
-                     layout(set = 0, binding = 0) readonly buffer Dirs {{ vec4 dirs[]; }};\n\
-                     layout(set = 0, binding = 1) buffer Results {{ vec4 results[]; }};\n{body}\n\
-                     void main() {{\n uint i = gl_GlobalInvocationID.x;\n results[i] = vec4({call}, 0.0);\n}}\n"
-                )
-                .into(),
-                stage: naga::ShaderStage::Compute,
-                defines: &[],
-            }
-        }
-        ExportTarget::Hlsl => {
-            return Err(RenderError::Material("HLSL cannot be compiled here".into()));
-        }
-    };
-    let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
-    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-        label: Some("exported code"),
-        source,
-    });
-    let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-        label: Some("exported code"),
-        layout: None,
-        module: &module,
-        entry_point: Some("main"),
-        compilation_options: Default::default(),
-        cache: None,
-    });
-    if let Some(e) = pollster::block_on(scope.pop()) {
-        return Err(RenderError::Pipeline(e.to_string()));
-    }
-    let input: Vec<[f32; 4]> = dirs
-        .iter()
-        .flat_map(|(l, v)| {
-            [
-                [l.x as f32, l.y as f32, l.z as f32, 0.0],
-                [v.x as f32, v.y as f32, v.z as f32, 0.0],
-            ]
-        })
-        .collect();
-    let input_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-        label: Some("dirs"),
-        contents: bytemuck::cast_slice(&input),
-        usage: wgpu::BufferUsages::STORAGE,
-    });
-    let size = (dirs.len() * 16) as u64;
-    let output = device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("results"),
-        size,
-        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-        mapped_at_creation: false,
-    });
-    let readback = device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("readback"),
-        size,
-        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-        mapped_at_creation: false,
-    });
-    let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: Some("exported code"),
-        layout: &pipeline.get_bind_group_layout(0),
-        entries: &[
-            wgpu::BindGroupEntry {
-                binding: 0,
-                resource: input_buf.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 1,
-                resource: output.as_entire_binding(),
-            },
-        ],
-    });
-    let mut encoder = device.create_command_encoder(&Default::default());
-    {
-        let mut pass = encoder.begin_compute_pass(&Default::default());
-        pass.set_pipeline(&pipeline);
-        pass.set_bind_group(0, &group, &[]);
-        pass.dispatch_workgroups(dirs.len() as u32, 1, 1);
-    }
-    encoder.copy_buffer_to_buffer(&output, 0, &readback, 0, size);
-    gpu.queue.submit([encoder.finish()]);
-    let values: Vec<[f32; 4]> = bytemuck::pod_collect_to_vec(&gpu.read_back(&readback)?);
-    Ok(values.into_iter().map(|v| [v[0], v[1], v[2]]).collect())
 }

@@ -18,6 +18,7 @@ pub mod codegen;
 pub mod cpu;
 pub mod env;
 pub mod error;
+pub mod exported;
 pub mod fixtures;
 pub mod geometry;
 pub mod gpu;

@@ -143,6 +143,16 @@ impl RenderMaterial {
                 ));
             }
         };
-        Ok(codegen::export(&body.code, title, target))
+        // Beside specula_brdf, the importance sampling a path tracer needs (BRDF
+        // Explorer only evaluates).
+        let code = match target {
+            ExportTarget::BrdfExplorer => body.code,
+            _ => format!(
+                "{}\n{}",
+                body.code,
+                crate::sampling::BsdfSampler::new(self).export(lang)
+            ),
+        };
+        Ok(codegen::export(&code, title, target))
     }
 }

@@ -19,6 +19,7 @@
 
 use brdf::geometry::Vec3;
 
+use crate::codegen::Lang;
 use crate::material::RenderMaterial;
 use crate::math::V3;
 
@@ -206,6 +207,44 @@ impl BsdfSampler {
         let sin_theta_h = (0.5 * PI * uu * uu).sin();
         let p_h = m * BINS as f32 / (PI * uu) / (2.0 * PI * sin_theta_h);
         diffuse + (1.0 - self.diffuse_weight) * p_h / (4.0 * vh)
+    }
+}
+
+impl BsdfSampler {
+    /// `specula_sample` and `specula_pdf` over this table, self-contained, in `lang`
+    /// (the table as constants): what an export appends beside `specula_brdf`.
+    pub fn export(&self, lang: Lang) -> String {
+        let cdf: Vec<String> = self.cdf.iter().map(|c| format!("{c:.9e}")).collect();
+        let cdf = cdf.join(", ");
+        let w_d = format!("{:.9e}", self.diffuse_weight);
+        let n = BINS + 1;
+        match lang {
+            Lang::Wgsl => format!(
+                "// ---- importance sampling ----\n\
+                 var<private> SPECULA_SAMPLING_CDF: array<f32, {n}> = array<f32, {n}>({cdf});\n\n\
+                 fn specula_sampling_cdf(k: u32) -> f32 {{\n    return SPECULA_SAMPLING_CDF[k];\n}}\n\n\
+                 fn specula_sampling_lobe_weight() -> f32 {{\n    return {w_d};\n}}\n\n{}",
+                crate::shaders::BSDF_SAMPLING
+            ),
+            Lang::Glsl => format!(
+                "// ---- importance sampling ----\n\
+                 const float SPECULA_SAMPLING_PI = 3.14159265358979;\n\
+                 const float SPECULA_SAMPLING_LOBE_WEIGHT = {w_d};\n\
+                 const float SPECULA_SAMPLING_CDF[{n}] = float[{n}]({cdf});\n\n{}",
+                crate::shaders::BSDF_SAMPLING_C
+                    .replace("VEC3", "vec3")
+                    .replace("VEC4", "vec4")
+            ),
+            Lang::Hlsl => format!(
+                "// ---- importance sampling ----\n\
+                 static const float SPECULA_SAMPLING_PI = 3.14159265358979;\n\
+                 static const float SPECULA_SAMPLING_LOBE_WEIGHT = {w_d};\n\
+                 static const float SPECULA_SAMPLING_CDF[{n}] = {{ {cdf} }};\n\n{}",
+                crate::shaders::BSDF_SAMPLING_C
+                    .replace("VEC3", "float3")
+                    .replace("VEC4", "float4")
+            ),
+        }
     }
 }
 

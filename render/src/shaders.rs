@@ -9,6 +9,12 @@ pub const LIGHTS: &str = include_str!("../../shaders/lights.wgsl");
 pub const LIGHT_DIRECTIONAL: &str = include_str!("../../shaders/light_directional.wgsl");
 pub const LIGHT_POINT: &str = include_str!("../../shaders/light_point.wgsl");
 pub const LIGHT_ENV: &str = include_str!("../../shaders/light_env.wgsl");
+/// `specula_sample` and `specula_pdf` over a material's θ_h table (environment scenes,
+/// and exported code).
+pub const BSDF_SAMPLING: &str = include_str!("../../shaders/bsdf_sampling.wgsl");
+/// The same two functions for exported GLSL and HLSL, with `VEC3`/`VEC4` standing for
+/// the language's vector types and the table as `SPECULA_SAMPLING_CDF`.
+pub const BSDF_SAMPLING_C: &str = include_str!("../../shaders/bsdf_sampling.glsl");
 /// The fragment entry; `SHADE_LIGHTS` is replaced by the calls.
 pub const MAIN: &str = include_str!("../../shaders/main.wgsl");
 /// The visible environment (its own small pipeline).
@@ -52,6 +58,7 @@ pub fn object_shader(material_code: &str, lights: LightLayout) -> String {
     }
     if lights.env {
         src.push_str(LIGHT_ENV);
+        src.push_str(BSDF_SAMPLING);
         calls.push("sum = sum + light_env(pixel, t, b, n, v);");
     }
     if !calls.contains(&"sum = sum + light_env(pixel, t, b, n, v);") {

@@ -408,8 +408,8 @@ fn exported_code_evaluates_to_the_brdf_values() {
             render::codegen::ExportTarget::BrdfExplorer,
         ] {
             let code = m.export(target, name).expect("export");
-            let got =
-                render::gpu::eval_exported(gpu, &code, target, &dirs).expect("eval on the device");
+            let got = render::exported::eval_exported(gpu, &code, target, &dirs)
+                .expect("eval on the device");
             for (k, (g, e)) in got.iter().zip(&expected).enumerate() {
                 for c in 0..3 {
                     let tol = 1e-4 * e[c].abs().max(1.0) + 2e-4 * e[c].abs();
@@ -420,6 +420,83 @@ fn exported_code_evaluates_to_the_brdf_values() {
                         e[c]
                     );
                 }
+            }
+        }
+    }
+}
+
+/// The exported `specula_pdf` and `specula_sample` (WGSL and GLSL, run on the device)
+/// compute what the renderer's `BsdfSampler` computes, for a mirror-like, a glossy and
+/// a fitted material.
+#[test]
+fn exported_sampling_matches_the_renderers_sampler() {
+    use render::exported::{Probe, run};
+    use render::sampling::{BsdfSampler, pixel_random};
+    let Some(gpu) = gpu() else { return };
+    let chrome = brdf::analytic::AnalyticModel::Ggx {
+        kd: [0.0; 3],
+        ks: [1.0; 3],
+        alpha: 0.008,
+        f0: 0.9,
+    };
+    let materials = [
+        ("chrome", RenderMaterial::Analytic(vec![chrome])),
+        (
+            "two-lobe ggx",
+            RenderMaterial::Analytic(fixtures::two_lobe_ggx()),
+        ),
+        ("fitted ggx", (*fixtures().fitted).clone()),
+    ];
+    let dir = |t: f32, p: f32| [t.sin() * p.cos(), t.sin() * p.sin(), t.cos()];
+    let views = [dir(0.2, 0.0), dir(0.9, 2.0), dir(1.3, -1.0)];
+    for (name, m) in &materials {
+        let sampler = BsdfSampler::new(m);
+        // Sample at R₃ points; pdf at those samples and at fixed directions.
+        let mut sample_inputs = Vec::new();
+        for (j, v) in views.iter().enumerate() {
+            for k in 0..16 {
+                sample_inputs.push((pixel_random(j as u32, 5, k), *v));
+            }
+        }
+        let mut pdf_inputs: Vec<([f32; 3], [f32; 3])> = Vec::new();
+        for v in &views {
+            for l in [
+                dir(0.3, 3.0),
+                dir(0.2, 3.1),
+                dir(1.0, 1.0),
+                [-v[0], -v[1], v[2]],
+            ] {
+                pdf_inputs.push((l, *v));
+            }
+        }
+        for target in [
+            render::codegen::ExportTarget::Wgsl,
+            render::codegen::ExportTarget::Glsl,
+        ] {
+            let code = m.export(target, name).expect("export");
+            let got = run(gpu, &code, target, Probe::Sample, &sample_inputs).expect("sample");
+            for ((u, v), g) in sample_inputs.iter().zip(&got) {
+                match sampler.sample(*v, *u) {
+                    Some(l) => {
+                        assert_eq!(g[3], 1.0, "{name} {target:?}: u {u:?} v {v:?}");
+                        for c in 0..3 {
+                            assert!(
+                                (g[c] - l[c]).abs() < 2e-3,
+                                "{name} {target:?}: {g:?} vs {l:?}"
+                            );
+                        }
+                    }
+                    None => assert_eq!(g[3], 0.0, "{name} {target:?}: u {u:?} v {v:?}"),
+                }
+            }
+            let got = run(gpu, &code, target, Probe::Pdf, &pdf_inputs).expect("pdf");
+            for ((l, v), g) in pdf_inputs.iter().zip(&got) {
+                let p = sampler.pdf(*l, *v);
+                assert!(
+                    (g[0] - p).abs() <= 2e-3 * p.abs() + 1e-6,
+                    "{name} {target:?}: pdf({l:?}, {v:?}) device {} vs {p}",
+                    g[0]
+                );
             }
         }
     }

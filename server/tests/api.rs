@@ -1126,7 +1126,10 @@ async fn previews_comparisons_and_code_are_served_and_cached() {
     // is progressive and says how far it went and how noisy it is.
     let (status, headers, _) = send(
         &st,
-        get(&format!("/v1/materials/{}/preview.png?size=32&spp=24", gold.id)),
+        get(&format!(
+            "/v1/materials/{}/preview.png?size=32&spp=24",
+            gold.id
+        )),
     )
     .await;
     assert_eq!(status, StatusCode::OK);
