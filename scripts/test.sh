@@ -17,6 +17,14 @@ if ! ls /usr/share/vulkan/icd.d/lvp_icd*.json >/dev/null 2>&1; then
   $sudo_cmd apt-get update -qq
   DEBIAN_FRONTEND=noninteractive $sudo_cmd apt-get install -y -qq mesa-vulkan-drivers libvulkan1 >/dev/null
 fi
+# The render tests run a second time on wgpu's GL backend (llvmpipe through EGL).
+if ! ls /usr/lib/*/libEGL_mesa.so.0 >/dev/null 2>&1; then
+  echo "installing libegl-mesa0 and libgl1-mesa-dri (llvmpipe) for the GL render tests"
+  sudo_cmd=""
+  if [ "$(id -u)" -ne 0 ]; then sudo_cmd="sudo"; fi
+  $sudo_cmd apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo_cmd apt-get install -y -qq libegl1 libegl-mesa0 libgl1-mesa-dri >/dev/null
+fi
 # The Studio's smoke check opens its window on a virtual X server.
 if ! command -v xvfb-run >/dev/null 2>&1; then
   echo "installing xvfb for the Studio smoke check"
@@ -34,6 +42,9 @@ rustup component add rustfmt clippy >/dev/null 2>&1 || true
 cargo fmt --all --check
 cargo clippy --workspace --all-targets --locked -- -D warnings
 cargo test --workspace --locked
+# The renderer's tests again on wgpu's GL backend, which binds textures and samplers
+# differently (the default adapter above is lavapipe's Vulkan).
+WGPU_BACKEND=gl cargo test --locked -p specula-render --test gpu --test plots --test shaders
 # Every measurement parser under libFuzzer, briefly (scripts/fuzz-smoke.sh).
 ./scripts/fuzz-smoke.sh
 

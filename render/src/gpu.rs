@@ -104,6 +104,10 @@ pub struct GpuRenderer {
     info: wgpu::AdapterInfo,
     color_format: wgpu::TextureFormat,
     pipelines: Mutex<HashMap<u64, Arc<CachedPipeline>>>,
+    /// Pipelines the device refused, by source hash, with its reason: not retried.
+    failed: Mutex<HashMap<u64, String>>,
+    /// Source fragments whose pipelines are refused (`refuse_pipelines_containing`).
+    refused: Mutex<Vec<String>>,
     display: Mutex<Option<Arc<wgpu::RenderPipeline>>>,
 }
 
@@ -132,6 +136,8 @@ impl GpuRenderer {
             info,
             color_format: color_format_for(adapter),
             pipelines: Mutex::new(HashMap::new()),
+            failed: Mutex::new(HashMap::new()),
+            refused: Mutex::new(Vec::new()),
             display: Mutex::new(None),
         })
     }
@@ -177,6 +183,8 @@ impl GpuRenderer {
             info,
             color_format,
             pipelines: Mutex::new(HashMap::new()),
+            failed: Mutex::new(HashMap::new()),
+            refused: Mutex::new(Vec::new()),
             display: Mutex::new(None),
         })
     }
@@ -272,6 +280,21 @@ impl GpuRenderer {
         {
             return Ok(p);
         }
+        if let Some(reason) = self.failed.lock().ok().and_then(|m| m.get(&key).cloned()) {
+            return Err(RenderError::Pipeline(format!(
+                "{reason} (refused before; not retried)"
+            )));
+        }
+        let refused_by = self.refused.lock().ok().and_then(|r| {
+            r.iter()
+                .find(|needle| source.contains(needle.as_str()))
+                .cloned()
+        });
+        if let Some(needle) = refused_by {
+            return Err(
+                self.remember_failure(key, format!("refused: its shader contains {needle:?}"))
+            );
+        }
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let module = self
             .device
@@ -331,7 +354,7 @@ impl GpuRenderer {
                 cache: None,
             });
         if let Some(e) = pollster::block_on(scope.pop()) {
-            return Err(RenderError::Pipeline(e.to_string()));
+            return Err(self.remember_failure(key, e.to_string()));
         }
         *created += 1;
         let entry = Arc::new(CachedPipeline {
@@ -342,6 +365,29 @@ impl GpuRenderer {
             m.insert(key, entry.clone());
         }
         Ok(entry)
+    }
+
+    /// Records that the pipeline of source hash `key` failed, so that later renders
+    /// fall back at once instead of compiling it again.
+    fn remember_failure(&self, key: u64, reason: String) -> RenderError {
+        if let Ok(mut m) = self.failed.lock() {
+            m.insert(key, reason.clone());
+        }
+        RenderError::Pipeline(reason)
+    }
+
+    /// Refuses every pipeline whose WGSL contains `needle`, as if the device had
+    /// rejected it: the switch that tests the CPU fallback, and an operator's way round a
+    /// driver that miscompiles one kind of material.
+    pub fn refuse_pipelines_containing(&self, needle: &str) {
+        if let Ok(mut r) = self.refused.lock() {
+            r.push(needle.to_string());
+        }
+    }
+
+    /// Pipelines that failed and are not retried.
+    pub fn failed_pipeline_count(&self) -> usize {
+        self.failed.lock().map(|m| m.len()).unwrap_or(0)
     }
 
     /// A highlight's textures: the curves (`Rgba32Float`, read texel by texel), the
@@ -370,6 +416,14 @@ impl GpuRenderer {
             wgpu::util::TextureDataOrder::LayerMajor,
             bytemuck::cast_slice(&t.curves),
         );
+        // wgpu's GL backend makes a one-layer texture a GL_TEXTURE_2D, which then reads
+        // as zeros through the shader's texture_2d_array: a one-key highlight gets its
+        // layer twice, so that every backend has a real array (the shader reads layer 0).
+        let (layer_count, layer_texels) = if t.layer_count == 1 {
+            (2, [t.layers.as_slice(), t.layers.as_slice()].concat())
+        } else {
+            (t.layer_count, t.layers.clone())
+        };
         let layers = self.device.create_texture_with_data(
             &self.queue,
             &wgpu::TextureDescriptor {
@@ -377,7 +431,7 @@ impl GpuRenderer {
                 size: wgpu::Extent3d {
                     width: t.layer_size,
                     height: t.layer_size,
-                    depth_or_array_layers: t.layer_count,
+                    depth_or_array_layers: layer_count,
                 },
                 mip_level_count: 1,
                 sample_count: 1,
@@ -387,7 +441,7 @@ impl GpuRenderer {
                 view_formats: &[],
             },
             wgpu::util::TextureDataOrder::LayerMajor,
-            bytemuck::cast_slice(&t.layers),
+            bytemuck::cast_slice(&layer_texels),
         );
         // One sampler for the layers (GL binds each texture to one sampler): u repeats
         // for polar layers, whose θ wraps; Cartesian layers clamp u in the shader to the

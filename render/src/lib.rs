@@ -105,16 +105,25 @@ impl Renderer {
         let mut samples_per_pixel = scene.env.as_ref().map_or(0, |e| e.samples_per_pixel());
         let mut noise_srgb8 = None;
         let mut gpu_stats = gpu::GpuStats::default();
+        // Set when a pipeline of this scene failed to build: the render is drawn on the
+        // CPU instead, and says why.
+        let mut fallback: Option<String> = None;
         let mut render_pass = |s: &PreparedScene| -> Result<Vec<[f32; 4]>> {
             match &self.gpu {
-                Some(g) => {
-                    let (pixels, stats) = g.render(s)?;
-                    gpu_stats.pipelines = stats.pipelines;
-                    gpu_stats.shader_bytes = stats.shader_bytes;
-                    gpu_stats.pipelines_created += stats.pipelines_created;
-                    Ok(pixels)
-                }
-                None => Ok(cpu::render(s)),
+                Some(g) if fallback.is_none() => match g.render(s) {
+                    Ok((pixels, stats)) => {
+                        gpu_stats.pipelines = stats.pipelines;
+                        gpu_stats.shader_bytes = stats.shader_bytes;
+                        gpu_stats.pipelines_created += stats.pipelines_created;
+                        Ok(pixels)
+                    }
+                    Err(RenderError::Pipeline(reason)) => {
+                        fallback = Some(reason);
+                        Ok(cpu::render(s))
+                    }
+                    Err(e) => Err(e),
+                },
+                _ => Ok(cpu::render(s)),
             }
         };
         let pixels = match scene.env.as_ref().and_then(|e| e.progressive) {
@@ -126,9 +135,13 @@ impl Renderer {
             }
             None => render_pass(scene)?,
         };
-        let (renderer, device) = match &self.gpu {
-            Some(g) => ("gpu", g.description()),
-            None => ("cpu", self.cpu_reason.clone()),
+        let (renderer, device) = match (&self.gpu, &fallback) {
+            (Some(g), Some(reason)) => (
+                "cpu",
+                format!("a pipeline failed on {}: {reason}", g.description()),
+            ),
+            (Some(g), None) => ("gpu", g.description()),
+            (None, _) => ("cpu", self.cpu_reason.clone()),
         };
         let stats = proto::RenderStats {
             renderer: renderer.into(),

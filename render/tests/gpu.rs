@@ -17,6 +17,10 @@ fn gpu() -> Option<&'static GpuRenderer> {
     GPU.get_or_init(|| match GpuRenderer::new() {
         Ok(g) => {
             eprintln!("adapter: {}", g.description());
+            // A run for the GL backend must not quietly test another one.
+            if std::env::var("WGPU_BACKEND").is_ok_and(|b| b == "gl") {
+                assert!(g.description().contains("(Gl"), "{}", g.description());
+            }
             Some(g)
         }
         Err(e) if std::env::var("SPECULA_SKIP_GPU_TESTS").is_ok_and(|v| v == "1") => {
@@ -323,6 +327,56 @@ fn gpu_matches_the_cpu_reference() {
             "{name}: mean difference {mean_abs} vs mean {mean}"
         );
     }
+}
+
+/// A pipeline the device refuses renders that request on the CPU, says so in the
+/// frame's statistics, and is not built again for the next request; other materials
+/// stay on the GPU.
+#[test]
+fn a_failed_pipeline_falls_back_to_the_cpu_for_that_render() {
+    let Some(_) = gpu() else { return };
+    // Its own device: the refusal must not leak into the other tests' renderer.
+    let renderer = render::Renderer::new();
+    let Some(g) = renderer.gpu() else {
+        panic!("no GPU: {}", renderer.description())
+    };
+    g.refuse_pipelines_containing("fn hl_layer");
+    let highlight_scene = prepare(
+        &scenes()
+            .into_iter()
+            .find(|(n, _)| *n == "highlight-clover-sun")
+            .expect("scene")
+            .1,
+    );
+    let first = renderer.render(&highlight_scene).expect("render");
+    assert_eq!(first.stats.renderer, "cpu");
+    assert!(
+        first.stats.device.contains("fn hl_layer"),
+        "{}",
+        first.stats.device
+    );
+    assert_eq!(g.failed_pipeline_count(), 1);
+    // The CPU path drew it: the image is the CPU reference's.
+    assert_eq!(first.image.pixels, render::cpu::render(&highlight_scene));
+    let second = renderer.render(&highlight_scene).expect("render");
+    assert_eq!(second.stats.renderer, "cpu");
+    assert!(
+        second.stats.device.contains("not retried"),
+        "{}",
+        second.stats.device
+    );
+    assert_eq!(g.failed_pipeline_count(), 1);
+    let other = prepare(
+        &scenes()
+            .into_iter()
+            .find(|(n, _)| *n == "ggx-ball-sun-point")
+            .expect("scene")
+            .1,
+    );
+    assert_eq!(
+        renderer.render(&other).expect("render").stats.renderer,
+        "gpu"
+    );
 }
 
 #[test]

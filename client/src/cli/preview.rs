@@ -129,7 +129,8 @@ pub(crate) fn preview(remote: &Remote, a: PreviewArgs) -> Result<()> {
             "rendered {}x{} on {} in {:.0} ms ({} pipelines, {} bytes of WGSL){}",
             scene.width_px,
             scene.height_px,
-            renderer.description(),
+            // The renderer's description, or why this render fell back to the CPU.
+            format_args!("{}: {}", frame.stats.renderer, frame.stats.device),
             frame.stats.render_ms,
             frame.stats.pipelines,
             frame.stats.shader_bytes,

@@ -345,7 +345,26 @@ pub(super) fn png_response(
             CacheStatus::Miss => "miss".into(),
         },
     );
-    put("x-specula-renderer", renderer.to_string());
+    // What drew this image: the renderer's, unless a pipeline fell back to the CPU.
+    let drawn_by = match &preview.stats {
+        Some(s) if s.renderer == "gpu" || s.renderer == "cpu" => {
+            format!("{}: {}", s.renderer, s.device)
+        }
+        _ => renderer.to_string(),
+    };
+    // A header holds one line of visible ASCII; a driver's message may not.
+    let drawn_by: String = drawn_by
+        .chars()
+        .map(|c| {
+            if c.is_ascii() && !c.is_ascii_control() {
+                c
+            } else {
+                ' '
+            }
+        })
+        .take(512)
+        .collect();
+    put("x-specula-renderer", drawn_by);
     if let Some(s) = &preview.stats {
         put("x-specula-render-ms", format!("{:.1}", s.render_ms));
         if s.samples_per_pixel > 0 {
