@@ -1,7 +1,7 @@
 // A measured MERL BRDF as the reference: `material_data` holds the R, G and B blocks of
-// 90·90·180 BRDF values (sr⁻¹, unmeasured bins as 0), looked up at the nearest-below bin
-// exactly as `brdf::merl::bin_of` does: i = ⌊sqrt(θ_h/(π/2))·90⌋, j = ⌊θ_d/(π/2)·90⌋,
-// k = ⌊φ_d/π·180⌋ with φ_d folded into [0, π).
+// 90·90·180 BRDF values (sr⁻¹, unmeasured bins as −1), interpolated trilinearly between
+// the grid's nodes exactly as `brdf::merl::MerlBrdf::eval_trilinear` does, with φ_d
+// folded into [0, π).
 
 @group(1) @binding(0) var<storage, read> material_data: array<f32>;
 
@@ -30,11 +30,37 @@ fn specula_brdf(l: vec3<f32>, v: vec3<f32>) -> vec3<f32> {
     if (phi_d < 0.0) {
         phi_d = phi_d + MERL_PI;
     }
-    let i = u32(clamp(floor(sqrt(max(th.x, 0.0) / (MERL_PI / 2.0)) * 90.0 + 1.0e-7), 0.0, 89.0));
-    let j = u32(clamp(floor(max(td.x, 0.0) / (MERL_PI / 2.0) * 90.0 + 1.0e-7), 0.0, 89.0));
-    let k = min(u32(floor(phi_d / MERL_PI * 180.0 + 1.0e-7)) % 180u, 179u);
-    let idx = k + 180u * (j + 90u * i);
-    return vec3<f32>(material_data[idx], material_data[idx + MERL_SAMPLES], material_data[idx + 2u * MERL_SAMPLES]);
+    // Trilinear over the grid, whose values sit at the bins' lower edges
+    // (`brdf::merl::trilinear_nodes`): continuous indices, φ_d periodic in π, θ_h and θ_d
+    // held at their last node; unmeasured nodes (negative) are left out.
+    let ti = clamp(sqrt(max(th.x, 0.0) / (MERL_PI / 2.0)) * 90.0, 0.0, 89.0);
+    let tj = clamp(max(td.x, 0.0) / (MERL_PI / 2.0) * 90.0, 0.0, 89.0);
+    let tk = phi_d / MERL_PI * 180.0;
+    let i0 = min(u32(floor(ti)), 89u);
+    let j0 = min(u32(floor(tj)), 89u);
+    let k0 = u32(floor(tk)) % 180u;
+    let f = vec3<f32>(ti - f32(i0), tj - f32(j0), tk - floor(tk));
+    let i1 = min(i0 + 1u, 89u);
+    let j1 = min(j0 + 1u, 89u);
+    let k1 = (k0 + 1u) % 180u;
+    var sum = vec3<f32>(0.0);
+    var weight = vec3<f32>(0.0);
+    for (var n = 0u; n < 8u; n = n + 1u) {
+        let bi = (n >> 2u) & 1u;
+        let bj = (n >> 1u) & 1u;
+        let bk = n & 1u;
+        let w = select(1.0 - f.x, f.x, bi == 1u) * select(1.0 - f.y, f.y, bj == 1u)
+            * select(1.0 - f.z, f.z, bk == 1u);
+        if (w <= 0.0) {
+            continue;
+        }
+        let idx = select(k0, k1, bk == 1u) + 180u * (select(j0, j1, bj == 1u) + 90u * select(i0, i1, bi == 1u));
+        let value = vec3<f32>(material_data[idx], material_data[idx + MERL_SAMPLES], material_data[idx + 2u * MERL_SAMPLES]);
+        let valid = vec3<f32>(value >= vec3<f32>(0.0));
+        sum = sum + w * valid * value;
+        weight = weight + w * valid;
+    }
+    return select(vec3<f32>(0.0), sum / max(weight, vec3<f32>(1e-30)), weight > vec3<f32>(0.0));
 }
 
 fn specula_cos_weighted(l: vec3<f32>, v: vec3<f32>) -> vec3<f32> {

@@ -100,7 +100,94 @@ pub fn bin_of(hd: HalfDiff) -> (usize, usize, usize) {
     (i, j, k.min(PHI_D_RES - 1))
 }
 
+/// The eight grid nodes around a configuration and their trilinear weights. MERL's
+/// values sit at the lower edges of its bins (θ_h = (i/90)²·π/2, θ_d = j°, φ_d = k°),
+/// so with continuous indices t = (sqrt(θ_h/(π/2))·90, θ_d/(π/2)·90, φ_d/π·180) the
+/// neighbours are ⌊t⌋ and ⌊t⌋ + 1 with weights 1 − frac(t) and frac(t). θ_h and θ_d hold
+/// their last node beyond it; φ_d is periodic in π (reciprocity), so node 180 is node 0.
+pub fn trilinear_nodes(hd: HalfDiff) -> [(usize, f64); 8] {
+    let axis = |t: f64, n: usize, periodic: bool| -> [(usize, f64); 2] {
+        let t = t.max(0.0);
+        let i0 = t.floor();
+        let f = t - i0;
+        let i0 = i0 as usize;
+        if periodic {
+            [(i0 % n, 1.0 - f), ((i0 + 1) % n, f)]
+        } else if i0 >= n - 1 {
+            [(n - 1, 1.0), (n - 1, 0.0)]
+        } else {
+            [(i0, 1.0 - f), (i0 + 1, f)]
+        }
+    };
+    let mut phi = hd.phi_d_rad;
+    if phi < 0.0 {
+        phi += PI;
+    }
+    let ti = axis(
+        (hd.theta_h_rad.max(0.0) / FRAC_PI_2).sqrt() * THETA_H_RES as f64,
+        THETA_H_RES,
+        false,
+    );
+    let tj = axis(
+        hd.theta_d_rad / FRAC_PI_2 * THETA_D_RES as f64,
+        THETA_D_RES,
+        false,
+    );
+    let tk = axis(phi / PI * PHI_D_RES as f64, PHI_D_RES, true);
+    let mut nodes = [(0usize, 0.0f64); 8];
+    for (n, node) in nodes.iter_mut().enumerate() {
+        let (i, wi) = ti[n >> 2];
+        let (j, wj) = tj[(n >> 1) & 1];
+        let (k, wk) = tk[n & 1];
+        *node = (index(i, j, k), wi * wj * wk);
+    }
+    nodes
+}
+
 impl MerlBrdf {
+    /// The measured BRDF at (l, v), interpolated trilinearly over the MERL grid
+    /// ([`trilinear_nodes`]); unmeasured nodes are left out and the weights of the others
+    /// renormalised, and a configuration with no measured node gives 0.
+    pub fn eval_trilinear(&self, dir_in: Vec3, dir_out: Vec3) -> [f64; 3] {
+        let nodes = trilinear_nodes(HalfDiff::from_directions(dir_in, dir_out));
+        std::array::from_fn(|c| {
+            let (mut sum, mut weight) = (0.0, 0.0);
+            for (idx, w) in nodes {
+                if let Some(v) = self.value(c, idx)
+                    && w > 0.0
+                {
+                    sum += w * v;
+                    weight += w;
+                }
+            }
+            if weight > 0.0 { sum / weight } else { 0.0 }
+        })
+    }
+
+    /// Makes bins k and 180 − k of every (θ_h, θ_d) row equal, their mean (or the
+    /// measured one). A lookup folds φ_d ∈ [−π, 0) onto φ_d + π, which assumes
+    /// reciprocity; with isotropy (f(φ_d) = f(−φ_d)) that makes φ_d and π − φ_d the same
+    /// configuration. A table filled from an evaluator that is not exactly reciprocal and
+    /// mirror-symmetric (a measured model such as RGL's) otherwise jumps where a render
+    /// crosses φ_d = 0: a straight seam along the plane of l and v.
+    pub fn symmetrize(&mut self) {
+        for block in &mut self.stored {
+            for row in block.chunks_exact_mut(PHI_D_RES) {
+                for k in 1..PHI_D_RES / 2 {
+                    let (a, b) = (row[k], row[PHI_D_RES - k]);
+                    let v = match (a >= 0.0, b >= 0.0) {
+                        (true, true) => 0.5 * (a + b),
+                        (true, false) => a,
+                        (false, true) => b,
+                        (false, false) => continue,
+                    };
+                    row[k] = v;
+                    row[PHI_D_RES - k] = v;
+                }
+            }
+        }
+    }
+
     /// A measurement with every bin unmeasured.
     pub fn unmeasured() -> Self {
         MerlBrdf {
@@ -292,6 +379,67 @@ fn read_full(reader: &mut impl Read, buf: &mut [u8]) -> Result<usize> {
 
 #[cfg(test)]
 mod tests {
+    /// At a node the interpolation is the node's value; between nodes it is linear in
+    /// the continuous indices (a table linear in them is reproduced exactly); across the
+    /// φ_d fold it is continuous; unmeasured neighbours are skipped.
+    #[test]
+    fn trilinear_lookup_interpolates_the_grid() {
+        // A table linear in (i, j) and periodic-linear-free in k: value = 1 + i + 2j.
+        let mut m = MerlBrdf::unmeasured();
+        for i in 0..THETA_H_RES {
+            for j in 0..THETA_D_RES {
+                for k in 0..PHI_D_RES {
+                    let v = 1.0 + i as f64 + 2.0 * j as f64;
+                    m.set(index(i, j, k), [v * SCALE[0], v * SCALE[1], v * SCALE[2]]);
+                }
+            }
+        }
+        let at = |m: &MerlBrdf, ti: f64, tj: f64, tk: f64| {
+            let hd = HalfDiff {
+                theta_h_rad: (ti / THETA_H_RES as f64).powi(2) * FRAC_PI_2,
+                theta_d_rad: tj / THETA_D_RES as f64 * FRAC_PI_2,
+                phi_d_rad: tk / PHI_D_RES as f64 * PI,
+            };
+            let (l, v) = hd.to_directions();
+            m.eval_trilinear(l, v)[0] / SCALE[0]
+        };
+        for (ti, tj, tk) in [(10.0, 20.0, 30.0), (10.25, 20.5, 30.75), (40.6, 3.3, 179.5)] {
+            let expected = 1.0 + ti + 2.0 * tj;
+            let got = at(&m, ti, tj, tk);
+            assert!(
+                (got - expected).abs() < 1e-6 * expected,
+                "{ti} {tj} {tk}: {got} vs {expected}"
+            );
+        }
+        // Unmeasured neighbours are skipped, not read as zero.
+        for k in 0..PHI_D_RES {
+            m.set(index(11, 20, k), [-1.0; 3]);
+        }
+        let got = at(&m, 10.5, 20.0, 30.0);
+        assert!((got - (1.0 + 10.0 + 40.0)).abs() < 1e-6 * got, "{got}");
+        // φ_d wraps: a value that depends on k only is continuous across 179 → 0.
+        let mut p = MerlBrdf::unmeasured();
+        for idx in 0..SAMPLES {
+            let (_, _, k) = unindex(idx);
+            let v = if k == 0 {
+                2.0
+            } else if k == 179 {
+                1.0
+            } else {
+                1.5
+            };
+            p.set(idx, [v * SCALE[0], v * SCALE[1], v * SCALE[2]]);
+        }
+        let hd = HalfDiff {
+            theta_h_rad: 0.3,
+            theta_d_rad: 0.4,
+            phi_d_rad: 179.5 / 180.0 * PI,
+        };
+        let (l, v) = hd.to_directions();
+        let mid = p.eval_trilinear(l, v)[0] / SCALE[0];
+        assert!((mid - 1.5).abs() < 1e-6, "{mid}");
+    }
+
     use super::*;
 
     fn bytes_of(m: &MerlBrdf) -> Vec<u8> {

@@ -412,13 +412,61 @@ fn corrupted_files_are_refused_with_clear_errors() {
 
 #[test]
 fn conversions_to_merl_layout_keep_the_data() {
-    // RGL → MERL: the grid holds the reference evaluation.
+    // RGL → MERL: the grid holds the reference evaluation, averaged over bins k and
+    // 180 − k (the configuration and its mirrored reciprocal), which the MERL lookup's
+    // φ_d fold treats as one.
     let paper = measured::rgl::RglBrdf::parse(&shared("paper_white_rgb.bsdf")).expect("rgl");
     let merl = measured::rgl_to_merl(&paper, 85.0).expect("tabulate");
     let idx = brdf::merl::index(20, 30, 40);
-    let (l, v) = brdf::merl::bin_angles(20, 30, 40).to_directions();
-    let want = paper.eval(l, v);
-    assert!((merl.value(1, idx).expect("measured") - want[1]).abs() < 1e-6 * want[1].max(1.0));
+    let eval_bin = |k: usize| {
+        let (l, v) = brdf::merl::bin_angles(20, 30, k).to_directions();
+        paper.eval(l, v)[1]
+    };
+    let (direct, mirrored) = (eval_bin(40), eval_bin(140));
+    assert!(
+        (direct - mirrored).abs() > 1e-3 * direct,
+        "the RGL model is not symmetric here: {direct} vs {mirrored}"
+    );
+    let want = 0.5 * (direct + mirrored);
+    assert!((merl.value(1, idx).expect("measured") - want).abs() < 1e-6 * want.max(1.0));
+    // Bin k = 0 is the mean of the pair and its reciprocal (l and v swapped), and not
+    // a ridge above its neighbours, which the raw model was (17 % on average).
+    let (l0, v0) = brdf::merl::bin_angles(20, 30, 0).to_directions();
+    let want0 = 0.5 * (paper.eval(l0, v0)[1] + paper.eval(v0, l0)[1]);
+    let got0 = merl
+        .value(1, brdf::merl::index(20, 30, 0))
+        .expect("measured");
+    assert!(
+        (got0 - want0).abs() < 1e-6 * want0.max(1.0),
+        "{got0} vs {want0}"
+    );
+    let mut ratios = Vec::new();
+    for i in 0..brdf::merl::THETA_H_RES {
+        for j in 0..brdf::merl::THETA_D_RES {
+            let at = |k| merl.value(1, brdf::merl::index(i, j, k));
+            if let (Some(a), Some(b)) = (at(0), at(1))
+                && b > 1e-6
+            {
+                ratios.push(a / b);
+            }
+        }
+    }
+    let mean_ratio = ratios.iter().sum::<f64>() / ratios.len() as f64;
+    assert!(
+        (mean_ratio - 1.0).abs() < 0.03,
+        "bin 0 / bin 1 = {mean_ratio} on average"
+    );
+    // No seam: every row is symmetric about φ_d = π/2, so φ_d → 0⁺ and φ_d → π⁻ (the
+    // fold of φ_d → 0⁻) read the same.
+    for i in (0..brdf::merl::THETA_H_RES).step_by(7) {
+        for j in (0..brdf::merl::THETA_D_RES).step_by(5) {
+            for k in 1..brdf::merl::PHI_D_RES {
+                let a = merl.value(1, brdf::merl::index(i, j, k));
+                let b = merl.value(1, brdf::merl::index(i, j, brdf::merl::PHI_D_RES - k));
+                assert_eq!(a, b, "bins ({i}, {j}, {k}) and its mirror");
+            }
+        }
+    }
     let mut bytes = Vec::new();
     merl.write(&mut bytes).expect("write");
     assert_eq!(

@@ -10,9 +10,12 @@
 //!   and caches pipelines by their source.
 //! - [`cpu`] is the rayon reference: same triangles, same camera, materials evaluated
 //!   in f64 by `brdf`.
+//! - [`env`] and [`sampling`] importance-sample the environment and every material;
+//!   both renderers combine the two by multiple importance sampling, and
+//!   [`progressive`] renders a scene without a sample count until it has converged.
 //! - [`post`] applies exposure and sRGB, writes PNG, and composes side-by-side
 //!   comparisons; [`plot`] draws the ISF heat map, the boundary curves and the DCA's
-//!   convergence.
+//!   convergence; [`exported`] runs exported code on the device for the tests.
 
 pub mod codegen;
 pub mod cpu;

@@ -22,7 +22,7 @@ pub enum RenderMaterial {
     /// An analytic BRDF: the sum of these terms (a second lobe, a channel fitted on
     /// its own, is another term).
     Analytic(Vec<AnalyticModel>),
-    /// Raw measured MERL data, looked up at the nearest bin.
+    /// Raw measured MERL data, interpolated trilinearly between its bins.
     Measured(Arc<MerlBrdf>),
     /// A sketched highlight asset plus its diffuse term.
     Highlight(Arc<Highlight>),
@@ -79,7 +79,7 @@ impl RenderMaterial {
                 if dir_in.z <= 0.0 || dir_out.z <= 0.0 {
                     [0.0; 3]
                 } else {
-                    m.eval(dir_in, dir_out).map(|v| v * dir_in.z)
+                    m.eval_trilinear(dir_in, dir_out).map(|v| v * dir_in.z)
                 }
             }
             RenderMaterial::Highlight(h) => h.eval(dir_in, dir_out).map(|v| v * dir_in.z.max(0.0)),
@@ -113,7 +113,8 @@ impl RenderMaterial {
                 let mut numbers = Vec::with_capacity(3 * brdf::merl::SAMPLES);
                 for c in 0..3 {
                     numbers.extend(
-                        (0..brdf::merl::SAMPLES).map(|i| m.value(c, i).unwrap_or(0.0) as f32),
+                        // Unmeasured bins as −1: the shader leaves them out.
+                        (0..brdf::merl::SAMPLES).map(|i| m.value(c, i).map_or(-1.0, |v| v as f32)),
                     );
                 }
                 Ok(Generated {

@@ -240,7 +240,11 @@ fn check_channels(m: &Measurement) -> Result<()> {
     }
 }
 
-/// The RGL BRDF at every MERL bin (rayon), unmeasured beyond the cut-off angle.
+/// The RGL BRDF at every MERL bin (rayon), unmeasured beyond the cut-off angle, made
+/// symmetric under φ_d → π − φ_d ([`MerlBrdf::symmetrize`]): the RGL model is not
+/// exactly reciprocal (paper's bins k and 180 − k differ by 17 % in the median), and the
+/// MERL lookup's fold showed that as a seam across rendered spheres, along the plane of
+/// l and v.
 pub fn rgl_to_merl(brdf: &rgl::RglBrdf, cutoff_deg: f64) -> Result<MerlBrdf> {
     if !(cutoff_deg.is_finite() && cutoff_deg > 0.0 && cutoff_deg <= 90.0) {
         return Err(BrdfError::param(
@@ -249,13 +253,30 @@ pub fn rgl_to_merl(brdf: &rgl::RglBrdf, cutoff_deg: f64) -> Result<MerlBrdf> {
         ));
     }
     let cos_cut = cutoff_deg.to_radians().cos();
-    Ok(MerlBrdf::tabulate(|l, v| {
+    let eval = |l: Vec3, v: Vec3| {
         if l.z < cos_cut || v.z < cos_cut {
             [-1.0; 3]
         } else {
             brdf.eval(l, v)
         }
-    }))
+    };
+    let mut merl = MerlBrdf::tabulate(eval);
+    merl.symmetrize();
+    // Bin k = 0 (φ_d = 0) has no partner bin: its mirrored reciprocal is φ_d = π, which
+    // the table folds onto itself. That configuration is the same pair with l and v
+    // swapped, so the bin takes the mean of both, as its neighbours do.
+    for i in 0..merl::THETA_H_RES {
+        for j in 0..merl::THETA_D_RES {
+            let idx = merl::index(i, j, 0);
+            if merl.value(0, idx).is_none() {
+                continue;
+            }
+            let (l, v) = merl::bin_angles(i, j, 0).to_directions();
+            let (a, b) = (eval(l, v), eval(v, l));
+            merl.set(idx, std::array::from_fn(|c| 0.5 * (a[c] + b[c])));
+        }
+    }
+    Ok(merl)
 }
 
 /// pbrt's remapping of an isotropic configuration to a point of R³ where nearby points
