@@ -1,0 +1,343 @@
+//! The render pass of one scene: its uniform block, light list, environment pool and
+//! texture, one pipeline and bind groups per material (with its sampling table under an
+//! environment), the meshes, and the colour texture they are drawn into.
+
+use std::collections::hash_map::DefaultHasher;
+use std::hash::{Hash, Hasher};
+
+use wgpu::util::DeviceExt as _;
+
+use super::{DEPTH_FORMAT, Globals, GpuRenderer, GpuStats, LightGpu, Vertex};
+use crate::env::EnvSample;
+use crate::error::Result;
+use crate::scene::PreparedScene;
+use crate::shaders::{self, LightLayout};
+
+impl GpuRenderer {
+    /// Records the scene's render pass into a new encoder: the linear HDR colour
+    /// texture (the renderer's colour format) it draws into, and the statistics.
+    pub(super) fn encode(
+        &self,
+        scene: &PreparedScene,
+    ) -> Result<(wgpu::CommandEncoder, wgpu::Texture, GpuStats)> {
+        let device = &self.device;
+        let (w, h) = (scene.width_px, scene.height_px);
+        let cam = &scene.camera;
+        let (env_w, env_h, light_spp, bsdf_spp, offset, pool, intensity) = match &scene.env {
+            Some(e) => (
+                e.map.width,
+                e.map.height,
+                e.light_samples_per_pixel,
+                e.bsdf_samples_per_pixel,
+                e.sample_offset,
+                e.samples.len() as u32,
+                e.intensity,
+            ),
+            None => (1, 1, 0, 0, 0, 1, 0.0),
+        };
+        let globals = Globals {
+            view_proj: cam.view_proj(),
+            camera_pos: [cam.position[0], cam.position[1], cam.position[2], 1.0],
+            cam_forward: [cam.forward[0], cam.forward[1], cam.forward[2], 0.0],
+            cam_right: [cam.right[0], cam.right[1], cam.right[2], 0.0],
+            cam_up: [cam.up[0], cam.up[1], cam.up[2], 0.0],
+            view: [cam.tan_half_fov_y, cam.aspect, w as f32, h as f32],
+            counts: [light_spp, pool, env_w, env_h],
+            bsdf_counts: [bsdf_spp, offset, 0, 0],
+            env_scale: [intensity, 0.0, 0.0, 0.0],
+        };
+        let globals_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("globals"),
+            contents: bytemuck::bytes_of(&globals),
+            usage: wgpu::BufferUsages::UNIFORM,
+        });
+        let layout = LightLayout {
+            directional: scene.directional.len() as u32,
+            point: scene.point.len() as u32,
+            env: scene.env.is_some(),
+        };
+        let mut light_data: Vec<LightGpu> = Vec::new();
+        for (d, e) in &scene.directional {
+            light_data.push(LightGpu {
+                pos_or_dir: [d[0], d[1], d[2], 0.0],
+                color: [e[0], e[1], e[2], 0.0],
+            });
+        }
+        for (p, i) in &scene.point {
+            light_data.push(LightGpu {
+                pos_or_dir: [p[0], p[1], p[2], 1.0],
+                color: [i[0], i[1], i[2], 0.0],
+            });
+        }
+        let lights_buf = (!light_data.is_empty()).then(|| {
+            device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("lights"),
+                contents: bytemuck::cast_slice(&light_data),
+                usage: wgpu::BufferUsages::STORAGE,
+            })
+        });
+        let env_res = scene.env.as_ref().map(|env| {
+            let samples = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("env samples"),
+                contents: bytemuck::cast_slice::<EnvSample, u8>(&env.samples),
+                usage: wgpu::BufferUsages::STORAGE,
+            });
+            // rgb: radiance; a: the sampling density p(u, v) of the texel.
+            let texels: Vec<[f32; 4]> = env
+                .map
+                .texels
+                .iter()
+                .zip(&env.texel_density)
+                .map(|(t, p)| [t[0], t[1], t[2], *p])
+                .collect();
+            let texture = device.create_texture_with_data(
+                &self.queue,
+                &wgpu::TextureDescriptor {
+                    label: Some("env map"),
+                    size: wgpu::Extent3d {
+                        width: env.map.width,
+                        height: env.map.height,
+                        depth_or_array_layers: 1,
+                    },
+                    mip_level_count: 1,
+                    sample_count: 1,
+                    dimension: wgpu::TextureDimension::D2,
+                    format: wgpu::TextureFormat::Rgba32Float,
+                    usage: wgpu::TextureUsages::TEXTURE_BINDING,
+                    view_formats: &[],
+                },
+                wgpu::util::TextureDataOrder::LayerMajor,
+                bytemuck::cast_slice(&texels),
+            );
+            let view = texture.create_view(&Default::default());
+            (samples, view, env.visible)
+        });
+
+        // One pipeline per distinct material module under this light layout.
+        let mut stats = GpuStats::default();
+        let mut material_pipelines = Vec::with_capacity(scene.materials.len());
+        let mut seen_sources: Vec<u64> = Vec::new();
+        for (material_index, material) in scene.materials.iter().enumerate() {
+            let module = material.shader_module()?;
+            let source = shaders::object_shader(&module.code, layout);
+            let pipeline = self.pipeline(&source, false, &mut stats.pipelines_created)?;
+            let mut hasher = DefaultHasher::new();
+            source.hash(&mut hasher);
+            let key = hasher.finish();
+            if !seen_sources.contains(&key) {
+                seen_sources.push(key);
+                stats.pipelines += 1;
+                stats.shader_bytes += pipeline.shader_bytes as u64;
+            }
+            let measured = matches!(**material, crate::material::RenderMaterial::Measured(_));
+            let mut numbers = module.numbers;
+            // Uniform blocks are read as whole vec4s.
+            numbers.resize(numbers.len().div_ceil(4).max(1) * 4, 0.0);
+            let data = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("material data"),
+                contents: bytemuck::cast_slice(&numbers),
+                usage: if measured {
+                    wgpu::BufferUsages::STORAGE
+                } else {
+                    wgpu::BufferUsages::UNIFORM
+                },
+            });
+            let texture_views = module.textures.as_ref().map(|t| self.material_textures(t));
+            let table = scene.env.as_ref().map(|env| {
+                device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("bsdf sampling table"),
+                    contents: bytemuck::cast_slice(&env.bsdf_samplers[material_index].gpu_block()),
+                    usage: wgpu::BufferUsages::UNIFORM,
+                })
+            });
+            let mut material_entries = vec![wgpu::BindGroupEntry {
+                binding: 0,
+                resource: data.as_entire_binding(),
+            }];
+            if let Some(table) = &table {
+                material_entries.push(wgpu::BindGroupEntry {
+                    binding: 4,
+                    resource: table.as_entire_binding(),
+                });
+            }
+            if let Some((curves, layers, sampler)) = &texture_views {
+                material_entries.extend([
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: wgpu::BindingResource::TextureView(curves),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 2,
+                        resource: wgpu::BindingResource::TextureView(layers),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 3,
+                        resource: wgpu::BindingResource::Sampler(sampler),
+                    },
+                ]);
+            }
+            let group1 = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("material"),
+                layout: &pipeline.pipeline.get_bind_group_layout(1),
+                entries: &material_entries,
+            });
+            let mut entries = vec![wgpu::BindGroupEntry {
+                binding: 0,
+                resource: globals_buf.as_entire_binding(),
+            }];
+            if let Some(buf) = &lights_buf {
+                entries.push(wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: buf.as_entire_binding(),
+                });
+            }
+            if let Some((samples, map, _)) = &env_res {
+                entries.extend([
+                    wgpu::BindGroupEntry {
+                        binding: 2,
+                        resource: samples.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 3,
+                        resource: wgpu::BindingResource::TextureView(map),
+                    },
+                ]);
+            }
+            let group0 = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("scene"),
+                layout: &pipeline.pipeline.get_bind_group_layout(0),
+                entries: &entries,
+            });
+            material_pipelines.push((pipeline, group0, group1));
+        }
+        let background = match &env_res {
+            Some((_, view, true)) => {
+                let pipeline =
+                    self.pipeline(shaders::BACKGROUND_ENV, true, &mut stats.pipelines_created)?;
+                stats.pipelines += 1;
+                stats.shader_bytes += pipeline.shader_bytes as u64;
+                let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: Some("background"),
+                    layout: &pipeline.pipeline.get_bind_group_layout(0),
+                    entries: &[
+                        wgpu::BindGroupEntry {
+                            binding: 0,
+                            resource: globals_buf.as_entire_binding(),
+                        },
+                        wgpu::BindGroupEntry {
+                            binding: 3,
+                            resource: wgpu::BindingResource::TextureView(view),
+                        },
+                    ],
+                });
+                Some((pipeline, group))
+            }
+            _ => None,
+        };
+
+        let meshes: Vec<(wgpu::Buffer, wgpu::Buffer, u32, usize)> = scene
+            .objects
+            .iter()
+            .map(|o| {
+                let vertices: Vec<Vertex> = o
+                    .mesh
+                    .positions
+                    .iter()
+                    .zip(&o.mesh.normals)
+                    .map(|(p, n)| Vertex {
+                        position: *p,
+                        normal: *n,
+                    })
+                    .collect();
+                let vb = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("vertices"),
+                    contents: bytemuck::cast_slice(&vertices),
+                    usage: wgpu::BufferUsages::VERTEX,
+                });
+                let ib = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("indices"),
+                    contents: bytemuck::cast_slice(&o.mesh.indices),
+                    usage: wgpu::BufferUsages::INDEX,
+                });
+                (vb, ib, o.mesh.indices.len() as u32, o.material)
+            })
+            .collect();
+
+        let extent = wgpu::Extent3d {
+            width: w,
+            height: h,
+            depth_or_array_layers: 1,
+        };
+        let color = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("color"),
+            size: extent,
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: self.color_format,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+                | wgpu::TextureUsages::COPY_SRC
+                | wgpu::TextureUsages::TEXTURE_BINDING,
+            view_formats: &[],
+        });
+        let depth = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("depth"),
+            size: extent,
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: DEPTH_FORMAT,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+            view_formats: &[],
+        });
+        let color_view = color.create_view(&Default::default());
+        let depth_view = depth.create_view(&Default::default());
+        let bg = scene.background_rgb;
+        let mut encoder = device.create_command_encoder(&Default::default());
+        {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("preview"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &color_view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color {
+                            r: bg[0] as f64,
+                            g: bg[1] as f64,
+                            b: bg[2] as f64,
+                            a: 1.0,
+                        }),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &depth_view,
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: wgpu::StoreOp::Store,
+                    }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            if let Some((pipeline, group)) = &background {
+                pass.set_pipeline(&pipeline.pipeline);
+                pass.set_bind_group(0, group, &[]);
+                pass.draw(0..3, 0..1);
+            }
+            for (vb, ib, count, material) in &meshes {
+                let (pipeline, group0, group1) = &material_pipelines[*material];
+                pass.set_pipeline(&pipeline.pipeline);
+                pass.set_bind_group(0, group0, &[]);
+                pass.set_bind_group(1, group1, &[]);
+                pass.set_vertex_buffer(0, vb.slice(..));
+                pass.set_index_buffer(ib.slice(..), wgpu::IndexFormat::Uint32);
+                pass.draw_indexed(0..*count, 0, 0..1);
+            }
+        }
+        Ok((encoder, color, stats))
+    }
+}
