@@ -44,7 +44,7 @@ cargo clippy --workspace --all-targets --locked -- -D warnings
 cargo test --workspace --locked
 # The renderer's tests again on wgpu's GL backend, which binds textures and samplers
 # differently (the default adapter above is lavapipe's Vulkan).
-WGPU_BACKEND=gl cargo test --locked -p specula-render --test gpu --test plots --test shaders
+WGPU_BACKEND=gl cargo test --workspace --locked --test gpu --test plots --test shaders
 # Every measurement parser under libFuzzer, briefly (scripts/fuzz-smoke.sh).
 ./scripts/fuzz-smoke.sh
 

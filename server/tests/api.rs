@@ -1476,3 +1476,35 @@ async fn an_edited_document_is_checked_and_measured_again() {
     assert_eq!(list.len(), 1);
     assert_eq!(list[0].coefficients, 21, "7 Bézier numbers per channel");
 }
+
+/// A progressive preview stops at the server's --max-preview-spp, as a given count must.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_progressive_preview_stops_at_the_servers_sample_cap() {
+    let st = state("progressive-cap", |c| c.max_preview_spp = 8).await;
+    let scene = |spp: Option<u32>| {
+        let mut light = serde_json::json!({"kind": "environment"});
+        if let Some(n) = spp {
+            light["samples_per_pixel"] = n.into();
+        }
+        serde_json::json!({
+            "width_px": 24, "height_px": 24,
+            "lights": [light],
+            "objects": [{"geometry": {"kind": "sphere"}, "material": {"kind": "analytic", "model": "ggx", "params": {"alpha": "0.2"}}}]
+        })
+    };
+    let (status, headers, body) = send(&st, json_req("POST", "/v1/previews", scene(None))).await;
+    assert_eq!(status, StatusCode::OK, "{}", String::from_utf8_lossy(&body));
+    let spp: u32 = headers["x-specula-samples-per-pixel"]
+        .to_str()
+        .expect("ascii")
+        .parse()
+        .expect("a count");
+    assert!((4..=8).contains(&spp), "{spp}");
+    let (status, _, body) = send(&st, json_req("POST", "/v1/previews", scene(Some(16)))).await;
+    assert_eq!(status, StatusCode::BAD_REQUEST);
+    assert!(
+        problem(&body).detail.contains("max-preview-spp"),
+        "{}",
+        problem(&body).detail
+    );
+}

@@ -262,6 +262,16 @@ fn preset_scene(
     Ok(preset)
 }
 
+/// A progressive render (no sample count) stops at this server's `--max-preview-spp`
+/// too, as a given count must.
+fn cap_progressive(state: &AppState, prepared: &mut render::PreparedScene) {
+    if let Some(p) = prepared.env.as_mut().and_then(|e| e.progressive.as_mut()) {
+        p.max_samples_per_pixel = p
+            .max_samples_per_pixel
+            .min(state.config.max_preview_spp.max(2));
+    }
+}
+
 /// `spp`: environment samples per pixel, 1..=--max-preview-spp; absent: progressive.
 fn spp_of(state: &AppState, q: &HashMap<String, String>) -> Result<Option<u32>, AppError> {
     let max = state.config.max_preview_spp.min(4096);
@@ -430,7 +440,9 @@ async fn render_scene(
         return Ok(response);
     }
     // Validate before queueing, so a bad scene is a 400 and not a queued failure.
-    let prepared = render::prepare(&scene, &resolved, FileAccess::Denied).map_err(scene_error)?;
+    let mut prepared =
+        render::prepare(&scene, &resolved, FileAccess::Denied).map_err(scene_error)?;
+    cap_progressive(state, &mut prepared);
     let preview = state
         .renders
         .render(&key, move |r| {
@@ -538,9 +550,12 @@ pub(super) async fn compare(
     let more = resolve_refs(&state, &caller, &measured).await?;
     resolved.materials.extend(more.materials);
     resolved.hashes.extend(more.hashes);
-    let fit_prepared = render::prepare(&fit, &resolved, FileAccess::Denied).map_err(scene_error)?;
-    let measured_prepared =
+    let mut fit_prepared =
+        render::prepare(&fit, &resolved, FileAccess::Denied).map_err(scene_error)?;
+    let mut measured_prepared =
         render::prepare(&measured, &resolved, FileAccess::Denied).map_err(scene_error)?;
+    cap_progressive(&state, &mut fit_prepared);
+    cap_progressive(&state, &mut measured_prepared);
     let preview = state
         .renders
         .render(&key, move |r| {
