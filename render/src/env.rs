@@ -350,6 +350,56 @@ mod tests {
         }
     }
 
+    /// χ² test of `EnvSampler::sample` against its density, pbrt-v4 style: directions
+    /// drawn from random (u1, u2) are binned over a 32×16 grid of (u, v) (each bin 8×8
+    /// texels of the sky); a bin's expected count is its share of Σ p(u, v)/(W H);
+    /// bins expecting fewer than 5 are pooled; the limit is the 1 − 1e-4 quantile.
+    #[test]
+    fn sampling_matches_the_density_by_chi_square() {
+        let map = EnvMap::sky(30.0, 45.0);
+        let sampler = EnvSampler::new(&map).expect("sampler");
+        let (bw, bh) = (32usize, 16usize);
+        let (w, h) = (map.width as usize, map.height as usize);
+        let n = 200_000u32;
+        let mut observed = vec![0.0f64; bw * bh];
+        let mut rng = 0x2545_f491u32;
+        let mut next = || {
+            rng = crate::math::hash_u32(rng);
+            (rng as f64 + 0.5) / 4_294_967_296.0
+        };
+        for _ in 0..n {
+            let (d, _, _) = sampler.sample(next(), next());
+            let (u, v) = uv(d);
+            let (i, j) = ((u * bw as f32) as usize, (v * bh as f32) as usize);
+            observed[j.min(bh - 1) * bw + i.min(bw - 1)] += 1.0;
+        }
+        let mut expected = vec![0.0f64; bw * bh];
+        for (t, p) in sampler.texel_density().iter().enumerate() {
+            let (i, j) = (t % w * bw / w, t / w * bh / h);
+            expected[j * bw + i] += *p as f64 / (w * h) as f64 * n as f64;
+        }
+        let (mut chi2, mut dof, mut pooled_e, mut pooled_o) = (0.0, 0usize, 0.0, 0.0);
+        for (o, e) in observed.iter().zip(&expected) {
+            if *e < 5.0 {
+                pooled_e += e;
+                pooled_o += o;
+            } else {
+                chi2 += (o - e).powi(2) / e;
+                dof += 1;
+            }
+        }
+        if pooled_e >= 5.0 {
+            chi2 += (pooled_o - pooled_e).powi(2) / pooled_e;
+            dof += 1;
+        }
+        let k = (dof - 1) as f64;
+        let limit = k * (1.0 - 2.0 / (9.0 * k) + 3.72 * (2.0 / (9.0 * k)).sqrt()).powi(3);
+        assert!(
+            chi2 < limit,
+            "χ² = {chi2:.1} over {dof} bins, limit {limit:.1}"
+        );
+    }
+
     #[test]
     fn samples_concentrate_on_the_sun() {
         let map = EnvMap::sky(30.0, 45.0);
