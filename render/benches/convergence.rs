@@ -3,7 +3,8 @@
 //! plus light sampling under MIS ("after"), at 64, 256 and 1024 samples per pixel, with
 //! the wall time of each render, side by side in one run. Materials: a mirror-like
 //! chrome (GGX α = 0.008), a Cook–Torrance plastic and a MERL table, each as the
-//! analytic model, its default ISF fit and the measured table where it applies.
+//! analytic model, its default ISF fit and the measured table where it applies, and RGL
+//! paper from `../shared/data` (measured and fitted) when that file is there.
 //! `cargo bench -p specula-render --bench convergence`; `SPECULA_BENCH_SIZE` sets the
 //! side (default 128), `SPECULA_BENCH_CPU=1` renders on the CPU reference instead.
 
@@ -177,10 +178,37 @@ fn main() {
             RenderMaterial::Measured(Arc::new(merl_plastic)),
         ),
     ];
-    let materials: Vec<(&str, Arc<RenderMaterial>)> = materials
+    let mut materials: Vec<(&str, Arc<RenderMaterial>)> = materials
         .into_iter()
         .map(|(n, m)| (n, Arc::new(m)))
         .collect();
+    // A real measurement, where the shared data is beside the repository: RGL paper on
+    // the MERL grid, raw and as its default ISF fit.
+    let paper = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../shared/data/paper_white_rgb.bsdf");
+    match brdf::Measurement::open(&paper) {
+        Ok(m @ brdf::Measurement::Merl(_)) => {
+            let no_progress = |_: &brdf::fit::FitEvent| std::ops::ControlFlow::Continue(());
+            let options = brdf::fit::FitOptions::default();
+            let fit = brdf::fit::fit_measurement(&m, &options, &no_progress)
+                .map(|(_, out)| out.model)
+                .unwrap_or_else(|e| panic!("fit of paper: {e}"));
+            if let brdf::Measurement::Merl(merl) = m {
+                materials.push((
+                    "RGL paper_white, measured (MERL grid)",
+                    Arc::new(RenderMaterial::Measured(Arc::new(merl))),
+                ));
+            }
+            materials.push((
+                "RGL paper_white, default ISF fit",
+                Arc::new(RenderMaterial::Isf(Box::new(fit))),
+            ));
+        }
+        _ => eprintln!(
+            "{} not found: no real measurement in this run",
+            paper.display()
+        ),
+    }
     let preview_renderer = match &renderer {
         Renderer::Gpu(_) => render::Renderer::new(),
         Renderer::Cpu => render::Renderer::cpu("SPECULA_BENCH_CPU"),
