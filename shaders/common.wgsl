@@ -14,7 +14,7 @@ struct Globals {
     view: vec4<f32>,
     // light samples per pixel, pool size, environment width, environment height
     counts: vec4<u32>,
-    // BSDF samples per pixel, the pass's first sample index, 0, 0
+    // BSDF samples per pixel, the pass's first BSDF and first light sample index, 0
     bsdf_counts: vec4<u32>,
     // environment intensity, 0, 0, 0
     env_scale: vec4<f32>,

@@ -5,8 +5,8 @@
 // material's θ_h table by `specula_sample` (`shaders/bsdf_sampling.wgsl`, appended).
 // Each sample is weighted by the power heuristic,
 //   w_a/(n_a p_a) = 1/(n_a p_a (1 + (n_b p_b / n_a p_a)²)).
-// Both sequences start at `globals.bsdf_counts.y`, so that progressive passes continue
-// them.
+// The BSDF and light sequences start at `globals.bsdf_counts.y` and `.z`, so that
+// progressive passes continue them.
 struct EnvSample {
     // xyz: direction (world), w: its solid-angle pdf
     dir_pdf: vec4<f32>,
@@ -80,11 +80,12 @@ fn light_env(pixel: vec2<u32>, t: vec3<f32>, b: vec3<f32>, n: vec3<f32>, v: vec3
     let n_l = globals.counts.x;
     let n_b = globals.bsdf_counts.x;
     let pool = globals.counts.y;
-    let first = globals.bsdf_counts.y;
+    let bsdf_first = globals.bsdf_counts.y;
+    let light_first = globals.bsdf_counts.z;
     let offset = hash_u32((pixel.x * 73856093u) ^ (pixel.y * 19349663u));
     var sum = vec3<f32>(0.0);
     for (var k = 0u; k < n_l; k = k + 1u) {
-        let s = env_samples[(offset + (first + k) * 2654435761u) % pool];
+        let s = env_samples[(offset + (light_first + k) * 2654435761u) % pool];
         let l = to_local(s.dir_pdf.xyz, t, b, n);
         if (l.z > 0.0) {
             var p_b = 0.0;
@@ -96,7 +97,7 @@ fn light_env(pixel: vec2<u32>, t: vec3<f32>, b: vec3<f32>, n: vec3<f32>, v: vec3
         }
     }
     for (var k = 0u; k < n_b; k = k + 1u) {
-        let s = specula_sample(v, pixel_random(pixel, first + k));
+        let s = specula_sample(v, pixel_random(pixel, bsdf_first + k));
         if (s.w == 0.0) {
             continue;
         }

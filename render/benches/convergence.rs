@@ -1,6 +1,7 @@
 //! Preview convergence: RMSE (8-bit sRGB) of a sphere under the procedural sky against
 //! a 16k-samples-per-pixel reference, for light sampling alone ("before") and for BSDF
-//! plus light sampling under MIS ("after"), at 64, 256 and 1024 samples per pixel, with
+//! plus light sampling under MIS ("after", with the renderer's split for the material),
+//! at 64, 256 and 1024 samples per pixel, with
 //! the wall time of each render, side by side in one run. Materials: a mirror-like
 //! chrome (GGX α = 0.008), a Cook–Torrance plastic and a MERL table, each as the
 //! analytic model, its default ISF fit and the measured table where it applies, and RGL
@@ -236,8 +237,12 @@ fn main() {
         let reference = srgb8(&reference);
         for spp in [64u32, 256, 1024] {
             let (before, before_ms) = renderer.render(&prepared(&material, size, spp, 0));
-            let (after, after_ms) =
-                renderer.render(&prepared(&material, size, spp - spp / 2, spp / 2));
+            // The renderer's own split between light and BSDF samples for this material.
+            let mut own = prepared(&material, size, spp, 0);
+            let env = own.env.as_mut().expect("env");
+            let bsdf = env.bsdf_share_of(spp);
+            env.set_samples_per_pixel(spp - bsdf, bsdf);
+            let (after, after_ms) = renderer.render(&own);
             let (b_rmse, b_sparkles) = rmse(&srgb8(&before), &reference);
             let (a_rmse, a_sparkles) = rmse(&srgb8(&after), &reference);
             println!(

@@ -281,7 +281,7 @@ fn env_mis(
     let [t, b, n] = frame;
     let sampler = &env.bsdf_samplers[material];
     let (n_l, n_b) = (env.light_samples_per_pixel, env.bsdf_samples_per_pixel);
-    let offset = env.sample_offset;
+    let (light_first, bsdf_first) = (env.light_sample_offset, env.bsdf_sample_offset);
     let v32 = [v.x as f32, v.y as f32, v.z as f32];
     let pool = env.samples.len() as u32;
     let mut sum = [0.0f64; 3];
@@ -293,7 +293,7 @@ fn env_mis(
     };
     // Light samples: f·cos·L·w_l/(n_l p_l).
     for k in 0..n_l {
-        let s = &env.samples[pool_index(x, y, offset.wrapping_add(k), pool) as usize];
+        let s = &env.samples[pool_index(x, y, light_first.wrapping_add(k), pool) as usize];
         let d = s.dir_pdf_world;
         let l = to_vec3([d[0], d[1], d[2]], t, b, n);
         if l.z > 0.0 {
@@ -308,7 +308,7 @@ fn env_mis(
     }
     // BSDF samples: f·cos·L·w_b/(n_b p_b).
     for k in 0..n_b {
-        let Some(l) = sampler.sample(v32, pixel_random(x, y, offset.wrapping_add(k))) else {
+        let Some(l) = sampler.sample(v32, pixel_random(x, y, bsdf_first.wrapping_add(k))) else {
             continue;
         };
         let d = normalize(std::array::from_fn(|c| {

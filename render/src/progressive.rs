@@ -105,9 +105,14 @@ pub fn render<E>(
     let mut noise = None;
     loop {
         if let Some(env) = pass_scene.env.as_mut() {
-            env.set_samples_per_pixel(pass_spp - pass_spp / 2, pass_spp / 2);
-            // Both strategies continue from where the previous passes stopped.
-            env.sample_offset = acc.samples / 2;
+            // Both strategies continue from where the previous passes stopped, and the
+            // split of the running total is the one-pass split of that total.
+            let (done, total) = (acc.samples, acc.samples + pass_spp);
+            let (bsdf_done, bsdf_total) = (env.bsdf_share_of(done), env.bsdf_share_of(total));
+            env.bsdf_sample_offset = bsdf_done;
+            env.light_sample_offset = done - bsdf_done;
+            let bsdf = bsdf_total - bsdf_done;
+            env.set_samples_per_pixel(pass_spp - bsdf, bsdf);
         }
         let pass_start = Instant::now();
         let pixels = render_pass(&pass_scene)?;
@@ -166,39 +171,59 @@ mod tests {
     }
 
     /// Passes continue the sample sequences, so that a progressive render to 64
-    /// samples is the single-pass render of 32 light and 32 BSDF samples.
+    /// samples draws the samples of the single-pass render of 64: with an even split it
+    /// is that render (to rounding); with another split the per-pass MIS weights differ
+    /// slightly, and it agrees to within a few per cent.
     #[test]
     fn passes_add_up_to_the_single_pass_render() {
-        let scene = sphere_under_the_sky(24);
+        let mut scene = sphere_under_the_sky(24);
         assert!(scene.env.as_ref().expect("env").progressive.is_some());
         let settings = Progressive {
             target_noise_srgb8: 0.0,
             budget_ms: f64::INFINITY,
             max_samples_per_pixel: 64,
         };
-        let mut passes = Vec::new();
-        let done = render(&scene, settings, |s| {
-            passes.push(s.env.as_ref().expect("env").samples_per_pixel());
-            Ok::<_, ()>(crate::cpu::render(s))
-        })
-        .expect("render");
-        assert_eq!(passes, [4, 4, 8, 16, 32]);
-        assert_eq!((done.samples_per_pixel, done.passes), (64, 5));
-        assert!(done.noise_srgb8.is_some_and(|n| n > 0.0));
-        let mut single = scene.clone();
-        single
-            .env
-            .as_mut()
-            .expect("env")
-            .set_samples_per_pixel(32, 32);
-        let reference = crate::cpu::render(&single);
-        for (a, b) in done.pixels.iter().zip(&reference) {
-            for c in 0..3 {
-                assert!(
-                    (a[c] - b[c]).abs() <= 1e-4 * b[c].abs().max(1e-2),
-                    "{a:?} vs {b:?}"
-                );
+        for (fraction, tolerance) in [(0.5f32, 1e-4f32), (0.3, 0.05)] {
+            scene.env.as_mut().expect("env").bsdf_fraction = fraction;
+            let mut passes = Vec::new();
+            let mut bsdf_total = 0;
+            let done = render(&scene, settings, |s| {
+                let env = s.env.as_ref().expect("env");
+                passes.push(env.samples_per_pixel());
+                assert_eq!(env.bsdf_sample_offset, bsdf_total, "BSDF samples continue");
+                bsdf_total += env.bsdf_samples_per_pixel;
+                Ok::<_, ()>(crate::cpu::render(s))
+            })
+            .expect("render");
+            assert_eq!(passes, [4, 4, 8, 16, 32]);
+            assert_eq!((done.samples_per_pixel, done.passes), (64, 5));
+            assert!(done.noise_srgb8.is_some_and(|n| n > 0.0));
+            let mut single = scene.clone();
+            let env = single.env.as_mut().expect("env");
+            let bsdf = env.bsdf_share_of(64);
+            assert_eq!(
+                bsdf, bsdf_total,
+                "the passes drew the single pass's BSDF samples"
+            );
+            env.set_samples_per_pixel(64 - bsdf, bsdf);
+            let reference = crate::cpu::render(&single);
+            let (mut diff, mut sum) = (0.0f32, 0.0f32);
+            for (a, b) in done.pixels.iter().zip(&reference) {
+                for c in 0..3 {
+                    if fraction == 0.5 {
+                        assert!(
+                            (a[c] - b[c]).abs() <= 1e-4 * b[c].abs().max(1e-2),
+                            "{a:?} vs {b:?}"
+                        );
+                    }
+                    diff += (a[c] - b[c]).abs();
+                    sum += b[c].abs();
+                }
             }
+            assert!(
+                diff <= tolerance * sum,
+                "fraction {fraction}: {diff} of {sum}"
+            );
         }
     }
 

@@ -39,6 +39,8 @@ pub struct BsdfSampler {
     cdf: Vec<f32>,
     /// Probability of drawing the cosine lobe instead of the table.
     diffuse_weight: f32,
+    /// The share of the material's mass within 10° of the mirror direction.
+    peaked: f32,
 }
 
 /// The view directions a table averages over (θ_v in degrees, φ_v = 0; the material is
@@ -113,6 +115,8 @@ impl BsdfSampler {
             .iter()
             .sum();
         let diffuse_weight = (0.1 + 0.8 * far).min(0.5) as f32;
+        // θ_h < 10°: u < sqrt(1/9) = 1/3.
+        let peaked = mass[..BINS / 3].iter().sum::<f64>() as f32;
         let mut cdf = Vec::with_capacity(BINS + 1);
         let mut acc = 0.0f64;
         cdf.push(0.0f32);
@@ -124,7 +128,17 @@ impl BsdfSampler {
         BsdfSampler {
             cdf,
             diffuse_weight,
+            peaked,
         }
+    }
+
+    /// The share of a pixel's environment samples to draw from this material rather
+    /// than from the light: ½ for a peaked lobe, whose reflection of the sky only BSDF
+    /// samples find, down to 0.1 for a broad one, for which the light's own importance
+    /// (the sun) is the better estimator. The mass within 10° of the mirror direction,
+    /// clamped to [0.1, 0.5].
+    pub fn bsdf_fraction(&self) -> f32 {
+        self.peaked.clamp(0.1, 0.5)
     }
 
     /// The probability of the cosine lobe.

@@ -42,9 +42,13 @@ pub struct PreparedEnv {
     pub bsdf_samples_per_pixel: u32,
     /// One sampling table per entry of `PreparedScene::materials`.
     pub bsdf_samplers: Vec<BsdfSampler>,
-    /// Where this pass's sample indices start (both strategies): progressive passes
+    /// Where this pass's light and BSDF sample indices start: progressive passes
     /// continue the sequences instead of repeating them.
-    pub sample_offset: u32,
+    pub light_sample_offset: u32,
+    pub bsdf_sample_offset: u32,
+    /// The share of samples drawn from the materials (`BsdfSampler::bsdf_fraction`, the
+    /// largest over the scene's materials); the rest come from the light.
+    pub bsdf_fraction: f32,
     /// Set when the scene gave no sample count: render in passes until converged.
     pub progressive: Option<Progressive>,
     pub visible: bool,
@@ -80,6 +84,13 @@ impl PreparedEnv {
     pub fn set_samples_per_pixel(&mut self, light: u32, bsdf: u32) {
         self.light_samples_per_pixel = light;
         self.bsdf_samples_per_pixel = bsdf;
+    }
+
+    /// How many of the first `total` samples per pixel are BSDF samples under
+    /// `bsdf_fraction` (rounded down, at least one light sample): counting from 0 makes
+    /// passes that continue one another add up to the single pass of their total.
+    pub fn bsdf_share_of(&self, total: u32) -> u32 {
+        ((total as f64 * self.bsdf_fraction as f64).floor() as u32).min(total.saturating_sub(1))
     }
 }
 
@@ -305,9 +316,9 @@ pub fn prepare(
                 });
                 let sampler = EnvSampler::new(&map)?;
                 let samples = sampler.pool(&map, pool_size(spp), *intensity);
-                // Half the samples from the light, half from the BSDF, combined by MIS;
-                // the materials' tables are filled in below, once they are all known.
-                let bsdf = spp / 2;
+                // The split between light and BSDF samples, combined by MIS, is set below
+                // from the materials' tables, once they are all known.
+                let bsdf = 0;
                 env = Some(PreparedEnv {
                     map,
                     samples,
@@ -316,7 +327,9 @@ pub fn prepare(
                     light_samples_per_pixel: spp - bsdf,
                     bsdf_samples_per_pixel: bsdf,
                     bsdf_samplers: Vec::new(),
-                    sample_offset: 0,
+                    light_sample_offset: 0,
+                    bsdf_sample_offset: 0,
+                    bsdf_fraction: 0.5,
                     progressive,
                     visible: *visible,
                 });
@@ -325,6 +338,14 @@ pub fn prepare(
     }
     if let Some(env) = &mut env {
         env.bsdf_samplers = materials.iter().map(|m| BsdfSampler::new(m)).collect();
+        env.bsdf_fraction = env
+            .bsdf_samplers
+            .iter()
+            .map(BsdfSampler::bsdf_fraction)
+            .fold(0.1, f32::max);
+        let total = env.samples_per_pixel();
+        let bsdf = env.bsdf_share_of(total);
+        env.set_samples_per_pixel(total - bsdf, bsdf);
     }
     Ok(PreparedScene {
         width_px: scene.width_px,

@@ -23,18 +23,19 @@ impl GpuRenderer {
         let device = &self.device;
         let (w, h) = (scene.width_px, scene.height_px);
         let cam = &scene.camera;
-        let (env_w, env_h, light_spp, bsdf_spp, offset, pool, intensity) = match &scene.env {
-            Some(e) => (
-                e.map.width,
-                e.map.height,
-                e.light_samples_per_pixel,
-                e.bsdf_samples_per_pixel,
-                e.sample_offset,
-                e.samples.len() as u32,
-                e.intensity,
-            ),
-            None => (1, 1, 0, 0, 0, 1, 0.0),
-        };
+        let (env_w, env_h, light_spp, bsdf_spp, (light_first, bsdf_first), pool, intensity) =
+            match &scene.env {
+                Some(e) => (
+                    e.map.width,
+                    e.map.height,
+                    e.light_samples_per_pixel,
+                    e.bsdf_samples_per_pixel,
+                    (e.light_sample_offset, e.bsdf_sample_offset),
+                    e.samples.len() as u32,
+                    e.intensity,
+                ),
+                None => (1, 1, 0, 0, (0, 0), 1, 0.0),
+            };
         let globals = Globals {
             view_proj: cam.view_proj(),
             camera_pos: [cam.position[0], cam.position[1], cam.position[2], 1.0],
@@ -43,7 +44,7 @@ impl GpuRenderer {
             cam_up: [cam.up[0], cam.up[1], cam.up[2], 0.0],
             view: [cam.tan_half_fov_y, cam.aspect, w as f32, h as f32],
             counts: [light_spp, pool, env_w, env_h],
-            bsdf_counts: [bsdf_spp, offset, 0, 0],
+            bsdf_counts: [bsdf_spp, bsdf_first, light_first, 0],
             env_scale: [intensity, 0.0, 0.0, 0.0],
         };
         let globals_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {

@@ -63,7 +63,7 @@ struct Globals {
     cam_up: [f32; 4],
     view: [f32; 4],
     counts: [u32; 4],
-    /// BSDF samples per pixel, the pass's first sample index, 0, 0.
+    /// BSDF samples per pixel, the pass's first BSDF and first light sample index, 0.
     bsdf_counts: [u32; 4],
     /// The environment light's intensity, 0, 0, 0.
     env_scale: [f32; 4],
