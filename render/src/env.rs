@@ -378,26 +378,7 @@ mod tests {
             let (i, j) = (t % w * bw / w, t / w * bh / h);
             expected[j * bw + i] += *p as f64 / (w * h) as f64 * n as f64;
         }
-        let (mut chi2, mut dof, mut pooled_e, mut pooled_o) = (0.0, 0usize, 0.0, 0.0);
-        for (o, e) in observed.iter().zip(&expected) {
-            if *e < 5.0 {
-                pooled_e += e;
-                pooled_o += o;
-            } else {
-                chi2 += (o - e).powi(2) / e;
-                dof += 1;
-            }
-        }
-        if pooled_e >= 5.0 {
-            chi2 += (pooled_o - pooled_e).powi(2) / pooled_e;
-            dof += 1;
-        }
-        let k = (dof - 1) as f64;
-        let limit = k * (1.0 - 2.0 / (9.0 * k) + 3.72 * (2.0 / (9.0 * k)).sqrt()).powi(3);
-        assert!(
-            chi2 < limit,
-            "χ² = {chi2:.1} over {dof} bins, limit {limit:.1}"
-        );
+        crate::sampling::assert_chi_square(&observed, &expected);
     }
 
     #[test]

@@ -291,6 +291,33 @@ pub fn mis_weight_over_pdf(n_a: f32, p_a: f32, n_b: f32, p_b: f32) -> f32 {
     1.0 / (a * (1.0 + r * r))
 }
 
+/// Pearson's χ² of `observed` counts against `expected` ones, bins expecting fewer
+/// than 5 pooled into one, asserted below the 1 − 1e-4 quantile of χ² (Wilson–Hilferty:
+/// χ²_q(k) ≈ k(1 − 2/9k + z√(2/9k))³, z = 3.72). The sampling tests' common check.
+#[cfg(test)]
+pub(crate) fn assert_chi_square(observed: &[f64], expected: &[f64]) {
+    let (mut chi2, mut dof, mut pooled_e, mut pooled_o) = (0.0f64, 0usize, 0.0f64, 0.0f64);
+    for (o, e) in observed.iter().zip(expected) {
+        if *e < 5.0 {
+            pooled_e += e;
+            pooled_o += o;
+        } else {
+            chi2 += (o - e).powi(2) / e;
+            dof += 1;
+        }
+    }
+    if pooled_e >= 5.0 {
+        chi2 += (pooled_o - pooled_e).powi(2) / pooled_e;
+        dof += 1;
+    }
+    let k = (dof - 1) as f64;
+    let limit = k * (1.0 - 2.0 / (9.0 * k) + 3.72 * (2.0 / (9.0 * k)).sqrt()).powi(3);
+    assert!(
+        chi2 < limit,
+        "χ² = {chi2:.1} over {dof} bins, limit {limit:.1}"
+    );
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -383,30 +410,7 @@ mod tests {
             (integral - valid_fraction).abs() < 0.01,
             "∫pdf = {integral}, valid fraction {valid_fraction}"
         );
-        let mut order: Vec<usize> = (0..expected.len()).collect();
-        order.sort_by(|&a, &b| expected[a].total_cmp(&expected[b]));
-        let (mut chi2, mut dof) = (0.0f64, 0usize);
-        let (mut pooled_e, mut pooled_o) = (0.0, 0.0);
-        for k in order {
-            if expected[k] < 5.0 {
-                pooled_e += expected[k];
-                pooled_o += observed[k];
-            } else {
-                chi2 += (observed[k] - expected[k]).powi(2) / expected[k];
-                dof += 1;
-            }
-        }
-        if pooled_e > 5.0 {
-            chi2 += (pooled_o - pooled_e).powi(2) / pooled_e;
-            dof += 1;
-        }
-        // Wilson–Hilferty: χ²_q(k) ≈ k(1 − 2/9k + z√(2/9k))³, z = 3.72 for q = 1 − 1e-4.
-        let k = (dof - 1) as f64;
-        let limit = k * (1.0 - 2.0 / (9.0 * k) + 3.72 * (2.0 / (9.0 * k)).sqrt()).powi(3);
-        assert!(
-            chi2 < limit,
-            "χ² = {chi2:.1} over {dof} bins, limit {limit:.1}"
-        );
+        assert_chi_square(&observed, &expected);
     }
 
     #[test]

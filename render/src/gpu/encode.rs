@@ -91,23 +91,10 @@ impl GpuRenderer {
                 .zip(&env.texel_density)
                 .map(|(t, p)| [t[0], t[1], t[2], *p])
                 .collect();
-            let texture = device.create_texture_with_data(
-                &self.queue,
-                &wgpu::TextureDescriptor {
-                    label: Some("env map"),
-                    size: wgpu::Extent3d {
-                        width: env.map.width,
-                        height: env.map.height,
-                        depth_or_array_layers: 1,
-                    },
-                    mip_level_count: 1,
-                    sample_count: 1,
-                    dimension: wgpu::TextureDimension::D2,
-                    format: wgpu::TextureFormat::Rgba32Float,
-                    usage: wgpu::TextureUsages::TEXTURE_BINDING,
-                    view_formats: &[],
-                },
-                wgpu::util::TextureDataOrder::LayerMajor,
+            let texture = self.sampled_texture(
+                "env map",
+                [env.map.width, env.map.height, 1],
+                wgpu::TextureFormat::Rgba32Float,
                 bytemuck::cast_slice(&texels),
             );
             let view = texture.create_view(&Default::default());

@@ -391,6 +391,35 @@ impl GpuRenderer {
         self.failed.lock().map(|m| m.len()).unwrap_or(0)
     }
 
+    /// A texture the shaders read (one mip level, layers in order), filled with `texels`.
+    fn sampled_texture(
+        &self,
+        label: &str,
+        [width, height, layers]: [u32; 3],
+        format: wgpu::TextureFormat,
+        texels: &[u8],
+    ) -> wgpu::Texture {
+        self.device.create_texture_with_data(
+            &self.queue,
+            &wgpu::TextureDescriptor {
+                label: Some(label),
+                size: wgpu::Extent3d {
+                    width,
+                    height,
+                    depth_or_array_layers: layers,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage: wgpu::TextureUsages::TEXTURE_BINDING,
+                view_formats: &[],
+            },
+            wgpu::util::TextureDataOrder::LayerMajor,
+            texels,
+        )
+    }
+
     /// A highlight's textures: the curves (`Rgba32Float`, read texel by texel), the
     /// layers (`Rgba8Unorm` array, filtered bilinearly) and their one sampler (u repeats
     /// for the polar layers' angle axis; the shader clamps u for the cartesian ones).
@@ -398,23 +427,10 @@ impl GpuRenderer {
         &self,
         t: &crate::codegen::MaterialTextures,
     ) -> (wgpu::TextureView, wgpu::TextureView, wgpu::Sampler) {
-        let curves = self.device.create_texture_with_data(
-            &self.queue,
-            &wgpu::TextureDescriptor {
-                label: Some("highlight curves"),
-                size: wgpu::Extent3d {
-                    width: t.curve_width,
-                    height: t.curve_rows,
-                    depth_or_array_layers: 1,
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format: wgpu::TextureFormat::Rgba32Float,
-                usage: wgpu::TextureUsages::TEXTURE_BINDING,
-                view_formats: &[],
-            },
-            wgpu::util::TextureDataOrder::LayerMajor,
+        let curves = self.sampled_texture(
+            "highlight curves",
+            [t.curve_width, t.curve_rows, 1],
+            wgpu::TextureFormat::Rgba32Float,
             bytemuck::cast_slice(&t.curves),
         );
         // wgpu's GL backend makes a one-layer texture a GL_TEXTURE_2D, which then reads
@@ -425,23 +441,10 @@ impl GpuRenderer {
         } else {
             (t.layer_count, t.layers.clone())
         };
-        let layers = self.device.create_texture_with_data(
-            &self.queue,
-            &wgpu::TextureDescriptor {
-                label: Some("highlight layers"),
-                size: wgpu::Extent3d {
-                    width: t.layer_size,
-                    height: t.layer_size,
-                    depth_or_array_layers: layer_count,
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format: wgpu::TextureFormat::Rgba8Unorm,
-                usage: wgpu::TextureUsages::TEXTURE_BINDING,
-                view_formats: &[],
-            },
-            wgpu::util::TextureDataOrder::LayerMajor,
+        let layers = self.sampled_texture(
+            "highlight layers",
+            [t.layer_size, t.layer_size, layer_count],
+            wgpu::TextureFormat::Rgba8Unorm,
             bytemuck::cast_slice(&layer_texels),
         );
         // One sampler for the layers (GL binds each texture to one sampler): u repeats
