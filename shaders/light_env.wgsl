@@ -1,4 +1,4 @@
-// Environment light by multiple importance sampling (`render::cpu::env_mis` is the same
+// Environment light by multiple importance sampling (after `shaders/env_lookup.wgsl`) (`render::cpu::env_mis` is the same
 // estimator in Rust): `globals.counts.x` light samples from a pool of
 // `globals.counts.y` importance-sampled directions (each pixel starts at a hashed offset,
 // `render::env::pool_index`), and `globals.bsdf_counts.x` directions drawn from the
@@ -15,8 +15,6 @@ struct EnvSample {
 };
 
 @group(0) @binding(2) var<storage, read> env_samples: array<EnvSample>;
-// rgb: radiance, a: the texel's sampling density p(u, v).
-@group(0) @binding(3) var env_map: texture_2d<f32>;
 
 // The material's sampling table: params.x = cosine-lobe probability w_d; cdf holds the
 // upper edges c_1 … c_256 of the θ_h bins, u = sqrt(θ_h / (π/2)) uniform per bin.
@@ -26,8 +24,6 @@ struct BsdfTable {
 };
 
 @group(1) @binding(4) var<uniform> bsdf_table: BsdfTable;
-
-const ENV_PI: f32 = 3.14159265358979;
 
 // The accessors `shaders/bsdf_sampling.wgsl` reads its table through.
 fn specula_sampling_cdf(k: u32) -> f32 {
@@ -39,22 +35,6 @@ fn specula_sampling_cdf(k: u32) -> f32 {
 
 fn specula_sampling_lobe_weight() -> f32 {
     return bsdf_table.params.x;
-}
-
-// The environment texel holding direction d (`render::env::EnvMap::texel_of`).
-fn env_texel(d: vec3<f32>) -> vec4<f32> {
-    var phi = atan2(d.z, d.x);
-    if (phi < 0.0) {
-        phi = phi + 2.0 * ENV_PI;
-    }
-    let theta = acos(clamp(d.y, -1.0, 1.0));
-    let u = min(phi / (2.0 * ENV_PI), 0.999999);
-    let v = min(theta / ENV_PI, 0.999999);
-    let w = globals.counts.z;
-    let h = globals.counts.w;
-    let i = min(u32(u * f32(w)), w - 1u);
-    let j = min(u32(v * f32(h)), h - 1u);
-    return textureLoad(env_map, vec2<u32>(i, j), 0);
 }
 
 // Pixel (x, y)'s k-th random triple: R₃ rotated by a hashed offset, in 32-bit fixed

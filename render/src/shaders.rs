@@ -9,6 +9,8 @@ pub const LIGHTS: &str = include_str!("../../shaders/lights.wgsl");
 pub const LIGHT_DIRECTIONAL: &str = include_str!("../../shaders/light_directional.wgsl");
 pub const LIGHT_POINT: &str = include_str!("../../shaders/light_point.wgsl");
 pub const LIGHT_ENV: &str = include_str!("../../shaders/light_env.wgsl");
+/// The environment map binding and its texel lookup, for the light and the background.
+pub const ENV_LOOKUP: &str = include_str!("../../shaders/env_lookup.wgsl");
 /// `specula_sample` and `specula_pdf` over a material's θ_h table (environment scenes,
 /// and exported code).
 pub const BSDF_SAMPLING: &str = include_str!("../../shaders/bsdf_sampling.wgsl");
@@ -17,8 +19,14 @@ pub const BSDF_SAMPLING: &str = include_str!("../../shaders/bsdf_sampling.wgsl")
 pub const BSDF_SAMPLING_C: &str = include_str!("../../shaders/bsdf_sampling.glsl");
 /// The fragment entry; `SHADE_LIGHTS` is replaced by the calls.
 pub const MAIN: &str = include_str!("../../shaders/main.wgsl");
-/// The visible environment (its own small pipeline).
+/// The visible environment's own small pipeline, without its lookup (see
+/// [`background_shader`]).
 pub const BACKGROUND_ENV: &str = include_str!("../../shaders/background_env.wgsl");
+
+/// The visible environment's shader: `BACKGROUND_ENV` and the lookup it calls.
+pub fn background_shader() -> String {
+    format!("{BACKGROUND_ENV}\n{ENV_LOOKUP}")
+}
 /// Exposure and sRGB encoding on the GPU, for viewers that keep the render there.
 pub const DISPLAY: &str = include_str!("../../shaders/display.wgsl");
 /// The measured-MERL material module.
@@ -57,6 +65,7 @@ pub fn object_shader(material_code: &str, lights: LightLayout) -> String {
         calls.push("sum = sum + light_point(in.world_pos, t, b, n, v);");
     }
     if lights.env {
+        src.push_str(ENV_LOOKUP);
         src.push_str(LIGHT_ENV);
         src.push_str(BSDF_SAMPLING);
         calls.push("sum = sum + light_env(pixel, t, b, n, v);");

@@ -119,7 +119,7 @@ fn every_scene_shader_validates() {
             );
         }
     }
-    validate_wgsl(shaders::BACKGROUND_ENV, "background");
+    validate_wgsl(&shaders::background_shader(), "background");
     validate_wgsl(shaders::DISPLAY, "display");
 }
 

@@ -200,8 +200,11 @@ impl GpuRenderer {
         }
         let background = match &env_res {
             Some((_, view, true)) => {
-                let pipeline =
-                    self.pipeline(shaders::BACKGROUND_ENV, true, &mut stats.pipelines_created)?;
+                let pipeline = self.pipeline(
+                    &shaders::background_shader(),
+                    true,
+                    &mut stats.pipelines_created,
+                )?;
                 stats.pipelines += 1;
                 stats.shader_bytes += pipeline.shader_bytes as u64;
                 let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
