@@ -385,16 +385,19 @@ pub fn preset(name: &str, points: usize) -> Result<Highlight> {
             let mut h = one(PolarSpline::circle(0.25, points)?)?;
             let mut layers =
                 Layers::uniform(size, Parametrization::Cartesian, [1.0, 0.9, 0.3], 0.0)?;
+            // Drawn upright as the object shows it (right, up), then put on the plane.
+            let upright = |p: [f64; 2]| crate::highlight::image_to_plane(p);
             let face: Vec<[f64; 2]> = (0..64)
                 .map(|k| {
                     let t = std::f64::consts::TAU * k as f64 / 64.0;
-                    [0.85 * t.cos(), 0.85 * t.sin()]
+                    upright([0.85 * t.cos(), 0.85 * t.sin()])
                 })
                 .collect();
             layers.paint_brush(LayerKind::Intensity, &face, 0.08, [1.0; 3], 0.6)?;
+            // The eyes above the centre, the smile below.
             layers.paint_brush(
                 LayerKind::Intensity,
-                &[[-0.3, -0.3], [0.3, -0.3]],
+                &[upright([-0.3, 0.3]), upright([0.3, 0.3])],
                 0.12,
                 [1.0; 3],
                 0.6,
@@ -402,7 +405,7 @@ pub fn preset(name: &str, points: usize) -> Result<Highlight> {
             let smile: Vec<[f64; 2]> = (0..24)
                 .map(|k| {
                     let t = std::f64::consts::PI * (0.15 + 0.7 * k as f64 / 23.0);
-                    [0.45 * t.cos(), 0.45 * t.sin()]
+                    upright([0.45 * t.cos(), -0.45 * t.sin()])
                 })
                 .collect();
             layers.paint_brush(LayerKind::Intensity, &smile, 0.07, [1.0; 3], 0.6)?;

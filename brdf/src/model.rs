@@ -167,24 +167,31 @@ impl QuadBezier {
         ]
     }
 
-    /// The best control point and weight (least squares over 64 abscissae, the weight in
-    /// [10⁻³, 10³]) for a curve through (0, f(0)) and (1, 0): how a fitted rational curve
-    /// becomes editable.
+    /// The best control point and weight for a curve through (0, f(0)) and (1, 0): how a
+    /// fitted rational curve becomes editable.
+    ///
+    /// Least squares of log(y + ε) (ε = 10⁻³ of the curve's largest value) over 64
+    /// abscissae x_k = ((k + ½)/64)², dense near x = 0: a mirror-like peak and its tail
+    /// weigh as much as its top, so the editable curve follows the fitted peak instead of
+    /// a straight ramp. The control point stays on or above the axis (σ ≥ 0, as in the
+    /// curve editor) and the weight in [10⁻³, 10³].
     pub fn approximate(f: impl Fn(f64) -> f64) -> QuadBezier {
         let y0 = f(0.0);
-        let xs: Vec<f64> = (0..64).map(|k| (k as f64 + 0.5) / 64.0).collect();
-        let ys: Vec<f64> = xs.iter().map(|&x| f(x)).collect();
-        let cost = |b: &QuadBezier| {
-            xs.iter()
-                .zip(&ys)
-                .map(|(&x, &y)| (b.eval(x) - y).powi(2))
-                .sum::<f64>()
-        };
+        let xs: Vec<f64> = (0..64).map(|k| ((k as f64 + 0.5) / 64.0).powi(2)).collect();
+        let ys: Vec<f64> = xs.iter().map(|&x| f(x).max(0.0)).collect();
         let scale = ys
             .iter()
             .chain(std::iter::once(&y0))
             .fold(0.0f64, |m, v| m.max(v.abs()))
             .max(1e-12);
+        let eps = 1e-3 * scale;
+        let log_ys: Vec<f64> = ys.iter().map(|y| (y + eps).ln()).collect();
+        let cost = |b: &QuadBezier| {
+            xs.iter()
+                .zip(&log_ys)
+                .map(|(&x, &ly)| ((b.eval(x).max(0.0) + eps).ln() - ly).powi(2))
+                .sum::<f64>()
+        };
         let mut best = QuadBezier {
             y0,
             control: [0.5, y0 * 0.5],
@@ -194,7 +201,7 @@ impl QuadBezier {
         // A coarse grid, then coordinate refinement with shrinking steps.
         for i in 0..=10 {
             for j in 0..=10 {
-                for &w in &[0.25, 0.5, 1.0, 2.0, 4.0, 8.0] {
+                for &w in &[0.1, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 32.0, 100.0] {
                     let b = QuadBezier {
                         y0,
                         control: [i as f64 / 10.0, scale * j as f64 / 10.0],
@@ -215,7 +222,7 @@ impl QuadBezier {
                     let mut b = best;
                     match k {
                         0 => b.control[0] = (b.control[0] + sign * step[0]).clamp(0.0, 1.0),
-                        1 => b.control[1] += sign * step[1],
+                        1 => b.control[1] = (b.control[1] + sign * step[1]).max(0.0),
                         // Weights stay within [10⁻³, 10³]: beyond, the curve is the
                         // control polygon itself, and an editor cannot handle it.
                         _ => b.weight = (b.weight * (1.0 + sign * step[2])).clamp(1e-3, 1e3),
@@ -738,6 +745,32 @@ mod tests {
             .map(|k| (got.eval(k as f64 / 100.0) - truth.eval(k as f64 / 100.0)).abs())
             .fold(0.0, f64::max);
         assert!(worst < 0.01, "{got:?}: {worst}");
+    }
+
+    #[test]
+    fn a_mirror_peak_becomes_a_peaked_bezier_on_or_above_the_axis() {
+        // A narrow peak over a small tail, as a glossy material's r curve.
+        let f = |x: f64| (1.0 / (1.0 + (x / 0.03).powi(2)) + 0.01) * (1.0 - x);
+        let got = QuadBezier::approximate(f);
+        assert!(got.control[1] >= 0.0, "{got:?}");
+        assert!(
+            got.control[0] < 0.5,
+            "the control point follows the peak: {got:?}"
+        );
+        for x in [0.02, 0.05, 0.2, 0.6] {
+            let ratio = got.eval(x) / f(x);
+            assert!(
+                (0.33..3.0).contains(&ratio),
+                "at x = {x}: {} vs {} ({got:?})",
+                got.eval(x),
+                f(x)
+            );
+        }
+        // A curve that dips below the axis is approximated on or above it.
+        let dip =
+            QuadBezier::approximate(|x| 0.2 * (1.0 - x) - 0.05 * (std::f64::consts::PI * x).sin());
+        assert!(dip.control[1] >= 0.0, "{dip:?}");
+        assert!((0..=100).all(|k| dip.eval(k as f64 / 100.0) >= 0.0));
     }
 
     #[test]

@@ -354,7 +354,23 @@ fn layer_edits_paint_blur_and_import() {
     layers
         .import(LayerKind::Colour, 4, 4, &img)
         .expect("import");
-    assert!(layers.colour[0][0] > 0.99 && layers.colour[15][2] > 0.99);
+    // Upright as the object shows it: the image's left (red) lies towards +y of the
+    // plane, its right (blue) towards −y; on this 16² Cartesian layer texel (i, j)
+    // covers plane (2u − 1, 2v − 1).
+    let texel = |p: [f64; 2]| {
+        let [x, y] = brdf::highlight::image_to_plane(p);
+        let (i, j) = (
+            ((x + 1.0) / 2.0 * 16.0) as usize,
+            ((y + 1.0) / 2.0 * 16.0) as usize,
+        );
+        layers.colour[j.min(15) * 16 + i.min(15)]
+    };
+    assert!(texel([-0.9, 0.0])[0] > 0.99, "{:?}", texel([-0.9, 0.0]));
+    assert!(texel([0.9, 0.0])[2] > 0.99, "{:?}", texel([0.9, 0.0]));
+    assert_eq!(
+        brdf::highlight::plane_to_image(brdf::highlight::image_to_plane([0.3, -0.7])),
+        [0.3, -0.7]
+    );
     assert!(layers.import(LayerKind::Colour, 4, 4, &img[..3]).is_err());
     // A linear gradient runs along its direction.
     layers

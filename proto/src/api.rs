@@ -225,6 +225,9 @@ pub struct Material {
     #[serde(default)]
     pub shared: bool,
     pub created_ms: i64,
+    /// What this version was saved for, as its author wrote it ("" when none was given).
+    #[serde(default)]
+    pub note: String,
     /// The ISF coefficients (`specula-isf`) or the analytic model (`specula-analytic`).
     pub document: MaterialDocument,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -272,6 +275,13 @@ pub struct MaterialPatch {
     /// when the material has moved on since.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub base_version: Option<u32>,
+    /// Revert: the new version's document (and fit report) are those of this earlier
+    /// version. Not with `document`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub revert_to: Option<u32>,
+    /// A note on the new version: what the change is for.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub note: Option<String>,
 }
 
 /// A team of a shared server.

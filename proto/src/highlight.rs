@@ -228,6 +228,9 @@ pub struct HighlightRecord {
     #[serde(default)]
     pub edits: Vec<HighlightEdit>,
     pub asset: HighlightAsset,
+    /// What this version was saved for, as its author wrote it ("" when none was given).
+    #[serde(default)]
+    pub note: String,
 }
 
 /// A highlight listing entry.
@@ -246,7 +249,7 @@ pub struct HighlightSummary {
 }
 
 /// `POST /v1/highlights`: from a preset, or from an asset.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct NewHighlight {
@@ -285,4 +288,7 @@ pub struct HighlightPatch {
     /// Share with every team (owner only).
     #[serde(default)]
     pub shared: Option<bool>,
+    /// A note on the new version: what the change is for.
+    #[serde(default)]
+    pub note: Option<String>,
 }

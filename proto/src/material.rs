@@ -124,6 +124,15 @@ impl Channel {
             Channel::B => 2,
         }
     }
+
+    /// The channel's name as people read it: red, green, blue.
+    pub fn name(self) -> &'static str {
+        match self {
+            Channel::R => "red",
+            Channel::G => "green",
+            Channel::B => "blue",
+        }
+    }
 }
 
 /// σ(r, s) = P(r, s)/Q(r, s) on the triangle r, s ≥ 0, r + s ≤ 1.

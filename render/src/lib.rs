@@ -39,7 +39,7 @@ use std::time::Instant;
 
 pub use error::{RenderError, Result};
 pub use material::RenderMaterial;
-pub use post::LinearImage;
+pub use post::{LinearImage, ToneMap};
 pub use scene::{FileAccess, MaterialResolver, PreparedScene, SingleMaterial, prepare};
 
 /// A finished render.
@@ -177,6 +177,18 @@ impl Renderer {
         light: &str,
         size_px: u32,
     ) -> Result<(image::RgbaImage, proto::RenderStats)> {
+        self.strip_toned(materials, scene, light, size_px, ToneMap::Clamp)
+    }
+
+    /// [`Renderer::strip`] with a choice of how colours brighter than white are shown.
+    pub fn strip_toned(
+        &self,
+        materials: &[Arc<RenderMaterial>],
+        scene: &str,
+        light: &str,
+        size_px: u32,
+        tone: ToneMap,
+    ) -> Result<(image::RgbaImage, proto::RenderStats)> {
         let preset = scene::preset(
             scene,
             light,
@@ -191,7 +203,10 @@ impl Renderer {
         for (k, m) in materials.iter().enumerate() {
             let prepared = prepare(&preset, &SingleMaterial(Arc::clone(m)), FileAccess::Denied)?;
             let frame = self.render(&prepared)?;
-            let panel = frame.image.to_srgb8(frame.exposure_ev);
+            let panel = match tone {
+                ToneMap::Clamp => frame.image.to_srgb8(frame.exposure_ev),
+                ToneMap::KeepHue => frame.image.to_srgb8_keeping_hue(frame.exposure_ev),
+            };
             image::imageops::replace(&mut out, &panel, (k as u32 * size_px) as i64, 0);
             total = Some(match total {
                 None => frame.stats,

@@ -40,6 +40,36 @@ impl LinearImage {
     }
 }
 
+/// How a colour brighter than white is shown.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ToneMap {
+    /// Each channel clamped to 1 (a bright gold turns white): the previews' default.
+    #[default]
+    Clamp,
+    /// The colour scaled down by its largest channel (a bright gold stays gold).
+    KeepHue,
+}
+
+impl LinearImage {
+    /// Scales by 2^ev and encodes as 8-bit sRGB, bringing a colour brighter than 1 back
+    /// into range by its largest channel instead of clamping each channel: a bright gold
+    /// stays gold (c / max c) where [`LinearImage::to_srgb8`] would clip it to white.
+    pub fn to_srgb8_keeping_hue(&self, exposure_ev: f32) -> RgbaImage {
+        let k = exposure_ev.exp2();
+        let mut img = RgbaImage::new(self.width, self.height);
+        for (dst, src) in img.pixels_mut().zip(&self.pixels) {
+            let v = [src[0] * k, src[1] * k, src[2] * k];
+            let peak = v[0].max(v[1]).max(v[2]);
+            let over = if peak > 1.0 { 1.0 / peak } else { 1.0 };
+            for c in 0..3 {
+                dst[c] = (srgb_encode(v[c] * over) * 255.0 + 0.5) as u8;
+            }
+            dst[3] = 255;
+        }
+        img
+    }
+}
+
 /// PNG bytes of an 8-bit image.
 pub fn encode_png(img: &RgbaImage) -> Result<Vec<u8>> {
     let mut out = Vec::new();
@@ -154,6 +184,30 @@ mod tests {
         let back = image::load_from_memory(&png).expect("decode").to_rgba8();
         assert_eq!(back.dimensions(), (3, 2));
         assert_eq!(back.get_pixel(1, 1).0, [188, 137, 255, 255]);
+    }
+
+    #[test]
+    fn a_bright_colour_keeps_its_hue() {
+        let img = LinearImage {
+            width: 1,
+            height: 1,
+            // Gold, four times too bright.
+            pixels: vec![[4.0, 2.8, 0.4, 1.0]],
+        };
+        // Clamped, red and green both saturate: a pale yellow, nearly white.
+        assert_eq!(img.to_srgb8(0.0).get_pixel(0, 0).0, [255, 255, 170, 255]);
+        let kept = img.to_srgb8_keeping_hue(0.0).get_pixel(0, 0).0;
+        // (1, 0.7, 0.1) in sRGB.
+        assert_eq!(kept[0], 255);
+        assert!((i32::from(kept[1]) - 218).abs() <= 1, "{kept:?}");
+        assert!((i32::from(kept[2]) - 89).abs() <= 1, "{kept:?}");
+        // In range, the two agree.
+        let dim = LinearImage {
+            width: 1,
+            height: 1,
+            pixels: vec![[0.5, 0.25, 0.1, 1.0]],
+        };
+        assert_eq!(dim.to_srgb8(0.0), dim.to_srgb8_keeping_hue(0.0));
     }
 
     #[test]

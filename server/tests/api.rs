@@ -573,6 +573,7 @@ async fn highlights_are_versioned_library_items_edited_by_replayable_operations(
                 edits: vec![],
                 asset: v1.asset.clone(),
                 shared: None,
+                note: String::new(),
             },
         )
         .await

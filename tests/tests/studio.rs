@@ -8,7 +8,7 @@
 use std::time::{Duration, Instant};
 
 use client::studio::curves::Curve;
-use client::studio::{Detail, Studio, Tab};
+use client::studio::{Detail, FitPhase, ItemRef, OpenAs, Studio, Tab};
 use eframe::egui;
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
@@ -29,6 +29,17 @@ fn wait(harness: &mut Harness<'_, Studio>, what: &str, done: impl Fn(&Studio) ->
     }
     harness.step();
     harness.step();
+}
+
+/// Clicks the widget labelled `label`, then steps until `done` holds.
+fn click_then(
+    harness: &mut Harness<'_, Studio>,
+    label: &str,
+    what: &str,
+    done: impl Fn(&Studio) -> bool,
+) {
+    harness.get_by_label(label).click();
+    wait(harness, what, done);
 }
 
 /// Presses at `from`, moves to `to` in steps, releases: a mouse drag.
@@ -73,9 +84,9 @@ fn the_studio_browses_fits_and_edits_against_a_real_server() {
     type_into(&mut harness, "Search", "gold");
     assert_eq!(harness.state().visible_items().len(), 1);
     assert!(harness.query_by_label("demo-clover").is_none());
-    harness.get_by_label("demo-gold-ggx").click();
-    wait(
+    click_then(
         &mut harness,
+        "demo-gold-ggx",
         "the detail panel",
         |s| matches!(&s.detail, Some(Detail::Material(m)) if m.name == "demo-gold-ggx"),
     );
@@ -215,17 +226,24 @@ fn the_studio_browses_fits_and_edits_against_a_real_server() {
         &dir.join("m.binary").display().to_string(),
     );
     harness.get_by_label("Start fit").click();
-    wait(&mut harness, "the fit", |s| {
-        matches!(s.fit.state.as_str(), "succeeded" | "failed" | "cancelled")
-    });
+    wait(&mut harness, "the fit", |s| s.fit.phase.ended());
     assert_eq!(
-        harness.state().fit.state,
-        "succeeded",
+        harness.state().fit.phase,
+        FitPhase::Job(proto::JobState::Succeeded),
         "{:?}",
         harness.state()
     );
     assert!(!harness.state().fit.deltas.is_empty(), "δ was plotted live");
-    harness.get_by_label_contains("New material");
+    // The result opens in the viewer.
+    let made = harness
+        .state()
+        .fit
+        .material
+        .clone()
+        .expect("the new material");
+    wait(&mut harness, "the fitted material in the viewer", |s| {
+        s.tab == Tab::Viewer && s.viewer.subject.as_ref().is_some_and(|v| v.id == made)
+    });
 
     // The highlight editor: sketch, fit the stroke, undo, redo, save.
     harness.get_by_label("Highlight editor").click();
@@ -235,14 +253,17 @@ fn the_studio_browses_fits_and_edits_against_a_real_server() {
     assert_eq!(harness.state().tab, Tab::Highlight);
     let plane = harness.get_by_label("Sketching plane").rect();
     let before = harness.state().editor.model.clone();
-    let at = |t: f64| {
-        // An ellipse of semi-axes 0.3 and 0.15 (plane units; the canvas spans ±0.5).
-        let (x, y) = (0.3 * t.cos(), 0.15 * t.sin());
+    // A plane point (x, y) on the canvas, which shows the plane upright as the object
+    // does: (right, up) = (−y, x); the canvas spans ±0.5.
+    let on_canvas = |[x, y]: [f64; 2]| {
+        let [right, up] = brdf::highlight::plane_to_image([x, y]);
         egui::pos2(
-            plane.center().x + (x * plane.width() as f64) as f32,
-            plane.center().y - (y * plane.height() as f64) as f32,
+            plane.center().x + (right * plane.width() as f64) as f32,
+            plane.center().y - (up * plane.height() as f64) as f32,
         )
     };
+    // An ellipse of semi-axes 0.3 and 0.15 (plane units).
+    let at = |t: f64| on_canvas([0.3 * t.cos(), 0.15 * t.sin()]);
     harness.hover_at(at(0.0));
     harness.step();
     harness.drag_at(at(0.0));
@@ -303,12 +324,9 @@ fn the_studio_browses_fits_and_edits_against_a_real_server() {
     harness.run_ok();
     let left = r(&harness.state().editor.model, std::f64::consts::PI);
     let arc = |t: f64| {
-        // The right-hand arc at radius 0.4, from −50° to 50°.
+        // The arc around the plane's +x at radius 0.4, from −50° to 50°.
         let t = (-50.0 + 100.0 * t).to_radians();
-        egui::pos2(
-            plane.center().x + (0.4 * t.cos() * plane.width() as f64) as f32,
-            plane.center().y - (0.4 * t.sin() * plane.height() as f64) as f32,
-        )
+        on_canvas([0.4 * t.cos(), 0.4 * t.sin()])
     };
     harness.hover_at(arc(0.0));
     harness.step();
@@ -356,15 +374,31 @@ fn the_studio_browses_fits_and_edits_against_a_real_server() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The Studio opens on a server that is not there yet, says so, keeps retrying, and
+/// loads the library once the server is up.
 #[test]
-fn an_unreachable_server_is_said_plainly() {
-    let studio = Studio::new(client::Client::new("http://127.0.0.1:9", None));
+fn an_unreachable_server_is_said_plainly_and_retried() {
+    // A free port, closed again: nothing listens there yet.
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .expect("port")
+        .port();
+    let url = format!("http://127.0.0.1:{port}");
+    let studio = Studio::new(client::Client::new(&url, None));
     let mut harness = Harness::builder()
         .with_size(egui::vec2(900.0, 600.0))
         .build_ui_state(|ui, studio: &mut Studio| studio.show(ui), studio);
     wait(&mut harness, "the error", |s| s.error.is_some());
     harness.get_by_label_contains("is unreachable");
     harness.get_by_label_contains("specula serve");
+    harness.get_by_label_contains("retrying every");
+    let dir = std::env::temp_dir().join(format!("specula-studio-late-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let (_runtime, _) = common::start_server_at(&dir, true, &format!("127.0.0.1:{port}"));
+    wait(&mut harness, "the library once the server is up", |s| {
+        s.error.is_none() && !s.materials.is_empty()
+    });
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// The viewer on the window's own wgpu device (the egui_wgpu path): the frame drawn in
@@ -477,7 +511,9 @@ fn the_viewer_draws_through_egui_wgpu_like_the_cpu_reference() {
         .as_ref()
         .map(|s| s.id.clone())
         .expect("subject");
-    harness.state_mut().open(id, false, true);
+    harness
+        .state_mut()
+        .open(ItemRef::material(&id, None), OpenAs::CurveEditor);
     wait(&mut harness, "the curve editor", |s| {
         s.curves.as_ref().is_some_and(|c| c.preview.is_some())
     });
@@ -486,4 +522,363 @@ fn the_viewer_draws_through_egui_wgpu_like_the_cpu_reference() {
         .expect("render")
         .save(snapshots.join("curve-editor.png"));
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The library answers clicks and every view says which version it shows: a thumbnail
+/// click selects (and frames) its item, the grid wraps so that every item shows, the
+/// count has its plural, a version picked in the list is the one the viewer opens,
+/// revert, rename and retag each make one new version with a note, the curve editor and
+/// the highlight editor save with the note typed, and a highlight edited from an older
+/// version saves on top of that version.
+#[test]
+fn versions_are_true_and_the_library_answers_clicks() {
+    let dir = std::env::temp_dir().join(format!("specula-studio-v-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let (_runtime, url) = common::start_server(&dir, true);
+    let api = client::Client::new(&url, None);
+    // Enough items for two rows of the grid.
+    for k in 0..4 {
+        api.create_highlight(&proto::NewHighlight {
+            name: Some(format!("extra-{k}")),
+            tags: Some(vec!["extra".into(), "shiny".into()]),
+            preset: Some("petals".into()),
+            ..Default::default()
+        })
+        .expect("highlight");
+    }
+    let studio = Studio::new(client::Client::new(&url, None));
+    let mut harness = Harness::builder()
+        .with_size(egui::vec2(1100.0, 720.0))
+        .build_ui_state(|ui, studio: &mut Studio| studio.show(ui), studio);
+    wait(&mut harness, "the demo library", |s| {
+        s.materials.len() >= 4 && s.highlights.len() >= 7
+    });
+    let total = harness.state().visible_items().len();
+    assert!(total >= 11, "{total} items");
+    harness.get_by_label(&format!("{total} items"));
+    // Every item shows, left of the detail panel.
+    let panel_left = harness.get_by_label("Details").rect().min.x;
+    for g in harness.state().visible_items() {
+        let cell = harness
+            .get_by_label(&format!("Thumbnail of {}", g.name))
+            .rect();
+        assert!(
+            cell.max.x <= panel_left && cell.max.y <= 720.0,
+            "{} is cut off at {cell:?} (the panel starts at x = {panel_left})",
+            g.name
+        );
+    }
+    type_into(&mut harness, "Search", "clover");
+    harness.get_by_label("1 item");
+    harness.state_mut().search.clear();
+    harness.run_ok();
+
+    // A thumbnail click selects its item.
+    click_then(
+        &mut harness,
+        "Thumbnail of demo-clover",
+        "the clover's details",
+        |s| matches!(&s.detail, Some(Detail::Highlight(h)) if h.name == "demo-clover"),
+    );
+    assert!(harness.state().selected.is_some());
+
+    // An analytic material has no curves to edit: the button is disabled.
+    harness
+        .get_by_label("Thumbnail of demo-red-plastic-ggx")
+        .click();
+    wait(
+        &mut harness,
+        "the analytic material's details",
+        |s| matches!(&s.detail, Some(Detail::Material(m)) if m.name == "demo-red-plastic-ggx"),
+    );
+    harness.get_by_label("Edit curves").click();
+    harness.run_ok();
+    assert_eq!(harness.state().tab, Tab::Library);
+
+    // A second version made elsewhere; the Studio shows v2, then v1 when picked.
+    let gold = harness
+        .state()
+        .materials
+        .iter()
+        .find(|m| m.name == "demo-gold-ggx")
+        .expect("gold")
+        .id
+        .clone();
+    let v1 = api.material(&gold, None).expect("v1");
+    api.patch_material(
+        &gold,
+        &proto::MaterialPatch {
+            description: Some("edited elsewhere".into()),
+            note: Some("a description".into()),
+            ..Default::default()
+        },
+    )
+    .expect("v2");
+    harness.get_by_label("Reload").click();
+    wait(&mut harness, "the reload", |s| {
+        s.materials
+            .iter()
+            .any(|m| m.id == gold && m.latest_version == 2)
+    });
+    click_then(
+        &mut harness,
+        "Thumbnail of demo-gold-ggx",
+        "gold v2",
+        |s| matches!(&s.detail, Some(Detail::Material(m)) if m.id == gold && m.version == 2),
+    );
+    harness.get_by_label("version 2 of 2");
+    harness.get_by_label("note: a description");
+    click_then(
+        &mut harness,
+        "v1",
+        "gold v1",
+        |s| matches!(&s.detail, Some(Detail::Material(m)) if m.version == 1),
+    );
+    harness.get_by_label("View in 3-D").click();
+    wait(&mut harness, "v1 in the viewer", |s| {
+        s.tab == Tab::Viewer
+            && s.viewer
+                .subject
+                .as_ref()
+                .is_some_and(|v| v.id == gold && v.version == 1)
+    });
+    harness.get_by_label_contains("version 1 of 2");
+
+    // Revert to v1: version 3 is v1's document, with a note.
+    harness.get_by_label("Library").click();
+    harness.run_ok();
+    click_then(
+        &mut harness,
+        "Revert to v1",
+        "the revert",
+        |s| matches!(&s.detail, Some(Detail::Material(m)) if m.version == 3),
+    );
+    let v3 = api.material(&gold, None).expect("v3");
+    assert_eq!(v3.note, "revert to v1");
+    assert_eq!(v3.document, v1.document);
+    assert_eq!(
+        v3.report, v1.report,
+        "the fit report comes back with the fit"
+    );
+
+    // Rename and retag, the tag completed from the library's tags.
+    harness.state_mut().detail_fields.name = "gold, renamed".into();
+    harness.run_ok();
+    click_then(
+        &mut harness,
+        "Rename",
+        "the rename",
+        |s| matches!(&s.detail, Some(Detail::Material(m)) if m.version == 4),
+    );
+    assert_eq!(api.material(&gold, None).expect("v4").name, "gold, renamed");
+    harness.state_mut().detail_fields.tags = "demo, metal, shi".into();
+    harness.run_ok();
+    harness.get_by_label("shiny").click();
+    harness.run_ok();
+    assert_eq!(harness.state().detail_fields.tags, "demo, metal, shiny, ");
+    click_then(
+        &mut harness,
+        "Set tags",
+        "the retag",
+        |s| matches!(&s.detail, Some(Detail::Material(m)) if m.version == 5),
+    );
+    assert_eq!(
+        api.material(&gold, None).expect("v5").tags,
+        ["demo", "metal", "shiny"]
+    );
+
+    // The curve editor opens the version shown and saves with the note typed.
+    click_then(
+        &mut harness,
+        "v1",
+        "gold v1 again",
+        |s| matches!(&s.detail, Some(Detail::Material(m)) if m.version == 1),
+    );
+    harness.get_by_label("Edit curves").click();
+    wait(&mut harness, "the curve editor on v1", |s| {
+        s.curves
+            .as_ref()
+            .is_some_and(|c| c.opened_version == 1 && c.base_version == 5)
+    });
+    type_into(&mut harness, "Version note", "warmer rim");
+    harness.get_by_label("Save curves").click();
+    wait(&mut harness, "the saved curves", |s| {
+        s.curves
+            .as_ref()
+            .and_then(|c| c.status.as_deref())
+            .is_some_and(|t| t.starts_with("Saved as version 6"))
+    });
+    assert_eq!(api.material(&gold, None).expect("v6").note, "warmer rim");
+    // The weight slider has a sane speed: 26 px change a weight by less than 2×.
+    let slider = harness.get_by_label("r weight").rect();
+    let at = slider.left_center() + egui::vec2(60.0, 0.0);
+    drag(&mut harness, at, at);
+    let w_at = harness
+        .state()
+        .curves
+        .as_ref()
+        .expect("editor")
+        .curves(0)
+        .1
+        .weight;
+    drag(&mut harness, at, at + egui::vec2(26.0, 0.0));
+    let w_moved = harness
+        .state()
+        .curves
+        .as_ref()
+        .expect("editor")
+        .curves(0)
+        .1
+        .weight;
+    let ratio = w_moved / w_at;
+    assert!(
+        (1.2..2.0).contains(&ratio),
+        "26 px moved the weight from {w_at} to {w_moved}"
+    );
+
+    // A highlight: edit and save with a note, then edit v1 and save on top of it.
+    harness.get_by_label("Library").click();
+    harness.run_ok();
+    click_then(
+        &mut harness,
+        "Thumbnail of demo-smiley",
+        "the smiley",
+        |s| matches!(&s.detail, Some(Detail::Highlight(h)) if h.name == "demo-smiley"),
+    );
+    let smiley = harness
+        .state()
+        .detail
+        .as_ref()
+        .map(|d| d.item().id)
+        .expect("id");
+    harness.get_by_label("Edit this highlight").click();
+    harness.run_ok();
+    harness.get_by_label("Sharper").click();
+    harness.run_ok();
+    type_into(&mut harness, "Version note", "sharper");
+    harness.get_by_label("Save to library").click();
+    wait(&mut harness, "the save", |s| s.saved.is_some());
+    let h2 = api.highlight(&smiley, None).expect("h2");
+    assert_eq!((h2.version, h2.note.as_str()), (2, "sharper"));
+    assert!(
+        harness.state().editor.edits.is_empty(),
+        "a second save sends only new edits"
+    );
+    harness.get_by_label("Library").click();
+    harness.run_ok();
+    click_then(
+        &mut harness,
+        "Thumbnail of demo-smiley",
+        "smiley v2",
+        |s| matches!(&s.detail, Some(Detail::Highlight(h)) if h.version == 2),
+    );
+    click_then(
+        &mut harness,
+        "v1",
+        "smiley v1",
+        |s| matches!(&s.detail, Some(Detail::Highlight(h)) if h.version == 1),
+    );
+    harness.get_by_label("Edit this highlight").click();
+    harness.run_ok();
+    assert_eq!(harness.state().editor.revert_to, Some(1));
+    harness.get_by_label("Glossier").click();
+    harness.run_ok();
+    harness.get_by_label("Save to library").click();
+    wait(&mut harness, "the save on v1", |s| {
+        s.editor.revert_to.is_none() && s.editor.edits.is_empty()
+    });
+    let h3 = api.highlight(&smiley, None).expect("h3");
+    assert_eq!((h3.version, h3.base_version), (3, 1));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The sketching plane shows what the object shows: a white image with a red mark in
+/// its upper-left quadrant, imported into a circle highlight, lands up and left on the
+/// canvas, and up and left of the highlight's centre on the rendered sphere.
+#[test]
+fn the_sketching_plane_is_oriented_like_the_object() {
+    use brdf::highlight::Key;
+    let side = 32usize;
+    let mut img = image::RgbImage::from_pixel(side as u32, side as u32, image::Rgb([255; 3]));
+    for y in 4..12 {
+        for x in 4..12 {
+            img.put_pixel(x, y, image::Rgb([255, 0, 0]));
+        }
+    }
+    let path = std::env::temp_dir().join(format!("specula-mark-{}.png", std::process::id()));
+    img.save(&path).expect("png");
+    let png = client::png_base64_of_image(&path).expect("base64");
+    let _ = std::fs::remove_file(&path);
+    let mut model = brdf::highlight_asset::preset("circle", 40).expect("circle");
+    brdf::highlight_asset::apply(
+        &mut model,
+        &proto::HighlightEdit::ImportLayer {
+            png,
+            layer: proto::LayerName::Colour,
+            key: None,
+        },
+    )
+    .expect("import");
+
+    // Where red sits against the centre of what is lit, in (right, up) pixels.
+    let red_offset = |w: usize, h: usize, lit_above: f64, px: &dyn Fn(usize, usize) -> [u8; 3]| {
+        let (mut lit, mut red) = (([0.0f64; 2], 0.0f64), ([0.0f64; 2], 0.0f64));
+        for y in 0..h {
+            for x in 0..w {
+                let [r, g, b] = px(x, y);
+                let (r, g, b) = (f64::from(r), f64::from(g), f64::from(b));
+                if r + g + b > lit_above {
+                    lit.0[0] += x as f64;
+                    lit.0[1] += y as f64;
+                    lit.1 += 1.0;
+                }
+                if r > 40.0 && r > g + 60.0 && r > b + 60.0 {
+                    red.0[0] += x as f64;
+                    red.0[1] += y as f64;
+                    red.1 += 1.0;
+                }
+            }
+        }
+        assert!(red.1 > 3.0 && lit.1 > 10.0, "red {red:?}, lit {lit:?}");
+        [
+            red.0[0] / red.1 - lit.0[0] / lit.1,
+            -(red.0[1] / red.1 - lit.0[1] / lit.1),
+        ]
+    };
+    let n = 128;
+    let canvas = client::studio::plane_picture(&model, Key::N, n);
+    // Outside the curve the canvas is grey 24 (a sum of 72).
+    let on_canvas = red_offset(n, n, 150.0, &|x, y| {
+        let k = (y * n + x) * 4;
+        [canvas[k], canvas[k + 1], canvas[k + 2]]
+    });
+    assert!(
+        on_canvas[0] < -2.0 && on_canvas[1] > 2.0,
+        "the mark is up and left on the canvas: {on_canvas:?}"
+    );
+    let renderer = render::Renderer::new();
+    let sphere = |m: brdf::highlight::Highlight| {
+        renderer
+            .strip(
+                &[std::sync::Arc::new(render::RenderMaterial::Highlight(
+                    std::sync::Arc::new(m),
+                ))],
+                "sphere",
+                "sun",
+                192,
+            )
+            .expect("render")
+            .0
+    };
+    let shot = sphere(model);
+    // The diffuse sphere is below a sum of ~400; the highlight above.
+    let on_sphere = red_offset(192, 192, 600.0, &|x, y| {
+        let p = shot.get_pixel(x as u32, y as u32);
+        [p[0], p[1], p[2]]
+    });
+    assert!(
+        on_sphere[0] < -1.0 && on_sphere[1] > 1.0,
+        "the mark is up and left on the sphere: {on_sphere:?}"
+    );
+    eprintln!("red mark offset: canvas {on_canvas:?} px, sphere {on_sphere:?} px");
 }

@@ -296,7 +296,14 @@ pub(crate) fn studio(
     let client = remote.client();
     if client.health().is_err() {
         if remote.server.is_some() {
-            bail!("the server at {} does not answer", client.base_url());
+            // The window opens anyway: its top bar says the server is unreachable and
+            // it keeps retrying, so a server started later is picked up.
+            eprintln!(
+                "the server at {} does not answer yet; the Studio retries every few seconds",
+                client.base_url()
+            );
+            return client::studio::run(client, open)
+                .map_err(|e| anyhow::anyhow!("the Studio window: {e}"));
         }
         // The embedded default: a local server on a free loopback port.
         let exe = std::env::current_exe().context("locating the specula binary")?;

@@ -33,14 +33,26 @@ enum Handle {
     Control,
 }
 
+/// The weight sliders' range: below 0.05 a conic is all but a straight line, above 20
+/// all but its control polygon.
+const WEIGHT_RANGE: (f64, f64) = (0.05, 20.0);
+
+/// Pixels per decade of weight on the sliders: 26 px change a weight by less than 2×.
+const WEIGHT_PX_PER_DECADE: f32 = 100.0;
+
 /// Side of the preview panels, pixels.
 const PREVIEW_PX: u32 = 160;
 
 /// The curve editor's state.
 pub struct CurveEditor {
     pub material_id: String,
-    /// The version the edit started from (the save is a compare-and-set on it).
+    /// The version whose curves were opened.
+    pub opened_version: u32,
+    /// The latest version when the editor opened or last saved: the save is a
+    /// compare-and-set on it, so an edit never silently overwrites someone else's.
     pub base_version: u32,
+    /// The note the next save stores in its version.
+    pub note: String,
     pub name: String,
     /// The document it came from (its provenance goes with the edit).
     pub source: proto::IsfMaterial,
@@ -90,7 +102,9 @@ impl CurveEditor {
         };
         Ok(CurveEditor {
             material_id: m.id.clone(),
-            base_version: m.version,
+            opened_version: m.version,
+            base_version: m.latest_version,
+            note: String::new(),
             name: m.name.clone(),
             source: (**doc).clone(),
             fitted,
@@ -269,8 +283,9 @@ impl CurveEditor {
     /// Saves the edit as a new version.
     pub fn save(&mut self, worker: &Worker) {
         let (id, base, doc) = (self.material_id.clone(), self.base_version, self.document());
+        let note = self.save_note("curves edited");
         self.status = Some("saving…".into());
-        worker.spawn(move |c| Msg::CurvesSaved(store_version(c, &id, base, doc)));
+        worker.spawn(move |c| Msg::CurvesSaved(store_version(c, &id, base, doc, note)));
     }
 
     /// Refits the edited curves to rational curves (the DCA on the edit tabulated on the
@@ -282,13 +297,23 @@ impl CurveEditor {
             self.model.clone(),
             self.source.clone(),
         );
+        let note = self.save_note("curves edited, refitted to rational form");
         self.busy_refit = true;
         self.status = Some("refitting the edit to rational curves…".into());
         worker.spawn(move |c| {
             Msg::CurvesSaved(
-                refit_blocking(&model, &source).and_then(|doc| store_version(c, &id, base, doc)),
+                refit_blocking(&model, &source)
+                    .and_then(|doc| store_version(c, &id, base, doc, note)),
             )
         });
+    }
+
+    /// The note for a save: the user's, or `default` when they wrote none.
+    fn save_note(&self, default: &str) -> String {
+        match self.note.trim() {
+            "" => default.to_string(),
+            note => note.to_string(),
+        }
     }
 
     /// A save came back: the editor now edits the new version.
@@ -297,6 +322,8 @@ impl CurveEditor {
         match result {
             Ok(m) => {
                 self.base_version = m.version;
+                self.opened_version = m.version;
+                self.note.clear();
                 self.status = Some(format!("Saved as version {} of {}", m.version, m.id));
                 if let proto::MaterialDocument::Isf(doc) = &m.document
                     && doc.form == proto::Form::Curves
@@ -334,6 +361,13 @@ impl CurveEditor {
                     ui.label(format!("rendered in {ms:.0} ms"));
                 }
                 ui.label(format!("{} steps", self.history.len()));
+                let l = ui.label("Version note");
+                ui.add(
+                    egui::TextEdit::singleline(&mut self.note)
+                        .hint_text("what this edit is for")
+                        .desired_width(2.0 * PREVIEW_PX as f32),
+                )
+                .labelled_by(l.id);
                 ui.horizontal(|ui| {
                     if ui.button("Save curves").clicked() {
                         self.save(worker);
@@ -354,8 +388,10 @@ impl CurveEditor {
             });
         egui::CentralPanel::default().show(ui, |ui| {
             ui.heading(format!(
-                "Curves of {} (from version {})",
-                self.name, self.base_version
+                "Curves of {}, version {} (saves as version {})",
+                self.name,
+                self.opened_version,
+                self.base_version + 1
             ));
             ui.horizontal(|ui| {
                 ui.label("Channel");
@@ -419,9 +455,17 @@ impl CurveEditor {
                     } else {
                         0.005
                     };
-                    // Weights span six decades: a logarithmic slider.
+                    // Weights: a logarithmic slider over the useful range, wide enough
+                    // that a pixel is a small step (WEIGHT_PX_PER_DECADE); values
+                    // outside it (typed, or fitted) are kept, not clamped.
                     let widget: egui::Response = if k == 3 || k == 6 {
-                        ui.add(egui::Slider::new(&mut values[k], 1e-3..=1e3).logarithmic(true))
+                        ui.spacing_mut().slider_width =
+                            WEIGHT_PX_PER_DECADE * (WEIGHT_RANGE.1 / WEIGHT_RANGE.0).log10() as f32;
+                        ui.add(
+                            egui::Slider::new(&mut values[k], WEIGHT_RANGE.0..=WEIGHT_RANGE.1)
+                                .logarithmic(true)
+                                .clamping(egui::SliderClamping::Never),
+                        )
                     } else {
                         ui.add(
                             egui::DragValue::new(&mut values[k])
@@ -637,12 +681,14 @@ fn store_version(
     id: &str,
     base: u32,
     doc: proto::IsfMaterial,
+    note: String,
 ) -> Result<Box<proto::Material>, String> {
     c.patch_material(
         id,
         &proto::MaterialPatch {
             document: Some(proto::MaterialDocument::Isf(Box::new(doc))),
             base_version: Some(base),
+            note: Some(note),
             ..Default::default()
         },
     )
@@ -789,6 +835,7 @@ mod tests {
             team: None,
             shared: false,
             created_ms: 0,
+            note: String::new(),
             document: proto::MaterialDocument::Isf(Box::new(doc)),
             report: None,
         };

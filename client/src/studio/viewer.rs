@@ -28,6 +28,9 @@ pub struct Subject {
     pub name: String,
     /// Library id (a material's or a highlight's).
     pub id: String,
+    /// The version shown, and the latest when it was opened.
+    pub version: u32,
+    pub latest_version: u32,
     pub highlight: bool,
     pub material: Arc<render::RenderMaterial>,
 }
@@ -490,7 +493,10 @@ impl Viewer {
                     ui.label("Select a material or a highlight in the library, then View in 3-D.");
                 }
                 Some(s) => {
-                    ui.heading(format!("Viewing {}", s.name));
+                    ui.heading(format!(
+                        "Viewing {}, version {} of {}",
+                        s.name, s.version, s.latest_version
+                    ));
                 }
             }
             self.controls_ui(ui);

@@ -110,6 +110,7 @@ pub(super) async fn create(
                 edits: Vec::new(),
                 asset,
                 shared: None,
+                note: String::new(),
             },
             caller.team.clone(),
         )
@@ -159,10 +160,17 @@ pub(super) async fn patch(
 ) -> Result<Response, AppError> {
     let latest = visible(&state, &caller, &id, None).await?;
     caller.require_owner("highlight", &id, latest.team.as_deref())?;
-    if p == HighlightPatch::default() {
+    // A note alone describes no change.
+    if p == (HighlightPatch {
+        note: p.note.clone(),
+        ..HighlightPatch::default()
+    }) {
         return Err(AppError::BadRequest(
             "the patch changes nothing: give edits, revert_to, name, tags or shared".into(),
         ));
+    }
+    if let Some(note) = &p.note {
+        limits::check_note(note)?;
     }
     if let Some(tags) = &p.tags {
         limits::check_tags(tags)?;
@@ -206,6 +214,7 @@ pub(super) async fn patch(
                 edits: p.edits.clone(),
                 asset,
                 shared: p.shared,
+                note: p.note.clone().unwrap_or_default(),
             },
         )
         .await?;

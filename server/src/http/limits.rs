@@ -10,6 +10,8 @@ use crate::error::AppError;
 pub const MAX_NAME_BYTES: usize = 200;
 /// Longest description, in bytes.
 pub const MAX_DESCRIPTION_BYTES: usize = 4096;
+/// Longest version note, in bytes.
+pub const MAX_NOTE_BYTES: usize = 1000;
 /// Most tags on one item.
 pub const MAX_TAGS: usize = 32;
 /// Longest tag, in bytes.
@@ -35,6 +37,26 @@ pub fn check_description(description: &str) -> Result<(), AppError> {
         return Err(AppError::BadRequest(format!(
             "description is {} bytes; at most {MAX_DESCRIPTION_BYTES}",
             description.len()
+        )));
+    }
+    Ok(())
+}
+
+/// A version note: at most [`MAX_NOTE_BYTES`] bytes, and no control characters but
+/// newlines (it is shown in version lists).
+pub fn check_note(note: &str) -> Result<(), AppError> {
+    if note.len() > MAX_NOTE_BYTES {
+        return Err(AppError::BadRequest(format!(
+            "note is {} bytes; at most {MAX_NOTE_BYTES}",
+            note.len()
+        )));
+    }
+    if let Some((at, c)) = note
+        .char_indices()
+        .find(|(_, c)| c.is_control() && *c != '\n')
+    {
+        return Err(AppError::BadRequest(format!(
+            "note has the control character {c:?} at byte {at}"
         )));
     }
     Ok(())

@@ -137,13 +137,25 @@ pub(super) async fn patch(
     JsonBody(p): JsonBody<MaterialPatch>,
 ) -> Result<Json<Material>, AppError> {
     caller.require_write()?;
+    // A note alone describes no change.
     if p == (MaterialPatch {
         base_version: p.base_version,
+        note: p.note.clone(),
         ..MaterialPatch::default()
     }) {
         return Err(AppError::BadRequest(
-            "the patch changes nothing: give name, description, tags, shared or document".into(),
+            "the patch changes nothing: give name, description, tags, shared, document or revert_to"
+                .into(),
         ));
+    }
+    if p.document.is_some() && p.revert_to.is_some() {
+        return Err(AppError::BadRequest(
+            "give document or revert_to, not both: a revert restores an earlier version's document"
+                .into(),
+        ));
+    }
+    if let Some(note) = &p.note {
+        limits::check_note(note)?;
     }
     if let Some(name) = &p.name {
         limits::check_name("name", name)?;
@@ -156,6 +168,14 @@ pub(super) async fn patch(
     }
     let current = visible(&state, &caller, &id, None).await?;
     caller.require_owner("material", &id, current.team.as_deref())?;
+    if let Some(v) = p.revert_to
+        && (v == 0 || v > current.latest_version)
+    {
+        return Err(AppError::NotFound {
+            what: "material version",
+            id: format!("{id} v{v}"),
+        });
+    }
     let mut p = p;
     if let Some(doc) = p.document.take() {
         p.document = Some(checked_document(&state, &current, doc).await?);

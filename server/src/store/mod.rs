@@ -75,6 +75,8 @@ pub struct NewHighlightVersion {
     pub asset: proto::HighlightAsset,
     /// Visible to every team (`None`: unchanged, or false for a new highlight).
     pub shared: Option<bool>,
+    /// What the version was saved for ("" for none).
+    pub note: String,
 }
 
 /// Filters of `GET /v1/materials`.

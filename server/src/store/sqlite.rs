@@ -185,6 +185,7 @@ impl SqliteStore {
             team: row.try_get("team_id")?,
             shared: row.try_get::<i64, _>("shared")? != 0,
             created_ms: row.try_get("created_ms")?,
+            note: row.try_get("note")?,
             document,
             report: report.map(|r| json("material report", &r)).transpose()?,
         })
@@ -196,7 +197,7 @@ impl SqliteStore {
         version: Option<u32>,
     ) -> StoreResult<Option<proto::HighlightRecord>> {
         let row = sqlx::query(
-            "SELECT h.id, h.team_id, h.shared, h.latest_version, v.version, v.name, v.tags, v.base_version, v.edits, v.asset, v.created_ms \
+            "SELECT h.id, h.team_id, h.shared, h.latest_version, v.version, v.name, v.tags, v.base_version, v.edits, v.asset, v.note, v.created_ms \
              FROM highlights h JOIN highlight_versions v ON v.highlight_id = h.id \
              AND v.version = COALESCE(?2, h.latest_version) WHERE h.id = ?1",
         )
@@ -223,13 +224,14 @@ impl SqliteStore {
             created_ms: row.try_get("created_ms")?,
             edits: json("highlight edits", &edits)?,
             asset: json("highlight asset", &asset)?,
+            note: row.try_get("note")?,
         }))
     }
 
     async fn material_at(&self, id: &str, version: Option<u32>) -> StoreResult<Option<Material>> {
         let row = sqlx::query(
             "SELECT m.id, m.measurement_id, m.team_id, m.shared, m.form, m.latest_version, v.version, v.name, v.description, v.tags, \
-             v.document, v.report, v.created_ms FROM materials m JOIN material_versions v ON v.material_id = m.id \
+             v.document, v.report, v.note, v.created_ms FROM materials m JOIN material_versions v ON v.material_id = m.id \
              WHERE m.id = ?1 AND v.version = COALESCE(?2, m.latest_version)",
         )
         .bind(id)
@@ -488,7 +490,7 @@ impl Store for SqliteStore {
         Box::pin(async move {
             let rows = sqlx::query(
                 "SELECT m.id, m.measurement_id, m.team_id, m.shared, m.form, m.latest_version, v.version, v.name, v.description, v.tags, \
-                 v.document, v.report, v.created_ms FROM materials m JOIN material_versions v \
+                 v.document, v.report, v.note, v.created_ms FROM materials m JOIN material_versions v \
                  ON v.material_id = m.id AND v.version = m.latest_version ORDER BY m.created_ms DESC, m.id",
             )
             .fetch_all(&self.pool)
@@ -604,19 +606,37 @@ impl Store for SqliteStore {
             };
             // A new document replaces the fit's: the report described the fit that made
             // the old one, so the edited version has none.
-            let (document, report, form): (String, Option<String>, Option<&str>) =
-                match &patch.document {
-                    Some(doc) => (
-                        encode("material document", doc)?,
-                        None,
-                        Some(form_name(doc.form())),
-                    ),
-                    None => (row.try_get("document")?, row.try_get("report")?, None),
-                };
+            // A revert restores an earlier version's document and the report of the fit
+            // that made it.
+            let (document, report, form): (String, Option<String>, Option<&str>) = match (
+                &patch.document,
+                patch.revert_to,
+            ) {
+                (Some(doc), _) => (
+                    encode("material document", doc)?,
+                    None,
+                    Some(form_name(doc.form())),
+                ),
+                (None, Some(to)) => {
+                    let old = sqlx::query(
+                            "SELECT document, report FROM material_versions WHERE material_id = ?1 AND version = ?2",
+                        )
+                        .bind(&id)
+                        .bind(i64::from(to))
+                        .fetch_optional(&mut *tx)
+                        .await?;
+                    let Some(old) = old else { return Ok(None) };
+                    let document: String = old.try_get("document")?;
+                    let form =
+                        json::<proto::MaterialDocument>("material document", &document)?.form();
+                    (document, old.try_get("report")?, Some(form_name(form)))
+                }
+                (None, None) => (row.try_get("document")?, row.try_get("report")?, None),
+            };
             let next = version + 1;
             sqlx::query(
-                "INSERT INTO material_versions (material_id, version, name, description, tags, document, report, created_ms) \
-                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)",
+                "INSERT INTO material_versions (material_id, version, name, description, tags, document, report, created_ms, note) \
+                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)",
             )
             .bind(&id)
             .bind(next)
@@ -626,6 +646,7 @@ impl Store for SqliteStore {
             .bind(&document)
             .bind(&report)
             .bind(now_ms())
+            .bind(patch.note.as_deref().unwrap_or(""))
             .execute(&mut *tx)
             .await?;
             sqlx::query(
@@ -677,8 +698,8 @@ impl Store for SqliteStore {
             .execute(&mut *tx)
             .await?;
             sqlx::query(
-                "INSERT INTO highlight_versions (highlight_id, version, name, tags, base_version, edits, asset, created_ms) \
-                 VALUES (?1, 1, ?2, ?3, 0, ?4, ?5, ?6)",
+                "INSERT INTO highlight_versions (highlight_id, version, name, tags, base_version, edits, asset, created_ms, note) \
+                 VALUES (?1, 1, ?2, ?3, 0, ?4, ?5, ?6, ?7)",
             )
             .bind(&id)
             .bind(&first.name)
@@ -686,6 +707,7 @@ impl Store for SqliteStore {
             .bind(encode("highlight edits", &first.edits)?)
             .bind(encode("highlight asset", &first.asset)?)
             .bind(now)
+            .bind(&first.note)
             .execute(&mut *tx)
             .await?;
             tx.commit().await?;
@@ -773,8 +795,8 @@ impl Store for SqliteStore {
                 return Ok(None);
             }
             sqlx::query(
-                "INSERT INTO highlight_versions (highlight_id, version, name, tags, base_version, edits, asset, created_ms) \
-                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)",
+                "INSERT INTO highlight_versions (highlight_id, version, name, tags, base_version, edits, asset, created_ms, note) \
+                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)",
             )
             .bind(&id)
             .bind(version)
@@ -784,6 +806,7 @@ impl Store for SqliteStore {
             .bind(encode("highlight edits", &next.edits)?)
             .bind(encode("highlight asset", &next.asset)?)
             .bind(now_ms())
+            .bind(&next.note)
             .execute(&mut *tx)
             .await?;
             tx.commit().await?;

@@ -4,6 +4,12 @@ use std::path::Path;
 
 /// Starts a server with its embedded store on a loopback port.
 pub fn start_server(dir: &Path, demo: bool) -> (tokio::runtime::Runtime, String) {
+    start_server_at(dir, demo, "127.0.0.1:0")
+}
+
+/// [`start_server`] on a given address (port 0: any free one).
+#[allow(dead_code)]
+pub fn start_server_at(dir: &Path, demo: bool, bind: &str) -> (tokio::runtime::Runtime, String) {
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
@@ -13,9 +19,7 @@ pub fn start_server(dir: &Path, demo: bool) -> (tokio::runtime::Runtime, String)
     config.demo = demo;
     let addr = runtime.block_on(async {
         let state = server::build(config).await.expect("server");
-        let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
-            .await
-            .expect("bind");
+        let listener = tokio::net::TcpListener::bind(bind).await.expect("bind");
         let addr = listener.local_addr().expect("addr");
         let limits = server::serve::ConnectionLimits::of(&state.config);
         let app = server::app(state);

@@ -1,0 +1,720 @@
+//! The highlight editor (thesis Fig. 2.2): the edited model with its undo and redo
+//! history, the sketching plane (strokes fitted to the key's curve, the brush), the colour
+//! gradients, filters and image import, and the 3-D result re-rendered after each edit.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Instant;
+
+use eframe::egui;
+
+use brdf::highlight::{Highlight, Key, image_to_plane, plane_to_image};
+use proto::{GradientKind, GradientStop, HighlightEdit};
+
+use super::{Msg, Studio, describe, renderer};
+
+/// Side of the 3-D result, pixels.
+const PREVIEW_PX: u32 = 240;
+
+/// The highlight editor's tools on the sketching plane.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Tool {
+    /// A stroke that replaces the whole curve.
+    Sketch,
+    /// A stroke that replaces the arc it spans.
+    ReplaceArc,
+    /// Paint the colour layer.
+    Brush,
+}
+
+/// The highlight being edited: its starting model, the edits applied to it (undo pops
+/// them, redo pushes them back) and the model they give.
+pub struct Editor {
+    pub base: Highlight,
+    pub edits: Vec<HighlightEdit>,
+    pub undone: Vec<HighlightEdit>,
+    pub model: Highlight,
+    pub key: Key,
+    /// The stroke being sketched, in plane coordinates.
+    pub stroke: Vec<[f64; 2]>,
+    pub preview: Option<egui::TextureHandle>,
+    pub render_ms: Option<f64>,
+    pub edit_ms: Option<f64>,
+    pub(super) generation: u64,
+    pub error: Option<String>,
+    /// The library highlight it came from, if any.
+    pub library_id: Option<String>,
+    /// The name a new highlight is saved under.
+    pub name: String,
+    /// Opened from an older version: the first save starts from it (a revert with
+    /// the edits on top) instead of from the latest.
+    pub revert_to: Option<u32>,
+    /// The note the next save stores in its version.
+    pub note: String,
+}
+
+impl Editor {
+    pub(super) fn new(base: Highlight, library_id: Option<String>) -> Editor {
+        Editor {
+            model: base.clone(),
+            base,
+            edits: Vec::new(),
+            undone: Vec::new(),
+            key: Key::N,
+            stroke: Vec::new(),
+            preview: None,
+            render_ms: None,
+            edit_ms: None,
+            generation: 0,
+            error: None,
+            library_id,
+            name: "studio highlight".into(),
+            note: String::new(),
+            revert_to: None,
+        }
+    }
+
+    /// Applies one edit (kept for undo), or reports why it cannot be.
+    pub fn apply(&mut self, edit: HighlightEdit) -> bool {
+        let start = Instant::now();
+        match brdf::highlight_asset::apply(&mut self.model, &edit) {
+            Ok(()) => {
+                self.edits.push(edit);
+                self.undone.clear();
+                self.error = None;
+                self.edit_ms = Some(start.elapsed().as_secs_f64() * 1e3);
+                true
+            }
+            Err(e) => {
+                self.error = Some(e.to_string());
+                false
+            }
+        }
+    }
+
+    /// After a save: the saved model is the new base, so the next save sends only
+    /// the edits made after this one.
+    pub fn rebase(&mut self, library_id: String) {
+        self.base = self.model.clone();
+        self.edits.clear();
+        self.undone.clear();
+        self.note.clear();
+        self.revert_to = None;
+        self.library_id = Some(library_id);
+    }
+
+    /// Replays every edit but the last from the base.
+    pub fn undo(&mut self) -> bool {
+        let Some(last) = self.edits.pop() else {
+            return false;
+        };
+        self.undone.push(last);
+        self.replay();
+        true
+    }
+
+    pub fn redo(&mut self) -> bool {
+        let Some(next) = self.undone.pop() else {
+            return false;
+        };
+        self.edits.push(next);
+        self.replay();
+        true
+    }
+
+    fn replay(&mut self) {
+        let mut model = self.base.clone();
+        for e in &self.edits {
+            // Every edit applied once already; a replay cannot fail.
+            let _ = brdf::highlight_asset::apply(&mut model, e);
+        }
+        self.model = model;
+    }
+}
+
+impl Studio {
+    /// Re-renders the edited highlight on a worker thread.
+    pub fn render_editor(&mut self) {
+        self.revision += 1;
+        self.editor.generation += 1;
+        let generation = self.editor.generation;
+        let model = Arc::new(self.editor.model.clone());
+        let (tx, ctx) = (self.tx.clone(), self.ctx.clone());
+        std::thread::spawn(move || {
+            let start = Instant::now();
+            // Hue kept: a gold or green highlight brighter than white shows its colour,
+            // not a white disk with a coloured fringe.
+            let result = renderer()
+                .strip_toned(
+                    &[Arc::new(render::RenderMaterial::Highlight(model))],
+                    "sphere",
+                    "sun",
+                    PREVIEW_PX,
+                    render::ToneMap::KeepHue,
+                )
+                .map(|(img, _)| {
+                    let size = [img.width() as usize, img.height() as usize];
+                    (
+                        egui::ColorImage::from_rgba_unmultiplied(size, img.as_raw()),
+                        start.elapsed().as_secs_f64() * 1e3,
+                    )
+                })
+                .map_err(|e| e.to_string());
+            let _ = tx.send(Msg::Rendered(generation, result));
+            if let Some(c) = ctx {
+                c.request_repaint();
+            }
+        });
+    }
+
+    pub(super) fn edit(&mut self, edit: HighlightEdit) {
+        if self.editor.apply(edit) {
+            self.render_editor();
+        }
+    }
+
+    /// Fits the sketched stroke to the selected key's curve.
+    /// With the Replace arc tool, only the arc between the stroke's ends (taken
+    /// counter-clockwise from the end it turns away from) is replaced.
+    pub fn fit_stroke(&mut self) {
+        let points = std::mem::take(&mut self.editor.stroke);
+        let arc_rad = match (self.tool, points.first(), points.last()) {
+            (Tool::ReplaceArc, Some(a), Some(b)) if points.len() > 1 => {
+                let (ta, tb) = (a[1].atan2(a[0]), b[1].atan2(b[0]));
+                // The stroke's winding: the sum of its signed angle steps.
+                let turn: f64 = points
+                    .windows(2)
+                    .map(|w| {
+                        let d = w[1][1].atan2(w[1][0]) - w[0][1].atan2(w[0][0]);
+                        (d + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                            - std::f64::consts::PI
+                    })
+                    .sum();
+                Some(if turn >= 0.0 { [ta, tb] } else { [tb, ta] })
+            }
+            _ => None,
+        };
+        self.edit(HighlightEdit::FitStroke {
+            key: self.editor.key.name().into(),
+            points,
+            arc_rad,
+        });
+    }
+
+    pub fn undo(&mut self) {
+        if self.editor.undo() {
+            self.render_editor();
+        }
+    }
+
+    pub fn redo(&mut self) {
+        if self.editor.redo() {
+            self.render_editor();
+        }
+    }
+
+    /// Saves the edited highlight: edits on a library highlight become one new version,
+    /// a new highlight is created.
+    pub fn save(&mut self) {
+        let edits = self.editor.edits.clone();
+        let asset = brdf::highlight_asset::to_asset(&self.editor.model, Some("studio".into()));
+        let (library, revert_to) = (self.editor.library_id.clone(), self.editor.revert_to);
+        let note = match self.editor.note.trim() {
+            "" => format!(
+                "{} in the Studio",
+                super::library::plural(edits.len(), "edit", "edits")
+            ),
+            note => note.to_string(),
+        };
+        let name = match self.editor.name.trim() {
+            "" => "studio highlight".to_string(),
+            name => name.to_string(),
+        };
+        self.spawn(move |c| {
+            let result = match (library, asset) {
+                (Some(id), _) => c
+                    .patch_highlight(
+                        &id,
+                        &proto::HighlightPatch {
+                            edits,
+                            revert_to,
+                            note: Some(note),
+                            ..Default::default()
+                        },
+                    )
+                    .map(|r| r.id)
+                    .map_err(|e| describe(&e)),
+                (None, Ok(asset)) => c
+                    .create_highlight(&proto::NewHighlight {
+                        name: Some(name),
+                        tags: Some(vec!["studio".into()]),
+                        preset: None,
+                        points: None,
+                        asset: Some(asset),
+                    })
+                    .map(|r| r.id)
+                    .map_err(|e| describe(&e)),
+                (None, Err(e)) => Err(e.to_string()),
+            };
+            Msg::Saved(result)
+        });
+    }
+
+    pub(super) fn editor_ui(&mut self, ui: &mut egui::Ui) {
+        egui::Panel::right("result")
+            .default_size(PREVIEW_PX as f32 + 40.0)
+            .show(ui, |ui| {
+                ui.heading("Result");
+                if let Some(t) = &self.editor.preview {
+                    ui.add(
+                        egui::Image::new(t)
+                            .fit_to_exact_size(egui::vec2(PREVIEW_PX as f32, PREVIEW_PX as f32)),
+                    );
+                }
+                if let Some(ms) = self.editor.render_ms {
+                    ui.label(format!("rendered in {ms:.0} ms"));
+                }
+                if let Some(ms) = self.editor.edit_ms {
+                    ui.label(format!("last edit {ms:.1} ms"));
+                }
+                ui.label(super::library::plural(
+                    self.editor.edits.len(),
+                    "edit since the last save",
+                    "edits since the last save",
+                ));
+                if self.editor.library_id.is_none() {
+                    let l = ui.label("Highlight name");
+                    ui.add(
+                        egui::TextEdit::singleline(&mut self.editor.name)
+                            .desired_width(PREVIEW_PX as f32),
+                    )
+                    .labelled_by(l.id);
+                } else {
+                    let l = ui.label("Version note");
+                    ui.add(
+                        egui::TextEdit::singleline(&mut self.editor.note)
+                            .hint_text("what these edits are for")
+                            .desired_width(PREVIEW_PX as f32),
+                    )
+                    .labelled_by(l.id);
+                }
+                let save = ui.add_enabled(
+                    self.editor.library_id.is_none()
+                        || self.editor.revert_to.is_some()
+                        || !self.editor.edits.is_empty(),
+                    egui::Button::new("Save to library"),
+                );
+                if save
+                    .on_disabled_hover_text("No edits since the last save")
+                    .clicked()
+                {
+                    self.save();
+                }
+                if let Some(id) = &self.saved {
+                    ui.label(format!("Saved as {id}"));
+                }
+                ui.separator();
+                ui.label("Pick on the object: open the highlight in the 3-D viewer and click the sphere.");
+            });
+        egui::CentralPanel::default().show(ui, |ui| {
+            egui::ScrollArea::vertical().show(ui, |ui| {
+                self.editor_toolbar(ui);
+                if let Some(e) = &self.editor.error {
+                    ui.colored_label(egui::Color32::from_rgb(220, 80, 60), e.clone());
+                }
+                ui.horizontal_top(|ui| {
+                    ui.vertical(|ui| {
+                        ui.label(match self.tool {
+                            Tool::Sketch => "Shape: sketch the outline (drag), then Fit stroke",
+                            Tool::ReplaceArc => {
+                                "Shape: sketch over part of the outline, then Fit stroke (replaces that arc)"
+                            }
+                            Tool::Brush => "Paint: drag to paint the colour layer",
+                        });
+                        self.sketch_plane(ui);
+                    });
+                    ui.vertical(|ui| self.gradient_zone(ui));
+                });
+            });
+        });
+    }
+
+    pub(super) fn key_name(&self) -> Option<String> {
+        Some(self.editor.key.name().to_string())
+    }
+
+    pub(super) fn editor_toolbar(&mut self, ui: &mut egui::Ui) {
+        ui.horizontal(|ui| {
+            ui.label("Key");
+            for k in Key::ALL {
+                ui.selectable_value(&mut self.editor.key, k, k.name());
+            }
+            ui.separator();
+            ui.label("Tool");
+            ui.selectable_value(&mut self.tool, Tool::Sketch, "Sketch shape");
+            ui.selectable_value(&mut self.tool, Tool::ReplaceArc, "Replace arc");
+            ui.selectable_value(&mut self.tool, Tool::Brush, "Brush");
+            ui.separator();
+            if ui.button("Undo").clicked() {
+                self.undo();
+            }
+            if ui.button("Redo").clicked() {
+                self.redo();
+            }
+        });
+        ui.horizontal(|ui| {
+            let key = self.key_name();
+            if ui.button("Fit stroke").clicked() {
+                self.fit_stroke();
+            }
+            if ui.button("Sharper").clicked() {
+                self.edit(HighlightEdit::Scale {
+                    factor: 0.8,
+                    key: key.clone(),
+                });
+            }
+            if ui.button("Glossier").clicked() {
+                self.edit(HighlightEdit::Scale {
+                    factor: 1.25,
+                    key: key.clone(),
+                });
+            }
+            ui.label("Shape");
+            let presets = [
+                ("Circle", proto::ShapePreset::Circle { radius: 0.25 }),
+                ("Ellipse", proto::ShapePreset::Ellipse { a: 0.3, b: 0.15 }),
+                (
+                    "Petals",
+                    proto::ShapePreset::Petals {
+                        petals: 4,
+                        r_min: 0.12,
+                        r_max: 0.3,
+                    },
+                ),
+                (
+                    "Star",
+                    proto::ShapePreset::Star {
+                        spikes: 5,
+                        inner: 0.12,
+                        outer: 0.3,
+                    },
+                ),
+                (
+                    "Rectangle",
+                    proto::ShapePreset::Rectangle {
+                        width: 0.5,
+                        height: 0.3,
+                    },
+                ),
+            ];
+            for (label, shape) in presets {
+                if ui.small_button(label).clicked() {
+                    self.edit(HighlightEdit::SetShape {
+                        shape,
+                        points: 40,
+                        key: key.clone(),
+                    });
+                }
+            }
+        });
+    }
+
+    /// The colour zone: a vector gradient (inner → outer stop, polar or linear), the
+    /// brush, filters of the intensity layer, and image import.
+    pub(super) fn gradient_zone(&mut self, ui: &mut egui::Ui) {
+        ui.heading("Colour gradient");
+        // The gradient as it will be painted, inner stop at the left.
+        let (rect, _) = ui.allocate_exact_size(egui::vec2(220.0, 18.0), egui::Sense::hover());
+        let painter = ui.painter_at(rect);
+        let steps = 32;
+        for k in 0..steps {
+            let t = k as f32 / (steps - 1) as f32;
+            let c: [f32; 3] = std::array::from_fn(|i| {
+                self.gradient_inner[i] + t * (self.gradient_outer[i] - self.gradient_inner[i])
+            });
+            let x0 = rect.min.x + rect.width() * k as f32 / steps as f32;
+            let x1 = rect.min.x + rect.width() * (k + 1) as f32 / steps as f32;
+            painter.rect_filled(
+                egui::Rect::from_min_max(egui::pos2(x0, rect.min.y), egui::pos2(x1, rect.max.y)),
+                0.0,
+                egui::Rgba::from_rgb(c[0], c[1], c[2]),
+            );
+        }
+        ui.horizontal(|ui| {
+            let l = ui.label("Inner colour");
+            ui.color_edit_button_rgb(&mut self.gradient_inner)
+                .labelled_by(l.id);
+            let l = ui.label("Outer colour");
+            ui.color_edit_button_rgb(&mut self.gradient_outer)
+                .labelled_by(l.id);
+        });
+        ui.horizontal(|ui| {
+            ui.selectable_value(&mut self.gradient_linear, false, "Polar");
+            ui.selectable_value(&mut self.gradient_linear, true, "Linear");
+            if self.gradient_linear {
+                ui.add(
+                    egui::Slider::new(&mut self.gradient_angle_deg, -180.0..=180.0).text("angle°"),
+                );
+            }
+        });
+        ui.horizontal(|ui| {
+            if ui.button("Apply gradient").clicked() {
+                let (inner, outer) = (self.gradient_inner, self.gradient_outer);
+                self.edit(HighlightEdit::Gradient {
+                    kind: if self.gradient_linear {
+                        GradientKind::Linear
+                    } else {
+                        GradientKind::Polar
+                    },
+                    stops: vec![
+                        GradientStop {
+                            at: 0.0,
+                            rgb: inner,
+                        },
+                        GradientStop {
+                            at: 1.0,
+                            rgb: outer,
+                        },
+                    ],
+                    // The slider's angle is on the upright picture (0° right, 90°
+                    // up); the plane's 0° (+x) is up there.
+                    angle_deg: (self.gradient_angle_deg - 90.0 + 180.0).rem_euclid(360.0) - 180.0,
+                    layer: proto::LayerName::Colour,
+                    key: self.key_name(),
+                });
+            }
+            for (label, rgb) in [
+                ("Gold", [1.0, 0.7, 0.1]),
+                ("Blue", [0.1, 0.3, 1.0]),
+                ("White", [1.0, 1.0, 1.0]),
+            ] {
+                if ui.small_button(label).clicked() {
+                    // The swatches show what was applied.
+                    self.gradient_inner = rgb;
+                    self.gradient_outer = rgb;
+                    self.edit(HighlightEdit::Gradient {
+                        kind: GradientKind::Polar,
+                        stops: vec![GradientStop { at: 0.0, rgb }, GradientStop { at: 1.0, rgb }],
+                        angle_deg: 0.0,
+                        layer: proto::LayerName::Colour,
+                        key: self.key_name(),
+                    });
+                }
+            }
+        });
+        ui.separator();
+        ui.heading("Brush settings");
+        ui.horizontal(|ui| {
+            let l = ui.label("Brush colour");
+            ui.color_edit_button_rgb(&mut self.brush_rgb)
+                .labelled_by(l.id);
+            ui.add(egui::Slider::new(&mut self.brush_radius, 0.02..=0.6).text("radius"));
+        });
+        ui.separator();
+        ui.heading("Filters");
+        ui.horizontal(|ui| {
+            ui.add(egui::Slider::new(&mut self.filter_size, 0.5..=8.0).text("texels"));
+            for (label, filter) in [
+                ("Blur", proto::FilterKind::Gaussian),
+                ("Box filter", proto::FilterKind::Box),
+            ] {
+                if ui.button(label).clicked() {
+                    self.edit(HighlightEdit::Filter {
+                        filter,
+                        size: self.filter_size,
+                        key: self.key_name(),
+                    });
+                }
+            }
+        });
+        ui.separator();
+        ui.heading("Import an image");
+        ui.horizontal(|ui| {
+            let l = ui.label("Image file");
+            ui.add(
+                egui::TextEdit::singleline(&mut self.import_path)
+                    .hint_text("path to a PNG, JPEG, …")
+                    .desired_width(180.0),
+            )
+            .labelled_by(l.id);
+            if ui.button("Import as colour layer").clicked() {
+                // Read and re-encode on a worker; the edit is applied when it is back.
+                let (path, key) = (PathBuf::from(self.import_path.trim()), self.key_name());
+                self.worker().spawn_local(move || {
+                    Msg::Imported(crate::png_base64_of_image(&path).map(|png| {
+                        HighlightEdit::ImportLayer {
+                            png,
+                            layer: proto::LayerName::Colour,
+                            key,
+                        }
+                    }))
+                });
+            }
+        });
+    }
+
+    /// The key's colour × intensity over the plane (inside the curve), redrawn when the
+    /// model or the key changes: texel p has θ = atan2(p), d = |p|/R(θ).
+    pub(super) fn plane_texture(&mut self, ctx: &egui::Context) -> egui::TextureHandle {
+        let stamp = (self.revision, self.editor.key);
+        if let Some((n, k, t)) = &self.plane_texture
+            && (*n, *k) == stamp
+        {
+            return t.clone();
+        }
+        const N: usize = 128;
+        let rgba = plane_picture(&self.editor.model, self.editor.key, N);
+        let t = ctx.load_texture(
+            "sketch-plane",
+            egui::ColorImage::from_rgba_unmultiplied([N, N], &rgba),
+            egui::TextureOptions::LINEAR,
+        );
+        self.plane_texture = Some((stamp.0, stamp.1, t.clone()));
+        t
+    }
+
+    /// The sketching plane: the key's colour inside its curve, the curve, and the stroke
+    /// being drawn. Plane coordinates span [−0.5, 0.5] over the canvas.
+    pub(super) fn sketch_plane(&mut self, ui: &mut egui::Ui) {
+        let side = 320.0;
+        let (response, painter) = ui.allocate_painter(egui::vec2(side, side), egui::Sense::drag());
+        response.widget_info(|| {
+            egui::WidgetInfo::labeled(egui::WidgetType::Other, true, "Sketching plane")
+        });
+        let rect = response.rect;
+        let scale = side as f64;
+        // Plane points are drawn upright, as the 3-D result shows them.
+        let to_screen = |p: [f64; 2]| {
+            let [right, up] = plane_to_image(p);
+            egui::pos2(
+                rect.center().x + (right * scale) as f32,
+                rect.center().y - (up * scale) as f32,
+            )
+        };
+        let texture = self.plane_texture(ui.ctx());
+        painter.image(
+            texture.id(),
+            rect,
+            egui::Rect::from_min_max(egui::pos2(0.0, 0.0), egui::pos2(1.0, 1.0)),
+            egui::Color32::WHITE,
+        );
+        let curve = &self.editor.model.key(self.editor.key).curve;
+        let outline: Vec<egui::Pos2> = (0..=180)
+            .map(|k| {
+                let t = std::f64::consts::TAU * k as f64 / 180.0;
+                let r = curve.radius(t);
+                to_screen([r * t.cos(), r * t.sin()])
+            })
+            .collect();
+        painter.add(egui::Shape::line(
+            outline,
+            egui::Stroke::new(2.0, egui::Color32::from_rgb(240, 200, 80)),
+        ));
+        if let Some(pos) = response.interact_pointer_pos()
+            && response.dragged()
+        {
+            let p = image_to_plane([
+                f64::from(pos.x - rect.center().x) / scale,
+                f64::from(rect.center().y - pos.y) / scale,
+            ]);
+            if self.editor.stroke.last() != Some(&p) {
+                self.editor.stroke.push(p);
+            }
+        }
+        if response.drag_stopped() && self.tool == Tool::Brush {
+            self.paint_stroke();
+        }
+        // The brush's footprint under the pointer: its radius is in curve units, so it
+        // is R(θ) times larger on the plane where the curve is wider.
+        if self.tool == Tool::Brush
+            && let Some(pos) = response.hover_pos()
+        {
+            let [x, y] = image_to_plane([
+                f64::from(pos.x - rect.center().x) / scale,
+                f64::from(rect.center().y - pos.y) / scale,
+            ]);
+            let curve = &self.editor.model.key(self.editor.key).curve;
+            let r = curve.radius(y.atan2(x)) * self.brush_radius * scale;
+            painter.circle_stroke(
+                pos,
+                r as f32,
+                egui::Stroke::new(1.5, egui::Color32::from_rgb(90, 180, 255)),
+            );
+        }
+        let stroke: Vec<egui::Pos2> = self.editor.stroke.iter().map(|p| to_screen(*p)).collect();
+        if stroke.len() > 1 {
+            painter.add(egui::Shape::line(
+                stroke,
+                egui::Stroke::new(2.0, egui::Color32::from_rgb(90, 180, 255)),
+            ));
+        }
+    }
+
+    /// Paints the drawn stroke into the colour layer: plane points become curve units
+    /// (the curve at distance 1), p ↦ p/R(θ).
+    pub fn paint_stroke(&mut self) {
+        let stroke = std::mem::take(&mut self.editor.stroke);
+        if stroke.is_empty() {
+            return;
+        }
+        let curve = &self.editor.model.key(self.editor.key).curve;
+        let points = stroke
+            .iter()
+            .map(|p| {
+                let theta = p[1].atan2(p[0]);
+                let r = curve.radius(theta).max(1e-9);
+                [p[0] / r, p[1] / r]
+            })
+            .collect();
+        self.edit(HighlightEdit::Brush {
+            points,
+            radius: self.brush_radius,
+            rgb: self.brush_rgb,
+            hardness: 0.5,
+            layer: proto::LayerName::Colour,
+            key: self.key_name(),
+        });
+    }
+}
+
+impl std::fmt::Debug for Editor {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Editor")
+            .field("key", &self.key)
+            .field("edits", &self.edits.len())
+            .field("undone", &self.undone.len())
+            .field("stroke", &self.stroke.len())
+            .field("library_id", &self.library_id)
+            .finish_non_exhaustive()
+    }
+}
+
+/// The sketching plane as the canvas shows it, `n`² sRGB8 RGBA texels: the key's colour ×
+/// intensity inside its curve, dark grey outside. Texel (i, j) is the upright picture's
+/// point (right, up) in [−0.5, 0.5]² (rows from the top), turned onto the plane by
+/// [`image_to_plane`], so the canvas agrees with the object.
+pub fn plane_picture(model: &Highlight, key: Key, n: usize) -> Vec<u8> {
+    let config = model.key(key);
+    let mut rgba = vec![0u8; n * n * 4];
+    for j in 0..n {
+        for i in 0..n {
+            let right = (i as f64 + 0.5) / n as f64 - 0.5;
+            let up = 0.5 - (j as f64 + 0.5) / n as f64;
+            let [x, y] = image_to_plane([right, up]);
+            // Texel p has θ = atan2(p), d = |p|/R(θ).
+            let theta = y.atan2(x);
+            let d = (x * x + y * y).sqrt() / config.curve.radius(theta).max(1e-9);
+            let px = &mut rgba[(j * n + i) * 4..(j * n + i) * 4 + 4];
+            if d <= 1.0 {
+                let c = config.layers.sample(d, theta);
+                for k in 0..3 {
+                    px[k] = (c[k].clamp(0.0, 1.0).powf(1.0 / 2.2) * 255.0) as u8;
+                }
+                px[3] = 255;
+            } else {
+                px.copy_from_slice(&[24, 24, 24, 255]);
+            }
+        }
+    }
+    rgba
+}

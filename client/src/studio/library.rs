@@ -1,0 +1,744 @@
+//! The library tab: the grid of materials and highlights with their thumbnails, the
+//! search, tag and form filters, and the detail panel: errors in plain words, the fit
+//! report, the version list with each version's note, and the actions on the version
+//! shown (open it in the viewer or the curve editor, revert to it, rename, retag).
+
+use std::sync::Arc;
+
+use eframe::egui;
+
+use super::highlight::Editor;
+use super::{Msg, OpenedSubject, Studio, Tab, describe};
+
+/// What the detail panel shows.
+#[derive(Debug, Clone)]
+pub enum Detail {
+    Material(Box<proto::Material>),
+    Highlight(Box<proto::HighlightRecord>),
+}
+
+impl Detail {
+    /// The item and version shown.
+    pub fn item(&self) -> ItemRef {
+        match self {
+            Detail::Material(m) => ItemRef::material(&m.id, Some(m.version)),
+            Detail::Highlight(h) => ItemRef::highlight(&h.id, Some(h.version)),
+        }
+    }
+
+    fn name(&self) -> &str {
+        match self {
+            Detail::Material(m) => &m.name,
+            Detail::Highlight(h) => &h.name,
+        }
+    }
+
+    fn tags(&self) -> &[String] {
+        match self {
+            Detail::Material(m) => &m.tags,
+            Detail::Highlight(h) => &h.tags,
+        }
+    }
+
+    fn versions(&self) -> (u32, u32) {
+        match self {
+            Detail::Material(m) => (m.version, m.latest_version),
+            Detail::Highlight(h) => (h.version, h.latest_version),
+        }
+    }
+
+    fn note(&self) -> &str {
+        match self {
+            Detail::Material(m) => &m.note,
+            Detail::Highlight(h) => &h.note,
+        }
+    }
+}
+
+/// A library item's kind.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ItemKind {
+    Material,
+    Highlight,
+}
+
+/// One library item at one version (`None`: the latest).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ItemRef {
+    pub kind: ItemKind,
+    pub id: String,
+    pub version: Option<u32>,
+}
+
+impl ItemRef {
+    pub fn material(id: &str, version: Option<u32>) -> ItemRef {
+        ItemRef {
+            kind: ItemKind::Material,
+            id: id.to_string(),
+            version,
+        }
+    }
+
+    pub fn highlight(id: &str, version: Option<u32>) -> ItemRef {
+        ItemRef {
+            kind: ItemKind::Highlight,
+            id: id.to_string(),
+            version,
+        }
+    }
+}
+
+/// Where an opened item goes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OpenAs {
+    /// The 3-D viewer.
+    Viewer,
+    /// The curve editor (ISF curves and Bézier materials).
+    CurveEditor,
+}
+
+/// A change to the item in the detail panel, sent as one `PATCH`: a new version.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ItemChange {
+    Rename(String),
+    Retag(Vec<String>),
+    /// The new version is a copy of this one.
+    RevertTo(u32),
+}
+
+/// A library grid entry.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GridItem {
+    pub item: ItemRef,
+    pub name: String,
+    pub latest_version: u32,
+}
+
+/// The detail panel's text fields, for the item they were filled from.
+#[derive(Debug, Clone, Default)]
+pub struct DetailFields {
+    for_item: Option<(String, u32)>,
+    pub name: String,
+    pub tags: String,
+}
+
+/// Side of a thumbnail, pixels.
+const THUMB_PX: f32 = 96.0;
+
+/// "1 item", "2 items".
+pub fn plural(n: usize, one: &str, many: &str) -> String {
+    format!("{n} {}", if n == 1 { one } else { many })
+}
+
+/// Tags from a comma-separated field: trimmed, blanks dropped, each once.
+pub fn parse_tags(text: &str) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    for t in text.split(',').map(str::trim).filter(|t| !t.is_empty()) {
+        if !out.iter().any(|o| o == t) {
+            out.push(t.to_string());
+        }
+    }
+    out
+}
+
+impl Studio {
+    /// Reloads the library.
+    pub fn refresh(&mut self) {
+        self.loading = true;
+        self.last_refresh = std::time::Instant::now();
+        self.spawn(|c| {
+            Msg::Library(
+                c.materials(None, None)
+                    .and_then(|m| Ok((m, c.highlights()?)))
+                    .map_err(|e| describe(&e)),
+            )
+        });
+    }
+
+    /// Materials and highlights that match the search text, the tag and the form.
+    pub fn visible_items(&self) -> Vec<GridItem> {
+        let q = self.search.to_lowercase();
+        let tag = self.tag.trim();
+        let keep = |name: &str, tags: &[String]| {
+            (q.is_empty() || name.to_lowercase().contains(&q))
+                && (tag.is_empty() || tags.iter().any(|t| t == tag))
+        };
+        let form = self.form.as_str();
+        let form_ok = |f: proto::Form| form.is_empty() || form_name(f) == form;
+        let mut out: Vec<GridItem> = self
+            .materials
+            .iter()
+            .filter(|m| keep(&m.name, &m.tags) && form_ok(m.form))
+            .map(|m| GridItem {
+                item: ItemRef::material(&m.id, None),
+                name: m.name.clone(),
+                latest_version: m.latest_version,
+            })
+            .collect();
+        out.extend(
+            self.highlights
+                .iter()
+                .filter(|h| keep(&h.name, &h.tags) && (form.is_empty() || form == "highlight"))
+                .map(|h| GridItem {
+                    item: ItemRef::highlight(&h.id, None),
+                    name: h.name.clone(),
+                    latest_version: h.latest_version,
+                }),
+        );
+        out
+    }
+
+    /// Every tag in the library, sorted, each once: the tag fields' suggestions.
+    pub fn library_tags(&self) -> Vec<String> {
+        let mut tags: Vec<String> = self
+            .materials
+            .iter()
+            .flat_map(|m| m.tags.iter())
+            .chain(self.highlights.iter().flat_map(|h| h.tags.iter()))
+            .cloned()
+            .collect();
+        tags.sort();
+        tags.dedup();
+        tags
+    }
+
+    /// Opens `item` at its version in the 3-D viewer or the curve editor; the record is
+    /// fetched on a worker thread.
+    pub fn open(&mut self, item: ItemRef, how: OpenAs) {
+        self.spawn(move |c| {
+            let opened = match item.kind {
+                ItemKind::Highlight => c
+                    .highlight(&item.id, item.version)
+                    .map_err(|e| describe(&e))
+                    .and_then(|h| {
+                        Ok(OpenedSubject {
+                            material: Arc::new(
+                                render::RenderMaterial::from_highlight(&h.asset)
+                                    .map_err(|e| e.to_string())?,
+                            ),
+                            name: h.name,
+                            id: h.id,
+                            version: h.version,
+                            latest_version: h.latest_version,
+                            highlight: true,
+                            record: None,
+                        })
+                    }),
+                ItemKind::Material => c
+                    .material(&item.id, item.version)
+                    .map_err(|e| describe(&e))
+                    .and_then(|m| {
+                        Ok(OpenedSubject {
+                            material: Arc::new(
+                                render::RenderMaterial::from_document(&m.document)
+                                    .map_err(|e| e.to_string())?,
+                            ),
+                            name: m.name.clone(),
+                            id: m.id.clone(),
+                            version: m.version,
+                            latest_version: m.latest_version,
+                            highlight: false,
+                            record: (how == OpenAs::CurveEditor).then(|| Box::new(m)),
+                        })
+                    }),
+            };
+            Msg::Opened(opened)
+        });
+    }
+
+    /// Shows `item` at its version in the detail panel.
+    pub fn select(&mut self, item: ItemRef) {
+        self.selected = Some(item.id.clone());
+        self.spawn(move |c| {
+            Msg::Detail(match item.kind {
+                ItemKind::Highlight => c
+                    .highlight(&item.id, item.version)
+                    .map(|h| Detail::Highlight(Box::new(h)))
+                    .map_err(|e| describe(&e)),
+                ItemKind::Material => c
+                    .material(&item.id, item.version)
+                    .map(|m| Detail::Material(Box::new(m)))
+                    .map_err(|e| describe(&e)),
+            })
+        });
+    }
+
+    /// Applies `change` to `item` as a new version, with `note`; `latest` is the
+    /// latest version the caller saw (a revert is refused if another came since). The
+    /// answer replaces the detail and reloads the library.
+    pub fn change(&mut self, item: ItemRef, latest: u32, change: ItemChange, note: String) {
+        self.spawn(move |c| {
+            let note = (!note.trim().is_empty()).then_some(note);
+            Msg::Changed(match item.kind {
+                ItemKind::Material => {
+                    let mut patch = proto::MaterialPatch {
+                        note,
+                        ..Default::default()
+                    };
+                    match change {
+                        ItemChange::Rename(n) => patch.name = Some(n),
+                        ItemChange::Retag(t) => patch.tags = Some(t),
+                        ItemChange::RevertTo(v) => {
+                            patch.revert_to = Some(v);
+                            // Refused if someone saved since this panel was filled.
+                            patch.base_version = Some(latest);
+                        }
+                    }
+                    c.patch_material(&item.id, &patch)
+                        .map(|m| Detail::Material(Box::new(m)))
+                        .map_err(|e| describe(&e))
+                }
+                ItemKind::Highlight => {
+                    let mut patch = proto::HighlightPatch {
+                        note,
+                        ..Default::default()
+                    };
+                    match change {
+                        ItemChange::Rename(n) => patch.name = Some(n),
+                        ItemChange::Retag(t) => patch.tags = Some(t),
+                        ItemChange::RevertTo(v) => patch.revert_to = Some(v),
+                    }
+                    c.patch_highlight(&item.id, &patch)
+                        .map(|h| Detail::Highlight(Box::new(h)))
+                        .map_err(|e| describe(&e))
+                }
+            })
+        });
+    }
+
+    /// The thumbnail of an item's latest version, fetched once per version.
+    pub(super) fn thumb(&mut self, g: &GridItem) -> Option<egui::TextureHandle> {
+        let key = format!("{}@{}", g.item.id, g.latest_version);
+        if let Some(t) = self.thumbs.get(&key) {
+            return t.clone();
+        }
+        self.thumbs.insert(key.clone(), None);
+        let (id, kind) = (g.item.id.clone(), g.item.kind);
+        self.spawn(move |c| {
+            let png = match kind {
+                ItemKind::Highlight => {
+                    c.highlight_preview_png(&id, "sphere", "sun", THUMB_PX as u32, None)
+                }
+                ItemKind::Material => {
+                    c.preview_png(&id, "sphere", "sun", THUMB_PX as u32, None, false)
+                }
+            };
+            Msg::Thumb(key, png.map(|f| f.bytes).map_err(|e| e.to_string()))
+        });
+        None
+    }
+
+    pub(super) fn library_ui(&mut self, ui: &mut egui::Ui) {
+        egui::Panel::right("detail")
+            .default_size(340.0)
+            .show(ui, |ui| {
+                egui::ScrollArea::vertical().show(ui, |ui| self.detail_ui(ui));
+            });
+        egui::CentralPanel::default().show(ui, |ui| {
+            self.filters_ui(ui);
+            ui.label("Drop a measurement file on the window to fit it.");
+            let items = self.visible_items();
+            ui.label(if self.loading && self.materials.is_empty() {
+                "Loading the library…".to_string()
+            } else {
+                plural(items.len(), "item", "items")
+            });
+            egui::ScrollArea::vertical().show(ui, |ui| self.grid_ui(ui, items));
+        });
+    }
+
+    fn filters_ui(&mut self, ui: &mut egui::Ui) {
+        ui.horizontal(|ui| {
+            let label = ui.label("Search");
+            ui.add(egui::TextEdit::singleline(&mut self.search).hint_text("name"))
+                .labelled_by(label.id);
+            let label = ui.label("Tag");
+            let tags = self.library_tags();
+            egui::ComboBox::from_id_salt("tag-filter")
+                .selected_text(if self.tag.is_empty() {
+                    "any"
+                } else {
+                    &self.tag
+                })
+                .show_ui(ui, |ui| {
+                    ui.selectable_value(&mut self.tag, String::new(), "any");
+                    for t in tags {
+                        ui.selectable_value(&mut self.tag, t.clone(), t);
+                    }
+                })
+                .response
+                .labelled_by(label.id);
+            let label = ui.label("Form");
+            egui::ComboBox::from_id_salt("form-filter")
+                .selected_text(if self.form.is_empty() {
+                    "any"
+                } else {
+                    &self.form
+                })
+                .show_ui(ui, |ui| {
+                    for f in ["", "curves", "surface", "bezier", "analytic", "highlight"] {
+                        ui.selectable_value(
+                            &mut self.form,
+                            f.to_string(),
+                            if f.is_empty() { "any" } else { f },
+                        );
+                    }
+                })
+                .response
+                .labelled_by(label.id);
+        });
+    }
+
+    /// The grid: as many columns as fit the width, each cell a clickable thumbnail
+    /// over its name; the selected item is framed.
+    fn grid_ui(&mut self, ui: &mut egui::Ui, items: Vec<GridItem>) {
+        let cell_w = THUMB_PX + 24.0;
+        let columns = ((ui.available_width() / cell_w).floor() as usize).max(1);
+        for row in items.chunks(columns) {
+            ui.horizontal(|ui| {
+                for g in row {
+                    let selected = self.selected.as_deref() == Some(g.item.id.as_str());
+                    let thumb = self.thumb(g);
+                    let stroke = if selected {
+                        egui::Stroke::new(2.0, ui.visuals().selection.stroke.color)
+                    } else {
+                        egui::Stroke::NONE
+                    };
+                    let clicked = egui::Frame::NONE
+                        .stroke(stroke)
+                        .inner_margin(2.0)
+                        .show(ui, |ui| {
+                            ui.set_width(cell_w - 8.0);
+                            ui.vertical_centered(|ui| {
+                                let image = match thumb {
+                                    Some(t) => ui.add(
+                                        egui::Image::new(&t)
+                                            .fit_to_exact_size(egui::vec2(THUMB_PX, THUMB_PX))
+                                            .sense(egui::Sense::click()),
+                                    ),
+                                    None => ui.add_sized(
+                                        [THUMB_PX, THUMB_PX],
+                                        egui::Label::new("…").sense(egui::Sense::click()),
+                                    ),
+                                };
+                                let image = image.on_hover_text(&g.name);
+                                image.widget_info(|| {
+                                    egui::WidgetInfo::labeled(
+                                        egui::WidgetType::Button,
+                                        true,
+                                        format!("Thumbnail of {}", g.name),
+                                    )
+                                });
+                                let name = ui.add(
+                                    egui::Button::selectable(selected, g.name.as_str()).truncate(),
+                                );
+                                image.clicked() || name.clicked()
+                            })
+                            .inner
+                        })
+                        .inner;
+                    if clicked {
+                        self.select(g.item.clone());
+                    }
+                }
+            });
+        }
+    }
+
+    /// The detail panel of the selected item, at the version chosen in its list.
+    fn detail_ui(&mut self, ui: &mut egui::Ui) {
+        ui.heading("Details");
+        // Taken for the frame so the buttons below can act on the studio.
+        let Some(detail) = self.detail.take() else {
+            ui.label("Select a material or a highlight.");
+            return;
+        };
+        let item = detail.item();
+        let (version, latest) = detail.versions();
+        if self.detail_fields.for_item != Some((item.id.clone(), latest)) {
+            self.detail_fields = DetailFields {
+                for_item: Some((item.id.clone(), latest)),
+                name: detail.name().to_string(),
+                tags: detail.tags().join(", "),
+            };
+        }
+        let kind = match item.kind {
+            ItemKind::Material => "Material",
+            ItemKind::Highlight => "Highlight",
+        };
+        ui.label(format!("{kind} {}", detail.name()));
+        ui.label(format!("version {version} of {latest}"))
+            .on_hover_text(format!("id {}", item.id));
+        if !detail.note().is_empty() {
+            ui.label(format!("note: {}", detail.note()));
+        }
+        // Actions on the version shown first, the facts below them.
+        let at = ItemRef {
+            version: Some(version),
+            ..item.clone()
+        };
+        ui.horizontal(|ui| {
+            if ui
+                .button("View in 3-D")
+                .on_hover_text(format!("Opens version {version} in the 3-D viewer"))
+                .clicked()
+            {
+                self.open(at.clone(), OpenAs::Viewer);
+            }
+            match &detail {
+                Detail::Material(m) => {
+                    let editable = curves_editable(m);
+                    let button = ui.add_enabled(editable.is_ok(), egui::Button::new("Edit curves"));
+                    let button = match &editable {
+                        Ok(()) => button.on_hover_text(format!(
+                            "Opens version {version}'s boundary curves in the curve editor"
+                        )),
+                        Err(why) => button.on_disabled_hover_text(why.as_str()),
+                    };
+                    if button.clicked() {
+                        self.open(at.clone(), OpenAs::CurveEditor);
+                    }
+                }
+                Detail::Highlight(h) => {
+                    if ui.button("Edit this highlight").clicked()
+                        && let Ok(model) = brdf::highlight_asset::from_asset(&h.asset)
+                    {
+                        self.editor = Editor::new(model, Some(h.id.clone()));
+                        self.editor.name = h.name.clone();
+                        self.editor.revert_to =
+                            (h.version != h.latest_version).then_some(h.version);
+                        self.tab = Tab::Highlight;
+                        self.render_editor();
+                    }
+                }
+            }
+        });
+        ui.label("Versions");
+        ui.horizontal_wrapped(|ui| {
+            for v in (1..=latest).rev().take(50) {
+                let label = if v == latest {
+                    format!("v{v} (latest)")
+                } else {
+                    format!("v{v}")
+                };
+                if ui.selectable_label(v == version, label).clicked() && v != version {
+                    self.select(ItemRef {
+                        version: Some(v),
+                        ..item.clone()
+                    });
+                }
+            }
+        });
+        let revert = ui.add_enabled(
+            version != latest,
+            egui::Button::new(format!("Revert to v{version}")),
+        );
+        let revert = if version == latest {
+            revert.on_disabled_hover_text("This is the latest version; pick an older one")
+        } else {
+            revert.on_hover_text(format!(
+                "Saves version {} as a copy of version {version}",
+                latest + 1
+            ))
+        };
+        if revert.clicked() {
+            self.change(
+                item.clone(),
+                latest,
+                ItemChange::RevertTo(version),
+                format!("revert to v{version}"),
+            );
+        }
+        ui.separator();
+        ui.horizontal(|ui| {
+            let l = ui.label("Name");
+            ui.add(egui::TextEdit::singleline(&mut self.detail_fields.name).desired_width(160.0))
+                .labelled_by(l.id);
+            let name = self.detail_fields.name.trim().to_string();
+            if ui
+                .add_enabled(
+                    !name.is_empty() && name != detail.name(),
+                    egui::Button::new("Rename"),
+                )
+                .clicked()
+            {
+                self.change(
+                    item.clone(),
+                    latest,
+                    ItemChange::Rename(name.clone()),
+                    format!("renamed to {name}"),
+                );
+            }
+        });
+        ui.horizontal(|ui| {
+            let l = ui.label("Tags");
+            ui.add(
+                egui::TextEdit::singleline(&mut self.detail_fields.tags)
+                    .hint_text("comma-separated")
+                    .desired_width(160.0),
+            )
+            .labelled_by(l.id);
+            let tags = parse_tags(&self.detail_fields.tags);
+            if ui
+                .add_enabled(
+                    tags.as_slice() != detail.tags(),
+                    egui::Button::new("Set tags"),
+                )
+                .clicked()
+            {
+                self.change(
+                    item.clone(),
+                    latest,
+                    ItemChange::Retag(tags),
+                    "tags changed".into(),
+                );
+            }
+        });
+        // Autocomplete: library tags that start with the word being typed.
+        let typing = self
+            .detail_fields
+            .tags
+            .rsplit(',')
+            .next()
+            .unwrap_or("")
+            .trim()
+            .to_lowercase();
+        let have = parse_tags(&self.detail_fields.tags);
+        let suggestions: Vec<String> = self
+            .library_tags()
+            .into_iter()
+            .filter(|t| !have.contains(t) || t.to_lowercase() == typing)
+            .filter(|t| t.to_lowercase().starts_with(&typing) && t.to_lowercase() != typing)
+            .take(8)
+            .collect();
+        if !suggestions.is_empty() {
+            ui.horizontal_wrapped(|ui| {
+                ui.weak("add:");
+                for t in suggestions {
+                    if ui.small_button(&t).clicked() {
+                        let mut words = parse_tags(&self.detail_fields.tags);
+                        if !typing.is_empty() {
+                            words.pop();
+                        }
+                        words.push(t);
+                        self.detail_fields.tags = words.join(", ") + ", ";
+                    }
+                }
+            });
+        }
+        ui.separator();
+        ui.label(format!("tags: {}", detail.tags().join(", ")));
+        match &detail {
+            Detail::Material(m) => material_facts(ui, m),
+            Detail::Highlight(h) => {
+                ui.label(format!(
+                    "{} made from version {}",
+                    plural(h.edits.len(), "edit", "edits"),
+                    h.base_version
+                ));
+            }
+        }
+        if self.detail.is_none() {
+            self.detail = Some(detail);
+        }
+    }
+}
+
+/// Why a material's curves cannot be edited, if they cannot.
+fn curves_editable(m: &proto::Material) -> Result<(), String> {
+    match &m.document {
+        proto::MaterialDocument::Analytic(_) => Err(
+            "An analytic model has no boundary curves: only ISF curves and Bézier materials do"
+                .into(),
+        ),
+        proto::MaterialDocument::Isf(d) => match d.form {
+            proto::Form::Curves | proto::Form::Bezier => Ok(()),
+            _ => Err(
+                "A surface fit has no boundary curves: refit it with the curves form to edit them"
+                    .into(),
+            ),
+        },
+    }
+}
+
+/// The material's errors, fit report and provenance, in plain words with the
+/// symbols in tooltips.
+fn material_facts(ui: &mut egui::Ui, m: &proto::Material) {
+    ui.label(format!("form {}", form_name(m.form)));
+    let tip = "Rendering error: Elog, the cosine-weighted RMS of log(1 + ρ cos θᵢ) (SPEC §10). \
+               Typical error: E2, the RMS of σ. Peak error: E∞, the largest |σ error|.";
+    match &m.document {
+        proto::MaterialDocument::Isf(d) => {
+            for e in &d.provenance.errors {
+                ui.label(format!(
+                    "{}: rendering error {}{}, typical {:.2e}, peak {:.2e}",
+                    e.channel.name(),
+                    e.elog.map_or("-".into(), |v| format!("{v:.4}")),
+                    e.elog_floor
+                        .map_or(String::new(), |f| format!(" (best possible {f:.4})")),
+                    e.e2,
+                    e.einf
+                ))
+                .on_hover_text(tip);
+            }
+            ui.label(format!(
+                "source {} ({})",
+                d.provenance.source_format,
+                d.provenance.source_sha256.get(..12).unwrap_or("")
+            ));
+        }
+        proto::MaterialDocument::Analytic(d) => {
+            ui.label(format!(
+                "analytic {} ({})",
+                d.model,
+                plural(d.lobes.len(), "term", "terms")
+            ));
+            for e in &d.provenance.errors {
+                ui.label(format!(
+                    "{}: rendering error {}, typical {:.2e}, peak {:.2e}",
+                    e.channel.name(),
+                    e.elog.map_or("-".into(), |v| format!("{v:.4}")),
+                    e.e2_raw,
+                    e.einf_raw
+                ))
+                .on_hover_text(tip);
+            }
+        }
+    }
+    match &m.report {
+        Some(r) => {
+            ui.label(format!(
+                "fit: {} coefficients in {:.1} s, stopped: {:?}",
+                r.coefficients,
+                r.wall_ms / 1e3,
+                r.stopped_because
+            ));
+            if let (Some(elog), Some(floor)) = (r.elog, r.elog_floor) {
+                ui.label(format!(
+                    "renders {:.2}x the best possible error of any (r, s) function",
+                    elog / floor.max(f64::MIN_POSITIVE)
+                ))
+                .on_hover_text(format!("Elog {elog:.4}; the (r, s) floor {floor:.4}"));
+            }
+            if let Some(note) = &r.form_note {
+                ui.label(format!("form: {note}"));
+            }
+        }
+        None => {
+            ui.label("edited: no fit report (errors measured on save)");
+        }
+    }
+    ui.label(match &m.measurement {
+        Some(id) => format!("measurement {}", id.get(..12).unwrap_or(id)),
+        None => "no measurement".into(),
+    });
+}
+
+fn form_name(f: proto::Form) -> &'static str {
+    match f {
+        proto::Form::Curves => "curves",
+        proto::Form::Surface => "surface",
+        proto::Form::Bezier => "bezier",
+        proto::Form::Analytic => "analytic",
+    }
+}
