@@ -445,7 +445,8 @@ fn the_viewer_draws_through_egui_wgpu_like_the_cpu_reference() {
         viewer.renderer
     );
     let subject = viewer.subject.clone().expect("a subject");
-    let scene = viewer.settings.scene(client::studio::viewer::VIEW_PX);
+    let side = viewer.view_px;
+    let scene = viewer.settings.scene(side, viewer.spp_shown);
 
     let window = harness.render().expect("the window renders on wgpu");
     let snapshots =
@@ -458,8 +459,11 @@ fn the_viewer_draws_through_egui_wgpu_like_the_cpu_reference() {
         (rect.min.x * ppp).round() as u32,
         (rect.min.y * ppp).round() as u32,
     );
-    let side = client::studio::viewer::VIEW_PX;
     assert!((rect.width() * ppp - side as f32).abs() < 1.0, "{rect:?}");
+    assert!(
+        side > client::studio::viewer::VIEW_PX,
+        "the view fills the window: {side} px"
+    );
     let shown = image::imageops::crop_imm(&window, x0, y0, side, side).to_image();
 
     let prepared = render::prepare(
@@ -701,6 +705,10 @@ fn versions_are_true_and_the_library_answers_clicks() {
             .is_some_and(|c| c.opened_version == 1 && c.base_version == 5)
     });
     type_into(&mut harness, "Version note", "warmer rim");
+    assert_eq!(
+        harness.state().curves.as_ref().map(|c| c.note.as_str()),
+        Some("warmer rim")
+    );
     harness.get_by_label("Save curves").click();
     wait(&mut harness, "the saved curves", |s| {
         s.curves

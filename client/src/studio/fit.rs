@@ -7,6 +7,7 @@ use std::path::PathBuf;
 use eframe::egui;
 use proto::JobState;
 
+use super::browser::{self, Browse, Browsed};
 use super::{Msg, Studio, describe};
 
 /// Where a fit submitted from the Studio is.
@@ -128,73 +129,6 @@ impl Studio {
         });
     }
 
-    /// Lists `dir` for the file browser, on a worker thread.
-    pub fn list_folder(&mut self, dir: PathBuf) {
-        self.worker().spawn_local(move || {
-            let listed = std::fs::read_dir(&dir)
-                .map_err(|e| format!("listing {}: {e}", dir.display()))
-                .map(|entries| {
-                    let mut out: Vec<(String, bool)> = entries
-                        .filter_map(|e| e.ok())
-                        .filter_map(|e| {
-                            let name = e.file_name().into_string().ok()?;
-                            (!name.starts_with('.'))
-                                .then(|| (name, e.file_type().is_ok_and(|t| t.is_dir())))
-                        })
-                        .collect();
-                    // Folders first, then by name.
-                    out.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
-                    out
-                });
-            Msg::Listed(dir, listed)
-        });
-    }
-
-    /// The file browser: click a folder to enter it, a file to pick it.
-    pub(super) fn browser_ui(&mut self, ui: &mut egui::Ui) {
-        let Some((dir, entries)) = &self.browser else {
-            return;
-        };
-        let (dir, entries) = (dir.clone(), entries.clone());
-        let mut go = None;
-        let mut close = false;
-        egui::Frame::group(ui.style()).show(ui, |ui| {
-            ui.horizontal(|ui| {
-                ui.label(format!("Folder {}", dir.display()));
-                if ui.small_button("Up").clicked() {
-                    go = Some(dir.join(".."));
-                }
-                if ui.small_button("Close").clicked() {
-                    close = true;
-                }
-            });
-            egui::ScrollArea::vertical()
-                .max_height(160.0)
-                .show(ui, |ui| {
-                    for (name, is_dir) in &entries {
-                        let label = if *is_dir {
-                            format!("{name}/")
-                        } else {
-                            name.clone()
-                        };
-                        if ui.selectable_label(false, label).clicked() {
-                            if *is_dir {
-                                go = Some(dir.join(name));
-                            } else {
-                                self.fit_path = dir.join(name).display().to_string();
-                                close = true;
-                            }
-                        }
-                    }
-                });
-        });
-        if close {
-            self.browser = None;
-        } else if let Some(d) = go {
-            self.list_folder(d);
-        }
-    }
-
     pub fn cancel_fit(&mut self) {
         if let Some(job) = self.fit.job.clone() {
             self.spawn(move |c| {
@@ -232,19 +166,23 @@ impl Studio {
                 }
             });
             if ui.button("Browse…").clicked() {
-                let start = PathBuf::from(self.fit_path.trim());
-                let dir = if start.is_dir() {
-                    start
-                } else {
-                    start
-                        .parent()
-                        .filter(|p| p.is_dir())
-                        .map(PathBuf::from)
-                        .unwrap_or_else(|| PathBuf::from("."))
-                };
-                self.list_folder(dir);
+                browser::list(
+                    &self.worker(),
+                    Browse::Measurement,
+                    browser::start_dir(&self.fit_path),
+                );
             }
-            self.browser_ui(ui);
+            if let Some(b) = &self.browser {
+                match b.ui(ui) {
+                    Browsed::Nothing => {}
+                    Browsed::Enter(dir) => browser::list(&self.worker(), Browse::Measurement, dir),
+                    Browsed::Pick(path) => {
+                        self.fit_path = path.display().to_string();
+                        self.browser = None;
+                    }
+                    Browsed::Close => self.browser = None,
+                }
+            }
             if self.fit_model == "isf" {
                 ui.horizontal(|ui| {
                     ui.label("Form");

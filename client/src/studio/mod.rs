@@ -18,6 +18,7 @@
 //! `egui_kittest` exactly as `eframe` runs it. Settings persist in a JSON file
 //! ([`Settings`]) when the app runs as a window.
 
+mod browser;
 pub mod curves;
 mod fit;
 mod highlight;
@@ -62,8 +63,8 @@ pub enum Msg {
     CurvesSaved(Result<Box<proto::Material>, String>),
     /// An image read for the highlight editor, as its import edit.
     Imported(Result<HighlightEdit, String>),
-    /// A folder listed for the file browser.
-    Listed(PathBuf, Result<Vec<(String, bool)>, String>),
+    /// A folder listed for a file browser.
+    Listed(Browse, PathBuf, Result<Vec<(String, bool)>, String>),
     /// A library material or highlight opened for viewing (`highlight`), with the
     /// material to render.
     Opened(Result<OpenedSubject, String>),
@@ -151,6 +152,7 @@ pub fn load_png(
     ))
 }
 
+pub use browser::{Browse, Browsed, FileBrowser};
 pub use fit::{FitPhase, FitRun};
 pub use highlight::{Editor, Tool, plane_picture};
 pub use library::{Detail, DetailFields, GridItem, ItemChange, ItemKind, ItemRef, OpenAs};
@@ -193,8 +195,8 @@ pub struct Studio {
     /// The ISF form (curves or surface) and, for analytic fits, the lobe count.
     pub fit_form: proto::Form,
     pub fit_lobes: u32,
-    /// The built-in file browser: its folder and entries (name, is a folder).
-    pub browser: Option<(PathBuf, Vec<(String, bool)>)>,
+    /// The fit tab's file browser.
+    pub browser: Option<FileBrowser>,
     pub fit: FitRun,
     pub editor: Editor,
     pub saved: Option<String>,
@@ -487,8 +489,14 @@ impl Studio {
                 Msg::Opened(Err(e)) => self.error = Some(e),
                 Msg::Imported(Ok(edit)) => self.edit(edit),
                 Msg::Imported(Err(e)) => self.editor.error = Some(e),
-                Msg::Listed(dir, Ok(entries)) => self.browser = Some((dir, entries)),
-                Msg::Listed(_, Err(e)) => self.error = Some(e),
+                Msg::Listed(purpose, dir, Ok(entries)) => {
+                    let listed = Some(FileBrowser { dir, entries });
+                    match purpose {
+                        Browse::Measurement => self.browser = listed,
+                        Browse::Environment => self.viewer.env_browser = listed,
+                    }
+                }
+                Msg::Listed(_, _, Err(e)) => self.error = Some(e),
             }
         }
     }

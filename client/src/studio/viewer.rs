@@ -17,10 +17,21 @@ use eframe::egui;
 use proto::{Camera, EnvironmentMap, Geometry, Light, MaterialRef, Scene, SceneObject};
 use render::math::{CameraFrame, V3, dot, normalize, tangent_frame};
 
+use super::browser::{self, Browse, Browsed, FileBrowser};
 use super::{Msg, Worker, load_png, renderer};
 
 /// Side of the viewer's render, pixels.
 pub const VIEW_PX: u32 = 256;
+
+/// The 3-D view's side follows the window in steps of this many pixels (a render per
+/// step, not per pixel of a resize), between [`VIEW_PX`] and [`MAX_VIEW_PX`].
+const VIEW_STEP_PX: u32 = 32;
+pub const MAX_VIEW_PX: u32 = 1024;
+
+/// Samples per pixel of the viewer's passes under an environment: a first frame fast,
+/// then refinements, each a whole render at 4× the samples of the one before (together
+/// 4/3 of the last). A sun needs one pass: it is not sampled.
+const ENV_PASSES_SPP: [u32; 4] = [8, 32, 128, 512];
 
 /// What the viewer shows.
 #[derive(Debug, Clone)]
@@ -53,6 +64,7 @@ pub enum Shape {
 
 /// The viewer's settings (kept between sessions).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
 pub struct ViewSettings {
     pub yaw_deg: f32,
     pub pitch_deg: f32,
@@ -62,6 +74,10 @@ pub struct ViewSettings {
     pub lighting: Lighting,
     pub env_path: String,
     pub shape: Shape,
+    /// Exposure in stops.
+    pub exposure_ev: f32,
+    /// Whether the environment shows behind the object.
+    pub background: bool,
 }
 
 impl Default for ViewSettings {
@@ -74,6 +90,8 @@ impl Default for ViewSettings {
             lighting: Lighting::Sun,
             env_path: String::new(),
             shape: Shape::Sphere,
+            exposure_ev: 0.0,
+            background: true,
         }
     }
 }
@@ -92,6 +110,7 @@ impl ViewSettings {
             ],
             target: [0.0; 3],
             fov_y_deg: 34.0,
+            exposure_ev: self.exposure_ev,
             ..Camera::default()
         }
     }
@@ -101,15 +120,24 @@ impl ViewSettings {
         CameraFrame::new(c.position, c.target, c.up, c.fov_y_deg, 1.0)
     }
 
-    /// The scene the viewer renders; every object reference resolves to the subject.
-    pub fn scene(&self, size_px: u32) -> Scene {
+    /// The passes' samples per pixel under this lighting.
+    pub fn passes_spp(&self) -> &'static [u32] {
+        match self.lighting {
+            Lighting::Sun => &[1],
+            Lighting::Sky | Lighting::File => &ENV_PASSES_SPP,
+        }
+    }
+
+    /// The scene the viewer renders at `spp` environment samples per pixel; every
+    /// object reference resolves to the subject.
+    pub fn scene(&self, size_px: u32, spp: u32) -> Scene {
         let l = self.dir_to_light_world;
         // The sky's sun: azimuth from +x towards +z, elevation above the horizon.
         let sky = |map| Light::Environment {
             map,
             intensity: 1.0,
-            samples_per_pixel: Some(64),
-            visible: true,
+            samples_per_pixel: Some(spp),
+            visible: self.background,
         };
         let lights = match self.lighting {
             Lighting::Sun => vec![Light::Directional {
@@ -272,6 +300,15 @@ pub struct Viewer {
     pub env_path_draft: String,
     /// Renders finished so far.
     pub renders: u64,
+    /// The side of the view and of its renders, pixels: it follows the window.
+    pub view_px: u32,
+    /// The next pass of the current view (an index into `passes_spp`).
+    pass: usize,
+    /// Samples per pixel of the render in flight, and of the one shown.
+    rendering_spp: u32,
+    pub spp_shown: u32,
+    /// The environment-map browser, when open.
+    pub env_browser: Option<FileBrowser>,
 }
 
 impl std::fmt::Debug for Viewer {
@@ -306,17 +343,26 @@ impl Viewer {
         self.dirty = true;
     }
 
-    /// Starts the pending render, if any and none is running.
+    /// Starts the next pass, if any and none is running: a change of view starts again
+    /// from the first, fast pass.
     pub fn pump(&mut self, worker: &Worker) {
-        if !self.dirty || self.busy {
+        if self.busy {
             return;
         }
         let Some(subject) = &self.subject else {
             return;
         };
-        self.dirty = false;
+        if self.dirty {
+            self.dirty = false;
+            self.pass = 0;
+        }
+        let Some(&spp) = self.settings.passes_spp().get(self.pass) else {
+            return;
+        };
+        self.pass += 1;
         self.busy = true;
-        let scene = self.settings.scene(VIEW_PX);
+        let scene = self.settings.scene(self.view_px.max(VIEW_PX), spp);
+        self.rendering_spp = spp;
         let material = Arc::clone(&subject.material);
         if let Some(gpu) = &self.gpu {
             let (renderer, egui_renderer, device, previous) = (
@@ -388,6 +434,7 @@ impl Viewer {
             Ok((img, ms, renderer)) => {
                 self.image = Some(ctx.load_texture("viewer", img, egui::TextureOptions::LINEAR));
                 self.render_ms = Some(ms);
+                self.spp_shown = self.rendering_spp;
                 self.renderer = renderer;
                 self.error = None;
             }
@@ -403,6 +450,7 @@ impl Viewer {
             (Ok((id, ms, renderer)), Some(gpu)) => {
                 gpu.texture = Some(id);
                 self.render_ms = Some(ms);
+                self.spp_shown = self.rendering_spp;
                 self.renderer = renderer;
                 self.error = None;
             }
@@ -499,10 +547,22 @@ impl Viewer {
                     ));
                 }
             }
-            self.controls_ui(ui);
+            self.controls_ui(ui, worker);
             self.image_ui(ui);
             if let Some(ms) = self.render_ms {
-                ui.label(format!("rendered in {ms:.0} ms ({})", self.renderer));
+                let passes = self.settings.passes_spp();
+                let last = passes.last().copied().unwrap_or(1);
+                let progress = if self.settings.lighting == Lighting::Sun {
+                    String::new()
+                } else if self.spp_shown >= last && !self.busy {
+                    format!(", converged at {} samples per pixel", self.spp_shown)
+                } else {
+                    format!(", {} of {last} samples per pixel, refining", self.spp_shown)
+                };
+                ui.label(format!(
+                    "{0}×{0} px rendered in {ms:.0} ms ({1}){progress}",
+                    self.view_px, self.renderer
+                ));
             }
             if let Some(p) = &self.pick {
                 ui.label(p.describe());
@@ -517,7 +577,7 @@ impl Viewer {
         self.pump(worker);
     }
 
-    fn controls_ui(&mut self, ui: &mut egui::Ui) {
+    fn controls_ui(&mut self, ui: &mut egui::Ui, worker: &Worker) {
         let s = &mut self.settings;
         ui.horizontal(|ui| {
             ui.label("Object");
@@ -540,18 +600,61 @@ impl Viewer {
                 if ui.button("Load map").clicked() {
                     s.env_path = self.env_path_draft.trim().to_string();
                 }
+                if ui.button("Browse maps…").clicked() {
+                    browser::list(
+                        worker,
+                        Browse::Environment,
+                        browser::start_dir(&self.env_path_draft),
+                    );
+                }
             });
+            if let Some(b) = &self.env_browser {
+                match b.ui(ui) {
+                    Browsed::Nothing => {}
+                    Browsed::Enter(dir) => browser::list(worker, Browse::Environment, dir),
+                    Browsed::Pick(path) => {
+                        self.env_path_draft = path.display().to_string();
+                        s.env_path = self.env_path_draft.clone();
+                        self.env_browser = None;
+                    }
+                    Browsed::Close => self.env_browser = None,
+                }
+            }
         }
         ui.horizontal(|ui| {
             ui.add(egui::Slider::new(&mut s.yaw_deg, -180.0..=180.0).text("yaw°"));
             ui.add(egui::Slider::new(&mut s.pitch_deg, -85.0..=85.0).text("pitch°"));
             ui.add(egui::Slider::new(&mut s.distance, 2.0..=12.0).text("distance"));
         });
+        ui.horizontal(|ui| {
+            let l = ui.label("Exposure");
+            ui.add(
+                egui::Slider::new(&mut s.exposure_ev, -6.0..=6.0)
+                    .step_by(0.25)
+                    .suffix(" EV"),
+            )
+            .labelled_by(l.id);
+            let sampled = s.lighting != Lighting::Sun;
+            ui.add_enabled(
+                sampled,
+                egui::Checkbox::new(&mut s.background, "Show the environment behind"),
+            )
+            .on_disabled_hover_text("A sun has no background to show");
+        });
     }
 
-    /// The render: drag to orbit, scroll to zoom, click to pick.
+    /// The render, as large as the panel allows: drag to orbit, scroll to zoom, click to
+    /// pick.
     fn image_ui(&mut self, ui: &mut egui::Ui) {
-        let side = VIEW_PX as f32;
+        // Room below for the status lines.
+        let room = ui.available_size() - egui::vec2(0.0, 60.0);
+        let fit = (room.x.min(room.y).max(0.0) as u32 / VIEW_STEP_PX) * VIEW_STEP_PX;
+        let view_px = fit.clamp(VIEW_PX, MAX_VIEW_PX);
+        if view_px != self.view_px {
+            self.view_px = view_px;
+            self.dirty = true;
+        }
+        let side = view_px as f32;
         let (rect, response) =
             ui.allocate_exact_size(egui::vec2(side, side), egui::Sense::click_and_drag());
         response
@@ -591,11 +694,7 @@ impl Viewer {
         {
             let (x, y) = (pos.x - rect.min.x, pos.y - rect.min.y);
             self.pick = if s.shape == Shape::Sphere {
-                s.pick(
-                    x * VIEW_PX as f32 / side,
-                    y * VIEW_PX as f32 / side,
-                    VIEW_PX,
-                )
+                s.pick(x, y, view_px)
             } else {
                 None
             };
@@ -740,7 +839,7 @@ mod tests {
             dir_to_light_world: normalize([0.0, 1.0, 1.0]),
             ..ViewSettings::default()
         };
-        match &s.scene(64).lights[0] {
+        match &s.scene(64, 8).lights[0] {
             Light::Environment {
                 map:
                     EnvironmentMap::Sky {
