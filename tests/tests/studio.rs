@@ -797,6 +797,63 @@ fn versions_are_true_and_the_library_answers_clicks() {
     });
     let h3 = api.highlight(&smiley, None).expect("h3");
     assert_eq!((h3.version, h3.base_version), (3, 1));
+
+    // An analytic material's parameters move live and save as a new version.
+    harness.get_by_label("Library").click();
+    harness.run_ok();
+    click_then(
+        &mut harness,
+        "Thumbnail of demo-red-plastic-ggx",
+        "the analytic material",
+        |s| matches!(&s.detail, Some(Detail::Material(m)) if m.name == "demo-red-plastic-ggx"),
+    );
+    let ggx = harness
+        .state()
+        .detail
+        .as_ref()
+        .map(|d| d.item().id)
+        .expect("id");
+    let alpha_of = |m: &proto::Material| match &m.document {
+        proto::MaterialDocument::Analytic(a) => match a.lobes[0].get("alpha") {
+            Some(proto::ParamValue::Scalar(v)) => *v,
+            other => panic!("alpha is {other:?}"),
+        },
+        proto::MaterialDocument::Isf(_) => panic!("not analytic"),
+    };
+    let alpha_before = alpha_of(&api.material(&ggx, None).expect("ggx"));
+    click_then(&mut harness, "View in 3-D", "the sliders", |s| {
+        s.tab == Tab::Viewer && s.viewer.analytic.is_some() && s.viewer.spp_shown > 0
+    });
+    let renders = harness.state().viewer.renders;
+    let slider = harness.get_by_label("alpha").rect();
+    drag(
+        &mut harness,
+        slider.left_center() + egui::vec2(10.0, 0.0),
+        slider.left_center() + egui::vec2(80.0, 0.0),
+    );
+    wait(&mut harness, "a render of the edit", |s| {
+        s.viewer.renders > renders
+    });
+    type_into(&mut harness, "Version note", "rougher");
+    click_then(
+        &mut harness,
+        "Save parameters",
+        "the saved parameters",
+        |s| {
+            s.viewer
+                .analytic
+                .as_ref()
+                .and_then(|a| a.status.as_deref())
+                .is_some_and(|t| t.starts_with("Saved as version 2"))
+        },
+    );
+    let saved = api.material(&ggx, None).expect("ggx v2");
+    assert_eq!(saved.note, "rougher");
+    assert!(
+        (alpha_of(&saved) - alpha_before).abs() > 1e-4,
+        "alpha moved from {alpha_before} to {}",
+        alpha_of(&saved)
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -222,6 +222,7 @@ impl Studio {
                             latest_version: h.latest_version,
                             highlight: true,
                             record: None,
+                            analytic: None,
                         })
                     }),
                 ItemKind::Material => c
@@ -238,6 +239,10 @@ impl Studio {
                             version: m.version,
                             latest_version: m.latest_version,
                             highlight: false,
+                            analytic: match &m.document {
+                                proto::MaterialDocument::Analytic(a) => Some(a.clone()),
+                                proto::MaterialDocument::Isf(_) => None,
+                            },
                             record: (how == OpenAs::CurveEditor).then(|| Box::new(m)),
                         })
                     }),

@@ -18,6 +18,7 @@
 //! `egui_kittest` exactly as `eframe` runs it. Settings persist in a JSON file
 //! ([`Settings`]) when the app runs as a window.
 
+mod analytic;
 mod browser;
 pub mod curves;
 mod fit;
@@ -70,6 +71,8 @@ pub enum Msg {
     Opened(Result<OpenedSubject, String>),
     /// The detail panel's item after a rename, retag or revert: its new version.
     Changed(Result<Detail, String>),
+    /// Edited analytic parameters, saved.
+    AnalyticSaved(Result<Box<proto::Material>, String>),
 }
 
 /// What "View in 3-D" and "Edit curves" fetched.
@@ -84,6 +87,8 @@ pub struct OpenedSubject {
     pub material: Arc<render::RenderMaterial>,
     /// For "Edit curves": the material record.
     pub record: Option<Box<proto::Material>>,
+    /// An analytic material's document, for its parameter sliders.
+    pub analytic: Option<Box<proto::AnalyticMaterial>>,
 }
 
 /// How the UI thread hands work to worker threads: each job runs on its own thread and
@@ -152,6 +157,7 @@ pub fn load_png(
     ))
 }
 
+pub use analytic::AnalyticEditor;
 pub use browser::{Browse, Browsed, FileBrowser};
 pub use fit::{FitPhase, FitRun};
 pub use highlight::{Editor, Tool, plane_picture};
@@ -394,6 +400,14 @@ impl Studio {
                     self.refresh();
                 }
                 Msg::Changed(Err(e)) => self.error = Some(e),
+                Msg::AnalyticSaved(r) => {
+                    let saved = self.viewer.analytic.as_mut().and_then(|a| a.saved(r));
+                    if let (Some(v), Some(s)) = (saved, &mut self.viewer.subject) {
+                        s.version = v;
+                        s.latest_version = v;
+                        self.refresh();
+                    }
+                }
                 Msg::FitStarted(Ok(job)) => {
                     self.fit.job = Some(job);
                     self.fit.phase = FitPhase::Job(JobState::Queued);
@@ -475,6 +489,9 @@ impl Studio {
                         }
                         self.tab = Tab::Curves;
                     } else {
+                        self.viewer.analytic = o
+                            .analytic
+                            .map(|d| AnalyticEditor::new(o.id.clone(), o.latest_version, *d));
                         self.viewer.show_subject(Subject {
                             name: o.name,
                             id: o.id,

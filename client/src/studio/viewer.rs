@@ -18,7 +18,7 @@ use proto::{Camera, EnvironmentMap, Geometry, Light, MaterialRef, Scene, SceneOb
 use render::math::{CameraFrame, V3, dot, normalize, tangent_frame};
 
 use super::browser::{self, Browse, Browsed, FileBrowser};
-use super::{Msg, Worker, load_png, renderer};
+use super::{AnalyticEditor, Msg, Worker, load_png, renderer};
 
 /// Side of the viewer's render, pixels.
 pub const VIEW_PX: u32 = 256;
@@ -309,6 +309,8 @@ pub struct Viewer {
     pub spp_shown: u32,
     /// The environment-map browser, when open.
     pub env_browser: Option<FileBrowser>,
+    /// The parameter sliders of an analytic subject.
+    pub analytic: Option<AnalyticEditor>,
 }
 
 impl std::fmt::Debug for Viewer {
@@ -706,6 +708,18 @@ impl Viewer {
         ui.label("Drag the sun on the disk (it faces the camera; hollow: behind the object).");
         self.gizmo_ui(ui);
         ui.separator();
+        if let Some(editor) = &mut self.analytic
+            && let Some(material) = editor.ui(ui, worker)
+        {
+            // The edited model, shown at once (from the first, fast pass).
+            if let Some(s) = &mut self.subject {
+                s.material = material;
+                self.dirty = true;
+            }
+        }
+        if self.analytic.is_some() {
+            ui.separator();
+        }
         let material = self.subject.as_ref().is_some_and(|s| !s.highlight);
         ui.horizontal(|ui| {
             if ui
