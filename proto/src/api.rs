@@ -275,8 +275,9 @@ pub struct MaterialPatch {
     /// when the material has moved on since.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub base_version: Option<u32>,
-    /// Revert: the new version's document (and fit report) are those of this earlier
-    /// version. Not with `document`.
+    /// Revert: the new version's document and fit report are those of this earlier
+    /// version (name, description and tags stay, or change as given). Not with
+    /// `document`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub revert_to: Option<u32>,
     /// A note on the new version: what the change is for.

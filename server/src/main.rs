@@ -3,7 +3,7 @@
 
 use anyhow::Context;
 use clap::Parser;
-use server::store::TeamStore as _;
+use server::store::{TeamStore as _, TokenAccess};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -36,8 +36,12 @@ enum Admin {
     CreateToken {
         team: String,
         /// A token that can only read.
-        #[arg(long)]
+        #[arg(long, conflicts_with = "admin")]
         read_only: bool,
+        /// A read-write token that may also change the items from before teams existed
+        /// (the demo library, single-team uploads), read-only to every other token.
+        #[arg(long)]
+        admin: bool,
     },
     /// List the live tokens: id, team, read-write or read-only, creation time (never
     /// the token itself; only its hash is stored).
@@ -59,13 +63,22 @@ async fn admin(config: &server::Config, command: Admin) -> anyhow::Result<()> {
             let team = store.create_team(&name).await?;
             println!("created team {} ({})", team.name, team.id);
         }
-        Admin::CreateToken { team, read_only } => {
+        Admin::CreateToken {
+            team,
+            read_only,
+            admin,
+        } => {
             let t = store
                 .team_by_name(&team)
                 .await?
                 .with_context(|| format!("no team named {team:?}"))?;
-            let token = store.create_token(&t.id, !read_only).await?;
-            let kind = if read_only { "read-only" } else { "read-write" };
+            let access = match (read_only, admin) {
+                (true, _) => TokenAccess::ReadOnly,
+                (false, true) => TokenAccess::Admin,
+                (false, false) => TokenAccess::ReadWrite,
+            };
+            let token = store.create_token(&t.id, access).await?;
+            let kind = access.name();
             eprintln!(
                 "{kind} token for team {} (shown once; only its hash is stored):",
                 t.name
@@ -82,11 +95,7 @@ async fn admin(config: &server::Config, command: Admin) -> anyhow::Result<()> {
                 "id", "access", "team"
             );
             for t in tokens {
-                let access = if t.can_write {
-                    "read-write"
-                } else {
-                    "read-only"
-                };
+                let access = t.access.name();
                 println!(
                     "{:<16}  {:<10}  {:<24}  {}",
                     t.id,

@@ -8,7 +8,7 @@ use axum::body::Body;
 use axum::http::{Request, StatusCode, header};
 use brdf::analytic::{AnalyticModel, Brdf};
 use proto::{Job, JobState, Material, MaterialSummary, MeasurementInfo};
-use server::store::{SqliteStore, Store};
+use server::store::{SqliteStore, Store, TokenAccess};
 use server::{AppState, Config};
 
 mod common;
@@ -204,6 +204,23 @@ async fn a_fit_job_becomes_a_versioned_material() {
         serde_json::from_slice::<Material>(&body).expect("v1").name,
         "test"
     );
+    // A revert is a new version with the old document and fit report, and its note.
+    let (status, _, body) = send(
+        &st,
+        json_req(
+            "PATCH",
+            &format!("/v1/materials/{material_id}"),
+            serde_json::json!({"revert_to": 1, "base_version": 2, "note": "back to the fit"}),
+        ),
+    )
+    .await;
+    assert_eq!(status, StatusCode::OK, "{}", String::from_utf8_lossy(&body));
+    let m3: Material = serde_json::from_slice(&body).expect("material");
+    assert_eq!(
+        (m3.version, m3.note.as_str(), m3.name.as_str()),
+        (3, "back to the fit", "ggx")
+    );
+    assert_eq!((&m3.document, &m3.report), (&m.document, &m.report));
     let stale = Request::get(format!("/v1/materials/{material_id}"))
         .header(header::IF_NONE_MATCH, etag)
         .body(Body::empty())
@@ -767,9 +784,21 @@ async fn teams_see_their_own_and_shared_materials_only() {
     let st = state("teams", |_| {}).await;
     let a = st.store.create_team("studio-a").await.expect("team");
     let b = st.store.create_team("studio-b").await.expect("team");
-    let a_write = st.store.create_token(&a.id, true).await.expect("token");
-    let b_write = st.store.create_token(&b.id, true).await.expect("token");
-    let b_read = st.store.create_token(&b.id, false).await.expect("token");
+    let a_write = st
+        .store
+        .create_token(&a.id, TokenAccess::ReadWrite)
+        .await
+        .expect("token");
+    let b_write = st
+        .store
+        .create_token(&b.id, TokenAccess::ReadWrite)
+        .await
+        .expect("token");
+    let b_read = st
+        .store
+        .create_token(&b.id, TokenAccess::ReadOnly)
+        .await
+        .expect("token");
     assert!(a_write.starts_with("spk_") && a_write.len() == 68);
 
     // Once a team exists, /v1 needs a valid token; health does not.

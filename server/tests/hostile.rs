@@ -9,6 +9,7 @@ use std::time::{Duration, Instant};
 use axum::body::Body;
 use axum::http::{Request, StatusCode, header};
 use proto::{HighlightRecord, Material, MaterialSummary, MeasurementInfo};
+use server::store::TokenAccess;
 
 mod common;
 use common::*;
@@ -174,6 +175,24 @@ async fn edits_stay_in_range_and_patches_are_strict() {
             serde_json::json!({"name": "n".repeat(900_000)}),
             "name must be",
         ),
+        (
+            serde_json::json!({"note": "only a note"}),
+            "changes nothing",
+        ),
+        (
+            serde_json::json!({"name": "x", "note": "n".repeat(5000)}),
+            "note is 5000 bytes",
+        ),
+        (
+            serde_json::json!({"name": "x", "note": "bell \u{7}"}),
+            "control character",
+        ),
+        (
+            serde_json::json!({"revert_to": 1, "document": doc}),
+            "not both",
+        ),
+        (serde_json::json!({"revert_to": 7}), "v7"),
+        (serde_json::json!({"revert_to": 0}), "v0"),
     ] {
         let (status, _, answer) = send(&st, json_req("PATCH", &uri, body)).await;
         assert_eq!(
@@ -224,9 +243,21 @@ async fn only_the_owning_team_writes_and_read_only_tokens_start_no_expensive_wor
     let teamless: HighlightRecord = serde_json::from_slice(&body).expect("highlight");
     let a = st.store.create_team("a").await.expect("team");
     let b = st.store.create_team("b").await.expect("team");
-    let a_write = st.store.create_token(&a.id, true).await.expect("token");
-    let b_write = st.store.create_token(&b.id, true).await.expect("token");
-    let b_read = st.store.create_token(&b.id, false).await.expect("token");
+    let a_write = st
+        .store
+        .create_token(&a.id, TokenAccess::ReadWrite)
+        .await
+        .expect("token");
+    let b_write = st
+        .store
+        .create_token(&b.id, TokenAccess::ReadWrite)
+        .await
+        .expect("token");
+    let b_read = st
+        .store
+        .create_token(&b.id, TokenAccess::ReadOnly)
+        .await
+        .expect("token");
 
     let (_, _, body) = send(
         &st,
@@ -279,6 +310,39 @@ async fn only_the_owning_team_writes_and_read_only_tokens_start_no_expensive_wor
     .await;
     assert_eq!(status, StatusCode::FORBIDDEN);
     assert!(problem(&body).detail.contains("predates teams"));
+    // An admin token may change it (and only it: team A's highlight stays A's).
+    let admin = st
+        .store
+        .create_token(&b.id, TokenAccess::Admin)
+        .await
+        .expect("token");
+    let (status, _, body) = send(
+        &st,
+        with_token(
+            json_req(
+                "PATCH",
+                &teamless_uri,
+                serde_json::json!({"name": "renamed by an admin", "note": "tidy"}),
+            ),
+            &admin,
+        ),
+    )
+    .await;
+    assert_eq!(status, StatusCode::OK, "{}", String::from_utf8_lossy(&body));
+    let renamed: HighlightRecord = serde_json::from_slice(&body).expect("highlight");
+    assert_eq!(
+        (renamed.name.as_str(), renamed.note.as_str()),
+        ("renamed by an admin", "tidy")
+    );
+    let (status, _, _) = send(
+        &st,
+        with_token(
+            json_req("PATCH", &uri, serde_json::json!({"name": "taken"})),
+            &admin,
+        ),
+    )
+    .await;
+    assert_eq!(status, StatusCode::FORBIDDEN);
     let (_, _, body) = send(&st, with_token(get(&uri), &a_write)).await;
     let after: HighlightRecord = serde_json::from_slice(&body).expect("highlight");
     assert_eq!(
@@ -344,9 +408,21 @@ async fn measurements_belong_to_the_teams_that_uploaded_them_and_tokens_can_be_r
     let teamless: MeasurementInfo = serde_json::from_slice(&body).expect("info");
     let a = st.store.create_team("a").await.expect("team");
     let b = st.store.create_team("b").await.expect("team");
-    let a_write = st.store.create_token(&a.id, true).await.expect("token");
-    let b_write = st.store.create_token(&b.id, true).await.expect("token");
-    let b_read = st.store.create_token(&b.id, false).await.expect("token");
+    let a_write = st
+        .store
+        .create_token(&a.id, TokenAccess::ReadWrite)
+        .await
+        .expect("token");
+    let b_write = st
+        .store
+        .create_token(&b.id, TokenAccess::ReadWrite)
+        .await
+        .expect("token");
+    let b_read = st
+        .store
+        .create_token(&b.id, TokenAccess::ReadOnly)
+        .await
+        .expect("token");
 
     let bytes = text_measurement(0.3);
     let (status, _, body) = send(&st, named_upload(bytes.clone(), "secret-a", &a_write)).await;
@@ -433,7 +509,7 @@ async fn measurements_belong_to_the_teams_that_uploaded_them_and_tokens_can_be_r
     );
     let b_read_id = listed
         .iter()
-        .find(|t| t.team.name == "b" && !t.can_write)
+        .find(|t| t.team.name == "b" && t.access == TokenAccess::ReadOnly)
         .expect("b's read-only token")
         .id
         .clone();

@@ -102,7 +102,7 @@ pub enum OpenAs {
 pub enum ItemChange {
     Rename(String),
     Retag(Vec<String>),
-    /// The new version is a copy of this one.
+    /// The new version has this one's content (coefficients, asset).
     RevertTo(u32),
 }
 
@@ -542,7 +542,7 @@ impl Studio {
             revert.on_disabled_hover_text("This is the latest version; pick an older one")
         } else {
             revert.on_hover_text(format!(
-                "Saves version {} as a copy of version {version}",
+                "Saves version {} with version {version}'s coefficients (name and tags stay)",
                 latest + 1
             ))
         };

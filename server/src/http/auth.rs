@@ -8,6 +8,7 @@ use axum::http::request::Parts;
 
 use super::AppState;
 use crate::error::AppError;
+use crate::store::TokenAccess;
 
 /// The caller of a request.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -15,6 +16,8 @@ pub struct Caller {
     /// `None` in single-team mode.
     pub team: Option<String>,
     pub can_write: bool,
+    /// An admin token: may also change items from before teams existed.
+    pub admin: bool,
 }
 
 impl Caller {
@@ -45,7 +48,9 @@ impl Caller {
         } else {
             Err(AppError::Forbidden(match owner {
                 Some(_) => format!("{what} {id} belongs to another team"),
-                None => format!("{what} {id} predates teams and is read-only"),
+                None => format!(
+                    "{what} {id} predates teams and is read-only (an admin token may change it)"
+                ),
             }))
         }
     }
@@ -55,7 +60,8 @@ impl Caller {
         match (&self.team, owner) {
             (None, _) => true,
             (Some(me), Some(owner)) => me == owner,
-            (Some(_), None) => false,
+            // Items from before teams: an admin token's only.
+            (Some(_), None) => self.admin,
         }
     }
 }
@@ -71,6 +77,7 @@ impl FromRequestParts<AppState> for Caller {
             return Ok(Caller {
                 team: None,
                 can_write: true,
+                admin: false,
             });
         }
         let header = parts
@@ -91,7 +98,8 @@ impl FromRequestParts<AppState> for Caller {
             .ok_or(AppError::AuthInvalid)?;
         Ok(Caller {
             team: Some(grant.team),
-            can_write: grant.can_write,
+            can_write: grant.access.can_write(),
+            admin: grant.access == TokenAccess::Admin,
         })
     }
 }

@@ -92,11 +92,38 @@ pub struct MaterialQuery {
     pub viewer: Option<String>,
 }
 
+/// What a token may do.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TokenAccess {
+    /// Read what its team sees.
+    ReadOnly,
+    /// Also write its team's items.
+    ReadWrite,
+    /// Also change the items from before teams existed, which are read-only to the
+    /// other tokens.
+    Admin,
+}
+
+impl TokenAccess {
+    pub fn can_write(self) -> bool {
+        self != TokenAccess::ReadOnly
+    }
+
+    /// The `access` column of `admin list-tokens`.
+    pub fn name(self) -> &'static str {
+        match self {
+            TokenAccess::ReadOnly => "read-only",
+            TokenAccess::ReadWrite => "read-write",
+            TokenAccess::Admin => "admin",
+        }
+    }
+}
+
 /// What a valid token grants.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct TokenGrant {
     pub team: String,
-    pub can_write: bool,
+    pub access: TokenAccess,
 }
 
 /// A token as `admin list-tokens` shows it: never the token itself, only an id (the
@@ -105,7 +132,7 @@ pub struct TokenGrant {
 pub struct TokenInfo {
     pub id: String,
     pub team: proto::Team,
-    pub can_write: bool,
+    pub access: TokenAccess,
     pub created_ms: i64,
 }
 
@@ -118,7 +145,7 @@ pub trait TeamStore: Send + Sync {
     fn team_by_name(&self, name: &str) -> StoreFuture<'_, Option<proto::Team>>;
     fn team_count(&self) -> StoreFuture<'_, u64>;
     /// Stores the hash of a new token and returns the token, which is never stored.
-    fn create_token(&self, team_id: &str, can_write: bool) -> StoreFuture<'_, String>;
+    fn create_token(&self, team_id: &str, access: TokenAccess) -> StoreFuture<'_, String>;
     fn token_grant(&self, token: &str) -> StoreFuture<'_, Option<TokenGrant>>;
     /// Every live token, oldest first.
     fn tokens(&self) -> StoreFuture<'_, Vec<TokenInfo>>;

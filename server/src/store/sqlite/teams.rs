@@ -5,8 +5,8 @@
 use sqlx::Row;
 
 use super::super::{
-    StoreFuture, TOKEN_ID_HEX, TeamStore, TokenGrant, TokenInfo, new_id, new_token, now_ms,
-    token_hash,
+    StoreFuture, TOKEN_ID_HEX, TeamStore, TokenAccess, TokenGrant, TokenInfo, new_id, new_token,
+    now_ms, token_hash,
 };
 use super::SqliteStore;
 
@@ -51,17 +51,18 @@ impl TeamStore for SqliteStore {
         })
     }
 
-    fn create_token(&self, team_id: &str, can_write: bool) -> StoreFuture<'_, String> {
+    fn create_token(&self, team_id: &str, access: TokenAccess) -> StoreFuture<'_, String> {
         let team_id = team_id.to_string();
         Box::pin(async move {
             let token = new_token()?;
             sqlx::query(
-                "INSERT INTO tokens (hash, team_id, can_write, created_ms) VALUES (?1, ?2, ?3, ?4)",
+                "INSERT INTO tokens (hash, team_id, can_write, created_ms, admin) VALUES (?1, ?2, ?3, ?4, ?5)",
             )
             .bind(token_hash(&token))
             .bind(&team_id)
-            .bind(i64::from(can_write))
+            .bind(i64::from(access.can_write()))
             .bind(now_ms())
+            .bind(i64::from(access == TokenAccess::Admin))
             .execute(&self.pool)
             .await?;
             Ok(token)
@@ -71,14 +72,14 @@ impl TeamStore for SqliteStore {
     fn token_grant(&self, token: &str) -> StoreFuture<'_, Option<TokenGrant>> {
         let hash = token_hash(token);
         Box::pin(async move {
-            let row = sqlx::query("SELECT team_id, can_write FROM tokens WHERE hash = ?1")
+            let row = sqlx::query("SELECT team_id, can_write, admin FROM tokens WHERE hash = ?1")
                 .bind(&hash)
                 .fetch_optional(&self.pool)
                 .await?;
             row.map(|r| {
                 Ok(TokenGrant {
                     team: r.try_get("team_id")?,
-                    can_write: r.try_get::<i64, _>("can_write")? != 0,
+                    access: access_of(&r)?,
                 })
             })
             .transpose()
@@ -88,7 +89,7 @@ impl TeamStore for SqliteStore {
     fn tokens(&self) -> StoreFuture<'_, Vec<TokenInfo>> {
         Box::pin(async move {
             let rows = sqlx::query(
-                "SELECT t.hash, t.can_write, t.created_ms, m.id AS team_id, m.name AS team_name \
+                "SELECT t.hash, t.can_write, t.admin, t.created_ms, m.id AS team_id, m.name AS team_name \
                  FROM tokens t JOIN teams m ON m.id = t.team_id ORDER BY t.created_ms, t.hash",
             )
             .fetch_all(&self.pool)
@@ -102,7 +103,7 @@ impl TeamStore for SqliteStore {
                             id: r.try_get("team_id")?,
                             name: r.try_get("team_name")?,
                         },
-                        can_write: r.try_get::<i64, _>("can_write")? != 0,
+                        access: access_of(r)?,
                         created_ms: r.try_get("created_ms")?,
                     })
                 })
@@ -125,4 +126,18 @@ impl TeamStore for SqliteStore {
             Ok(query.execute(&self.pool).await?.rows_affected())
         })
     }
+}
+
+/// A token row's access: its `admin` and `can_write` columns.
+fn access_of(r: &sqlx::sqlite::SqliteRow) -> Result<TokenAccess, sqlx::Error> {
+    Ok(
+        match (
+            r.try_get::<i64, _>("admin")? != 0,
+            r.try_get::<i64, _>("can_write")? != 0,
+        ) {
+            (true, _) => TokenAccess::Admin,
+            (false, true) => TokenAccess::ReadWrite,
+            (false, false) => TokenAccess::ReadOnly,
+        },
+    )
 }
