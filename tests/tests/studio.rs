@@ -525,6 +525,16 @@ fn the_viewer_draws_through_egui_wgpu_like_the_cpu_reference() {
         .render()
         .expect("render")
         .save(snapshots.join("curve-editor.png"));
+    // The library, once its thumbnails are in.
+    harness.state_mut().tab = Tab::Library;
+    harness.state_mut().select(ItemRef::material(&id, None));
+    wait(&mut harness, "the thumbnails and the detail", |s| {
+        s.detail.is_some() && s.thumbnails_loaded() >= s.visible_items().len()
+    });
+    let _ = harness
+        .render()
+        .expect("render")
+        .save(snapshots.join("library.png"));
     let _ = std::fs::remove_dir_all(&dir);
 }
 

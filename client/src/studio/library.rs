@@ -311,6 +311,11 @@ impl Studio {
         });
     }
 
+    /// Thumbnails fetched and decoded so far.
+    pub fn thumbnails_loaded(&self) -> usize {
+        self.thumbs.values().filter(|t| t.is_some()).count()
+    }
+
     /// The thumbnail of an item's latest version, fetched once per version.
     pub(super) fn thumb(&mut self, g: &GridItem) -> Option<egui::TextureHandle> {
         let key = format!("{}@{}", g.item.id, g.latest_version);
