@@ -318,8 +318,28 @@ fn the_studio_browses_fits_and_edits_against_a_real_server() {
     );
     assert!(matches!(
         harness.state().editor.edits.last(),
-        Some(proto::HighlightEdit::Brush { .. })
+        Some(proto::HighlightEdit::Brush {
+            layer: proto::LayerName::Colour,
+            ..
+        })
     ));
+    // Over black only brightness shows: the brush can paint it.
+    harness.get_by_label("Brightness").click();
+    harness.run_ok();
+    drag(
+        &mut harness,
+        plane.center() + egui::vec2(-30.0, 0.0),
+        plane.center() + egui::vec2(-30.0, 30.0),
+    );
+    assert!(matches!(
+        harness.state().editor.edits.last(),
+        Some(proto::HighlightEdit::Brush {
+            layer: proto::LayerName::Intensity,
+            ..
+        })
+    ));
+    harness.get_by_label("Colour").click();
+    harness.run_ok();
     harness.get_by_label("Replace arc").click();
     harness.run_ok();
     let left = r(&harness.state().editor.model, std::f64::consts::PI);
@@ -357,11 +377,11 @@ fn the_studio_browses_fits_and_edits_against_a_real_server() {
     type_into(&mut harness, "Image file", &png.display().to_string());
     harness.get_by_label("Import as colour layer").click();
     wait(&mut harness, "the imported layer", |s| {
-        s.editor.edits.len() == 7 || s.editor.error.is_some()
+        s.editor.edits.len() == 8 || s.editor.error.is_some()
     });
     assert_eq!(
         harness.state().editor.edits.len(),
-        7,
+        8,
         "{:?}",
         harness.state().editor
     );

@@ -510,6 +510,17 @@ impl Studio {
                 .labelled_by(l.id);
             ui.add(egui::Slider::new(&mut self.brush_radius, 0.02..=0.6).text("radius"));
         });
+        ui.horizontal(|ui| {
+            // The result is colour × brightness: over a black area only brightness shows.
+            ui.label("The brush paints");
+            ui.selectable_value(&mut self.brush_layer, proto::LayerName::Colour, "Colour");
+            ui.selectable_value(
+                &mut self.brush_layer,
+                proto::LayerName::Intensity,
+                "Brightness",
+            )
+            .on_hover_text("Paints the intensity layer with the brush colour's luminance: lights up black areas");
+        });
         ui.separator();
         ui.heading("Filters");
         ui.horizontal(|ui| {
@@ -671,7 +682,7 @@ impl Studio {
             radius: self.brush_radius,
             rgb: self.brush_rgb,
             hardness: 0.5,
-            layer: proto::LayerName::Colour,
+            layer: self.brush_layer,
             key: self.key_name(),
         });
     }

@@ -217,6 +217,8 @@ pub struct Studio {
     pub tool: Tool,
     pub brush_rgb: [f32; 3],
     pub brush_radius: f64,
+    /// The layer the brush paints: colour, or brightness (intensity).
+    pub brush_layer: proto::LayerName,
     pub gradient_inner: [f32; 3],
     pub gradient_outer: [f32; 3],
     pub gradient_linear: bool,
@@ -287,6 +289,7 @@ impl Studio {
             tool: Tool::Sketch,
             brush_rgb: [1.0, 0.85, 0.3],
             brush_radius: 0.15,
+            brush_layer: proto::LayerName::Colour,
             gradient_inner: [1.0, 1.0, 1.0],
             gradient_outer: [1.0, 0.5, 0.1],
             gradient_linear: false,
