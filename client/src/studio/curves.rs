@@ -15,6 +15,7 @@ use std::time::{Duration, Instant};
 use brdf::model::{ChannelSigma, IsfModel, QuadBezier};
 use eframe::egui;
 
+use super::axes::Mapping;
 use super::{Msg, Worker, describe, renderer};
 
 /// Which boundary curve.
@@ -535,7 +536,11 @@ impl CurveEditor {
     pub fn mapping(&self, rect: egui::Rect) -> Mapping {
         let y_max = self.frozen_y_max.unwrap_or_else(|| self.y_max());
         Mapping {
-            plot: rect.shrink(12.0),
+            // Room on the left and below for the axes' labels.
+            plot: egui::Rect::from_min_max(
+                rect.min + egui::vec2(52.0, 20.0),
+                rect.max - egui::vec2(10.0, 22.0),
+            ),
             y_max,
             y_min: y_max * 1e-4,
             log: self.log_scale,
@@ -569,6 +574,13 @@ impl CurveEditor {
             title,
             egui::FontId::proportional(12.0),
             egui::Color32::GRAY,
+        );
+        map.draw_axes(
+            &painter,
+            match curve {
+                Curve::R => "r",
+                Curve::S => "s",
+            },
         );
         let colours = [
             egui::Color32::from_rgb(230, 90, 80),
@@ -694,41 +706,6 @@ fn store_version(
     )
     .map(Box::new)
     .map_err(|e| describe(&e))
-}
-
-/// A canvas's map between (x, σ) and the screen: x across, σ up, linear or log₁₀.
-#[derive(Debug, Clone, Copy)]
-pub struct Mapping {
-    plot: egui::Rect,
-    y_max: f64,
-    y_min: f64,
-    log: bool,
-}
-
-impl Mapping {
-    pub fn to_screen(&self, x: f64, y: f64) -> egui::Pos2 {
-        let t = if self.log {
-            ((y.max(self.y_min) / self.y_min).log10() / (self.y_max / self.y_min).log10())
-                .clamp(0.0, 1.0)
-        } else {
-            (y / self.y_max).clamp(0.0, 1.0)
-        };
-        egui::pos2(
-            self.plot.min.x + x as f32 * self.plot.width(),
-            self.plot.max.y - t as f32 * self.plot.height(),
-        )
-    }
-
-    pub fn from_screen(&self, p: egui::Pos2) -> [f64; 2] {
-        let x = f64::from((p.x - self.plot.min.x) / self.plot.width()).clamp(0.0, 1.0);
-        let t = f64::from((self.plot.max.y - p.y) / self.plot.height()).clamp(0.0, 1.05);
-        let y = if self.log {
-            self.y_min * (self.y_max / self.y_min).powf(t)
-        } else {
-            t * self.y_max
-        };
-        [x, y]
-    }
 }
 
 fn pick<'a>(curve: Curve, r: &'a mut QuadBezier, s: &'a mut QuadBezier) -> &'a mut QuadBezier {

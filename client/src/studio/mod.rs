@@ -19,6 +19,7 @@
 //! ([`Settings`]) when the app runs as a window.
 
 mod analytic;
+pub mod axes;
 mod browser;
 pub mod curves;
 mod fit;
