@@ -8,7 +8,7 @@ use axum::body::Body;
 use axum::http::{Request, StatusCode, header};
 use brdf::analytic::{AnalyticModel, Brdf};
 use proto::{Job, JobState, Material, MaterialSummary, MeasurementInfo};
-use server::store::{SqliteStore, Store, TokenAccess};
+use server::store::{SqliteStore, Store};
 use server::{AppState, Config};
 
 mod common;
@@ -782,23 +782,13 @@ async fn a_job_left_running_by_a_stopped_server_is_requeued_and_finished() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn teams_see_their_own_and_shared_materials_only() {
     let st = state("teams", |_| {}).await;
-    let a = st.store.create_team("studio-a").await.expect("team");
-    let b = st.store.create_team("studio-b").await.expect("team");
-    let a_write = st
-        .store
-        .create_token(&a.id, TokenAccess::ReadWrite)
-        .await
-        .expect("token");
-    let b_write = st
-        .store
-        .create_token(&b.id, TokenAccess::ReadWrite)
-        .await
-        .expect("token");
-    let b_read = st
-        .store
-        .create_token(&b.id, TokenAccess::ReadOnly)
-        .await
-        .expect("token");
+    let TwoTeams {
+        a,
+        a_write,
+        b_write,
+        b_read,
+        ..
+    } = two_teams(&st, "studio-a", "studio-b").await;
     assert!(a_write.starts_with("spk_") && a_write.len() == 68);
 
     // Once a team exists, /v1 needs a valid token; health does not.

@@ -241,23 +241,13 @@ async fn only_the_owning_team_writes_and_read_only_tokens_start_no_expensive_wor
     .await;
     assert_eq!(status, StatusCode::CREATED);
     let teamless: HighlightRecord = serde_json::from_slice(&body).expect("highlight");
-    let a = st.store.create_team("a").await.expect("team");
-    let b = st.store.create_team("b").await.expect("team");
-    let a_write = st
-        .store
-        .create_token(&a.id, TokenAccess::ReadWrite)
-        .await
-        .expect("token");
-    let b_write = st
-        .store
-        .create_token(&b.id, TokenAccess::ReadWrite)
-        .await
-        .expect("token");
-    let b_read = st
-        .store
-        .create_token(&b.id, TokenAccess::ReadOnly)
-        .await
-        .expect("token");
+    let TwoTeams {
+        b,
+        a_write,
+        b_write,
+        b_read,
+        ..
+    } = two_teams(&st, "a", "b").await;
 
     let (_, _, body) = send(
         &st,
@@ -406,23 +396,12 @@ async fn measurements_belong_to_the_teams_that_uploaded_them_and_tokens_can_be_r
     let (status, _, body) = send(&st, upload(text_measurement(0.5))).await;
     assert_eq!(status, StatusCode::CREATED);
     let teamless: MeasurementInfo = serde_json::from_slice(&body).expect("info");
-    let a = st.store.create_team("a").await.expect("team");
-    let b = st.store.create_team("b").await.expect("team");
-    let a_write = st
-        .store
-        .create_token(&a.id, TokenAccess::ReadWrite)
-        .await
-        .expect("token");
-    let b_write = st
-        .store
-        .create_token(&b.id, TokenAccess::ReadWrite)
-        .await
-        .expect("token");
-    let b_read = st
-        .store
-        .create_token(&b.id, TokenAccess::ReadOnly)
-        .await
-        .expect("token");
+    let TwoTeams {
+        a_write,
+        b_write,
+        b_read,
+        ..
+    } = two_teams(&st, "a", "b").await;
 
     let bytes = text_measurement(0.3);
     let (status, _, body) = send(&st, named_upload(bytes.clone(), "secret-a", &a_write)).await;

@@ -134,3 +134,29 @@ pub fn with_token(mut req: Request<Body>, token: &str) -> Request<Body> {
     );
     req
 }
+
+/// Two teams with a read-write token each and a read-only token for the second: the
+/// cast of every cross-team test. Creating the first team turns authentication on.
+pub struct TwoTeams {
+    pub a: proto::Team,
+    pub b: proto::Team,
+    pub a_write: String,
+    pub b_write: String,
+    pub b_read: String,
+}
+
+pub async fn two_teams(st: &AppState, a: &str, b: &str) -> TwoTeams {
+    use server::store::TokenAccess;
+    let a = st.store.create_team(a).await.expect("team");
+    let b = st.store.create_team(b).await.expect("team");
+    let token = |team: String, access| async move {
+        st.store.create_token(&team, access).await.expect("token")
+    };
+    TwoTeams {
+        a_write: token(a.id.clone(), TokenAccess::ReadWrite).await,
+        b_write: token(b.id.clone(), TokenAccess::ReadWrite).await,
+        b_read: token(b.id.clone(), TokenAccess::ReadOnly).await,
+        a,
+        b,
+    }
+}
