@@ -203,10 +203,7 @@ impl Renderer {
         for (k, m) in materials.iter().enumerate() {
             let prepared = prepare(&preset, &SingleMaterial(Arc::clone(m)), FileAccess::Denied)?;
             let frame = self.render(&prepared)?;
-            let panel = match tone {
-                ToneMap::Clamp => frame.image.to_srgb8(frame.exposure_ev),
-                ToneMap::KeepHue => frame.image.to_srgb8_keeping_hue(frame.exposure_ev),
-            };
+            let panel = frame.image.to_srgb8_toned(frame.exposure_ev, tone);
             image::imageops::replace(&mut out, &panel, (k as u32 * size_px) as i64, 0);
             total = Some(match total {
                 None => frame.stats,

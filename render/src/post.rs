@@ -28,11 +28,24 @@ pub fn srgb_encode(v: f32) -> f32 {
 impl LinearImage {
     /// Scales by 2^ev, clamps to [0, 1] and encodes as 8-bit sRGB.
     pub fn to_srgb8(&self, exposure_ev: f32) -> RgbaImage {
+        self.to_srgb8_toned(exposure_ev, ToneMap::Clamp)
+    }
+
+    /// Scales by 2^ev and encodes as 8-bit sRGB, bringing a colour brighter than 1 back
+    /// into range as `tone` says: each channel clamped, or (keeping the hue) the colour
+    /// divided by its largest channel, c / max c, so that a bright gold stays gold.
+    pub fn to_srgb8_toned(&self, exposure_ev: f32, tone: ToneMap) -> RgbaImage {
         let k = exposure_ev.exp2();
         let mut img = RgbaImage::new(self.width, self.height);
         for (dst, src) in img.pixels_mut().zip(&self.pixels) {
+            let v = [src[0] * k, src[1] * k, src[2] * k];
+            let peak = v[0].max(v[1]).max(v[2]);
+            let over = match tone {
+                ToneMap::KeepHue if peak > 1.0 => 1.0 / peak,
+                _ => 1.0,
+            };
             for c in 0..3 {
-                dst[c] = (srgb_encode(src[c] * k) * 255.0 + 0.5) as u8;
+                dst[c] = (srgb_encode(v[c] * over) * 255.0 + 0.5) as u8;
             }
             dst[3] = 255;
         }
@@ -48,26 +61,6 @@ pub enum ToneMap {
     Clamp,
     /// The colour scaled down by its largest channel (a bright gold stays gold).
     KeepHue,
-}
-
-impl LinearImage {
-    /// Scales by 2^ev and encodes as 8-bit sRGB, bringing a colour brighter than 1 back
-    /// into range by its largest channel instead of clamping each channel: a bright gold
-    /// stays gold (c / max c) where [`LinearImage::to_srgb8`] would clip it to white.
-    pub fn to_srgb8_keeping_hue(&self, exposure_ev: f32) -> RgbaImage {
-        let k = exposure_ev.exp2();
-        let mut img = RgbaImage::new(self.width, self.height);
-        for (dst, src) in img.pixels_mut().zip(&self.pixels) {
-            let v = [src[0] * k, src[1] * k, src[2] * k];
-            let peak = v[0].max(v[1]).max(v[2]);
-            let over = if peak > 1.0 { 1.0 / peak } else { 1.0 };
-            for c in 0..3 {
-                dst[c] = (srgb_encode(v[c] * over) * 255.0 + 0.5) as u8;
-            }
-            dst[3] = 255;
-        }
-        img
-    }
 }
 
 /// PNG bytes of an 8-bit image.
@@ -196,7 +189,7 @@ mod tests {
         };
         // Clamped, red and green both saturate: a pale yellow, nearly white.
         assert_eq!(img.to_srgb8(0.0).get_pixel(0, 0).0, [255, 255, 170, 255]);
-        let kept = img.to_srgb8_keeping_hue(0.0).get_pixel(0, 0).0;
+        let kept = img.to_srgb8_toned(0.0, ToneMap::KeepHue).get_pixel(0, 0).0;
         // (1, 0.7, 0.1) in sRGB.
         assert_eq!(kept[0], 255);
         assert!((i32::from(kept[1]) - 218).abs() <= 1, "{kept:?}");
@@ -207,7 +200,7 @@ mod tests {
             height: 1,
             pixels: vec![[0.5, 0.25, 0.1, 1.0]],
         };
-        assert_eq!(dim.to_srgb8(0.0), dim.to_srgb8_keeping_hue(0.0));
+        assert_eq!(dim.to_srgb8(0.0), dim.to_srgb8_toned(0.0, ToneMap::KeepHue));
     }
 
     #[test]
