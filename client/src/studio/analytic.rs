@@ -7,7 +7,7 @@ use std::sync::Arc;
 use eframe::egui;
 use proto::ParamValue;
 
-use super::{Msg, Worker, describe};
+use super::{Msg, Worker, describe, error_label, note_field, note_or};
 
 /// A scalar parameter's slider: its range and whether it moves logarithmically.
 fn scalar_range(name: &str) -> (f64, f64, bool) {
@@ -97,13 +97,7 @@ impl AnalyticEditor {
                     }
                 });
         }
-        let l = ui.label("Version note");
-        ui.add(
-            egui::TextEdit::singleline(&mut self.note)
-                .hint_text("what this edit is for")
-                .desired_width(240.0),
-        )
-        .labelled_by(l.id);
+        note_field(ui, &mut self.note, 240.0);
         let save = ui.add_enabled(self.dirty, egui::Button::new("Save parameters"));
         if save
             .on_disabled_hover_text("Nothing changed since the last save")
@@ -115,7 +109,7 @@ impl AnalyticEditor {
             ui.label(s.clone());
         }
         if let Some(e) = &self.error {
-            ui.colored_label(egui::Color32::from_rgb(220, 80, 60), e.clone());
+            error_label(ui, e.clone());
         }
         if !changed {
             return None;
@@ -143,10 +137,7 @@ impl AnalyticEditor {
             self.base_version,
             self.document.clone(),
         );
-        let note = match self.note.trim() {
-            "" => format!("{} parameters edited", doc.model),
-            note => note.to_string(),
-        };
+        let note = note_or(&self.note, || format!("{} parameters edited", doc.model));
         self.status = Some("saving…".into());
         worker.spawn(move |c| {
             Msg::AnalyticSaved(

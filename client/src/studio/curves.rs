@@ -16,7 +16,7 @@ use brdf::model::{ChannelSigma, IsfModel, QuadBezier};
 use eframe::egui;
 
 use super::axes::Mapping;
-use super::{Msg, Worker, describe, renderer};
+use super::{Msg, Worker, describe, error_label, note_field, note_or, renderer};
 
 /// Which boundary curve.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -284,7 +284,7 @@ impl CurveEditor {
     /// Saves the edit as a new version.
     pub fn save(&mut self, worker: &Worker) {
         let (id, base, doc) = (self.material_id.clone(), self.base_version, self.document());
-        let note = self.save_note("curves edited");
+        let note = note_or(&self.note, || "curves edited".into());
         self.status = Some("saving…".into());
         worker.spawn(move |c| Msg::CurvesSaved(store_version(c, &id, base, doc, note)));
     }
@@ -298,7 +298,9 @@ impl CurveEditor {
             self.model.clone(),
             self.source.clone(),
         );
-        let note = self.save_note("curves edited, refitted to rational form");
+        let note = note_or(&self.note, || {
+            "curves edited, refitted to rational form".into()
+        });
         self.busy_refit = true;
         self.status = Some("refitting the edit to rational curves…".into());
         worker.spawn(move |c| {
@@ -307,14 +309,6 @@ impl CurveEditor {
                     .and_then(|doc| store_version(c, &id, base, doc, note)),
             )
         });
-    }
-
-    /// The note for a save: the user's, or `default` when they wrote none.
-    fn save_note(&self, default: &str) -> String {
-        match self.note.trim() {
-            "" => default.to_string(),
-            note => note.to_string(),
-        }
     }
 
     /// A save came back: the editor now edits the new version.
@@ -362,13 +356,7 @@ impl CurveEditor {
                     ui.label(format!("rendered in {ms:.0} ms"));
                 }
                 ui.label(format!("{} steps", self.history.len()));
-                let l = ui.label("Version note");
-                ui.add(
-                    egui::TextEdit::singleline(&mut self.note)
-                        .hint_text("what this edit is for")
-                        .desired_width(2.0 * PREVIEW_PX as f32),
-                )
-                .labelled_by(l.id);
+                note_field(ui, &mut self.note, 2.0 * PREVIEW_PX as f32);
                 ui.horizontal(|ui| {
                     if ui.button("Save curves").clicked() {
                         self.save(worker);
@@ -384,7 +372,7 @@ impl CurveEditor {
                     ui.label(s.clone());
                 }
                 if let Some(e) = &self.error {
-                    ui.colored_label(egui::Color32::from_rgb(220, 80, 60), e.clone());
+                    error_label(ui, e.clone());
                 }
             });
         egui::CentralPanel::default().show(ui, |ui| {

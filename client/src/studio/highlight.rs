@@ -11,7 +11,7 @@ use eframe::egui;
 use brdf::highlight::{Highlight, Key, image_to_plane, plane_to_image};
 use proto::{GradientKind, GradientStop, HighlightEdit};
 
-use super::{Msg, Studio, describe, renderer};
+use super::{Msg, Studio, describe, error_label, note_field, note_or, renderer};
 
 /// Side of the 3-D result, pixels.
 const PREVIEW_PX: u32 = 240;
@@ -219,13 +219,12 @@ impl Studio {
         let edits = self.editor.edits.clone();
         let asset = brdf::highlight_asset::to_asset(&self.editor.model, Some("studio".into()));
         let (library, revert_to) = (self.editor.library_id.clone(), self.editor.revert_to);
-        let note = match self.editor.note.trim() {
-            "" => format!(
+        let note = note_or(&self.editor.note, || {
+            format!(
                 "{} in the Studio",
                 super::library::plural(edits.len(), "edit", "edits")
-            ),
-            note => note.to_string(),
-        };
+            )
+        });
         let name = match self.editor.name.trim() {
             "" => "studio highlight".to_string(),
             name => name.to_string(),
@@ -290,13 +289,7 @@ impl Studio {
                     )
                     .labelled_by(l.id);
                 } else {
-                    let l = ui.label("Version note");
-                    ui.add(
-                        egui::TextEdit::singleline(&mut self.editor.note)
-                            .hint_text("what these edits are for")
-                            .desired_width(PREVIEW_PX as f32),
-                    )
-                    .labelled_by(l.id);
+                    note_field(ui, &mut self.editor.note, PREVIEW_PX as f32);
                 }
                 let save = ui.add_enabled(
                     self.editor.library_id.is_none()
@@ -320,7 +313,7 @@ impl Studio {
             egui::ScrollArea::vertical().show(ui, |ui| {
                 self.editor_toolbar(ui);
                 if let Some(e) = &self.editor.error {
-                    ui.colored_label(egui::Color32::from_rgb(220, 80, 60), e.clone());
+                    error_label(ui, e.clone());
                 }
                 ui.horizontal_top(|ui| {
                     ui.vertical(|ui| {

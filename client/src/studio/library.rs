@@ -206,47 +206,31 @@ impl Studio {
     /// fetched on a worker thread.
     pub fn open(&mut self, item: ItemRef, how: OpenAs) {
         self.spawn(move |c| {
-            let opened = match item.kind {
-                ItemKind::Highlight => c
-                    .highlight(&item.id, item.version)
-                    .map_err(|e| describe(&e))
-                    .and_then(|h| {
-                        Ok(OpenedSubject {
-                            material: Arc::new(
-                                render::RenderMaterial::from_highlight(&h.asset)
-                                    .map_err(|e| e.to_string())?,
-                            ),
-                            name: h.name,
-                            id: h.id,
-                            version: h.version,
-                            latest_version: h.latest_version,
-                            highlight: true,
-                            record: None,
-                            analytic: None,
-                        })
-                    }),
-                ItemKind::Material => c
-                    .material(&item.id, item.version)
-                    .map_err(|e| describe(&e))
-                    .and_then(|m| {
-                        Ok(OpenedSubject {
-                            material: Arc::new(
-                                render::RenderMaterial::from_document(&m.document)
-                                    .map_err(|e| e.to_string())?,
-                            ),
-                            name: m.name.clone(),
-                            id: m.id.clone(),
-                            version: m.version,
-                            latest_version: m.latest_version,
-                            highlight: false,
-                            analytic: match &m.document {
-                                proto::MaterialDocument::Analytic(a) => Some(a.clone()),
-                                proto::MaterialDocument::Isf(_) => None,
-                            },
-                            record: (how == OpenAs::CurveEditor).then(|| Box::new(m)),
-                        })
-                    }),
-            };
+            let opened = fetch(c, &item).and_then(|detail| {
+                let (version, latest_version) = detail.versions();
+                let material = match &detail {
+                    Detail::Highlight(h) => render::RenderMaterial::from_highlight(&h.asset),
+                    Detail::Material(m) => render::RenderMaterial::from_document(&m.document),
+                }
+                .map_err(|e| e.to_string())?;
+                let mut opened = OpenedSubject {
+                    name: detail.name().to_string(),
+                    id: item.id.clone(),
+                    version,
+                    latest_version,
+                    highlight: item.kind == ItemKind::Highlight,
+                    material: Arc::new(material),
+                    record: None,
+                    analytic: None,
+                };
+                if let Detail::Material(m) = detail {
+                    if let proto::MaterialDocument::Analytic(a) = &m.document {
+                        opened.analytic = Some(a.clone());
+                    }
+                    opened.record = (how == OpenAs::CurveEditor).then_some(m);
+                }
+                Ok(opened)
+            });
             Msg::Opened(opened)
         });
     }
@@ -254,18 +238,7 @@ impl Studio {
     /// Shows `item` at its version in the detail panel.
     pub fn select(&mut self, item: ItemRef) {
         self.selected = Some(item.id.clone());
-        self.spawn(move |c| {
-            Msg::Detail(match item.kind {
-                ItemKind::Highlight => c
-                    .highlight(&item.id, item.version)
-                    .map(|h| Detail::Highlight(Box::new(h)))
-                    .map_err(|e| describe(&e)),
-                ItemKind::Material => c
-                    .material(&item.id, item.version)
-                    .map(|m| Detail::Material(Box::new(m)))
-                    .map_err(|e| describe(&e)),
-            })
-        });
+        self.spawn(move |c| Msg::Detail(fetch(c, &item)));
     }
 
     /// Applies `change` to `item` as a new version, with `note`; `latest` is the
@@ -652,6 +625,19 @@ impl Studio {
             self.detail = Some(detail);
         }
     }
+}
+
+/// The record of `item` at its version, from the server.
+fn fetch(c: &crate::Client, item: &ItemRef) -> Result<Detail, String> {
+    match item.kind {
+        ItemKind::Highlight => c
+            .highlight(&item.id, item.version)
+            .map(|h| Detail::Highlight(Box::new(h))),
+        ItemKind::Material => c
+            .material(&item.id, item.version)
+            .map(|m| Detail::Material(Box::new(m))),
+    }
+    .map_err(|e| describe(&e))
 }
 
 /// Why a material's curves cannot be edited, if they cannot.

@@ -142,6 +142,33 @@ pub fn describe(e: &ClientError) -> String {
     }
 }
 
+/// The colour every error line of the Studio is written in.
+const ERROR_COLOUR: egui::Color32 = egui::Color32::from_rgb(220, 80, 60);
+
+/// An error line.
+fn error_label(ui: &mut egui::Ui, text: impl Into<egui::RichText>) {
+    ui.colored_label(ERROR_COLOUR, text);
+}
+
+/// The "Version note" field beside every editor's save.
+fn note_field(ui: &mut egui::Ui, note: &mut String, width: f32) {
+    let l = ui.label("Version note");
+    ui.add(
+        egui::TextEdit::singleline(note)
+            .hint_text("what this edit is for")
+            .desired_width(width),
+    )
+    .labelled_by(l.id);
+}
+
+/// The note a save stores: the one typed, or `default` when none was.
+fn note_or(note: &str, default: impl FnOnce() -> String) -> String {
+    match note.trim() {
+        "" => default(),
+        note => note.to_string(),
+    }
+}
+
 /// Decodes a PNG into a texture.
 pub fn load_png(
     ctx: &egui::Context,
@@ -590,10 +617,7 @@ impl Studio {
                 } else {
                     String::new()
                 };
-                ui.colored_label(
-                    egui::Color32::from_rgb(220, 80, 60),
-                    format!("Error: {e}{retry}"),
-                );
+                error_label(ui, format!("Error: {e}{retry}"));
             }
         });
         let worker = self.worker();
@@ -606,7 +630,7 @@ impl Studio {
                     egui::CentralPanel::default().show(ui, |ui| {
                         ui.label("Select a curves material in the library, then Edit curves.");
                         if let Some(e) = &self.curves_error {
-                            ui.colored_label(egui::Color32::from_rgb(220, 80, 60), e.clone());
+                            error_label(ui, e.clone());
                         }
                     });
                 }

@@ -18,7 +18,7 @@ use proto::{Camera, EnvironmentMap, Geometry, Light, MaterialRef, Scene, SceneOb
 use render::math::{CameraFrame, V3, dot, normalize, tangent_frame};
 
 use super::browser::{self, Browse, Browsed, FileBrowser};
-use super::{AnalyticEditor, Msg, Worker, load_png, renderer};
+use super::{AnalyticEditor, Msg, Worker, error_label, load_png, renderer};
 
 /// Side of the viewer's render, pixels.
 pub const VIEW_PX: u32 = 256;
@@ -570,7 +570,7 @@ impl Viewer {
                 ui.label(p.describe());
             }
             if let Some(e) = &self.error {
-                ui.colored_label(egui::Color32::from_rgb(220, 80, 60), e.clone());
+                error_label(ui, e.clone());
             }
         });
         if self.settings != before {
