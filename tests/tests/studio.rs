@@ -732,7 +732,7 @@ fn versions_are_true_and_the_library_answers_clicks() {
     wait(&mut harness, "the curve editor on v1", |s| {
         s.curves
             .as_ref()
-            .is_some_and(|c| c.opened_version == 1 && c.base_version == 5)
+            .is_some_and(|c| c.opened_version == 1 && c.base_version == 5 && c.preview.is_some())
     });
     type_into(&mut harness, "Version note", "warmer rim");
     assert_eq!(
