@@ -6,7 +6,8 @@
 //!
 //! `cargo bench -p specula-brdf --bench fidelity`; `SPECULA_DATA` names another folder
 //! of measurements (every file in it is read), `SPECULA_SUITE=real` skips the synthetic
-//! suite and `SPECULA_FIDELITY_GGX=0` skips the analytic fits.
+//! suite, `SPECULA_FIDELITY_GGX=0` skips the analytic fits, `SPECULA_FIDELITY_ONLY` and
+//! `SPECULA_FIDELITY_METHODS` keep the materials and ISF methods whose names hold them.
 
 use std::io::Write;
 use std::time::Instant;
@@ -153,8 +154,15 @@ fn main() {
     if !only_real {
         materials.extend(synthetic());
     }
-    let isf_methods: [(&str, FitOptions); 3] = [
+    let isf_methods: [(&str, FitOptions); 4] = [
         ("isf default", FitOptions::default()),
+        (
+            "isf lobes alone",
+            FitOptions {
+                diffuse_base: false,
+                ..FitOptions::default()
+            },
+        ),
         (
             "isf absolute (thesis)",
             FitOptions {
@@ -192,10 +200,11 @@ fn main() {
         );
     };
     let only = std::env::var("SPECULA_FIDELITY_ONLY").unwrap_or_default();
+    let methods = std::env::var("SPECULA_FIDELITY_METHODS").unwrap_or_default();
     for (name, m) in materials.iter().filter(|(n, _)| n.contains(&only)) {
         let samples = ElogSamples::from_measurement(m);
         let floor = samples.floor().overall;
-        for (method, opts) in &isf_methods {
+        for (method, opts) in isf_methods.iter().filter(|(m, _)| m.contains(&methods)) {
             let started = Instant::now();
             let row = match fit::fit_measurement(m, opts, &fit::no_observer) {
                 Ok((_, out)) if std::env::var("SPECULA_FIDELITY_DEBUG").is_ok() => {

@@ -244,18 +244,25 @@ impl QuadBezier {
 /// One channel's σ(r, s).
 #[derive(Debug, Clone, PartialEq)]
 pub enum ChannelSigma {
-    /// Edited boundary curves: σ̃(r, s) = σ_s(s)·σ_r(r/(1 − s))/σ(0, 0).
+    /// Edited boundary curves: σ̃(r, s) = σ_s(s)·σ_r(r/(1 − s))/σ(0, 0) + ρ_d·t.
     Bezier {
         sigma00: f64,
         r_curve: QuadBezier,
         s_curve: QuadBezier,
+        /// ρ_d of the Lambertian base, in sr⁻¹ (albedo/π): σ_d = ρ_d·(1 − r − s).
+        diffuse_per_sr: f64,
     },
     Surface(Rational2),
-    /// σ̃(r, s) = σ_s(s)·σ_r(r/(1 − s))/σ(0, 0); identically 0 when σ(0, 0) = 0.
+    /// σ̃(r, s) = σ_s(s)·σ_r(r/(1 − s))/σ(0, 0) + ρ_d·t: a separable lobe (identically
+    /// 0 when σ(0, 0) = 0) over a Lambertian base, whose ISF is the plane ρ_d·(1 − r − s)
+    /// (SPEC §3). A lobe alone is rank one in (u, s), so it cannot hold a diffuse base
+    /// and a highlight at once; the sum can.
     Curves {
         sigma00: f64,
         r_curve: Rational1,
         s_curve: Rational1,
+        /// ρ_d of the Lambertian base, in sr⁻¹ (albedo/π); 0 for a lobe alone.
+        diffuse_per_sr: f64,
     },
 }
 
@@ -270,29 +277,35 @@ impl ChannelSigma {
 
     /// σ(r, s) as the rational model computes it, before the clamp to [0, ∞).
     pub fn sigma_unclamped(&self, r: f64, s: f64) -> f64 {
+        // The Lambertian base: σ_d = ρ_d·t, t = 1 − r − s.
+        let base = |diffuse_per_sr: f64| diffuse_per_sr * (1.0 - r - s).max(0.0);
         match self {
             ChannelSigma::Bezier {
                 sigma00,
                 r_curve,
                 s_curve,
+                diffuse_per_sr,
             } => {
-                if *sigma00 == 0.0 {
+                let lobe = if *sigma00 == 0.0 {
                     0.0
                 } else {
                     s_curve.eval(s) * r_curve.eval(contract(r, s)) / sigma00
-                }
+                };
+                lobe + base(*diffuse_per_sr)
             }
             ChannelSigma::Surface(rat) => rat.eval(r, s),
             ChannelSigma::Curves {
                 sigma00,
                 r_curve,
                 s_curve,
+                diffuse_per_sr,
             } => {
-                if *sigma00 == 0.0 {
+                let lobe = if *sigma00 == 0.0 {
                     0.0
                 } else {
                     s_curve.eval(s) * r_curve.eval(contract(r, s)) / sigma00
-                }
+                };
+                lobe + base(*diffuse_per_sr)
             }
         }
     }
@@ -300,16 +313,20 @@ impl ChannelSigma {
     /// Coefficients stored for this channel.
     pub fn coefficient_count(&self) -> usize {
         match self {
-            // σ(0, 0) and, per curve, the control point and its weight.
-            ChannelSigma::Bezier { .. } => 7,
+            // σ(0, 0) and, per curve, the control point and its weight; ρ_d when set.
+            ChannelSigma::Bezier { diffuse_per_sr, .. } => 7 + usize::from(*diffuse_per_sr != 0.0),
             ChannelSigma::Surface(rat) => rat.numerator.len() + rat.denominator.len(),
             ChannelSigma::Curves {
-                r_curve, s_curve, ..
+                r_curve,
+                s_curve,
+                diffuse_per_sr,
+                ..
             } => {
                 r_curve.numerator.len()
                     + r_curve.denominator.len()
                     + s_curve.numerator.len()
                     + s_curve.denominator.len()
+                    + usize::from(*diffuse_per_sr != 0.0)
             }
         }
     }
@@ -367,17 +384,47 @@ impl IsfModel {
                     sigma00,
                     r_curve,
                     s_curve,
-                } => ChannelSigma::Bezier {
-                    sigma00: *sigma00,
-                    r_curve: QuadBezier {
-                        y0: *sigma00,
-                        ..QuadBezier::approximate(|x| r_curve.eval(x))
-                    },
-                    s_curve: QuadBezier {
-                        y0: *sigma00,
-                        ..QuadBezier::approximate(|x| s_curve.eval(x))
-                    },
-                },
+                    diffuse_per_sr,
+                } => {
+                    let bezier = |y0: f64, r: &dyn Fn(f64) -> f64, s: &dyn Fn(f64) -> f64, kd| {
+                        ChannelSigma::Bezier {
+                            sigma00: y0,
+                            diffuse_per_sr: kd,
+                            r_curve: QuadBezier {
+                                y0,
+                                ..QuadBezier::approximate(r)
+                            },
+                            s_curve: QuadBezier {
+                                y0,
+                                ..QuadBezier::approximate(s)
+                            },
+                        }
+                    };
+                    let lobe = bezier(
+                        *sigma00,
+                        &|x| r_curve.eval(x),
+                        &|x| s_curve.eval(x),
+                        *diffuse_per_sr,
+                    );
+                    if *diffuse_per_sr == 0.0 {
+                        lobe
+                    } else {
+                        // One control point may not follow a lobe that the base has made
+                        // sharp; the whole σ on the axes, as a lobe alone, may be closer.
+                        // The editable form is whichever renders closer to the fit.
+                        let folded = bezier(
+                            ch.sigma(0.0, 0.0),
+                            &|x| ch.sigma(x, 0.0),
+                            &|x| ch.sigma(0.0, x),
+                            0.0,
+                        );
+                        if log_distance(ch, &folded) < log_distance(ch, &lobe) {
+                            folded
+                        } else {
+                            lobe
+                        }
+                    }
+                }
                 ChannelSigma::Bezier { .. } => ch.clone(),
                 ChannelSigma::Surface(_) => return None,
             });
@@ -451,6 +498,7 @@ impl IsfModel {
                     };
                     ChannelSigma::Bezier {
                         sigma00: bz.sigma00,
+                        diffuse_per_sr: check_diffuse(bz.diffuse_per_sr, &where_)?,
                         r_curve: curve(&bz.r_curve, "r_curve")?,
                         s_curve: curve(&bz.s_curve, "s_curve")?,
                     }
@@ -471,6 +519,7 @@ impl IsfModel {
                     }
                     ChannelSigma::Curves {
                         sigma00: cm.sigma00,
+                        diffuse_per_sr: check_diffuse(cm.diffuse_per_sr, &where_)?,
                         r_curve: curve_from(m.basis, &cm.r_curve, &format!("{where_} r_curve"))?,
                         s_curve: curve_from(m.basis, &cm.s_curve, &format!("{where_} s_curve"))?,
                     }
@@ -509,12 +558,14 @@ impl IsfModel {
                         sigma00,
                         r_curve,
                         s_curve,
+                        diffuse_per_sr,
                     } => ChannelModel {
                         channel,
                         surface: None,
                         curves: None,
                         bezier: Some(proto::BezierModel {
                             sigma00: *sigma00,
+                            diffuse_per_sr: *diffuse_per_sr,
                             r_curve: proto::BezierCurve {
                                 control: r_curve.control,
                                 weight: r_curve.weight,
@@ -538,11 +589,13 @@ impl IsfModel {
                         sigma00,
                         r_curve,
                         s_curve,
+                        diffuse_per_sr,
                     } => ChannelModel {
                         channel,
                         surface: None,
                         curves: Some(CurvesModel {
                             sigma00: *sigma00,
+                            diffuse_per_sr: *diffuse_per_sr,
                             contraction: proto::Contraction::ROverOneMinusS,
                             r_curve: curve_to(r_curve, curve_linf[c][0]),
                             s_curve: curve_to(s_curve, curve_linf[c][1]),
@@ -562,6 +615,39 @@ impl IsfModel {
             channels,
             provenance,
         }
+    }
+}
+
+/// How differently two channels render, roughly as `Elog` sees it: the mean square of
+/// ln(1 + σ/√t) − ln(1 + σ'/√t) (σ/√t ≈ ρ cosθ_i when l and v are mirror images) over a
+/// 48-step grid of the (r, s) triangle, grazing t < cos²80° left out.
+fn log_distance(a: &ChannelSigma, b: &ChannelSigma) -> f64 {
+    const STEPS: usize = 48;
+    let t_min = 80f64.to_radians().cos().powi(2);
+    let (mut sum, mut count) = (0.0, 0usize);
+    for i in 0..=STEPS {
+        for j in 0..=STEPS - i {
+            let (r, s) = (i as f64 / STEPS as f64, j as f64 / STEPS as f64);
+            let t = 1.0 - r - s;
+            if t < t_min {
+                continue;
+            }
+            let d = (a.sigma(r, s) / t.sqrt()).ln_1p() - (b.sigma(r, s) / t.sqrt()).ln_1p();
+            sum += d * d;
+            count += 1;
+        }
+    }
+    sum / count.max(1) as f64
+}
+
+/// ρ_d of a stored Lambertian base: finite and ≥ 0.
+fn check_diffuse(diffuse_per_sr: f64, where_: &str) -> Result<f64> {
+    if diffuse_per_sr.is_finite() && diffuse_per_sr >= 0.0 {
+        Ok(diffuse_per_sr)
+    } else {
+        Err(BrdfError::InvalidMaterial(format!(
+            "{where_}: diffuse_per_sr {diffuse_per_sr} must be finite and >= 0"
+        )))
     }
 }
 
@@ -686,6 +772,7 @@ mod tests {
             sigma00: 0.1114084601643266,
             r_curve,
             s_curve,
+            diffuse_per_sr: 0.0,
         };
         let model = IsfModel {
             form: Form::Curves,
@@ -784,6 +871,7 @@ mod tests {
             sigma00: 0.4,
             r_curve: curve(0.4, 0.3, 1.0),
             s_curve: curve(0.02, 0.35, 8.0),
+            diffuse_per_sr: 0.03,
         };
         let model = IsfModel {
             form: Form::Bezier,
@@ -791,8 +879,9 @@ mod tests {
             epsilon: 0.01,
             channels: [ch.clone(), ch.clone(), ch],
         };
-        // σ(0, 0) is shared: both curves start there, whichever axis one approaches on.
-        assert!((model.sigma(0.0, 0.0)[0] - 0.4).abs() < 1e-12);
+        // σ(0, 0) is shared: both curves start there, whichever axis one approaches on;
+        // the base adds ρ_d·t, t = 1 there.
+        assert!((model.sigma(0.0, 0.0)[0] - 0.43).abs() < 1e-12);
         assert!((model.sigma(1e-7, 0.0)[0] - model.sigma(0.0, 1e-7)[0]).abs() < 1e-5);
         let provenance = proto::Provenance {
             source_sha256: String::new(),
@@ -829,6 +918,70 @@ mod tests {
             .weight = -1.0;
         let e = IsfModel::from_material(&bad).expect_err("negative weight");
         assert!(e.to_string().contains("weight"), "{e}");
+        let mut bad = back.clone();
+        bad.channels[2]
+            .bezier
+            .as_mut()
+            .expect("bezier")
+            .diffuse_per_sr = -0.1;
+        let e = IsfModel::from_material(&bad).expect_err("negative base");
+        assert!(e.to_string().contains("diffuse_per_sr"), "{e}");
+    }
+
+    /// A curves channel over a Lambertian base is the lobe plus ρ_d·(1 − r − s), in
+    /// every corner of the triangle; the base survives the stored document and the
+    /// Bézier conversion, and a channel without one stores no field for it (so the
+    /// documents of older materials keep their bytes).
+    #[test]
+    fn diffuse_base_adds_a_plane_and_round_trips() {
+        let lobe = |x: f64, kappa: f64| Rational1 {
+            basis: Basis::Chebyshev,
+            numerator: vec![0.3 * (1.0 - x), -0.3 * (1.0 - x)],
+            denominator: vec![1.0],
+            kappa,
+        };
+        let channel = |diffuse_per_sr: f64| ChannelSigma::Curves {
+            sigma00: 0.6,
+            r_curve: lobe(0.0, 1.0),
+            s_curve: lobe(0.0, 0.2),
+            diffuse_per_sr,
+        };
+        let (alone, based) = (channel(0.0), channel(0.25));
+        for (r, s) in [(0.0, 0.0), (0.3, 0.2), (0.0, 0.9), (0.7, 0.0), (0.5, 0.5)] {
+            let t = 1.0 - r - s;
+            let want = alone.sigma(r, s) + 0.25 * t;
+            assert!((based.sigma(r, s) - want).abs() < 1e-14, "({r}, {s})");
+        }
+        let model = IsfModel {
+            form: Form::Curves,
+            basis: Basis::Chebyshev,
+            epsilon: 0.01,
+            channels: [alone.clone(), based.clone(), alone],
+        };
+        let provenance: proto::Provenance = serde_json::from_value(serde_json::json!({
+            "source_sha256": "", "source_format": "test",
+            "settings": {"form": "curves", "basis": "chebyshev", "coefficients": 4,
+                "reparametrization": "off", "papamarkos_start": false, "warm_start": false,
+                "max_iterations": 0, "time_budget_s": 0.0, "tolerance": 0.0,
+                "quantization": 0.0, "lp_backend": ""},
+            "errors": [], "generator": "test"
+        }))
+        .expect("provenance");
+        let doc = model.to_material(None, provenance, [[0.0; 2]; 3]);
+        let json = serde_json::to_value(&doc).expect("json");
+        assert!(
+            json["channels"][0]["curves"]
+                .get("diffuse_per_sr")
+                .is_none()
+        );
+        assert_eq!(json["channels"][1]["curves"]["diffuse_per_sr"], 0.25);
+        let back: IsfMaterial = serde_json::from_value(json).expect("parse");
+        assert_eq!(IsfModel::from_material(&back).expect("valid"), model);
+        let edited = model.to_bezier().expect("curves convert");
+        match &edited.channels[1] {
+            ChannelSigma::Bezier { diffuse_per_sr, .. } => assert_eq!(*diffuse_per_sr, 0.25),
+            other => panic!("expected a Bézier channel, got {other:?}"),
+        }
     }
 
     #[test]

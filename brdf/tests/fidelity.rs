@@ -112,6 +112,68 @@ fn the_default_renders_better_than_the_thesis_fit() {
     assert_nonnegative_on_hemisphere(&render.model, "plastic");
 }
 
+/// A material whose answer is known: a separable lobe (a sharp peak along s = 0) over a
+/// Lambertian base, each channel its own ρ_d. A lobe alone is rank one in (u, s) and
+/// cannot hold both; the default puts its curves over a base, finds each ρ_d, and ends
+/// near the (r, s) floor.
+#[test]
+fn a_lobe_over_a_diffuse_base_is_found_with_its_base() {
+    use brdf::basis::Basis;
+    use brdf::model::{ChannelSigma, Rational1};
+    let kd = [0.12, 0.05, 0.02];
+    let channel = |c: usize| ChannelSigma::Curves {
+        sigma00: 0.5,
+        // σ_r(u) = 0.5(1 − u)/(1 + 4u), σ_s(s) = 0.5(1 − s)/(1 + 40s): neither is the
+        // base's own factor (1 − u) or (1 − s) (t = (1 − u)(1 − s)), so the sum is not
+        // separable.
+        r_curve: Rational1 {
+            basis: Basis::Monomial,
+            numerator: vec![0.5, -0.5],
+            denominator: vec![1.0, 4.0],
+            kappa: 1.0,
+        },
+        s_curve: Rational1 {
+            basis: Basis::Monomial,
+            numerator: vec![0.5, -0.5],
+            denominator: vec![1.0, 40.0],
+            kappa: 1.0,
+        },
+        diffuse_per_sr: kd[c],
+    };
+    let truth = IsfModel {
+        form: Form::Curves,
+        basis: Basis::Monomial,
+        epsilon: 0.01,
+        channels: [channel(0), channel(1), channel(2)],
+    };
+    let m = Measurement::Merl(MerlBrdf::tabulate(|l, v| truth.eval_brdf(l, v)));
+    let (_, out) = fit::fit_measurement(&m, &options(6), &fit::no_observer).expect("fit");
+    assert_eq!(out.report.form, Form::Curves, "{:?}", out.report.form_note);
+    let note = out.report.form_note.clone().unwrap_or_default();
+    assert!(note.contains("diffuse base in red, green, blue"), "{note}");
+    for c in 0..3 {
+        let ChannelSigma::Curves { diffuse_per_sr, .. } = &out.model.channels[c] else {
+            panic!("channel {c}: {:?}", out.model.channels[c]);
+        };
+        // The fainter the base against the lobe, the more of it the lobe's shape can
+        // trade for: 15 % plus 0.005 sr⁻¹ (Elog, below, is the strict measure).
+        assert!(
+            (diffuse_per_sr - kd[c]).abs() <= 0.15 * kd[c] + 0.005,
+            "channel {c}: rho_d {diffuse_per_sr} against {}",
+            kd[c]
+        );
+    }
+    let (elog, floor) = (
+        out.report.elog.expect("elog"),
+        out.report.elog_floor.expect("floor"),
+    );
+    assert!(
+        elog <= 2.0 * floor.max(1e-3),
+        "Elog {elog}, floor {floor}: {note}"
+    );
+    assert_nonnegative_on_hemisphere(&out.model, "lobe over a base");
+}
+
 #[test]
 fn a_channel_black_at_normal_incidence_falls_back_to_the_surface() {
     // Blue is 0 at l = v = n (σ(0, 0) = 0) but not elsewhere: the curves form divides by

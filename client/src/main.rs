@@ -297,6 +297,9 @@ struct FitArgs {
     /// Fit every degree split from scratch instead of from its best neighbour.
     #[arg(long)]
     no_warm_start: bool,
+    /// Fit the curves as lobes alone, without trying a Lambertian base under them.
+    #[arg(long)]
+    no_diffuse_base: bool,
     #[arg(long, default_value_t = 60)]
     max_iterations: u32,
     /// Wall-clock budget of the fit, in seconds.

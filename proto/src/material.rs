@@ -85,11 +85,15 @@ pub struct ChannelModel {
 /// The edited boundary curves of one channel (SPEC §8). Each curve is the planar rational
 /// quadratic Bézier through P₀ = (0, sigma00) (shared: continuity at (0, 0)), the
 /// control point P₁ with weight w₁, and P₂ = (1, 0); w₀ = w₂ = 1. σ_r(r) is the curve's
-/// height where its abscissa x(u) = r; σ̃(r, s) = σ_s(s)·σ_r(r/(1 − s))/sigma00.
+/// height where its abscissa x(u) = r; σ̃(r, s) = σ_s(s)·σ_r(r/(1 − s))/sigma00 +
+/// diffuse_per_sr·(1 − r − s).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct BezierModel {
     pub sigma00: f64,
+    /// ρ_d of the Lambertian base under the lobe, in sr⁻¹ (albedo/π); absent: 0.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub diffuse_per_sr: f64,
     pub r_curve: BezierCurve,
     pub s_curve: BezierCurve,
 }
@@ -161,17 +165,21 @@ pub struct Poly1d {
     pub coefficients: Vec<f64>,
 }
 
-/// The boundary-curves model of one channel.
+/// The boundary-curves model of one channel: a separable lobe over a Lambertian base,
+/// σ̃(r, s) = σ_s(s)·σ_r(u)/sigma00 + diffuse_per_sr·(1 − r − s).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct CurvesModel {
-    /// σ(0, 0), shared by both curves (σ_r(0) = σ_s(0) = sigma00).
+    /// σ(0, 0) of the lobe, shared by both curves (σ_r(0) = σ_s(0) = sigma00).
     pub sigma00: f64,
+    /// ρ_d of the Lambertian base, in sr⁻¹ (albedo/π); absent: 0, a lobe alone.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub diffuse_per_sr: f64,
     /// The map of [0, 1 − s] onto [0, 1] applied to r before σ_r.
     pub contraction: Contraction,
-    /// σ_r(r) = σ(r, 0).
+    /// σ_r(r): the lobe on the axis s = 0.
     pub r_curve: Curve,
-    /// σ_s(s) = σ(0, s).
+    /// σ_s(s): the lobe on the axis r = 0.
     pub s_curve: Curve,
 }
 
@@ -277,4 +285,10 @@ pub struct ChannelErrors {
     /// The (r, s) floor of the measurement: the Elog no function of (r, s) beats.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub elog_floor: Option<f64>,
+}
+
+/// Zero fields are left out of stored documents, so a material without them keeps its
+/// bytes (and its ETag).
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }

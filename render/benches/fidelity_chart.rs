@@ -56,6 +56,7 @@ fn main() {
                 "isf default" => (0, "d"),
                 "ggx 2 lobes" => (1, "g2"),
                 "isf absolute (thesis)" => (2, "a"),
+                "isf lobes alone" => (2, "l"),
                 _ => (2, "s16"),
             };
             Some(render::plot::Point {
@@ -68,7 +69,7 @@ fn main() {
         .collect();
     let chart = render::plot::scatter(
         &points,
-        "elog / elog(ggx 1 lobe) vs wall ms: d default, a absolute, s16, g2 ggx 2 lobes",
+        "elog / elog(ggx 1 lobe) vs wall ms: d default, l lobes alone, a absolute, s16, g2 ggx 2 lobes",
         "wall ms",
         "elog / ggx",
         900,

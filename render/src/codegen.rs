@@ -194,6 +194,16 @@ fn return_nonnegative(g: &mut Gen, expr: &str) {
     g.line(&format!("return {clamped};"));
 }
 
+/// The Lambertian base of a curves channel, ` + ρ_d·max(1 − r − s, 0)`, or nothing when
+/// ρ_d = 0: the code holds only the terms the material uses.
+fn diffuse_term(g: &mut Gen, diffuse_per_sr: f64) -> Result<String> {
+    if diffuse_per_sr == 0.0 {
+        return Ok(String::new());
+    }
+    let kd = g.num(diffuse_per_sr)?;
+    Ok(format!(" + {kd} * max(1.0 - r - s, 0.0)"))
+}
+
 fn lit(v: f64) -> String {
     let s = format!("{:.9e}", v as f32);
     if v < 0.0 { format!("({s})") } else { s }
@@ -375,9 +385,11 @@ fn channel_fn(g: &mut Gen, basis: Basis, name: &str, sigma: &ChannelSigma) -> Re
             sigma00,
             r_curve,
             s_curve,
+            diffuse_per_sr,
         } => {
+            let base = diffuse_term(g, *diffuse_per_sr)?;
             if *sigma00 == 0.0 {
-                g.line("return 0.0;");
+                return_nonnegative(g, &format!("0.0{base}"));
             } else {
                 g.let_(Ty::F32, "room", "1.0 - s");
                 g.var_(Ty::F32, "u", "0.0");
@@ -385,25 +397,27 @@ fn channel_fn(g: &mut Gen, basis: Basis, name: &str, sigma: &ChannelSigma) -> Re
                 let fr = bezier_1d(g, r_curve, "u", "er")?;
                 let fs = bezier_1d(g, s_curve, "s", "es")?;
                 let s00 = g.num(*sigma00)?;
-                return_nonnegative(g, &format!("{fs} * {fr} / {s00}"));
+                return_nonnegative(g, &format!("{fs} * {fr} / {s00}{base}"));
             }
         }
         ChannelSigma::Curves {
             sigma00,
             r_curve,
             s_curve,
+            diffuse_per_sr,
         } => {
+            let base = diffuse_term(g, *diffuse_per_sr)?;
             if *sigma00 == 0.0 {
-                g.line("return 0.0;");
+                return_nonnegative(g, &format!("0.0{base}"));
             } else {
-                // σ̃(r, s) = σ_s(s)·σ_r(u)/σ(0, 0), u = r/(1 − s) (0 when 1 − s → 0).
+                // σ̃(r, s) = σ_s(s)·σ_r(u)/σ(0, 0) + ρ_d·t, u = r/(1 − s) (0 when 1 − s → 0).
                 g.let_(Ty::F32, "room", "1.0 - s");
                 g.var_(Ty::F32, "u", "0.0");
                 g.line("if (room > 1.0e-7) { u = clamp(r / room, 0.0, 1.0); }");
                 let fr = rational_1d(g, basis, r_curve, "u", "cr")?;
                 let fs = rational_1d(g, basis, s_curve, "s", "cs")?;
                 let s00 = g.num(*sigma00)?;
-                return_nonnegative(g, &format!("{fs} * {fr} / {s00}"));
+                return_nonnegative(g, &format!("{fs} * {fr} / {s00}{base}"));
             }
         }
         ChannelSigma::Surface(rat) => {

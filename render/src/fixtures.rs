@@ -44,6 +44,8 @@ pub fn random_isf(form: Form, basis: Basis, seed: u64) -> IsfModel {
                 sigma00: 0.5 + 0.1 * c as f64,
                 r_curve: curve(3 + c, 1 + c % 2, 1.0),
                 s_curve: curve(4, 2, 0.05 + 0.1 * c as f64),
+                // A Lambertian base on one channel: both code paths (with and without).
+                diffuse_per_sr: if c == 1 { 0.07 } else { 0.0 },
             }
         }
         Form::Bezier => {
@@ -57,6 +59,7 @@ pub fn random_isf(form: Form, basis: Basis, seed: u64) -> IsfModel {
                 sigma00,
                 r_curve: curve(),
                 s_curve: curve(),
+                diffuse_per_sr: if c == 2 { 0.05 } else { 0.0 },
             }
         }
         // Analytic is not an ISF form: a surface stands in.

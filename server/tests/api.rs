@@ -1468,9 +1468,15 @@ async fn an_edited_document_is_checked_and_measured_again() {
         errors[0].einf,
         isf.provenance.errors[0].einf
     );
+    // Green was not edited: its Bézier form renders close to the fit (Elog, the error
+    // users see; one control point per curve cannot follow every peak, so E∞ may grow).
+    let (green, green_fit) = (
+        errors[1].elog.expect("elog measured"),
+        isf.provenance.errors[1].elog.expect("elog"),
+    );
     assert!(
-        errors[1].einf < isf.provenance.errors[1].einf * 3.0 + 1.0,
-        "green is close to its fit: {} vs {}",
+        green < green_fit * 3.0 + 0.01,
+        "green renders close to its fit: Elog {green} vs {green_fit} (E∞ {} vs {})",
         errors[1].einf,
         isf.provenance.errors[1].einf
     );
@@ -1494,7 +1500,17 @@ async fn an_edited_document_is_checked_and_measured_again() {
     let (_, _, body) = send(&st, get("/v1/materials?form=bezier")).await;
     let list: Vec<MaterialSummary> = serde_json::from_slice(&body).expect("list");
     assert_eq!(list.len(), 1);
-    assert_eq!(list[0].coefficients, 21, "7 Bézier numbers per channel");
+    // 7 Bézier numbers per channel, and ρ_d in each channel that has a diffuse base.
+    let bases = doc
+        .channels
+        .iter()
+        .filter(|c| c.bezier.as_ref().is_some_and(|b| b.diffuse_per_sr > 0.0))
+        .count() as u32;
+    assert_eq!(
+        list[0].coefficients,
+        21 + bases,
+        "7 Bézier numbers per channel"
+    );
 }
 
 /// A progressive preview stops at the server's --max-preview-spp, as a given count must.

@@ -11,21 +11,33 @@ pub(super) fn coefficient_count(c: &Candidate) -> u32 {
     }
 }
 
-/// The axis data of a channel and σ(0, 0): the origin cluster's median, or, when (0, 0)
-/// was not measured, the mean of the two axis clusters nearest to it.
+/// The axis data of a channel's lobe and its σ(0, 0): the origin cluster's median, or,
+/// when (0, 0) was not measured, the mean of the two axis clusters nearest to it. A
+/// Lambertian base ρ_d·t (`diffuse_per_sr`) is taken off the data first; the DCA
+/// weights still see the whole σ, which is what `Elog` compares.
 pub(super) fn curve_inputs(
     ch: &ChannelData,
     c: usize,
     reparam: Reparam,
     objective: Objective,
+    diffuse_per_sr: f64,
 ) -> Result<(CurveData, CurveData, f64)> {
-    let axis = |ids: &[u32], coord: &dyn Fn(usize) -> f64| -> (Vec<f64>, Vec<f64>) {
-        ids.iter()
-            .map(|&id| (coord(id as usize), ch.clusters[id as usize].sigma))
-            .unzip()
+    let base = |id: usize| {
+        let cl = &ch.clusters[id];
+        diffuse_per_sr * (1.0 - cl.r - cl.s).max(0.0)
     };
-    let (rx, rf) = axis(&ch.r_axis, &|id| ch.clusters[id].r);
-    let (sx, sf) = axis(&ch.s_axis, &|id| ch.clusters[id].s);
+    let axis = |ids: &[u32], coord: &dyn Fn(usize) -> f64| -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let mut out = (Vec::new(), Vec::new(), Vec::new());
+        for &id in ids {
+            let id = id as usize;
+            out.0.push(coord(id));
+            out.1.push(ch.clusters[id].sigma - base(id));
+            out.2.push(base(id));
+        }
+        out
+    };
+    let (rx, rf, rb) = axis(&ch.r_axis, &|id| ch.clusters[id].r);
+    let (sx, sf, sb) = axis(&ch.s_axis, &|id| ch.clusters[id].s);
     for (name, xs) in [
         ("r axis (s = 0, mirror configurations)", &rx),
         ("s axis (r = 0, retro-reflection)", &sx),
@@ -41,7 +53,7 @@ pub(super) fn curve_inputs(
         }
     }
     let f00 = match ch.origin {
-        Some(id) => ch.clusters[id as usize].sigma,
+        Some(id) => ch.clusters[id as usize].sigma - base(id as usize),
         None => (rf[0] + sf[0]) / 2.0,
     };
     let any_signal = ch.clusters.iter().any(|k| k.sigma > 0.0);
@@ -53,8 +65,8 @@ pub(super) fn curve_inputs(
         });
     }
     Ok((
-        CurveData::new(rx, rf, reparam, objective),
-        CurveData::new(sx, sf, reparam, objective),
+        CurveData::new(rx, rf, &rb, reparam, objective),
+        CurveData::new(sx, sf, &sb, reparam, objective),
         f00,
     ))
 }

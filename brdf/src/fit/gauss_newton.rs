@@ -22,6 +22,8 @@ use super::objective::{ChannelScorer, chunks};
 
 /// Alternations (r-curve, then s-curve) and SK steps per curve.
 const ROUNDS: usize = 3;
+/// Gauss–Newton steps on the Lambertian base per round.
+const KD_STEPS: usize = 4;
 const SK_STEPS: usize = 3;
 /// Validation grid of a refined curve (as the DCA's check set).
 const CHECK_POINTS: usize = 16385;
@@ -40,24 +42,42 @@ const PIN_TRIANGLE_STEPS: usize = 128;
 const SURFACE_STEPS: usize = 4;
 const CHECK_TRIANGLE_STEPS: usize = 512;
 
-/// Refines the pair; returns it (unchanged when no step helped) and its mean square.
+/// Refines the pair over the scorer's Lambertian base ρ_d, and ρ_d with it when it is
+/// not 0; returns the pair and ρ_d (unchanged when no step helped) and its mean square.
 pub(crate) fn refine(
     scorer: &ChannelScorer,
     sigma00: f64,
     r_curve: Rational1,
     s_curve: Rational1,
     eps_q: f64,
-) -> (Rational1, Rational1, f64) {
-    let score = |r: &Rational1, s: &Rational1| {
-        scorer.mean_sq(&|k| s.eval(scorer.s[k]) * r.eval(scorer.u[k]) / sigma00)
+) -> (Rational1, Rational1, f64, f64) {
+    let mut scorer = scorer.clone();
+    let lobe_of = |r: &Rational1, s: &Rational1, scorer: &ChannelScorer| -> Vec<f64> {
+        (0..scorer.len())
+            .into_par_iter()
+            .map(|k| s.eval(scorer.s[k]) * r.eval(scorer.u[k]) / sigma00)
+            .collect()
     };
-    let mut best = score(&r_curve, &s_curve);
+    let mut best =
+        scorer.mean_sq(&|k| s_curve.eval(scorer.s[k]) * r_curve.eval(scorer.u[k]) / sigma00);
     let (mut r_curve, mut s_curve) = (r_curve, s_curve);
     if sigma00 <= 0.0 || scorer.len() < 64 {
-        return (r_curve, s_curve, best);
+        return (r_curve, s_curve, scorer.diffuse_per_sr(), best);
     }
     for _ in 0..ROUNDS {
         let mut improved = false;
+        // The base first: with the lobe fixed, ρ_d is one number (`refine_diffuse`).
+        if scorer.diffuse_per_sr() > 0.0 {
+            let lobe = lobe_of(&r_curve, &s_curve, &scorer);
+            if let Some((kd, e)) = refine_diffuse(&scorer, &lobe, best) {
+                scorer = scorer.with_diffuse(kd);
+                best = e;
+                improved = true;
+            }
+        }
+        let score = |r: &Rational1, s: &Rational1| {
+            scorer.mean_sq(&|k| s.eval(scorer.s[k]) * r.eval(scorer.u[k]) / sigma00)
+        };
         for refit_r in [true, false] {
             let (fixed, moving) = if refit_r {
                 (&s_curve, &r_curve)
@@ -73,7 +93,7 @@ pub(crate) fn refine(
                     }
                 })
                 .unzip();
-            let Some(new) = refit_curve(scorer, &factor, &x, moving, sigma00, eps_q) else {
+            let Some(new) = refit_curve(&scorer, &factor, &x, moving, sigma00, eps_q) else {
                 continue;
             };
             let (r_try, s_try) = if refit_r {
@@ -92,7 +112,55 @@ pub(crate) fn refine(
             break;
         }
     }
-    (r_curve, s_curve, best)
+    (r_curve, s_curve, scorer.diffuse_per_sr(), best)
+}
+
+/// Gauss–Newton on ρ_d alone, the lobe σ_L fixed: the residual
+/// e_k = ln(1 + (σ_L,k + ρ_d t_k) F_k) − T_k has ∂e_k/∂ρ_d = t_k F_k/(1 + σ̂_k F_k), so
+/// the step is −Σ e_k d_k / Σ d_k², halved until it lowers the mean square; ρ_d ≥ 0.
+/// Returns the new ρ_d and mean square, or `None` when no step helped.
+fn refine_diffuse(scorer: &ChannelScorer, lobe: &[f64], start: f64) -> Option<(f64, f64)> {
+    let mut kd = scorer.diffuse_per_sr();
+    let mut best = start;
+    let mut moved = false;
+    for _ in 0..KD_STEPS {
+        let (num, den) = chunks(scorer.len())
+            .into_par_iter()
+            .map(|range| {
+                let (mut num, mut den) = (0.0, 0.0);
+                for k in range {
+                    let f = scorer.factor_at(k);
+                    let sigma_hat = (lobe[k] + kd * scorer.t_at(k)).max(0.0);
+                    let e = (sigma_hat * f).ln_1p() - scorer.target_at(k);
+                    let d = scorer.t_at(k) * f / (1.0 + sigma_hat * f);
+                    num += e * d;
+                    den += d * d;
+                }
+                (num, den)
+            })
+            .collect::<Vec<(f64, f64)>>()
+            .into_iter()
+            .fold((0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
+        if !(den > 0.0 && num.is_finite()) {
+            break;
+        }
+        let mut step = -num / den;
+        let mut accepted = false;
+        for _ in 0..4 {
+            let trial = (kd + step).max(0.0);
+            let with = scorer.with_diffuse(trial);
+            let e = with.mean_sq(&|k| lobe[k]);
+            if e < best * (1.0 - 1e-9) {
+                (kd, best, accepted, moved) = (trial, e, true, true);
+                break;
+            }
+            step *= 0.5;
+        }
+        if !accepted {
+            break;
+        }
+    }
+    moved.then_some((kd, best))
 }
 
 /// One Sanathanan–Koerner step, shared by curves and surfaces: `row_at(k, row)` fills
@@ -370,13 +438,15 @@ fn refit_curve(
             if !(q_prev > 0.0 && p_prev.is_finite()) {
                 return false;
             }
-            let (y, g) = linearised(scorer, k, a * p_prev / q_prev);
+            // σ̂ = a·C + b with the base b fixed: the curve's response is y − b.
+            let b = scorer.base_at(k);
+            let (y, g) = linearised(scorer, k, a * p_prev / q_prev + b);
             let g = g / q_prev;
             let (phi, psi) = row.split_at_mut(lm);
             basis::eval_1d(basis, m, xp[k], phi);
             basis::eval_1d(basis, n, xp[k], psi);
             phi.iter_mut().for_each(|v| *v *= g * a);
-            psi.iter_mut().for_each(|v| *v *= -g * y);
+            psi.iter_mut().for_each(|v| *v *= -g * (y - b));
             true
         };
         let current = in_units_of_q(&curve, mapped(&curve).parts(0.0).1);

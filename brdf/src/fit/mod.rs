@@ -159,7 +159,15 @@ struct CurveData {
 }
 
 impl CurveData {
-    fn new(x: Vec<f64>, sigma: Vec<f64>, reparam: Reparam, objective: Objective) -> CurveData {
+    /// `base` is the Lambertian base taken off `sigma` (zeros for a lobe alone): the
+    /// render weights are those of the whole σ.
+    fn new(
+        x: Vec<f64>,
+        sigma: Vec<f64>,
+        base: &[f64],
+        reparam: Reparam,
+        objective: Objective,
+    ) -> CurveData {
         let scale = sigma.iter().fold(0.0f64, |a, &v| a.max(v));
         let kappa = match reparam {
             Reparam::Off => 1.0,
@@ -171,7 +179,8 @@ impl CurveData {
             Objective::Render if scale > 0.0 => x
                 .iter()
                 .zip(&sigma)
-                .map(|(&x, &v)| objective::render_weight(1.0 - x, v, scale))
+                .zip(base)
+                .map(|((&x, &v), &b)| objective::render_weight(1.0 - x, v + b, scale))
                 .collect(),
             Objective::Render | Objective::Absolute => Vec::new(),
         };
@@ -289,39 +298,54 @@ pub fn fit_scored(
     let curves_obstacle = (opts.form == Form::Curves)
         .then(|| {
             (0..3).find_map(|c| {
-                curve_inputs(&data.channels[c], c, opts.reparametrization, opts.objective).err()
+                curve_inputs(
+                    &data.channels[c],
+                    c,
+                    opts.reparametrization,
+                    opts.objective,
+                    0.0,
+                )
+                .err()
             })
         })
         .flatten();
+    const NO_BASE: [f64; 3] = [0.0; 3];
     let (mut out, note) = match (opts.auto_form, curves_obstacle) {
-        (false, _) => (fit_form(data, scorers, opts, observer)?, None),
+        (false, _) if opts.form == Form::Curves => {
+            fit_curves(data, scorers, select, opts, observer)?
+        }
+        (false, _) => (fit_form(data, scorers, opts, observer, NO_BASE)?, None),
         (true, Some(obstacle)) => (
-            fit_form(data, scorers, &surface_opts, observer)?,
+            fit_form(data, scorers, &surface_opts, observer, NO_BASE)?,
             Some(format!(
                 "the curves form cannot represent this measurement ({obstacle}); fitted the surface form with {} coefficients instead",
                 surface_opts.coefficients
             )),
         ),
         (true, None) if opts.form != Form::Curves => {
-            (fit_form(data, scorers, opts, observer)?, None)
+            (fit_form(data, scorers, opts, observer, NO_BASE)?, None)
         }
         (true, None) => {
-            let curves = fit_form(data, scorers, opts, observer);
+            let curves = fit_curves(data, scorers, select, opts, observer);
             match (curves, scorers) {
                 (Err(e), _) => (
-                    fit_form(data, scorers, &surface_opts, observer)?,
+                    fit_form(data, scorers, &surface_opts, observer, NO_BASE)?,
                     Some(format!(
                         "the curves fit failed ({e}); fitted the surface form with {} coefficients instead",
                         surface_opts.coefficients
                     )),
                 ),
-                (Ok(curves), None) => (curves, None),
+                (Ok(curves), None) => curves,
                 // On a full grid the boundary axes are exact and dense: the curves form
                 // is the thesis's best there, and the surface costs seconds more.
-                (Ok(curves), Some(_)) if data.exact_grid => (curves, None),
-                (Ok(curves), Some(_)) => {
+                (Ok(curves), Some(_)) if data.exact_grid => curves,
+                (Ok((curves, base_note)), Some(_)) => {
                     // The render objective keeps whichever form renders better.
-                    match fit_form(data, scorers, &surface_opts, observer) {
+                    let with_base = |note: String| match &base_note {
+                        Some(b) => format!("{b}; {note}"),
+                        None => note,
+                    };
+                    match fit_form(data, scorers, &surface_opts, observer, NO_BASE) {
                         Ok(surface) => {
                             let (ec, es) = (
                                 select.elog_of_model(&curves.model).overall,
@@ -330,22 +354,22 @@ pub fn fit_scored(
                             if es < ec {
                                 (
                                     surface,
-                                    Some(format!(
+                                    Some(with_base(format!(
                                         "surface ({} coefficients, Elog {es:.4}) renders better than curves (Elog {ec:.4}) on this measurement",
                                         surface_opts.coefficients
-                                    )),
+                                    ))),
                                 )
                             } else {
                                 (
                                     curves,
-                                    Some(format!(
+                                    Some(with_base(format!(
                                         "curves (Elog {ec:.4}) render better than surface ({} coefficients, Elog {es:.4}) on this measurement",
                                         surface_opts.coefficients
-                                    )),
+                                    ))),
                                 )
                             }
                         }
-                        Err(_) => (curves, None),
+                        Err(_) => (curves, base_note),
                     }
                 }
             }
@@ -366,18 +390,104 @@ pub fn fit_scored(
     Ok(out)
 }
 
+/// The curves form. Under the render objective each channel is either a lobe alone or
+/// a lobe over a Lambertian base (`objective::diffuse_estimate`, refined on the raw
+/// samples): a lobe alone is rank one in (u, s) and cannot hold both a diffuse floor and
+/// a highlight, while a material without a diffuse part loses nothing by going without.
+/// Both variants are fitted, and each channel keeps the one that renders it better
+/// (`Elog` on `select`; channels are independent, Elog² being a mean over them). The
+/// note says which channels have a base.
+fn fit_curves(
+    data: &IsfData,
+    scorers: Option<&[ChannelScorer]>,
+    select: &ElogSamples,
+    opts: &FitOptions,
+    observer: &dyn FitObserver,
+) -> Result<(FitOutput, Option<String>)> {
+    const NO_BASE: [f64; 3] = [0.0; 3];
+    let estimate: [f64; 3] =
+        std::array::from_fn(|c| objective::diffuse_estimate(&data.channels[c]));
+    if scorers.is_none() || !opts.diffuse_base || estimate.iter().all(|&kd| kd <= 0.0) {
+        return Ok((fit_form(data, scorers, opts, observer, NO_BASE)?, None));
+    }
+    // The two fits are independent: run side by side, each in parallel inside.
+    let (lobes, based) = rayon::join(
+        || fit_form(data, scorers, opts, observer, NO_BASE),
+        || fit_form(data, scorers, opts, observer, estimate),
+    );
+    let (lobes, based) = match (lobes, based) {
+        (Ok(l), Ok(b)) => (l, b),
+        (Ok(l), Err(_)) => return Ok((l, None)),
+        (Err(_), Ok(b)) => {
+            return Ok((
+                b,
+                Some("curves over a diffuse base: the lobes alone did not fit".into()),
+            ));
+        }
+        (Err(e), Err(_)) => return Err(e),
+    };
+    let (el, eb) = (
+        select.elog_of_model(&lobes.model),
+        select.elog_of_model(&based.model),
+    );
+    let take: [bool; 3] = std::array::from_fn(|c| eb.channels[c] < el.channels[c]);
+    let mut out = lobes;
+    for c in (0..3).filter(|&c| take[c]) {
+        out.model.channels[c] = based.model.channels[c].clone();
+        out.report.channels[c] = based.report.channels[c].clone();
+        out.curve_linf[c] = based.curve_linf[c];
+    }
+    out.report.coefficients = out.report.channels.iter().map(|c| c.coefficients).sum();
+    out.report.lp_solves += based.report.lp_solves;
+    out.report.stages.fit_ms += based.report.stages.fit_ms;
+    out.report.stages.select_ms += based.report.stages.select_ms;
+    out.report.stages.report_ms += based.report.stages.report_ms;
+    if based.report.stopped_because == StopReason::Cancelled {
+        out.report.stopped_because = StopReason::Cancelled;
+    }
+    let names: Vec<&str> = (0..3)
+        .filter(|&c| take[c])
+        .map(|c| proto::Channel::ALL[c].name())
+        .collect();
+    let note = if names.is_empty() {
+        format!(
+            "lobes alone (Elog {:.4}) render better than lobes over a diffuse base (Elog {:.4})",
+            el.overall, eb.overall
+        )
+    } else {
+        format!(
+            "curves over a diffuse base in {} (Elog {:.4}; lobes alone {:.4})",
+            names.join(", "),
+            select.elog_of_model(&out.model).overall,
+            el.overall
+        )
+    };
+    Ok((out, Some(note)))
+}
+
 /// The surface budget that stands in for a curves budget of `per_curve` coefficients.
 fn surface_budget(per_curve: u32) -> u32 {
     (per_curve * 6 / 5).clamp(6, MAX_COEFFICIENTS)
 }
 
 /// Fits one form (`opts.form`), choosing splits by `Elog` when `scorers` are given.
+/// A curves fit puts its lobe over the Lambertian bases `diffuse` (ρ_d per channel, in
+/// sr⁻¹; zeros for lobes alone), which the refinement on raw samples may move.
 fn fit_form(
     data: &IsfData,
     scorers: Option<&[ChannelScorer]>,
     opts: &FitOptions,
     observer: &dyn FitObserver,
+    diffuse: [f64; 3],
 ) -> Result<FitOutput> {
+    // The scorers of a curves fit carry its bases, so that every score is of the sum.
+    let based: Option<Vec<ChannelScorer>> = scorers.map(|all| {
+        all.iter()
+            .zip(diffuse)
+            .map(|(s, kd)| s.with_diffuse(kd))
+            .collect()
+    });
+    let scorers = based.as_deref();
     let started = Instant::now();
     let deadline = started + opts.time_budget;
     let cancelled = std::sync::atomic::AtomicBool::new(false);
@@ -397,7 +507,7 @@ fn fit_form(
         channel_max[c] = ch.clusters.iter().fold(0.0f64, |a, k| a.max(k.sigma));
         if opts.form == Form::Curves {
             let (r_data, s_data, f00) =
-                curve_inputs(ch, c, opts.reparametrization, opts.objective)?;
+                curve_inputs(ch, c, opts.reparametrization, opts.objective, diffuse[c])?;
             sigma00[c] = f00;
             curves.push([r_data, s_data]);
         }
@@ -631,25 +741,27 @@ fn fit_form(
                 else {
                     return Err(fail("curve"));
                 };
-                // The render objective polishes the chosen pair on the raw samples.
-                let (r, s) = match scorers {
+                // The render objective polishes the chosen pair (and the base under
+                // it) on the raw samples.
+                let (r, s, kd) = match scorers {
                     Some(scorers) => {
-                        let (r, s, _) = gauss_newton::refine(
+                        let (r, s, kd, _) = gauss_newton::refine(
                             &scorers[c],
                             sigma00[c],
                             r.clone(),
                             s.clone(),
                             opts.eps_q,
                         );
-                        (r, s)
+                        (r, s, kd)
                     }
-                    None => (r.clone(), s.clone()),
+                    None => (r.clone(), s.clone(), diffuse[c]),
                 };
                 Ok((
                     ChannelSigma::Curves {
                         sigma00: sigma00[c],
                         r_curve: r,
                         s_curve: s,
+                        diffuse_per_sr: kd,
                     },
                     vec![s_best.clone(), r_best.clone()],
                 ))

@@ -65,14 +65,20 @@ pub(crate) fn samples_of_data(data: &IsfData) -> ElogSamples {
 
 /// One channel's samples, ready to score candidate σ̂ against: per sample the factor
 /// ψ_ε(t)·cosθ_i that turns σ̂ into ρ̂ cosθ_i, and the target ln(1 + ρ cosθ_i).
+/// A scorer may hold a Lambertian base ρ_d·t that is added to every candidate (the
+/// curves form's base, fitted apart from the lobe).
 #[derive(Debug, Clone)]
 pub(crate) struct ChannelScorer {
     pub r: Vec<f64>,
     pub s: Vec<f64>,
     /// r/(1 − s), the r-curve's argument.
     pub u: Vec<f64>,
+    /// t = 1 − r − s.
+    t: Vec<f64>,
     factor: Vec<f64>,
     target: Vec<f64>,
+    /// ρ_d of the base added to every σ̂, in sr⁻¹.
+    diffuse_per_sr: f64,
 }
 
 impl ChannelScorer {
@@ -81,8 +87,10 @@ impl ChannelScorer {
             r: Vec::new(),
             s: Vec::new(),
             u: Vec::new(),
+            t: Vec::new(),
             factor: Vec::new(),
             target: Vec::new(),
+            diffuse_per_sr: 0.0,
         };
         for k in 0..samples.len() {
             let rho = samples.rho[k][channel];
@@ -93,6 +101,7 @@ impl ChannelScorer {
             out.r.push(samples.r[k]);
             out.s.push(samples.s[k]);
             out.u.push(contract(samples.r[k], samples.s[k]));
+            out.t.push((1.0 - samples.r[k] - samples.s[k]).max(0.0));
             out.factor.push(psi_epsilon(ci * co, epsilon) * ci);
             out.target.push((rho * ci).ln_1p());
         }
@@ -101,6 +110,29 @@ impl ChannelScorer {
 
     pub fn len(&self) -> usize {
         self.r.len()
+    }
+
+    /// The same samples with a Lambertian base ρ_d·t under every candidate.
+    pub fn with_diffuse(&self, diffuse_per_sr: f64) -> ChannelScorer {
+        ChannelScorer {
+            diffuse_per_sr,
+            ..self.clone()
+        }
+    }
+
+    /// ρ_d of the base this scorer adds, in sr⁻¹.
+    pub fn diffuse_per_sr(&self) -> f64 {
+        self.diffuse_per_sr
+    }
+
+    /// The base's σ at sample `k`: ρ_d·t_k.
+    pub fn base_at(&self, k: usize) -> f64 {
+        self.diffuse_per_sr * self.t[k]
+    }
+
+    /// t = 1 − r − s at sample `k`.
+    pub fn t_at(&self, k: usize) -> f64 {
+        self.t[k]
     }
 
     /// ψ_ε(t)·cosθ_i at sample `k`: σ̂ times this is ρ̂ cosθ_i.
@@ -125,7 +157,7 @@ impl ChannelScorer {
             .map(|range| {
                 range
                     .map(|k| {
-                        let v = sigma_hat(k);
+                        let v = sigma_hat(k) + self.base_at(k);
                         let v = if v.is_finite() { v.max(0.0) } else { 0.0 };
                         let d = (v * self.factor[k]).ln_1p() - self.target[k];
                         d * d
@@ -144,13 +176,55 @@ impl ChannelScorer {
         }
         let mut sum = 0.0;
         for k in 0..self.len() {
-            let v = a[k] * b[k] * scale;
+            let v = a[k] * b[k] * scale + self.base_at(k);
             let v = if v.is_finite() { v.max(0.0) } else { 0.0 };
             let d = (v * self.factor[k]).ln_1p() - self.target[k];
             sum += d * d;
         }
         sum / self.len() as f64
     }
+}
+
+/// Clusters whose t = (n·l)(n·v) is below this do not estimate the base (grazing
+/// samples are the least reliable, and `Elog` leaves them out).
+const DIFFUSE_MIN_T: f64 = 0.1;
+/// The quantile of ρ = σ/t that estimates the base: a lower envelope, above the noise.
+const DIFFUSE_QUANTILE: f64 = 0.05;
+/// Bases below this ρ_d (sr⁻¹) are not tried.
+const DIFFUSE_MIN_PER_SR: f64 = 1e-4;
+/// The base never takes more than this share of σ(0, 0), so the lobe keeps a σ(0, 0)
+/// of its own to divide by.
+const DIFFUSE_MAX_SHARE: f64 = 0.8;
+
+/// A first estimate of a channel's Lambertian base ρ_d (sr⁻¹): every material's ρ lies
+/// above its diffuse part, and a lobe falls off away from its peak, so a low quantile of
+/// ρ = σ/t over the well-lit clusters is close to ρ_d. The refinement on raw samples
+/// moves it from there; 0 when the channel has no such clusters.
+pub(crate) fn diffuse_estimate(ch: &ChannelData) -> f64 {
+    let mut rho: Vec<f64> = ch
+        .clusters
+        .iter()
+        .filter_map(|cl| {
+            let t = 1.0 - cl.r - cl.s;
+            (t >= DIFFUSE_MIN_T && cl.sigma.is_finite()).then(|| (cl.sigma / t).max(0.0))
+        })
+        .collect();
+    if rho.len() < 16 {
+        return 0.0;
+    }
+    rho.sort_by(f64::total_cmp);
+    let low = rho[((rho.len() - 1) as f64 * DIFFUSE_QUANTILE) as usize];
+    // σ(0, 0) as the curves form takes it (`candidates::curve_inputs`).
+    let origin = match (ch.origin, ch.r_axis.first(), ch.s_axis.first()) {
+        (Some(id), ..) => ch.clusters[id as usize].sigma,
+        (None, Some(&r), Some(&s)) => {
+            (ch.clusters[r as usize].sigma + ch.clusters[s as usize].sigma) / 2.0
+        }
+        _ => 0.0,
+    };
+    let kd = low.min(DIFFUSE_MAX_SHARE * origin);
+    // A base this faint moves ln(1 + ρ cosθ) by less than 1e-4: it cannot show.
+    if kd >= DIFFUSE_MIN_PER_SR { kd } else { 0.0 }
 }
 
 /// Index ranges of fixed size covering 0..len, for reductions that must not depend on

@@ -101,6 +101,9 @@ pub struct FitOptions {
     pub cluster: ClusterSettings,
     /// Start each degree split from its best finished neighbour (Chebyshev, monomial).
     pub warm_start: bool,
+    /// Render objective, curves form: also fit each channel as a lobe over a Lambertian
+    /// base and keep whichever renders better (`false`: lobes alone, as the thesis).
+    pub diffuse_base: bool,
 }
 
 impl Default for FitOptions {
@@ -121,6 +124,7 @@ impl Default for FitOptions {
             backend: LpBackend::default(),
             cluster: ClusterSettings::default(),
             warm_start: true,
+            diffuse_base: true,
         }
     }
 }

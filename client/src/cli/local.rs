@@ -108,6 +108,7 @@ pub(crate) fn fit(a: FitArgs) -> Result<()> {
             quantization: a.quantization,
         },
         warm_start: !a.no_warm_start,
+        diffuse_base: !a.no_diffuse_base,
     };
     opts.validate()?;
     let (measurement, bytes, format) = read_measurement(&a.file)?;

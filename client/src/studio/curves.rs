@@ -134,6 +134,7 @@ impl CurveEditor {
                 sigma00,
                 r_curve,
                 s_curve,
+                ..
             } => (*sigma00, *r_curve, *s_curve),
             // `open` only builds Bézier models.
             _ => {
@@ -145,6 +146,32 @@ impl CurveEditor {
                 (0.0, flat, flat)
             }
         }
+    }
+
+    /// ρ_d of a channel's Lambertian base, in sr⁻¹ (0 for a lobe alone).
+    pub fn diffuse_per_sr(&self, channel: usize) -> f64 {
+        diffuse_of(&self.model.channels[channel])
+    }
+
+    /// Sets the edited channel's ρ_d (≥ 0), or every channel's in the same ratio to
+    /// their σ(0, 0) as `change` keeps heights.
+    fn set_diffuse(&mut self, diffuse_per_sr: f64) {
+        let kd = diffuse_per_sr.max(0.0);
+        let (y00, ..) = self.curves(self.channel);
+        for ch in 0..3 {
+            if ch != self.channel && !self.all_channels {
+                continue;
+            }
+            let k = if ch == self.channel || y00 <= 0.0 {
+                1.0
+            } else {
+                self.curves(ch).0 / y00
+            };
+            if let ChannelSigma::Bezier { diffuse_per_sr, .. } = &mut self.model.channels[ch] {
+                *diffuse_per_sr = kd * k;
+            }
+        }
+        self.dirty = true;
     }
 
     /// Applies `change` to the edited channel's (σ(0, 0), σ_r, σ_s), or to every
@@ -167,6 +194,7 @@ impl CurveEditor {
                     sigma00: y,
                     r_curve: r,
                     s_curve: s,
+                    diffuse_per_sr: self.diffuse_per_sr(ch),
                 };
                 continue;
             }
@@ -179,6 +207,7 @@ impl CurveEditor {
                 sigma00: y * k,
                 r_curve: scaled_curve(r, r0, cr, k, y * k),
                 s_curve: scaled_curve(s, s0, cs, k, y * k),
+                diffuse_per_sr: self.diffuse_per_sr(ch),
             };
         }
         self.dirty = true;
@@ -423,6 +452,7 @@ impl CurveEditor {
             s.control[0],
             s.control[1],
             s.weight,
+            self.diffuse_per_sr(self.channel),
         ];
         let labels = [
             "sigma(0,0)",
@@ -432,6 +462,7 @@ impl CurveEditor {
             "s control x",
             "s control y",
             "s weight",
+            "diffuse base (1/sr)",
         ];
         let (mut changed, mut started) = (None, false);
         egui::Grid::new("curve-numbers")
@@ -439,7 +470,7 @@ impl CurveEditor {
             .show(ui, |ui| {
                 for (k, label) in labels.iter().enumerate() {
                     let l = ui.label(*label);
-                    let speed = if k == 0 || k == 2 || k == 5 {
+                    let speed = if k == 0 || k == 2 || k == 5 || k == 7 {
                         (y.abs() * 0.005).max(1e-4)
                     } else {
                         0.005
@@ -492,7 +523,8 @@ impl CurveEditor {
             1 | 2 => self.change(|_, r, _| r.control = [values[1], values[2]]),
             3 => self.change(|_, r, _| r.weight = values[3]),
             4 | 5 => self.change(|_, _, s| s.control = [values[4], values[5]]),
-            _ => self.change(|_, _, s| s.weight = values[6]),
+            6 => self.change(|_, _, s| s.weight = values[6]),
+            _ => self.set_diffuse(values[7]),
         }
     }
 
@@ -507,8 +539,8 @@ impl CurveEditor {
             for k in 0..=64 {
                 let x = k as f64 / 64.0;
                 m = m
-                    .max(fitted.sigma(x, 0.0))
-                    .max(fitted.sigma(0.0, x))
+                    .max(fitted_lobe(fitted, x, 0.0))
+                    .max(fitted_lobe(fitted, 0.0, x))
                     .max(r.eval(x))
                     .max(s.eval(x));
             }
@@ -588,8 +620,8 @@ impl CurveEditor {
                 .map(|k| {
                     let x = k as f64 / 96.0;
                     let y = match curve {
-                        Curve::R => self.fitted.channels[c].sigma(x, 0.0),
-                        Curve::S => self.fitted.channels[c].sigma(0.0, x),
+                        Curve::R => fitted_lobe(&self.fitted.channels[c], x, 0.0),
+                        Curve::S => fitted_lobe(&self.fitted.channels[c], 0.0, x),
                     };
                     to_screen(x, y)
                 })
@@ -694,6 +726,21 @@ fn store_version(
     )
     .map(Box::new)
     .map_err(|e| describe(&e))
+}
+
+/// ρ_d of a channel's Lambertian base (0 for surfaces and lobes alone).
+fn diffuse_of(sigma: &ChannelSigma) -> f64 {
+    match sigma {
+        ChannelSigma::Bezier { diffuse_per_sr, .. }
+        | ChannelSigma::Curves { diffuse_per_sr, .. } => *diffuse_per_sr,
+        ChannelSigma::Surface(_) => 0.0,
+    }
+}
+
+/// The fitted channel's lobe on an axis: σ minus its Lambertian base, what the edited
+/// Bézier curves stand for (the base is a number of its own in the editor).
+fn fitted_lobe(sigma: &ChannelSigma, r: f64, s: f64) -> f64 {
+    (sigma.sigma(r, s) - diffuse_of(sigma) * (1.0 - r - s).max(0.0)).max(0.0)
 }
 
 fn pick<'a>(curve: Curve, r: &'a mut QuadBezier, s: &'a mut QuadBezier) -> &'a mut QuadBezier {

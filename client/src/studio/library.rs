@@ -677,6 +677,29 @@ fn material_facts(ui: &mut egui::Ui, m: &proto::Material) {
                 ))
                 .on_hover_text(tip);
             }
+            // The Lambertian base under the curves' lobes, where a channel has one.
+            let bases: Vec<(proto::Channel, f64)> = d
+                .channels
+                .iter()
+                .filter_map(|ch| {
+                    let kd = ch
+                        .curves
+                        .as_ref()
+                        .map(|c| c.diffuse_per_sr)
+                        .or(ch.bezier.as_ref().map(|b| b.diffuse_per_sr))?;
+                    (kd > 0.0).then_some((ch.channel, kd))
+                })
+                .collect();
+            if !bases.is_empty() {
+                let list: Vec<String> = bases
+                    .iter()
+                    .map(|(c, kd)| format!("{} {:.3}", c.name(), kd * std::f64::consts::PI))
+                    .collect();
+                ui.label(format!("diffuse base under the highlight, albedo {}", list.join(", ")))
+                    .on_hover_text(
+                        "A Lambertian term rho_d (albedo / pi) added to the curves' lobe in these channels",
+                    );
+            }
             ui.label(format!(
                 "source {} ({})",
                 d.provenance.source_format,
