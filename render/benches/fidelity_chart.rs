@@ -69,7 +69,7 @@ fn main() {
         .collect();
     let chart = render::plot::scatter(
         &points,
-        "elog / elog(ggx 1 lobe) vs wall ms: d default, l lobes alone, a absolute, s16, g2 ggx 2 lobes",
+        "elog / elog(ggx 1) vs wall ms: d default, l lobes alone, a absolute, s16, g2",
         "wall ms",
         "elog / ggx",
         900,
