@@ -241,6 +241,11 @@ impl QuadBezier {
     }
 }
 
+/// The σ of a Lambertian base ρ_d (sr⁻¹) at (r, s): ρ_d·t, t = 1 − r − s (SPEC §3).
+pub fn diffuse_sigma(diffuse_per_sr: f64, r: f64, s: f64) -> f64 {
+    diffuse_per_sr * (1.0 - r - s).max(0.0)
+}
+
 /// One channel's σ(r, s).
 #[derive(Debug, Clone, PartialEq)]
 pub enum ChannelSigma {
@@ -275,38 +280,50 @@ impl ChannelSigma {
         if v.is_finite() && v > 0.0 { v } else { 0.0 }
     }
 
-    /// σ(r, s) as the rational model computes it, before the clamp to [0, ∞).
+    /// σ(r, s) as the rational model computes it, before the clamp to [0, ∞): the lobe
+    /// (or surface) plus the Lambertian base.
     pub fn sigma_unclamped(&self, r: f64, s: f64) -> f64 {
-        // The Lambertian base: σ_d = ρ_d·t, t = 1 − r − s.
-        let base = |diffuse_per_sr: f64| diffuse_per_sr * (1.0 - r - s).max(0.0);
+        self.lobe_unclamped(r, s) + diffuse_sigma(self.diffuse_per_sr(), r, s)
+    }
+
+    /// ρ_d of the channel's Lambertian base, in sr⁻¹ (0 for surfaces and lobes alone).
+    pub fn diffuse_per_sr(&self) -> f64 {
         match self {
+            ChannelSigma::Bezier { diffuse_per_sr, .. }
+            | ChannelSigma::Curves { diffuse_per_sr, .. } => *diffuse_per_sr,
+            ChannelSigma::Surface(_) => 0.0,
+        }
+    }
+
+    /// σ without the Lambertian base, clamped as [`ChannelSigma::sigma`] is: what the
+    /// boundary curves of a curves or Bézier channel describe.
+    pub fn lobe(&self, r: f64, s: f64) -> f64 {
+        let v = self.lobe_unclamped(r, s);
+        if v.is_finite() && v > 0.0 { v } else { 0.0 }
+    }
+
+    /// The separable lobe σ_s(s)·σ_r(r/(1 − s))/σ(0, 0) (0 when σ(0, 0) = 0), or the
+    /// surface.
+    fn lobe_unclamped(&self, r: f64, s: f64) -> f64 {
+        match self {
+            ChannelSigma::Surface(rat) => rat.eval(r, s),
+            ChannelSigma::Bezier { sigma00, .. } | ChannelSigma::Curves { sigma00, .. }
+                if *sigma00 == 0.0 =>
+            {
+                0.0
+            }
             ChannelSigma::Bezier {
                 sigma00,
                 r_curve,
                 s_curve,
-                diffuse_per_sr,
-            } => {
-                let lobe = if *sigma00 == 0.0 {
-                    0.0
-                } else {
-                    s_curve.eval(s) * r_curve.eval(contract(r, s)) / sigma00
-                };
-                lobe + base(*diffuse_per_sr)
-            }
-            ChannelSigma::Surface(rat) => rat.eval(r, s),
+                ..
+            } => s_curve.eval(s) * r_curve.eval(contract(r, s)) / sigma00,
             ChannelSigma::Curves {
                 sigma00,
                 r_curve,
                 s_curve,
-                diffuse_per_sr,
-            } => {
-                let lobe = if *sigma00 == 0.0 {
-                    0.0
-                } else {
-                    s_curve.eval(s) * r_curve.eval(contract(r, s)) / sigma00
-                };
-                lobe + base(*diffuse_per_sr)
-            }
+                ..
+            } => s_curve.eval(s) * r_curve.eval(contract(r, s)) / sigma00,
         }
     }
 

@@ -24,7 +24,7 @@ pub(super) fn curve_inputs(
 ) -> Result<(CurveData, CurveData, f64)> {
     let base = |id: usize| {
         let cl = &ch.clusters[id];
-        diffuse_per_sr * (1.0 - cl.r - cl.s).max(0.0)
+        diffuse_sigma(diffuse_per_sr, cl.r, cl.s)
     };
     let axis = |ids: &[u32], coord: &dyn Fn(usize) -> f64| -> (Vec<f64>, Vec<f64>, Vec<f64>) {
         let mut out = (Vec::new(), Vec::new(), Vec::new());
@@ -52,10 +52,8 @@ pub(super) fn curve_inputs(
             });
         }
     }
-    let f00 = match ch.origin {
-        Some(id) => ch.clusters[id as usize].sigma - base(id as usize),
-        None => (rf[0] + sf[0]) / 2.0,
-    };
+    // Both axes hold samples (checked above), so σ(0, 0) is defined.
+    let f00 = lobe_sigma00(ch, diffuse_per_sr).unwrap_or(0.0);
     let any_signal = ch.clusters.iter().any(|k| k.sigma > 0.0);
     if f00 <= 0.0 && any_signal {
         return Err(BrdfError::FitFailed {
@@ -69,6 +67,21 @@ pub(super) fn curve_inputs(
         CurveData::new(sx, sf, &sb, reparam, objective),
         f00,
     ))
+}
+
+/// σ(0, 0) of a channel's lobe over the base ρ_d: the origin cluster's median, or,
+/// when (0, 0) was not measured, the mean of the first clusters of the two axes; `None`
+/// when an axis is empty. Less the base, ρ_d·t, at those clusters.
+pub(super) fn lobe_sigma00(ch: &ChannelData, diffuse_per_sr: f64) -> Option<f64> {
+    let lobe = |id: u32| {
+        let cl = &ch.clusters[id as usize];
+        cl.sigma - diffuse_sigma(diffuse_per_sr, cl.r, cl.s)
+    };
+    match (ch.origin, ch.r_axis.first(), ch.s_axis.first()) {
+        (Some(id), ..) => Some(lobe(id)),
+        (None, Some(&r), Some(&s)) => Some((lobe(r) + lobe(s)) / 2.0),
+        _ => None,
+    }
 }
 
 /// The warm start of `job`: the better (lower L∞) of its finished neighbours

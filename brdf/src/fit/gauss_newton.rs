@@ -51,15 +51,12 @@ pub(crate) fn refine(
     s_curve: Rational1,
     eps_q: f64,
 ) -> (Rational1, Rational1, f64, f64) {
-    let mut scorer = scorer.clone();
-    let lobe_of = |r: &Rational1, s: &Rational1, scorer: &ChannelScorer| -> Vec<f64> {
-        (0..scorer.len())
-            .into_par_iter()
-            .map(|k| s.eval(scorer.s[k]) * r.eval(scorer.u[k]) / sigma00)
-            .collect()
+    // The scorer over the current base: replaced only when ρ_d moves.
+    let mut scorer = std::borrow::Cow::Borrowed(scorer);
+    let lobe_at = |r: &Rational1, s: &Rational1, scorer: &ChannelScorer, k: usize| {
+        s.eval(scorer.s[k]) * r.eval(scorer.u[k]) / sigma00
     };
-    let mut best =
-        scorer.mean_sq(&|k| s_curve.eval(scorer.s[k]) * r_curve.eval(scorer.u[k]) / sigma00);
+    let mut best = scorer.mean_sq(&|k| lobe_at(&r_curve, &s_curve, &scorer, k));
     let (mut r_curve, mut s_curve) = (r_curve, s_curve);
     if sigma00 <= 0.0 || scorer.len() < 64 {
         return (r_curve, s_curve, scorer.diffuse_per_sr(), best);
@@ -68,16 +65,18 @@ pub(crate) fn refine(
         let mut improved = false;
         // The base first: with the lobe fixed, ρ_d is one number (`refine_diffuse`).
         if scorer.diffuse_per_sr() > 0.0 {
-            let lobe = lobe_of(&r_curve, &s_curve, &scorer);
+            let lobe: Vec<f64> = (0..scorer.len())
+                .into_par_iter()
+                .map(|k| lobe_at(&r_curve, &s_curve, &scorer, k))
+                .collect();
             if let Some((kd, e)) = refine_diffuse(&scorer, &lobe, best) {
-                scorer = scorer.with_diffuse(kd);
+                scorer = std::borrow::Cow::Owned(scorer.with_diffuse(kd));
                 best = e;
                 improved = true;
             }
         }
-        let score = |r: &Rational1, s: &Rational1| {
-            scorer.mean_sq(&|k| s.eval(scorer.s[k]) * r.eval(scorer.u[k]) / sigma00)
-        };
+        let scorer: &ChannelScorer = &scorer;
+        let score = |r: &Rational1, s: &Rational1| scorer.mean_sq(&|k| lobe_at(r, s, scorer, k));
         for refit_r in [true, false] {
             let (fixed, moving) = if refit_r {
                 (&s_curve, &r_curve)
@@ -93,7 +92,7 @@ pub(crate) fn refine(
                     }
                 })
                 .unzip();
-            let Some(new) = refit_curve(&scorer, &factor, &x, moving, sigma00, eps_q) else {
+            let Some(new) = refit_curve(scorer, &factor, &x, moving, sigma00, eps_q) else {
                 continue;
             };
             let (r_try, s_try) = if refit_r {
@@ -148,8 +147,7 @@ fn refine_diffuse(scorer: &ChannelScorer, lobe: &[f64], start: f64) -> Option<(f
         let mut accepted = false;
         for _ in 0..4 {
             let trial = (kd + step).max(0.0);
-            let with = scorer.with_diffuse(trial);
-            let e = with.mean_sq(&|k| lobe[k]);
+            let e = scorer.mean_sq_over(&|k| lobe[k], trial);
             if e < best * (1.0 - 1e-9) {
                 (kd, best, accepted, moved) = (trial, e, true, true);
                 break;

@@ -32,7 +32,7 @@ use crate::fidelity::ElogSamples;
 use crate::isf::contract;
 use crate::lp::LpBackend;
 use crate::measurement::Measurement;
-use crate::model::{ChannelSigma, IsfModel, Rational1, Rational2, homography};
+use crate::model::{ChannelSigma, IsfModel, Rational1, Rational2, diffuse_sigma, homography};
 use objective::ChannelScorer;
 
 use candidates::*;
@@ -481,13 +481,15 @@ fn fit_form(
     diffuse: [f64; 3],
 ) -> Result<FitOutput> {
     // The scorers of a curves fit carry its bases, so that every score is of the sum.
-    let based: Option<Vec<ChannelScorer>> = scorers.map(|all| {
-        all.iter()
-            .zip(diffuse)
-            .map(|(s, kd)| s.with_diffuse(kd))
-            .collect()
-    });
-    let scorers = based.as_deref();
+    let based: Option<Vec<ChannelScorer>> = scorers
+        .filter(|_| diffuse.iter().any(|&kd| kd != 0.0))
+        .map(|all| {
+            all.iter()
+                .zip(diffuse)
+                .map(|(s, kd)| s.with_diffuse(kd))
+                .collect()
+        });
+    let scorers = based.as_deref().or(scorers);
     let started = Instant::now();
     let deadline = started + opts.time_budget;
     let cancelled = std::sync::atomic::AtomicBool::new(false);

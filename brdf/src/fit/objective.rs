@@ -145,8 +145,18 @@ impl ChannelScorer {
         self.target[k]
     }
 
-    /// mean_k (ln(1 + σ̂_k ψ cosθ_i) − ln(1 + ρ_k cosθ_i))² for σ̂_k = `sigma_hat(k)`.
+    /// mean_k (ln(1 + σ̂_k ψ cosθ_i) − ln(1 + ρ_k cosθ_i))² for σ̂_k = `sigma_hat(k)`
+    /// over this scorer's base.
     pub fn mean_sq(&self, sigma_hat: &(dyn Fn(usize) -> f64 + Sync)) -> f64 {
+        self.mean_sq_over(sigma_hat, self.diffuse_per_sr)
+    }
+
+    /// The same over the base ρ_d = `diffuse_per_sr` instead of this scorer's.
+    pub fn mean_sq_over(
+        &self,
+        sigma_hat: &(dyn Fn(usize) -> f64 + Sync),
+        diffuse_per_sr: f64,
+    ) -> f64 {
         if self.target.is_empty() {
             return 0.0;
         }
@@ -157,7 +167,7 @@ impl ChannelScorer {
             .map(|range| {
                 range
                     .map(|k| {
-                        let v = sigma_hat(k) + self.base_at(k);
+                        let v = sigma_hat(k) + diffuse_per_sr * self.t[k];
                         let v = if v.is_finite() { v.max(0.0) } else { 0.0 };
                         let d = (v * self.factor[k]).ln_1p() - self.target[k];
                         d * d
@@ -214,14 +224,8 @@ pub(crate) fn diffuse_estimate(ch: &ChannelData) -> f64 {
     }
     rho.sort_by(f64::total_cmp);
     let low = rho[((rho.len() - 1) as f64 * DIFFUSE_QUANTILE) as usize];
-    // σ(0, 0) as the curves form takes it (`candidates::curve_inputs`).
-    let origin = match (ch.origin, ch.r_axis.first(), ch.s_axis.first()) {
-        (Some(id), ..) => ch.clusters[id as usize].sigma,
-        (None, Some(&r), Some(&s)) => {
-            (ch.clusters[r as usize].sigma + ch.clusters[s as usize].sigma) / 2.0
-        }
-        _ => 0.0,
-    };
+    // σ(0, 0) as the curves form takes it, with no base.
+    let origin = super::candidates::lobe_sigma00(ch, 0.0).unwrap_or(0.0);
     let kd = low.min(DIFFUSE_MAX_SHARE * origin);
     // A base this faint moves ln(1 + ρ cosθ) by less than 1e-4: it cannot show.
     if kd >= DIFFUSE_MIN_PER_SR { kd } else { 0.0 }

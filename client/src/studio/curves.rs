@@ -150,7 +150,7 @@ impl CurveEditor {
 
     /// ρ_d of a channel's Lambertian base, in sr⁻¹ (0 for a lobe alone).
     pub fn diffuse_per_sr(&self, channel: usize) -> f64 {
-        diffuse_of(&self.model.channels[channel])
+        self.model.channels[channel].diffuse_per_sr()
     }
 
     /// Sets the edited channel's ρ_d (≥ 0), or every channel's in the same ratio to
@@ -539,8 +539,8 @@ impl CurveEditor {
             for k in 0..=64 {
                 let x = k as f64 / 64.0;
                 m = m
-                    .max(fitted_lobe(fitted, x, 0.0))
-                    .max(fitted_lobe(fitted, 0.0, x))
+                    .max(fitted.lobe(x, 0.0))
+                    .max(fitted.lobe(0.0, x))
                     .max(r.eval(x))
                     .max(s.eval(x));
             }
@@ -619,9 +619,11 @@ impl CurveEditor {
             let fitted: Vec<egui::Pos2> = (0..=96)
                 .map(|k| {
                     let x = k as f64 / 96.0;
+                    // The fitted lobe, what the edited Bézier curves stand for (the base
+                    // is a number of its own in the editor).
                     let y = match curve {
-                        Curve::R => fitted_lobe(&self.fitted.channels[c], x, 0.0),
-                        Curve::S => fitted_lobe(&self.fitted.channels[c], 0.0, x),
+                        Curve::R => self.fitted.channels[c].lobe(x, 0.0),
+                        Curve::S => self.fitted.channels[c].lobe(0.0, x),
                     };
                     to_screen(x, y)
                 })
@@ -726,21 +728,6 @@ fn store_version(
     )
     .map(Box::new)
     .map_err(|e| describe(&e))
-}
-
-/// ρ_d of a channel's Lambertian base (0 for surfaces and lobes alone).
-fn diffuse_of(sigma: &ChannelSigma) -> f64 {
-    match sigma {
-        ChannelSigma::Bezier { diffuse_per_sr, .. }
-        | ChannelSigma::Curves { diffuse_per_sr, .. } => *diffuse_per_sr,
-        ChannelSigma::Surface(_) => 0.0,
-    }
-}
-
-/// The fitted channel's lobe on an axis: σ minus its Lambertian base, what the edited
-/// Bézier curves stand for (the base is a number of its own in the editor).
-fn fitted_lobe(sigma: &ChannelSigma, r: f64, s: f64) -> f64 {
-    (sigma.sigma(r, s) - diffuse_of(sigma) * (1.0 - r - s).max(0.0)).max(0.0)
 }
 
 fn pick<'a>(curve: Curve, r: &'a mut QuadBezier, s: &'a mut QuadBezier) -> &'a mut QuadBezier {
