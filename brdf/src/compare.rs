@@ -14,7 +14,7 @@ use crate::analytic::AnalyticModel;
 use crate::analytic_fit::{AnalyticFitOptions, ModelKind, fit_analytic};
 use crate::error::{BrdfError, Result};
 use crate::fidelity::ElogSamples;
-use crate::fit::{FitOptions, Source, fit_measurement, no_observer};
+use crate::fit::{FitObserver, FitOptions, Source, fit_measurement};
 use crate::measurement::Measurement;
 use crate::model::IsfModel;
 
@@ -132,12 +132,14 @@ impl CompareOutcome {
 }
 
 /// Runs every fit of `opts` on `m` (read from `source`), in order (ISF budgets, then
-/// analytic models). `progress` is told each finished row and may stop the comparison
-/// early; the rows so far are returned.
+/// analytic models). `observer` watches each ISF fit and may stop it early (it then
+/// keeps its best model so far); `progress` is told each finished row and may stop the
+/// comparison early; the rows so far are returned.
 pub fn compare(
     m: &Measurement,
     source: &Source,
     opts: &CompareOptions,
+    observer: &dyn FitObserver,
     progress: &dyn Fn(&ComparisonRow) -> ControlFlow<()>,
 ) -> Result<CompareOutcome> {
     opts.validate()?;
@@ -155,7 +157,7 @@ pub fn compare(
             coefficients,
             ..opts.isf
         };
-        let (_, fit) = fit_measurement(m, &fit_opts, &no_observer)?;
+        let (_, fit) = fit_measurement(m, &fit_opts, observer)?;
         let report = &fit.report;
         let row = ComparisonRow {
             method: format!("isf {:?} {coefficients}", report.form).to_lowercase(),

@@ -114,8 +114,10 @@ fn main() {
             name: Some(name.into()),
             conversion: None,
         };
-        let outcome =
-            compare(&m, &source, &options, &|_| ControlFlow::Continue(())).expect("comparison");
+        let outcome = compare(&m, &source, &options, &brdf::fit::no_observer, &|_| {
+            ControlFlow::Continue(())
+        })
+        .expect("comparison");
         for r in outcome.rows {
             rows.push(Row {
                 material: name,

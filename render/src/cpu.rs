@@ -76,6 +76,23 @@ struct Fragment {
 
 /// Renders linear RGBA (alpha 1) in row-major order, top row first.
 pub fn render(scene: &PreparedScene) -> Vec<[f32; 4]> {
+    render_pixels(scene, &crate::Cancel::default())
+}
+
+/// [`render`], called off by `cancel`, which every pixel's shading checks first: a
+/// cancelled render stops within a pixel per thread and returns `Err(Cancelled)`.
+pub fn render_cancellable(
+    scene: &PreparedScene,
+    cancel: &crate::Cancel,
+) -> crate::Result<Vec<[f32; 4]>> {
+    cancel.check()?;
+    let pixels = render_pixels(scene, cancel);
+    cancel.check()?;
+    Ok(pixels)
+}
+
+/// The image, with the pixels shaded after `cancel` was set left black.
+fn render_pixels(scene: &PreparedScene, cancel: &crate::Cancel) -> Vec<[f32; 4]> {
     let (w, h) = (scene.width_px, scene.height_px);
     let view_proj = scene.camera.view_proj();
     let mut triangles = Vec::new();
@@ -118,6 +135,9 @@ pub fn render(scene: &PreparedScene) -> Vec<[f32; 4]> {
         .par_iter()
         .enumerate()
         .map(|(idx, frag)| {
+            if cancel.is_cancelled() {
+                return [0.0, 0.0, 0.0, 1.0];
+            }
             let (x, y) = (idx as u32 % w, idx as u32 / w);
             match frag {
                 Some(f) => {

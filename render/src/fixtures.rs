@@ -184,3 +184,25 @@ pub fn fitted_ggx(merl: &MerlBrdf) -> IsfModel {
         Err(e) => panic!("the GGX fixture must fit: {e}"),
     }
 }
+
+/// The preset sphere under the procedural sky, `size_px` square, in the GGX reference
+/// material, prepared for either renderer.
+pub fn sphere_under_the_sky(size_px: u32) -> crate::PreparedScene {
+    let material = std::sync::Arc::new(crate::RenderMaterial::Analytic(vec![ggx_reference()]));
+    let scene = crate::scene::preset(
+        "sphere",
+        "env",
+        size_px,
+        proto::MaterialRef::Library {
+            id: "m".into(),
+            version: None,
+        },
+    )
+    .expect("the sphere preset exists");
+    crate::prepare(
+        &scene,
+        &crate::SingleMaterial(material),
+        crate::FileAccess::Denied,
+    )
+    .expect("the sphere preset prepares")
+}

@@ -17,6 +17,7 @@
 //!   comparisons; [`plot`] draws the ISF heat map, the boundary curves and the DCA's
 //!   convergence; [`exported`] runs exported code on the device for the tests.
 
+pub mod cancel;
 pub mod codegen;
 pub mod cpu;
 pub mod env;
@@ -37,6 +38,7 @@ pub mod shaders;
 use std::sync::Arc;
 use std::time::Instant;
 
+pub use cancel::Cancel;
 pub use error::{RenderError, Result};
 pub use material::RenderMaterial;
 pub use post::{LinearImage, ToneMap};
@@ -104,6 +106,14 @@ impl Renderer {
     /// Renders `scene`: in one pass when it gave a sample count, else progressively
     /// ([`progressive`]) until converged or out of time.
     pub fn render(&self, scene: &PreparedScene) -> Result<Frame> {
+        self.render_cancellable(scene, &Cancel::default())
+    }
+
+    /// [`Renderer::render`], called off by `cancel`: it is checked before each pass
+    /// (a progressive render stops between passes) and, on the CPU, per pixel. A GPU
+    /// pass, once submitted, runs to its end; fixed passes are bounded by the caller's
+    /// work budget and progressive ones by their time budget.
+    pub fn render_cancellable(&self, scene: &PreparedScene, cancel: &Cancel) -> Result<Frame> {
         let start = Instant::now();
         let mut samples_per_pixel = scene.env.as_ref().map_or(0, |e| e.samples_per_pixel());
         let mut noise_srgb8 = None;
@@ -112,6 +122,7 @@ impl Renderer {
         // CPU instead, and says why.
         let mut fallback: Option<String> = None;
         let mut render_pass = |s: &PreparedScene| -> Result<Vec<[f32; 4]>> {
+            cancel.check()?;
             match &self.gpu {
                 Some(g) if fallback.is_none() => match g.render(s) {
                     Ok((pixels, stats)) => {
@@ -122,11 +133,11 @@ impl Renderer {
                     }
                     Err(RenderError::Pipeline(reason)) => {
                         fallback = Some(reason);
-                        Ok(cpu::render(s))
+                        cpu::render_cancellable(s, cancel)
                     }
                     Err(e) => Err(e),
                 },
-                _ => Ok(cpu::render(s)),
+                _ => cpu::render_cancellable(s, cancel),
             }
         };
         let pixels = match scene.env.as_ref().and_then(|e| e.progressive) {
@@ -189,6 +200,20 @@ impl Renderer {
         size_px: u32,
         tone: ToneMap,
     ) -> Result<(image::RgbaImage, proto::RenderStats)> {
+        self.strip_cancellable(materials, scene, light, size_px, tone, &Cancel::default())
+    }
+
+    /// [`Renderer::strip_toned`], called off by `cancel` (checked per panel, and within
+    /// each panel as [`Renderer::render_cancellable`] does).
+    pub fn strip_cancellable(
+        &self,
+        materials: &[Arc<RenderMaterial>],
+        scene: &str,
+        light: &str,
+        size_px: u32,
+        tone: ToneMap,
+        cancel: &Cancel,
+    ) -> Result<(image::RgbaImage, proto::RenderStats)> {
         let preset = scene::preset(
             scene,
             light,
@@ -202,7 +227,7 @@ impl Renderer {
         let mut total: Option<proto::RenderStats> = None;
         for (k, m) in materials.iter().enumerate() {
             let prepared = prepare(&preset, &SingleMaterial(Arc::clone(m)), FileAccess::Denied)?;
-            let frame = self.render(&prepared)?;
+            let frame = self.render_cancellable(&prepared, cancel)?;
             let panel = frame.image.to_srgb8_toned(frame.exposure_ev, tone);
             image::imageops::replace(&mut out, &panel, (k as u32 * size_px) as i64, 0);
             total = Some(match total {

@@ -146,29 +146,8 @@ pub fn render<E>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::sync::Arc;
 
-    fn sphere_under_the_sky(size: u32) -> PreparedScene {
-        let material = Arc::new(crate::RenderMaterial::Analytic(vec![
-            crate::fixtures::ggx_reference(),
-        ]));
-        let scene = crate::scene::preset(
-            "sphere",
-            "env",
-            size,
-            proto::MaterialRef::Library {
-                id: "m".into(),
-                version: None,
-            },
-        )
-        .expect("preset");
-        crate::prepare(
-            &scene,
-            &crate::SingleMaterial(material),
-            crate::FileAccess::Denied,
-        )
-        .expect("scene")
-    }
+    use crate::fixtures::sphere_under_the_sky;
 
     /// Passes continue the sample sequences, so that a progressive render to 64
     /// samples draws the samples of the single-pass render of 64: with an even split it

@@ -634,17 +634,7 @@ async fn idle_connections_cannot_starve_the_service() {
     let mut config = server::Config::for_tests(temp_dir("idle-flood"));
     config.max_connections = 200;
     let st = server::build(config).await.expect("server");
-    let limits = server::serve::ConnectionLimits::of(&st.config);
-    let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
-        .await
-        .expect("bind");
-    let addr = listener.local_addr().expect("addr");
-    tokio::spawn(server::serve::serve(
-        listener,
-        server::app(st),
-        limits,
-        std::future::pending(),
-    ));
+    let addr = serve_on_loopback(st).await;
     let answered = tokio::task::spawn_blocking(move || {
         let idle: Vec<std::net::TcpStream> = (0..300)
             .filter_map(|_| std::net::TcpStream::connect(addr).ok())
@@ -671,4 +661,174 @@ async fn idle_connections_cannot_starve_the_service() {
     let worst = answered.iter().max().expect("times");
     eprintln!("/healthz under 300 idle connections: worst {worst:?} of {answered:?}");
     assert!(*worst < Duration::from_millis(100), "{answered:?}");
+}
+
+/// Serves `st` on a loopback port, with the connection limits of its config.
+async fn serve_on_loopback(st: server::AppState) -> std::net::SocketAddr {
+    let limits = server::serve::ConnectionLimits::of(&st.config);
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
+        .await
+        .expect("bind");
+    let addr = listener.local_addr().expect("addr");
+    tokio::spawn(server::serve::serve(
+        listener,
+        server::app(st),
+        limits,
+        std::future::pending(),
+    ));
+    addr
+}
+
+/// Sends `request` on a new connection and reads the answer to the end.
+fn exchange(addr: std::net::SocketAddr, request: &[u8]) -> String {
+    let mut s = std::net::TcpStream::connect(addr).expect("connect");
+    s.set_read_timeout(Some(Duration::from_secs(60)))
+        .expect("timeout");
+    s.write_all(request).expect("write");
+    let mut answer = Vec::new();
+    let _ = s.read_to_end(&mut answer);
+    String::from_utf8_lossy(&answer).into_owned()
+}
+
+/// Reads one response with a `content-length` from a keep-alive connection.
+fn read_one_response(s: &mut std::net::TcpStream) -> String {
+    let mut answer = Vec::new();
+    let mut chunk = [0u8; 4096];
+    loop {
+        let text = String::from_utf8_lossy(&answer).into_owned();
+        if let Some((head, body)) = text.split_once("\r\n\r\n") {
+            let length = head
+                .lines()
+                .find_map(|l| {
+                    l.to_ascii_lowercase()
+                        .strip_prefix("content-length:")
+                        .map(|v| v.trim().to_string())
+                })
+                .and_then(|v| v.parse::<usize>().ok())
+                .expect("a content-length");
+            if body.len() >= length {
+                return text;
+            }
+        }
+        let n = s.read(&mut chunk).expect("read");
+        assert!(n > 0, "the connection closed mid-response: {text}");
+        answer.extend_from_slice(&chunk[..n]);
+    }
+}
+
+/// The status and problem body of a raw HTTP answer that should be a problem.
+fn raw_problem(answer: &str) -> (u16, proto::Problem) {
+    let (head, body) = answer.split_once("\r\n\r\n").expect("a head");
+    assert!(
+        head.to_ascii_lowercase()
+            .contains("content-type: application/problem+json"),
+        "{head}"
+    );
+    let status = head[9..12].parse().expect("status");
+    (status, serde_json::from_str(body).expect("problem json"))
+}
+
+/// Heads that hyper would answer with a bare status line get problem+json on the
+/// socket: a 70 KB URI (414), 70 KB of header fields (431), a target that is not ASCII
+/// (400); also after requests with a body and a chunked body on the same keep-alive
+/// connection.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn heads_hyper_refuses_are_problem_json_on_the_socket() {
+    let st = state("long-heads", |_| {}).await;
+    let addr = serve_on_loopback(st).await;
+    tokio::task::spawn_blocking(move || {
+        let long_uri = format!(
+            "GET /v1/materials?q={} HTTP/1.1\r\nHost: x\r\n\r\n",
+            "x".repeat(70_000)
+        );
+        let (status, p) = raw_problem(&exchange(addr, long_uri.as_bytes()));
+        assert_eq!((status, p.code.as_str()), (414, "http.414"), "{}", p.detail);
+        assert!(p.detail.contains("request line"), "{}", p.detail);
+        let long_header = format!(
+            "GET /healthz HTTP/1.1\r\nHost: x\r\nx-big: {}\r\n\r\n",
+            "y".repeat(70_000)
+        );
+        let (status, p) = raw_problem(&exchange(addr, long_header.as_bytes()));
+        assert_eq!((status, p.code.as_str()), (431, "http.431"), "{}", p.detail);
+        let (status, p) = raw_problem(&exchange(
+            addr,
+            b"GET /v1/materials/\xff\xfe HTTP/1.1\r\nHost: x\r\n\r\n",
+        ));
+        assert_eq!(status, 400, "{}", p.detail);
+        assert!(
+            p.detail.contains("does not parse") || p.detail.contains("not a valid URI"),
+            "{}",
+            p.detail
+        );
+        // Keep-alive: a request with a body and a chunked one are served, then a long
+        // URI on the same connection is refused with a problem.
+        let body = r#"{"name": 5}"#;
+        let first = format!(
+            "POST /v1/fits HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: {}\r\n\r\n{body}",
+            body.len()
+        );
+        let mut s = std::net::TcpStream::connect(addr).expect("connect");
+        s.set_read_timeout(Some(Duration::from_secs(60)))
+            .expect("timeout");
+        s.write_all(first.as_bytes()).expect("write");
+        let first_answer = read_one_response(&mut s);
+        assert!(first_answer.starts_with("HTTP/1.1 4"), "{first_answer}");
+        assert!(!first_answer.contains("connection: close"), "{first_answer}");
+        let chunked = format!(
+            "POST /v1/fits HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nTransfer-Encoding: chunked\r\n\r\n{:x}\r\n{body}\r\n0\r\n\r\n",
+            body.len()
+        );
+        s.write_all(chunked.as_bytes()).expect("write");
+        let second_answer = read_one_response(&mut s);
+        assert!(second_answer.starts_with("HTTP/1.1 4"), "{second_answer}");
+        s.write_all(long_uri.as_bytes()).expect("write");
+        let mut second = Vec::new();
+        let _ = s.read_to_end(&mut second);
+        let (status, _) = raw_problem(&String::from_utf8_lossy(&second));
+        assert_eq!(status, 414);
+    })
+    .await
+    .expect("client");
+}
+
+/// A client that leaves during a long render frees the render slot: the render is
+/// called off, and the next preview (one render worker) does not wait for it. The long
+/// render (1024² at 1000 samples on the CPU reference, about a billion samples) would
+/// hold the slot for minutes, past the 120 s request timeout set here.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_render_whose_client_left_is_cancelled() {
+    let st = state("cancel-render", |c| {
+        c.renderer = "cpu".into();
+        c.render_workers = 1;
+        c.request_timeout_s = 120;
+    })
+    .await;
+    let addr = serve_on_loopback(st).await;
+    let post = |side: u32, spp: u32| {
+        let scene = serde_json::json!({
+            "width_px": side, "height_px": side,
+            "lights": [{"kind": "environment", "samples_per_pixel": spp}],
+            "objects": [{"geometry": {"kind": "sphere"},
+                "material": {"kind": "analytic", "model": "ggx", "params": {"alpha": "0.2"}}}],
+        })
+        .to_string();
+        format!(
+            "POST /v1/previews HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{scene}",
+            scene.len()
+        )
+    };
+    let waited = tokio::task::spawn_blocking(move || {
+        let mut long = std::net::TcpStream::connect(addr).expect("connect");
+        long.write_all(post(1024, 1000).as_bytes()).expect("write");
+        std::thread::sleep(Duration::from_millis(1500));
+        drop(long);
+        let started = Instant::now();
+        let answer = exchange(addr, post(32, 4).as_bytes());
+        assert!(answer.starts_with("HTTP/1.1 200"), "{:.400}", answer);
+        started.elapsed()
+    })
+    .await
+    .expect("client");
+    eprintln!("the next preview waited {waited:?} after the first client left");
+    assert!(waited < Duration::from_secs(30), "{waited:?}");
 }

@@ -576,10 +576,16 @@ pub(crate) fn compare(a: CompareArgs<'_>) -> Result<()> {
                 a.file.file_name().map(|n| n.to_string_lossy().into_owned()),
             );
             let opts = brdf::compare::CompareOptions::parse(a.budgets, a.models, a.lobes)?;
-            let outcome = brdf::compare::compare(&measurement, &source, &opts, &|row| {
-                eprintln!("  {} done in {:.0} ms", row.method, row.wall_ms);
-                std::ops::ControlFlow::Continue(())
-            })?;
+            let outcome = brdf::compare::compare(
+                &measurement,
+                &source,
+                &opts,
+                &brdf::fit::no_observer,
+                &|row| {
+                    eprintln!("  {} done in {:.0} ms", row.method, row.wall_ms);
+                    std::ops::ControlFlow::Continue(())
+                },
+            )?;
             let render = match (&measurement, &outcome.best_isf, &outcome.best_analytic) {
                 (Measurement::Merl(merl), Some((isf, _)), Some((analytic, _))) => {
                     let renderer = render::Renderer::new();

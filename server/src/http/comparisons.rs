@@ -109,7 +109,7 @@ async fn comparison(
     let measurement_id = id.to_string();
     let done = state
         .renders
-        .run_cached(&key, "json", move |_| {
+        .run_cached(&key, "json", move |_, cancel| {
             let file = std::fs::File::open(&blob)
                 .map_err(|e| AppError::Internal(format!("opening the measurement: {e}")))?;
             let measurement = brdf::Measurement::read(std::io::BufReader::new(file))
@@ -121,9 +121,22 @@ async fn comparison(
                 name: info.name.clone(),
             };
             let started = std::time::Instant::now();
-            let outcome = brdf::compare::compare(&measurement, &source, &opts, &|row| {
+            // The client leaving stops the fit in progress (DCA steps check the flag)
+            // and the comparison.
+            let stop_when_cancelled = |_: &brdf::fit::FitEvent| {
+                if cancel.is_cancelled() {
+                    ControlFlow::Break(())
+                } else {
+                    ControlFlow::Continue(())
+                }
+            };
+            let outcome = brdf::compare::compare(&measurement, &source, &opts, &stop_when_cancelled, &|row| {
                 tracing::info!(method = %row.method, e2 = row.e2, einf = row.einf, wall_ms = row.wall_ms, "comparison fit");
-                ControlFlow::Continue(())
+                if cancel.is_cancelled() {
+                    ControlFlow::Break(())
+                } else {
+                    ControlFlow::Continue(())
+                }
             })
             .map_err(|e| AppError::BadRequest(format!("comparing fits: {e}")))?;
             let json = serde_json::to_vec(&outcome.to_proto(&measurement_id))
@@ -268,13 +281,15 @@ pub(super) async fn side_by_side(
     let measured = super::previews::load_measured(&state, &id).await?;
     let preview = state
         .renders
-        .render(&render_key, move |r| {
+        .render(&render_key, move |r, cancel| {
             let (img, stats) = r
-                .strip(
+                .strip_cancellable(
                     &[Arc::new(measured), Arc::new(isf), Arc::new(analytic)],
                     "sphere",
                     "sun",
                     size,
+                    render::ToneMap::Clamp,
+                    cancel,
                 )
                 .map_err(|e| AppError::Render(e.to_string()))?;
             let png =

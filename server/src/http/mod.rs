@@ -92,9 +92,9 @@ pub fn app(state: AppState) -> Router {
         .with_state(state)
 }
 
-/// The longest request target (path and query) served, in bytes. Far below hyper's own
-/// limit (64 KiB, answered without a body), so that a long URI gets a problem+json 414
-/// that says how long it was.
+/// The longest request target (path and query) served, in bytes: a longer one gets a
+/// problem+json 414 that says how long it was. Heads over 64 KiB never reach the router:
+/// `serve::heads` refuses them on the socket, with the same body.
 pub const MAX_URI_BYTES: usize = 8 * 1024;
 
 async fn refuse_long_uris(
@@ -142,15 +142,7 @@ async fn problem_for_bare_errors(response: Response) -> Response {
         },
         t => t.to_string(),
     };
-    let code = format!("http.{}", status.as_u16());
-    let problem = proto::Problem {
-        kind: format!("/problems/http-{}", status.as_u16()),
-        title: reason.into(),
-        code,
-        status: status.as_u16(),
-        detail,
-        location: None,
-    };
+    let problem = problem_for_status(status, detail);
     let body = serde_json::to_vec(&problem).unwrap_or_default();
     parts.headers.remove(header::CONTENT_LENGTH);
     parts.headers.insert(
@@ -158,6 +150,19 @@ async fn problem_for_bare_errors(response: Response) -> Response {
         HeaderValue::from_static(proto::problem::PROBLEM_CONTENT_TYPE),
     );
     Response::from_parts(parts, axum::body::Body::from(body))
+}
+
+/// The problem body of an error that has only a status and a text (`http.<status>`),
+/// for errors from layers, extractors and the connection's head checks.
+pub(crate) fn problem_for_status(status: StatusCode, detail: String) -> proto::Problem {
+    proto::Problem {
+        kind: format!("/problems/http-{}", status.as_u16()),
+        title: status.canonical_reason().unwrap_or("error").into(),
+        code: format!("http.{}", status.as_u16()),
+        status: status.as_u16(),
+        detail,
+        location: None,
+    }
 }
 
 /// JSON with an ETag; answers 304 when `If-None-Match` already holds it.

@@ -445,9 +445,9 @@ async fn render_scene(
     cap_progressive(state, &mut prepared);
     let preview = state
         .renders
-        .render(&key, move |r| {
+        .render(&key, move |r, cancel| {
             let frame = r
-                .render(&prepared)
+                .render_cancellable(&prepared, cancel)
                 .map_err(|e| AppError::Render(e.to_string()))?;
             let png = frame.png().map_err(|e| AppError::Render(e.to_string()))?;
             Ok((png, frame.stats))
@@ -558,12 +558,12 @@ pub(super) async fn compare(
     cap_progressive(&state, &mut measured_prepared);
     let preview = state
         .renders
-        .render(&key, move |r| {
+        .render(&key, move |r, cancel| {
             let reference = r
-                .render(&measured_prepared)
+                .render_cancellable(&measured_prepared, cancel)
                 .map_err(|e| AppError::Render(e.to_string()))?;
             let fitted = r
-                .render(&fit_prepared)
+                .render_cancellable(&fit_prepared, cancel)
                 .map_err(|e| AppError::Render(e.to_string()))?;
             let (img, diff) =
                 render::post::side_by_side(&reference.image, &fitted.image, fitted.exposure_ev)
@@ -697,7 +697,7 @@ pub(super) async fn plot(
     let quantization = isf.provenance.settings.quantization;
     let preview = state
         .renders
-        .render(&key, move |_| {
+        .render(&key, move |_, _| {
             let img = match (kind.as_str(), measurement_path, report) {
                 ("convergence", _, Some(report)) => render::plot::convergence(&report, 560, 320),
                 (k, Some(path), _) => {

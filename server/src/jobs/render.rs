@@ -105,11 +105,14 @@ impl Renders {
     }
 
     /// The cached PNG for `key`, or the result of `job` run on the render queue (and
-    /// then cached). `key` must be the hex content hash of everything that determines
+    /// then cached). `job` is given a [`render::Cancel`] that is set when the request
+    /// is dropped, to pass to the renderer. `key` must be the hex content hash of everything that determines
     /// the image.
     pub async fn render<F>(&self, key: &str, job: F) -> Result<Preview, AppError>
     where
-        F: FnOnce(&Renderer) -> Result<(Vec<u8>, proto::RenderStats), AppError> + Send + 'static,
+        F: FnOnce(&Renderer, &render::Cancel) -> Result<(Vec<u8>, proto::RenderStats), AppError>
+            + Send
+            + 'static,
     {
         self.run_cached(key, "png", job).await
     }
@@ -119,7 +122,9 @@ impl Renders {
     /// fits run on this queue too so that one bound covers every slow read.
     pub async fn run_cached<F>(&self, key: &str, ext: &str, job: F) -> Result<Preview, AppError>
     where
-        F: FnOnce(&Renderer) -> Result<(Vec<u8>, proto::RenderStats), AppError> + Send + 'static,
+        F: FnOnce(&Renderer, &render::Cancel) -> Result<(Vec<u8>, proto::RenderStats), AppError>
+            + Send
+            + 'static,
     {
         let path = self.cache_path(key, ext);
         if let Ok(png) = tokio::fs::read(&path).await {
@@ -141,25 +146,32 @@ impl Renders {
         let slots = Arc::clone(&self.slots);
         let cache_dir = self.cache_dir.clone();
         let tmp = cache_dir.join(format!("{key}.{}.tmp", crate::store::new_id()));
-        // The work runs in its own task: a request that times out or disconnects while
-        // its render runs does not waste it (the result still reaches the cache and a
-        // retry is a hit), but one that leaves while it waits gives up its turn.
-        let waiting = Arc::new(std::sync::atomic::AtomicBool::new(true));
-        let abandoned = Abandoned(Arc::clone(&waiting));
+        // The work runs in its own task, and is called off when the request that asked
+        // for it is dropped (the client left, or the request timed out): a waiting
+        // render gives up its turn, a running one stops at its next check and caches
+        // nothing.
+        let cancel = render::Cancel::default();
+        let abandoned = CancelOnDrop(cancel.clone());
         let task = tokio::spawn(async move {
             let _leave = leave;
             let _permit = slots
                 .acquire_owned()
                 .await
                 .map_err(|e| AppError::Internal(format!("render queue closed: {e}")))?;
-            if !waiting.load(Ordering::SeqCst) {
+            if cancel.is_cancelled() {
                 return Err(AppError::Internal(
                     "the client left before its render started".into(),
                 ));
             }
-            let (bytes, stats) = tokio::task::spawn_blocking(move || job(&renderer))
+            let running = cancel.clone();
+            let (bytes, stats) = tokio::task::spawn_blocking(move || job(&renderer, &running))
                 .await
                 .map_err(|e| AppError::Internal(format!("render task: {e}")))??;
+            if cancel.is_cancelled() {
+                return Err(AppError::Internal(
+                    "the client left during its render".into(),
+                ));
+            }
             // Write-then-rename, so a reader never sees half a file.
             if tokio::fs::create_dir_all(&cache_dir).await.is_ok()
                 && tokio::fs::write(&tmp, &bytes).await.is_ok()
@@ -171,7 +183,7 @@ impl Renders {
         let (png, stats) = task
             .await
             .map_err(|e| AppError::Internal(format!("render task: {e}")))??;
-        // (Dropping `abandoned` now is harmless: the render is past its check.)
+        // The work is done: the flag it no longer reads may be set.
         drop(abandoned);
         Ok(Preview {
             png,
@@ -181,12 +193,12 @@ impl Renders {
     }
 }
 
-/// Marks a waiting render as unwanted when the request that asked for it is dropped.
-struct Abandoned(Arc<std::sync::atomic::AtomicBool>);
+/// Calls a render off when the request that asked for it is dropped.
+struct CancelOnDrop(render::Cancel);
 
-impl Drop for Abandoned {
+impl Drop for CancelOnDrop {
     fn drop(&mut self) {
-        self.0.store(false, Ordering::SeqCst);
+        self.0.cancel();
     }
 }
 

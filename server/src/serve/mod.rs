@@ -4,7 +4,11 @@
 //! eviction of the longest-idle connection so that a new request (`/healthz` among
 //! them) is still served while idle sockets pile up. **A connection with a request in
 //! flight (an upload, an event stream) is never evicted**; uploads are bounded by their
-//! own body-rate floor instead.
+//! own body-rate floor instead. Every socket is wrapped in a [`heads::HeadGuard`], so
+//! that a request head hyper would refuse with a bare status line gets a problem+json
+//! answer too.
+
+pub mod heads;
 
 use std::collections::BTreeMap;
 use std::future::Future;
@@ -198,7 +202,8 @@ async fn serve_connection(
         .timer(TokioTimer::new())
         .header_read_timeout(limits.idle_timeout)
         .keep_alive(true);
-    let connection = builder.serve_connection(TokioIo::new(stream), service);
+    let guarded = heads::HeadGuard::new(stream, Arc::clone(&tracked.busy));
+    let connection = builder.serve_connection(TokioIo::new(guarded), service);
     let mut connection = std::pin::pin!(connection);
     let idle_ms = limits.idle_timeout.as_millis() as u64;
     let mut tick = tokio::time::interval(Duration::from_secs(1));
