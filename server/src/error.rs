@@ -60,6 +60,25 @@ pub enum AppError {
     Internal(String),
 }
 
+/// The one mapping of render errors: what the scene or its materials asked for is the
+/// client's (400 `scene.invalid`); what the device, the encoder or a cancel did is the
+/// server's (500 `render.failed`). Previews, comparisons and plots answer alike.
+impl From<render::RenderError> for AppError {
+    fn from(e: render::RenderError) -> AppError {
+        use render::RenderError as E;
+        match e {
+            E::Scene(m) | E::Material(m) => AppError::BadScene(m),
+            E::Environment { path, reason } => {
+                AppError::BadScene(format!("environment map {path}: {reason}"))
+            }
+            E::Brdf(e) => AppError::BadScene(e.to_string()),
+            e @ (E::NoGpu(_) | E::Pipeline(_) | E::Device(_) | E::Encode(_) | E::Cancelled) => {
+                AppError::Render(e.to_string())
+            }
+        }
+    }
+}
+
 impl AppError {
     /// Status and stable code, through one exhaustive match.
     fn status_and_code(&self) -> (StatusCode, String) {
@@ -149,5 +168,43 @@ impl IntoResponse for AppError {
             response.headers_mut().insert(header::RETRY_AFTER, v);
         }
         response
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// One render error answers the same wherever it comes from: the scene's faults are
+    /// the client's, the device's and a cancel's are the server's.
+    #[test]
+    fn render_errors_map_once_by_whose_fault_they_are() {
+        use render::RenderError as E;
+        let answer = |e: E| AppError::from(e).status_and_code();
+        for client in [
+            E::Scene("width_px 0".into()),
+            E::Material("no such highlight".into()),
+            E::Environment {
+                path: "sky.hdr".into(),
+                reason: "not found".into(),
+            },
+        ] {
+            assert_eq!(
+                answer(client),
+                (StatusCode::BAD_REQUEST, "scene.invalid".into())
+            );
+        }
+        for server in [
+            E::NoGpu("none".into()),
+            E::Pipeline("bad wgsl".into()),
+            E::Device("lost".into()),
+            E::Encode("png".into()),
+            E::Cancelled,
+        ] {
+            assert_eq!(
+                answer(server),
+                (StatusCode::INTERNAL_SERVER_ERROR, "render.failed".into())
+            );
+        }
     }
 }

@@ -220,8 +220,7 @@ pub(super) async fn chart(
 ) -> Result<Response, AppError> {
     only_keys(&q, &KEYS)?;
     let (table, key) = comparison(&state, &caller, &id, &q).await?;
-    let png = render::post::encode_png(&render::plot::comparison_chart(&table.rows))
-        .map_err(|e| AppError::Render(e.to_string()))?;
+    let png = render::post::encode_png(&render::plot::comparison_chart(&table.rows))?;
     let preview = crate::jobs::render::Preview {
         png,
         cache: crate::jobs::render::CacheStatus::Hit,
@@ -282,18 +281,15 @@ pub(super) async fn side_by_side(
     let preview = state
         .renders
         .render(&render_key, move |r, cancel| {
-            let (img, stats) = r
-                .strip_cancellable(
-                    &[Arc::new(measured), Arc::new(isf), Arc::new(analytic)],
-                    "sphere",
-                    "sun",
-                    size,
-                    render::ToneMap::Clamp,
-                    cancel,
-                )
-                .map_err(|e| AppError::Render(e.to_string()))?;
-            let png =
-                render::post::encode_png(&img).map_err(|e| AppError::Render(e.to_string()))?;
+            let (img, stats) = r.strip_cancellable(
+                &[Arc::new(measured), Arc::new(isf), Arc::new(analytic)],
+                "sphere",
+                "sun",
+                size,
+                render::ToneMap::Clamp,
+                cancel,
+            )?;
+            let png = render::post::encode_png(&img)?;
             Ok((png, stats))
         })
         .await?;

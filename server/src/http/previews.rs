@@ -48,18 +48,6 @@ impl MaterialResolver for Resolved {
     }
 }
 
-fn scene_error(e: render::RenderError) -> AppError {
-    match e {
-        render::RenderError::Scene(m) => AppError::BadScene(m),
-        render::RenderError::Material(m) => AppError::BadScene(m),
-        render::RenderError::Environment { path, reason } => {
-            AppError::BadScene(format!("environment map {path}: {reason}"))
-        }
-        render::RenderError::Brdf(e) => AppError::BadScene(e.to_string()),
-        other => AppError::Render(other.to_string()),
-    }
-}
-
 fn sha256_hex(bytes: &[u8]) -> String {
     Sha256::digest(bytes)
         .iter()
@@ -440,16 +428,13 @@ async fn render_scene(
         return Ok(response);
     }
     // Validate before queueing, so a bad scene is a 400 and not a queued failure.
-    let mut prepared =
-        render::prepare(&scene, &resolved, FileAccess::Denied).map_err(scene_error)?;
+    let mut prepared = render::prepare(&scene, &resolved, FileAccess::Denied)?;
     cap_progressive(state, &mut prepared);
     let preview = state
         .renders
         .render(&key, move |r, cancel| {
-            let frame = r
-                .render_cancellable(&prepared, cancel)
-                .map_err(|e| AppError::Render(e.to_string()))?;
-            let png = frame.png().map_err(|e| AppError::Render(e.to_string()))?;
+            let frame = r.render_cancellable(&prepared, cancel)?;
+            let png = frame.png()?;
             Ok((png, frame.stats))
         })
         .await?;
@@ -550,31 +535,23 @@ pub(super) async fn compare(
     let more = resolve_refs(&state, &caller, &measured).await?;
     resolved.materials.extend(more.materials);
     resolved.hashes.extend(more.hashes);
-    let mut fit_prepared =
-        render::prepare(&fit, &resolved, FileAccess::Denied).map_err(scene_error)?;
-    let mut measured_prepared =
-        render::prepare(&measured, &resolved, FileAccess::Denied).map_err(scene_error)?;
+    let mut fit_prepared = render::prepare(&fit, &resolved, FileAccess::Denied)?;
+    let mut measured_prepared = render::prepare(&measured, &resolved, FileAccess::Denied)?;
     cap_progressive(&state, &mut fit_prepared);
     cap_progressive(&state, &mut measured_prepared);
     let preview = state
         .renders
         .render(&key, move |r, cancel| {
-            let reference = r
-                .render_cancellable(&measured_prepared, cancel)
-                .map_err(|e| AppError::Render(e.to_string()))?;
-            let fitted = r
-                .render_cancellable(&fit_prepared, cancel)
-                .map_err(|e| AppError::Render(e.to_string()))?;
+            let reference = r.render_cancellable(&measured_prepared, cancel)?;
+            let fitted = r.render_cancellable(&fit_prepared, cancel)?;
             let (img, diff) =
-                render::post::side_by_side(&reference.image, &fitted.image, fitted.exposure_ev)
-                    .map_err(|e| AppError::Render(e.to_string()))?;
+                render::post::side_by_side(&reference.image, &fitted.image, fitted.exposure_ev)?;
             tracing::info!(
                 mean_abs = diff.mean_abs,
                 max_abs = diff.max_abs,
                 "comparison rendered"
             );
-            let png =
-                render::post::encode_png(&img).map_err(|e| AppError::Render(e.to_string()))?;
+            let png = render::post::encode_png(&img)?;
             let mut stats = fitted.stats;
             stats.render_ms += reference.stats.render_ms;
             stats.pipelines += reference.stats.pipelines;
@@ -722,8 +699,7 @@ pub(super) async fn plot(
                 }
                 _ => return Err(AppError::Internal("plot inputs".into())),
             };
-            let png =
-                render::post::encode_png(&img).map_err(|e| AppError::Render(e.to_string()))?;
+            let png = render::post::encode_png(&img)?;
             Ok((
                 png,
                 proto::RenderStats {
