@@ -188,24 +188,20 @@ impl Renderer {
         light: &str,
         size_px: u32,
     ) -> Result<(image::RgbaImage, proto::RenderStats)> {
-        self.strip_toned(materials, scene, light, size_px, ToneMap::Clamp)
+        self.strip_toned(
+            materials,
+            scene,
+            light,
+            size_px,
+            ToneMap::Clamp,
+            &Cancel::default(),
+        )
     }
 
-    /// [`Renderer::strip`] with a choice of how colours brighter than white are shown.
+    /// [`Renderer::strip`] with a choice of how colours brighter than white are shown,
+    /// called off by `cancel` (checked per panel, and within each panel as
+    /// [`Renderer::render_cancellable`] does).
     pub fn strip_toned(
-        &self,
-        materials: &[Arc<RenderMaterial>],
-        scene: &str,
-        light: &str,
-        size_px: u32,
-        tone: ToneMap,
-    ) -> Result<(image::RgbaImage, proto::RenderStats)> {
-        self.strip_cancellable(materials, scene, light, size_px, tone, &Cancel::default())
-    }
-
-    /// [`Renderer::strip_toned`], called off by `cancel` (checked per panel, and within
-    /// each panel as [`Renderer::render_cancellable`] does).
-    pub fn strip_cancellable(
         &self,
         materials: &[Arc<RenderMaterial>],
         scene: &str,

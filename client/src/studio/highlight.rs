@@ -151,6 +151,7 @@ impl Studio {
                     "sun",
                     PREVIEW_PX,
                     render::ToneMap::KeepHue,
+                    &render::Cancel::default(),
                 )
                 .map(|(img, _)| {
                     let size = [img.width() as usize, img.height() as usize];

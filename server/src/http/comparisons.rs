@@ -123,20 +123,17 @@ async fn comparison(
             let started = std::time::Instant::now();
             // The client leaving stops the fit in progress (DCA steps check the flag)
             // and the comparison.
-            let stop_when_cancelled = |_: &brdf::fit::FitEvent| {
+            let go_on = || {
                 if cancel.is_cancelled() {
                     ControlFlow::Break(())
                 } else {
                     ControlFlow::Continue(())
                 }
             };
+            let stop_when_cancelled = |_: &brdf::fit::FitEvent| go_on();
             let outcome = brdf::compare::compare(&measurement, &source, &opts, &stop_when_cancelled, &|row| {
                 tracing::info!(method = %row.method, e2 = row.e2, einf = row.einf, wall_ms = row.wall_ms, "comparison fit");
-                if cancel.is_cancelled() {
-                    ControlFlow::Break(())
-                } else {
-                    ControlFlow::Continue(())
-                }
+                go_on()
             })
             .map_err(|e| AppError::BadRequest(format!("comparing fits: {e}")))?;
             let json = serde_json::to_vec(&outcome.to_proto(&measurement_id))
@@ -281,7 +278,7 @@ pub(super) async fn side_by_side(
     let preview = state
         .renders
         .render(&render_key, move |r, cancel| {
-            let (img, stats) = r.strip_cancellable(
+            let (img, stats) = r.strip_toned(
                 &[Arc::new(measured), Arc::new(isf), Arc::new(analytic)],
                 "sphere",
                 "sun",

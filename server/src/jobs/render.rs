@@ -106,8 +106,8 @@ impl Renders {
 
     /// The cached PNG for `key`, or the result of `job` run on the render queue (and
     /// then cached). `job` is given a [`render::Cancel`] that is set when the request
-    /// is dropped, to pass to the renderer. `key` must be the hex content hash of everything that determines
-    /// the image.
+    /// is dropped, to pass to the renderer. `key` must be the hex content hash of
+    /// everything that determines the image.
     pub async fn render<F>(&self, key: &str, job: F) -> Result<Preview, AppError>
     where
         F: FnOnce(&Renderer, &render::Cancel) -> Result<(Vec<u8>, proto::RenderStats), AppError>
