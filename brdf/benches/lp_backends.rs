@@ -85,7 +85,58 @@ fn main() {
             .unwrap_or_else(|e| format!("failed: {e}"));
         println!("| {} | {ms:.1} | {z} |", b.name());
     }
-    // 2. Whole DCA runs with the active set (small LPs), and whole fits.
+    // 2. microlp on LPs of an active set's size (a subset of the rows above): as given,
+    //    and through the dual (`DenseLp::solve`, which recovers x and checks it).
+    if backends.contains(&LpBackend::Microlp) {
+        println!();
+        println!("microlp on working-set LPs ({cols} columns): as given against through the dual");
+        println!(
+            "| rows | as given (ms) | through the dual (ms) | ratio | objective as given | through the dual |"
+        );
+        println!("|---|---|---|---|---|---|");
+        for per_col in [4, 8, 16] {
+            let want = per_col * cols;
+            let step = (lp.rows_le.len() / want).max(1);
+            let mut small = lp.clone();
+            small.rows_le = lp
+                .rows_le
+                .iter()
+                .step_by(step)
+                .take(want)
+                .cloned()
+                .collect();
+            const REPEATS: usize = 20;
+            let time = |f: &dyn Fn() -> Option<f64>| {
+                let t = Instant::now();
+                let mut z = None;
+                for _ in 0..REPEATS {
+                    z = f();
+                }
+                (t.elapsed().as_secs_f64() * 1e3 / REPEATS as f64, z)
+            };
+            let (primal_ms, zp) = time(&|| {
+                small
+                    .solve_primal(LpBackend::Microlp, None)
+                    .ok()
+                    .map(|x| x[cols - 1])
+            });
+            let (dual_ms, zd) = time(&|| {
+                small
+                    .solve(LpBackend::Microlp, None)
+                    .ok()
+                    .map(|x| x[cols - 1])
+            });
+            let show = |z: Option<f64>| z.map_or("failed".into(), |z| format!("{z:.10}"));
+            println!(
+                "| {} | {primal_ms:.2} | {dual_ms:.2} | {:.2} | {} | {} |",
+                small.rows_le.len(),
+                primal_ms / dual_ms,
+                show(zp),
+                show(zd)
+            );
+        }
+    }
+    // 3. Whole DCA runs with the active set (small LPs), and whole fits.
     println!();
     println!("Active-set DCA and whole fits (GGX alpha = 0.1)");
     println!(

@@ -218,6 +218,11 @@ fn p_bound(basis: Basis) -> f64 {
 // A row counts as violated past this (values are normalised to max 1).
 const ROW_TOL: f64 = 1e-9;
 const MAX_ROUNDS: usize = 500;
+// Working-set rows kept between DCA steps: data rows whose error is at least this share
+// of δ, positivity rows within this share of their bound. Pruning made paper's default
+// fit 1.4–1.9× faster in its DCA stage with the same result (docs/benchmarks.md).
+const PRUNE_ERROR: f64 = 0.3;
+const PRUNE_POSITIVE: f64 = 0.05;
 // The LP optimum of a step at the L∞ optimum is 0 up to the solvers' feasibility
 // tolerance (values are normalised to max 1): below this it is noise, not progress.
 const LP_NOISE: f64 = 1e-8;
@@ -291,6 +296,46 @@ impl WorkingSet {
         if !self.member[kind][i] {
             self.member[kind][i] = true;
             self.rows[kind].push(i);
+        }
+    }
+    /// Drops the rows far from active at the iterate (p, q) with error δ: data rows whose
+    /// weighted error is below `PRUNE_ERROR`·δ, positivity rows whose P or Q is well
+    /// clear of its bound. The next LP is then smaller; a dropped row that the LP would
+    /// violate comes back through the scan of every row.
+    fn prune(&mut self, problem: &RationalProblem, p: &[f64], q: &[f64], delta: f64, q_floor: f64) {
+        let (m, n) = (problem.m, problem.n);
+        let (mut p_at, mut q_at) = (Vec::new(), Vec::new());
+        matvec(&problem.data_num, m, p, &mut p_at);
+        matvec(&problem.data_den, n, q, &mut q_at);
+        let keep_data = |k: usize| {
+            let err = (problem.values[k] - p_at[k] / q_at[k]).abs() / problem.weight(k);
+            // A NaN error (Q = 0 at a data point) keeps its row.
+            err.is_nan() || err >= PRUNE_ERROR * delta
+        };
+        let p_scale = p_at.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let near_p = |v: f64| v <= PRUNE_POSITIVE * p_scale;
+        let near_q = |v: f64| v <= (1.0 + PRUNE_POSITIVE) * q_floor;
+        let data_pos: Vec<bool> = (0..problem.data_len())
+            .map(|k| near_p(p_at[k]) || near_q(q_at[k]))
+            .collect();
+        let data_keep: Vec<bool> = (0..problem.data_len()).map(keep_data).collect();
+        matvec(&problem.domain_num, m, p, &mut p_at);
+        matvec(&problem.domain_den, n, q, &mut q_at);
+        let filters: [&dyn Fn(usize) -> bool; KINDS] = [
+            &|k| data_keep[k],
+            &|k| data_pos[k],
+            &|d| near_p(p_at[d]),
+            &|d| near_q(q_at[d]),
+        ];
+        for kind in 0..KINDS {
+            let rows = std::mem::take(&mut self.rows[kind]);
+            for i in rows {
+                if filters[kind](i) {
+                    self.rows[kind].push(i);
+                } else {
+                    self.member[kind][i] = false;
+                }
+            }
         }
     }
     fn sizes(&self) -> (usize, usize) {
@@ -615,6 +660,9 @@ pub fn solve_from(
                 stopped = StopReason::TimeBudget;
                 break;
             }
+            if let Some((bp, bq, bd)) = &best {
+                ws.prune(problem, bp, bq, *bd, settings.eps_q);
+            }
             let step = Step::Dca {
                 delta,
                 q_prev_at_data: &q_at,
@@ -734,4 +782,48 @@ fn warm_start_is_feasible(problem: &RationalProblem, w: &WarmStart, eps_q: f64) 
             .sum();
         (lhs - b).abs() <= 1e-7
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pruning_keeps_the_rows_near_active_and_the_membership_in_step() {
+        // f(x) = √(x + 0.01) against the line P = 0.1 + x (Q = 1): the error is largest at
+        // the ends, and P, Q are far from their bounds everywhere.
+        let xs: Vec<f64> = (0..200).map(|i| i as f64 / 199.0).collect();
+        let fs: Vec<f64> = xs.iter().map(|x| (x + 0.01).sqrt()).collect();
+        let domain: Vec<f64> = (0..1025).map(|i| i as f64 / 1024.0).collect();
+        let problem = RationalProblem::new_1d(Basis::Monomial, (1, 0), &xs, &fs, &domain);
+        let (p, q) = (vec![0.1, 1.0], vec![1.0]);
+        let mut q_at = Vec::new();
+        let delta = max_error(&problem, &p, &q, &mut q_at);
+        let mut ws = WorkingSet::new(&problem);
+        for k in 0..problem.data_len() {
+            ws.add(DATA_ERROR, k);
+            ws.add(DATA_POSITIVE, k);
+        }
+        ws.prune(&problem, &p, &q, delta, 1e-4);
+        let err = |k: usize| (fs[k] - (0.1 + xs[k])).abs();
+        let worst = (0..xs.len())
+            .max_by(|&a, &b| err(a).total_cmp(&err(b)))
+            .unwrap();
+        assert!(ws.member[DATA_ERROR][worst], "the worst point stays");
+        assert!(!ws.rows[DATA_ERROR].is_empty() && ws.rows[DATA_ERROR].len() < xs.len());
+        for &k in &ws.rows[DATA_ERROR] {
+            assert!(
+                err(k) >= PRUNE_ERROR * delta * (1.0 - 1e-12),
+                "row {k} kept"
+            );
+        }
+        // P ≥ 0.1 and Q = 1 are far from P ≥ 0 and Q ≥ ε_Q: no positivity row is kept.
+        for kind in [DATA_POSITIVE, DOMAIN_P, DOMAIN_Q] {
+            assert!(ws.rows[kind].is_empty(), "kind {kind}: {:?}", ws.rows[kind]);
+        }
+        for kind in 0..KINDS {
+            let members = ws.member[kind].iter().filter(|&&m| m).count();
+            assert_eq!(members, ws.rows[kind].len(), "kind {kind}");
+        }
+    }
 }

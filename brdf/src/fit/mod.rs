@@ -8,6 +8,7 @@
 //! fallback to the surface form where the curves form cannot represent a channel. The
 //! thesis's absolute L∞ fit stays available as [`Objective::Absolute`].
 
+mod base;
 mod candidates;
 mod errors;
 mod gauss_newton;
@@ -35,6 +36,7 @@ use crate::measurement::Measurement;
 use crate::model::{ChannelSigma, IsfModel, Rational1, Rational2, diffuse_sigma, homography};
 use objective::ChannelScorer;
 
+use base::fit_curves;
 use candidates::*;
 use errors::median_spread;
 pub use errors::{Errors, channel_errors, model_errors};
@@ -388,81 +390,6 @@ pub fn fit_scored(
     out.report.form_note = note;
     out.report.wall_ms = started.elapsed().as_secs_f64() * 1e3;
     Ok(out)
-}
-
-/// The curves form. Under the render objective each channel is either a lobe alone or
-/// a lobe over a Lambertian base (`objective::diffuse_estimate`, refined on the raw
-/// samples): a lobe alone is rank one in (u, s) and cannot hold both a diffuse floor and
-/// a highlight, while a material without a diffuse part loses nothing by going without.
-/// Both variants are fitted, and each channel keeps the one that renders it better
-/// (`Elog` on `select`; channels are independent, Elog² being a mean over them). The
-/// note says which channels have a base.
-fn fit_curves(
-    data: &IsfData,
-    scorers: Option<&[ChannelScorer]>,
-    select: &ElogSamples,
-    opts: &FitOptions,
-    observer: &dyn FitObserver,
-) -> Result<(FitOutput, Option<String>)> {
-    const NO_BASE: [f64; 3] = [0.0; 3];
-    let estimate: [f64; 3] =
-        std::array::from_fn(|c| objective::diffuse_estimate(&data.channels[c]));
-    if scorers.is_none() || !opts.diffuse_base || estimate.iter().all(|&kd| kd <= 0.0) {
-        return Ok((fit_form(data, scorers, opts, observer, NO_BASE)?, None));
-    }
-    // The two fits are independent: run side by side, each in parallel inside.
-    let (lobes, based) = rayon::join(
-        || fit_form(data, scorers, opts, observer, NO_BASE),
-        || fit_form(data, scorers, opts, observer, estimate),
-    );
-    let (lobes, based) = match (lobes, based) {
-        (Ok(l), Ok(b)) => (l, b),
-        (Ok(l), Err(_)) => return Ok((l, None)),
-        (Err(_), Ok(b)) => {
-            return Ok((
-                b,
-                Some("curves over a diffuse base: the lobes alone did not fit".into()),
-            ));
-        }
-        (Err(e), Err(_)) => return Err(e),
-    };
-    let (el, eb) = (
-        select.elog_of_model(&lobes.model),
-        select.elog_of_model(&based.model),
-    );
-    let take: [bool; 3] = std::array::from_fn(|c| eb.channels[c] < el.channels[c]);
-    let mut out = lobes;
-    for c in (0..3).filter(|&c| take[c]) {
-        out.model.channels[c] = based.model.channels[c].clone();
-        out.report.channels[c] = based.report.channels[c].clone();
-        out.curve_linf[c] = based.curve_linf[c];
-    }
-    out.report.coefficients = out.report.channels.iter().map(|c| c.coefficients).sum();
-    out.report.lp_solves += based.report.lp_solves;
-    out.report.stages.fit_ms += based.report.stages.fit_ms;
-    out.report.stages.select_ms += based.report.stages.select_ms;
-    out.report.stages.report_ms += based.report.stages.report_ms;
-    if based.report.stopped_because == StopReason::Cancelled {
-        out.report.stopped_because = StopReason::Cancelled;
-    }
-    let names: Vec<&str> = (0..3)
-        .filter(|&c| take[c])
-        .map(|c| proto::Channel::ALL[c].name())
-        .collect();
-    let note = if names.is_empty() {
-        format!(
-            "lobes alone (Elog {:.4}) render better than lobes over a diffuse base (Elog {:.4})",
-            el.overall, eb.overall
-        )
-    } else {
-        format!(
-            "curves over a diffuse base in {} (Elog {:.4}; lobes alone {:.4})",
-            names.join(", "),
-            select.elog_of_model(&out.model).overall,
-            el.overall
-        )
-    };
-    Ok((out, Some(note)))
 }
 
 /// The surface budget that stands in for a curves budget of `per_curve` coefficients.

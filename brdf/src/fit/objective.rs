@@ -222,8 +222,9 @@ pub(crate) fn diffuse_estimate(ch: &ChannelData) -> f64 {
     if rho.len() < 16 {
         return 0.0;
     }
-    rho.sort_by(f64::total_cmp);
-    let low = rho[((rho.len() - 1) as f64 * DIFFUSE_QUANTILE) as usize];
+    // The quantile's order statistic, without sorting the other half-million.
+    let at = ((rho.len() - 1) as f64 * DIFFUSE_QUANTILE) as usize;
+    let (_, &mut low, _) = rho.select_nth_unstable_by(at, f64::total_cmp);
     // σ(0, 0) as the curves form takes it, with no base.
     let origin = super::candidates::lobe_sigma00(ch, 0.0).unwrap_or(0.0);
     let kd = low.min(DIFFUSE_MAX_SHARE * origin);
