@@ -269,6 +269,7 @@ pub(super) fn fit_curve(
 pub(super) fn fit_surface(
     job: &Job,
     ch: &ChannelData,
+    members: &[usize],
     objective: Objective,
     scale: f64,
     basis: Basis,
@@ -290,12 +291,6 @@ pub(super) fn fit_surface(
         cand.relative_linf = 0.0;
         return cand;
     }
-    // The render objective fits a large surface on representative clusters (and
-    // measures it on all of them); the thesis's L∞ needs every cluster.
-    let members: Vec<usize> = match objective {
-        Objective::Render => objective::representative_clusters(ch),
-        Objective::Absolute => (0..ch.clusters.len()).collect(),
-    };
     let pts: Vec<[f64; 2]> = members
         .iter()
         .map(|&i| [ch.clusters[i].r, ch.clusters[i].s])

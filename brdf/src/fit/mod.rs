@@ -490,6 +490,20 @@ fn fit_form(
     // split of every part of every channel runs in parallel; each starts from the better
     // of its finished neighbours (m − 1, n) and (m, n − 1), padded with a zero top
     // coefficient, which is a feasible iterate of the larger class (hierarchical bases).
+    // The clusters each surface candidate is fitted on, chosen once per channel: the
+    // render objective fits a large surface on representative clusters (and measures it
+    // on all of them); the thesis's L∞ needs every cluster.
+    let members: Vec<Vec<usize>> = match opts.form {
+        Form::Curves => vec![Vec::new(); 3],
+        Form::Surface | Form::Bezier | Form::Analytic => data
+            .channels
+            .par_iter()
+            .map(|ch| match opts.objective {
+                Objective::Render => objective::representative_clusters(ch),
+                Objective::Absolute => (0..ch.clusters.len()).collect(),
+            })
+            .collect(),
+    };
     let hierarchical = opts.warm_start && opts.basis != Basis::Bernstein;
     let max_level = jobs
         .iter()
@@ -534,6 +548,7 @@ fn fit_form(
                     Part::Surface => fit_surface(
                         job,
                         &data.channels[job.channel],
+                        &members[job.channel],
                         opts.objective,
                         channel_max[job.channel],
                         opts.basis,

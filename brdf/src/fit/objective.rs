@@ -306,21 +306,27 @@ pub(crate) fn representative_clusters(ch: &ChannelData) -> Vec<usize> {
         if members.is_empty() {
             continue;
         }
-        members.sort_by(|&a, &b| {
+        // The median by σ (ties to the lower index), as a sort would place it.
+        let mid = members.len() / 2;
+        let (_, &mut median, _) = members.select_nth_unstable_by(mid, |&a, &b| {
             ch.clusters[a]
                 .sigma
                 .total_cmp(&ch.clusters[b].sigma)
                 .then(a.cmp(&b))
         });
-        out.push(members[members.len() / 2]);
+        out.push(median);
     }
+    // The brightest SURFACE_PEAK (ties to the lower index), without sorting the rest.
     let mut by_sigma: Vec<usize> = (0..n).collect();
-    by_sigma.sort_by(|&a, &b| {
-        ch.clusters[b]
+    let brighter = |a: &usize, b: &usize| {
+        ch.clusters[*b]
             .sigma
-            .total_cmp(&ch.clusters[a].sigma)
-            .then(a.cmp(&b))
-    });
+            .total_cmp(&ch.clusters[*a].sigma)
+            .then(a.cmp(b))
+    };
+    if SURFACE_PEAK < n {
+        by_sigma.select_nth_unstable_by(SURFACE_PEAK, brighter);
+    }
     out.extend(by_sigma.into_iter().take(SURFACE_PEAK));
     out.extend(ch.r_axis.iter().chain(&ch.s_axis).map(|&id| id as usize));
     out.sort_unstable();
