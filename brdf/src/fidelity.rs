@@ -49,6 +49,16 @@ pub struct Elog {
     pub overall: f64,
 }
 
+impl Elog {
+    /// The overall error of per-channel errors: Elog² is the mean of the channels' Elog².
+    pub fn from_channels(channels: [f64; 3]) -> Elog {
+        Elog {
+            channels,
+            overall: (channels.iter().map(|e| e * e).sum::<f64>() / 3.0).sqrt(),
+        }
+    }
+}
+
 impl ElogSamples {
     /// Every valid sample of `m` with θ_i, θ_o < 80°.
     pub fn from_measurement(m: &Measurement) -> ElogSamples {
@@ -170,10 +180,7 @@ impl ElogSamples {
             }
         }
         let mean_sq: [f64; 3] = std::array::from_fn(|c| sums.0[c] / sums.1[c].max(1) as f64);
-        Elog {
-            channels: mean_sq.map(f64::sqrt),
-            overall: (mean_sq.iter().sum::<f64>() / 3.0).sqrt(),
-        }
+        Elog::from_channels(mean_sq.map(f64::sqrt))
     }
 
     /// ln(1 + ρ̂ cosθ_i) − ln(1 + ρ cosθ_i) at sample `k`, channel `c`; `None` when

@@ -155,7 +155,7 @@ impl DenseLp {
         }
     }
 
-    /// The dual of this LP (`dual_of`) solved by `backend`, and x recovered from it; `None`
+    /// The dual of this LP (`DualLp::of`) solved by `backend`, and x recovered from it; `None`
     /// where the dual fails or x does not check out against this LP.
     fn solve_dual(&self, backend: LpBackend, time_limit: Option<Duration>) -> Option<Vec<f64>> {
         let dual = DualLp::of(self);
@@ -309,21 +309,16 @@ impl DualLp {
     fn recover(&self, primal: &DenseLp, y: &[f64]) -> Option<Vec<f64>> {
         let cols = primal.objective.len();
         let largest = y.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        // Equality rows always hold: they rank first.
         let mut tight: Vec<(f64, DualOf)> = self
             .of
             .iter()
             .zip(y)
-            .filter(|&(d, &v)| matches!(d, DualOf::Eq(_)) || v > 1e-12 * largest)
-            .map(|(&d, &v)| {
-                (
-                    if matches!(d, DualOf::Eq(_)) {
-                        f64::INFINITY
-                    } else {
-                        v
-                    },
-                    d,
-                )
+            .map(|(&d, &v)| match d {
+                DualOf::Eq(_) => (f64::INFINITY, d),
+                _ => (v, d),
             })
+            .filter(|&(v, _)| v > 1e-12 * largest)
             .collect();
         tight.sort_by(|a, b| b.0.total_cmp(&a.0));
         let unit =

@@ -3,6 +3,7 @@
 //! fitting both variants and keeping the one that renders better.
 
 use super::*;
+use crate::fidelity::Elog;
 
 /// The curves form. Under the render objective each channel is either a lobe alone or
 /// a lobe over a Lambertian base (`objective::diffuse_estimate`, refined on the raw
@@ -113,6 +114,14 @@ pub(super) fn fit_curves(
     }
     let kept: [f64; 3] = std::array::from_fn(|c| if take[c] { based[c] } else { plain[c] });
     let names = with_base(&kept);
+    // Channels are scored apart, so the kept mix's Elog follows from theirs.
+    let kept_elog = Elog::from_channels(std::array::from_fn(|c| {
+        if take[c] {
+            eb.channels[c]
+        } else {
+            el.channels[c]
+        }
+    }));
     let note = if names.is_empty() {
         format!(
             "lobes alone (Elog {:.4}) render better than lobes over a diffuse base (Elog {:.4})",
@@ -122,7 +131,7 @@ pub(super) fn fit_curves(
         format!(
             "curves over a diffuse base in {} (Elog {:.4}; {:.4} without it in the channels the axis data left open)",
             names.join(", "),
-            select.elog_of_model(&out.model).overall,
+            kept_elog.overall,
             el.overall
         )
     };
@@ -159,12 +168,12 @@ impl BaseChoice {
             return BaseChoice::LobeAlone;
         }
         let without = axis_product_score(ch, scorer, 0.0).sqrt();
-        let with = axis_product_score(ch, scorer, diffuse_per_sr).sqrt();
         // ln(1 + ρ_d·t·cosθ_i) ≤ ln(1 + ρ_d): a base that cannot move any sample's log
         // by a twentieth of the error already there cannot change what renders better.
         if without.is_finite() && diffuse_per_sr.ln_1p() < Self::NEGLIGIBLE * without {
             return BaseChoice::LobeAlone;
         }
+        let with = axis_product_score(ch, scorer, diffuse_per_sr).sqrt();
         match (without.is_finite(), with.is_finite()) {
             (true, false) => BaseChoice::LobeAlone,
             (false, true) => BaseChoice::Base,
@@ -259,6 +268,23 @@ mod tests {
         }
     }
 
+    /// Channel `c`'s base estimate, the RMS axis scores without and with it, and the
+    /// choice they make.
+    fn axis_scores(
+        data: &IsfData,
+        scorers: &[ChannelScorer],
+        c: usize,
+    ) -> (f64, f64, f64, BaseChoice) {
+        let (ch, scorer) = (&data.channels[c], &scorers[c]);
+        let kd = objective::diffuse_estimate(ch);
+        (
+            kd,
+            axis_product_score(ch, scorer, 0.0).sqrt(),
+            axis_product_score(ch, scorer, kd).sqrt(),
+            BaseChoice::of(ch, scorer, kd),
+        )
+    }
+
     #[test]
     fn a_product_of_the_axes_keeps_its_lobe_alone() {
         // σ = σ_s(s)·σ_r(u)/σ(0, 0) exactly, and no curve is the base's own (1 − u) or
@@ -266,15 +292,10 @@ mod tests {
         // no base, and the fit keeps the exact lobe.
         let (data, scorers) = channels_of(&curves(4.0, 40.0, 0.0));
         for c in 0..3 {
-            let kd = objective::diffuse_estimate(&data.channels[c]);
+            let (kd, without, with, choice) = axis_scores(&data, &scorers, c);
             assert!(kd > 0.0, "the low quantile of σ/t is positive here");
-            let without = axis_product_score(&data.channels[c], &scorers[c], 0.0);
-            let with = axis_product_score(&data.channels[c], &scorers[c], kd);
             assert!(without < with, "{without} against {with}");
-            assert_eq!(
-                BaseChoice::of(&data.channels[c], &scorers[c], kd),
-                BaseChoice::LobeAlone
-            );
+            assert_eq!(choice, BaseChoice::LobeAlone);
         }
     }
 
@@ -285,17 +306,12 @@ mod tests {
         // (the whole fit of such a material: tests/fidelity.rs).
         let (data, scorers) = channels_of(&curves(4.0, 40.0, 0.1));
         for c in 0..3 {
-            let kd = objective::diffuse_estimate(&data.channels[c]);
-            let without = axis_product_score(&data.channels[c], &scorers[c], 0.0).sqrt();
-            let with = axis_product_score(&data.channels[c], &scorers[c], kd).sqrt();
+            let (_, without, with, choice) = axis_scores(&data, &scorers, c);
             assert!(
                 with < BaseChoice::BETTER * without,
                 "{with} against {without}"
             );
-            assert_eq!(
-                BaseChoice::of(&data.channels[c], &scorers[c], kd),
-                BaseChoice::Base
-            );
+            assert_eq!(choice, BaseChoice::Base);
         }
     }
 

@@ -486,10 +486,6 @@ fn fit_form(
             });
         }
     }
-    // Splits are fitted level by level in total degree m + n. Within a level every
-    // split of every part of every channel runs in parallel; each starts from the better
-    // of its finished neighbours (m − 1, n) and (m, n − 1), padded with a zero top
-    // coefficient, which is a feasible iterate of the larger class (hierarchical bases).
     // The clusters each surface candidate is fitted on, chosen once per channel: the
     // render objective fits a large surface on representative clusters (and measures it
     // on all of them); the thesis's L∞ needs every cluster.
@@ -504,6 +500,10 @@ fn fit_form(
             })
             .collect(),
     };
+    // Splits are fitted level by level in total degree m + n. Within a level every
+    // split of every part of every channel runs in parallel; each starts from the better
+    // of its finished neighbours (m − 1, n) and (m, n − 1), padded with a zero top
+    // coefficient, which is a feasible iterate of the larger class (hierarchical bases).
     let hierarchical = opts.warm_start && opts.basis != Basis::Bernstein;
     let max_level = jobs
         .iter()
