@@ -36,7 +36,7 @@ const REG_SHARE: f64 = 0.01;
 /// Pinning rounds per step, points pinned per round, and the grids they are chosen on.
 const PIN_ROUNDS: usize = 4;
 const PINS_PER_ROUND: usize = 3;
-const PIN_GRID: usize = 2049;
+pub(super) const PIN_GRID: usize = 2049;
 const PIN_TRIANGLE_STEPS: usize = 128;
 /// SK steps of a surface refit, and its validation grid (as the DCA's check set).
 const SURFACE_STEPS: usize = 4;
@@ -184,11 +184,14 @@ fn sk_step(
                     continue;
                 }
                 for i in 0..dim {
-                    if row[i] == 0.0 {
+                    let ri = row[i];
+                    if ri == 0.0 {
                         continue;
                     }
-                    for j in i..dim {
-                        h[i * dim + j] += row[i] * row[j];
+                    // Zipped slices, so that the row update vectorises.
+                    let upper = &mut h[i * dim + i..(i + 1) * dim];
+                    for (v, rj) in upper.iter_mut().zip(&row[i..]) {
+                        *v += ri * rj;
                     }
                 }
             }
@@ -284,7 +287,7 @@ fn line_search<M>(
 /// P went negative, Q(y) = the current Q(y) where Q fell below ε) and it is solved
 /// again: an active set for the constraints the least-squares system cannot hold.
 /// A linear equality a·(p, q) = b.
-type Equality = (Vec<f64>, f64);
+pub(super) type Equality = (Vec<f64>, f64);
 
 fn constrained_step<M>(
     solve: &dyn Fn(&[Equality]) -> Option<Vec<f64>>,
@@ -311,7 +314,7 @@ fn constrained_step<M>(
 
 /// The equalities that pin the worst violations of `target` at `points` (basis values
 /// (φ, ψ) per point), at most [`PINS_PER_ROUND`], in the units of `current`.
-fn pins(
+pub(super) fn pins(
     target: &[f64],
     current: &[f64],
     lm: usize,
@@ -647,7 +650,7 @@ pub(crate) fn climb_surface(
 
 /// Pole-free (Q ≥ ε_Q/2) and non-negative (to 1e-6 of the curve's maximum) on the
 /// dense check grid, as every fitted curve must be.
-fn valid_curve(curve: &Rational1, eps_q: f64) -> bool {
+pub(super) fn valid_curve(curve: &Rational1, eps_q: f64) -> bool {
     let parts: Vec<(f64, f64)> = (0..CHECK_POINTS)
         .into_par_iter()
         .map(|i| curve.parts(i as f64 / (CHECK_POINTS - 1) as f64))
@@ -669,7 +672,7 @@ fn valid_surface(rat: &Rational2, eps_q: f64) -> bool {
 }
 
 /// Coefficients of a model as (p, q) slices, for checks on precomputed basis values.
-trait Coefficients {
+pub(super) trait Coefficients {
     fn pq(&self) -> (&[f64], &[f64]);
 }
 
@@ -694,7 +697,11 @@ fn in_units_of_q<M: Coefficients>(model: &M, q0: f64) -> Vec<f64> {
 
 /// The validity test at `points` (basis values (φ, ψ) per point, in the model's own
 /// variable): the coarse check of the line search.
-fn valid_on<M: Coefficients>(model: &M, points: &[(Vec<f64>, Vec<f64>)], eps_q: f64) -> bool {
+pub(super) fn valid_on<M: Coefficients>(
+    model: &M,
+    points: &[(Vec<f64>, Vec<f64>)],
+    eps_q: f64,
+) -> bool {
     let (p, q) = model.pq();
     let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(u, v)| u * v).sum::<f64>();
     let parts: Vec<(f64, f64)> = points

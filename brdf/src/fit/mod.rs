@@ -12,6 +12,7 @@ mod base;
 mod candidates;
 mod errors;
 mod gauss_newton;
+mod joint;
 mod objective;
 mod options;
 mod select;
@@ -392,6 +393,60 @@ pub fn fit_scored(
     Ok(out)
 }
 
+/// Runners-up are first polished on every [`SCREEN_STEP`]-th selection sample.
+const SCREEN_STEP: usize = 4;
+
+/// The render objective's polish of a curves channel: the chosen pair (`pairs[0]`) one
+/// curve at a time, then, on a measurement grid (`exact_grid`), both together
+/// (`joint`), on the scorer's samples. Its runners-up, which scored worse as the DCA
+/// left them, may end better after a joint polish: each is polished on a quarter of the
+/// samples first, and only one that beats the chosen pair there is polished on all of
+/// them. The lowest Elog wins. Scattered samples leave wide gaps between them, where a
+/// joint step is free to bend both curves (an edit's Bézier conversion then cannot
+/// follow them): there the pair is polished one curve at a time only.
+fn polish_pairs<'a>(
+    scorer: &ChannelScorer,
+    sigma00: f64,
+    pairs: &[(&'a Candidate, &'a Candidate)],
+    exact_grid: bool,
+    eps_q: f64,
+) -> Option<(&'a Candidate, &'a Candidate, Rational1, Rational1, f64)> {
+    let curves = |(r, s): (&Candidate, &Candidate)| match (&r.sigma, &s.sigma) {
+        (Some(CandidateModel::Curve(r)), Some(CandidateModel::Curve(s))) => {
+            Some((r.clone(), s.clone()))
+        }
+        _ => None,
+    };
+    let &(r_best, s_best) = pairs.first()?;
+    let (r, s) = curves((r_best, s_best))?;
+    let (r, s, kd, _) = gauss_newton::refine(scorer, sigma00, r, s, eps_q);
+    if !exact_grid {
+        return Some((r_best, s_best, r, s, kd));
+    }
+    let (r, s, kd, e) = joint::polish(&scorer.with_diffuse(kd), sigma00, r, s, eps_q);
+    let mut kept = (e, r_best, s_best, r, s, kd);
+    let screen = scorer.every(SCREEN_STEP);
+    let score_on = |sc: &ChannelScorer, r: &Rational1, s: &Rational1, kd: f64| {
+        sc.mean_sq_over(&|k| s.eval(sc.s[k]) * r.eval(sc.u[k]) / sigma00, kd)
+    };
+    let chosen_on_screen = score_on(&screen, &kept.3, &kept.4, kept.5);
+    for &(r_pick, s_pick) in &pairs[1..] {
+        let Some((r, s)) = curves((r_pick, s_pick)) else {
+            continue;
+        };
+        let (r, s, kd, e_screen) = joint::polish(&screen, sigma00, r, s, eps_q);
+        if e_screen >= chosen_on_screen {
+            continue;
+        }
+        let (r, s, kd, e) = joint::polish(&scorer.with_diffuse(kd), sigma00, r, s, eps_q);
+        if e < kept.0 {
+            kept = (e, r_pick, s_pick, r, s, kd);
+        }
+    }
+    let (_, r_best, s_best, r, s, kd) = kept;
+    Some((r_best, s_best, r, s, kd))
+}
+
 /// The surface budget that stands in for a curves budget of `per_curve` coefficients.
 fn surface_budget(per_curve: u32) -> u32 {
     (per_curve * 6 / 5).clamp(6, MAX_COEFFICIENTS)
@@ -674,31 +729,30 @@ fn fit_form(
                 if ss.is_empty() {
                     return Err(fail("s-curve"));
                 }
-                let (r_best, s_best) = match scorers {
+                let pairs = match scorers {
                     Some(scorers) => select_curves_render(&scorers[c], sigma00[c], &rs, &ss),
-                    None => {
-                        select_curves(&data.channels[c], sigma00[c], &rs, &ss, opts.coefficients)
-                    }
+                    None => vec![select_curves(
+                        &data.channels[c],
+                        sigma00[c],
+                        &rs,
+                        &ss,
+                        opts.coefficients,
+                    )],
                 };
-                let (Some(CandidateModel::Curve(r)), Some(CandidateModel::Curve(s))) =
-                    (&r_best.sigma, &s_best.sigma)
-                else {
-                    return Err(fail("curve"));
-                };
-                // The render objective polishes the chosen pair (and the base under
-                // it) on the raw samples.
-                let (r, s, kd) = match scorers {
+                let (r_best, s_best, r, s, kd) = match scorers {
                     Some(scorers) => {
-                        let (r, s, kd, _) = gauss_newton::refine(
-                            &scorers[c],
-                            sigma00[c],
-                            r.clone(),
-                            s.clone(),
-                            opts.eps_q,
-                        );
-                        (r, s, kd)
+                        polish_pairs(&scorers[c], sigma00[c], &pairs, data.exact_grid, opts.eps_q)
+                            .ok_or_else(|| fail("curve"))?
                     }
-                    None => (r.clone(), s.clone(), diffuse[c]),
+                    None => {
+                        let (r_best, s_best) = pairs[0];
+                        let (Some(CandidateModel::Curve(r)), Some(CandidateModel::Curve(s))) =
+                            (&r_best.sigma, &s_best.sigma)
+                        else {
+                            return Err(fail("curve"));
+                        };
+                        (r_best, s_best, r.clone(), s.clone(), diffuse[c])
+                    }
                 };
                 Ok((
                     ChannelSigma::Curves {

@@ -120,6 +120,21 @@ impl ChannelScorer {
         }
     }
 
+    /// Every `step`-th sample (the selection samples are a random subsample already,
+    /// so this is one too), over the same base.
+    pub fn every(&self, step: usize) -> ChannelScorer {
+        let pick = |v: &[f64]| v.iter().step_by(step.max(1)).copied().collect::<Vec<f64>>();
+        ChannelScorer {
+            r: pick(&self.r),
+            s: pick(&self.s),
+            u: pick(&self.u),
+            t: pick(&self.t),
+            factor: pick(&self.factor),
+            target: pick(&self.target),
+            diffuse_per_sr: self.diffuse_per_sr,
+        }
+    }
+
     /// ρ_d of the base this scorer adds, in sr⁻¹.
     pub fn diffuse_per_sr(&self) -> f64 {
         self.diffuse_per_sr

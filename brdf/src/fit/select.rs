@@ -4,15 +4,17 @@
 
 use super::*;
 
-/// The render objective's pair: every fitted r- and s-curve is evaluated at the
+/// The render objective's pairs: every fitted r- and s-curve is evaluated at the
 /// scorer's samples, and the pair is chosen by coordinate descent on `Elog`, from the
-/// curves that are best by their own (weighted) L∞.
+/// curves that are best by their own (weighted) L∞. Returned first, then its runners-up
+/// (the next r-curve for its s-curve, the next s-curve for its r-curve), for the polish
+/// to try.
 pub(super) fn select_curves_render<'a>(
     scorer: &ChannelScorer,
     sigma00: f64,
     rs: &[&'a Candidate],
     ss: &[&'a Candidate],
-) -> (&'a Candidate, &'a Candidate) {
+) -> Vec<(&'a Candidate, &'a Candidate)> {
     let values = |cands: &[&'a Candidate], x: &[f64]| -> Vec<Vec<f64>> {
         cands
             .par_iter()
@@ -41,7 +43,32 @@ pub(super) fn select_curves_render<'a>(
         inv00,
         (best_own(rs), best_own(ss)),
     );
-    (rs[i], ss[j])
+    // The runners-up: the next r-curve for the chosen s-curve, and the next s-curve for
+    // the chosen r-curve (a polish may take either further than the pair it beat).
+    let runner_up = |scores: Vec<f64>, chosen: usize| {
+        scores
+            .into_iter()
+            .enumerate()
+            .filter(|&(k, v)| k != chosen && v.is_finite())
+            .min_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)))
+            .map(|(k, _)| k)
+    };
+    let r_scores: Vec<f64> = r_values
+        .par_iter()
+        .map(|rv| scorer.mean_sq_product(rv, &s_values[j], inv00))
+        .collect();
+    let s_scores: Vec<f64> = s_values
+        .par_iter()
+        .map(|sv| scorer.mean_sq_product(&r_values[i], sv, inv00))
+        .collect();
+    let mut pairs = vec![(rs[i], ss[j])];
+    if let Some(k) = runner_up(r_scores, i) {
+        pairs.push((rs[k], ss[j]));
+    }
+    if let Some(k) = runner_up(s_scores, j) {
+        pairs.push((rs[i], ss[k]));
+    }
+    pairs
 }
 
 /// Picks the r- and s-curve pair whose reconstructed surface has the lowest L∞ over the
