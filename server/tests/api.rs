@@ -249,6 +249,14 @@ async fn a_fit_job_becomes_a_versioned_material() {
         (status, problem(&body).code.as_str()),
         (StatusCode::BAD_REQUEST, "request.invalid")
     );
+    // A key the list does not know is refused by name, with the ones it knows.
+    let (status, _, body) = send(&st, get("/v1/materials?colour=red")).await;
+    assert_eq!(status, StatusCode::BAD_REQUEST);
+    let detail = problem(&body).detail;
+    assert!(
+        detail.contains("colour") && detail.contains("tag"),
+        "{detail}"
+    );
     let (status, _, body) = send(&st, get("/v1/materials/nope/versions/7")).await;
     assert_eq!(
         (status, problem(&body).code.as_str()),

@@ -5,11 +5,10 @@
 //! the hash of the measurement and the settings, so a repeat is free. A comparison that
 //! outlives the request timeout still finishes and is cached: retry to get it.
 
-use std::collections::HashMap;
 use std::ops::ControlFlow;
 use std::sync::Arc;
 
-use axum::extract::{Path, Query, State};
+use axum::extract::{Path, State};
 use axum::http::{HeaderMap, HeaderValue, header};
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
@@ -18,7 +17,8 @@ use brdf::compare::CompareOptions;
 use proto::Comparison;
 use sha2::{Digest, Sha256};
 
-use super::previews::{only_keys, png_response};
+use super::previews::png_response;
+use super::query::{Checked, ComparisonQuery, ComparisonRenderQuery};
 use super::{AppState, Caller};
 use crate::error::AppError;
 
@@ -33,7 +33,6 @@ pub fn router() -> Router<AppState> {
         )
 }
 
-const KEYS: [&str; 3] = ["budgets", "models", "lobes"];
 const DEFAULT_BUDGETS: &str = "4,8";
 const DEFAULT_MODELS: &str = "ggx,blinn-phong";
 
@@ -54,11 +53,11 @@ fn hex_hash(parts: &[&[u8]]) -> String {
 fn settings(
     state: &AppState,
     id: &str,
-    q: &HashMap<String, String>,
+    q: &ComparisonQuery,
 ) -> Result<(CompareOptions, String), AppError> {
-    let budgets = q.get("budgets").map_or(DEFAULT_BUDGETS, String::as_str);
-    let models = q.get("models").map_or(DEFAULT_MODELS, String::as_str);
-    let lobes = match q.get("lobes") {
+    let budgets = q.budgets.as_deref().unwrap_or(DEFAULT_BUDGETS);
+    let models = q.models.as_deref().unwrap_or(DEFAULT_MODELS);
+    let lobes = match &q.lobes {
         None => 1,
         Some(l) => l
             .parse::<u32>()
@@ -88,7 +87,7 @@ async fn comparison(
     state: &AppState,
     caller: &Caller,
     id: &str,
-    q: &HashMap<String, String>,
+    q: &ComparisonQuery,
 ) -> Result<(Comparison, String), AppError> {
     let (opts, key) = settings(state, id, q)?;
     let info = state
@@ -171,9 +170,8 @@ pub(super) async fn json(
     State(state): State<AppState>,
     caller: Caller,
     Path(id): Path<String>,
-    Query(q): Query<HashMap<String, String>>,
+    Checked(q): Checked<ComparisonQuery>,
 ) -> Result<Json<Comparison>, AppError> {
-    only_keys(&q, &KEYS)?;
     Ok(Json(comparison(&state, &caller, &id, &q).await?.0))
 }
 
@@ -189,9 +187,8 @@ pub(super) async fn csv(
     State(state): State<AppState>,
     caller: Caller,
     Path(id): Path<String>,
-    Query(q): Query<HashMap<String, String>>,
+    Checked(q): Checked<ComparisonQuery>,
 ) -> Result<Response, AppError> {
-    only_keys(&q, &KEYS)?;
     let (table, _) = comparison(&state, &caller, &id, &q).await?;
     Ok((
         [(header::CONTENT_TYPE, HeaderValue::from_static("text/csv"))],
@@ -212,10 +209,9 @@ pub(super) async fn chart(
     State(state): State<AppState>,
     caller: Caller,
     Path(id): Path<String>,
-    Query(q): Query<HashMap<String, String>>,
+    Checked(q): Checked<ComparisonQuery>,
     headers: HeaderMap,
 ) -> Result<Response, AppError> {
-    only_keys(&q, &KEYS)?;
     let (table, key) = comparison(&state, &caller, &id, &q).await?;
     let png = render::post::encode_png(&render::plot::comparison_chart(&table.rows))?;
     let preview = crate::jobs::render::Preview {
@@ -245,13 +241,11 @@ pub(super) async fn side_by_side(
     State(state): State<AppState>,
     caller: Caller,
     Path(id): Path<String>,
-    Query(mut q): Query<HashMap<String, String>>,
+    Checked(q): Checked<ComparisonRenderQuery>,
     headers: HeaderMap,
 ) -> Result<Response, AppError> {
-    only_keys(&q, &["budgets", "models", "lobes", "size"])?;
-    let size = super::previews::size_of(&state, &q, 256)?;
-    q.remove("size");
-    let (table, key) = comparison(&state, &caller, &id, &q).await?;
+    let size = super::previews::size_of(&state, q.size.as_deref(), 256)?;
+    let (table, key) = comparison(&state, &caller, &id, &q.settings()).await?;
     let (Some(isf), Some(analytic)) = (table.best_isf, table.best_analytic) else {
         return Err(AppError::BadRequest(
             "the render shows the best ISF beside the best analytic fit: give at least one budget and one model".into(),

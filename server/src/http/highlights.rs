@@ -5,16 +5,15 @@
 //! **An invalid edit stores nothing**: the whole list is applied to a copy first, and a
 //! concurrent edit of the same version is refused with 409 instead of being lost.
 
-use std::collections::HashMap;
-
-use axum::extract::{Path, Query, State};
+use axum::extract::{Path, State};
 use axum::http::{HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use axum::{Json, Router};
 use proto::{HighlightPatch, HighlightRecord, HighlightSummary, MaterialRef, NewHighlight};
 
-use super::previews::{only_keys, render_preset, version_of};
+use super::previews::{render_preset, version_of};
+use super::query::{Checked, PresetQuery, VersionQuery};
 use super::{AppState, Caller, JsonBody, json_with_etag, limits};
 use crate::error::AppError;
 use crate::store::NewHighlightVersion;
@@ -138,11 +137,10 @@ pub(super) async fn read(
     State(state): State<AppState>,
     caller: Caller,
     Path(id): Path<String>,
-    Query(q): Query<HashMap<String, String>>,
+    Checked(q): Checked<VersionQuery>,
     headers: HeaderMap,
 ) -> Result<Response, AppError> {
-    only_keys(&q, &["version"])?;
-    let h = visible(&state, &caller, &id, version_of(&q)?).await?;
+    let h = visible(&state, &caller, &id, version_of(q.version.as_deref())?).await?;
     Ok(json_with_etag(&headers, &h))
 }
 
@@ -250,10 +248,10 @@ pub(super) async fn preview(
     State(state): State<AppState>,
     caller: Caller,
     Path(id): Path<String>,
-    Query(q): Query<HashMap<String, String>>,
+    Checked(q): Checked<PresetQuery>,
     headers: HeaderMap,
 ) -> Result<Response, AppError> {
-    let version = version_of(&q)?;
+    let version = version_of(q.version.as_deref())?;
     render_preset(
         &state,
         &caller,

@@ -2,15 +2,14 @@
 //! search, and `PATCH` name, description, tags or the document itself (an edit from the
 //! Studio's curve editor, checked and re-measured), each change a new version.
 
-use std::collections::HashMap;
-
-use axum::extract::{Path, Query, State};
+use axum::extract::{Path, State};
 use axum::http::HeaderMap;
 use axum::response::Response;
 use axum::routing::get;
 use axum::{Json, Router};
 use proto::{Material, MaterialPatch};
 
+use super::query::{Checked, MaterialListQuery};
 use super::{AppState, Caller, JsonBody, json_with_etag, limits};
 use crate::error::AppError;
 use crate::store::MaterialQuery;
@@ -31,10 +30,10 @@ pub fn router() -> Router<AppState> {
 pub(super) async fn list(
     State(state): State<AppState>,
     caller: Caller,
-    Query(q): Query<HashMap<String, String>>,
+    Checked(q): Checked<MaterialListQuery>,
     headers: HeaderMap,
 ) -> Result<Response, AppError> {
-    let form = match q.get("form").map(String::as_str) {
+    let form = match q.form.as_deref() {
         None | Some("") => None,
         Some("curves") => Some(proto::Form::Curves),
         Some("surface") => Some(proto::Form::Surface),
@@ -46,7 +45,7 @@ pub(super) async fn list(
             )));
         }
     };
-    let sort = match q.get("sort").map(String::as_str) {
+    let sort = match q.sort.as_deref() {
         None | Some("") => None,
         Some(s @ ("name" | "created" | "error")) => Some(s.to_string()),
         Some(other) => {
@@ -55,16 +54,9 @@ pub(super) async fn list(
             )));
         }
     };
-    for key in q.keys() {
-        if !["tag", "q", "form", "sort"].contains(&key.as_str()) {
-            return Err(AppError::BadRequest(format!(
-                "unknown query parameter {key:?} (tag, q, form, sort)"
-            )));
-        }
-    }
     let query = MaterialQuery {
-        tag: q.get("tag").filter(|t| !t.is_empty()).cloned(),
-        text: q.get("q").filter(|t| !t.is_empty()).cloned(),
+        tag: q.tag.filter(|t| !t.is_empty()),
+        text: q.q.filter(|t| !t.is_empty()),
         form,
         sort,
         viewer: caller.team.clone(),

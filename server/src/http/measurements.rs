@@ -3,11 +3,10 @@
 //! **A malformed upload leaves nothing behind**: the staging file is removed on every
 //! error path, and the store only ever sees validated files.
 
-use std::collections::HashMap;
 use std::path::{Path as FsPath, PathBuf};
 
 use axum::body::Body;
-use axum::extract::{FromRequest, Multipart, Path, Query, Request, State};
+use axum::extract::{FromRequest, Multipart, Path, Request, State};
 use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
@@ -17,6 +16,7 @@ use proto::{MeasurementInfo, MeasurementSummary};
 use sha2::{Digest, Sha256};
 use tokio::io::AsyncWriteExt;
 
+use super::query::{Checked, UploadQuery};
 use super::{AppState, Caller, etag_matches, json_with_etag, with_etag};
 use crate::config::Config;
 use crate::error::AppError;
@@ -57,7 +57,7 @@ impl Drop for Staged {
 pub(super) async fn upload(
     State(state): State<AppState>,
     caller: Caller,
-    Query(q): Query<HashMap<String, String>>,
+    Checked(q): Checked<UploadQuery>,
     request: Request,
 ) -> Result<Response, AppError> {
     caller.require_write()?;
@@ -114,7 +114,7 @@ pub(super) async fn upload(
     let info = MeasurementInfo {
         id: digest,
         format,
-        name: q.get("name").cloned().or(file_name),
+        name: q.name.or(file_name),
         bytes,
         summary,
         created_ms: now_ms(),

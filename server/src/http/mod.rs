@@ -12,6 +12,7 @@ mod materials;
 mod measurements;
 pub mod openapi;
 mod previews;
+mod query;
 
 use std::sync::Arc;
 use std::time::Duration;

@@ -5,11 +5,10 @@
 //! every image says in `X-Specula-Renderer` whether the GPU path or the CPU reference
 //! drew it.
 
-use std::collections::HashMap;
 use std::sync::Arc;
 
 use axum::Router;
-use axum::extract::{Path, Query, State};
+use axum::extract::{Path, State};
 use axum::http::{HeaderMap, HeaderValue, header};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
@@ -18,6 +17,7 @@ use render::material::RenderMaterial;
 use render::scene::{FileAccess, MaterialResolver};
 use sha2::{Digest, Sha256};
 
+use super::query::{Checked, CodeQuery, PresetQuery, VersionQuery};
 use super::{AppState, Caller, JsonBody, with_etag};
 use crate::error::AppError;
 use crate::jobs::render::{CacheStatus, Preview};
@@ -132,17 +132,6 @@ pub(super) async fn load_measured(
     .map_err(|e| AppError::Internal(format!("loading a measurement: {e}")))?
 }
 
-/// Refuses query parameters other than `allowed`, naming them.
-pub(super) fn only_keys(q: &HashMap<String, String>, allowed: &[&str]) -> Result<(), AppError> {
-    match q.keys().find(|k| !allowed.contains(&k.as_str())) {
-        Some(key) => Err(AppError::BadRequest(format!(
-            "unknown query parameter {key:?} ({})",
-            allowed.join(", ")
-        ))),
-        None => Ok(()),
-    }
-}
-
 /// The cached PNG for `key` as a response, if the cache holds it.
 pub(super) async fn cached_response(
     state: &AppState,
@@ -160,12 +149,8 @@ pub(super) async fn cached_response(
 }
 
 /// `size` from a query (`default` when absent), checked against the server's limit.
-pub(super) fn size_of(
-    state: &AppState,
-    q: &HashMap<String, String>,
-    default: u32,
-) -> Result<u32, AppError> {
-    match q.get("size") {
+pub(super) fn size_of(state: &AppState, size: Option<&str>, default: u32) -> Result<u32, AppError> {
+    match size {
         None => Ok(default),
         Some(s) => s
             .parse()
@@ -234,19 +219,19 @@ fn check_scene_budget(state: &AppState, scene: &Scene) -> Result<(), AppError> {
     Ok(())
 }
 
-/// `scene`, `light`, `size`, `spp` and `version` from a query, each checked.
+/// The preset scene a query asks for: `scene`, `light`, `size` and `spp`, each checked
+/// (`version` is the caller's, inside `material`).
 fn preset_scene(
     state: &AppState,
-    q: &HashMap<String, String>,
+    q: &PresetQuery,
     material: MaterialRef,
 ) -> Result<Scene, AppError> {
-    only_keys(q, &["scene", "light", "size", "spp", "version"])?;
-    let size = size_of(state, q, 512)?;
-    let scene = q.get("scene").map_or("sphere", String::as_str);
-    let light = q.get("light").map_or("env", String::as_str);
+    let size = size_of(state, q.size.as_deref(), 512)?;
+    let scene = q.scene.as_deref().unwrap_or("sphere");
+    let light = q.light.as_deref().unwrap_or("env");
     let mut preset = render::scene::preset(scene, light, size, material)
         .map_err(|e| AppError::BadRequest(e.to_string()))?;
-    render::scene::set_samples_per_pixel(&mut preset, spp_of(state, q)?);
+    render::scene::set_samples_per_pixel(&mut preset, spp_of(state, q.spp.as_deref())?);
     Ok(preset)
 }
 
@@ -261,22 +246,22 @@ fn cap_progressive(state: &AppState, prepared: &mut render::PreparedScene) {
 }
 
 /// `spp`: environment samples per pixel, 1..=--max-preview-spp; absent: progressive.
-fn spp_of(state: &AppState, q: &HashMap<String, String>) -> Result<Option<u32>, AppError> {
+fn spp_of(state: &AppState, spp: Option<&str>) -> Result<Option<u32>, AppError> {
     let max = state.config.max_preview_spp.min(4096);
-    q.get("spp")
-        .map(|s| {
-            s.parse()
-                .ok()
-                .filter(|n| (1..=max).contains(n))
-                .ok_or_else(|| {
-                    AppError::BadRequest(format!("spp={s:?}: expected an integer in 1..={max}"))
-                })
-        })
-        .transpose()
+    spp.map(|s| {
+        s.parse()
+            .ok()
+            .filter(|n| (1..=max).contains(n))
+            .ok_or_else(|| {
+                AppError::BadRequest(format!("spp={s:?}: expected an integer in 1..={max}"))
+            })
+    })
+    .transpose()
 }
 
-pub(super) fn version_of(q: &HashMap<String, String>) -> Result<Option<u32>, AppError> {
-    q.get("version")
+/// `version`: a positive integer; absent: the latest.
+pub(super) fn version_of(version: Option<&str>) -> Result<Option<u32>, AppError> {
+    version
         .map(|v| {
             v.parse::<u32>().ok().filter(|n| *n >= 1).ok_or_else(|| {
                 AppError::BadRequest(format!("version={v:?}: expected a positive integer"))
@@ -393,7 +378,7 @@ pub(super) async fn render_preset(
     state: &AppState,
     caller: &Caller,
     headers: &HeaderMap,
-    q: &HashMap<String, String>,
+    q: &PresetQuery,
     material: MaterialRef,
 ) -> Result<Response, AppError> {
     let scene = preset_scene(state, q, material)?;
@@ -456,10 +441,10 @@ pub(super) async fn preview(
     State(state): State<AppState>,
     caller: Caller,
     Path(id): Path<String>,
-    Query(q): Query<HashMap<String, String>>,
+    Checked(q): Checked<PresetQuery>,
     headers: HeaderMap,
 ) -> Result<Response, AppError> {
-    let version = version_of(&q)?;
+    let version = version_of(q.version.as_deref())?;
     render_preset(
         &state,
         &caller,
@@ -502,10 +487,10 @@ pub(super) async fn compare(
     State(state): State<AppState>,
     caller: Caller,
     Path(id): Path<String>,
-    Query(q): Query<HashMap<String, String>>,
+    Checked(q): Checked<PresetQuery>,
     headers: HeaderMap,
 ) -> Result<Response, AppError> {
-    let version = version_of(&q)?;
+    let version = version_of(q.version.as_deref())?;
     let fit = preset_scene(
         &state,
         &q,
@@ -573,18 +558,18 @@ pub(super) async fn code(
     State(state): State<AppState>,
     caller: Caller,
     Path(id): Path<String>,
-    Query(q): Query<HashMap<String, String>>,
+    Checked(q): Checked<CodeQuery>,
     headers: HeaderMap,
 ) -> Result<Response, AppError> {
-    only_keys(&q, &["lang", "version"])?;
-    let lang = q.get("lang").map_or("wgsl", String::as_str);
+    let lang = q.lang.as_deref().unwrap_or("wgsl");
     let target = render::codegen::ExportTarget::parse(lang).ok_or_else(|| {
         AppError::BadRequest(format!(
             "lang={lang:?}: expected one of {:?}",
             render::codegen::ExportTarget::NAMES
         ))
     })?;
-    let m = super::materials::visible(&state, &caller, &id, version_of(&q)?).await?;
+    let m =
+        super::materials::visible(&state, &caller, &id, version_of(q.version.as_deref())?).await?;
     let material = RenderMaterial::from_document(&m.document)
         .map_err(|e| AppError::Internal(e.to_string()))?;
     let title = format!("Specula material {} \"{}\" v{}", m.id, m.name, m.version);
@@ -622,17 +607,17 @@ pub(super) async fn plot(
     State(state): State<AppState>,
     caller: Caller,
     Path((id, kind)): Path<(String, String)>,
-    Query(q): Query<HashMap<String, String>>,
+    Checked(q): Checked<VersionQuery>,
     headers: HeaderMap,
 ) -> Result<Response, AppError> {
-    only_keys(&q, &["version"])?;
     let kind = kind.strip_suffix(".png").unwrap_or(&kind).to_string();
     if !["isf", "curves", "convergence"].contains(&kind.as_str()) {
         return Err(AppError::BadRequest(format!(
             "plot {kind:?}: expected isf.png, curves.png or convergence.png"
         )));
     }
-    let m = super::materials::visible(&state, &caller, &id, version_of(&q)?).await?;
+    let m =
+        super::materials::visible(&state, &caller, &id, version_of(q.version.as_deref())?).await?;
     let Some(isf) = m.document.isf() else {
         return Err(AppError::BadRequest(format!(
             "material {id} is an analytic model, not an ISF fit: the {kind} plot is drawn over the ISF's (r, s) space; use preview.png or compare.png"
