@@ -5,6 +5,7 @@
 
 pub mod config;
 pub mod demo;
+pub mod digest;
 pub mod error;
 pub mod http;
 pub mod jobs;

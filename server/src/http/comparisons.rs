@@ -15,11 +15,11 @@ use axum::routing::get;
 use axum::{Json, Router};
 use brdf::compare::CompareOptions;
 use proto::Comparison;
-use sha2::{Digest, Sha256};
 
 use super::previews::png_response;
 use super::query::{Checked, ComparisonQuery, ComparisonRenderQuery};
 use super::{AppState, Caller};
+use crate::digest::parts_hex;
 use crate::error::AppError;
 
 pub fn router() -> Router<AppState> {
@@ -35,19 +35,6 @@ pub fn router() -> Router<AppState> {
 
 const DEFAULT_BUDGETS: &str = "4,8";
 const DEFAULT_MODELS: &str = "ggx,blinn-phong";
-
-fn hex_hash(parts: &[&[u8]]) -> String {
-    let mut hasher = Sha256::new();
-    for part in parts {
-        hasher.update((part.len() as u64).to_le_bytes());
-        hasher.update(part);
-    }
-    hasher
-        .finalize()
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
-}
 
 /// The settings of a query, checked, and the cache key of the table they give.
 fn settings(
@@ -78,7 +65,7 @@ fn settings(
         opts.lobes,
         state.config.fit_time_budget_s
     );
-    let key = hex_hash(&[b"specula-comparison-1", id.as_bytes(), canonical.as_bytes()]);
+    let key = parts_hex(&[b"specula-comparison-1", id.as_bytes(), canonical.as_bytes()]);
     Ok((opts, key))
 }
 
@@ -221,7 +208,7 @@ pub(super) async fn chart(
     };
     Ok(png_response(
         &headers,
-        &hex_hash(&[b"chart", key.as_bytes()]),
+        &parts_hex(&[b"chart", key.as_bytes()]),
         preview,
         "plot",
         &[],
@@ -257,7 +244,7 @@ pub(super) async fn side_by_side(
         .map_err(|e| AppError::Internal(e.to_string()))?;
     let renderer = state.renders.renderer().await?;
     let description = renderer.description();
-    let render_key = hex_hash(&[
+    let render_key = parts_hex(&[
         b"specula-comparison-render-1",
         key.as_bytes(),
         description.as_bytes(),

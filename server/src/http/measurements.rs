@@ -181,11 +181,7 @@ async fn stream_to_file(
         file.write_all(&chunk).await.map_err(io)?;
     }
     file.sync_all().await.map_err(io)?;
-    let digest = hasher
-        .finalize()
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect();
+    let digest = crate::digest::hex(&hasher.finalize());
     Ok((digest, bytes))
 }
 

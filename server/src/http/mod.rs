@@ -175,7 +175,7 @@ pub fn json_with_etag<T: Serialize>(headers: &HeaderMap, value: &T) -> Response 
         }
     };
     let digest = Sha256::digest(&body);
-    let tag: String = digest.iter().take(16).map(|b| format!("{b:02x}")).collect();
+    let tag = crate::digest::hex(&digest[..16]);
     with_etag(headers, &format!("\"{tag}\""), || {
         (
             [(

@@ -15,10 +15,10 @@ use axum::routing::{get, post};
 use proto::{MaterialRef, Scene};
 use render::material::RenderMaterial;
 use render::scene::{FileAccess, MaterialResolver};
-use sha2::{Digest, Sha256};
 
 use super::query::{Checked, CodeQuery, PresetQuery, VersionQuery};
 use super::{AppState, Caller, JsonBody, with_etag};
+use crate::digest::{Key, parts_hex, sha256_hex};
 use crate::error::AppError;
 use crate::jobs::render::{CacheStatus, Preview};
 
@@ -46,13 +46,6 @@ impl MaterialResolver for Resolved {
             .map(|(_, m)| Arc::clone(m))
             .ok_or_else(|| render::RenderError::Scene("unresolved material".into()))
     }
-}
-
-fn sha256_hex(bytes: &[u8]) -> String {
-    Sha256::digest(bytes)
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
 }
 
 async fn resolve_refs(
@@ -280,24 +273,17 @@ fn cache_key(
 ) -> Result<String, AppError> {
     let scene_json = serde_json::to_vec(scene)
         .map_err(|e| AppError::Internal(format!("serialising a scene: {e}")))?;
-    let mut hasher = Sha256::new();
-    for part in [
-        "specula-preview-1".as_bytes(),
-        kind.as_bytes(),
-        renderer.as_bytes(),
-        &scene_json,
-    ] {
-        hasher.update((part.len() as u64).to_le_bytes());
-        hasher.update(part);
-    }
-    for h in &resolved.hashes {
-        hasher.update(h.as_bytes());
-    }
-    Ok(hasher
-        .finalize()
+    let key = Key::default()
+        .part(b"specula-preview-1")
+        .part(kind.as_bytes())
+        .part(renderer.as_bytes())
+        .part(&scene_json);
+    // The references' hashes follow as they are, as the key has always had them.
+    Ok(resolved
+        .hashes
         .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect())
+        .fold(key, |key, h| key.raw(h.as_bytes()))
+        .hex())
 }
 
 pub(super) fn png_response(
@@ -624,21 +610,12 @@ pub(super) async fn plot(
         )));
     };
     let doc = serde_json::to_vec(&m.document).map_err(|e| AppError::Internal(e.to_string()))?;
-    let mut hasher = Sha256::new();
-    for part in [
-        "specula-plot-1".as_bytes(),
+    let key = parts_hex(&[
+        b"specula-plot-1",
         kind.as_bytes(),
         &doc,
         m.measurement.as_deref().unwrap_or("").as_bytes(),
-    ] {
-        hasher.update((part.len() as u64).to_le_bytes());
-        hasher.update(part);
-    }
-    let key: String = hasher
-        .finalize()
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect();
+    ]);
     let model =
         brdf::model::IsfModel::from_material(isf).map_err(|e| AppError::Internal(e.to_string()))?;
     let measurement_path = match (&kind[..], &m.measurement) {

@@ -241,11 +241,7 @@ pub const MAX_UNDECODABLE_REPORTED: usize = 32;
 
 /// SHA-256 of a token, as stored.
 pub fn token_hash(token: &str) -> String {
-    use sha2::{Digest, Sha256};
-    Sha256::digest(token.as_bytes())
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
+    crate::digest::sha256_hex(token.as_bytes())
 }
 
 /// A new API token: `spk_` and 32 random bytes from the OS, in hex.
@@ -255,10 +251,7 @@ pub fn new_token() -> StoreResult<String> {
         what: "random source".into(),
         message: e.to_string(),
     })?;
-    Ok(format!(
-        "spk_{}",
-        bytes.iter().map(|b| format!("{b:02x}")).collect::<String>()
-    ))
+    Ok(format!("spk_{}", crate::digest::hex(&bytes)))
 }
 
 /// Milliseconds since the Unix epoch.
