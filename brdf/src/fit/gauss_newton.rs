@@ -56,7 +56,7 @@ pub(crate) fn refine(
     let lobe_at = |r: &Rational1, s: &Rational1, scorer: &ChannelScorer, k: usize| {
         s.eval(scorer.s[k]) * r.eval(scorer.u[k]) / sigma00
     };
-    let mut best = scorer.mean_sq(&|k| lobe_at(&r_curve, &s_curve, &scorer, k));
+    let mut best = scorer.mean_sq_curves(&r_curve, &s_curve, sigma00, scorer.diffuse_per_sr());
     let (mut r_curve, mut s_curve) = (r_curve, s_curve);
     if sigma00 <= 0.0 || scorer.len() < 64 {
         return (r_curve, s_curve, scorer.diffuse_per_sr(), best);
@@ -76,7 +76,9 @@ pub(crate) fn refine(
             }
         }
         let scorer: &ChannelScorer = &scorer;
-        let score = |r: &Rational1, s: &Rational1| scorer.mean_sq(&|k| lobe_at(r, s, scorer, k));
+        let score = |r: &Rational1, s: &Rational1| {
+            scorer.mean_sq_curves(r, s, sigma00, scorer.diffuse_per_sr())
+        };
         for refit_r in [true, false] {
             let (fixed, moving) = if refit_r {
                 (&s_curve, &r_curve)
@@ -370,6 +372,24 @@ pub(super) fn pins(
     out
 }
 
+/// (φ, ψ) of degrees (m, n) at `count` evenly spaced points of [0, 1] (x' itself): the
+/// grid a curve's pins are chosen on and its steps are checked on.
+pub(super) fn basis_points(
+    basis: basis::Basis,
+    (m, n): (u32, u32),
+    count: usize,
+) -> Vec<(Vec<f64>, Vec<f64>)> {
+    (0..count)
+        .map(|i| {
+            let y = i as f64 / (count - 1) as f64;
+            let (mut phi, mut psi) = (vec![0.0; m as usize + 1], vec![0.0; n as usize + 1]);
+            basis::eval_1d(basis, m, y, &mut phi);
+            basis::eval_1d(basis, n, y, &mut psi);
+            (phi, psi)
+        })
+        .collect()
+}
+
 /// The working response and weight of sample `k` at the current σ̂ (module docs).
 fn linearised(scorer: &ChannelScorer, k: usize, sigma_hat: f64) -> (f64, f64) {
     let sigma_hat = sigma_hat.max(0.0);
@@ -428,6 +448,7 @@ fn refit_curve(
         (phi1.iter().copied().chain(vec![0.0; ln]).collect(), 0.0),
         (vec![0.0; lm].into_iter().chain(psi0.clone()).collect(), 1.0),
     ];
+    let points = basis_points(basis, (m, n), PIN_GRID);
     let mut curve = start.clone();
     for _ in 0..SK_STEPS {
         let row_at = |k: usize, row: &mut [f64]| -> bool {
@@ -462,15 +483,6 @@ fn refit_curve(
                 eqs.iter().cloned().chain(extra.iter().cloned()).collect();
             sk_step(scorer.len(), (lm, ln), &row_at, &reg, &all)
         };
-        let points: Vec<(Vec<f64>, Vec<f64>)> = (0..PIN_GRID)
-            .map(|i| {
-                let y = i as f64 / (PIN_GRID - 1) as f64;
-                let (mut phi, mut psi) = (vec![0.0; lm], vec![0.0; ln]);
-                basis::eval_1d(basis, m, y, &mut phi);
-                basis::eval_1d(basis, n, y, &mut psi);
-                (phi, psi)
-            })
-            .collect();
         let next = constrained_step(
             &solve,
             &current,
@@ -690,7 +702,7 @@ impl Coefficients for Rational2 {
 
 /// The coefficients (p, q) divided by `q0`: in the units where the refit's
 /// normalisation (Q = 1 at its reference point) holds.
-fn in_units_of_q<M: Coefficients>(model: &M, q0: f64) -> Vec<f64> {
+pub(super) fn in_units_of_q<M: Coefficients>(model: &M, q0: f64) -> Vec<f64> {
     let (p, q) = model.pq();
     p.iter().chain(q).map(|v| v / q0).collect()
 }

@@ -31,7 +31,9 @@ use rayon::prelude::*;
 use crate::basis;
 use crate::model::{Rational1, homography};
 
-use super::gauss_newton::{Equality, PIN_GRID, pins, valid_curve, valid_on};
+use super::gauss_newton::{
+    Equality, PIN_GRID, basis_points, in_units_of_q, pins, valid_curve, valid_on,
+};
 use super::objective::{ChannelScorer, chunks};
 
 /// Levenberg–Marquardt iterations, and λ's start, its factors and its tries per step.
@@ -73,15 +75,7 @@ impl CurveBlock {
                 basis::eval_1d(curve.basis, m, xp, phi);
                 basis::eval_1d(curve.basis, n, xp, psi);
             });
-        let grid = (0..PIN_GRID)
-            .map(|i| {
-                let y = i as f64 / (PIN_GRID - 1) as f64;
-                let (mut phi, mut psi) = (vec![0.0; lm], vec![0.0; ln]);
-                basis::eval_1d(curve.basis, m, y, &mut phi);
-                basis::eval_1d(curve.basis, n, y, &mut psi);
-                (phi, psi)
-            })
-            .collect();
+        let grid = basis_points(curve.basis, (m, n), PIN_GRID);
         CurveBlock {
             basis: curve.basis,
             kappa: curve.kappa,
@@ -203,10 +197,7 @@ pub(crate) fn polish(
     eps_q: f64,
 ) -> (Rational1, Rational1, f64, f64) {
     let kd_start = scorer.diffuse_per_sr();
-    let lobe_at = |r: &Rational1, s: &Rational1, k: usize| {
-        s.eval(scorer.s[k]) * r.eval(scorer.u[k]) / sigma00
-    };
-    let start_e = scorer.mean_sq(&|k| lobe_at(&r_curve, &s_curve, k));
+    let start_e = scorer.mean_sq_curves(&r_curve, &s_curve, sigma00, kd_start);
     let unchanged = |r, s| (r, s, kd_start, start_e);
     if sigma00 <= 0.0 || scorer.len() < 64 {
         return unchanged(r_curve, s_curve);
@@ -219,13 +210,7 @@ pub(crate) fn polish(
         }
         .parts(0.0)
         .1;
-        (q0 > 0.0 && q0.is_finite()).then(|| {
-            c.numerator
-                .iter()
-                .chain(&c.denominator)
-                .map(|v| v / q0)
-                .collect()
-        })
+        (q0 > 0.0 && q0.is_finite()).then(|| in_units_of_q(c, q0))
     };
     let (Some(xr), Some(xs)) = (in_q0_units(&r_curve), in_q0_units(&s_curve)) else {
         return unchanged(r_curve, s_curve);

@@ -411,14 +411,8 @@ fn polish_pairs<'a>(
     exact_grid: bool,
     eps_q: f64,
 ) -> Option<(&'a Candidate, &'a Candidate, Rational1, Rational1, f64)> {
-    let curves = |(r, s): (&Candidate, &Candidate)| match (&r.sigma, &s.sigma) {
-        (Some(CandidateModel::Curve(r)), Some(CandidateModel::Curve(s))) => {
-            Some((r.clone(), s.clone()))
-        }
-        _ => None,
-    };
     let &(r_best, s_best) = pairs.first()?;
-    let (r, s) = curves((r_best, s_best))?;
+    let (r, s) = curves_of(r_best, s_best)?;
     let (r, s, kd, _) = gauss_newton::refine(scorer, sigma00, r, s, eps_q);
     if !exact_grid {
         return Some((r_best, s_best, r, s, kd));
@@ -426,12 +420,9 @@ fn polish_pairs<'a>(
     let (r, s, kd, e) = joint::polish(&scorer.with_diffuse(kd), sigma00, r, s, eps_q);
     let mut kept = (e, r_best, s_best, r, s, kd);
     let screen = scorer.every(SCREEN_STEP);
-    let score_on = |sc: &ChannelScorer, r: &Rational1, s: &Rational1, kd: f64| {
-        sc.mean_sq_over(&|k| s.eval(sc.s[k]) * r.eval(sc.u[k]) / sigma00, kd)
-    };
-    let chosen_on_screen = score_on(&screen, &kept.3, &kept.4, kept.5);
+    let chosen_on_screen = screen.mean_sq_curves(&kept.3, &kept.4, sigma00, kept.5);
     for &(r_pick, s_pick) in &pairs[1..] {
-        let Some((r, s)) = curves((r_pick, s_pick)) else {
+        let Some((r, s)) = curves_of(r_pick, s_pick) else {
             continue;
         };
         let (r, s, kd, e_screen) = joint::polish(&screen, sigma00, r, s, eps_q);
@@ -445,6 +436,16 @@ fn polish_pairs<'a>(
     }
     let (_, r_best, s_best, r, s, kd) = kept;
     Some((r_best, s_best, r, s, kd))
+}
+
+/// The fitted curves of an (r-curve, s-curve) candidate pair.
+fn curves_of(r: &Candidate, s: &Candidate) -> Option<(Rational1, Rational1)> {
+    match (&r.sigma, &s.sigma) {
+        (Some(CandidateModel::Curve(r)), Some(CandidateModel::Curve(s))) => {
+            Some((r.clone(), s.clone()))
+        }
+        _ => None,
+    }
 }
 
 /// The surface budget that stands in for a curves budget of `per_curve` coefficients.
@@ -746,12 +747,8 @@ fn fit_form(
                     }
                     None => {
                         let (r_best, s_best) = pairs[0];
-                        let (Some(CandidateModel::Curve(r)), Some(CandidateModel::Curve(s))) =
-                            (&r_best.sigma, &s_best.sigma)
-                        else {
-                            return Err(fail("curve"));
-                        };
-                        (r_best, s_best, r.clone(), s.clone(), diffuse[c])
+                        let (r, s) = curves_of(r_best, s_best).ok_or_else(|| fail("curve"))?;
+                        (r_best, s_best, r, s, diffuse[c])
                     }
                 };
                 Ok((

@@ -14,6 +14,7 @@ use rayon::prelude::*;
 use crate::cluster::{ChannelData, IsfData};
 use crate::fidelity::{ElogSamples, MAX_THETA_DEG};
 use crate::isf::{contract, psi_epsilon};
+use crate::model::Rational1;
 
 /// Weights below this (in units of the data's maximum) are raised to it, so that
 /// noise near zero cannot dominate (τ of SPEC §10).
@@ -191,6 +192,21 @@ impl ChannelScorer {
             })
             .collect();
         partial.iter().sum::<f64>() / self.len() as f64
+    }
+
+    /// The mean square of the curves form's lobe σ_s(s)·σ_r(u)/σ(0, 0) over the base
+    /// ρ_d = `diffuse_per_sr`.
+    pub fn mean_sq_curves(
+        &self,
+        r_curve: &Rational1,
+        s_curve: &Rational1,
+        sigma00: f64,
+        diffuse_per_sr: f64,
+    ) -> f64 {
+        self.mean_sq_over(
+            &|k| s_curve.eval(self.s[k]) * r_curve.eval(self.u[k]) / sigma00,
+            diffuse_per_sr,
+        )
     }
 
     /// The same for a separable σ̂_k = a_k·b_k·scale, without parallel overhead (the
