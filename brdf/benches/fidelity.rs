@@ -154,8 +154,15 @@ fn main() {
     if !only_real {
         materials.extend(synthetic());
     }
-    let isf_methods: [(&str, FitOptions); 4] = [
+    let isf_methods: [(&str, FitOptions); 5] = [
         ("isf default", FitOptions::default()),
+        (
+            "isf no correction",
+            FitOptions {
+                correction: false,
+                ..FitOptions::default()
+            },
+        ),
         (
             "isf lobes alone",
             FitOptions {
@@ -176,6 +183,8 @@ fn main() {
             FitOptions {
                 form: Form::Surface,
                 coefficients: 16,
+                // 16 coefficients in all, as the thesis's surface budget.
+                correction: false,
                 ..FitOptions::default()
             },
         ),

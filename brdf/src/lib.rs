@@ -9,6 +9,7 @@ pub mod analytic_fit;
 pub mod basis;
 pub mod cluster;
 pub mod compare;
+pub mod correction;
 pub mod dca;
 pub mod error;
 pub mod fidelity;

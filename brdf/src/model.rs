@@ -8,6 +8,7 @@ use proto::{
 };
 
 use crate::basis::{self, MAX_DEGREE};
+pub use crate::correction::LogCorrection;
 use crate::error::{BrdfError, Result};
 use crate::geometry::Vec3;
 use crate::isf::{Stark, contract, psi_epsilon};
@@ -357,18 +358,57 @@ pub struct IsfModel {
     /// ε of ψ_ε.
     pub epsilon: f64,
     pub channels: [ChannelSigma; 3],
+    /// Per channel, the factor exp(S(u, w)) over its form ([`LogCorrection`]); `None`:
+    /// the form alone.
+    pub corrections: [Option<LogCorrection>; 3],
 }
 
 impl IsfModel {
+    /// A model of these channels, with no correction.
+    pub fn new(form: Form, basis: Basis, epsilon: f64, channels: [ChannelSigma; 3]) -> IsfModel {
+        IsfModel {
+            form,
+            basis,
+            epsilon,
+            channels,
+            corrections: [None, None, None],
+        }
+    }
+
     /// σ(r, s) of every channel.
     pub fn sigma(&self, r: f64, s: f64) -> [f64; 3] {
-        std::array::from_fn(|c| self.channels[c].sigma(r, s))
+        std::array::from_fn(|c| self.channel_sigma(c, r, s))
+    }
+
+    /// σ(r, s) of channel `c`: its form, times its correction when it has one. Never
+    /// negative and always finite, as [`ChannelSigma::sigma`].
+    pub fn channel_sigma(&self, c: usize, r: f64, s: f64) -> f64 {
+        let v = self.channels[c].sigma(r, s);
+        match &self.corrections[c] {
+            Some(k) if v > 0.0 => v * k.factor(r, s),
+            _ => v,
+        }
     }
 
     /// σ(r, s) of every channel as the rational models compute it, before the clamp to
-    /// [0, ∞): what a check of an edited or fitted model must look at.
+    /// [0, ∞): what a check of an edited or fitted model must look at. The correction's
+    /// factor is positive and finite, so it cannot change the sign.
     pub fn sigma_unclamped(&self, r: f64, s: f64) -> [f64; 3] {
-        std::array::from_fn(|c| self.channels[c].sigma_unclamped(r, s))
+        std::array::from_fn(|c| {
+            let v = self.channels[c].sigma_unclamped(r, s);
+            match &self.corrections[c] {
+                Some(k) => v * k.factor(r, s),
+                None => v,
+            }
+        })
+    }
+
+    /// Stored coefficients of channel `c`: its form's and its correction's.
+    pub fn coefficient_count(&self, c: usize) -> usize {
+        self.channels[c].coefficient_count()
+            + self.corrections[c]
+                .as_ref()
+                .map_or(0, LogCorrection::coefficient_count)
     }
 
     /// ρ(l, v) ≈ σ(r, s)·ψ_ε(1 − r − s) (eq. 3.1), in sr⁻¹; 0 below the horizon.
@@ -395,8 +435,10 @@ impl IsfModel {
     /// rational quadratic Bézier with the same σ(0, 0) (SPEC §8). `None` for surfaces.
     pub fn to_bezier(&self) -> Option<IsfModel> {
         let mut channels = Vec::with_capacity(3);
-        for ch in &self.channels {
-            channels.push(match ch {
+        let mut corrections: [Option<LogCorrection>; 3] = [None, None, None];
+        for (c, ch) in self.channels.iter().enumerate() {
+            let correction = &self.corrections[c];
+            let (edited, keep) = match ch {
                 ChannelSigma::Curves {
                     sigma00,
                     r_curve,
@@ -417,40 +459,57 @@ impl IsfModel {
                             },
                         }
                     };
-                    let lobe = bezier(
-                        *sigma00,
-                        &|x| r_curve.eval(x),
-                        &|x| s_curve.eval(x),
-                        *diffuse_per_sr,
-                    );
-                    if *diffuse_per_sr == 0.0 {
-                        lobe
-                    } else {
-                        // One control point may not follow a lobe that the base has made
-                        // sharp; the whole σ on the axes, as a lobe alone, may be closer.
-                        // The editable form is whichever renders closer to the fit.
-                        let folded = bezier(
-                            ch.sigma(0.0, 0.0),
-                            &|x| ch.sigma(x, 0.0),
-                            &|x| ch.sigma(0.0, x),
-                            0.0,
-                        );
-                        if log_distance(ch, &folded) < log_distance(ch, &lobe) {
-                            folded
-                        } else {
-                            lobe
-                        }
+                    // The lobe's own curves, under the channel's correction.
+                    let mut options = vec![(
+                        bezier(
+                            *sigma00,
+                            &|x| r_curve.eval(x),
+                            &|x| s_curve.eval(x),
+                            *diffuse_per_sr,
+                        ),
+                        true,
+                    )];
+                    if *diffuse_per_sr != 0.0 || correction.is_some() {
+                        // One control point may not follow a lobe that the base (or the
+                        // correction) has made sharp; the whole σ on the axes, as the fit
+                        // renders it, as a lobe alone, may be closer.
+                        let whole = |r: f64, s: f64| self.channel_sigma(c, r, s);
+                        options.push((
+                            bezier(whole(0.0, 0.0), &|x| whole(x, 0.0), &|x| whole(0.0, x), 0.0),
+                            false,
+                        ));
                     }
+                    // The editable form is whichever renders closer to the fit.
+                    let fit = |r: f64, s: f64| self.channel_sigma(c, r, s);
+                    let distance = |(edited, keep): &(ChannelSigma, bool)| {
+                        log_distance(&fit, &|r, s| {
+                            let v = edited.sigma(r, s);
+                            match correction {
+                                Some(k) if *keep && v > 0.0 => v * k.factor(r, s),
+                                _ => v,
+                            }
+                        })
+                    };
+                    options
+                        .into_iter()
+                        .map(|o| (distance(&o), o))
+                        .min_by(|a, b| a.0.total_cmp(&b.0))
+                        .map(|(_, o)| o)?
                 }
-                ChannelSigma::Bezier { .. } => ch.clone(),
+                ChannelSigma::Bezier { .. } => (ch.clone(), true),
                 ChannelSigma::Surface(_) => return None,
-            });
+            };
+            if keep {
+                corrections[c] = correction.clone();
+            }
+            channels.push(edited);
         }
         Some(IsfModel {
             form: Form::Bezier,
             basis: self.basis,
             epsilon: self.epsilon,
             channels: channels.try_into().ok()?,
+            corrections,
         })
     }
 
@@ -481,6 +540,7 @@ impl IsfModel {
             ));
         }
         let mut channels = Vec::with_capacity(3);
+        let mut corrections: [Option<LogCorrection>; 3] = [None, None, None];
         for (c, ch) in m.channels.iter().enumerate() {
             if ch.channel != Channel::ALL[c] {
                 return bad(format!(
@@ -490,6 +550,14 @@ impl IsfModel {
                 ));
             }
             let where_ = format!("channel {:?}", ch.channel);
+            if let Some(k) = &ch.correction {
+                corrections[c] = Some(LogCorrection::checked(
+                    k.degree,
+                    &k.terms,
+                    &k.coefficients,
+                    &format!("{where_} correction"),
+                )?);
+            }
             channels.push(match (m.form, &ch.surface, &ch.curves) {
                 (Form::Bezier, None, None) => {
                     let Some(bz) = &ch.bezier else {
@@ -554,6 +622,7 @@ impl IsfModel {
             basis: m.basis,
             epsilon: m.epsilon,
             channels,
+            corrections,
         })
     }
 
@@ -570,6 +639,11 @@ impl IsfModel {
             .enumerate()
             .map(|(c, sigma)| {
                 let channel = Channel::ALL[c];
+                let correction = self.corrections[c].as_ref().map(|k| Poly2d {
+                    degree: k.degree(),
+                    terms: k.terms().to_vec(),
+                    coefficients: k.coefficients().to_vec(),
+                });
                 match sigma {
                     ChannelSigma::Bezier {
                         sigma00,
@@ -592,6 +666,7 @@ impl IsfModel {
                                 weight: s_curve.weight,
                             },
                         }),
+                        correction,
                     },
                     ChannelSigma::Surface(rat) => ChannelModel {
                         channel,
@@ -601,6 +676,7 @@ impl IsfModel {
                         }),
                         curves: None,
                         bezier: None,
+                        correction,
                     },
                     ChannelSigma::Curves {
                         sigma00,
@@ -618,6 +694,7 @@ impl IsfModel {
                             s_curve: curve_to(s_curve, curve_linf[c][1]),
                         }),
                         bezier: None,
+                        correction,
                     },
                 }
             })
@@ -638,7 +715,7 @@ impl IsfModel {
 /// How differently two channels render, roughly as `Elog` sees it: the mean square of
 /// ln(1 + σ/√t) − ln(1 + σ'/√t) (σ/√t ≈ ρ cosθ_i when l and v are mirror images) over a
 /// 48-step grid of the (r, s) triangle, grazing t < cos²80° left out.
-fn log_distance(a: &ChannelSigma, b: &ChannelSigma) -> f64 {
+fn log_distance(a: &dyn Fn(f64, f64) -> f64, b: &dyn Fn(f64, f64) -> f64) -> f64 {
     const STEPS: usize = 48;
     let t_min = 80f64.to_radians().cos().powi(2);
     let (mut sum, mut count) = (0.0, 0usize);
@@ -649,7 +726,7 @@ fn log_distance(a: &ChannelSigma, b: &ChannelSigma) -> f64 {
             if t < t_min {
                 continue;
             }
-            let d = (a.sigma(r, s) / t.sqrt()).ln_1p() - (b.sigma(r, s) / t.sqrt()).ln_1p();
+            let d = (a(r, s) / t.sqrt()).ln_1p() - (b(r, s) / t.sqrt()).ln_1p();
             sum += d * d;
             count += 1;
         }
@@ -759,256 +836,4 @@ fn curve_from(basis: Basis, c: &proto::Curve, what: &str) -> Result<Rational1> {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The worked example of `docs/isf-format.md`, evaluated by the documented rules.
-    #[test]
-    fn worked_example_of_the_format_doc() {
-        let r_curve = Rational1 {
-            basis: Basis::Chebyshev,
-            numerator: vec![
-                0.28177225632868613,
-                -0.10184486725351369,
-                -0.17992738907514377,
-            ],
-            denominator: vec![0.9805254051738234, -0.8477893763662016],
-            kappa: 28.72577454916829,
-        };
-        let s_curve = Rational1 {
-            basis: Basis::Chebyshev,
-            numerator: vec![0.0698296507773695, -0.06982965077736397],
-            denominator: vec![
-                0.9939055218442184,
-                -0.48783857250182594,
-                -0.22816513500366525,
-            ],
-            kappa: 0.033920599768772236,
-        };
-        let sigma = ChannelSigma::Curves {
-            sigma00: 0.1114084601643266,
-            r_curve,
-            s_curve,
-            diffuse_per_sr: 0.0,
-        };
-        let model = IsfModel {
-            form: Form::Curves,
-            basis: Basis::Chebyshev,
-            epsilon: 0.01,
-            channels: [sigma.clone(), sigma.clone(), sigma],
-        };
-        let l = Vec3::from_spherical(0.5, 0.0);
-        let v = Vec3::from_spherical(0.4, 2.0);
-        let rho = model.eval_brdf(l, v)[0];
-        assert!((rho - 0.058695026238134496).abs() < 1e-15, "{rho}");
-        let st = Stark::from_directions(l, v);
-        assert!((model.sigma(st.r, st.s)[0] - 0.04744360449278972).abs() < 1e-15);
-    }
-
-    #[test]
-    fn bezier_curves_hit_their_ends_and_invert_their_abscissa() {
-        for &(x1, y1, w) in &[
-            (0.3, 0.8, 1.0),
-            (0.05, 0.9, 6.0),
-            (0.9, 0.1, 0.3),
-            (0.0, 0.5, 2.0),
-            (1.0, 0.2, 1.0),
-        ] {
-            let b = QuadBezier {
-                y0: 0.7,
-                control: [x1, y1],
-                weight: w,
-            };
-            assert!(
-                (b.eval(0.0) - 0.7).abs() < 1e-12 && b.eval(1.0).abs() < 1e-9,
-                "{b:?}"
-            );
-            for k in 0..=50 {
-                let u = k as f64 / 50.0;
-                let [x, y] = b.point(u);
-                let u2 = b.parameter_at(x);
-                assert!((b.point(u2)[0] - x).abs() < 1e-9, "{b:?} u={u}");
-                assert!(
-                    (b.eval(x) - y).abs() < 1e-7,
-                    "{b:?} u={u}: {} vs {y}",
-                    b.eval(x)
-                );
-            }
-        }
-    }
-
-    #[test]
-    fn a_known_bezier_is_recovered_by_approximation() {
-        let truth = QuadBezier {
-            y0: 1.0,
-            control: [0.2, 0.1],
-            weight: 3.0,
-        };
-        let got = QuadBezier::approximate(|x| truth.eval(x));
-        let worst = (0..=100)
-            .map(|k| (got.eval(k as f64 / 100.0) - truth.eval(k as f64 / 100.0)).abs())
-            .fold(0.0, f64::max);
-        assert!(worst < 0.01, "{got:?}: {worst}");
-    }
-
-    #[test]
-    fn a_mirror_peak_becomes_a_peaked_bezier_on_or_above_the_axis() {
-        // A narrow peak over a small tail, as a glossy material's r curve.
-        let f = |x: f64| (1.0 / (1.0 + (x / 0.03).powi(2)) + 0.01) * (1.0 - x);
-        let got = QuadBezier::approximate(f);
-        assert!(got.control[1] >= 0.0, "{got:?}");
-        assert!(
-            got.control[0] < 0.5,
-            "the control point follows the peak: {got:?}"
-        );
-        for x in [0.02, 0.05, 0.2, 0.6] {
-            let ratio = got.eval(x) / f(x);
-            assert!(
-                (0.33..3.0).contains(&ratio),
-                "at x = {x}: {} vs {} ({got:?})",
-                got.eval(x),
-                f(x)
-            );
-        }
-        // A curve that dips below the axis is approximated on or above it.
-        let dip =
-            QuadBezier::approximate(|x| 0.2 * (1.0 - x) - 0.05 * (std::f64::consts::PI * x).sin());
-        assert!(dip.control[1] >= 0.0, "{dip:?}");
-        assert!((0..=100).all(|k| dip.eval(k as f64 / 100.0) >= 0.0));
-    }
-
-    #[test]
-    fn bezier_materials_round_trip_and_stay_continuous() {
-        let curve = |x, y, w| QuadBezier {
-            y0: 0.4,
-            control: [x, y],
-            weight: w,
-        };
-        let ch = ChannelSigma::Bezier {
-            sigma00: 0.4,
-            r_curve: curve(0.4, 0.3, 1.0),
-            s_curve: curve(0.02, 0.35, 8.0),
-            diffuse_per_sr: 0.03,
-        };
-        let model = IsfModel {
-            form: Form::Bezier,
-            basis: Basis::Chebyshev,
-            epsilon: 0.01,
-            channels: [ch.clone(), ch.clone(), ch],
-        };
-        // σ(0, 0) is shared: both curves start there, whichever axis one approaches on;
-        // the base adds ρ_d·t, t = 1 there.
-        assert!((model.sigma(0.0, 0.0)[0] - 0.43).abs() < 1e-12);
-        assert!((model.sigma(1e-7, 0.0)[0] - model.sigma(0.0, 1e-7)[0]).abs() < 1e-5);
-        let provenance = proto::Provenance {
-            source_sha256: String::new(),
-            source_format: "edited".into(),
-            source_name: None,
-            conversion: None,
-            settings: proto::FitSettings {
-                form: Form::Bezier,
-                basis: Basis::Chebyshev,
-                coefficients: 7,
-                reparametrization: "off".into(),
-                papamarkos_start: false,
-                warm_start: false,
-                max_iterations: 0,
-                time_budget_s: 0.0,
-                tolerance: 0.0,
-                quantization: 0.0,
-                lp_backend: String::new(),
-                objective: None,
-            },
-            errors: Vec::new(),
-            generator: "test".into(),
-        };
-        let doc = model.to_material(Some("edited".into()), provenance, [[0.0; 2]; 3]);
-        let json = serde_json::to_string(&doc).expect("json");
-        let back: IsfMaterial = serde_json::from_str(&json).expect("parse");
-        assert_eq!(IsfModel::from_material(&back).expect("valid"), model);
-        let mut bad = back.clone();
-        bad.channels[1]
-            .bezier
-            .as_mut()
-            .expect("bezier")
-            .r_curve
-            .weight = -1.0;
-        let e = IsfModel::from_material(&bad).expect_err("negative weight");
-        assert!(e.to_string().contains("weight"), "{e}");
-        let mut bad = back.clone();
-        bad.channels[2]
-            .bezier
-            .as_mut()
-            .expect("bezier")
-            .diffuse_per_sr = -0.1;
-        let e = IsfModel::from_material(&bad).expect_err("negative base");
-        assert!(e.to_string().contains("diffuse_per_sr"), "{e}");
-    }
-
-    /// A curves channel over a Lambertian base is the lobe plus ρ_d·(1 − r − s), in
-    /// every corner of the triangle; the base survives the stored document and the
-    /// Bézier conversion, and a channel without one stores no field for it (so the
-    /// documents of older materials keep their bytes).
-    #[test]
-    fn diffuse_base_adds_a_plane_and_round_trips() {
-        let lobe = |x: f64, kappa: f64| Rational1 {
-            basis: Basis::Chebyshev,
-            numerator: vec![0.3 * (1.0 - x), -0.3 * (1.0 - x)],
-            denominator: vec![1.0],
-            kappa,
-        };
-        let channel = |diffuse_per_sr: f64| ChannelSigma::Curves {
-            sigma00: 0.6,
-            r_curve: lobe(0.0, 1.0),
-            s_curve: lobe(0.0, 0.2),
-            diffuse_per_sr,
-        };
-        let (alone, based) = (channel(0.0), channel(0.25));
-        for (r, s) in [(0.0, 0.0), (0.3, 0.2), (0.0, 0.9), (0.7, 0.0), (0.5, 0.5)] {
-            let t = 1.0 - r - s;
-            let want = alone.sigma(r, s) + 0.25 * t;
-            assert!((based.sigma(r, s) - want).abs() < 1e-14, "({r}, {s})");
-        }
-        let model = IsfModel {
-            form: Form::Curves,
-            basis: Basis::Chebyshev,
-            epsilon: 0.01,
-            channels: [alone.clone(), based.clone(), alone],
-        };
-        let provenance: proto::Provenance = serde_json::from_value(serde_json::json!({
-            "source_sha256": "", "source_format": "test",
-            "settings": {"form": "curves", "basis": "chebyshev", "coefficients": 4,
-                "reparametrization": "off", "papamarkos_start": false, "warm_start": false,
-                "max_iterations": 0, "time_budget_s": 0.0, "tolerance": 0.0,
-                "quantization": 0.0, "lp_backend": ""},
-            "errors": [], "generator": "test"
-        }))
-        .expect("provenance");
-        let doc = model.to_material(None, provenance, [[0.0; 2]; 3]);
-        let json = serde_json::to_value(&doc).expect("json");
-        assert!(
-            json["channels"][0]["curves"]
-                .get("diffuse_per_sr")
-                .is_none()
-        );
-        assert_eq!(json["channels"][1]["curves"]["diffuse_per_sr"], 0.25);
-        let back: IsfMaterial = serde_json::from_value(json).expect("parse");
-        assert_eq!(IsfModel::from_material(&back).expect("valid"), model);
-        let edited = model.to_bezier().expect("curves convert");
-        match &edited.channels[1] {
-            ChannelSigma::Bezier { diffuse_per_sr, .. } => assert_eq!(*diffuse_per_sr, 0.25),
-            other => panic!("expected a Bézier channel, got {other:?}"),
-        }
-    }
-
-    #[test]
-    fn homography_fixes_the_ends() {
-        for kappa in [1e-4, 0.5, 1.0, 30.0] {
-            assert_eq!(homography(0.0, kappa), 0.0);
-            assert!((homography(1.0, kappa) - 1.0).abs() < 1e-15);
-        }
-        // κ = x_half/(1 − x_half) puts x_half at 1/2.
-        let x_half = 0.01;
-        assert!((homography(x_half, x_half / (1.0 - x_half)) - 0.5).abs() < 1e-12);
-    }
-}
+mod tests;

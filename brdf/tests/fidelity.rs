@@ -141,6 +141,7 @@ fn a_lobe_over_a_diffuse_base_is_found_with_its_base() {
         diffuse_per_sr: kd[c],
     };
     let truth = IsfModel {
+        corrections: [None, None, None],
         form: Form::Curves,
         basis: Basis::Monomial,
         epsilon: 0.01,

@@ -273,7 +273,8 @@ struct FitArgs {
     file: PathBuf,
     #[arg(long, value_enum, default_value = "auto")]
     form: FormArg,
-    /// Coefficient budget ("at most"): per curve for curves, in total for surface.
+    /// Coefficient budget ("at most") of the form: per curve for curves, in total for
+    /// surface. The default correction over it adds up to 45 per channel (`--no-correction`).
     #[arg(long, default_value_t = 10)]
     coeffs: u32,
     /// Print the report as one JSON object on stdout.
@@ -300,6 +301,10 @@ struct FitArgs {
     /// Fit the curves as lobes alone, without trying a Lambertian base under them.
     #[arg(long)]
     no_diffuse_base: bool,
+    /// Leave out the final log-polynomial correction over the fitted form (kept, by
+    /// default, per channel where it renders better on held-out samples).
+    #[arg(long)]
+    no_correction: bool,
     #[arg(long, default_value_t = 60)]
     max_iterations: u32,
     /// Wall-clock budget of the fit, in seconds.

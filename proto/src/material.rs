@@ -80,6 +80,12 @@ pub struct ChannelModel {
     /// Set for [`Form::Bezier`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub bezier: Option<BezierModel>,
+    /// A smooth factor over the channel's model: σ̃ is multiplied by
+    /// exp(clamp(S, −2, 2)), S(u, w) = Σ_i coefficients[i]·T_a(2u − 1)·T_b(2w − 1) with
+    /// (a, b) = terms[i], T the Chebyshev polynomials, u = r/(1 − s) (0 when 1 − s ≤
+    /// 1e-12) and w = s^¼. Always Chebyshev, whatever `basis` says. Absent: factor 1.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub correction: Option<Poly2d>,
 }
 
 /// The edited boundary curves of one channel (SPEC §8). Each curve is the planar rational

@@ -132,6 +132,9 @@ pub struct StageTimes {
     pub cluster_ms: f64,
     pub fit_ms: f64,
     pub select_ms: f64,
+    /// The log-polynomial correction over the chosen form (0 when it was not tried).
+    #[serde(default)]
+    pub correct_ms: f64,
     pub report_ms: f64,
 }
 

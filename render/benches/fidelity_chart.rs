@@ -57,6 +57,7 @@ fn main() {
                 "ggx 2 lobes" => (1, "g2"),
                 "isf absolute (thesis)" => (2, "a"),
                 "isf lobes alone" => (2, "l"),
+                "isf no correction" => (2, "n"),
                 _ => (2, "s16"),
             };
             Some(render::plot::Point {
@@ -69,7 +70,7 @@ fn main() {
         .collect();
     let chart = render::plot::scatter(
         &points,
-        "elog / elog(ggx 1) vs wall ms: d default, l lobes alone, a absolute, s16, g2",
+        "elog / elog(ggx 1) vs ms: d default, n uncorrected, l lobes, a absolute, s16, g2",
         "wall ms",
         "elog / ggx",
         900,

@@ -17,7 +17,7 @@ use std::fmt::Write as _;
 
 use brdf::analytic::AnalyticModel;
 use brdf::basis::{self, Basis};
-use brdf::model::{ChannelSigma, IsfModel, QuadBezier, Rational1};
+use brdf::model::{ChannelSigma, IsfModel, LogCorrection, QuadBezier, Rational1};
 
 use crate::error::{RenderError, Result};
 
@@ -472,6 +472,28 @@ fn channel_fn(g: &mut Gen, basis: Basis, name: &str, sigma: &ChannelSigma) -> Re
     Ok(())
 }
 
+/// Emits `fn {name}(r, s) -> f32`, a channel's correction factor
+/// exp(clamp(S(u, w), −2, 2)), S = Σ c_k·T_a(2u − 1)·T_b(2w − 1), u = r/(1 − s),
+/// w = s^¼ (`brdf::correction`): positive and finite, so the product keeps σ's sign.
+fn correction_fn(g: &mut Gen, name: &str, k: &LogCorrection) -> Result<()> {
+    g.fn_open(name, &[("r", Ty::F32), ("s", Ty::F32)], Ty::F32);
+    g.let_(Ty::F32, "room", "1.0 - s");
+    g.var_(Ty::F32, "u", "0.0");
+    g.line("if (room > 1.0e-7) { u = clamp(r / room, 0.0, 1.0); }");
+    g.let_(Ty::F32, "w", "sqrt(sqrt(clamp(s, 0.0, 1.0)))");
+    basis_1d(g, Basis::Chebyshev, k.degree(), "u", "ku");
+    basis_1d(g, Basis::Chebyshev, k.degree(), "w", "kw");
+    let sum = dot_sum(g, k.coefficients(), |i| {
+        let [a, b] = k.terms()[i];
+        format!("ku{a} * kw{b}")
+    })?;
+    g.let_(Ty::F32, "e", &sum);
+    let limit = lit(brdf::correction::S_MAX);
+    g.line(&format!("return exp(clamp(e, -{limit}, {limit}));"));
+    g.fn_close();
+    Ok(())
+}
+
 /// The shared tail of every BRDF: the horizon test.
 fn horizon(g: &mut Gen) {
     let z = g.zero3();
@@ -485,7 +507,19 @@ pub fn isf(model: &IsfModel, lang: Lang, mode: Numbers) -> Result<Generated> {
         .iter()
         .enumerate()
     {
-        channel_fn(&mut g, model.basis, name, &model.channels[c])?;
+        match &model.corrections[c] {
+            None => channel_fn(&mut g, model.basis, name, &model.channels[c])?,
+            Some(k) => {
+                // σ̃ of the form, times the channel's correction exp(S(u, w)).
+                let form = format!("{name}_form");
+                channel_fn(&mut g, model.basis, &form, &model.channels[c])?;
+                let factor = format!("{name}_correction");
+                correction_fn(&mut g, &factor, k)?;
+                g.fn_open(name, &[("r", Ty::F32), ("s", Ty::F32)], Ty::F32);
+                g.line(&format!("return {form}(r, s) * {factor}(r, s);"));
+                g.fn_close();
+            }
+        }
     }
     // ψ_ε(x) = 1/x for x ≥ ε, (3(x/ε) − 2(x/ε)²)/ε below (SPEC §6).
     g.fn_open("specula_psi", &[("x", Ty::F32)], Ty::F32);

@@ -5,7 +5,7 @@
 use brdf::analytic::{AnalyticModel, Brdf as _, LafortuneLobe};
 use brdf::basis::{self, Basis};
 use brdf::merl::MerlBrdf;
-use brdf::model::{ChannelSigma, IsfModel, QuadBezier, Rational1, Rational2};
+use brdf::model::{ChannelSigma, IsfModel, LogCorrection, QuadBezier, Rational1, Rational2};
 use brdf::rng::SplitMix64;
 use proto::Form;
 
@@ -74,7 +74,13 @@ pub fn random_isf(form: Form, basis: Basis, seed: u64) -> IsfModel {
             })
         }
     });
+    // A correction on the red channel only: both code paths (with and without).
+    let degree = 3;
+    let coefficients = (0..basis::count_2d(degree))
+        .map(|_| uniform(&mut rng, -0.15, 0.15))
+        .collect();
     IsfModel {
+        corrections: [Some(LogCorrection::new(degree, coefficients)), None, None],
         form,
         basis,
         epsilon: 0.02,

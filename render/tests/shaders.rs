@@ -152,6 +152,12 @@ fn scene_shaders_hold_only_what_the_scene_uses() {
     // Only the basis in use: Chebyshev code has no Bernstein powers, monomial code no
     // Chebyshev recurrence.
     assert!(!code.contains("px0") && code.contains("2.0 * crby"));
+    // A correction only where a channel has one (the fixture's red channel).
+    assert_eq!(code.matches("fn specula_sigma_r_correction").count(), 1);
+    assert!(
+        !code.contains("specula_sigma_g_correction")
+            && !code.contains("specula_sigma_b_correction")
+    );
     let mono = RenderMaterial::Isf(Box::new(fixtures::random_isf(
         Form::Curves,
         Basis::Monomial,

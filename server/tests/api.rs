@@ -1476,15 +1476,19 @@ async fn an_edited_document_is_checked_and_measured_again() {
         errors[0].einf,
         isf.provenance.errors[0].einf
     );
-    // Green was not edited: its Bézier form renders close to the fit (Elog, the error
-    // users see; one control point per curve cannot follow every peak, so E∞ may grow).
-    let (green, green_fit) = (
+    // Green was not edited: its Bézier form renders about as well as a Bézier can, and
+    // far better than the edited red (Elog, the error users see). One control point per
+    // curve cannot follow every peak, nor the fit's correction over its rational curves:
+    // here the fit is at 0.002 (0.016 without its correction), its Bézier form at 0.04,
+    // and it was at 0.05 without the correction.
+    let (green, green_fit, red) = (
         errors[1].elog.expect("elog measured"),
         isf.provenance.errors[1].elog.expect("elog"),
+        errors[0].elog.expect("elog measured"),
     );
     assert!(
-        green < green_fit * 3.0 + 0.01,
-        "green renders close to its fit: Elog {green} vs {green_fit} (E∞ {} vs {})",
+        green < 0.05 && green < 0.5 * red,
+        "green renders close to its fit: Elog {green} vs {green_fit} (red, edited: {red}; E∞ {} vs {})",
         errors[1].einf,
         isf.provenance.errors[1].einf
     );
@@ -1508,15 +1512,22 @@ async fn an_edited_document_is_checked_and_measured_again() {
     let (_, _, body) = send(&st, get("/v1/materials?form=bezier")).await;
     let list: Vec<MaterialSummary> = serde_json::from_slice(&body).expect("list");
     assert_eq!(list.len(), 1);
-    // 7 Bézier numbers per channel, and ρ_d in each channel that has a diffuse base.
+    // 7 Bézier numbers per channel, ρ_d in each channel that has a diffuse base, and the
+    // coefficients of each channel's correction.
     let bases = doc
         .channels
         .iter()
         .filter(|c| c.bezier.as_ref().is_some_and(|b| b.diffuse_per_sr > 0.0))
         .count() as u32;
+    let corrections: u32 = doc
+        .channels
+        .iter()
+        .filter_map(|c| c.correction.as_ref())
+        .map(|k| k.coefficients.len() as u32)
+        .sum();
     assert_eq!(
         list[0].coefficients,
-        21 + bases,
+        21 + bases + corrections,
         "7 Bézier numbers per channel"
     );
 }

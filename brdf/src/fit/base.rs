@@ -261,6 +261,7 @@ mod tests {
             diffuse_per_sr,
         };
         IsfModel {
+            corrections: [None, None, None],
             form: Form::Curves,
             basis: Basis::Monomial,
             epsilon: 0.01,

@@ -103,6 +103,34 @@ pub(super) fn median_spread(ch: &ChannelData, scale: f64) -> f64 {
     spreads[spreads.len() / 2]
 }
 
+/// Fills in the SPEC §7 errors and the coefficient counts of every channel of the model
+/// a fit returns, corrections included (channels in parallel); the time goes to the
+/// report stage.
+pub(super) fn measure_errors(data: &IsfData, out: &mut FitOutput) {
+    let started = Instant::now();
+    let model = &out.model;
+    let errors: Vec<Errors> = (0..3)
+        .into_par_iter()
+        .map(|c| {
+            let sigma = |r: f64, s: f64| model.channel_sigma(c, r, s);
+            channel_errors(&data.channels[c], data.exact_grid, &sigma)
+        })
+        .collect();
+    for (c, errs) in errors.into_iter().enumerate() {
+        let ch = &mut out.report.channels[c];
+        (ch.e2, ch.einf, ch.e2_raw, ch.einf_raw, ch.relative_linf) = (
+            errs.e2,
+            errs.einf,
+            errs.e2_raw,
+            errs.einf_raw,
+            errs.relative_linf,
+        );
+        ch.coefficients = out.model.coefficient_count(c) as u32;
+    }
+    out.report.coefficients = out.report.channels.iter().map(|c| c.coefficients).sum();
+    out.report.stages.report_ms += started.elapsed().as_secs_f64() * 1e3;
+}
+
 /// The errors of SPEC §7 of any ISF model (an edited one included) against a
 /// measurement, per channel: what a stored edit reports in place of its fit's errors.
 pub fn model_errors(model: &IsfModel, m: &Measurement) -> Result<Vec<proto::ChannelErrors>> {
@@ -113,7 +141,7 @@ pub fn model_errors(model: &IsfModel, m: &Measurement) -> Result<Vec<proto::Chan
         .into_par_iter()
         .map(|c| {
             let e = channel_errors(&data.channels[c], data.exact_grid, &|r, s| {
-                model.channels[c].sigma(r, s)
+                model.channel_sigma(c, r, s)
             });
             proto::ChannelErrors {
                 channel: proto::Channel::ALL[c],

@@ -475,6 +475,7 @@ mod tests {
             diffuse_per_sr,
         };
         let model = IsfModel {
+            corrections: [None, None, None],
             form: Form::Curves,
             basis: Basis::Monomial,
             epsilon: 0.01,

@@ -10,6 +10,7 @@
 
 mod base;
 mod candidates;
+mod correction;
 mod errors;
 mod gauss_newton;
 mod joint;
@@ -378,6 +379,11 @@ pub fn fit_scored(
             }
         }
     };
+    let note = match (scorers, opts.correction) {
+        (Some(scorers), true) => join_notes(note, correction::correct(&mut out, scorers)),
+        _ => note,
+    };
+    errors::measure_errors(data, &mut out);
     // Elog and the floor over the reported samples (SPEC §10).
     let elog = report.elog_of_model(&out.model);
     let floor = report.floor();
@@ -391,6 +397,14 @@ pub fn fit_scored(
     out.report.form_note = note;
     out.report.wall_ms = started.elapsed().as_secs_f64() * 1e3;
     Ok(out)
+}
+
+/// "a; b" of two optional notes.
+fn join_notes(a: Option<String>, b: Option<String>) -> Option<String> {
+    match (a, b) {
+        (Some(a), Some(b)) => Some(format!("{a}; {b}")),
+        (a, b) => a.or(b),
+    }
 }
 
 /// Runners-up are first polished on every [`SCREEN_STEP`]-th selection sample.
@@ -777,6 +791,7 @@ fn fit_form(
         .try_into()
         .map_err(|_| BrdfError::Lp("channel count".into()))?;
     let model = IsfModel {
+        corrections: [None, None, None],
         form: opts.form,
         basis: opts.basis,
         epsilon: opts.epsilon,
@@ -788,16 +803,7 @@ fn fit_form(
     let report_started = Instant::now();
     let mut channel_reports = Vec::new();
     let mut curve_linf = [[0.0; 2]; 3];
-    let all_errors: Vec<Errors> = (0..3)
-        .into_par_iter()
-        .map(|c| {
-            channel_errors(&data.channels[c], data.exact_grid, &|r, s| {
-                model.channels[c].sigma(r, s)
-            })
-        })
-        .collect();
     for c in 0..3 {
-        let errs = all_errors[c];
         let parts = &chosen_parts[c];
         let mut degrees = ChannelDegrees {
             surface: None,
@@ -857,11 +863,13 @@ fn fit_form(
         let all_mine = candidates.iter().filter(|k| k.channel == c);
         channel_reports.push(ChannelReport {
             channel: proto::Channel::ALL[c],
-            e2: errs.e2,
-            einf: errs.einf,
-            e2_raw: errs.e2_raw,
-            einf_raw: errs.einf_raw,
-            relative_linf: errs.relative_linf,
+            // The SPEC §7 errors are measured once, of the model `fit_scored` returns
+            // (`measure_errors`): a form fitted here may be dropped or corrected.
+            e2: 0.0,
+            einf: 0.0,
+            e2_raw: 0.0,
+            einf_raw: 0.0,
+            relative_linf: 0.0,
             elog: None,
             elog_floor: None,
             curve_linf: curve_errors,
@@ -915,6 +923,7 @@ fn fit_form(
             cluster_ms: 0.0,
             fit_ms,
             select_ms,
+            correct_ms: 0.0,
             report_ms,
         },
         clusters,

@@ -124,7 +124,19 @@ impl ChannelScorer {
     /// Every `step`-th sample (the selection samples are a random subsample already,
     /// so this is one too), over the same base.
     pub fn every(&self, step: usize) -> ChannelScorer {
-        let pick = |v: &[f64]| v.iter().step_by(step.max(1)).copied().collect::<Vec<f64>>();
+        self.every_from(0, step)
+    }
+
+    /// Every `step`-th sample from sample `start` on: `every_from(0, 2)` and
+    /// `every_from(1, 2)` split the samples into two disjoint halves.
+    pub fn every_from(&self, start: usize, step: usize) -> ChannelScorer {
+        let pick = |v: &[f64]| {
+            v.iter()
+                .skip(start)
+                .step_by(step.max(1))
+                .copied()
+                .collect::<Vec<f64>>()
+        };
         ChannelScorer {
             r: pick(&self.r),
             s: pick(&self.s),

@@ -104,6 +104,10 @@ pub struct FitOptions {
     /// Render objective, curves form: also fit each channel as a lobe over a Lambertian
     /// base and keep whichever renders better (`false`: lobes alone, as the thesis).
     pub diffuse_base: bool,
+    /// Render objective: end with a log-polynomial correction exp(S(u, w)) per channel
+    /// (`crate::correction`), kept where it lowers `Elog` on held-out samples (`false`:
+    /// the form alone).
+    pub correction: bool,
 }
 
 impl Default for FitOptions {
@@ -125,6 +129,7 @@ impl Default for FitOptions {
             cluster: ClusterSettings::default(),
             warm_start: true,
             diffuse_base: true,
+            correction: true,
         }
     }
 }

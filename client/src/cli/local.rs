@@ -109,6 +109,7 @@ pub(crate) fn fit(a: FitArgs) -> Result<()> {
         },
         warm_start: !a.no_warm_start,
         diffuse_base: !a.no_diffuse_base,
+        correction: !a.no_correction,
     };
     opts.validate()?;
     let (measurement, bytes, format) = read_measurement(&a.file)?;

@@ -539,11 +539,7 @@ impl Store for SqliteStore {
                         m.report.as_ref().map_or_else(
                             || {
                                 brdf::model::IsfModel::from_material(d).map_or(0, |model| {
-                                    model
-                                        .channels
-                                        .iter()
-                                        .map(|c| c.coefficient_count() as u32)
-                                        .sum()
+                                    (0..3).map(|c| model.coefficient_count(c) as u32).sum()
                                 })
                             },
                             |r| r.coefficients,
