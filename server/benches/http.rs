@@ -126,6 +126,14 @@ fn main() {
         std::thread::sleep(std::time::Duration::from_millis(100));
     };
 
+    // What a read sends: the body, and (for the table) its size.
+    let body_bytes = client
+        .get(format!("{base}/v1/materials/{material}"))
+        .call()
+        .ok()
+        .and_then(|mut r| r.body_mut().read_to_vec().ok())
+        .map_or(0, |b| b.len());
+    println!("material body: {body_bytes} bytes (the trivial handler's: 2)");
     println!("| what | connections | requests/s | p50 | p99 |");
     println!("|---|---|---|---|---|");
     for c in [64, 256] {

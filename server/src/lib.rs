@@ -47,6 +47,7 @@ pub async fn build(config: Config) -> Result<AppState, StoreError> {
         renders,
         config: Arc::new(config),
         auth: Arc::default(),
+        bodies: Arc::default(),
     };
     if state.config.demo {
         let seed_state = state.clone();

@@ -9,6 +9,7 @@ use axum::routing::get;
 use axum::{Json, Router};
 use proto::{Material, MaterialPatch};
 
+use super::bodies::CachedBody;
 use super::query::{Checked, MaterialListQuery};
 use super::{AppState, Caller, JsonBody, json_with_etag, limits};
 use crate::error::AppError;
@@ -65,6 +66,49 @@ pub(super) async fn list(
     Ok(json_with_etag(&headers, &list))
 }
 
+/// The serialised body of a material (at `version`, or its latest) the caller may see,
+/// from the cache (`bodies`) or read from the store and cached; another team's unshared
+/// material is reported as not found, as by [`visible`].
+async fn cached(
+    state: &AppState,
+    caller: &Caller,
+    id: &str,
+    version: Option<u32>,
+) -> Result<std::sync::Arc<CachedBody>, AppError> {
+    let body = match state.bodies.get(id, version) {
+        Some(body) => body,
+        None => {
+            let generation = state.bodies.generation();
+            match state.store.material(id, version).await? {
+                Some(m) => state
+                    .bodies
+                    .put(generation, version, &m)
+                    .map_err(|e| AppError::Internal(format!("serialising the material: {e}")))?,
+                None => return Err(not_found(id, version)),
+            }
+        }
+    };
+    if caller.can_see(body.team.as_deref(), body.shared) {
+        Ok(body)
+    } else {
+        Err(not_found(id, version))
+    }
+}
+
+/// The 404 of a material, or of one of its versions.
+fn not_found(id: &str, version: Option<u32>) -> AppError {
+    match version {
+        Some(n) => AppError::NotFound {
+            what: "material version",
+            id: format!("{id} v{n}"),
+        },
+        None => AppError::NotFound {
+            what: "material",
+            id: id.into(),
+        },
+    }
+}
+
 /// A material (at `version`, or its latest) the caller may see; another team's unshared
 /// material is reported as not found.
 pub(super) async fn visible(
@@ -75,16 +119,7 @@ pub(super) async fn visible(
 ) -> Result<Material, AppError> {
     match state.store.material(id, version).await? {
         Some(m) if caller.can_see(m.team.as_deref(), m.shared) => Ok(m),
-        _ => Err(match version {
-            Some(n) => AppError::NotFound {
-                what: "material version",
-                id: format!("{id} v{n}"),
-            },
-            None => AppError::NotFound {
-                what: "material",
-                id: id.into(),
-            },
-        }),
+        _ => Err(not_found(id, version)),
     }
 }
 
@@ -97,8 +132,7 @@ pub(super) async fn read(
     Path(id): Path<String>,
     headers: HeaderMap,
 ) -> Result<Response, AppError> {
-    let m = visible(&state, &caller, &id, None).await?;
-    Ok(json_with_etag(&headers, &m))
+    Ok(cached(&state, &caller, &id, None).await?.response(&headers))
 }
 
 #[utoipa::path(get, operation_id = "read_material_version", path = "/v1/materials/{id}/versions/{version}", tag = "materials",
@@ -114,8 +148,9 @@ pub(super) async fn read_version(
     let n: u32 = version.parse().ok().filter(|n| *n >= 1).ok_or_else(|| {
         AppError::BadRequest(format!("version {version:?} is not a positive integer"))
     })?;
-    let m = visible(&state, &caller, &id, Some(n)).await?;
-    Ok(json_with_etag(&headers, &m))
+    Ok(cached(&state, &caller, &id, Some(n))
+        .await?
+        .response(&headers))
 }
 
 #[utoipa::path(patch, operation_id = "patch_material", path = "/v1/materials/{id}", tag = "materials", params(("id" = String, Path, description = "Material id")),
@@ -173,7 +208,10 @@ pub(super) async fn patch(
         p.document = Some(checked_document(&state, &current, doc).await?);
     }
     let base = p.base_version;
-    match state.store.patch_material(&id, p).await? {
+    let patched = state.store.patch_material(&id, p).await;
+    // Forget whatever the write did: a failed write may have half happened.
+    state.bodies.forget(&id);
+    match patched? {
         Some(m) => Ok(Json(m)),
         None => match state.store.material(&id, None).await? {
             Some(now) if base.is_some() => Err(AppError::EditConflict {

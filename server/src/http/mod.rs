@@ -2,6 +2,7 @@
 //! whole service for a given state; tests drive it with `oneshot`.
 
 mod auth;
+pub mod bodies;
 mod comparisons;
 mod fits;
 mod health;
@@ -44,6 +45,8 @@ pub struct AppState {
     pub auth: Arc<AuthSwitch>,
     /// The preview render queue and its cache.
     pub renders: Arc<crate::jobs::render::Renders>,
+    /// Serialised material bodies and ETags (`bodies`); every material write forgets.
+    pub bodies: Arc<bodies::MaterialBodies>,
 }
 
 /// The whole service.

@@ -1,0 +1,189 @@
+//! Highlight assets: versioned library items edited by replayable operations.
+
+use super::*;
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn highlights_are_versioned_library_items_edited_by_replayable_operations() {
+    let st = state("highlights", |_| {}).await;
+    let (status, _, body) = send(
+        &st,
+        json_req(
+            "POST",
+            "/v1/highlights",
+            serde_json::json!({"preset": "clover", "tags": ["fig-2.6"]}),
+        ),
+    )
+    .await;
+    assert_eq!(
+        status,
+        StatusCode::CREATED,
+        "{}",
+        String::from_utf8_lossy(&body)
+    );
+    let v1: proto::HighlightRecord = serde_json::from_slice(&body).expect("record");
+    assert_eq!(
+        (v1.version, v1.name.as_str(), v1.asset.keys.len()),
+        (1, "clover", 3)
+    );
+    assert!(serde_json::to_vec(&v1.asset).expect("json").len() < 40 * 1024);
+    let id = v1.id.clone();
+    // A list of edits is one new version that records them.
+    let edits = serde_json::json!({"edits": [
+        {"op": "scale", "factor": 0.8, "key": "t"},
+        {"op": "gradient", "kind": "polar", "key": "b", "stops": [
+            {"at": 0.0, "rgb": [1.0, 0.8, 0.0]}, {"at": 1.0, "rgb": [0.0, 0.0, 0.0]}]},
+        {"op": "filter", "filter": "gaussian", "size": 2.0, "key": "n"}
+    ]});
+    let (status, _, body) = send(
+        &st,
+        json_req("PATCH", &format!("/v1/highlights/{id}"), edits),
+    )
+    .await;
+    assert_eq!(status, StatusCode::OK, "{}", String::from_utf8_lossy(&body));
+    let v2: proto::HighlightRecord = serde_json::from_slice(&body).expect("record");
+    assert_eq!((v2.version, v2.base_version, v2.edits.len()), (2, 1, 3));
+    assert!(v2.asset.keys[1].curve[0].radius < v1.asset.keys[1].curve[0].radius);
+    assert_ne!(
+        v2.asset.keys[2].layers.colour_png,
+        v1.asset.keys[2].layers.colour_png
+    );
+    // Replaying v2's edits on v1 gives v2.
+    let mut model = brdf::highlight_asset::from_asset(&v1.asset).expect("v1");
+    for e in &v2.edits {
+        brdf::highlight_asset::apply(&mut model, e).expect("replay");
+    }
+    assert_eq!(
+        brdf::highlight_asset::to_asset(&model, v1.asset.name.clone()).expect("asset"),
+        v2.asset
+    );
+    // A bad edit anywhere in the list stores nothing and names its index.
+    let (status, _, body) = send(
+        &st,
+        json_req(
+            "PATCH",
+            &format!("/v1/highlights/{id}"),
+            serde_json::json!({"edits": [
+                {"op": "scale", "factor": 0.9},
+                {"op": "fit_stroke", "key": "n", "points": [[0.1, 0.0]]}
+            ]}),
+        ),
+    )
+    .await;
+    assert_eq!(status, StatusCode::BAD_REQUEST);
+    let p = problem(&body);
+    assert!(
+        p.code == "highlight.invalid" && p.detail.contains("edits[1]"),
+        "{}",
+        p.detail
+    );
+    for bad in [
+        serde_json::json!({"edits": [{"op": "paint_everything"}]}),
+        serde_json::json!({"edits": [{"op": "scale", "factor": 0.5, "key": "q"}]}),
+        serde_json::json!({"edits": [{"op": "import_layer", "png": "bm90IGEgcG5n"}]}),
+    ] {
+        let (status, _, body) = send(
+            &st,
+            json_req("PATCH", &format!("/v1/highlights/{id}"), bad.clone()),
+        )
+        .await;
+        assert_eq!(
+            status,
+            StatusCode::BAD_REQUEST,
+            "{bad}: {}",
+            String::from_utf8_lossy(&body)
+        );
+    }
+    let (_, _, body) = send(&st, get(&format!("/v1/highlights/{id}"))).await;
+    let now: proto::HighlightRecord = serde_json::from_slice(&body).expect("record");
+    assert_eq!((now.version, &now.asset), (2, &v2.asset));
+    // Undo: revert to v1 as a new version.
+    let (status, _, body) = send(
+        &st,
+        json_req(
+            "PATCH",
+            &format!("/v1/highlights/{id}"),
+            serde_json::json!({"revert_to": 1}),
+        ),
+    )
+    .await;
+    assert_eq!(status, StatusCode::OK, "{}", String::from_utf8_lossy(&body));
+    let v3: proto::HighlightRecord = serde_json::from_slice(&body).expect("record");
+    assert_eq!((v3.version, v3.base_version, &v3.asset), (3, 1, &v1.asset));
+    let (_, _, body) = send(&st, get(&format!("/v1/highlights/{id}?version=2"))).await;
+    let old: proto::HighlightRecord = serde_json::from_slice(&body).expect("record");
+    assert_eq!(old.asset, v2.asset);
+    // A stale version cannot overwrite a newer one.
+    let lost = st
+        .store
+        .add_highlight_version(
+            &id,
+            1,
+            server::store::NewHighlightVersion {
+                name: "stale".into(),
+                tags: vec![],
+                base_version: 1,
+                edits: vec![],
+                asset: v1.asset.clone(),
+                shared: None,
+                note: String::new(),
+            },
+        )
+        .await
+        .expect("store");
+    assert!(lost.is_none());
+    // Previews render like a material's.
+    let (status, headers, png) = send(
+        &st,
+        get(&format!(
+            "/v1/highlights/{id}/preview.png?size=48&light=sun&version=2"
+        )),
+    )
+    .await;
+    assert_eq!(status, StatusCode::OK, "{}", String::from_utf8_lossy(&png));
+    assert_eq!(headers[header::CONTENT_TYPE], "image/png");
+    // Listing, a document upload, and the errors.
+    let (status, _, body) = send(
+        &st,
+        json_req(
+            "POST",
+            "/v1/highlights",
+            serde_json::json!({"asset": v2.asset, "name": "uploaded"}),
+        ),
+    )
+    .await;
+    assert_eq!(
+        status,
+        StatusCode::CREATED,
+        "{}",
+        String::from_utf8_lossy(&body)
+    );
+    let (_, _, body) = send(&st, get("/v1/highlights")).await;
+    let list: Vec<proto::HighlightSummary> = serde_json::from_slice(&body).expect("list");
+    assert_eq!(list.len(), 2);
+    assert!(list.iter().all(|h| h.bytes > 0 && h.bytes < 40 * 1024));
+    let mut broken = v2.asset.clone();
+    broken.keys[0].layers.intensity_png = "AAAA".into();
+    for (body, needle) in [
+        (serde_json::json!({"preset": "teapot"}), "teapot"),
+        (
+            serde_json::json!({"asset": broken}),
+            "keys[n].layers.intensity_png",
+        ),
+        (
+            serde_json::json!({"preset": "circle", "points": 1000}),
+            "points",
+        ),
+    ] {
+        let (status, _, b) = send(&st, json_req("POST", "/v1/highlights", body)).await;
+        assert_eq!(status, StatusCode::BAD_REQUEST);
+        assert!(
+            problem(&b).detail.contains(needle),
+            "{}",
+            problem(&b).detail
+        );
+    }
+    let (status, _, _) = send(&st, get("/v1/highlights/nope")).await;
+    assert_eq!(status, StatusCode::NOT_FOUND);
+    let (status, _, _) = send(&st, get(&format!("/v1/highlights/{id}?version=9"))).await;
+    assert_eq!(status, StatusCode::NOT_FOUND);
+}
