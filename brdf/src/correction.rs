@@ -37,20 +37,6 @@ pub fn coordinates(r: f64, s: f64) -> (f64, f64) {
     (contract(r, s), s.clamp(0.0, 1.0).sqrt().sqrt())
 }
 
-/// T_0(y), …, T_n(y) with y = 2x − 1: T_0 = 1, T_1 = y, T_k = 2y·T_{k−1} − T_{k−2}.
-pub fn chebyshev_values(x: f64, n: u32, out: &mut Vec<f64>) {
-    out.clear();
-    let y = 2.0 * x - 1.0;
-    out.push(1.0);
-    if n >= 1 {
-        out.push(y);
-    }
-    for k in 2..=n as usize {
-        let next = 2.0 * y * out[k - 1] - out[k - 2];
-        out.push(next);
-    }
-}
-
 /// The side of the table of a correction of degree ≤ 8.
 const SMALL: usize = 9;
 
@@ -63,7 +49,9 @@ fn table_side(degree: u32) -> usize {
     }
 }
 
-/// T_0(2x − 1), …, T_{N−1}(2x − 1) in a fixed array.
+/// T_0(2x − 1), …, T_{N−1}(2x − 1) in a fixed array: `basis::eval_1d`'s recurrence,
+/// with the length known at compile time (1.6× faster than calling it, measured on
+/// `exponent`, which a report runs millions of times).
 fn chebyshev_array<const N: usize>(x: f64) -> [f64; N] {
     let mut out = [0.0; N];
     let y = 2.0 * x - 1.0;
@@ -171,18 +159,12 @@ impl LogCorrection {
     /// S(u, w), unclamped: Σ_b T_b(2w − 1)·v_b with v_b = Σ_a T_a(2u − 1)·c_ab.
     pub fn exponent(&self, u: f64, w: f64) -> f64 {
         // A renderer's table and a report evaluate this millions of times: up to
-        // degree 8 (what the fit writes) the table is 9 × 9 and every loop has a fixed
-        // length, which the compiler unrolls into registers (half the time of the
-        // general loop).
-        if self.side() == SMALL {
+        // degree 8 (what the fit writes) the table is 9 × 9 instead of 17 × 17, and
+        // every loop has a length known at compile time.
+        if table_side(self.degree) == SMALL {
             return exponent_fixed::<SMALL>(&self.table, u, w);
         }
         exponent_fixed::<{ MAX_DEGREE as usize + 1 }>(&self.table, u, w)
-    }
-
-    /// The side of the coefficient table: [`SMALL`] up to degree 8, else the largest.
-    fn side(&self) -> usize {
-        table_side(self.degree)
     }
 
     /// exp(clamp(S, −S_MAX, S_MAX)) at (r, s): what σ̃ is multiplied by.
@@ -194,6 +176,16 @@ impl LogCorrection {
             1.0
         } else {
             e.clamp(-S_MAX, S_MAX).exp()
+        }
+    }
+
+    /// A clamped σ ≥ 0 at (r, s), corrected: σ·factor, and 0 left as it is (without
+    /// evaluating S).
+    pub fn apply(&self, sigma: f64, r: f64, s: f64) -> f64 {
+        if sigma > 0.0 {
+            sigma * self.factor(r, s)
+        } else {
+            sigma
         }
     }
 
@@ -209,11 +201,9 @@ mod tests {
 
     #[test]
     fn chebyshev_values_match_the_closed_form() {
-        let mut v = Vec::new();
         for x in [0.0, 0.1, 0.5, 0.93, 1.0] {
-            chebyshev_values(x, 6, &mut v);
             let y: f64 = 2.0 * x - 1.0;
-            for (k, t) in v.iter().enumerate() {
+            for (k, t) in chebyshev_array::<7>(x).iter().enumerate() {
                 // T_k(cos θ) = cos kθ.
                 let want = (k as f64 * y.acos()).cos();
                 assert!((t - want).abs() < 1e-12, "T_{k}({y}) = {t}, want {want}");

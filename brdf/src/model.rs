@@ -385,8 +385,8 @@ impl IsfModel {
     pub fn channel_sigma(&self, c: usize, r: f64, s: f64) -> f64 {
         let v = self.channels[c].sigma(r, s);
         match &self.corrections[c] {
-            Some(k) if v > 0.0 => v * k.factor(r, s),
-            _ => v,
+            Some(k) => k.apply(v, r, s),
+            None => v,
         }
     }
 
@@ -459,6 +459,8 @@ impl IsfModel {
                             },
                         }
                     };
+                    // σ of the channel as the fit renders it, correction included.
+                    let fit = |r: f64, s: f64| self.channel_sigma(c, r, s);
                     // The lobe's own curves, under the channel's correction.
                     let mut options = vec![(
                         bezier(
@@ -473,19 +475,17 @@ impl IsfModel {
                         // One control point may not follow a lobe that the base (or the
                         // correction) has made sharp; the whole σ on the axes, as the fit
                         // renders it, as a lobe alone, may be closer.
-                        let whole = |r: f64, s: f64| self.channel_sigma(c, r, s);
                         options.push((
-                            bezier(whole(0.0, 0.0), &|x| whole(x, 0.0), &|x| whole(0.0, x), 0.0),
+                            bezier(fit(0.0, 0.0), &|x| fit(x, 0.0), &|x| fit(0.0, x), 0.0),
                             false,
                         ));
                     }
                     // The editable form is whichever renders closer to the fit.
-                    let fit = |r: f64, s: f64| self.channel_sigma(c, r, s);
                     let distance = |(edited, keep): &(ChannelSigma, bool)| {
                         log_distance(&fit, &|r, s| {
                             let v = edited.sigma(r, s);
                             match correction {
-                                Some(k) if *keep && v > 0.0 => v * k.factor(r, s),
+                                Some(k) if *keep => k.apply(v, r, s),
                                 _ => v,
                             }
                         })

@@ -140,13 +140,12 @@ fn a_lobe_over_a_diffuse_base_is_found_with_its_base() {
         },
         diffuse_per_sr: kd[c],
     };
-    let truth = IsfModel {
-        corrections: [None, None, None],
-        form: Form::Curves,
-        basis: Basis::Monomial,
-        epsilon: 0.01,
-        channels: [channel(0), channel(1), channel(2)],
-    };
+    let truth = IsfModel::new(
+        Form::Curves,
+        Basis::Monomial,
+        0.01,
+        [channel(0), channel(1), channel(2)],
+    );
     let m = Measurement::Merl(MerlBrdf::tabulate(|l, v| truth.eval_brdf(l, v)));
     let (_, out) = fit::fit_measurement(&m, &options(6), &fit::no_observer).expect("fit");
     assert_eq!(out.report.form, Form::Curves, "{:?}", out.report.form_note);

@@ -377,6 +377,14 @@ fn bezier_1d(g: &mut Gen, curve: &QuadBezier, x: &str, prefix: &str) -> Result<S
     ))
 }
 
+/// Emits `u` = r/(1 − s) clamped to [0, 1] (0 when 1 − s → 0): the curves' and the
+/// correction's contraction of r.
+fn contracted_u(g: &mut Gen) {
+    g.let_(Ty::F32, "room", "1.0 - s");
+    g.var_(Ty::F32, "u", "0.0");
+    g.line("if (room > 1.0e-7) { u = clamp(r / room, 0.0, 1.0); }");
+}
+
 /// Emits `fn specula_sigma_{c}(r, s) -> f32` for one channel.
 fn channel_fn(g: &mut Gen, basis: Basis, name: &str, sigma: &ChannelSigma) -> Result<()> {
     g.fn_open(name, &[("r", Ty::F32), ("s", Ty::F32)], Ty::F32);
@@ -391,9 +399,7 @@ fn channel_fn(g: &mut Gen, basis: Basis, name: &str, sigma: &ChannelSigma) -> Re
             if *sigma00 == 0.0 {
                 return_nonnegative(g, &format!("0.0{base}"));
             } else {
-                g.let_(Ty::F32, "room", "1.0 - s");
-                g.var_(Ty::F32, "u", "0.0");
-                g.line("if (room > 1.0e-7) { u = clamp(r / room, 0.0, 1.0); }");
+                contracted_u(g);
                 let fr = bezier_1d(g, r_curve, "u", "er")?;
                 let fs = bezier_1d(g, s_curve, "s", "es")?;
                 let s00 = g.num(*sigma00)?;
@@ -411,9 +417,7 @@ fn channel_fn(g: &mut Gen, basis: Basis, name: &str, sigma: &ChannelSigma) -> Re
                 return_nonnegative(g, &format!("0.0{base}"));
             } else {
                 // σ̃(r, s) = σ_s(s)·σ_r(u)/σ(0, 0) + ρ_d·t, u = r/(1 − s) (0 when 1 − s → 0).
-                g.let_(Ty::F32, "room", "1.0 - s");
-                g.var_(Ty::F32, "u", "0.0");
-                g.line("if (room > 1.0e-7) { u = clamp(r / room, 0.0, 1.0); }");
+                contracted_u(g);
                 let fr = rational_1d(g, basis, r_curve, "u", "cr")?;
                 let fs = rational_1d(g, basis, s_curve, "s", "cs")?;
                 let s00 = g.num(*sigma00)?;
@@ -477,9 +481,7 @@ fn channel_fn(g: &mut Gen, basis: Basis, name: &str, sigma: &ChannelSigma) -> Re
 /// w = s^¼ (`brdf::correction`): positive and finite, so the product keeps σ's sign.
 fn correction_fn(g: &mut Gen, name: &str, k: &LogCorrection) -> Result<()> {
     g.fn_open(name, &[("r", Ty::F32), ("s", Ty::F32)], Ty::F32);
-    g.let_(Ty::F32, "room", "1.0 - s");
-    g.var_(Ty::F32, "u", "0.0");
-    g.line("if (room > 1.0e-7) { u = clamp(r / room, 0.0, 1.0); }");
+    contracted_u(g);
     g.let_(Ty::F32, "w", "sqrt(sqrt(clamp(s, 0.0, 1.0)))");
     basis_1d(g, Basis::Chebyshev, k.degree(), "u", "ku");
     basis_1d(g, Basis::Chebyshev, k.degree(), "w", "kw");

@@ -260,13 +260,12 @@ mod tests {
             s_curve: curve(s_den),
             diffuse_per_sr,
         };
-        IsfModel {
-            corrections: [None, None, None],
-            form: Form::Curves,
-            basis: Basis::Monomial,
-            epsilon: 0.01,
-            channels: [channel.clone(), channel.clone(), channel],
-        }
+        IsfModel::new(
+            Form::Curves,
+            Basis::Monomial,
+            0.01,
+            [channel.clone(), channel.clone(), channel],
+        )
     }
 
     /// Channel `c`'s base estimate, the RMS axis scores without and with it, and the

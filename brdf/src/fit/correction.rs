@@ -22,8 +22,8 @@ use std::time::Instant;
 
 use super::FitOutput;
 use super::objective::ChannelScorer;
-use crate::basis::terms_2d;
-use crate::correction::{LogCorrection, S_MAX, chebyshev_values, coordinates};
+use crate::basis::{self, Basis, terms_2d};
+use crate::correction::{LogCorrection, S_MAX, coordinates};
 use crate::error::CHANNEL_NAMES;
 use crate::model::IsfModel;
 
@@ -48,49 +48,29 @@ pub(crate) struct Corrected {
     pub elog_after: f64,
 }
 
-/// The basis values T_a(2u − 1)·T_b(2w − 1) of every term at (u, w).
-fn basis_row(
-    terms: &[[u32; 2]],
-    degree: u32,
-    u: f64,
-    w: f64,
-    tu: &mut Vec<f64>,
-    tw: &mut Vec<f64>,
-    out: &mut Vec<f64>,
-) {
-    chebyshev_values(u, degree, tu);
-    chebyshev_values(w, degree, tw);
-    out.extend(terms.iter().map(|[a, b]| tu[*a as usize] * tw[*b as usize]));
-}
-
-/// One channel's samples, ready for the correction: the form's σ_k, the factor f_k
-/// that turns σ into ρ cosθ_i, the target, and the basis rows.
-struct Samples {
-    sigma: Vec<f64>,
-    factor: Vec<f64>,
-    target: Vec<f64>,
+/// One channel's samples, ready for the correction: the scorer (the factor f_k that
+/// turns σ into ρ cosθ_i, and the target), the form's σ_k, and per sample the basis
+/// row T_a(2u − 1)·T_b(2w − 1) of every term, in `terms_2d` order.
+struct Samples<'a> {
+    scorer: &'a ChannelScorer,
+    sigma: &'a [f64],
     rows: Vec<f64>,
     terms: usize,
 }
 
-impl Samples {
-    fn new(model: &IsfModel, c: usize, scorer: &ChannelScorer, degree: u32) -> Samples {
-        let terms = terms_2d(degree);
-        let n = scorer.len();
-        let (mut tu, mut tw) = (Vec::new(), Vec::new());
-        let mut rows = Vec::with_capacity(n * terms.len());
-        for k in 0..n {
+impl<'a> Samples<'a> {
+    fn new(scorer: &'a ChannelScorer, sigma: &'a [f64], degree: u32) -> Samples<'a> {
+        let terms = terms_2d(degree).len();
+        let mut rows = vec![0.0; scorer.len() * terms];
+        for (k, row) in rows.chunks_exact_mut(terms).enumerate() {
             let (u, w) = coordinates(scorer.r[k], scorer.s[k]);
-            basis_row(&terms, degree, u, w, &mut tu, &mut tw, &mut rows);
+            basis::eval_2d(Basis::Chebyshev, degree, u, w, row);
         }
         Samples {
-            sigma: (0..n)
-                .map(|k| model.channels[c].sigma(scorer.r[k], scorer.s[k]))
-                .collect(),
-            factor: (0..n).map(|k| scorer.factor_at(k)).collect(),
-            target: (0..n).map(|k| scorer.target_at(k)).collect(),
+            scorer,
+            sigma,
             rows,
-            terms: terms.len(),
+            terms,
         }
     }
 
@@ -108,7 +88,7 @@ impl Samples {
         let e: f64 = self.row(k).iter().zip(a).map(|(b, c)| b * c).sum();
         let inside = e.abs() < S_MAX;
         (
-            self.factor[k] * self.sigma[k] * e.clamp(-S_MAX, S_MAX).exp(),
+            self.scorer.factor_at(k) * self.sigma[k] * e.clamp(-S_MAX, S_MAX).exp(),
             inside,
         )
     }
@@ -120,7 +100,7 @@ impl Samples {
         }
         let sum: f64 = (0..self.len())
             .map(|k| {
-                let d = self.x_at(k, a).0.ln_1p() - self.target[k];
+                let d = self.x_at(k, a).0.ln_1p() - self.scorer.target_at(k);
                 d * d
             })
             .sum();
@@ -130,15 +110,13 @@ impl Samples {
 
 /// mean_g S(g)² over the grid is aᵀ·G·a; G = mean_g B_g B_gᵀ.
 fn grid_gram(degree: u32) -> DMatrix<f64> {
-    let terms = terms_2d(degree);
-    let m = terms.len();
+    let m = terms_2d(degree).len();
     let mut gram = DMatrix::<f64>::zeros(m, m);
-    let (mut tu, mut tw, mut row) = (Vec::new(), Vec::new(), Vec::new());
+    let mut row = vec![0.0; m];
     for i in 0..GRID {
         for j in 0..GRID {
             let (u, w) = (i as f64 / (GRID - 1) as f64, j as f64 / (GRID - 1) as f64);
-            row.clear();
-            basis_row(&terms, degree, u, w, &mut tu, &mut tw, &mut row);
+            basis::eval_2d(Basis::Chebyshev, degree, u, w, &mut row);
             for p in 0..m {
                 for q in 0..m {
                     gram[(p, q)] += row[p] * row[q];
@@ -169,7 +147,7 @@ fn fit_exponent(data: &Samples, gram: &DMatrix<f64>, lambda: f64) -> Option<Vec<
                 continue;
             }
             let g = x / (1.0 + x);
-            let e = x.ln_1p() - data.target[k];
+            let e = x.ln_1p() - data.scorer.target_at(k);
             let row = data.row(k);
             for p in 0..m {
                 let gp = g * row[p];
@@ -232,13 +210,20 @@ pub(crate) fn fit_channel(
     fit: &ChannelScorer,
     held_out: &ChannelScorer,
 ) -> Option<Corrected> {
+    // The form's σ at every sample, for every degree tried.
+    let sigma_of = |scorer: &ChannelScorer| -> Vec<f64> {
+        (0..scorer.len())
+            .map(|k| model.channels[c].sigma(scorer.r[k], scorer.s[k]))
+            .collect()
+    };
+    let (fit_sigma, held_out_sigma) = (sigma_of(fit), sigma_of(held_out));
     for degree in DEGREES {
         let terms = terms_2d(degree).len();
         // At least 20 samples per coefficient to fit, and some to check on.
         if fit.len() < 20 * terms || held_out.len() < 4 * terms {
             continue;
         }
-        let data = Samples::new(model, c, fit, degree);
+        let data = Samples::new(fit, &fit_sigma, degree);
         let before = data.mean_sq(&vec![0.0; terms]);
         if !(before > 0.0 && before.is_finite()) {
             return None;
@@ -247,7 +232,7 @@ pub(crate) fn fit_channel(
         let Some(coefficients) = fit_exponent(&data, &gram, REGULARIZATION * before) else {
             continue;
         };
-        let check = Samples::new(model, c, held_out, degree);
+        let check = Samples::new(held_out, &held_out_sigma, degree);
         let (elog_before, elog_after) = (
             check.mean_sq(&vec![0.0; terms]).sqrt(),
             check.mean_sq(&coefficients).sqrt(),
@@ -263,8 +248,8 @@ pub(crate) fn fit_channel(
     None
 }
 
-/// Corrections of every channel, fitted on the even selection samples and checked on
-/// the odd ones, in parallel.
+/// Corrections of every channel, fitted on every fourth selection sample (0, 4, 8, …)
+/// and checked on the odd ones, in parallel.
 pub(crate) fn fit_all(model: &IsfModel, scorers: &[ChannelScorer]) -> Vec<Option<Corrected>> {
     (0..3)
         .into_par_iter()

@@ -474,13 +474,12 @@ mod tests {
             s_curve: curve(s_den),
             diffuse_per_sr,
         };
-        let model = IsfModel {
-            corrections: [None, None, None],
-            form: Form::Curves,
-            basis: Basis::Monomial,
-            epsilon: 0.01,
-            channels: [channel.clone(), channel.clone(), channel],
-        };
+        let model = IsfModel::new(
+            Form::Curves,
+            Basis::Monomial,
+            0.01,
+            [channel.clone(), channel.clone(), channel],
+        );
         let m = Measurement::Merl(MerlBrdf::tabulate(|l, v| model.eval_brdf(l, v)));
         let select = ElogSamples::from_measurement(&m).subsample_of(SELECTION_SAMPLES, 1);
         ChannelScorer::new(&select, 1, model.epsilon)

@@ -790,13 +790,7 @@ fn fit_form(
     let channels: [ChannelSigma; 3] = channels
         .try_into()
         .map_err(|_| BrdfError::Lp("channel count".into()))?;
-    let model = IsfModel {
-        corrections: [None, None, None],
-        form: opts.form,
-        basis: opts.basis,
-        epsilon: opts.epsilon,
-        channels,
-    };
+    let model = IsfModel::new(opts.form, opts.basis, opts.epsilon, channels);
     let select_ms = select_started.elapsed().as_secs_f64() * 1e3;
 
     // Report.

@@ -31,13 +31,12 @@ fn worked_example_of_the_format_doc() {
         s_curve,
         diffuse_per_sr: 0.0,
     };
-    let model = IsfModel {
-        corrections: [None, None, None],
-        form: Form::Curves,
-        basis: Basis::Chebyshev,
-        epsilon: 0.01,
-        channels: [sigma.clone(), sigma.clone(), sigma],
-    };
+    let model = IsfModel::new(
+        Form::Curves,
+        Basis::Chebyshev,
+        0.01,
+        [sigma.clone(), sigma.clone(), sigma],
+    );
     let l = Vec3::from_spherical(0.5, 0.0);
     let v = Vec3::from_spherical(0.4, 2.0);
     let rho = model.eval_brdf(l, v)[0];
@@ -131,13 +130,12 @@ fn bezier_materials_round_trip_and_stay_continuous() {
         s_curve: curve(0.02, 0.35, 8.0),
         diffuse_per_sr: 0.03,
     };
-    let model = IsfModel {
-        corrections: [None, None, None],
-        form: Form::Bezier,
-        basis: Basis::Chebyshev,
-        epsilon: 0.01,
-        channels: [ch.clone(), ch.clone(), ch],
-    };
+    let model = IsfModel::new(
+        Form::Bezier,
+        Basis::Chebyshev,
+        0.01,
+        [ch.clone(), ch.clone(), ch],
+    );
     // σ(0, 0) is shared: both curves start there, whichever axis one approaches on;
     // the base adds ρ_d·t, t = 1 there.
     assert!((model.sigma(0.0, 0.0)[0] - 0.43).abs() < 1e-12);
@@ -211,13 +209,12 @@ fn diffuse_base_adds_a_plane_and_round_trips() {
         let want = alone.sigma(r, s) + 0.25 * t;
         assert!((based.sigma(r, s) - want).abs() < 1e-14, "({r}, {s})");
     }
-    let model = IsfModel {
-        corrections: [None, None, None],
-        form: Form::Curves,
-        basis: Basis::Chebyshev,
-        epsilon: 0.01,
-        channels: [alone.clone(), based.clone(), alone],
-    };
+    let model = IsfModel::new(
+        Form::Curves,
+        Basis::Chebyshev,
+        0.01,
+        [alone.clone(), based.clone(), alone],
+    );
     let provenance: proto::Provenance = serde_json::from_value(serde_json::json!({
         "source_sha256": "", "source_format": "test",
         "settings": {"form": "curves", "basis": "chebyshev", "coefficients": 4,

@@ -20,10 +20,9 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use axum::body::Bytes;
-use axum::http::{HeaderMap, HeaderValue, header};
-use axum::response::{IntoResponse, Response};
+use axum::http::HeaderMap;
+use axum::response::Response;
 use proto::Material;
-use sha2::{Digest, Sha256};
 
 /// Bodies kept at most; past it the cache starts again empty (a bounded memory, and
 /// the hot materials come back on their next read).
@@ -43,9 +42,8 @@ pub struct CachedBody {
 impl CachedBody {
     fn of(material: &Material) -> Result<CachedBody, serde_json::Error> {
         let body = serde_json::to_vec(material)?;
-        let digest = Sha256::digest(&body);
         Ok(CachedBody {
-            etag: format!("\"{}\"", crate::digest::hex(&digest[..16])),
+            etag: super::etag_of(&body),
             body: Bytes::from(body),
             team: material.team.clone(),
             shared: material.shared,
@@ -54,16 +52,7 @@ impl CachedBody {
 
     /// The JSON body with its ETag, or 304 when `If-None-Match` holds it.
     pub fn response(&self, headers: &HeaderMap) -> Response {
-        super::with_etag(headers, &self.etag, || {
-            (
-                [(
-                    header::CONTENT_TYPE,
-                    HeaderValue::from_static("application/json"),
-                )],
-                self.body.clone(),
-            )
-                .into_response()
-        })
+        super::json_bytes_with_etag(headers, &self.etag, self.body.clone())
     }
 }
 
@@ -128,6 +117,8 @@ impl MaterialBodies {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use axum::http::header;
+    use sha2::{Digest, Sha256};
 
     fn material(id: &str, version: u32, latest: u32) -> Material {
         use proto::{Basis, Form};

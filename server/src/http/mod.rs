@@ -177,15 +177,29 @@ pub fn json_with_etag<T: Serialize>(headers: &HeaderMap, value: &T) -> Response 
             return AppError::Internal(format!("serialising the response: {e}")).into_response();
         }
     };
-    let digest = Sha256::digest(&body);
-    let tag = crate::digest::hex(&digest[..16]);
-    with_etag(headers, &format!("\"{tag}\""), || {
+    let etag = etag_of(&body);
+    json_bytes_with_etag(headers, &etag, body)
+}
+
+/// The ETag of a response body: `"…"`, the first 16 bytes of its SHA-256 in hex.
+pub fn etag_of(body: &[u8]) -> String {
+    let digest = Sha256::digest(body);
+    format!("\"{}\"", crate::digest::hex(&digest[..16]))
+}
+
+/// Serialised JSON with its ETag; answers 304 when `If-None-Match` already holds it.
+pub fn json_bytes_with_etag(
+    headers: &HeaderMap,
+    etag: &str,
+    body: impl Into<axum::body::Body>,
+) -> Response {
+    with_etag(headers, etag, || {
         (
             [(
                 header::CONTENT_TYPE,
                 HeaderValue::from_static("application/json"),
             )],
-            body,
+            body.into(),
         )
             .into_response()
     })
