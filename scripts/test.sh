@@ -41,7 +41,15 @@ fi
 rustup component add rustfmt clippy >/dev/null 2>&1 || true
 cargo fmt --all --check
 cargo clippy --workspace --all-targets --locked -- -D warnings
+# A throwaway PostgreSQL (scripts/postgres.sh) for the store suite, which runs on SQLite
+# and on PostgreSQL, and for the worker-process test; stopped on every exit path.
+eval "$(./scripts/postgres.sh start)"
+export SPECULA_REQUIRE_POSTGRES=1
+trap './scripts/postgres.sh stop "$SPECULA_PG_DIR"' EXIT
 cargo test --workspace --locked
+./scripts/postgres.sh stop "$SPECULA_PG_DIR"
+trap - EXIT
+unset SPECULA_TEST_POSTGRES_URL SPECULA_REQUIRE_POSTGRES
 # The renderer's tests again on wgpu's GL backend, which binds textures and samplers
 # differently (the default adapter above is lavapipe's Vulkan).
 WGPU_BACKEND=gl cargo test --workspace --locked --test gpu --test plots --test shaders

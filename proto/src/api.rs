@@ -161,6 +161,9 @@ pub struct Job {
     pub team: Option<String>,
     pub created_ms: i64,
     pub updated_ms: i64,
+    /// The worker that runs or ran it (absent while it waits for its first).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub worker: Option<String>,
 }
 
 /// `POST /v1/fits` answer.

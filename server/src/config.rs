@@ -9,12 +9,22 @@ pub struct Config {
     /// Address to listen on.
     #[arg(long, env = "SPECULA_BIND", default_value = "127.0.0.1:8080")]
     pub bind: SocketAddr,
-    /// Where the embedded store keeps its database and blobs.
+    /// Where the store keeps its blobs, and the embedded database unless
+    /// --database-url names another.
     #[arg(long, env = "SPECULA_DATA_DIR", default_value = "./specula-data")]
     pub data_dir: PathBuf,
-    /// Fits run at once (each on its own blocking thread).
+    /// The metadata and queue database: `sqlite://PATH` or `postgres://USER@HOST/DB`
+    /// (credentials as libpq takes them). Default: `specula.db` in --data-dir.
+    #[arg(long, env = "SPECULA_DATABASE_URL")]
+    pub database_url: Option<String>,
+    /// Fits run at once in this process (each on its own blocking thread); 0 runs an
+    /// API server whose fits run in `specula-server worker` processes (PostgreSQL).
     #[arg(long, env = "SPECULA_WORKERS", default_value_t = 1)]
     pub workers: usize,
+    /// Seconds a worker's claim on a running job lasts without a heartbeat (it sends
+    /// one twice a second); a job whose worker died is taken by another after this.
+    #[arg(long, env = "SPECULA_LEASE_S", default_value_t = 30.0)]
+    pub lease_s: f64,
     /// Queued fits accepted before `POST /v1/fits` answers 429.
     #[arg(long, env = "SPECULA_QUEUE_CAPACITY", default_value_t = 64)]
     pub queue_capacity: usize,
@@ -74,7 +84,9 @@ impl Config {
         Config {
             bind: SocketAddr::from(([127, 0, 0, 1], 0)),
             data_dir,
+            database_url: None,
             workers: 1,
+            lease_s: 30.0,
             queue_capacity: 64,
             max_upload_bytes: 64 * 1024 * 1024,
             max_json_bytes: 1024 * 1024,

@@ -18,23 +18,42 @@ pub use config::Config;
 pub use http::{AppState, app};
 
 use jobs::{JobLimits, Jobs};
-use store::{SqliteStore, Store, StoreError};
+use store::{SqlStore, Store, StoreError};
 
-/// Opens the embedded store, requeues interrupted jobs, starts the workers and, on a
-/// first start, seeds the demo library in the background.
-pub async fn build(config: Config) -> Result<AppState, StoreError> {
-    let store: Arc<dyn Store> = Arc::new(SqliteStore::open(&config.data_dir).await?);
-    let jobs = Jobs::new(
-        Arc::clone(&store),
+/// Opens the store (embedded, or the one --database-url names).
+pub async fn open_store(config: &Config) -> Result<Arc<dyn Store>, StoreError> {
+    Ok(Arc::new(
+        SqlStore::connect(config.database_url.as_deref(), &config.data_dir).await?,
+    ))
+}
+
+/// The job system on `store` with the configured limits.
+pub fn job_system(store: Arc<dyn Store>, config: &Config) -> Arc<Jobs> {
+    Jobs::new(
+        store,
         JobLimits {
             queue_capacity: config.queue_capacity,
             fit_time_budget_s: config.fit_time_budget_s,
+            lease_ms: (config.lease_s.clamp(1.0, 3600.0) * 1e3) as i64,
         },
-    );
+    )
+}
+
+/// Opens the store, requeues interrupted jobs, starts the workers and, on a first
+/// start, seeds the demo library in the background.
+pub async fn build(config: Config) -> Result<AppState, StoreError> {
+    let store = open_store(&config).await?;
+    let jobs = job_system(Arc::clone(&store), &config);
     if let Err(e) = jobs.recover().await {
         tracing::error!(error = %e, "requeueing interrupted jobs failed");
     }
+    if config.workers == 0 && !store.is_shared() {
+        tracing::warn!(
+            "--workers 0 on the embedded SQLite store: no process will run fits (worker processes need --database-url postgres://…)"
+        );
+    }
     jobs.spawn_workers(config.workers);
+    jobs.watch_remote();
     let renders = jobs::render::Renders::new(
         config.render_workers,
         config.render_queue,

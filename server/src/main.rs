@@ -3,7 +3,7 @@
 
 use anyhow::Context;
 use clap::Parser;
-use server::store::{TeamStore as _, TokenAccess};
+use server::store::TokenAccess;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -23,9 +23,18 @@ struct Cli {
 
 #[derive(clap::Subcommand, Debug)]
 enum Command {
-    /// Manage teams and tokens in the store of --data-dir.
+    /// Manage teams and tokens in the store of --data-dir (or --database-url).
     #[command(subcommand)]
     Admin(Admin),
+    /// Run fits from a shared queue (PostgreSQL, --database-url) without serving HTTP:
+    /// start as many as the fits need, on any machine that sees the database and the
+    /// blobs of --data-dir. `kill -9` loses nothing: the job's lease runs out
+    /// (--lease-s) and another worker takes it.
+    Worker {
+        /// Fits this process runs at once.
+        #[arg(long, default_value_t = 1)]
+        concurrency: usize,
+    },
 }
 
 #[derive(clap::Subcommand, Debug)]
@@ -52,7 +61,7 @@ enum Admin {
 }
 
 async fn admin(config: &server::Config, command: Admin) -> anyhow::Result<()> {
-    let store = server::store::SqliteStore::open(&config.data_dir)
+    let store = server::open_store(config)
         .await
         .context("opening the store")?;
     match command {
@@ -116,6 +125,27 @@ async fn admin(config: &server::Config, command: Admin) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// `specula-server worker`: fit workers on the shared queue until interrupted.
+async fn worker(config: &server::Config, concurrency: usize) -> anyhow::Result<()> {
+    if concurrency == 0 {
+        anyhow::bail!("--concurrency must be at least 1");
+    }
+    let store = server::open_store(config)
+        .await
+        .context("opening the store")?;
+    if !store.is_shared() {
+        anyhow::bail!(
+            "worker processes share their queue through PostgreSQL: pass --database-url postgres://… \
+             (the embedded SQLite store runs its fits in the server process, --workers N)"
+        );
+    }
+    let jobs = server::job_system(store, config);
+    jobs.spawn_workers(concurrency);
+    tracing::info!(concurrency, data_dir = %config.data_dir.display(), "fit worker running");
+    let _ = tokio::signal::ctrl_c().await;
+    Ok(())
+}
+
 /// `YYYY-MM-DD HH:MM:SS` (UTC) of milliseconds since the Unix epoch (civil-from-days,
 /// H. Hinnant's algorithm).
 fn utc_from_ms(ms: i64) -> String {
@@ -164,8 +194,10 @@ async fn run() -> anyhow::Result<()> {
         )
         .init();
     let cli = Cli::parse();
-    if let Some(Command::Admin(command)) = cli.command {
-        return admin(&cli.config, command).await;
+    match cli.command {
+        Some(Command::Admin(command)) => return admin(&cli.config, command).await,
+        Some(Command::Worker { concurrency }) => return worker(&cli.config, concurrency).await,
+        None => {}
     }
     let bind = cli.config.bind;
     let state = server::build(cli.config)

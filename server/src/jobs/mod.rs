@@ -1,7 +1,12 @@
-//! The fit queue and its workers. The queue lives in the store (a restarted server
-//! requeues what was running); workers are async tasks that run each fit on a blocking
-//! thread, never on the async runtime, with a panic guard, a time budget, live progress
-//! and cancellation that reaches the DCA loop through its observer.
+//! The fit queue and its workers. The queue lives in the store: a worker claims a job
+//! with a lease that its heartbeat (twice a second, with the progress) renews, and a job
+//! whose worker died is claimed again once the lease runs out; the embedded server, its
+//! queue's only worker, also requeues what it left running at start. Workers are async
+//! tasks, in the server or in `specula-server worker` processes, that run each fit on a
+//! blocking thread, never on the async runtime, with a panic guard, a time budget, live
+//! progress and cancellation that reaches the DCA loop through its observer (from
+//! another process through the heartbeat). Events of fits that run in another process
+//! reach this one's streams through `watch_remote`, which polls the store.
 
 pub mod render;
 
@@ -25,6 +30,8 @@ use crate::store::{NewMaterial, Store};
 pub struct JobLimits {
     pub queue_capacity: usize,
     pub fit_time_budget_s: f64,
+    /// How long a claim lasts without a heartbeat, milliseconds.
+    pub lease_ms: i64,
 }
 
 /// The job system shared by handlers and workers.
@@ -35,6 +42,9 @@ pub struct Jobs {
     events: broadcast::Sender<(String, JobEvent)>,
     cancels: Mutex<HashMap<String, Arc<AtomicBool>>>,
     wake: Notify,
+    /// This process's worker names start with it (`host:pid`), so the job records say
+    /// where each fit ran.
+    worker_prefix: String,
     /// Serialises the capacity check with the insert, so a burst cannot overfill the
     /// queue (this process is the queue's only writer of new jobs).
     admission: tokio::sync::Mutex<()>,
@@ -49,15 +59,91 @@ impl Jobs {
             events,
             cancels: Mutex::new(HashMap::new()),
             wake: Notify::new(),
+            worker_prefix: worker_prefix(),
             admission: tokio::sync::Mutex::new(()),
         })
     }
 
-    /// Starts `n` workers on the current runtime.
+    /// Starts `n` workers on the current runtime (none: the fits run elsewhere).
     pub fn spawn_workers(self: &Arc<Self>, n: usize) {
-        for worker in 0..n.max(1) {
+        for worker in 0..n {
             let jobs = Arc::clone(self);
-            tokio::spawn(async move { jobs.worker_loop(worker).await });
+            let name = format!("{}/{worker}", self.worker_prefix);
+            tokio::spawn(async move { jobs.worker_loop(name).await });
+        }
+    }
+
+    /// When the queue is shared with other processes, relays the progress and state of
+    /// the fits they run to this process's event streams: every 250 ms while anyone
+    /// listens, the jobs changed since the last look (with 2 s of slack for clocks and
+    /// commits that lag), each update once.
+    pub fn watch_remote(self: &Arc<Self>) {
+        if !self.store.is_shared() {
+            return;
+        }
+        let jobs = Arc::clone(self);
+        tokio::spawn(async move {
+            let mut seen: HashMap<String, (JobState, i64)> = HashMap::new();
+            let mut since_ms = crate::store::now_ms();
+            loop {
+                tokio::time::sleep(Duration::from_millis(250)).await;
+                if jobs.events.receiver_count() == 0 {
+                    since_ms = crate::store::now_ms();
+                    seen.clear();
+                    continue;
+                }
+                let now = crate::store::now_ms();
+                let changed = match jobs.store.jobs_changed_since(since_ms - 2_000).await {
+                    Ok(changed) => changed,
+                    Err(e) => {
+                        tracing::warn!(error = %e, "watching the shared queue failed");
+                        continue;
+                    }
+                };
+                for (job, event) in changed {
+                    jobs.relay(&mut seen, job, event);
+                }
+                seen.retain(|_, (_, updated)| *updated >= since_ms - 10_000);
+                since_ms = now;
+            }
+        });
+    }
+
+    /// One changed job seen by `watch_remote`: its new state and its worker's last
+    /// event, unless this process runs it (it emitted those itself) or it was relayed.
+    fn relay(
+        &self,
+        seen: &mut HashMap<String, (JobState, i64)>,
+        job: Job,
+        event: Option<JobEvent>,
+    ) {
+        if job
+            .worker
+            .as_deref()
+            .is_some_and(|w| w.starts_with(&format!("{}/", self.worker_prefix)))
+        {
+            return;
+        }
+        let before = seen.insert(job.id.clone(), (job.state, job.updated_ms));
+        if before == Some((job.state, job.updated_ms)) {
+            return;
+        }
+        let state_changed = before.map(|(state, _)| state) != Some(job.state);
+        // A fit shorter than a poll shows up finished: its last event still goes first.
+        if let Some(event) = event
+            && (job.state == JobState::Running || state_changed)
+        {
+            self.emit(&job.id, event);
+        }
+        if state_changed {
+            self.emit(
+                &job.id,
+                JobEvent::State {
+                    state: job.state,
+                    material: job.material,
+                    error: job.error,
+                },
+            );
         }
     }
 
@@ -132,6 +218,10 @@ impl Jobs {
         {
             flag.store(true, Ordering::Relaxed);
         }
+        if job.state == JobState::Running {
+            // The worker, in this process or another, sees it at its next heartbeat.
+            self.store.request_cancel(id).await?;
+        }
         if job.state == JobState::Queued
             && self
                 .store
@@ -163,12 +253,12 @@ impl Jobs {
         let _ = self.events.send((id.to_string(), event));
     }
 
-    async fn worker_loop(self: Arc<Self>, worker: usize) {
+    async fn worker_loop(self: Arc<Self>, worker: String) {
         loop {
-            match self.store.claim_job().await {
+            match self.store.claim_job(&worker, self.limits.lease_ms).await {
                 Ok(Some(job)) => {
                     tracing::info!(worker, job = %job.id, "fit started");
-                    self.run(job).await;
+                    self.run(job, &worker).await;
                 }
                 Ok(None) => {
                     let _ =
@@ -182,7 +272,7 @@ impl Jobs {
         }
     }
 
-    async fn run(&self, job: Job) {
+    async fn run(&self, job: Job, worker: &str) {
         let cancel = Arc::new(AtomicBool::new(false));
         if let Ok(mut table) = self.cancels.lock() {
             table.insert(job.id.clone(), Arc::clone(&cancel));
@@ -211,6 +301,9 @@ impl Jobs {
         let request = job.request.clone();
         let events = self.events.clone();
         let job_id = job.id.clone();
+        // The newest progress event, for the heartbeat (other processes stream it).
+        let last_event = Arc::new(Mutex::new(None::<JobEvent>));
+        let last_event2 = Arc::clone(&last_event);
         let (cancel2, progress2) = (Arc::clone(&cancel), Arc::clone(&progress));
         let started = std::time::Instant::now();
         let mut fit = tokio::task::spawn_blocking(move || {
@@ -223,25 +316,59 @@ impl Jobs {
                     &progress2,
                     started,
                     &|ev| {
+                        if let Ok(mut last) = last_event2.lock() {
+                            *last = Some(ev.clone());
+                        }
                         let _ = events.send((job_id.clone(), ev));
                     },
                 )
             }))
         });
-        // Progress reaches the store twice a second while the fit runs.
+        // The heartbeat: progress reaches the store, and the lease is renewed, twice a
+        // second while the fit runs; it also brings a cancel from another process.
+        let beat = async || {
+            let p = progress.lock().map(|p| *p).unwrap_or_default();
+            let ev = last_event.lock().ok().and_then(|mut e| e.take());
+            match self
+                .store
+                .heartbeat(&job.id, worker, p, ev, self.limits.lease_ms)
+                .await
+            {
+                Ok(Some(cancel_requested)) => {
+                    if cancel_requested {
+                        cancel.store(true, Ordering::Relaxed);
+                    }
+                    true
+                }
+                Ok(None) => false,
+                // A store that is briefly unreachable costs a beat, not the fit.
+                Err(e) => {
+                    tracing::warn!(job = %job.id, error = %e, "heartbeat failed");
+                    true
+                }
+            }
+        };
+        let mut held = true;
         let outcome = loop {
             tokio::select! {
                 res = &mut fit => break res,
                 _ = tokio::time::sleep(Duration::from_millis(500)) => {
-                    let p = progress.lock().map(|p| *p).unwrap_or_default();
-                    let _ = self.store.set_progress(&job.id, p).await;
+                    if !beat().await {
+                        // Another worker took the job (this one's lease ran out) or it
+                        // ended: stop, and leave its record to whoever holds it.
+                        held = false;
+                        cancel.store(true, Ordering::Relaxed);
+                    }
                 }
             }
         };
-        let last = progress.lock().map(|p| *p).unwrap_or_default();
-        let _ = self.store.set_progress(&job.id, last).await;
+        held = held && beat().await;
         if let Ok(mut table) = self.cancels.lock() {
             table.remove(&job.id);
+        }
+        if !held {
+            tracing::warn!(job = %job.id, worker, "lost the job's lease; its result is dropped");
+            return;
         }
         let (state, material, error) = match outcome {
             Ok(Ok(Ok(out))) if cancel.load(Ordering::Relaxed) || out.was_cancelled() => (
@@ -345,8 +472,13 @@ impl Jobs {
         Ok(material.id)
     }
 
-    /// At start: requeue what a stopped server left running.
+    /// At the start of the embedded server: requeue what it left running. A shared
+    /// queue's running jobs may belong to live workers elsewhere; a dead worker's job is
+    /// claimed again when its lease runs out.
     pub async fn recover(&self) -> Result<u64, AppError> {
+        if self.store.is_shared() {
+            return Ok(0);
+        }
         let n = self.store.requeue_running().await?;
         if n > 0 {
             tracing::warn!(jobs = n, "requeued jobs left running by the previous run");
@@ -354,6 +486,17 @@ impl Jobs {
         }
         Ok(n)
     }
+}
+
+/// `host:pid`, the prefix of this process's worker names.
+fn worker_prefix() -> String {
+    let host = std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .ok()
+        .or_else(|| std::env::var("HOSTNAME").ok())
+        .map(|h| h.trim().to_string())
+        .filter(|h| !h.is_empty())
+        .unwrap_or_else(|| "localhost".into());
+    format!("{host}:{}", std::process::id())
 }
 
 /// A finished fit and the options it ran with.

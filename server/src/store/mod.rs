@@ -1,21 +1,22 @@
 //! Persistence behind one trait: measurements (metadata + content-addressed blobs),
-//! the job queue, and versioned materials. **Nothing outside `store/` knows which
-//! backend runs**: the server holds an `Arc<dyn Store>`. The embedded backend is SQLite
-//! (WAL, migrations) plus a blob directory (`sqlite.rs`, `blobs.rs`).
+//! the job queue with its leases, and versioned materials. **Nothing outside `store/`
+//! knows which backend runs**: the server holds an `Arc<dyn Store>`. One SQL backend
+//! (`sql.rs`) runs on the embedded SQLite file (WAL, migrations) or on PostgreSQL, with
+//! the blobs in a directory (`blobs.rs`).
 
 mod blobs;
-mod sqlite;
+mod sql;
 
 use std::future::Future;
 use std::path::{Path, PathBuf};
 use std::pin::Pin;
 
 use proto::{
-    FitReport, FitRequest, Job, JobProgress, JobState, Material, MaterialPatch, MaterialSummary,
-    MeasurementInfo,
+    FitReport, FitRequest, Job, JobEvent, JobProgress, JobState, Material, MaterialPatch,
+    MaterialSummary, MeasurementInfo,
 };
 
-pub use sqlite::SqliteStore;
+pub use sql::{Dialect, SqlStore};
 
 /// Errors of a store backend.
 #[derive(Debug, thiserror::Error)]
@@ -184,9 +185,27 @@ pub trait Store: TeamStore + std::fmt::Debug {
     /// The newest jobs, of one team when `team` is given.
     fn jobs(&self, limit: u32, team: Option<String>) -> StoreFuture<'_, Vec<Job>>;
     fn queued_jobs(&self) -> StoreFuture<'_, u64>;
-    /// Takes the oldest queued job and marks it running.
-    fn claim_job(&self) -> StoreFuture<'_, Option<Job>>;
-    fn set_progress(&self, id: &str, progress: JobProgress) -> StoreFuture<'_, ()>;
+    /// Takes the oldest queued job, or a running job whose lease ran out (its worker
+    /// died), and marks it running on `worker` with a lease of `lease_ms`.
+    fn claim_job(&self, worker: &str, lease_ms: i64) -> StoreFuture<'_, Option<Job>>;
+    /// A running job's worker reports progress (and its last event, which API servers
+    /// in other processes stream) and renews its lease. `None`: `worker` no longer
+    /// holds the job (it finished, or its lease ran out and another worker took it);
+    /// `Some(true)`: a cancel was requested.
+    fn heartbeat(
+        &self,
+        id: &str,
+        worker: &str,
+        progress: JobProgress,
+        last_event: Option<JobEvent>,
+        lease_ms: i64,
+    ) -> StoreFuture<'_, Option<bool>>;
+    /// Asks the worker of a running job to stop (it sees it at its next heartbeat);
+    /// false if the job is not running.
+    fn request_cancel(&self, id: &str) -> StoreFuture<'_, bool>;
+    /// Jobs changed at or after `since_ms`, with their workers' last events, for the
+    /// event streams of fits that run in another process.
+    fn jobs_changed_since(&self, since_ms: i64) -> StoreFuture<'_, Vec<(Job, Option<JobEvent>)>>;
     /// Moves a job to a final state (only from queued or running); false if it was final.
     fn finish_job(
         &self,
@@ -195,8 +214,12 @@ pub trait Store: TeamStore + std::fmt::Debug {
         material: Option<String>,
         error: Option<String>,
     ) -> StoreFuture<'_, bool>;
-    /// At start: jobs left running by a stopped server go back to the queue.
+    /// At the start of the embedded server, the only worker of its queue: jobs left
+    /// running by a stopped server go back to the queue.
     fn requeue_running(&self) -> StoreFuture<'_, u64>;
+    /// Whether other processes may share this store's queue (PostgreSQL), so that a
+    /// job running elsewhere is not this process's to requeue.
+    fn is_shared(&self) -> bool;
 
     fn create_material(&self, material: NewMaterial) -> StoreFuture<'_, Material>;
     /// A material at `version`, or its latest.

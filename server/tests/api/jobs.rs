@@ -228,7 +228,7 @@ async fn a_job_left_running_by_a_stopped_server_is_requeued_and_finished() {
     let dir = temp_dir("restart");
     {
         // A server that accepted a fit and died while running it.
-        let store = SqliteStore::open(&dir).await.expect("store");
+        let store = SqlStore::open(&dir).await.expect("store");
         let bytes = text_measurement(0.25);
         let staged = store.staging_dir().join("x");
         std::fs::write(&staged, &bytes).expect("stage");
@@ -255,7 +255,11 @@ async fn a_job_left_running_by_a_stopped_server_is_requeued_and_finished() {
             ..Default::default()
         };
         store.create_job(request, None).await.expect("job");
-        let running = store.claim_job().await.expect("claim").expect("a job");
+        let running = store
+            .claim_job("a-dead-server", 60_000)
+            .await
+            .expect("claim")
+            .expect("a job");
         assert_eq!(running.state, JobState::Running);
     }
     let st = server::build(Config::for_tests(dir))

@@ -9,7 +9,7 @@ use axum::body::Body;
 use axum::http::{Request, StatusCode, header};
 use brdf::analytic::{AnalyticModel, Brdf};
 use proto::{Job, JobState, Material, MaterialSummary, MeasurementInfo};
-use server::store::{SqliteStore, Store};
+use server::store::{SqlStore, Store};
 use server::{AppState, Config};
 
 #[path = "../common/mod.rs"]

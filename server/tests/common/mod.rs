@@ -23,6 +23,39 @@ pub fn temp_dir(name: &str) -> PathBuf {
     dir
 }
 
+/// Creates an empty database on the PostgreSQL server of `admin_url`; its URL.
+pub async fn fresh_database(admin_url: &str, name: &str) -> String {
+    use sqlx::Connection as _;
+    let db = format!("specula_{name}_{}", &server::store::new_id()[..12]);
+    let mut admin = sqlx::postgres::PgConnection::connect(admin_url)
+        .await
+        .expect("the PostgreSQL server of SPECULA_TEST_POSTGRES_URL");
+    sqlx::query(&format!("CREATE DATABASE {db}"))
+        .execute(&mut admin)
+        .await
+        .expect("create database");
+    let base = admin_url
+        .rsplit_once('/')
+        .map_or(admin_url, |(base, _)| base);
+    format!("{base}/{db}")
+}
+
+/// The PostgreSQL admin URL the test command exports; `None` (the test skips its
+/// PostgreSQL part) only when `SPECULA_REQUIRE_POSTGRES` is unset.
+pub fn postgres_url() -> Option<String> {
+    match std::env::var("SPECULA_TEST_POSTGRES_URL") {
+        Ok(url) => Some(url),
+        Err(_) => {
+            assert!(
+                std::env::var("SPECULA_REQUIRE_POSTGRES").is_err(),
+                "SPECULA_REQUIRE_POSTGRES is set but SPECULA_TEST_POSTGRES_URL is not"
+            );
+            eprintln!("SPECULA_TEST_POSTGRES_URL is not set: skipping PostgreSQL");
+            None
+        }
+    }
+}
+
 pub async fn state(name: &str, tweak: impl FnOnce(&mut Config)) -> AppState {
     let mut config = Config::for_tests(temp_dir(name));
     tweak(&mut config);

@@ -1,4 +1,4 @@
-//! Teams and API tokens in the embedded backend. Only a token's SHA-256 is stored; the
+//! Teams and API tokens in the SQL backend. Only a token's SHA-256 is stored; the
 //! id `admin list-tokens` shows is a prefix of that hash, so listing reveals nothing
 //! that authenticates.
 
@@ -8,14 +8,14 @@ use super::super::{
     StoreFuture, TOKEN_ID_HEX, TeamStore, TokenAccess, TokenGrant, TokenInfo, new_id, new_token,
     now_ms, token_hash,
 };
-use super::SqliteStore;
+use super::SqlStore;
 
-impl TeamStore for SqliteStore {
+impl TeamStore for SqlStore {
     fn create_team(&self, name: &str) -> StoreFuture<'_, proto::Team> {
         let name = name.to_string();
         Box::pin(async move {
             let team = proto::Team { id: new_id(), name };
-            sqlx::query("INSERT INTO teams (id, name, created_ms) VALUES (?1, ?2, ?3)")
+            sqlx::query("INSERT INTO teams (id, name, created_ms) VALUES ($1, $2, $3)")
                 .bind(&team.id)
                 .bind(&team.name)
                 .bind(now_ms())
@@ -28,7 +28,7 @@ impl TeamStore for SqliteStore {
     fn team_by_name(&self, name: &str) -> StoreFuture<'_, Option<proto::Team>> {
         let name = name.to_string();
         Box::pin(async move {
-            let row = sqlx::query("SELECT id, name FROM teams WHERE name = ?1")
+            let row = sqlx::query("SELECT id, name FROM teams WHERE name = $1")
                 .bind(&name)
                 .fetch_optional(&self.pool)
                 .await?;
@@ -56,7 +56,7 @@ impl TeamStore for SqliteStore {
         Box::pin(async move {
             let token = new_token()?;
             sqlx::query(
-                "INSERT INTO tokens (hash, team_id, can_write, created_ms, admin) VALUES (?1, ?2, ?3, ?4, ?5)",
+                "INSERT INTO tokens (hash, team_id, can_write, created_ms, admin) VALUES ($1, $2, $3, $4, $5)",
             )
             .bind(token_hash(&token))
             .bind(&team_id)
@@ -72,7 +72,7 @@ impl TeamStore for SqliteStore {
     fn token_grant(&self, token: &str) -> StoreFuture<'_, Option<TokenGrant>> {
         let hash = token_hash(token);
         Box::pin(async move {
-            let row = sqlx::query("SELECT team_id, can_write, admin FROM tokens WHERE hash = ?1")
+            let row = sqlx::query("SELECT team_id, can_write, admin FROM tokens WHERE hash = $1")
                 .bind(&hash)
                 .fetch_optional(&self.pool)
                 .await?;
@@ -115,9 +115,9 @@ impl TeamStore for SqliteStore {
         let given = id_or_token.trim().to_string();
         Box::pin(async move {
             let query = if given.starts_with("spk_") {
-                sqlx::query("DELETE FROM tokens WHERE hash = ?1").bind(token_hash(&given))
+                sqlx::query("DELETE FROM tokens WHERE hash = $1").bind(token_hash(&given))
             } else if given.len() == TOKEN_ID_HEX && given.chars().all(|c| c.is_ascii_hexdigit()) {
-                sqlx::query("DELETE FROM tokens WHERE substr(hash, 1, ?2) = ?1")
+                sqlx::query("DELETE FROM tokens WHERE substr(hash, 1, CAST($2 AS INTEGER)) = $1")
                     .bind(given.to_ascii_lowercase())
                     .bind(TOKEN_ID_HEX as i64)
             } else {
@@ -129,7 +129,7 @@ impl TeamStore for SqliteStore {
 }
 
 /// A token row's access: its `admin` and `can_write` columns.
-fn access_of(r: &sqlx::sqlite::SqliteRow) -> Result<TokenAccess, sqlx::Error> {
+fn access_of(r: &sqlx::any::AnyRow) -> Result<TokenAccess, sqlx::Error> {
     Ok(
         match (
             r.try_get::<i64, _>("admin")? != 0,

@@ -1,20 +1,25 @@
-//! The embedded backend: SQLite through sqlx (WAL journal, embedded migrations) for
-//! metadata and the queue, and `Blobs` for measurement bytes.
+//! The SQL backend: one implementation over sqlx's `Any` driver for the embedded
+//! SQLite file (WAL journal) and for PostgreSQL, with each dialect's own embedded
+//! migrations (`server/migrations`, `server/migrations-postgres`), plus `Blobs` for
+//! measurement bytes. The queries are written once in the SQL both accept (`$n`
+//! parameters, `ON CONFLICT … DO NOTHING`, `RETURNING`, integers for booleans); the few
+//! places where they differ go through [`Dialect`].
 
 use std::path::{Path, PathBuf};
-use std::str::FromStr;
 
 use proto::{
-    FitRequest, Job, JobProgress, JobState, Material, MaterialPatch, MaterialSummary,
+    FitRequest, Job, JobEvent, JobProgress, JobState, Material, MaterialPatch, MaterialSummary,
     MeasurementInfo,
 };
+use sqlx::AnyPool;
 use sqlx::Row;
-use sqlx::sqlite::{
-    SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions, SqliteRow,
-    SqliteSynchronous,
-};
 
+mod connect;
+mod rows;
 mod teams;
+
+pub use connect::Dialect;
+use rows::{corrupt, encode, json};
 
 use super::blobs::Blobs;
 use super::{
@@ -22,53 +27,17 @@ use super::{
     new_id, now_ms,
 };
 
-/// SQLite + blob directory under one data directory.
+/// A SQL database (metadata, the queue) and a blob directory (measurement bytes).
 #[derive(Debug, Clone)]
-pub struct SqliteStore {
-    pool: SqlitePool,
+pub struct SqlStore {
+    pool: AnyPool,
+    dialect: Dialect,
     blobs: Blobs,
     /// Rows a listing skipped (`what id: why`), for `/readyz`.
     undecodable: std::sync::Arc<std::sync::Mutex<std::collections::BTreeSet<String>>>,
 }
 
-fn corrupt(what: &str, e: impl std::fmt::Display) -> StoreError {
-    StoreError::Corrupt {
-        what: what.into(),
-        message: e.to_string(),
-    }
-}
-
-fn json<T: serde::de::DeserializeOwned>(what: &str, text: &str) -> StoreResult<T> {
-    serde_json::from_str(text).map_err(|e| corrupt(what, e))
-}
-
-/// `value` as the JSON that is stored, only if it reads back as the same value: JSON
-/// has no NaN or ∞ (serde writes `null`), and a row that cannot be read back would
-/// break every read of it.
-fn encode<T: serde::Serialize + serde::de::DeserializeOwned>(
-    what: &str,
-    value: &T,
-) -> StoreResult<String> {
-    let invalid = |message: String| StoreError::Invalid {
-        what: what.into(),
-        message,
-    };
-    let text = serde_json::to_string(value).map_err(|e| invalid(e.to_string()))?;
-    let back: T = serde_json::from_str(&text).map_err(|e| {
-        invalid(format!(
-            "it does not read back ({e}); a non-finite number is the usual cause"
-        ))
-    })?;
-    let again = serde_json::to_string(&back).map_err(|e| invalid(e.to_string()))?;
-    if again != text {
-        return Err(invalid(
-            "it does not read back as the same value (a non-finite number?)".into(),
-        ));
-    }
-    Ok(text)
-}
-
-impl SqliteStore {
+impl SqlStore {
     /// A measurement record: `team`'s own, else (unless `exact`) the team-less one;
     /// with no team given, the oldest record of any team.
     async fn measurement_of(
@@ -78,12 +47,12 @@ impl SqliteStore {
         exact: bool,
     ) -> StoreResult<Option<MeasurementInfo>> {
         let select = "SELECT m.id, m.format, o.name, m.bytes, m.summary, o.created_ms \
-             FROM measurements m JOIN measurement_owners o ON o.measurement_id = m.id WHERE m.id = ?1";
+             FROM measurements m JOIN measurement_owners o ON o.measurement_id = m.id WHERE m.id = $1";
         let sql = match (team, exact) {
             (None, _) => format!("{select} ORDER BY o.created_ms LIMIT 1"),
-            (Some(_), true) => format!("{select} AND o.team_id = ?2"),
+            (Some(_), true) => format!("{select} AND o.team_id = $2"),
             (Some(_), false) => {
-                format!("{select} AND o.team_id IN (?2, '') ORDER BY o.team_id = '' LIMIT 1")
+                format!("{select} AND o.team_id IN ($2, '') ORDER BY o.team_id = '' LIMIT 1")
             }
         };
         let mut query = sqlx::query(&sql).bind(id);
@@ -105,38 +74,6 @@ impl SqliteStore {
         }))
     }
 
-    /// Opens (creating if needed) the store in `data_dir` and runs the migrations.
-    pub async fn open(data_dir: &Path) -> StoreResult<SqliteStore> {
-        std::fs::create_dir_all(data_dir).map_err(|source| StoreError::Blob {
-            path: data_dir.to_path_buf(),
-            source,
-        })?;
-        let url = format!("sqlite://{}", data_dir.join("specula.db").display());
-        let options = SqliteConnectOptions::from_str(&url)?
-            .create_if_missing(true)
-            .journal_mode(SqliteJournalMode::Wal)
-            .synchronous(SqliteSynchronous::Normal)
-            .foreign_keys(true)
-            .busy_timeout(std::time::Duration::from_secs(5));
-        let pool = SqlitePoolOptions::new()
-            .max_connections(8)
-            .connect_with(options)
-            .await?;
-        sqlx::migrate!("./migrations").run(&pool).await?;
-        super::blobs::restrict(data_dir, 0o700);
-        for file in ["specula.db", "specula.db-wal", "specula.db-shm"] {
-            let path = data_dir.join(file);
-            if path.exists() {
-                super::blobs::restrict(&path, 0o600);
-            }
-        }
-        Ok(SqliteStore {
-            pool,
-            blobs: Blobs::open(data_dir.to_path_buf())?,
-            undecodable: Default::default(),
-        })
-    }
-
     /// Logs a row a listing skips and remembers it for `/readyz`.
     fn skip_row(&self, what: &str, id: &str, e: &StoreError) {
         tracing::error!(what, id, error = %e, "skipping an undecodable row");
@@ -147,50 +84,6 @@ impl SqliteStore {
         }
     }
 
-    fn job_from_row(row: &SqliteRow) -> StoreResult<Job> {
-        let state: String = row.try_get("state")?;
-        let progress: String = row.try_get("progress")?;
-        let request: String = row.try_get("request")?;
-        Ok(Job {
-            id: row.try_get("id")?,
-            state: JobState::parse(&state).ok_or_else(|| corrupt("job state", &state))?,
-            measurement: row.try_get("measurement_id")?,
-            request: json::<FitRequest>("job request", &request)?,
-            progress: json::<JobProgress>("job progress", &progress).unwrap_or_default(),
-            material: row.try_get("material_id")?,
-            error: row.try_get("error")?,
-            team: row.try_get("team_id")?,
-            created_ms: row.try_get("created_ms")?,
-            updated_ms: row.try_get("updated_ms")?,
-        })
-    }
-
-    fn material_from_row(row: &SqliteRow) -> StoreResult<Material> {
-        let tags: String = row.try_get("tags")?;
-        let document: String = row.try_get("document")?;
-        let document: proto::MaterialDocument = json("material document", &document)?;
-        let report: Option<String> = row.try_get("report")?;
-        let version: i64 = row.try_get("version")?;
-        let latest: i64 = row.try_get("latest_version")?;
-        Ok(Material {
-            id: row.try_get("id")?,
-            version: version as u32,
-            latest_version: latest as u32,
-            name: row.try_get("name")?,
-            description: row.try_get("description")?,
-            tags: json("material tags", &tags)?,
-            // Each version's own form: an edit can turn curves into Bézier curves.
-            form: document.form(),
-            measurement: row.try_get("measurement_id")?,
-            team: row.try_get("team_id")?,
-            shared: row.try_get::<i64, _>("shared")? != 0,
-            created_ms: row.try_get("created_ms")?,
-            note: row.try_get("note")?,
-            document,
-            report: report.map(|r| json("material report", &r)).transpose()?,
-        })
-    }
-
     async fn highlight_at(
         &self,
         id: &str,
@@ -199,7 +92,7 @@ impl SqliteStore {
         let row = sqlx::query(
             "SELECT h.id, h.team_id, h.shared, h.latest_version, v.version, v.name, v.tags, v.base_version, v.edits, v.asset, v.note, v.created_ms \
              FROM highlights h JOIN highlight_versions v ON v.highlight_id = h.id \
-             AND v.version = COALESCE(?2, h.latest_version) WHERE h.id = ?1",
+             AND v.version = COALESCE($2, h.latest_version) WHERE h.id = $1",
         )
         .bind(id)
         .bind(version.map(i64::from))
@@ -220,7 +113,7 @@ impl SqliteStore {
             name: row.try_get("name")?,
             tags: json("highlight tags", &tags)?,
             team: row.try_get("team_id")?,
-            shared: row.try_get("shared")?,
+            shared: row.try_get::<i64, _>("shared")? != 0,
             created_ms: row.try_get("created_ms")?,
             edits: json("highlight edits", &edits)?,
             asset: json("highlight asset", &asset)?,
@@ -232,7 +125,7 @@ impl SqliteStore {
         let row = sqlx::query(
             "SELECT m.id, m.measurement_id, m.team_id, m.shared, m.form, m.latest_version, v.version, v.name, v.description, v.tags, \
              v.document, v.report, v.note, v.created_ms FROM materials m JOIN material_versions v ON v.material_id = m.id \
-             WHERE m.id = ?1 AND v.version = COALESCE(?2, m.latest_version)",
+             WHERE m.id = $1 AND v.version = COALESCE($2, m.latest_version)",
         )
         .bind(id)
         .bind(version.map(i64::from))
@@ -251,7 +144,7 @@ fn form_name(form: proto::Form) -> &'static str {
     }
 }
 
-impl Store for SqliteStore {
+impl Store for SqlStore {
     fn put_measurement(
         &self,
         info: MeasurementInfo,
@@ -261,7 +154,7 @@ impl Store for SqliteStore {
         let staged = staged.to_path_buf();
         Box::pin(async move {
             let team = team.unwrap_or_default();
-            let known: Option<i64> = sqlx::query_scalar("SELECT 1 FROM measurements WHERE id = ?1")
+            let known: Option<i64> = sqlx::query_scalar("SELECT 1 FROM measurements WHERE id = $1")
                 .bind(&info.id)
                 .fetch_optional(&self.pool)
                 .await?;
@@ -273,7 +166,7 @@ impl Store for SqliteStore {
             }
             // The bytes' row keeps no uploader's name or time: those are per team.
             sqlx::query(
-                "INSERT INTO measurements (id, format, name, bytes, summary, created_ms) VALUES (?1, ?2, NULL, ?3, ?4, ?5) \
+                "INSERT INTO measurements (id, format, name, bytes, summary, created_ms) VALUES ($1, $2, NULL, $3, $4, $5) \
                  ON CONFLICT(id) DO NOTHING",
             )
             .bind(&info.id)
@@ -284,7 +177,7 @@ impl Store for SqliteStore {
             .execute(&self.pool)
             .await?;
             let inserted = sqlx::query(
-                "INSERT INTO measurement_owners (measurement_id, team_id, name, created_ms) VALUES (?1, ?2, ?3, ?4) \
+                "INSERT INTO measurement_owners (measurement_id, team_id, name, created_ms) VALUES ($1, $2, $3, $4) \
                  ON CONFLICT(measurement_id, team_id) DO NOTHING",
             )
             .bind(&info.id)
@@ -333,10 +226,11 @@ impl Store for SqliteStore {
                 team,
                 created_ms: now,
                 updated_ms: now,
+                worker: None,
             };
             sqlx::query(
                 "INSERT INTO jobs (id, measurement_id, request, state, progress, created_ms, updated_ms, team_id) \
-                 VALUES (?1, ?2, ?3, 'queued', ?4, ?5, ?5, ?6)",
+                 VALUES ($1, $2, $3, 'queued', $4, $5, $5, $6)",
             )
             .bind(&job.id)
             .bind(&job.measurement)
@@ -353,7 +247,7 @@ impl Store for SqliteStore {
     fn job(&self, id: &str) -> StoreFuture<'_, Option<Job>> {
         let id = id.to_string();
         Box::pin(async move {
-            let row = sqlx::query("SELECT * FROM jobs WHERE id = ?1")
+            let row = sqlx::query("SELECT * FROM jobs WHERE id = $1")
                 .bind(&id)
                 .fetch_optional(&self.pool)
                 .await?;
@@ -363,7 +257,7 @@ impl Store for SqliteStore {
 
     fn jobs(&self, limit: u32, team: Option<String>) -> StoreFuture<'_, Vec<Job>> {
         Box::pin(async move {
-            let rows = sqlx::query("SELECT * FROM jobs WHERE ?2 IS NULL OR team_id = ?2 ORDER BY created_ms DESC, id LIMIT ?1")
+            let rows = sqlx::query("SELECT * FROM jobs WHERE $2 IS NULL OR team_id = $2 ORDER BY created_ms DESC, id LIMIT $1")
                 .bind(i64::from(limit))
                 .bind(team)
                 .fetch_all(&self.pool)
@@ -381,30 +275,97 @@ impl Store for SqliteStore {
         })
     }
 
-    fn claim_job(&self) -> StoreFuture<'_, Option<Job>> {
+    fn claim_job(&self, worker: &str, lease_ms: i64) -> StoreFuture<'_, Option<Job>> {
+        let worker = worker.to_string();
         Box::pin(async move {
-            let row = sqlx::query(
-                "UPDATE jobs SET state = 'running', updated_ms = ?1 WHERE id = \
-                 (SELECT id FROM jobs WHERE state = 'queued' ORDER BY created_ms, id LIMIT 1) AND state = 'queued' \
-                 RETURNING *",
-            )
-            .bind(now_ms())
-            .fetch_optional(&self.pool)
-            .await?;
+            let now = now_ms();
+            // PostgreSQL: SKIP LOCKED lets concurrent claimers take different rows
+            // instead of queueing on the first. SQLite has one writer at a time anyway.
+            let lock = match self.dialect {
+                Dialect::Sqlite => "",
+                Dialect::Postgres => " FOR UPDATE SKIP LOCKED",
+            };
+            let sql = format!(
+                "UPDATE jobs SET state = 'running', updated_ms = $1, worker_id = $2, lease_until_ms = $3, \
+                 cancel_requested = 0, last_event = NULL WHERE id = \
+                 (SELECT id FROM jobs WHERE state = 'queued' \
+                 OR (state = 'running' AND COALESCE(lease_until_ms, 0) < $1) \
+                 ORDER BY created_ms, id LIMIT 1{lock}) \
+                 AND (state = 'queued' OR (state = 'running' AND COALESCE(lease_until_ms, 0) < $1)) \
+                 RETURNING *"
+            );
+            let row = sqlx::query(&sql)
+                .bind(now)
+                .bind(&worker)
+                .bind(now.saturating_add(lease_ms))
+                .fetch_optional(&self.pool)
+                .await?;
             row.as_ref().map(Self::job_from_row).transpose()
         })
     }
 
-    fn set_progress(&self, id: &str, progress: JobProgress) -> StoreFuture<'_, ()> {
+    fn heartbeat(
+        &self,
+        id: &str,
+        worker: &str,
+        progress: JobProgress,
+        last_event: Option<JobEvent>,
+        lease_ms: i64,
+    ) -> StoreFuture<'_, Option<bool>> {
+        let (id, worker) = (id.to_string(), worker.to_string());
+        Box::pin(async move {
+            let now = now_ms();
+            let event = last_event
+                .as_ref()
+                .map(|e| encode("job event", e))
+                .transpose()?;
+            let cancel: Option<i64> = sqlx::query_scalar(
+                "UPDATE jobs SET progress = $3, last_event = COALESCE($4, last_event), updated_ms = $5, \
+                 lease_until_ms = $6 WHERE id = $1 AND worker_id = $2 AND state = 'running' \
+                 RETURNING cancel_requested",
+            )
+            .bind(&id)
+            .bind(&worker)
+            .bind(encode("job progress", &progress)?)
+            .bind(event)
+            .bind(now)
+            .bind(now.saturating_add(lease_ms))
+            .fetch_optional(&self.pool)
+            .await?;
+            Ok(cancel.map(|c| c != 0))
+        })
+    }
+
+    fn request_cancel(&self, id: &str) -> StoreFuture<'_, bool> {
         let id = id.to_string();
         Box::pin(async move {
-            sqlx::query("UPDATE jobs SET progress = ?2, updated_ms = ?3 WHERE id = ?1 AND state = 'running'")
-                .bind(&id)
-                .bind(encode("job progress", &progress)?)
-                .bind(now_ms())
-                .execute(&self.pool)
-                .await?;
-            Ok(())
+            let n = sqlx::query(
+                "UPDATE jobs SET cancel_requested = 1, updated_ms = $2 WHERE id = $1 AND state = 'running'",
+            )
+            .bind(&id)
+            .bind(now_ms())
+            .execute(&self.pool)
+            .await?
+            .rows_affected();
+            Ok(n > 0)
+        })
+    }
+
+    fn jobs_changed_since(&self, since_ms: i64) -> StoreFuture<'_, Vec<(Job, Option<JobEvent>)>> {
+        Box::pin(async move {
+            let rows =
+                sqlx::query("SELECT * FROM jobs WHERE updated_ms >= $1 ORDER BY updated_ms, id")
+                    .bind(since_ms)
+                    .fetch_all(&self.pool)
+                    .await?;
+            rows.iter()
+                .map(|row| {
+                    let event: Option<String> = row.try_get("last_event")?;
+                    // An event that does not decode only costs the stream one update.
+                    let event = event.and_then(|e| serde_json::from_str::<JobEvent>(&e).ok());
+                    Ok((Self::job_from_row(row)?, event))
+                })
+                .collect()
         })
     }
 
@@ -418,8 +379,8 @@ impl Store for SqliteStore {
         let id = id.to_string();
         Box::pin(async move {
             let changed = sqlx::query(
-                "UPDATE jobs SET state = ?2, material_id = ?3, error = ?4, updated_ms = ?5 \
-                 WHERE id = ?1 AND state IN ('queued', 'running')",
+                "UPDATE jobs SET state = $2, material_id = $3, error = $4, updated_ms = $5 \
+                 WHERE id = $1 AND state IN ('queued', 'running')",
             )
             .bind(&id)
             .bind(state.as_str())
@@ -436,7 +397,8 @@ impl Store for SqliteStore {
     fn requeue_running(&self) -> StoreFuture<'_, u64> {
         Box::pin(async move {
             let n = sqlx::query(
-                "UPDATE jobs SET state = 'queued', updated_ms = ?1 WHERE state = 'running'",
+                "UPDATE jobs SET state = 'queued', updated_ms = $1, worker_id = NULL, lease_until_ms = NULL \
+                 WHERE state = 'running'",
             )
             .bind(now_ms())
             .execute(&self.pool)
@@ -446,13 +408,17 @@ impl Store for SqliteStore {
         })
     }
 
+    fn is_shared(&self) -> bool {
+        self.dialect == Dialect::Postgres
+    }
+
     fn create_material(&self, m: NewMaterial) -> StoreFuture<'_, Material> {
         Box::pin(async move {
             let id = new_id();
             let now = now_ms();
             let mut tx = self.pool.begin().await?;
             sqlx::query(
-                "INSERT INTO materials (id, measurement_id, form, latest_version, created_ms, team_id) VALUES (?1, ?2, ?3, 1, ?4, ?5)",
+                "INSERT INTO materials (id, measurement_id, form, latest_version, created_ms, team_id) VALUES ($1, $2, $3, 1, $4, $5)",
             )
             .bind(&id)
             .bind(&m.measurement)
@@ -463,7 +429,7 @@ impl Store for SqliteStore {
                 .await?;
             sqlx::query(
                 "INSERT INTO material_versions (material_id, version, name, description, tags, document, report, created_ms) \
-                 VALUES (?1, 1, ?2, ?3, ?4, ?5, ?6, ?7)",
+                 VALUES ($1, 1, $2, $3, $4, $5, $6, $7)",
             )
             .bind(&id)
             .bind(&m.name)
@@ -579,7 +545,7 @@ impl Store for SqliteStore {
             let mut tx = self.pool.begin().await?;
             let row = sqlx::query(
                 "SELECT v.version, v.name, v.description, v.tags, v.document, v.report FROM materials m \
-                 JOIN material_versions v ON v.material_id = m.id AND v.version = m.latest_version WHERE m.id = ?1",
+                 JOIN material_versions v ON v.material_id = m.id AND v.version = m.latest_version WHERE m.id = $1",
             )
             .bind(&id)
             .fetch_optional(&mut *tx)
@@ -615,7 +581,7 @@ impl Store for SqliteStore {
                 ),
                 (None, Some(to)) => {
                     let old = sqlx::query(
-                            "SELECT document, report FROM material_versions WHERE material_id = ?1 AND version = ?2",
+                            "SELECT document, report FROM material_versions WHERE material_id = $1 AND version = $2",
                         )
                         .bind(&id)
                         .bind(i64::from(to))
@@ -632,7 +598,7 @@ impl Store for SqliteStore {
             let next = version + 1;
             sqlx::query(
                 "INSERT INTO material_versions (material_id, version, name, description, tags, document, report, created_ms, note) \
-                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)",
+                 VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9)",
             )
             .bind(&id)
             .bind(next)
@@ -646,7 +612,7 @@ impl Store for SqliteStore {
             .execute(&mut *tx)
             .await?;
             sqlx::query(
-                "UPDATE materials SET latest_version = ?2, shared = COALESCE(?3, shared), form = COALESCE(?4, form) WHERE id = ?1",
+                "UPDATE materials SET latest_version = $2, shared = COALESCE($3, shared), form = COALESCE($4, form) WHERE id = $1",
             )
                 .bind(&id)
                 .bind(next)
@@ -685,17 +651,17 @@ impl Store for SqliteStore {
             let now = now_ms();
             let mut tx = self.pool.begin().await?;
             sqlx::query(
-                "INSERT INTO highlights (id, team_id, shared, latest_version, created_ms) VALUES (?1, ?2, ?3, 1, ?4)",
+                "INSERT INTO highlights (id, team_id, shared, latest_version, created_ms) VALUES ($1, $2, $3, 1, $4)",
             )
             .bind(&id)
             .bind(&team)
-            .bind(first.shared.unwrap_or(false))
+            .bind(i64::from(first.shared.unwrap_or(false)))
             .bind(now)
             .execute(&mut *tx)
             .await?;
             sqlx::query(
                 "INSERT INTO highlight_versions (highlight_id, version, name, tags, base_version, edits, asset, created_ms, note) \
-                 VALUES (?1, 1, ?2, ?3, 0, ?4, ?5, ?6, ?7)",
+                 VALUES ($1, 1, $2, $3, 0, $4, $5, $6, $7)",
             )
             .bind(&id)
             .bind(&first.name)
@@ -734,7 +700,7 @@ impl Store for SqliteStore {
             let mut out = Vec::new();
             for row in &rows {
                 let team: Option<String> = row.try_get("team_id")?;
-                let shared: bool = row.try_get("shared")?;
+                let shared = row.try_get::<i64, _>("shared")? != 0;
                 if let Some(v) = &viewer
                     && !(shared || team.is_none() || team.as_ref() == Some(v))
                 {
@@ -778,10 +744,10 @@ impl Store for SqliteStore {
             let version = i64::from(after) + 1;
             // The compare-and-set that makes concurrent edits safe: only one wins.
             let moved = sqlx::query(
-                "UPDATE highlights SET latest_version = ?1, shared = COALESCE(?2, shared) WHERE id = ?3 AND latest_version = ?4",
+                "UPDATE highlights SET latest_version = $1, shared = COALESCE($2, shared) WHERE id = $3 AND latest_version = $4",
             )
             .bind(version)
-            .bind(next.shared)
+            .bind(next.shared.map(i64::from))
             .bind(&id)
             .bind(i64::from(after))
             .execute(&mut *tx)
@@ -792,7 +758,7 @@ impl Store for SqliteStore {
             }
             sqlx::query(
                 "INSERT INTO highlight_versions (highlight_id, version, name, tags, base_version, edits, asset, created_ms, note) \
-                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)",
+                 VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9)",
             )
             .bind(&id)
             .bind(version)

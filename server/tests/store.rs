@@ -1,0 +1,457 @@
+//! One suite for every store backend: the embedded SQLite file and PostgreSQL. Each
+//! test runs on SQLite, and on a fresh PostgreSQL database when
+//! `SPECULA_TEST_POSTGRES_URL` names a server (an admin URL such as
+//! `postgres://postgres@127.0.0.1:5433/postgres`; the test command starts one). With
+//! `SPECULA_REQUIRE_POSTGRES=1` a missing URL fails instead of skipping PostgreSQL.
+
+use std::collections::HashSet;
+use std::sync::Arc;
+use std::time::Duration;
+
+use proto::{FitRequest, JobEvent, JobProgress, JobState, MaterialPatch, MeasurementInfo};
+use server::store::{NewMaterial, SqlStore, Store, TeamStore as _, TokenAccess};
+
+#[path = "common/mod.rs"]
+mod common;
+use common::{fresh_database, postgres_url, temp_dir, text_measurement};
+
+/// The backends to run a test on: SQLite always, PostgreSQL when configured.
+async fn backends(name: &str) -> Vec<(&'static str, Arc<SqlStore>)> {
+    let sqlite = SqlStore::open(&temp_dir(name)).await.expect("sqlite store");
+    let mut out = vec![("sqlite", Arc::new(sqlite))];
+    if let Some(admin_url) = postgres_url() {
+        let url = fresh_database(&admin_url, name).await;
+        let pg = SqlStore::connect(Some(&url), &temp_dir(name))
+            .await
+            .expect("postgres store");
+        out.push(("postgres", Arc::new(pg)));
+    }
+    out
+}
+
+/// A stored measurement (the text format's bytes), as the upload handler leaves it.
+async fn put_measurement(store: &SqlStore, team: Option<&str>) -> MeasurementInfo {
+    let bytes = text_measurement(0.3);
+    let staged = store
+        .staging_dir()
+        .join(format!("t-{}", server::store::new_id()));
+    std::fs::write(&staged, &bytes).expect("stage");
+    let info = MeasurementInfo {
+        id: brdf::fit::Source::of_bytes(&bytes, "", None).sha256,
+        format: "text_samples".into(),
+        name: Some("paint".into()),
+        bytes: bytes.len() as u64,
+        summary: proto::MeasurementSummary {
+            samples: 20000,
+            valid: [20000; 3],
+            brdf_max: [1.0; 3],
+        },
+        created_ms: 7,
+    };
+    let (record, _) = store
+        .put_measurement(info, &staged, team.map(str::to_string))
+        .await
+        .expect("put");
+    record
+}
+
+fn fit_request(measurement: &str) -> FitRequest {
+    FitRequest {
+        measurement: measurement.into(),
+        coeffs: Some(5),
+        ..Default::default()
+    }
+}
+
+/// A queued job of a fresh measurement, claimed by `worker` for `lease_ms` when given.
+async fn job_on(store: &SqlStore, claim: Option<(&str, i64)>) -> proto::Job {
+    let m = put_measurement(store, None).await;
+    let job = store
+        .create_job(fit_request(&m.id), None)
+        .await
+        .expect("job");
+    let Some((worker, lease_ms)) = claim else {
+        return job;
+    };
+    let claimed = store
+        .claim_job(worker, lease_ms)
+        .await
+        .expect("claim")
+        .expect("the queued job");
+    assert_eq!(claimed.id, job.id);
+    claimed
+}
+
+/// A small analytic material document (a Lambert fit of the test measurement).
+fn document() -> proto::MaterialDocument {
+    let bytes = text_measurement(0.3);
+    let m = brdf::Measurement::read(bytes.as_slice()).expect("measurement");
+    let options = brdf::analytic_fit::AnalyticFitOptions {
+        model: brdf::analytic_fit::ModelKind::parse("lambert").expect("model"),
+        ..Default::default()
+    };
+    let fit = brdf::analytic_fit::fit_analytic(&m, &options).expect("fit");
+    let source = brdf::fit::Source::of_bytes(&bytes, "text_samples", None);
+    fit.material(Some("lambert".into()), &source, &options)
+        .expect("document")
+        .into()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn measurements_are_stored_once_per_hash_and_recorded_per_team() {
+    for (backend, store) in backends("measurements").await {
+        let team = store.create_team("lab").await.expect("team");
+        let first = put_measurement(&store, None).await;
+        let bytes = text_measurement(0.3);
+        let staged = store.staging_dir().join("again");
+        std::fs::write(&staged, &bytes).expect("stage");
+        let (again, inserted) = store
+            .put_measurement(first.clone(), &staged, None)
+            .await
+            .expect("put again");
+        assert!(
+            !inserted,
+            "{backend}: the same team's second upload is a no-op"
+        );
+        assert_eq!(again, first, "{backend}");
+        assert!(
+            !staged.exists(),
+            "{backend}: the duplicate's staged file is removed"
+        );
+        let theirs = put_measurement(&store, Some(&team.id)).await;
+        assert_eq!(theirs.id, first.id, "{backend}");
+        assert_eq!(
+            std::fs::read(store.measurement_blob(&first.id)).expect("blob"),
+            bytes,
+            "{backend}"
+        );
+        let seen = store
+            .measurement(&first.id, Some(team.id.clone()))
+            .await
+            .expect("read");
+        assert_eq!(seen.map(|m| m.summary.samples), Some(20000), "{backend}");
+        assert!(
+            store
+                .measurement("0".repeat(64).as_str(), None)
+                .await
+                .expect("read")
+                .is_none(),
+            "{backend}"
+        );
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_claimed_job_is_held_by_its_heartbeat_and_cancelled_through_it() {
+    for (backend, store) in backends("lease").await {
+        let job = job_on(&store, None).await;
+        assert_eq!(store.queued_jobs().await.expect("count"), 1, "{backend}");
+        let claimed = store
+            .claim_job("w-a", 60_000)
+            .await
+            .expect("claim")
+            .expect("the queued job");
+        assert_eq!(claimed.id, job.id, "{backend}");
+        assert_eq!(claimed.state, JobState::Running, "{backend}");
+        assert_eq!(claimed.worker.as_deref(), Some("w-a"), "{backend}");
+        assert!(
+            store
+                .claim_job("w-b", 60_000)
+                .await
+                .expect("claim")
+                .is_none(),
+            "{backend}: a held job is not claimed twice"
+        );
+        let progress = JobProgress {
+            iterations: 3,
+            ..Default::default()
+        };
+        let event = JobEvent::State {
+            state: JobState::Running,
+            material: None,
+            error: None,
+        };
+        let beat = store
+            .heartbeat(&job.id, "w-a", progress, Some(event.clone()), 60_000)
+            .await
+            .expect("beat");
+        assert_eq!(beat, Some(false), "{backend}");
+        assert_eq!(
+            store
+                .heartbeat(&job.id, "w-b", progress, None, 60_000)
+                .await
+                .expect("beat"),
+            None,
+            "{backend}: only the holder beats"
+        );
+        let changed = store.jobs_changed_since(0).await.expect("changed");
+        let (seen, last) = changed
+            .iter()
+            .find(|(j, _)| j.id == job.id)
+            .expect("the job changed");
+        assert_eq!(seen.progress.iterations, 3, "{backend}");
+        assert_eq!(last.as_ref(), Some(&event), "{backend}");
+        assert!(
+            store.request_cancel(&job.id).await.expect("cancel"),
+            "{backend}"
+        );
+        assert_eq!(
+            store
+                .heartbeat(&job.id, "w-a", progress, None, 60_000)
+                .await
+                .expect("beat"),
+            Some(true),
+            "{backend}: the cancel reaches the worker"
+        );
+        assert!(
+            store
+                .finish_job(&job.id, JobState::Cancelled, None, Some("asked".into()))
+                .await
+                .expect("finish"),
+            "{backend}"
+        );
+        assert_eq!(
+            store
+                .heartbeat(&job.id, "w-a", progress, None, 60_000)
+                .await
+                .expect("beat"),
+            None,
+            "{backend}: a finished job has no holder"
+        );
+        assert!(
+            !store.request_cancel(&job.id).await.expect("cancel"),
+            "{backend}"
+        );
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_job_whose_lease_ran_out_is_claimed_by_another_worker() {
+    for (backend, store) in backends("expiry").await {
+        let job = job_on(&store, Some(("w-dead", 50))).await;
+        tokio::time::sleep(Duration::from_millis(120)).await;
+        let taken = store
+            .claim_job("w-live", 60_000)
+            .await
+            .expect("claim")
+            .expect("the expired job");
+        assert_eq!(taken.id, job.id, "{backend}");
+        assert_eq!(taken.worker.as_deref(), Some("w-live"), "{backend}");
+        assert_eq!(
+            store
+                .heartbeat(&job.id, "w-dead", JobProgress::default(), None, 50)
+                .await
+                .expect("beat"),
+            None,
+            "{backend}: the dead worker's late heartbeat finds the job gone"
+        );
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn concurrent_claims_take_each_job_exactly_once() {
+    for (backend, store) in backends("claims").await {
+        let m = put_measurement(&store, None).await;
+        let mut ids = HashSet::new();
+        for _ in 0..12 {
+            ids.insert(
+                store
+                    .create_job(fit_request(&m.id), None)
+                    .await
+                    .expect("job")
+                    .id,
+            );
+        }
+        let mut claimers = Vec::new();
+        for w in 0..4 {
+            let store = Arc::clone(&store);
+            claimers.push(tokio::spawn(async move {
+                let mut got = Vec::new();
+                while let Some(job) = store
+                    .claim_job(&format!("w-{w}"), 60_000)
+                    .await
+                    .expect("claim")
+                {
+                    got.push(job.id);
+                }
+                got
+            }));
+        }
+        let mut claimed = Vec::new();
+        for c in claimers {
+            claimed.extend(c.await.expect("claimer"));
+        }
+        assert_eq!(claimed.len(), 12, "{backend}: {claimed:?}");
+        assert_eq!(
+            claimed.into_iter().collect::<HashSet<_>>(),
+            ids,
+            "{backend}"
+        );
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_embedded_restart_requeues_running_jobs() {
+    for (backend, store) in backends("requeue").await {
+        let job = job_on(&store, Some(("w", 60_000))).await;
+        assert_eq!(
+            store.requeue_running().await.expect("requeue"),
+            1,
+            "{backend}"
+        );
+        let back = store.job(&job.id).await.expect("read").expect("job");
+        assert_eq!(back.state, JobState::Queued, "{backend}");
+        assert_eq!(back.worker, None, "{backend}");
+        assert_eq!(store.is_shared(), backend == "postgres");
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn materials_keep_every_version_and_refuse_a_stale_edit() {
+    let document = document();
+    for (backend, store) in backends("materials").await {
+        let m = put_measurement(&store, None).await;
+        let created = store
+            .create_material(NewMaterial {
+                name: "blue paint".into(),
+                description: "satin".into(),
+                tags: vec!["paint".into()],
+                measurement: Some(m.id.clone()),
+                document: document.clone(),
+                report: None,
+                team: None,
+            })
+            .await
+            .expect("create");
+        assert_eq!(
+            (created.version, created.latest_version),
+            (1, 1),
+            "{backend}"
+        );
+        let renamed = store
+            .patch_material(
+                &created.id,
+                MaterialPatch {
+                    name: Some("navy paint".into()),
+                    shared: Some(true),
+                    note: Some("darker".into()),
+                    ..Default::default()
+                },
+            )
+            .await
+            .expect("patch")
+            .expect("material");
+        assert_eq!(renamed.version, 2, "{backend}");
+        assert!(renamed.shared, "{backend}");
+        assert_eq!(renamed.note, "darker", "{backend}");
+        let stale = store
+            .patch_material(
+                &created.id,
+                MaterialPatch {
+                    document: Some(document.clone()),
+                    base_version: Some(1),
+                    ..Default::default()
+                },
+            )
+            .await
+            .expect("patch");
+        assert!(stale.is_none(), "{backend}: an edit of version 1 loses");
+        let first = store
+            .material(&created.id, Some(1))
+            .await
+            .expect("read")
+            .expect("v1");
+        assert_eq!(
+            (first.name.as_str(), first.latest_version),
+            ("blue paint", 2),
+            "{backend}"
+        );
+        let list = store
+            .materials(server::store::MaterialQuery {
+                text: Some("NAVY".into()),
+                tag: Some("paint".into()),
+                ..Default::default()
+            })
+            .await
+            .expect("list");
+        assert_eq!(list.len(), 1, "{backend}");
+        assert_eq!(list[0].latest_version, 2, "{backend}");
+        assert_eq!(store.material_count().await.expect("count"), 1, "{backend}");
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn highlights_move_by_compare_and_set_and_teams_see_their_own() {
+    for (backend, store) in backends("highlights").await {
+        let a = store.create_team("a").await.expect("team");
+        let shape = brdf::highlight_asset::preset("clover", 16).expect("preset");
+        let asset = brdf::highlight_asset::to_asset(&shape, Some("glint".into())).expect("asset");
+        let first = server::store::NewHighlightVersion {
+            name: "glint".into(),
+            tags: vec![],
+            base_version: 0,
+            edits: vec![],
+            asset,
+            shared: None,
+            note: String::new(),
+        };
+        let h = store
+            .create_highlight(first.clone(), Some(a.id.clone()))
+            .await
+            .expect("create");
+        assert!(!h.shared, "{backend}");
+        let next = server::store::NewHighlightVersion {
+            base_version: 1,
+            shared: Some(true),
+            ..first.clone()
+        };
+        let v2 = store
+            .add_highlight_version(&h.id, 1, next.clone())
+            .await
+            .expect("add")
+            .expect("v2");
+        assert_eq!((v2.version, v2.shared), (2, true), "{backend}");
+        assert!(
+            store
+                .add_highlight_version(&h.id, 1, next)
+                .await
+                .expect("add")
+                .is_none(),
+            "{backend}: a second edit of version 1 loses"
+        );
+        let seen = store.highlights(Some("other".into())).await.expect("list");
+        assert_eq!(seen.len(), 1, "{backend}: shared, so every team sees it");
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn tokens_grant_their_access_and_are_revoked_by_id() {
+    for (backend, store) in backends("tokens").await {
+        let team = store.create_team("lab").await.expect("team");
+        assert!(
+            store.team_by_name("lab").await.expect("read").is_some(),
+            "{backend}"
+        );
+        let token = store
+            .create_token(&team.id, TokenAccess::ReadOnly)
+            .await
+            .expect("token");
+        let grant = store
+            .token_grant(&token)
+            .await
+            .expect("grant")
+            .expect("valid");
+        assert_eq!(grant.access, TokenAccess::ReadOnly, "{backend}");
+        let listed = store.tokens().await.expect("list");
+        assert_eq!(listed.len(), 1, "{backend}");
+        assert_eq!(
+            store.revoke_token(&listed[0].id).await.expect("revoke"),
+            1,
+            "{backend}"
+        );
+        assert!(
+            store.token_grant(&token).await.expect("grant").is_none(),
+            "{backend}"
+        );
+    }
+}
