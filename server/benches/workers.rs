@@ -72,12 +72,19 @@ fn free_port() -> u16 {
         .port()
 }
 
+/// `specula-server ARGS`, its log appended to `specula-bench-workers.log` in the
+/// temporary directory (printed where a run fails).
 fn spawn(args: &[String]) -> Process {
+    let log = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(std::env::temp_dir().join("specula-bench-workers.log"))
+        .expect("log");
     Process(
         Command::new(env!("CARGO_BIN_EXE_specula-server"))
             .args(args)
             .env("RUST_LOG", "warn")
-            .stdout(Stdio::null())
+            .stdout(Stdio::from(log))
             .stderr(Stdio::null())
             .spawn()
             .expect("specula-server"),

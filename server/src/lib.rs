@@ -43,6 +43,7 @@ pub fn job_system(store: Arc<dyn Store>, config: &Config) -> Arc<Jobs> {
 /// start, seeds the demo library in the background.
 pub async fn build(config: Config) -> Result<AppState, StoreError> {
     let store = open_store(&config).await?;
+    store.remove_staging_leftovers()?;
     let jobs = job_system(Arc::clone(&store), &config);
     if let Err(e) = jobs.recover().await {
         tracing::error!(error = %e, "requeueing interrupted jobs failed");
@@ -65,7 +66,6 @@ pub async fn build(config: Config) -> Result<AppState, StoreError> {
         jobs,
         renders,
         config: Arc::new(config),
-        auth: Arc::default(),
         bodies: Arc::default(),
     };
     if state.config.demo {

@@ -455,3 +455,19 @@ async fn tokens_grant_their_access_and_are_revoked_by_id() {
         );
     }
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn opening_a_store_leaves_staged_uploads_alone_until_the_server_clears_them() {
+    let dir = temp_dir("staging");
+    let server = SqlStore::open(&dir).await.expect("store");
+    let staged = server.staging_dir().join("upload-in-flight");
+    std::fs::write(&staged, b"half an upload").expect("stage");
+    // A worker process opening the same directory must not delete it.
+    let _worker = SqlStore::open(&dir).await.expect("second store");
+    assert!(
+        staged.exists(),
+        "a second process's open deleted an upload in flight"
+    );
+    assert_eq!(server.remove_staging_leftovers().expect("clean"), 1);
+    assert!(!staged.exists());
+}

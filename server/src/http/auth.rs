@@ -73,7 +73,7 @@ impl FromRequestParts<AppState> for Caller {
         parts: &mut Parts,
         state: &AppState,
     ) -> Result<Self, Self::Rejection> {
-        if state.store.team_count().await? == 0 {
+        if !state.store.has_teams().await? {
             return Ok(Caller {
                 team: None,
                 can_write: true,
@@ -101,34 +101,5 @@ impl FromRequestParts<AppState> for Caller {
             can_write: grant.access.can_write(),
             admin: grant.access == TokenAccess::Admin,
         })
-    }
-}
-
-/// Whether authentication is on, without a store query per request: once a team exists
-/// it stays on (teams are never deleted); while none exists the answer is rechecked at
-/// most every `RECHECK_MS`, so a team created by `specula-server admin` takes effect
-/// within that time.
-#[derive(Debug, Default)]
-pub struct AuthSwitch {
-    on: std::sync::atomic::AtomicBool,
-    checked_ms: std::sync::atomic::AtomicI64,
-}
-
-const RECHECK_MS: i64 = 1000;
-
-impl AuthSwitch {
-    pub async fn enabled(&self, store: &dyn crate::store::Store) -> Result<bool, AppError> {
-        use std::sync::atomic::Ordering;
-        if self.on.load(Ordering::Relaxed) {
-            return Ok(true);
-        }
-        let now = crate::store::now_ms();
-        if now - self.checked_ms.load(Ordering::Relaxed) < RECHECK_MS {
-            return Ok(false);
-        }
-        let on = store.team_count().await? > 0;
-        self.on.store(on, Ordering::Relaxed);
-        self.checked_ms.store(now, Ordering::Relaxed);
-        Ok(on)
     }
 }

@@ -32,7 +32,7 @@ use crate::error::AppError;
 use crate::jobs::Jobs;
 use crate::store::Store;
 
-pub use auth::{AuthSwitch, Caller};
+pub use auth::Caller;
 pub(crate) use measurements::summary_of;
 
 /// What every handler can reach.
@@ -41,8 +41,6 @@ pub struct AppState {
     pub store: Arc<dyn Store>,
     pub jobs: Arc<Jobs>,
     pub config: Arc<Config>,
-    /// Whether requests need a token (cached; see `AuthSwitch`).
-    pub auth: Arc<AuthSwitch>,
     /// The preview render queue and its cache.
     pub renders: Arc<crate::jobs::render::Renders>,
     /// Serialised material bodies and ETags (`bodies`); every material write forgets.

@@ -12,8 +12,7 @@ pub struct Blobs {
 }
 
 impl Blobs {
-    /// Opens the blob directories (created 0700) and removes what a killed upload left
-    /// in `staging/`: at start nothing is being staged, so everything there is a leftover.
+    /// Opens the blob directories (created 0700).
     pub fn open(root: PathBuf) -> StoreResult<Blobs> {
         for dir in [root.join("staging"), root.join("blobs")] {
             std::fs::create_dir_all(&dir).map_err(|source| StoreError::Blob {
@@ -22,7 +21,14 @@ impl Blobs {
             })?;
             restrict(&dir, 0o700);
         }
-        let staging = root.join("staging");
+        Ok(Blobs { root })
+    }
+
+    /// Removes what a killed upload left in `staging/`. Only the server that takes
+    /// uploads calls it, at its start, when nothing is being staged: a worker process
+    /// sharing the directory must not, or it would delete an upload in flight.
+    pub fn remove_staging_leftovers(&self) -> StoreResult<u64> {
+        let staging = self.staging_dir();
         let leftovers = std::fs::read_dir(&staging).map_err(|source| StoreError::Blob {
             path: staging.clone(),
             source,
@@ -38,7 +44,7 @@ impl Blobs {
         if removed > 0 {
             tracing::warn!(files = removed, dir = %staging.display(), "removed staging leftovers of interrupted uploads");
         }
-        Ok(Blobs { root })
+        Ok(removed)
     }
 
     pub fn staging_dir(&self) -> PathBuf {

@@ -137,6 +137,9 @@ pub struct TokenInfo {
     pub created_ms: i64,
 }
 
+/// How often [`TeamStore::has_teams`] looks again while no team exists, milliseconds.
+pub const TEAMS_RECHECK_MS: i64 = 1000;
+
 /// How many hex digits of a token's hash name it in `admin list-tokens`.
 pub const TOKEN_ID_HEX: usize = 16;
 
@@ -145,6 +148,11 @@ pub trait TeamStore: Send + Sync {
     fn create_team(&self, name: &str) -> StoreFuture<'_, proto::Team>;
     fn team_by_name(&self, name: &str) -> StoreFuture<'_, Option<proto::Team>>;
     fn team_count(&self) -> StoreFuture<'_, u64>;
+    /// Whether any team exists, so whether requests need a token: asked by every
+    /// request, so backends answer from memory. Once true it stays true (teams are never
+    /// deleted); a team created through this store shows at once, one created by
+    /// another process (`specula-server admin`) within [`TEAMS_RECHECK_MS`].
+    fn has_teams(&self) -> StoreFuture<'_, bool>;
     /// Stores the hash of a new token and returns the token, which is never stored.
     fn create_token(&self, team_id: &str, access: TokenAccess) -> StoreFuture<'_, String>;
     fn token_grant(&self, token: &str) -> StoreFuture<'_, Option<TokenGrant>>;
@@ -179,6 +187,9 @@ pub trait Store: TeamStore + std::fmt::Debug {
     fn measurement_blob(&self, id: &str) -> PathBuf;
     /// A directory on the blob store's filesystem for staging uploads.
     fn staging_dir(&self) -> PathBuf;
+    /// At the start of the server that takes uploads: removes what a killed upload
+    /// left staged (never called by worker processes, which share the directory).
+    fn remove_staging_leftovers(&self) -> StoreResult<u64>;
 
     fn create_job(&self, request: FitRequest, team: Option<String>) -> StoreFuture<'_, Job>;
     fn job(&self, id: &str) -> StoreFuture<'_, Option<Job>>;

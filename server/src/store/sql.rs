@@ -27,12 +27,21 @@ use super::{
     new_id, now_ms,
 };
 
+/// What `has_teams` remembers: a team exists (stays true), and when it last asked.
+#[derive(Debug, Default)]
+struct TeamsSeen {
+    exist: std::sync::atomic::AtomicBool,
+    checked_ms: std::sync::atomic::AtomicI64,
+}
+
 /// A SQL database (metadata, the queue) and a blob directory (measurement bytes).
 #[derive(Debug, Clone)]
 pub struct SqlStore {
     pool: AnyPool,
     dialect: Dialect,
     blobs: Blobs,
+    /// Whether a team exists, and when the database was last asked (`has_teams`).
+    teams: std::sync::Arc<TeamsSeen>,
     /// Rows a listing skipped (`what id: why`), for `/readyz`.
     undecodable: std::sync::Arc<std::sync::Mutex<std::collections::BTreeSet<String>>>,
 }
@@ -210,6 +219,10 @@ impl Store for SqlStore {
 
     fn staging_dir(&self) -> PathBuf {
         self.blobs.staging_dir()
+    }
+
+    fn remove_staging_leftovers(&self) -> StoreResult<u64> {
+        self.blobs.remove_staging_leftovers()
     }
 
     fn create_job(&self, request: FitRequest, team: Option<String>) -> StoreFuture<'_, Job> {

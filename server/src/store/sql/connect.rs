@@ -101,6 +101,7 @@ impl SqlStore {
             pool,
             dialect,
             blobs: Blobs::open(data_dir.to_path_buf())?,
+            teams: Default::default(),
             undecodable: Default::default(),
         })
     }

@@ -5,8 +5,8 @@
 use sqlx::Row;
 
 use super::super::{
-    StoreFuture, TOKEN_ID_HEX, TeamStore, TokenAccess, TokenGrant, TokenInfo, new_id, new_token,
-    now_ms, token_hash,
+    StoreFuture, TEAMS_RECHECK_MS, TOKEN_ID_HEX, TeamStore, TokenAccess, TokenGrant, TokenInfo,
+    new_id, new_token, now_ms, token_hash,
 };
 use super::SqlStore;
 
@@ -21,6 +21,9 @@ impl TeamStore for SqlStore {
                 .bind(now_ms())
                 .execute(&self.pool)
                 .await?;
+            self.teams
+                .exist
+                .store(true, std::sync::atomic::Ordering::Relaxed);
             Ok(team)
         })
     }
@@ -48,6 +51,24 @@ impl TeamStore for SqlStore {
                 .fetch_one(&self.pool)
                 .await?;
             Ok(n as u64)
+        })
+    }
+
+    fn has_teams(&self) -> StoreFuture<'_, bool> {
+        use std::sync::atomic::Ordering;
+        Box::pin(async move {
+            let seen = &self.teams;
+            if seen.exist.load(Ordering::Relaxed) {
+                return Ok(true);
+            }
+            let now = now_ms();
+            if now - seen.checked_ms.load(Ordering::Relaxed) < TEAMS_RECHECK_MS {
+                return Ok(false);
+            }
+            let exist = self.team_count().await? > 0;
+            seen.exist.fetch_or(exist, Ordering::Relaxed);
+            seen.checked_ms.store(now, Ordering::Relaxed);
+            Ok(exist)
         })
     }
 
