@@ -163,8 +163,22 @@ fn base_args(port: u16, data_dir: &Path) -> Vec<String> {
     ]
 }
 
-/// Starts PostgreSQL (scripts/postgres.sh); its admin URL and directory.
-fn postgres() -> (String, String) {
+/// The throwaway PostgreSQL of this run, stopped when dropped (also when a row panics).
+struct Postgres {
+    admin_url: String,
+    dir: String,
+}
+
+impl Drop for Postgres {
+    fn drop(&mut self) {
+        let _ = Command::new(Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/postgres.sh"))
+            .args(["stop", &self.dir])
+            .status();
+    }
+}
+
+/// Starts PostgreSQL (scripts/postgres.sh).
+fn postgres() -> Postgres {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/postgres.sh");
     let out = Command::new(&script)
         .arg("start")
@@ -182,12 +196,16 @@ fn postgres() -> (String, String) {
             .expect(key)
             .to_string()
     };
-    (value("SPECULA_TEST_POSTGRES_URL"), value("SPECULA_PG_DIR"))
+    Postgres {
+        admin_url: value("SPECULA_TEST_POSTGRES_URL"),
+        dir: value("SPECULA_PG_DIR"),
+    }
 }
 
 fn main() {
     let suite = suite();
-    let (admin_url, pg_dir) = postgres();
+    let pg = postgres();
+    let admin_url = pg.admin_url.clone();
     let mut rows = Vec::new();
 
     let port = free_port();
@@ -246,9 +264,7 @@ fn main() {
             rate,
         ));
     }
-    let _ = Command::new(Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/postgres.sh"))
-        .args(["stop", &pg_dir])
-        .status();
+    drop(pg);
     println!(
         "\nfit throughput, {} synthetic MERL measurements, default fit request:",
         suite.len()
