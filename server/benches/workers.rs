@@ -91,13 +91,18 @@ fn spawn(args: &[String]) -> Process {
     )
 }
 
-/// Uploads and fits the suite on the server at `base`; fits per minute.
-fn run_suite(base: &str, suite: &[Vec<u8>]) -> f64 {
+/// Waits (up to 30 s) until the server at `base` answers `/healthz`.
+fn wait_healthy(base: &str) {
     let started = Instant::now();
     while ureq::get(format!("{base}/healthz")).call().is_err() {
         assert!(started.elapsed() < Duration::from_secs(30), "no server");
         std::thread::sleep(Duration::from_millis(50));
     }
+}
+
+/// Uploads and fits the suite on the server at `base`; fits per minute.
+fn run_suite(base: &str, suite: &[Vec<u8>]) -> f64 {
+    wait_healthy(base);
     let ids: Vec<String> = suite
         .iter()
         .map(|bytes| {
@@ -238,11 +243,7 @@ fn main() {
         let _api = spawn(&args);
         let base = format!("http://127.0.0.1:{port}");
         // The API server runs the migrations; workers start once it answers.
-        let started = Instant::now();
-        while ureq::get(format!("{base}/healthz")).call().is_err() {
-            assert!(started.elapsed() < Duration::from_secs(30), "no server");
-            std::thread::sleep(Duration::from_millis(50));
-        }
+        wait_healthy(&base);
         let _workers: Vec<Process> = (0..workers)
             .map(|_| {
                 spawn(&[

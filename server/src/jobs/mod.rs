@@ -42,7 +42,7 @@ pub struct Jobs {
     events: broadcast::Sender<(String, JobEvent)>,
     cancels: Mutex<HashMap<String, Arc<AtomicBool>>>,
     wake: Notify,
-    /// This process's worker names start with it (`host:pid`), so the job records say
+    /// This process's worker names start with it (`host:pid/`), so the job records say
     /// where each fit ran.
     worker_prefix: String,
     /// Serialises the capacity check with the insert, so a burst cannot overfill the
@@ -68,7 +68,7 @@ impl Jobs {
     pub fn spawn_workers(self: &Arc<Self>, n: usize) {
         for worker in 0..n {
             let jobs = Arc::clone(self);
-            let name = format!("{}/{worker}", self.worker_prefix);
+            let name = format!("{}{worker}", self.worker_prefix);
             tokio::spawn(async move { jobs.worker_loop(name).await });
         }
     }
@@ -120,7 +120,7 @@ impl Jobs {
         if job
             .worker
             .as_deref()
-            .is_some_and(|w| w.starts_with(&format!("{}/", self.worker_prefix)))
+            .is_some_and(|w| w.starts_with(&self.worker_prefix))
         {
             return;
         }
@@ -488,7 +488,7 @@ impl Jobs {
     }
 }
 
-/// `host:pid`, the prefix of this process's worker names.
+/// `host:pid/`, the prefix of this process's worker names (`host:pid/n`).
 fn worker_prefix() -> String {
     let host = std::fs::read_to_string("/proc/sys/kernel/hostname")
         .ok()
@@ -496,7 +496,7 @@ fn worker_prefix() -> String {
         .map(|h| h.trim().to_string())
         .filter(|h| !h.is_empty())
         .unwrap_or_else(|| "localhost".into());
-    format!("{host}:{}", std::process::id())
+    format!("{host}:{}/", std::process::id())
 }
 
 /// A finished fit and the options it ran with.

@@ -298,14 +298,15 @@ impl Store for SqlStore {
                 Dialect::Sqlite => "",
                 Dialect::Postgres => " FOR UPDATE SKIP LOCKED",
             };
+            // Claimable: queued, or running on a lease that ran out. The outer test
+            // keeps a row that changed after the subquery chose it.
+            let claimable =
+                "(state = 'queued' OR (state = 'running' AND COALESCE(lease_until_ms, 0) < $1))";
             let sql = format!(
                 "UPDATE jobs SET state = 'running', updated_ms = $1, worker_id = $2, lease_until_ms = $3, \
                  cancel_requested = 0, last_event = NULL WHERE id = \
-                 (SELECT id FROM jobs WHERE state = 'queued' \
-                 OR (state = 'running' AND COALESCE(lease_until_ms, 0) < $1) \
-                 ORDER BY created_ms, id LIMIT 1{lock}) \
-                 AND (state = 'queued' OR (state = 'running' AND COALESCE(lease_until_ms, 0) < $1)) \
-                 RETURNING *"
+                 (SELECT id FROM jobs WHERE {claimable} ORDER BY created_ms, id LIMIT 1{lock}) \
+                 AND {claimable} RETURNING *"
             );
             let row = sqlx::query(&sql)
                 .bind(now)
