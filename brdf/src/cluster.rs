@@ -158,8 +158,16 @@ impl IsfData {
         let key_coords = |key: usize| {
             let (ij, kk) = (key / K_CLASSES, key % K_CLASSES);
             let (ki, kj) = (ij / merl::THETA_D_RES, ij % merl::THETA_D_RES);
+            // Stark::from_half_diff from the tables, the same products in the same order:
+            // s = sin²θ_h, r = sin²θ_d·(cos²θ_h + sin²θ_h·cos²φ_d).
+            let ((sh, ch), (sd, _), cp) = (th[ki], td[kj], cos_pd[kk]);
+            let (s, r) = (sh * sh, sd * sd * (ch * ch + sh * sh * cp * cp));
             (
-                Stark::from_half_diff(merl::bin_angles(ki, kj, kk)),
+                Stark {
+                    r,
+                    s,
+                    t: 1.0 - r - s,
+                },
                 axis_bits(ki == 0, kj == 0),
             )
         };

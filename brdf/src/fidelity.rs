@@ -71,44 +71,72 @@ impl ElogSamples {
                 (l, v, rgb, st.r.max(0.0), st.s.clamp(0.0, 1.0))
             })
         };
-        // A MERL grid is 1.46 M bins: its directions are computed in parallel (in order).
-        let picked: Vec<(Vec3, Vec3, [f64; 3], f64, f64)> = match m {
-            Measurement::Merl(grid) => (0..merl::SAMPLES)
-                .into_par_iter()
-                .with_min_len(8192)
-                .filter_map(|idx| {
-                    let (i, j, k) = merl::unindex(idx);
-                    let (l, v) = merl::bin_angles(i, j, k).to_directions();
-                    let rgb = std::array::from_fn(|c| grid.value(c, idx).unwrap_or(-1.0));
-                    keep(l, v, rgb)
-                })
-                .collect(),
-            Measurement::Samples(_) => {
-                let mut out = Vec::new();
-                m.for_each_sample(|l, v, rgb| out.extend(keep(l, v, rgb)));
-                out
+        let mut all = ElogSamples::default();
+        let push = |part: &mut ElogSamples, (l, v, rgb, r, s): (Vec3, Vec3, [f64; 3], f64, f64)| {
+            part.r.push(r);
+            part.s.push(s);
+            part.cos_in.push(l.z);
+            part.cos_out.push(v.z);
+            part.dir_in.push(l);
+            part.dir_out.push(v);
+            part.rho.push(rgb);
+        };
+        match m {
+            // A MERL grid is 1.46 M bins: one θ_h row (16,200 bins) per parallel task,
+            // from tabulated sines and cosines, concatenated in order.
+            Measurement::Merl(grid) => {
+                let dirs = merl::BinDirections::new();
+                let rows: Vec<ElogSamples> = (0..merl::THETA_H_RES)
+                    .into_par_iter()
+                    .map(|i| {
+                        let mut part = ElogSamples::default();
+                        let first = merl::index(i, 0, 0);
+                        for idx in first..first + merl::THETA_D_RES * merl::PHI_D_RES {
+                            let (_, j, k) = merl::unindex(idx);
+                            let (l, v) = dirs.get(i, j, k);
+                            let rgb = std::array::from_fn(|c| grid.value(c, idx).unwrap_or(-1.0));
+                            if let Some(kept) = keep(l, v, rgb) {
+                                push(&mut part, kept);
+                            }
+                        }
+                        part
+                    })
+                    .collect();
+                all.reserve(rows.iter().map(ElogSamples::len).sum());
+                for row in rows {
+                    all.append(row);
+                }
             }
-        };
-        let n = picked.len();
-        let mut all = ElogSamples {
-            r: Vec::with_capacity(n),
-            s: Vec::with_capacity(n),
-            cos_in: Vec::with_capacity(n),
-            cos_out: Vec::with_capacity(n),
-            dir_in: Vec::with_capacity(n),
-            dir_out: Vec::with_capacity(n),
-            rho: Vec::with_capacity(n),
-        };
-        for (l, v, rgb, r, s) in picked {
-            all.r.push(r);
-            all.s.push(s);
-            all.cos_in.push(l.z);
-            all.cos_out.push(v.z);
-            all.dir_in.push(l);
-            all.dir_out.push(v);
-            all.rho.push(rgb);
+            Measurement::Samples(_) => {
+                m.for_each_sample(|l, v, rgb| {
+                    if let Some(kept) = keep(l, v, rgb) {
+                        push(&mut all, kept);
+                    }
+                });
+            }
         }
         all
+    }
+
+    fn reserve(&mut self, n: usize) {
+        self.r.reserve(n);
+        self.s.reserve(n);
+        self.cos_in.reserve(n);
+        self.cos_out.reserve(n);
+        self.dir_in.reserve(n);
+        self.dir_out.reserve(n);
+        self.rho.reserve(n);
+    }
+
+    /// Appends `other`'s samples after these, in order.
+    fn append(&mut self, other: ElogSamples) {
+        self.r.extend(other.r);
+        self.s.extend(other.s);
+        self.cos_in.extend(other.cos_in);
+        self.cos_out.extend(other.cos_out);
+        self.dir_in.extend(other.dir_in);
+        self.dir_out.extend(other.dir_out);
+        self.rho.extend(other.rho);
     }
 
     /// At most about `max` of them, picked at random with a fixed `seed` (each sample

@@ -50,9 +50,9 @@ impl Measurement {
     pub fn for_each_sample(&self, mut f: impl FnMut(Vec3, Vec3, [f64; 3])) {
         match self {
             Measurement::Merl(m) => {
+                let dirs = merl::BinDirections::new();
                 for idx in 0..merl::SAMPLES {
-                    let (i, j, k) = merl::unindex(idx);
-                    let (l, v) = merl::bin_angles(i, j, k).to_directions();
+                    let (l, v) = dirs.of_index(idx);
                     let rgb = std::array::from_fn(|c| m.value(c, idx).unwrap_or(-1.0));
                     f(l, v, rgb);
                 }

@@ -76,6 +76,53 @@ pub fn bin_angles(i: usize, j: usize, k: usize) -> HalfDiff {
     }
 }
 
+/// The directions of every bin from precomputed sines and cosines of the 90 θ_h, 90 θ_d
+/// and 180 φ_d angles: the same numbers as `bin_angles(i, j, k).to_directions()`, bit for
+/// bit (the same products in the same order), without four `sin_cos` per bin. Built once
+/// per pass over a grid (1.46 M bins).
+#[derive(Debug, Clone)]
+pub struct BinDirections {
+    theta_h: [(f64, f64); THETA_H_RES],
+    theta_d: [(f64, f64); THETA_D_RES],
+    phi_d: [(f64, f64); PHI_D_RES],
+}
+
+impl Default for BinDirections {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl BinDirections {
+    pub fn new() -> BinDirections {
+        BinDirections {
+            theta_h: std::array::from_fn(|i| theta_h_rad(i).sin_cos()),
+            theta_d: std::array::from_fn(|j| theta_d_rad(j).sin_cos()),
+            phi_d: std::array::from_fn(|k| phi_d_rad(k).sin_cos()),
+        }
+    }
+
+    /// (l, v) of bin (i, j, k), as `HalfDiff::to_directions`: h = (sin θ_h, 0, cos θ_h),
+    /// d = sph(θ_d, φ_d), l = R_y(θ_h)·d, v = 2(l·h)h − l.
+    pub fn get(&self, i: usize, j: usize, k: usize) -> (Vec3, Vec3) {
+        let (sh, ch) = self.theta_h[i];
+        let (sd, cd) = self.theta_d[j];
+        let (sp, cp) = self.phi_d[k];
+        // from_spherical(θ_h, 0) multiplies by sin 0 = 0 and cos 0 = 1.
+        let h = Vec3::new(sh * 1.0, sh * 0.0, ch);
+        let d = Vec3::new(sd * cp, sd * sp, cd);
+        let dir_in = Vec3::new(ch * d.x + sh * d.z, d.y, -sh * d.x + ch * d.z);
+        let dir_out = h * (2.0 * dir_in.dot(h)) - dir_in;
+        (dir_in, dir_out)
+    }
+
+    /// (l, v) of the bin at flat index `idx`.
+    pub fn of_index(&self, idx: usize) -> (Vec3, Vec3) {
+        let (i, j, k) = unindex(idx);
+        self.get(i, j, k)
+    }
+}
+
 // A configuration computed from a bin's own angles lands a hair below its bin edge
 // in floating point; this nudge keeps the bin → directions → bin round trip exact.
 const INDEX_NUDGE: f64 = 1e-7;
@@ -200,13 +247,14 @@ impl MerlBrdf {
     pub fn tabulate(f: impl Fn(Vec3, Vec3) -> [f64; 3] + Sync) -> Self {
         use rayon::prelude::*;
         let mut merl = MerlBrdf::unmeasured();
+        let dirs = BinDirections::new();
         let rows: Vec<Vec<[f64; 3]>> = (0..THETA_H_RES * THETA_D_RES)
             .into_par_iter()
             .map(|ij| {
                 let (i, j) = (ij / THETA_D_RES, ij % THETA_D_RES);
                 (0..PHI_D_RES)
                     .map(|k| {
-                        let (l, v) = bin_angles(i, j, k).to_directions();
+                        let (l, v) = dirs.get(i, j, k);
                         if l.z <= 0.0 || v.z <= 0.0 {
                             return [UNMEASURED; 3];
                         }
@@ -453,6 +501,26 @@ mod tests {
             let h = (l + v).normalized();
             [0.1 + h.z, 0.2 * l.z, 0.05 + v.z * l.z]
         })
+    }
+
+    #[test]
+    fn bin_directions_equal_to_directions_bit_for_bit() {
+        let dirs = BinDirections::new();
+        for idx in (0..SAMPLES).step_by(7) {
+            let (i, j, k) = unindex(idx);
+            let (l, v) = bin_angles(i, j, k).to_directions();
+            let (l2, v2) = dirs.get(i, j, k);
+            for (a, b) in [
+                (l.x, l2.x),
+                (l.y, l2.y),
+                (l.z, l2.z),
+                (v.x, v2.x),
+                (v.y, v2.y),
+                (v.z, v2.z),
+            ] {
+                assert_eq!(a.to_bits(), b.to_bits(), "bin ({i}, {j}, {k})");
+            }
+        }
     }
 
     #[test]

@@ -76,10 +76,13 @@ pub(super) fn fit_curves(
             Err(e) => Err(e),
         };
     }
-    // The two fits are independent: run side by side, each in parallel inside.
+    // The two fits are independent: run side by side, each in parallel inside. The
+    // second fits only the channels where the variants differ (those the axis data left
+    // open): the others would come out exactly as in the first.
+    let open: [bool; 3] = std::array::from_fn(|c| plain[c] != based[c]);
     let (first, second) = rayon::join(
         || fit_form(data, Some(scorers), opts, observer, plain),
-        || fit_form(data, Some(scorers), opts, observer, based),
+        || fit_form_channels(data, Some(scorers), opts, observer, based, open),
     );
     let (first, second) = match (first, second) {
         (Ok(l), Ok(b)) => (l, b),
@@ -92,10 +95,16 @@ pub(super) fn fit_curves(
         }
         (Err(e), Err(_)) => return Err(e),
     };
-    let (el, eb) = (
-        select.elog_of_model(&first.model),
-        select.elog_of_model(&second.model),
-    );
+    let el = select.elog_of_model(&first.model);
+    // The second variant's channels that were not open are the first's.
+    let fitted = select.elog_of_model(&second.model);
+    let eb = Elog::from_channels(std::array::from_fn(|c| {
+        if open[c] {
+            fitted.channels[c]
+        } else {
+            el.channels[c]
+        }
+    }));
     let take: [bool; 3] =
         std::array::from_fn(|c| choice[c] == BaseChoice::Either && eb.channels[c] < el.channels[c]);
     let mut out = first;
@@ -328,5 +337,78 @@ mod tests {
             BaseChoice::of(&data.channels[0], &scorers[0], 0.0),
             BaseChoice::LobeAlone
         );
+    }
+}
+
+#[cfg(test)]
+mod channel_subset_tests {
+    use super::*;
+    use crate::merl::MerlBrdf;
+    use crate::model::Rational1;
+
+    #[test]
+    fn a_channel_fitted_alone_comes_out_as_in_the_fit_of_all_three() {
+        // Three different channels (a lobe over three bases): fitting only the middle
+        // one must give exactly its model and report from the fit of all three, which
+        // is what lets the second base variant skip the channels the axis data decided.
+        let curve = |den: f64| Rational1 {
+            basis: Basis::Monomial,
+            numerator: vec![0.5, -0.5],
+            denominator: vec![1.0, den],
+            kappa: 1.0,
+        };
+        let channel = |kd: f64| ChannelSigma::Curves {
+            sigma00: 0.5,
+            r_curve: curve(4.0),
+            s_curve: curve(40.0),
+            diffuse_per_sr: kd,
+        };
+        let model = IsfModel::new(
+            Form::Curves,
+            Basis::Monomial,
+            0.01,
+            [channel(0.02), channel(0.1), channel(0.3)],
+        );
+        let m = Measurement::Merl(MerlBrdf::tabulate(|l, v| model.eval_brdf(l, v)));
+        let data = IsfData::from_measurement(&m, ClusterSettings::default()).expect("clusters");
+        let select = ElogSamples::from_measurement(&m).subsample_of(SELECTION_SAMPLES, 1);
+        let scorers: Vec<ChannelScorer> = (0..3)
+            .map(|c| ChannelScorer::new(&select, c, model.epsilon))
+            .collect();
+        let opts = FitOptions {
+            coefficients: 4,
+            ..FitOptions::default()
+        };
+        let kd = std::array::from_fn(|c| objective::diffuse_estimate(&data.channels[c]));
+        let all = fit_form(&data, Some(&scorers), &opts, &no_observer, kd).expect("all");
+        let one = fit_form_channels(
+            &data,
+            Some(&scorers),
+            &opts,
+            &no_observer,
+            kd,
+            [false, true, false],
+        )
+        .expect("one");
+        assert_eq!(one.model.channels[1], all.model.channels[1]);
+        // The same report but for the DCA's clock readings.
+        let untimed = |report: &ChannelReport| {
+            let mut report = report.clone();
+            report
+                .delta_history
+                .iter_mut()
+                .for_each(|r| r.elapsed_ms = 0.0);
+            report
+        };
+        assert_eq!(
+            untimed(&one.report.channels[1]),
+            untimed(&all.report.channels[1])
+        );
+        assert_eq!(one.curve_linf[1], all.curve_linf[1]);
+        assert_eq!(
+            one.report.channels[0].candidates_fitted, 0,
+            "channel 0 was left"
+        );
+        assert!(one.report.lp_solves < all.report.lp_solves);
     }
 }

@@ -477,6 +477,39 @@ fn fit_form(
     observer: &dyn FitObserver,
     diffuse: [f64; 3],
 ) -> Result<FitOutput> {
+    fit_form_channels(data, scorers, opts, observer, diffuse, [true; 3])
+}
+
+/// A curves channel that was not fitted (σ = 0): what `fit_form_channels` puts in the
+/// channels it was told to leave, for a caller that keeps only the others.
+fn unfitted_curves(basis: Basis) -> ChannelSigma {
+    let zero = Rational1 {
+        basis,
+        numerator: vec![0.0],
+        denominator: vec![1.0],
+        kappa: 1.0,
+    };
+    ChannelSigma::Curves {
+        sigma00: 0.0,
+        r_curve: zero.clone(),
+        s_curve: zero,
+        diffuse_per_sr: 0.0,
+    }
+}
+
+/// `fit_form` of the channels where `fitted` is true only (channels are fitted, selected
+/// and scored independently, so each comes out as `fit_form` would give it); the others
+/// hold `unfitted_curves` and an empty report. Curves form only, where a second variant
+/// differs from the first in some channels (`base::fit_curves`).
+fn fit_form_channels(
+    data: &IsfData,
+    scorers: Option<&[ChannelScorer]>,
+    opts: &FitOptions,
+    observer: &dyn FitObserver,
+    diffuse: [f64; 3],
+    fitted: [bool; 3],
+) -> Result<FitOutput> {
+    debug_assert!(opts.form == Form::Curves || fitted == [true; 3]);
     // The scorers of a curves fit carry its bases, so that every score is of the sum.
     let based: Option<Vec<ChannelScorer>> = scorers
         .filter(|_| diffuse.iter().any(|&kd| kd != 0.0))
@@ -513,7 +546,7 @@ fn fit_form(
     }
     // Every degree split of every part of every channel.
     let mut jobs = Vec::new();
-    for c in 0..3 {
+    for c in (0..3).filter(|&c| fitted[c]) {
         match opts.form {
             Form::Curves => {
                 for (part, cd) in [(Part::RCurve, &curves[c][0]), (Part::SCurve, &curves[c][1])] {
@@ -545,7 +578,7 @@ fn fit_form(
             }
         }
     }
-    for c in 0..3 {
+    for c in (0..3).filter(|&c| fitted[c]) {
         if !jobs.iter().any(|j| j.channel == c) {
             return Err(BrdfError::FitFailed {
                 channel: CHANNEL_NAMES[c],
@@ -636,6 +669,9 @@ fn fit_form(
     // Selection, per channel.
     let select_started = Instant::now();
     let select_channel = |c: usize| -> Result<(ChannelSigma, Vec<Candidate>)> {
+        if !fitted[c] {
+            return Ok((unfitted_curves(opts.basis), Vec::new()));
+        }
         let mine: Vec<&Candidate> = candidates
             .iter()
             .filter(|k| k.channel == c && k.sigma.is_some())
