@@ -16,6 +16,11 @@ use crate::scene::{PreparedScene, Progressive};
 /// Samples per pixel of the first pass.
 const FIRST_PASS_SPP: u32 = 4;
 
+/// The share of the budget kept free when a pass is planned: a pass's time is predicted
+/// from the last pass's speed, and lavapipe's varies by a few per cent from pass to pass
+/// (the default 512² preview overran its 1 s by up to 7 % with no margin).
+const PLAN_MARGIN: f64 = 0.03;
+
 /// The accumulated image and what was reached.
 #[derive(Debug, Clone)]
 pub struct Converged {
@@ -88,10 +93,56 @@ impl Accumulator {
     }
 }
 
+/// What a pass of n samples per pixel takes. A pass has a fixed cost as well as one per
+/// sample (at 512² on lavapipe, ~75 ms of a 4-spp pass of 170 ms: per-pixel setup in the
+/// shader), so the last pass's speed overestimates a larger pass and underestimates a
+/// smaller one. Once two passes of different sizes are known (not counting the first,
+/// which also warms the device up), t(n) = a + b·n through them; before that, only passes
+/// at least as large as the last are planned, at its speed.
+#[derive(Debug, Default)]
+struct PassCost {
+    /// (samples per pixel, ms) of the last two passes after the first.
+    last: Vec<(u32, f64)>,
+}
+
+impl PassCost {
+    /// Pass number `pass` (from 1) took `ms` for `spp` samples per pixel.
+    fn record(&mut self, pass: u32, spp: u32, ms: f64) {
+        // The first pass stands alone until the second replaces it.
+        if pass <= 2 {
+            self.last.clear();
+        }
+        self.last.push((spp, ms));
+        if self.last.len() > 2 {
+            self.last.remove(0);
+        }
+    }
+
+    /// The largest pass that ends within `left_ms`.
+    fn affordable(&self, left_ms: f64) -> u32 {
+        let Some(&(n, t)) = self.last.last() else {
+            return 0;
+        };
+        let clamp = |x: f64| x.floor().clamp(0.0, u32::MAX as f64) as u32;
+        if let [(n1, t1), (n2, t2)] = self.last[..]
+            && n1 != n2
+        {
+            let b = (t2 - t1) / (f64::from(n2) - f64::from(n1));
+            let a = t2 - b * f64::from(n2);
+            if b > 0.0 && a >= 0.0 {
+                return clamp((left_ms - a) / b);
+            }
+        }
+        let by_speed = clamp(left_ms / (t / f64::from(n)).max(1e-6));
+        if by_speed >= n { by_speed } else { 0 }
+    }
+}
+
 /// Renders `scene` progressively with `render_pass`, which draws the scene it is given
 /// (its environment's sample counts and offset set for that pass) and returns linear
-/// RGBA. The first pass has 4 samples per pixel; each later one at most doubles the
-/// total, and is only started when, at the last pass's speed, it ends within the budget.
+/// RGBA. The first pass has 4 samples per pixel and the second at most as many; each
+/// later one takes what the noise target still needs, and is only started when, at the
+/// last pass's speed, it ends within the budget less [`PLAN_MARGIN`].
 pub fn render<E>(
     scene: &PreparedScene,
     settings: Progressive,
@@ -103,6 +154,7 @@ pub fn render<E>(
     let max_spp = settings.max_samples_per_pixel.max(2);
     let mut pass_spp = FIRST_PASS_SPP.min(max_spp);
     let mut noise = None;
+    let mut cost = PassCost::default();
     loop {
         if let Some(env) = pass_scene.env.as_mut() {
             // Both strategies continue from where the previous passes stopped, and the
@@ -119,17 +171,33 @@ pub fn render<E>(
         let pass_ms = pass_start.elapsed().as_secs_f64() * 1e3;
         acc.add(&pixels, pass_spp);
         noise = acc.noise_srgb8(scene.exposure_ev).or(noise);
+        // What a pass costs beyond its samples: adding it up and estimating the noise.
+        let overhead_ms = pass_start.elapsed().as_secs_f64() * 1e3 - pass_ms;
         if noise.is_some_and(|n| n <= settings.target_noise_srgb8) || acc.samples >= max_spp {
             break;
         }
-        // The next pass: as many samples as fit in the time left, at most doubling the
-        // total and at most up to the cap, in pairs (one of each strategy).
-        let ms_per_spp = pass_ms / pass_spp as f64;
-        let left_ms = settings.budget_ms - start.elapsed().as_secs_f64() * 1e3;
-        let affordable = (left_ms / ms_per_spp.max(1e-6))
-            .floor()
-            .min(u32::MAX as f64) as u32;
-        let next = affordable.min(acc.samples).min(max_spp - acc.samples) / 2 * 2;
+        // The next pass, in pairs (one of each strategy), at most up to the cap:
+        // - as many samples as fit in the time left, less the pass's overhead and a
+        //   margin (`PassCost`);
+        // - no more than the noise target needs: the noise falls as 1/√N, so N(n/t)²
+        //   samples in all reach it (10 % over, so that a small pass need not follow);
+        //   with no estimate yet (one pass), at most doubling the total. Few large
+        //   passes pay the fixed cost fewer times than a doubling sequence.
+        cost.record(acc.passes, pass_spp, pass_ms);
+        let left_ms = settings.budget_ms * (1.0 - PLAN_MARGIN)
+            - start.elapsed().as_secs_f64() * 1e3
+            - overhead_ms;
+        let affordable = cost.affordable(left_ms);
+        let needed = match noise {
+            Some(n) => {
+                let ratio = n / settings.target_noise_srgb8.max(f64::MIN_POSITIVE);
+                (acc.samples as f64 * (1.1 * ratio * ratio - 1.0))
+                    .ceil()
+                    .clamp(2.0, u32::MAX as f64) as u32
+            }
+            None => acc.samples,
+        };
+        let next = affordable.min(needed).min(max_spp - acc.samples) / 2 * 2;
         if next < 2 {
             break;
         }
@@ -174,8 +242,10 @@ mod tests {
                 Ok::<_, ()>(crate::cpu::render(s))
             })
             .expect("render");
-            assert_eq!(passes, [4, 4, 8, 16, 32]);
-            assert_eq!((done.samples_per_pixel, done.passes), (64, 5));
+            // No time limit and a target of 0: the second pass waits for a noise
+            // estimate, the third takes the rest.
+            assert_eq!(passes, [4, 4, 56]);
+            assert_eq!((done.samples_per_pixel, done.passes), (64, 3));
             assert!(done.noise_srgb8.is_some_and(|n| n > 0.0));
             let mut single = scene.clone();
             let env = single.env.as_mut().expect("env");
@@ -229,6 +299,61 @@ mod tests {
             (done.samples_per_pixel, done.passes, done.noise_srgb8),
             (4, 1, None)
         );
+    }
+
+    /// After the two passes the estimate needs, the next pass takes the samples that
+    /// the noise target calls for, N(n/t)² in all (10 % over), in one pass rather than a
+    /// doubling sequence. Passes here are Monte Carlo-like: a pass of n samples is off
+    /// the mean by ±0.1/√n, alternately.
+    #[test]
+    fn a_pass_is_sized_by_the_noise_target() {
+        let scene = sphere_under_the_sky(16);
+        let mut sign = 1.0f32;
+        let mut mc_pass = |s: &PreparedScene| {
+            let n = s.env.as_ref().expect("env").samples_per_pixel() as f32;
+            let v = 0.5 + sign * 0.1 / n.sqrt();
+            sign = -sign;
+            Ok::<_, ()>(vec![[v, v, v, 1.0]; 256])
+        };
+        let mut first_two = Accumulator::new(256);
+        first_two.add(&[[0.55f32, 0.55, 0.55, 1.0]; 256], 4);
+        first_two.add(&[[0.45f32, 0.45, 0.45, 1.0]; 256], 4);
+        let after_two = first_two.noise_srgb8(0.0).expect("two passes");
+        let settings = Progressive {
+            target_noise_srgb8: after_two / 2.0,
+            budget_ms: f64::INFINITY,
+            max_samples_per_pixel: 1024,
+        };
+        let done = render(&scene, settings, &mut mc_pass).expect("render");
+        // 8·(1.1·2² − 1) = 27.2: 28 more samples, 36 in all.
+        assert_eq!(done.samples_per_pixel, 36, "{done:?}");
+        assert_eq!(done.passes, 3);
+    }
+
+    /// A pass of fixed cost 75 ms plus 25 ms per sample: after the first pass (slow,
+    /// warming up) and one more, only passes at least as large as the last are planned;
+    /// with two sizes known, the line through them plans smaller ones too.
+    #[test]
+    fn a_pass_is_planned_by_its_fixed_and_per_sample_cost() {
+        let t = |n: u32| 75.0 + 25.0 * f64::from(n);
+        let mut cost = PassCost::default();
+        cost.record(1, 4, 400.0);
+        assert_eq!(
+            cost.affordable(1000.0),
+            10,
+            "the first pass's speed: 100 ms/spp"
+        );
+        cost.record(2, 4, t(4));
+        assert_eq!(cost.affordable(t(4) * 2.0), 8, "linear in the last pass");
+        assert_eq!(
+            cost.affordable(t(4) * 0.9),
+            0,
+            "smaller than the last: not planned"
+        );
+        cost.record(3, 8, t(8));
+        assert_eq!(cost.affordable(t(2)), 2, "the line through both");
+        assert_eq!(cost.affordable(t(30)), 30);
+        assert_eq!(cost.affordable(50.0), 0);
     }
 
     /// Passes of a known noise: pixel value 1/2 ± δ, δ alternating by pass. The mean
