@@ -97,12 +97,15 @@ impl Accumulator {
 /// sample (at 512² on lavapipe, ~75 ms of a 4-spp pass of 170 ms: per-pixel setup in the
 /// shader), so the last pass's speed overestimates a larger pass and underestimates a
 /// smaller one. Once two passes of different sizes are known (not counting the first,
-/// which also warms the device up), t(n) = a + b·n through them; before that, only passes
-/// at least as large as the last are planned, at its speed.
+/// which also warms the device up), t(n) = a + b·n through them; before that, passes at
+/// the last one's speed, and only as large as it or larger (any size after the first).
 #[derive(Debug, Default)]
 struct PassCost {
-    /// (samples per pixel, ms) of the last two passes after the first.
+    /// (samples per pixel, ms) of the last two passes after the first, or of the first.
     last: Vec<(u32, f64)>,
+    /// Only the first pass is known: its time includes the device's warm-up (shader
+    /// compilation on GL), so its speed overestimates any later pass, smaller ones too.
+    first_only: bool,
 }
 
 impl PassCost {
@@ -112,6 +115,7 @@ impl PassCost {
         if pass <= 2 {
             self.last.clear();
         }
+        self.first_only = pass == 1;
         self.last.push((spp, ms));
         if self.last.len() > 2 {
             self.last.remove(0);
@@ -134,7 +138,11 @@ impl PassCost {
             }
         }
         let by_speed = clamp(left_ms / (t / f64::from(n)).max(1e-6));
-        if by_speed >= n { by_speed } else { 0 }
+        if by_speed >= n || self.first_only {
+            by_speed
+        } else {
+            0
+        }
     }
 }
 
@@ -338,6 +346,11 @@ mod tests {
         let t = |n: u32| 75.0 + 25.0 * f64::from(n);
         let mut cost = PassCost::default();
         cost.record(1, 4, 400.0);
+        assert_eq!(
+            cost.affordable(250.0),
+            2,
+            "after the first, smaller passes too"
+        );
         assert_eq!(
             cost.affordable(1000.0),
             10,
