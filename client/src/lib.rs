@@ -329,7 +329,20 @@ impl Client {
 
     /// The library, filtered by tag and text.
     pub fn materials(&self, tag: Option<&str>, text: Option<&str>) -> Result<Vec<MaterialSummary>> {
+        self.list_materials(tag, text, false)
+    }
+
+    /// The library (`GET /v1/materials`), or with `archived` the archived materials.
+    pub fn list_materials(
+        &self,
+        tag: Option<&str>,
+        text: Option<&str>,
+        archived: bool,
+    ) -> Result<Vec<MaterialSummary>> {
         let mut query = Vec::new();
+        if archived {
+            query.push("archived=true".to_string());
+        }
         if let Some(t) = tag {
             query.push(format!("tag={}", percent_encode(t)));
         }

@@ -154,6 +154,19 @@ enum Command {
         /// Text to search in names and descriptions.
         #[arg(long)]
         q: Option<String>,
+        /// List the archived materials instead (`specula archive`).
+        #[arg(long)]
+        archived: bool,
+    },
+    /// Archive a material (or with --restore, bring it back): it leaves the library list
+    /// but stays readable, renderable and exportable by id. Makes a new version.
+    Archive {
+        material: String,
+        #[arg(long)]
+        restore: bool,
+        /// The version's note [default: "archived" or "restored"].
+        #[arg(long)]
+        note: Option<String>,
     },
     /// Add (or with --remove, remove) tags of a material; makes a new version.
     Tag {
@@ -428,7 +441,12 @@ fn main() -> std::process::ExitCode {
             measurement,
             output,
         } => plot(&remote, &material, &kind, measurement.as_deref(), &output),
-        Command::Ls { tag, q } => ls(&remote, tag.as_deref(), q.as_deref()),
+        Command::Ls { tag, q, archived } => ls(&remote, tag.as_deref(), q.as_deref(), archived),
+        Command::Archive {
+            material,
+            restore,
+            note,
+        } => archive(&remote, &material, !restore, note),
         Command::Tag {
             material,
             tags,

@@ -227,6 +227,10 @@ pub struct Material {
     /// Visible to every team, not only the owner.
     #[serde(default)]
     pub shared: bool,
+    /// Archived: left out of the library list (`?archived=true` lists it), still read,
+    /// rendered and exported by id, so that nothing that names it breaks.
+    #[serde(default)]
+    pub archived: bool,
     pub created_ms: i64,
     /// What this version was saved for, as its author wrote it ("" when none was given).
     #[serde(default)]
@@ -252,6 +256,9 @@ pub struct MaterialSummary {
     pub einf: f64,
     #[serde(default)]
     pub shared: bool,
+    /// Listed only with `?archived=true`.
+    #[serde(default)]
+    pub archived: bool,
     pub created_ms: i64,
 }
 
@@ -269,6 +276,10 @@ pub struct MaterialPatch {
     /// Share with every team (owner only).
     #[serde(default)]
     pub shared: Option<bool>,
+    /// Archive (true) or restore (false), owner only: an archived material leaves the
+    /// library list but stays readable by id. Recorded as a version, like every change.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub archived: Option<bool>,
     /// A new document for the new version: an edited material (e.g. Bézier curves
     /// from the Studio's curve editor, or a refit of them). Validated like a file; when
     /// the material has a measurement, its errors are recomputed against it.

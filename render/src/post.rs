@@ -109,9 +109,18 @@ fn lum(p: [f32; 4]) -> f32 {
     0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2]
 }
 
-/// Reference | fit | |reference − fit| side by side. The heat map's top is the larger
-/// of the 99th-percentile difference and 5 % of the reference's 99th-percentile
-/// brightness, so that a good fit shows dark rather than amplified noise.
+/// Height in pixels of the colour bar under a comparison of panels `panel_px` wide:
+/// font pixels of k = ⌈panel/128⌉, a ramp of 4k rows and a line of labels (5k) with
+/// k of padding around each.
+pub fn colour_bar_rows(panel_px: u32) -> u32 {
+    12 * panel_px.div_ceil(128).max(1)
+}
+
+/// Reference | fit | |reference − fit| side by side, with the difference panel's colour
+/// bar underneath (0 on the left, the heat map's top on the right, both in exposed
+/// linear luminance). The heat map's top is the larger of the 99th-percentile
+/// difference and 5 % of the reference's 99th-percentile brightness, so that a good fit
+/// shows dark rather than amplified noise.
 pub fn side_by_side(
     reference: &LinearImage,
     fit: &LinearImage,
@@ -137,7 +146,7 @@ pub fn side_by_side(
     let p99_diff = percentile(diffs.clone(), 0.99);
     let p99_ref = percentile(reference.pixels.iter().map(|p| lum(*p) * k).collect(), 0.99);
     let heat_scale = p99_diff.max(0.05 * p99_ref).max(1e-6);
-    let mut out = RgbaImage::new(3 * w, h);
+    let mut out = RgbaImage::from_pixel(3 * w, h + colour_bar_rows(w), image::Rgba([0, 0, 0, 255]));
     let left = reference.to_srgb8(exposure_ev);
     let middle = fit.to_srgb8(exposure_ev);
     for y in 0..h {
@@ -148,6 +157,7 @@ pub fn side_by_side(
             out.put_pixel(2 * w + x, y, image::Rgba([c[0], c[1], c[2], 255]));
         }
     }
+    draw_colour_bar(&mut out, 2 * w, h, w, heat_scale);
     let n = diffs.len().max(1) as f32;
     Ok((
         out,
@@ -157,6 +167,32 @@ pub fn side_by_side(
             heat_scale,
         },
     ))
+}
+
+/// The ramp 0 → `top` under the panel that starts at column `x0` (`panel_px` wide), from
+/// row `y0`: the ramp spans the panel less k on each side; "0" sits under its left end
+/// and `top` (3 significant digits) under its right end.
+fn draw_colour_bar(img: &mut RgbaImage, x0: u32, y0: u32, panel_px: u32, top: f32) {
+    let k = panel_px.div_ceil(128).max(1);
+    let (ramp_x0, ramp_w) = (x0 + k, panel_px.saturating_sub(2 * k).max(1));
+    for dx in 0..ramp_w {
+        let c = heat(dx as f32 / (ramp_w - 1).max(1) as f32);
+        for dy in 0..4 * k {
+            img.put_pixel(
+                ramp_x0 + dx,
+                y0 + k + dy,
+                image::Rgba([c[0], c[1], c[2], 255]),
+            );
+        }
+    }
+    let white = image::Rgba([235, 235, 235, 255]);
+    let text_y = (y0 + 6 * k) as i32;
+    crate::plot::text(img, ramp_x0 as i32, text_y, "0", k as i32, white);
+    let top = crate::plot::label(f64::from(top));
+    // Font cells are 4k wide (3 lit, 1 gap).
+    let top_w = (4 * top.chars().count() as u32 - 1) * k;
+    let top_x = (ramp_x0 + ramp_w).saturating_sub(top_w);
+    crate::plot::text(img, top_x as i32, text_y, &top, k as i32, white);
 }
 
 #[cfg(test)]
@@ -211,8 +247,40 @@ mod tests {
             pixels: vec![[0.3, 0.3, 0.3, 1.0]; 16],
         };
         let (out, d) = side_by_side(&img, &img, 0.0).expect("compare");
-        assert_eq!(out.dimensions(), (12, 4));
+        assert_eq!(out.dimensions(), (12, 4 + colour_bar_rows(4)));
         assert_eq!(d.max_abs, 0.0);
         assert_eq!(out.get_pixel(10, 2).0[..3], heat(0.0));
+    }
+
+    /// Under the difference panel: a ramp from the heat map's bottom to its top, and
+    /// its two ends labelled, "0" and the heat scale.
+    #[test]
+    fn the_difference_panel_has_a_labelled_colour_bar() {
+        let (w, h) = (256u32, 64u32);
+        let flat = |v: f32| LinearImage {
+            width: w,
+            height: h,
+            pixels: vec![[v, v, v, 1.0]; (w * h) as usize],
+        };
+        let (out, d) = side_by_side(&flat(0.5), &flat(0.25), 0.0).expect("compare");
+        let k = 2; // ⌈256/128⌉
+        assert_eq!(colour_bar_rows(w), 12 * k);
+        assert_eq!(out.dimensions(), (3 * w, h + 12 * k));
+        let ramp_y = h + k + 1;
+        assert_eq!(out.get_pixel(2 * w + k, ramp_y).0[..3], heat(0.0));
+        assert_eq!(out.get_pixel(3 * w - k - 1, ramp_y).0[..3], heat(1.0));
+        assert_eq!(
+            out.get_pixel(w / 2, ramp_y).0[..3],
+            [0, 0, 0],
+            "only under the difference"
+        );
+        // The labels' rows hold light text at both ends of the ramp.
+        let lit = |x0: u32, x1: u32| {
+            (x0..x1).any(|x| (h + 6 * k..h + 11 * k).any(|y| out.get_pixel(x, y).0[0] > 200))
+        };
+        assert!(lit(2 * w + k, 2 * w + 5 * k), "a 0 on the left");
+        let top = crate::plot::label(f64::from(d.heat_scale));
+        assert_eq!(top, "0.25", "the difference is 0.25 everywhere");
+        assert!(lit(3 * w - 20 * k, 3 * w - k), "the top on the right");
     }
 }

@@ -377,6 +377,34 @@ async fn materials_keep_every_version_and_refuse_a_stale_edit() {
         assert_eq!(list.len(), 1, "{backend}");
         assert_eq!(list[0].latest_version, 2, "{backend}");
         assert_eq!(store.material_count().await.expect("count"), 1, "{backend}");
+        // Archived: a version like any change, out of the list, listed on request.
+        let archived = store
+            .patch_material(
+                &created.id,
+                MaterialPatch {
+                    archived: Some(true),
+                    ..Default::default()
+                },
+            )
+            .await
+            .expect("patch")
+            .expect("material");
+        assert!(archived.archived && archived.version == 3, "{backend}");
+        let listed = |archived: bool| {
+            store.materials(server::store::MaterialQuery {
+                archived,
+                ..Default::default()
+            })
+        };
+        assert!(listed(false).await.expect("list").is_empty(), "{backend}");
+        let shelf = listed(true).await.expect("list");
+        assert_eq!(shelf.len(), 1, "{backend}");
+        assert!(shelf[0].archived, "{backend}");
+        let read = store.material(&created.id, None).await.expect("read");
+        assert!(
+            read.is_some_and(|m| m.archived),
+            "{backend}: still read by id"
+        );
     }
 }
 

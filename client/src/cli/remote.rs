@@ -243,8 +243,13 @@ pub(crate) fn get(
     Ok(())
 }
 
-pub(crate) fn ls(remote: &Remote, tag: Option<&str>, q: Option<&str>) -> Result<()> {
-    let list = remote.client().materials(tag, q)?;
+pub(crate) fn ls(
+    remote: &Remote,
+    tag: Option<&str>,
+    q: Option<&str>,
+    archived: bool,
+) -> Result<()> {
+    let list = remote.client().list_materials(tag, q, archived)?;
     println!(
         "{:<34} {:<4} {:<24} {:<8} {:<7} {:<10} tags",
         "material", "ver", "name", "form", "coeffs", "Einf"
@@ -283,6 +288,30 @@ pub(crate) fn tag(remote: &Remote, id: &str, tags: &[String], remove: bool) -> R
         },
     )?;
     println!("{} v{}: {}", m.id, m.version, m.tags.join(","));
+    Ok(())
+}
+
+/// Archives (or restores) a material: a new version, whose note says so.
+pub(crate) fn archive(
+    remote: &Remote,
+    id: &str,
+    archived: bool,
+    note: Option<String>,
+) -> Result<()> {
+    let m = remote.client().patch_material(
+        id,
+        &proto::MaterialPatch {
+            archived: Some(archived),
+            note,
+            ..Default::default()
+        },
+    )?;
+    let what = if m.archived {
+        "archived: not listed (`specula ls --archived`), still readable by id"
+    } else {
+        "in the library"
+    };
+    println!("{} v{}: {what}", m.id, m.version);
     Ok(())
 }
 

@@ -833,6 +833,7 @@ mod tests {
             measurement: None,
             team: None,
             shared: false,
+            archived: false,
             created_ms: 0,
             note: String::new(),
             document: proto::MaterialDocument::Isf(Box::new(doc)),

@@ -104,6 +104,9 @@ pub enum ItemChange {
     Retag(Vec<String>),
     /// The new version has this one's content (coefficients, asset).
     RevertTo(u32),
+    /// Archive (true) or restore (false) a material: it leaves (or rejoins) the library
+    /// list and stays readable by id.
+    Archive(bool),
 }
 
 /// A library grid entry.
@@ -261,6 +264,7 @@ impl Studio {
                             // Refused if someone saved since this panel was filled.
                             patch.base_version = Some(latest);
                         }
+                        ItemChange::Archive(archived) => patch.archived = Some(archived),
                     }
                     c.patch_material(&item.id, &patch)
                         .map(|m| Detail::Material(Box::new(m)))
@@ -275,6 +279,11 @@ impl Studio {
                         ItemChange::Rename(n) => patch.name = Some(n),
                         ItemChange::Retag(t) => patch.tags = Some(t),
                         ItemChange::RevertTo(v) => patch.revert_to = Some(v),
+                        ItemChange::Archive(_) => {
+                            return Msg::Changed(Err(
+                                "highlights are not archived; only materials are".into(),
+                            ));
+                        }
                     }
                     c.patch_highlight(&item.id, &patch)
                         .map(|h| Detail::Highlight(Box::new(h)))
@@ -608,6 +617,32 @@ impl Studio {
                     }
                 }
             });
+        }
+        if let Detail::Material(m) = &detail {
+            let (label, hover, note) = if m.archived {
+                (
+                    "Restore to the library",
+                    "Lists it in the library again (a new version)",
+                    "restored",
+                )
+            } else {
+                (
+                    "Archive",
+                    "Leaves the library list (a new version); stays readable by id, so scenes and exported shaders that name it keep working",
+                    "archived",
+                )
+            };
+            if m.archived {
+                ui.label("archived: not in the library list");
+            }
+            if ui.button(label).on_hover_text(hover).clicked() {
+                self.change(
+                    item.clone(),
+                    latest,
+                    ItemChange::Archive(!m.archived),
+                    note.into(),
+                );
+            }
         }
         ui.separator();
         ui.label(format!("tags: {}", detail.tags().join(", ")));

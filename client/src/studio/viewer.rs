@@ -743,8 +743,10 @@ impl Viewer {
         });
         if let Some(t) = &self.compare {
             ui.label("measured | fit | difference");
+            // Three square panels over the difference's colour bar: keep the aspect.
+            let size = t.size_vec2();
             let w = ui.available_width().min(576.0);
-            ui.add(egui::Image::new(t).fit_to_exact_size(egui::vec2(w, w / 3.0)));
+            ui.add(egui::Image::new(t).fit_to_exact_size(egui::vec2(w, w * size.y / size.x)));
         }
         if let Some((kind, t)) = &self.plot {
             ui.label(if kind == "isf" {

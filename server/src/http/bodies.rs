@@ -155,6 +155,7 @@ mod tests {
             measurement: None,
             team: None,
             shared: false,
+            archived: false,
             created_ms: 0,
             note: String::new(),
             document: proto::MaterialDocument::Isf(Box::new(model.to_material(

@@ -26,7 +26,8 @@ pub fn router() -> Router<AppState> {
     params(("tag" = Option<String>, Query, description = "Only materials with this tag"),
         ("q" = Option<String>, Query, description = "Text in name or description"),
         ("form" = Option<String>, Query, description = "curves, surface, bezier or analytic"),
-        ("sort" = Option<String>, Query, description = "created (default), name or error")),
+        ("sort" = Option<String>, Query, description = "created (default), name or error"),
+        ("archived" = Option<bool>, Query, description = "true: the archived materials instead of the library (default false)")),
     responses((status = 200, description = "The library", body = Vec<proto::MaterialSummary>), (status = 400, description = "Invalid query", body = proto::Problem, content_type = "application/problem+json")))]
 pub(super) async fn list(
     State(state): State<AppState>,
@@ -61,6 +62,7 @@ pub(super) async fn list(
         form,
         sort,
         viewer: caller.team.clone(),
+        archived: q.archived.unwrap_or(false),
     };
     let list = state.store.materials(query).await?;
     Ok(json_with_etag(&headers, &list))
@@ -171,7 +173,7 @@ pub(super) async fn patch(
         ..MaterialPatch::default()
     }) {
         return Err(AppError::BadRequest(
-            "the patch changes nothing: give name, description, tags, shared, document or revert_to"
+            "the patch changes nothing: give name, description, tags, shared, archived, document or revert_to"
                 .into(),
         ));
     }
@@ -204,6 +206,13 @@ pub(super) async fn patch(
         });
     }
     let mut p = p;
+    // Archiving and restoring say so in the version list when no note is given.
+    if p.note.is_none()
+        && let Some(archived) = p.archived
+        && archived != current.archived
+    {
+        p.note = Some(if archived { "archived" } else { "restored" }.into());
+    }
     if let Some(doc) = p.document.take() {
         p.document = Some(checked_document(&state, &current, doc).await?);
     }

@@ -466,7 +466,7 @@ pub(super) async fn scene_preview(
         ("light" = Option<String>, Query, description = "env (default), sun or point"),
         ("size" = Option<u32>, Query, description = "Side of each panel, 16..=2048 (default 512)"),
         ("spp" = Option<u32>, Query, description = "Environment samples per pixel, 1..=--max-preview-spp (default: progressive, until the noise is ~1/255 or a second has passed; X-Specula-Samples-Per-Pixel says how many)")),
-    responses((status = 200, description = "PNG: measured | fit | |measured − fit| heat map; X-Specula-Mean-Abs-Diff", content_type = "image/png"),
+    responses((status = 200, description = "PNG: measured | fit | |measured − fit| heat map, with the heat map's colour bar (0 to its top, exposed linear luminance) underneath; X-Specula-Mean-Abs-Diff", content_type = "image/png"),
         (status = 400, description = "Invalid query, or the material has no MERL measurement", body = proto::Problem, content_type = "application/problem+json"),
         (status = 404, description = "Unknown material", body = proto::Problem, content_type = "application/problem+json")))]
 pub(super) async fn compare(

@@ -83,7 +83,7 @@ impl ComparisonRenderQuery {
     }
 }
 
-/// The library's list: `tag`, `q` (text), `form` and `sort`.
+/// The library's list: `tag`, `q` (text), `form`, `sort` and `archived`.
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MaterialListQuery {
@@ -91,6 +91,8 @@ pub struct MaterialListQuery {
     pub q: Option<String>,
     pub form: Option<String>,
     pub sort: Option<String>,
+    /// `true`: the archived materials instead of the library.
+    pub archived: Option<bool>,
 }
 
 /// An upload's display `name`.

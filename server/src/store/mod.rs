@@ -91,6 +91,8 @@ pub struct MaterialQuery {
     pub sort: Option<String>,
     /// Only what this team may see (its own, shared and team-less materials); `None`: all.
     pub viewer: Option<String>,
+    /// The archived materials instead of the library.
+    pub archived: bool,
 }
 
 /// What a token may do.

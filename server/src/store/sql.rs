@@ -132,7 +132,7 @@ impl SqlStore {
 
     async fn material_at(&self, id: &str, version: Option<u32>) -> StoreResult<Option<Material>> {
         let row = sqlx::query(
-            "SELECT m.id, m.measurement_id, m.team_id, m.shared, m.form, m.latest_version, v.version, v.name, v.description, v.tags, \
+            "SELECT m.id, m.measurement_id, m.team_id, m.shared, m.archived, m.form, m.latest_version, v.version, v.name, v.description, v.tags, \
              v.document, v.report, v.note, v.created_ms FROM materials m JOIN material_versions v ON v.material_id = m.id \
              WHERE m.id = $1 AND v.version = COALESCE($2, m.latest_version)",
         )
@@ -469,7 +469,7 @@ impl Store for SqlStore {
     fn materials(&self, q: MaterialQuery) -> StoreFuture<'_, Vec<MaterialSummary>> {
         Box::pin(async move {
             let rows = sqlx::query(
-                "SELECT m.id, m.measurement_id, m.team_id, m.shared, m.form, m.latest_version, v.version, v.name, v.description, v.tags, \
+                "SELECT m.id, m.measurement_id, m.team_id, m.shared, m.archived, m.form, m.latest_version, v.version, v.name, v.description, v.tags, \
                  v.document, v.report, v.note, v.created_ms FROM materials m JOIN material_versions v \
                  ON v.material_id = m.id AND v.version = m.latest_version ORDER BY m.created_ms DESC, m.id",
             )
@@ -491,7 +491,7 @@ impl Store for SqlStore {
                 {
                     continue;
                 }
-                if q.form.is_some_and(|f| f != m.form) {
+                if q.form.is_some_and(|f| f != m.form) || m.archived != q.archived {
                     continue;
                 }
                 if let Some(viewer) = &q.viewer
@@ -539,6 +539,7 @@ impl Store for SqlStore {
                     coefficients,
                     einf,
                     shared: m.shared,
+                    archived: m.archived,
                     created_ms: m.created_ms,
                 });
             }
@@ -626,12 +627,14 @@ impl Store for SqlStore {
             .execute(&mut *tx)
             .await?;
             sqlx::query(
-                "UPDATE materials SET latest_version = $2, shared = COALESCE($3, shared), form = COALESCE($4, form) WHERE id = $1",
+                "UPDATE materials SET latest_version = $2, shared = COALESCE($3, shared), form = COALESCE($4, form), \
+                 archived = COALESCE($5, archived) WHERE id = $1",
             )
                 .bind(&id)
                 .bind(next)
                 .bind(patch.shared.map(i64::from))
                 .bind(form)
+                .bind(patch.archived.map(i64::from))
                 .execute(&mut *tx)
                 .await?;
             tx.commit().await?;

@@ -598,3 +598,113 @@ async fn an_edited_document_is_checked_and_measured_again() {
         "7 Bézier numbers per channel"
     );
 }
+
+/// Archiving leaves the library list and nothing else: the material is still read,
+/// rendered and exported by id; `?archived=true` lists it; restoring brings it back;
+/// both are versions with a note; only the owner may do either.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_archived_material_leaves_the_list_and_stays_readable_by_id() {
+    let st = state("archive", |_| {}).await;
+    let TwoTeams {
+        a_write, b_write, ..
+    } = two_teams(&st, "archive-a", "archive-b").await;
+    let (status, _, body) = send(&st, with_token(upload(text_measurement(0.2)), &a_write)).await;
+    assert_eq!(
+        status,
+        StatusCode::CREATED,
+        "{}",
+        String::from_utf8_lossy(&body)
+    );
+    let info: MeasurementInfo = serde_json::from_slice(&body).expect("info");
+    let fit = json_req(
+        "POST",
+        "/v1/fits",
+        serde_json::json!({"measurement": info.id, "form": "curves", "coeffs": 4}),
+    );
+    let (_, _, body) = send(&st, with_token(fit, &a_write)).await;
+    let created: proto::JobCreated = serde_json::from_slice(&body).expect("created");
+    let id = loop {
+        let uri = format!("/v1/jobs/{}", created.id);
+        let (_, _, body) = send(&st, with_token(get(&uri), &a_write)).await;
+        let job: Job = serde_json::from_slice(&body).expect("job");
+        if job.state.is_final() {
+            break job.material.expect("material");
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    };
+    let listed = |token: String, archived: bool| {
+        let st = st.clone();
+        async move {
+            let uri = if archived {
+                "/v1/materials?archived=true"
+            } else {
+                "/v1/materials"
+            };
+            let (status, _, body) = send(&st, with_token(get(uri), &token)).await;
+            assert_eq!(status, StatusCode::OK, "{}", String::from_utf8_lossy(&body));
+            let list: Vec<MaterialSummary> = serde_json::from_slice(&body).expect("list");
+            list.into_iter()
+                .map(|m| (m.id, m.archived))
+                .collect::<Vec<_>>()
+        }
+    };
+    assert_eq!(listed(a_write.clone(), false).await, [(id.clone(), false)]);
+    assert!(listed(a_write.clone(), true).await.is_empty());
+    let archive = |archived: bool| {
+        json_req(
+            "PATCH",
+            &format!("/v1/materials/{id}"),
+            serde_json::json!({"archived": archived}),
+        )
+    };
+
+    // Another team may not archive it.
+    let (status, _, body) = send(&st, with_token(archive(true), &b_write)).await;
+    assert!(
+        status == StatusCode::FORBIDDEN || status == StatusCode::NOT_FOUND,
+        "{status}: {}",
+        String::from_utf8_lossy(&body)
+    );
+    assert_eq!(listed(a_write.clone(), false).await.len(), 1);
+
+    let (status, _, body) = send(&st, with_token(archive(true), &a_write)).await;
+    assert_eq!(status, StatusCode::OK, "{}", String::from_utf8_lossy(&body));
+    let m: Material = serde_json::from_slice(&body).expect("material");
+    assert!(m.archived);
+    assert_eq!((m.version, m.note.as_str()), (2, "archived"));
+    assert!(
+        listed(a_write.clone(), false).await.is_empty(),
+        "left the list"
+    );
+    assert_eq!(listed(a_write.clone(), true).await, [(id.clone(), true)]);
+    // Still read, exported and rendered by id.
+    for uri in [
+        format!("/v1/materials/{id}"),
+        format!("/v1/materials/{id}/versions/1"),
+        format!("/v1/materials/{id}/code?lang=glsl"),
+        format!("/v1/materials/{id}/preview.png?size=16&spp=4"),
+    ] {
+        let (status, _, body) = send(&st, with_token(get(&uri), &a_write)).await;
+        assert_eq!(
+            status,
+            StatusCode::OK,
+            "{uri}: {}",
+            String::from_utf8_lossy(&body)
+        );
+    }
+
+    // Restored with a note of the caller's own.
+    let restore = json_req(
+        "PATCH",
+        &format!("/v1/materials/{id}"),
+        serde_json::json!({"archived": false, "note": "back for the spring show"}),
+    );
+    let (status, _, body) = send(&st, with_token(restore, &a_write)).await;
+    assert_eq!(status, StatusCode::OK, "{}", String::from_utf8_lossy(&body));
+    let m: Material = serde_json::from_slice(&body).expect("material");
+    assert_eq!(
+        (m.archived, m.version, m.note.as_str()),
+        (false, 3, "back for the spring show")
+    );
+    assert_eq!(listed(a_write, false).await, [(id, false)]);
+}

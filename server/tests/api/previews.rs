@@ -69,7 +69,11 @@ async fn previews_comparisons_and_code_are_served_and_cached() {
     .await;
     assert_eq!(status, StatusCode::OK, "{}", String::from_utf8_lossy(&png));
     let img = image::load_from_memory(&png).expect("a PNG").to_rgba8();
-    assert_eq!(img.dimensions(), (144, 48));
+    assert_eq!(
+        img.dimensions(),
+        (144, 48 + render::post::colour_bar_rows(48)),
+        "three panels and the difference's colour bar"
+    );
 
     // Plots of the fit: heat map, boundary curves, convergence.
     for kind in ["isf.png", "curves.png", "convergence.png"] {

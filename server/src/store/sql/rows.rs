@@ -84,6 +84,7 @@ impl SqlStore {
             measurement: row.try_get("measurement_id")?,
             team: row.try_get("team_id")?,
             shared: row.try_get::<i64, _>("shared")? != 0,
+            archived: row.try_get::<i64, _>("archived")? != 0,
             created_ms: row.try_get("created_ms")?,
             note: row.try_get("note")?,
             document,
