@@ -884,6 +884,35 @@ fn versions_are_true_and_the_library_answers_clicks() {
         "alpha moved from {alpha_before} to {}",
         alpha_of(&saved)
     );
+
+    // Archive: out of the grid, still shown by id; restore brings it back.
+    harness.get_by_label("Library").click();
+    harness.run_ok();
+    click_then(
+        &mut harness,
+        "Thumbnail of demo-red-plastic-ggx",
+        "the analytic material again",
+        |s| matches!(&s.detail, Some(Detail::Material(m)) if m.id == ggx && m.version == 2),
+    );
+    click_then(&mut harness, "Archive", "the archive", |s| {
+        matches!(&s.detail, Some(Detail::Material(m)) if m.version == 3 && m.archived)
+            && !s.materials.iter().any(|m| m.id == ggx)
+    });
+    harness.get_by_label("archived: not in the library list");
+    let archived = api.material(&ggx, None).expect("still read by id");
+    assert!(archived.archived);
+    assert_eq!(archived.note, "archived");
+    assert!(
+        api.materials(None, None)
+            .expect("list")
+            .iter()
+            .all(|m| m.id != ggx)
+    );
+    click_then(&mut harness, "Restore to the library", "the restore", |s| {
+        matches!(&s.detail, Some(Detail::Material(m)) if m.version == 4 && !m.archived)
+            && s.materials.iter().any(|m| m.id == ggx)
+    });
+    assert_eq!(api.material(&ggx, None).expect("v4").note, "restored");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
