@@ -111,7 +111,11 @@ pub enum HighlightCommand {
         tag: Vec<String>,
     },
     /// List the library's highlights.
-    Ls,
+    Ls {
+        /// The archived ones instead (`specula archive ID`).
+        #[arg(long)]
+        archived: bool,
+    },
     /// Fetch a library highlight's asset.
     Get {
         id: String,
@@ -383,8 +387,13 @@ pub fn run(remote: &Remote, command: HighlightCommand) -> Result<()> {
             println!("{}", record.id);
             Ok(())
         }
-        HighlightCommand::Ls => {
-            let list = remote.client().highlights()?;
+        HighlightCommand::Ls { archived } => {
+            let client = remote.client();
+            let list = if archived {
+                client.archived_highlights()?
+            } else {
+                client.highlights()?
+            };
             println!(
                 "{:<34} {:<4} {:<24} {:>8} tags",
                 "highlight", "ver", "name", "bytes"

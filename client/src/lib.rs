@@ -378,6 +378,11 @@ impl Client {
         self.get_json("/v1/highlights")
     }
 
+    /// The archived highlights (`GET /v1/highlights?archived=true`).
+    pub fn archived_highlights(&self) -> Result<Vec<proto::HighlightSummary>> {
+        self.get_json("/v1/highlights?archived=true")
+    }
+
     /// Applies edits (or a revert) as one new version.
     pub fn patch_highlight(
         &self,

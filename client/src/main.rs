@@ -158,8 +158,9 @@ enum Command {
         #[arg(long)]
         archived: bool,
     },
-    /// Archive a material (or with --restore, bring it back): it leaves the library list
-    /// but stays readable, renderable and exportable by id. Makes a new version.
+    /// Archive a material or a highlight (or with --restore, bring it back): it leaves the
+    /// library list but stays readable, renderable and exportable by id. Makes a new
+    /// version.
     Archive {
         material: String,
         #[arg(long)]

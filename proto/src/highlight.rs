@@ -219,6 +219,10 @@ pub struct HighlightRecord {
     pub team: Option<String>,
     #[serde(default)]
     pub shared: bool,
+    /// Archived: left out of the highlight list (`?archived=true` lists it), still read
+    /// and rendered by id.
+    #[serde(default)]
+    pub archived: bool,
     pub created_ms: i64,
     /// The version the edits apply to: the previous one, or the one a revert went back
     /// to (0 for version 1).
@@ -245,6 +249,9 @@ pub struct HighlightSummary {
     pub bytes: u64,
     #[serde(default)]
     pub shared: bool,
+    /// Listed only with `?archived=true`.
+    #[serde(default)]
+    pub archived: bool,
     pub created_ms: i64,
 }
 
@@ -288,6 +295,10 @@ pub struct HighlightPatch {
     /// Share with every team (owner only).
     #[serde(default)]
     pub shared: Option<bool>,
+    /// Archive (true) or restore (false), owner only: an archived highlight leaves the
+    /// list but stays readable by id. Recorded as a version, like every change.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub archived: Option<bool>,
     /// A note on the new version: what the change is for.
     #[serde(default)]
     pub note: Option<String>,

@@ -68,6 +68,7 @@ pub async fn seed(state: &AppState) -> Result<(), AppError> {
                     edits: Vec::new(),
                     asset,
                     shared: None,
+                    archived: None,
                     note: String::new(),
                 },
                 None,

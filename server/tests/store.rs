@@ -421,6 +421,7 @@ async fn highlights_move_by_compare_and_set_and_teams_see_their_own() {
             edits: vec![],
             asset,
             shared: None,
+            archived: None,
             note: String::new(),
         };
         let h = store
@@ -431,6 +432,7 @@ async fn highlights_move_by_compare_and_set_and_teams_see_their_own() {
         let next = server::store::NewHighlightVersion {
             base_version: 1,
             shared: Some(true),
+            archived: None,
             ..first.clone()
         };
         let v2 = store
@@ -447,7 +449,10 @@ async fn highlights_move_by_compare_and_set_and_teams_see_their_own() {
                 .is_none(),
             "{backend}: a second edit of version 1 loses"
         );
-        let seen = store.highlights(Some("other".into())).await.expect("list");
+        let seen = store
+            .highlights(Some("other".into()), false)
+            .await
+            .expect("list");
         assert_eq!(seen.len(), 1, "{backend}: shared, so every team sees it");
     }
 }

@@ -291,27 +291,53 @@ pub(crate) fn tag(remote: &Remote, id: &str, tags: &[String], remove: bool) -> R
     Ok(())
 }
 
-/// Archives (or restores) a material: a new version, whose note says so.
+/// Archives (or restores) a material, or a highlight of that id: a new version, whose
+/// note says so.
 pub(crate) fn archive(
     remote: &Remote,
     id: &str,
     archived: bool,
     note: Option<String>,
 ) -> Result<()> {
-    let m = remote.client().patch_material(
+    let client = remote.client();
+    let not_found =
+        |e: &client::ClientError| matches!(e, client::ClientError::Api(p) if p.status == 404);
+    let (version, now_archived, listed_by) = match client.patch_material(
         id,
         &proto::MaterialPatch {
             archived: Some(archived),
-            note,
+            note: note.clone(),
             ..Default::default()
         },
-    )?;
-    let what = if m.archived {
-        "archived: not listed (`specula ls --archived`), still readable by id"
-    } else {
-        "in the library"
+    ) {
+        Ok(m) => (m.version, m.archived, "specula ls --archived"),
+        Err(e) if not_found(&e) => {
+            let h = client
+                .patch_highlight(
+                    id,
+                    &proto::HighlightPatch {
+                        archived: Some(archived),
+                        note,
+                        ..Default::default()
+                    },
+                )
+                .map_err(|he| {
+                    if not_found(&he) {
+                        anyhow::anyhow!("no material or highlight {id}")
+                    } else {
+                        he.into()
+                    }
+                })?;
+            (h.version, h.archived, "specula highlight ls --archived")
+        }
+        Err(e) => return Err(e.into()),
     };
-    println!("{} v{}: {what}", m.id, m.version);
+    let what = if now_archived {
+        format!("archived: not listed (`{listed_by}`), still readable by id")
+    } else {
+        "in the library".to_string()
+    };
+    println!("{id} v{version}: {what}");
     Ok(())
 }
 

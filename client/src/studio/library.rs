@@ -104,8 +104,8 @@ pub enum ItemChange {
     Retag(Vec<String>),
     /// The new version has this one's content (coefficients, asset).
     RevertTo(u32),
-    /// Archive (true) or restore (false) a material: it leaves (or rejoins) the library
-    /// list and stays readable by id.
+    /// Archive (true) or restore (false): the item leaves (or rejoins) the library list
+    /// and stays readable by id.
     Archive(bool),
 }
 
@@ -279,11 +279,7 @@ impl Studio {
                         ItemChange::Rename(n) => patch.name = Some(n),
                         ItemChange::Retag(t) => patch.tags = Some(t),
                         ItemChange::RevertTo(v) => patch.revert_to = Some(v),
-                        ItemChange::Archive(_) => {
-                            return Msg::Changed(Err(
-                                "highlights are not archived; only materials are".into(),
-                            ));
-                        }
+                        ItemChange::Archive(archived) => patch.archived = Some(archived),
                     }
                     c.patch_highlight(&item.id, &patch)
                         .map(|h| Detail::Highlight(Box::new(h)))
@@ -618,8 +614,12 @@ impl Studio {
                 }
             });
         }
-        if let Detail::Material(m) = &detail {
-            let (label, hover, note) = if m.archived {
+        let archived = match &detail {
+            Detail::Material(m) => m.archived,
+            Detail::Highlight(h) => h.archived,
+        };
+        {
+            let (label, hover, note) = if archived {
                 (
                     "Restore to the library",
                     "Lists it in the library again (a new version)",
@@ -632,14 +632,14 @@ impl Studio {
                     "archived",
                 )
             };
-            if m.archived {
+            if archived {
                 ui.label("archived: not in the library list");
             }
             if ui.button(label).on_hover_text(hover).clicked() {
                 self.change(
                     item.clone(),
                     latest,
-                    ItemChange::Archive(!m.archived),
+                    ItemChange::Archive(!archived),
                     note.into(),
                 );
             }

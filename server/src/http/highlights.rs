@@ -13,7 +13,7 @@ use axum::{Json, Router};
 use proto::{HighlightPatch, HighlightRecord, HighlightSummary, MaterialRef, NewHighlight};
 
 use super::previews::{render_preset, version_of};
-use super::query::{Checked, PresetQuery, VersionQuery};
+use super::query::{Checked, HighlightListQuery, PresetQuery, VersionQuery};
 use super::{AppState, Caller, JsonBody, json_with_etag, limits};
 use crate::error::AppError;
 use crate::store::NewHighlightVersion;
@@ -109,6 +109,7 @@ pub(super) async fn create(
                 edits: Vec::new(),
                 asset,
                 shared: None,
+                archived: None,
                 note: String::new(),
             },
             caller.team.clone(),
@@ -118,13 +119,19 @@ pub(super) async fn create(
 }
 
 #[utoipa::path(get, operation_id = "list_highlights", path = "/v1/highlights", tag = "highlights",
-    responses((status = 200, description = "Every visible highlight, newest first", body = [HighlightSummary])))]
+    params(("archived" = Option<bool>, Query, description = "true: the archived highlights instead (default false)")),
+    responses((status = 200, description = "Every visible highlight, newest first", body = [HighlightSummary]),
+        (status = 400, description = "Invalid query", body = proto::Problem, content_type = "application/problem+json")))]
 pub(super) async fn list(
     State(state): State<AppState>,
     caller: Caller,
+    Checked(q): Checked<HighlightListQuery>,
     headers: HeaderMap,
 ) -> Result<Response, AppError> {
-    let list = state.store.highlights(caller.team.clone()).await?;
+    let list = state
+        .store
+        .highlights(caller.team.clone(), q.archived.unwrap_or(false))
+        .await?;
     Ok(json_with_etag(&headers, &list))
 }
 
@@ -164,7 +171,8 @@ pub(super) async fn patch(
         ..HighlightPatch::default()
     }) {
         return Err(AppError::BadRequest(
-            "the patch changes nothing: give edits, revert_to, name, tags or shared".into(),
+            "the patch changes nothing: give edits, revert_to, name, tags, shared or archived"
+                .into(),
         ));
     }
     if let Some(note) = &p.note {
@@ -185,6 +193,14 @@ pub(super) async fn patch(
         None => (latest.version, latest.asset.clone()),
     };
     let edits = p.edits.clone();
+    // Archiving and restoring say so in the version list when no note is given.
+    let note = match (&p.note, p.archived) {
+        (Some(note), _) => note.clone(),
+        (None, Some(archived)) if archived != latest.archived => {
+            if archived { "archived" } else { "restored" }.into()
+        }
+        (None, _) => String::new(),
+    };
     let name = p.name.clone().unwrap_or_else(|| latest.name.clone());
     limits::check_name("name", &name)?;
     let asset = tokio::task::spawn_blocking(move || -> Result<proto::HighlightAsset, AppError> {
@@ -212,7 +228,8 @@ pub(super) async fn patch(
                 edits: p.edits.clone(),
                 asset,
                 shared: p.shared,
-                note: p.note.clone().unwrap_or_default(),
+                archived: p.archived,
+                note,
             },
         )
         .await?;

@@ -95,6 +95,14 @@ pub struct MaterialListQuery {
     pub archived: Option<bool>,
 }
 
+/// The highlight list: `archived`.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HighlightListQuery {
+    /// `true`: the archived highlights instead of the others.
+    pub archived: Option<bool>,
+}
+
 /// An upload's display `name`.
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]

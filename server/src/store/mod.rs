@@ -76,6 +76,8 @@ pub struct NewHighlightVersion {
     pub asset: proto::HighlightAsset,
     /// Visible to every team (`None`: unchanged, or false for a new highlight).
     pub shared: Option<bool>,
+    /// Archived (`None`: unchanged, or false for a new highlight).
+    pub archived: Option<bool>,
     /// What the version was saved for ("" for none).
     pub note: String,
 }
@@ -261,7 +263,13 @@ pub trait Store: TeamStore + std::fmt::Debug {
         version: Option<u32>,
     ) -> StoreFuture<'_, Option<proto::HighlightRecord>>;
     /// Every highlight this team may see (`None`: all).
-    fn highlights(&self, viewer: Option<String>) -> StoreFuture<'_, Vec<proto::HighlightSummary>>;
+    /// The highlights `viewer` may see (`None`: all): the archived ones with `archived`,
+    /// else the others.
+    fn highlights(
+        &self,
+        viewer: Option<String>,
+        archived: bool,
+    ) -> StoreFuture<'_, Vec<proto::HighlightSummary>>;
     /// Adds version `after + 1`, only if `after` is still the latest (else `Ok(None)`:
     /// someone else edited it first, and nothing is stored).
     fn add_highlight_version(

@@ -99,7 +99,7 @@ impl SqlStore {
         version: Option<u32>,
     ) -> StoreResult<Option<proto::HighlightRecord>> {
         let row = sqlx::query(
-            "SELECT h.id, h.team_id, h.shared, h.latest_version, v.version, v.name, v.tags, v.base_version, v.edits, v.asset, v.note, v.created_ms \
+            "SELECT h.id, h.team_id, h.shared, h.archived, h.latest_version, v.version, v.name, v.tags, v.base_version, v.edits, v.asset, v.note, v.created_ms \
              FROM highlights h JOIN highlight_versions v ON v.highlight_id = h.id \
              AND v.version = COALESCE($2, h.latest_version) WHERE h.id = $1",
         )
@@ -123,6 +123,7 @@ impl SqlStore {
             tags: json("highlight tags", &tags)?,
             team: row.try_get("team_id")?,
             shared: row.try_get::<i64, _>("shared")? != 0,
+            archived: row.try_get::<i64, _>("archived")? != 0,
             created_ms: row.try_get("created_ms")?,
             edits: json("highlight edits", &edits)?,
             asset: json("highlight asset", &asset)?,
@@ -705,10 +706,14 @@ impl Store for SqlStore {
         Box::pin(async move { self.highlight_at(&id, version).await })
     }
 
-    fn highlights(&self, viewer: Option<String>) -> StoreFuture<'_, Vec<proto::HighlightSummary>> {
+    fn highlights(
+        &self,
+        viewer: Option<String>,
+        archived: bool,
+    ) -> StoreFuture<'_, Vec<proto::HighlightSummary>> {
         Box::pin(async move {
             let rows = sqlx::query(
-                "SELECT h.id, h.team_id, h.shared, h.latest_version, h.created_ms, v.name, v.tags, length(v.asset) AS bytes \
+                "SELECT h.id, h.team_id, h.shared, h.archived, h.latest_version, h.created_ms, v.name, v.tags, length(v.asset) AS bytes \
                  FROM highlights h JOIN highlight_versions v ON v.highlight_id = h.id AND v.version = h.latest_version \
                  ORDER BY h.created_ms DESC, h.id",
             )
@@ -718,6 +723,9 @@ impl Store for SqlStore {
             for row in &rows {
                 let team: Option<String> = row.try_get("team_id")?;
                 let shared = row.try_get::<i64, _>("shared")? != 0;
+                if (row.try_get::<i64, _>("archived")? != 0) != archived {
+                    continue;
+                }
                 if let Some(v) = &viewer
                     && !(shared || team.is_none() || team.as_ref() == Some(v))
                 {
@@ -734,6 +742,7 @@ impl Store for SqlStore {
                         tags: json("highlight tags", &tags)?,
                         bytes: bytes as u64,
                         shared,
+                        archived,
                         created_ms: row.try_get("created_ms")?,
                     })
                 })();
@@ -761,12 +770,14 @@ impl Store for SqlStore {
             let version = i64::from(after) + 1;
             // The compare-and-set that makes concurrent edits safe: only one wins.
             let moved = sqlx::query(
-                "UPDATE highlights SET latest_version = $1, shared = COALESCE($2, shared) WHERE id = $3 AND latest_version = $4",
+                "UPDATE highlights SET latest_version = $1, shared = COALESCE($2, shared), archived = COALESCE($5, archived) \
+                 WHERE id = $3 AND latest_version = $4",
             )
             .bind(version)
             .bind(next.shared.map(i64::from))
             .bind(&id)
             .bind(i64::from(after))
+            .bind(next.archived.map(i64::from))
             .execute(&mut *tx)
             .await?
             .rows_affected();

@@ -125,6 +125,7 @@ async fn highlights_are_versioned_library_items_edited_by_replayable_operations(
                 edits: vec![],
                 asset: v1.asset.clone(),
                 shared: None,
+                archived: None,
                 note: String::new(),
             },
         )
@@ -186,4 +187,69 @@ async fn highlights_are_versioned_library_items_edited_by_replayable_operations(
     assert_eq!(status, StatusCode::NOT_FOUND);
     let (status, _, _) = send(&st, get(&format!("/v1/highlights/{id}?version=9"))).await;
     assert_eq!(status, StatusCode::NOT_FOUND);
+}
+
+/// A highlight is archived as a material is: out of the list (listed by
+/// `?archived=true`), still read by id, restored with a version of its own.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_archived_highlight_leaves_the_list_and_stays_readable_by_id() {
+    let st = state("archive-highlight", |_| {}).await;
+    let (status, _, body) = send(
+        &st,
+        json_req(
+            "POST",
+            "/v1/highlights",
+            serde_json::json!({"preset": "star"}),
+        ),
+    )
+    .await;
+    assert_eq!(
+        status,
+        StatusCode::CREATED,
+        "{}",
+        String::from_utf8_lossy(&body)
+    );
+    let star: proto::HighlightRecord = serde_json::from_slice(&body).expect("record");
+    let listed = |archived: bool| {
+        let st = st.clone();
+        async move {
+            let uri = if archived {
+                "/v1/highlights?archived=true"
+            } else {
+                "/v1/highlights"
+            };
+            let (status, _, body) = send(&st, get(uri)).await;
+            assert_eq!(status, StatusCode::OK, "{}", String::from_utf8_lossy(&body));
+            let list: Vec<proto::HighlightSummary> = serde_json::from_slice(&body).expect("list");
+            list.into_iter()
+                .map(|h| (h.id, h.archived))
+                .collect::<Vec<_>>()
+        }
+    };
+    let patch =
+        |body: serde_json::Value| json_req("PATCH", &format!("/v1/highlights/{}", star.id), body);
+    let (status, _, body) = send(&st, patch(serde_json::json!({"archived": true}))).await;
+    assert_eq!(status, StatusCode::OK, "{}", String::from_utf8_lossy(&body));
+    let record: proto::HighlightRecord = serde_json::from_slice(&body).expect("record");
+    assert_eq!(
+        (record.archived, record.version, record.note.as_str()),
+        (true, 2, "archived")
+    );
+    assert_eq!(record.asset, star.asset, "archiving changes no asset");
+    assert!(listed(false).await.iter().all(|(id, _)| *id != star.id));
+    assert_eq!(listed(true).await, [(star.id.clone(), true)]);
+    let (status, _, _) = send(&st, get(&format!("/v1/highlights/{}", star.id))).await;
+    assert_eq!(status, StatusCode::OK, "still read by id");
+    let (status, _, body) = send(&st, patch(serde_json::json!({"archived": false}))).await;
+    assert_eq!(status, StatusCode::OK, "{}", String::from_utf8_lossy(&body));
+    let record: proto::HighlightRecord = serde_json::from_slice(&body).expect("record");
+    assert_eq!((record.archived, record.note.as_str()), (false, "restored"));
+    assert!(listed(false).await.contains(&(star.id.clone(), false)));
+    let (status, _, body) = send(&st, get("/v1/highlights?archived=maybe")).await;
+    assert_eq!(
+        status,
+        StatusCode::BAD_REQUEST,
+        "{}",
+        String::from_utf8_lossy(&body)
+    );
 }
