@@ -193,14 +193,8 @@ pub(super) async fn patch(
         None => (latest.version, latest.asset.clone()),
     };
     let edits = p.edits.clone();
-    // Archiving and restoring say so in the version list when no note is given.
-    let note = match (&p.note, p.archived) {
-        (Some(note), _) => note.clone(),
-        (None, Some(archived)) if archived != latest.archived => {
-            if archived { "archived" } else { "restored" }.into()
-        }
-        (None, _) => String::new(),
-    };
+    let note =
+        super::patch_note(p.note.as_deref(), p.archived, latest.archived).unwrap_or_default();
     let name = p.name.clone().unwrap_or_else(|| latest.name.clone());
     limits::check_name("name", &name)?;
     let asset = tokio::task::spawn_blocking(move || -> Result<proto::HighlightAsset, AppError> {

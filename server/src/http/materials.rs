@@ -206,13 +206,7 @@ pub(super) async fn patch(
         });
     }
     let mut p = p;
-    // Archiving and restoring say so in the version list when no note is given.
-    if p.note.is_none()
-        && let Some(archived) = p.archived
-        && archived != current.archived
-    {
-        p.note = Some(if archived { "archived" } else { "restored" }.into());
-    }
+    p.note = super::patch_note(p.note.as_deref(), p.archived, current.archived);
     if let Some(doc) = p.document.take() {
         p.document = Some(checked_document(&state, &current, doc).await?);
     }

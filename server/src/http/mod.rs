@@ -156,6 +156,23 @@ async fn problem_for_bare_errors(response: Response) -> Response {
 
 /// The problem body of an error that has only a status and a text (`http.<status>`),
 /// for errors from layers, extractors and the connection's head checks.
+/// The note of a patch to a library item: the caller's, else, for a patch that archives
+/// or restores the item (`archived` differs from `was_archived`), "archived" or
+/// "restored", so that the version list says so.
+pub(crate) fn patch_note(
+    note: Option<&str>,
+    archived: Option<bool>,
+    was_archived: bool,
+) -> Option<String> {
+    match (note, archived) {
+        (Some(note), _) => Some(note.to_string()),
+        (None, Some(archived)) if archived != was_archived => {
+            Some(if archived { "archived" } else { "restored" }.into())
+        }
+        (None, _) => None,
+    }
+}
+
 pub(crate) fn problem_for_status(status: StatusCode, detail: String) -> proto::Problem {
     proto::Problem {
         kind: format!("/problems/http-{}", status.as_u16()),

@@ -264,18 +264,7 @@ async fn teams_see_their_own_and_shared_materials_only() {
     );
     let (_, _, body) = send(&st, with_token(fit, &a_write)).await;
     let created: proto::JobCreated = serde_json::from_slice(&body).expect("created");
-    let job = loop {
-        let (_, _, body) = send(
-            &st,
-            with_token(get(&format!("/v1/jobs/{}", created.id)), &a_write),
-        )
-        .await;
-        let job: Job = serde_json::from_slice(&body).expect("job");
-        if job.state.is_final() {
-            break job;
-        }
-        tokio::time::sleep(Duration::from_millis(100)).await;
-    };
+    let job = wait_final_as(&st, &created.id, Some(&a_write)).await;
     assert_eq!(job.team.as_deref(), Some(a.id.as_str()));
     // Highlights follow the same rules: the owner's, until shared by the owner.
     let (status, _, body) = send(
@@ -623,15 +612,10 @@ async fn an_archived_material_leaves_the_list_and_stays_readable_by_id() {
     );
     let (_, _, body) = send(&st, with_token(fit, &a_write)).await;
     let created: proto::JobCreated = serde_json::from_slice(&body).expect("created");
-    let id = loop {
-        let uri = format!("/v1/jobs/{}", created.id);
-        let (_, _, body) = send(&st, with_token(get(&uri), &a_write)).await;
-        let job: Job = serde_json::from_slice(&body).expect("job");
-        if job.state.is_final() {
-            break job.material.expect("material");
-        }
-        tokio::time::sleep(Duration::from_millis(100)).await;
-    };
+    let id = wait_final_as(&st, &created.id, Some(&a_write))
+        .await
+        .material
+        .expect("material");
     let listed = |token: String, archived: bool| {
         let st = st.clone();
         async move {

@@ -148,8 +148,18 @@ pub fn problem(body: &[u8]) -> Problem {
 }
 
 pub async fn wait_final(state: &AppState, id: &str) -> Job {
+    wait_final_as(state, id, None).await
+}
+
+/// [`wait_final`] for a caller with a bearer token (a server with teams).
+pub async fn wait_final_as(state: &AppState, id: &str, token: Option<&str>) -> Job {
     for _ in 0..600 {
-        let (status, _, body) = send(state, get(&format!("/v1/jobs/{id}"))).await;
+        let req = get(&format!("/v1/jobs/{id}"));
+        let req = match token {
+            Some(t) => with_token(req, t),
+            None => req,
+        };
+        let (status, _, body) = send(state, req).await;
         assert_eq!(status, StatusCode::OK);
         let job: Job = serde_json::from_slice(&body).expect("job");
         if job.state.is_final() {
