@@ -41,6 +41,13 @@ fi
 rustup component add rustfmt clippy >/dev/null 2>&1 || true
 cargo fmt --all --check
 cargo clippy --workspace --all-targets --locked -- -D warnings
+# The API contract, committed as docs/openapi.json (the api test keeps it equal to what
+# /v1/openapi.json serves), through a real OpenAPI 3.1 validator in a throwaway venv.
+oas_venv=$(mktemp -d)
+python3 -m venv "$oas_venv"
+"$oas_venv/bin/pip" install --quiet "openapi-spec-validator==0.9.0"
+"$oas_venv/bin/openapi-spec-validator" --schema 3.1 docs/openapi.json
+rm -rf "$oas_venv"
 # A throwaway PostgreSQL (scripts/postgres.sh) for the store suite, which runs on SQLite
 # and on PostgreSQL, and for the worker-process test; stopped on every exit path.
 eval "$(./scripts/postgres.sh start)"

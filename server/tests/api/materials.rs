@@ -436,6 +436,22 @@ async fn the_api_is_described_as_openapi() {
         );
     }
     assert!(doc["paths"]["/v1/materials/{id}"]["patch"].is_object());
+
+    // The contract is committed in docs/, so that a change to it shows in review; the
+    // test command validates that file with openapi-spec-validator (OpenAPI 3.1).
+    // `SPECULA_BLESS=1` rewrites it after an intended change.
+    let committed_path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/openapi.json");
+    let pretty = serde_json::to_string_pretty(&doc).expect("pretty") + "\n";
+    if std::env::var_os("SPECULA_BLESS").is_some() {
+        std::fs::write(&committed_path, &pretty).expect("write docs/openapi.json");
+    }
+    let committed = std::fs::read_to_string(&committed_path).unwrap_or_default();
+    let committed: serde_json::Value = serde_json::from_str(&committed).unwrap_or_default();
+    assert!(
+        committed == doc,
+        "docs/openapi.json differs from /v1/openapi.json: run the api test with SPECULA_BLESS=1 and review the diff"
+    );
 }
 
 /// The curve editor's save: a Bézier edit of a fitted material becomes a new version
