@@ -2,7 +2,7 @@
 // estimator in Rust): `globals.counts.x` light samples from a pool of
 // `globals.counts.y` importance-sampled directions (each pixel starts at a hashed offset,
 // `render::env::pool_index`), and `globals.bsdf_counts.x` directions drawn from the
-// material's θ_h table by `specula_sample` (`shaders/bsdf_sampling.wgsl`, appended).
+// material's lobe by `specula_sample` (`shaders/sampling/mix.wgsl` and the lobe's file, appended).
 // Each sample is weighted by the power heuristic,
 //   w_a/(n_a p_a) = 1/(n_a p_a (1 + (n_b p_b / n_a p_a)²)).
 // The BSDF and light sequences start at `globals.bsdf_counts.y` and `.z`, so that
@@ -16,7 +16,8 @@ struct EnvSample {
 
 @group(0) @binding(2) var<storage, read> env_samples: array<EnvSample>;
 
-// The material's sampling table: params.x = cosine-lobe probability w_d; cdf holds the
+// The material's sampling table: params.x = cosine-lobe probability w_d, params.y the
+// specular lobe's parameter (α, m or e; `render::sampling::Lobe::shape`); cdf holds the
 // upper edges c_1 … c_256 of the θ_h bins, u = sqrt(θ_h / (π/2)) uniform per bin.
 struct BsdfTable {
     params: vec4<f32>,
@@ -25,7 +26,7 @@ struct BsdfTable {
 
 @group(1) @binding(4) var<uniform> bsdf_table: BsdfTable;
 
-// The accessors `shaders/bsdf_sampling.wgsl` reads its table through.
+// The accessors `shaders/sampling/` reads its table and parameters through.
 fn specula_sampling_cdf(k: u32) -> f32 {
     if (k == 0u) {
         return 0.0;
@@ -35,6 +36,10 @@ fn specula_sampling_cdf(k: u32) -> f32 {
 
 fn specula_sampling_lobe_weight() -> f32 {
     return bsdf_table.params.x;
+}
+
+fn specula_sampling_shape() -> f32 {
+    return bsdf_table.params.y;
 }
 
 // Pixel (x, y)'s k-th random triple: R₃ rotated by a hashed offset, in 32-bit fixed

@@ -5,7 +5,10 @@
 //! the wall time of each render, side by side in one run. Materials: a mirror-like
 //! chrome (GGX α = 0.008), a Cook–Torrance plastic and a MERL table, each as the
 //! analytic model, its default ISF fit and the measured table where it applies, and RGL
-//! paper from `../shared/data` (measured and fitted) when that file is there.
+//! paper from `../shared/data` (measured and fitted) when that file is there. A second
+//! table compares, for analytic materials, MIS with the model's own sampling routine
+//! (GGX visible normals, Beckmann, Phong) against MIS with the tabulated θ_h lobe that
+//! every other material uses.
 //! `cargo bench -p specula-render --bench convergence`; `SPECULA_BENCH_SIZE` sets the
 //! side (default 128), `SPECULA_BENCH_CPU=1` renders on the CPU reference instead.
 
@@ -250,5 +253,84 @@ fn main() {
             );
         }
         eprintln!("{name}: reference {ref_ms:.0} ms");
+    }
+    lobe_comparison(&renderer, size);
+}
+
+/// MIS with each analytic model's own lobe against MIS with the θ_h table, at the
+/// renderer's own split, side by side.
+fn lobe_comparison(renderer: &Renderer, size: u32) {
+    use render::sampling::Lobe;
+    let models = [
+        (
+            "chrome GGX α 0.008",
+            AnalyticModel::Ggx {
+                kd: [0.0; 3],
+                ks: [1.0; 3],
+                alpha: 0.008,
+                f0: 0.9,
+            },
+        ),
+        (
+            "gold GGX α 0.1",
+            AnalyticModel::Ggx {
+                kd: [0.0; 3],
+                ks: [1.0, 0.78, 0.34],
+                alpha: 0.1,
+                f0: 0.9,
+            },
+        ),
+        (
+            "Cook–Torrance plastic m 0.15",
+            AnalyticModel::CookTorrance {
+                kd: [0.5, 0.05, 0.05],
+                ks: [0.4; 3],
+                roughness: 0.15,
+                f0: 0.04,
+            },
+        ),
+        (
+            "Blinn–Phong n 300",
+            AnalyticModel::BlinnPhong {
+                kd: [0.1, 0.2, 0.4],
+                ks: [0.6; 3],
+                exponent: 300.0,
+                f0: 0.04,
+            },
+        ),
+    ];
+    println!(
+        "\n{size}x{size} sphere, procedural sky, MIS at the renderer's split; RMSE in 8-bit sRGB against 8192 + 8192 samples\n"
+    );
+    println!("| material | lobe | spp | θ_h table RMSE | ms | model's lobe RMSE | ms |");
+    println!("|---|---|---|---|---|---|---|");
+    for (name, model) in models {
+        let material = Arc::new(RenderMaterial::Analytic(vec![model]));
+        let (reference, _) = renderer.render(&prepared(&material, size, 8192, 8192));
+        let reference = srgb8(&reference);
+        for spp in [64u32, 256, 1024] {
+            let mut by_lobe = Vec::new();
+            for table in [true, false] {
+                let mut p = prepared(&material, size, spp, 0);
+                let env = p.env.as_mut().expect("env");
+                let bsdf = env.bsdf_share_of(spp);
+                env.set_samples_per_pixel(spp - bsdf, bsdf);
+                if table {
+                    env.bsdf_samplers = std::mem::take(&mut env.bsdf_samplers)
+                        .into_iter()
+                        .map(|s| s.with_lobe(Lobe::Table))
+                        .collect();
+                }
+                let lobe = env.bsdf_samplers[0].lobe();
+                let (pixels, ms) = renderer.render(&p);
+                by_lobe.push((rmse(&srgb8(&pixels), &reference).0, ms, lobe));
+            }
+            let [(t_rmse, t_ms, _), (m_rmse, m_ms, lobe)] = by_lobe[..] else {
+                unreachable!("two renders")
+            };
+            println!(
+                "| {name} | {lobe:?} | {spp} | {t_rmse:.2} | {t_ms:.0} | {m_rmse:.2} | {m_ms:.0} |"
+            );
+        }
     }
 }

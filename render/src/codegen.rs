@@ -15,7 +15,7 @@
 
 use std::fmt::Write as _;
 
-use brdf::analytic::AnalyticModel;
+use brdf::analytic::{AnalyticModel, LafortuneLobe, Rgb};
 use brdf::basis::{self, Basis};
 use brdf::model::{ChannelSigma, IsfModel, LogCorrection, QuadBezier, Rational1};
 
@@ -476,22 +476,54 @@ fn channel_fn(g: &mut Gen, basis: Basis, name: &str, sigma: &ChannelSigma) -> Re
     Ok(())
 }
 
-/// Emits `fn {name}(r, s) -> f32`, a channel's correction factor
-/// exp(clamp(S(u, w), −2, 2)), S = Σ c_k·T_a(2u − 1)·T_b(2w − 1), u = r/(1 − s),
+/// Emits `fn specula_correction(r, s) -> vec3`, every channel's correction factor
+/// exp(clamp(S_c(u, w), −2, 2)), S_c = Σ c_k·T_a(2u − 1)·T_b(2w − 1), u = r/(1 − s),
 /// w = s^¼ (`brdf::correction`): positive and finite, so the product keeps σ's sign.
-fn correction_fn(g: &mut Gen, name: &str, k: &LogCorrection) -> Result<()> {
-    g.fn_open(name, &[("r", Ty::F32), ("s", Ty::F32)], Ty::F32);
+/// u, w, the Chebyshev values and their products T_a·T_b are computed once for the
+/// three channels; a channel without a correction has S = 0, a factor of 1.
+fn correction_fn(g: &mut Gen, corrections: &[Option<LogCorrection>; 3]) -> Result<()> {
+    g.fn_open(
+        "specula_correction",
+        &[("r", Ty::F32), ("s", Ty::F32)],
+        Ty::V3,
+    );
     contracted_u(g);
     g.let_(Ty::F32, "w", "sqrt(sqrt(clamp(s, 0.0, 1.0)))");
-    basis_1d(g, Basis::Chebyshev, k.degree(), "u", "ku");
-    basis_1d(g, Basis::Chebyshev, k.degree(), "w", "kw");
-    let sum = dot_sum(g, k.coefficients(), |i| {
-        let [a, b] = k.terms()[i];
-        format!("ku{a} * kw{b}")
-    })?;
-    g.let_(Ty::F32, "e", &sum);
+    let present = || corrections.iter().flatten();
+    let degree = present().map(LogCorrection::degree).max().unwrap_or(0);
+    basis_1d(g, Basis::Chebyshev, degree, "u", "ku");
+    basis_1d(g, Basis::Chebyshev, degree, "w", "kw");
+    let mut products: Vec<[u32; 2]> = present().flat_map(|k| k.terms().iter().copied()).collect();
+    products.sort_unstable();
+    products.dedup();
+    for [a, b] in &products {
+        g.let_(Ty::F32, &format!("k{a}_{b}"), &format!("ku{a} * kw{b}"));
+    }
+    let mut exponents = Vec::with_capacity(3);
+    for (c, k) in corrections.iter().enumerate() {
+        let Some(k) = k else {
+            exponents.push("0.0".to_string());
+            continue;
+        };
+        let sum = dot_sum(g, k.coefficients(), |i| {
+            let [a, b] = k.terms()[i];
+            format!("k{a}_{b}")
+        })?;
+        let name = format!("e{}", ["r", "g", "b"][c]);
+        g.let_(Ty::F32, &name, &sum);
+        exponents.push(name);
+    }
+    let e = g.vec3(&exponents[0], &exponents[1], &exponents[2]);
     let limit = lit(brdf::correction::S_MAX);
-    g.line(&format!("return exp(clamp(e, -{limit}, {limit}));"));
+    let (lo, hi) = (
+        g.vec3(
+            &format!("-{limit}"),
+            &format!("-{limit}"),
+            &format!("-{limit}"),
+        ),
+        g.vec3(&limit, &limit, &limit),
+    );
+    g.line(&format!("return exp(clamp({e}, {lo}, {hi}));"));
     g.fn_close();
     Ok(())
 }
@@ -509,19 +541,12 @@ pub fn isf(model: &IsfModel, lang: Lang, mode: Numbers) -> Result<Generated> {
         .iter()
         .enumerate()
     {
-        match &model.corrections[c] {
-            None => channel_fn(&mut g, model.basis, name, &model.channels[c])?,
-            Some(k) => {
-                // σ̃ of the form, times the channel's correction exp(S(u, w)).
-                let form = format!("{name}_form");
-                channel_fn(&mut g, model.basis, &form, &model.channels[c])?;
-                let factor = format!("{name}_correction");
-                correction_fn(&mut g, &factor, k)?;
-                g.fn_open(name, &[("r", Ty::F32), ("s", Ty::F32)], Ty::F32);
-                g.line(&format!("return {form}(r, s) * {factor}(r, s);"));
-                g.fn_close();
-            }
-        }
+        channel_fn(&mut g, model.basis, name, &model.channels[c])?;
+    }
+    // σ̃ of the form, times the channels' corrections exp(S(u, w)), where any has one.
+    let corrected = model.corrections.iter().any(Option::is_some);
+    if corrected {
+        correction_fn(&mut g, &model.corrections)?;
     }
     // ψ_ε(x) = 1/x for x ≥ ε, (3(x/ε) − 2(x/ε)²)/ε below (SPEC §6).
     g.fn_open("specula_psi", &[("x", Ty::F32)], Ty::F32);
@@ -543,7 +568,11 @@ pub fn isf(model: &IsfModel, lang: Lang, mode: Numbers) -> Result<Generated> {
         "specula_sigma_g(r, s)",
         "specula_sigma_b(r, s)",
     );
-    g.line(&format!("return {v};"));
+    if corrected {
+        g.line(&format!("return {v} * specula_correction(r, s);"));
+    } else {
+        g.line(&format!("return {v};"));
+    }
     g.fn_close();
     for (name, psi_of) in [
         // ρ ≈ σ·ψ_ε(cos θ_i cos θ_o) (eq. 3.1).
@@ -614,7 +643,6 @@ pub fn analytic(terms: &[AnalyticModel], lang: Lang, mode: Numbers) -> Result<Ge
 
 /// `fn {name}(l, v) -> vec3`: ρ of one analytic term.
 fn analytic_term(g: &mut Gen, model: &AnalyticModel, name: &str) -> Result<()> {
-    let pi = "3.14159265358979";
     g.fn_open(name, &[("l", Ty::V3), ("v", Ty::V3)], Ty::V3);
     horizon(g);
     g.let_(Ty::V3, "h", "normalize(l + v)");
@@ -626,147 +654,191 @@ fn analytic_term(g: &mut Gen, model: &AnalyticModel, name: &str) -> Result<()> {
         "tan2h",
         "max(1.0 - ch * ch, 0.0) / max(ch * ch, 1.0e-30)",
     );
-    let rgb = |g: &mut Gen, name: &str, c: [f64; 3]| -> Result<()> {
-        let (x, y, z) = (g.num(c[0])?, g.num(c[1])?, g.num(c[2])?);
-        let v = g.vec3(&x, &y, &z);
-        g.let_(Ty::V3, name, &v);
-        Ok(())
-    };
-    let scalar = |g: &mut Gen, name: &str, v: f64| -> Result<()> {
-        let x = g.num(v)?;
-        g.let_(Ty::F32, name, &x);
-        Ok(())
-    };
     match model {
-        AnalyticModel::Lambert { kd } => {
-            rgb(g, "kd", *kd)?;
-            g.line(&format!("return kd / {pi};"));
-        }
+        AnalyticModel::Lambert { kd } => lambert_body(g, *kd)?,
         AnalyticModel::BlinnPhong {
             kd,
             ks,
             exponent,
             f0,
-        } => {
-            rgb(g, "kd", *kd)?;
-            rgb(g, "ks", *ks)?;
-            scalar(g, "e", *exponent)?;
-            scalar(g, "f0", *f0)?;
-            // D = (n + 2)/(2π)·(n·h)ⁿ, ρ_s = F·D/4.
-            g.let_(
-                Ty::F32,
-                "d",
-                &format!("(e + 2.0) / (2.0 * {pi}) * pow(ch, e)"),
-            );
-            g.let_(Ty::F32, "spec", "specula_fresnel(f0, ldh) * d / 4.0");
-            g.line(&format!("return kd / {pi} + ks * spec;"));
-        }
+        } => blinn_phong_body(g, *kd, *ks, *exponent, *f0)?,
         AnalyticModel::CookTorrance {
             kd,
             ks,
             roughness,
             f0,
-        } => {
-            rgb(g, "kd", *kd)?;
-            rgb(g, "ks", *ks)?;
-            scalar(g, "m", *roughness)?;
-            scalar(g, "f0", *f0)?;
-            // Beckmann D and the V-cavity G.
-            g.let_(Ty::F32, "m2", "m * m");
-            g.let_(
-                Ty::F32,
-                "d",
-                &format!("exp(-tan2h / m2) / max({pi} * m2 * ch * ch * ch * ch, 1.0e-30)"),
-            );
-            g.let_(
-                Ty::F32,
-                "gm",
-                "min(min(2.0 * ch * v.z / max(ldh, 1.0e-12), 2.0 * ch * l.z / max(ldh, 1.0e-12)), 1.0)",
-            );
-            g.let_(
-                Ty::F32,
-                "spec",
-                "specula_fresnel(f0, ldh) * d * gm / (4.0 * l.z * v.z)",
-            );
-            g.line(&format!("return kd / {pi} + ks * spec;"));
-        }
-        AnalyticModel::Ggx { kd, ks, alpha, f0 } => {
-            rgb(g, "kd", *kd)?;
-            rgb(g, "ks", *ks)?;
-            scalar(g, "alpha", *alpha)?;
-            scalar(g, "f0", *f0)?;
-            // D = α²/(π((n·h)²(α² − 1) + 1)²), G₂ = 1/(1 + Λ(l) + Λ(v)).
-            g.let_(Ty::F32, "a2", "alpha * alpha");
-            g.let_(Ty::F32, "dd", "ch * ch * (a2 - 1.0) + 1.0");
-            g.let_(Ty::F32, "d", &format!("a2 / ({pi} * dd * dd)"));
-            g.let_(Ty::F32, "tl", "max(1.0 - l.z * l.z, 0.0) / (l.z * l.z)");
-            g.let_(Ty::F32, "tv", "max(1.0 - v.z * v.z, 0.0) / (v.z * v.z)");
-            g.let_(Ty::F32, "lam_l", "(-1.0 + sqrt(1.0 + a2 * tl)) / 2.0");
-            g.let_(Ty::F32, "lam_v", "(-1.0 + sqrt(1.0 + a2 * tv)) / 2.0");
-            g.let_(Ty::F32, "g2", "1.0 / (1.0 + lam_l + lam_v)");
-            g.let_(
-                Ty::F32,
-                "spec",
-                "specula_fresnel(f0, ldh) * d * g2 / (4.0 * l.z * v.z)",
-            );
-            g.line(&format!("return kd / {pi} + ks * spec;"));
-        }
+        } => cook_torrance_body(g, *kd, *ks, *roughness, *f0)?,
+        AnalyticModel::Ggx { kd, ks, alpha, f0 } => ggx_body(g, *kd, *ks, *alpha, *f0)?,
         AnalyticModel::AshikhminShirley { rd, rs, exponent } => {
-            rgb(g, "rd", *rd)?;
-            rgb(g, "rs", *rs)?;
-            scalar(g, "e", *exponent)?;
-            g.let_(
-                Ty::F32,
-                "lobe",
-                &format!(
-                    "(e + 1.0) / (8.0 * {pi}) * pow(ch, e) / (max(ldh, 1.0e-12) * max(l.z, v.z))"
-                ),
-            );
-            g.let_(Ty::F32, "al", "1.0 - l.z / 2.0");
-            g.let_(Ty::F32, "av", "1.0 - v.z / 2.0");
-            g.let_(
-                Ty::F32,
-                "shape",
-                &format!("28.0 / (23.0 * {pi}) * (1.0 - al * al * al * al * al) * (1.0 - av * av * av * av * av)"),
-            );
-            let f = g.vec3(
-                "specula_fresnel(rs.x, ldh)",
-                "specula_fresnel(rs.y, ldh)",
-                "specula_fresnel(rs.z, ldh)",
-            );
-            g.line(&format!("return lobe * {f} + shape * rd * (1.0 - rs);"));
+            ashikhmin_shirley_body(g, *rd, *rs, *exponent)?
         }
-        AnalyticModel::Ward { kd, ks, alpha } => {
-            rgb(g, "kd", *kd)?;
-            rgb(g, "ks", *ks)?;
-            scalar(g, "alpha", *alpha)?;
-            g.let_(Ty::F32, "a2", "alpha * alpha");
-            g.let_(
-                Ty::F32,
-                "spec",
-                &format!("exp(-tan2h / a2) / (4.0 * {pi} * a2 * max(ldh * ldh, 1.0e-30) * max(ch * ch * ch * ch, 1.0e-30))"),
-            );
-            g.line(&format!("return kd / {pi} + ks * spec;"));
-        }
-        AnalyticModel::Lafortune { kd, lobes } => {
-            rgb(g, "kd", *kd)?;
-            g.var_(Ty::V3, "acc", &format!("kd / {pi}"));
-            for (i, lobe) in lobes.iter().enumerate() {
-                let (cxy, cz, e) = (g.num(lobe.c_xy)?, g.num(lobe.c_z)?, g.num(lobe.exponent)?);
-                rgb(g, &format!("w{i}"), lobe.weight)?;
-                g.let_(
-                    Ty::F32,
-                    &format!("dot{i}"),
-                    &format!("{cxy} * (l.x * v.x + l.y * v.y) + {cz} * l.z * v.z"),
-                );
-                g.line(&format!(
-                    "if (dot{i} > 0.0) {{ acc = acc + w{i} * pow(dot{i}, {e}); }}"
-                ));
-            }
-            g.line("return acc;");
-        }
+        AnalyticModel::Ward { kd, ks, alpha } => ward_body(g, *kd, *ks, *alpha)?,
+        AnalyticModel::Lafortune { kd, lobes } => lafortune_body(g, *kd, lobes)?,
     }
     g.fn_close();
+    Ok(())
+}
+
+/// π as the generated code spells it.
+const PI_LITERAL: &str = "3.14159265358979";
+
+/// `let {name} = vec3(c);`
+fn let_rgb(g: &mut Gen, name: &str, c: [f64; 3]) -> Result<()> {
+    let (x, y, z) = (g.num(c[0])?, g.num(c[1])?, g.num(c[2])?);
+    let v = g.vec3(&x, &y, &z);
+    g.let_(Ty::V3, name, &v);
+    Ok(())
+}
+
+/// `let {name} = v;`
+fn let_scalar(g: &mut Gen, name: &str, v: f64) -> Result<()> {
+    let x = g.num(v)?;
+    g.let_(Ty::F32, name, &x);
+    Ok(())
+}
+
+/// ρ = kd/π.
+fn lambert_body(g: &mut Gen, kd: Rgb) -> Result<()> {
+    let pi = PI_LITERAL;
+    let_rgb(g, "kd", kd)?;
+    g.line(&format!("return kd / {pi};"));
+    Ok(())
+}
+
+/// Normalised Blinn–Phong with Schlick Fresnel.
+fn blinn_phong_body(g: &mut Gen, kd: Rgb, ks: Rgb, exponent: f64, f0: f64) -> Result<()> {
+    let pi = PI_LITERAL;
+    let_rgb(g, "kd", kd)?;
+    let_rgb(g, "ks", ks)?;
+    let_scalar(g, "e", exponent)?;
+    let_scalar(g, "f0", f0)?;
+    // D = (n + 2)/(2π)·(n·h)ⁿ, ρ_s = F·D/4.
+    g.let_(
+        Ty::F32,
+        "d",
+        &format!("(e + 2.0) / (2.0 * {pi}) * pow(ch, e)"),
+    );
+    g.let_(Ty::F32, "spec", "specula_fresnel(f0, ldh) * d / 4.0");
+    g.line(&format!("return kd / {pi} + ks * spec;"));
+    Ok(())
+}
+
+/// Cook–Torrance: Beckmann D and the V-cavity G.
+fn cook_torrance_body(g: &mut Gen, kd: Rgb, ks: Rgb, roughness: f64, f0: f64) -> Result<()> {
+    let pi = PI_LITERAL;
+    let_rgb(g, "kd", kd)?;
+    let_rgb(g, "ks", ks)?;
+    let_scalar(g, "m", roughness)?;
+    let_scalar(g, "f0", f0)?;
+    // Beckmann D and the V-cavity G.
+    g.let_(Ty::F32, "m2", "m * m");
+    g.let_(
+        Ty::F32,
+        "d",
+        &format!("exp(-tan2h / m2) / max({pi} * m2 * ch * ch * ch * ch, 1.0e-30)"),
+    );
+    g.let_(
+        Ty::F32,
+        "gm",
+        "min(min(2.0 * ch * v.z / max(ldh, 1.0e-12), 2.0 * ch * l.z / max(ldh, 1.0e-12)), 1.0)",
+    );
+    g.let_(
+        Ty::F32,
+        "spec",
+        "specula_fresnel(f0, ldh) * d * gm / (4.0 * l.z * v.z)",
+    );
+    g.line(&format!("return kd / {pi} + ks * spec;"));
+    Ok(())
+}
+
+/// GGX with height-correlated Smith masking.
+fn ggx_body(g: &mut Gen, kd: Rgb, ks: Rgb, alpha: f64, f0: f64) -> Result<()> {
+    let pi = PI_LITERAL;
+    let_rgb(g, "kd", kd)?;
+    let_rgb(g, "ks", ks)?;
+    let_scalar(g, "alpha", alpha)?;
+    let_scalar(g, "f0", f0)?;
+    // D = α²/(π((n·h)²(α² − 1) + 1)²), G₂ = 1/(1 + Λ(l) + Λ(v)).
+    g.let_(Ty::F32, "a2", "alpha * alpha");
+    g.let_(Ty::F32, "dd", "ch * ch * (a2 - 1.0) + 1.0");
+    g.let_(Ty::F32, "d", &format!("a2 / ({pi} * dd * dd)"));
+    g.let_(Ty::F32, "tl", "max(1.0 - l.z * l.z, 0.0) / (l.z * l.z)");
+    g.let_(Ty::F32, "tv", "max(1.0 - v.z * v.z, 0.0) / (v.z * v.z)");
+    g.let_(Ty::F32, "lam_l", "(-1.0 + sqrt(1.0 + a2 * tl)) / 2.0");
+    g.let_(Ty::F32, "lam_v", "(-1.0 + sqrt(1.0 + a2 * tv)) / 2.0");
+    g.let_(Ty::F32, "g2", "1.0 / (1.0 + lam_l + lam_v)");
+    g.let_(
+        Ty::F32,
+        "spec",
+        "specula_fresnel(f0, ldh) * d * g2 / (4.0 * l.z * v.z)",
+    );
+    g.line(&format!("return kd / {pi} + ks * spec;"));
+    Ok(())
+}
+
+/// Ashikhmin–Shirley (2000), isotropic.
+fn ashikhmin_shirley_body(g: &mut Gen, rd: Rgb, rs: Rgb, exponent: f64) -> Result<()> {
+    let pi = PI_LITERAL;
+    let_rgb(g, "rd", rd)?;
+    let_rgb(g, "rs", rs)?;
+    let_scalar(g, "e", exponent)?;
+    g.let_(
+        Ty::F32,
+        "lobe",
+        &format!("(e + 1.0) / (8.0 * {pi}) * pow(ch, e) / (max(ldh, 1.0e-12) * max(l.z, v.z))"),
+    );
+    g.let_(Ty::F32, "al", "1.0 - l.z / 2.0");
+    g.let_(Ty::F32, "av", "1.0 - v.z / 2.0");
+    g.let_(
+        Ty::F32,
+        "shape",
+        &format!(
+            "28.0 / (23.0 * {pi}) * (1.0 - al * al * al * al * al) * (1.0 - av * av * av * av * av)"
+        ),
+    );
+    let f = g.vec3(
+        "specula_fresnel(rs.x, ldh)",
+        "specula_fresnel(rs.y, ldh)",
+        "specula_fresnel(rs.z, ldh)",
+    );
+    g.line(&format!("return lobe * {f} + shape * rd * (1.0 - rs);"));
+    Ok(())
+}
+
+/// Ward with the bounded-albedo normalisation.
+fn ward_body(g: &mut Gen, kd: Rgb, ks: Rgb, alpha: f64) -> Result<()> {
+    let pi = PI_LITERAL;
+    let_rgb(g, "kd", kd)?;
+    let_rgb(g, "ks", ks)?;
+    let_scalar(g, "alpha", alpha)?;
+    g.let_(Ty::F32, "a2", "alpha * alpha");
+    g.let_(
+        Ty::F32,
+        "spec",
+        &format!("exp(-tan2h / a2) / (4.0 * {pi} * a2 * max(ldh * ldh, 1.0e-30) * max(ch * ch * ch * ch, 1.0e-30))"),
+    );
+    g.line(&format!("return kd / {pi} + ks * spec;"));
+    Ok(())
+}
+
+/// Lafortune lobes over a Lambertian.
+fn lafortune_body(g: &mut Gen, kd: Rgb, lobes: &[LafortuneLobe]) -> Result<()> {
+    let pi = PI_LITERAL;
+    let_rgb(g, "kd", kd)?;
+    g.var_(Ty::V3, "acc", &format!("kd / {pi}"));
+    for (i, lobe) in lobes.iter().enumerate() {
+        let (cxy, cz, e) = (g.num(lobe.c_xy)?, g.num(lobe.c_z)?, g.num(lobe.exponent)?);
+        let_rgb(g, &format!("w{i}"), lobe.weight)?;
+        g.let_(
+            Ty::F32,
+            &format!("dot{i}"),
+            &format!("{cxy} * (l.x * v.x + l.y * v.y) + {cz} * l.z * v.z"),
+        );
+        g.line(&format!(
+            "if (dot{i} > 0.0) {{ acc = acc + w{i} * pow(dot{i}, {e}); }}"
+        ));
+    }
+    g.line("return acc;");
     Ok(())
 }
 

@@ -192,16 +192,90 @@ pub fn prepare(
     resolver: &dyn MaterialResolver,
     files: FileAccess,
 ) -> Result<PreparedScene> {
+    check_sizes(scene)?;
+    let camera = prepare_camera(
+        &scene.camera,
+        scene.width_px as f32 / scene.height_px as f32,
+    )?;
+    non_negative3(scene.background_rgb, "background_rgb")?;
+    let (objects, materials) = prepare_objects(scene, resolver)?;
+    let lights: Vec<Light> = if scene.lights.is_empty() {
+        vec![default_environment()]
+    } else {
+        scene.lights.clone()
+    };
+    let mut directional = Vec::new();
+    let mut point = Vec::new();
+    let mut env = None;
+    for (i, light) in lights.iter().enumerate() {
+        let at = format!("lights[{i}]");
+        match light {
+            Light::Directional {
+                dir_to_light_world,
+                irradiance_rgb,
+            } => {
+                finite3(*dir_to_light_world, &format!("{at}.dir_to_light_world"))?;
+                if length(*dir_to_light_world) < 1e-6 {
+                    return Err(RenderError::Scene(format!(
+                        "{at}.dir_to_light_world is zero"
+                    )));
+                }
+                non_negative3(*irradiance_rgb, &format!("{at}.irradiance_rgb"))?;
+                directional.push((normalize(*dir_to_light_world), *irradiance_rgb));
+            }
+            Light::Point {
+                position_world,
+                intensity_rgb,
+            } => {
+                finite3(*position_world, &format!("{at}.position_world"))?;
+                non_negative3(*intensity_rgb, &format!("{at}.intensity_rgb"))?;
+                point.push((*position_world, *intensity_rgb));
+            }
+            Light::Environment { .. } => {
+                if env.is_some() {
+                    return Err(RenderError::Scene(format!(
+                        "{at}: a scene has at most one environment light"
+                    )));
+                }
+                env = Some(prepare_environment(light, &at, files)?);
+            }
+        }
+    }
+    if let Some(env) = &mut env {
+        // The split between light and BSDF samples, combined by MIS, from the
+        // materials' sampling tables.
+        env.bsdf_samplers = materials.iter().map(|m| BsdfSampler::new(m)).collect();
+        env.bsdf_fraction = env
+            .bsdf_samplers
+            .iter()
+            .map(BsdfSampler::bsdf_fraction)
+            .fold(0.1, f32::max);
+        let total = env.samples_per_pixel();
+        let bsdf = env.bsdf_share_of(total);
+        env.set_samples_per_pixel(total - bsdf, bsdf);
+    }
+    Ok(PreparedScene {
+        width_px: scene.width_px,
+        height_px: scene.height_px,
+        camera,
+        exposure_ev: scene.camera.exposure_ev,
+        objects,
+        materials,
+        directional,
+        point,
+        env,
+        background_rgb: scene.background_rgb,
+    })
+}
+
+/// The image size and the object and light counts within the service's limits.
+fn check_sizes(scene: &Scene) -> Result<()> {
     let bad = |msg: String| Err(RenderError::Scene(msg));
     for (name, v) in [("width_px", scene.width_px), ("height_px", scene.height_px)] {
         if v == 0 || v > MAX_SIDE_PX {
             return bad(format!("{name} is {v}; it must be in 1..={MAX_SIDE_PX}"));
         }
     }
-    let camera = prepare_camera(
-        &scene.camera,
-        scene.width_px as f32 / scene.height_px as f32,
-    )?;
     if scene.objects.is_empty() {
         return bad("objects is empty; a scene needs at least one object".into());
     }
@@ -217,8 +291,15 @@ pub fn prepare(
             scene.lights.len()
         ));
     }
-    non_negative3(scene.background_rgb, "background_rgb")?;
+    Ok(())
+}
 
+/// Each object's mesh and the index of its material; each distinct material
+/// reference is resolved once.
+fn prepare_objects(
+    scene: &Scene,
+    resolver: &dyn MaterialResolver,
+) -> Result<(Vec<PreparedObject>, Vec<Arc<RenderMaterial>>)> {
     let mut materials: Vec<Arc<RenderMaterial>> = Vec::new();
     let mut material_refs: Vec<&MaterialRef> = Vec::new();
     let mut objects = Vec::with_capacity(scene.objects.len());
@@ -243,121 +324,69 @@ pub fn prepare(
             material,
         });
     }
+    Ok((objects, materials))
+}
 
-    let mut directional = Vec::new();
-    let mut point = Vec::new();
-    let mut env = None;
-    let lights: Vec<Light> = if scene.lights.is_empty() {
-        vec![default_environment()]
-    } else {
-        scene.lights.clone()
+/// An environment light (`at` names it in errors): its map, its pool of light
+/// samples, and its sample count, or progressive passes when it has none. The BSDF
+/// share is set once the materials are known.
+fn prepare_environment(light: &Light, at: &str, files: FileAccess) -> Result<PreparedEnv> {
+    let bad = |msg: String| Err(RenderError::Scene(msg));
+    let Light::Environment {
+        map,
+        intensity,
+        samples_per_pixel,
+        visible,
+    } = light
+    else {
+        return bad(format!("{at} is not an environment light"));
     };
-    for (i, light) in lights.iter().enumerate() {
-        let at = format!("lights[{i}]");
-        match light {
-            Light::Directional {
-                dir_to_light_world,
-                irradiance_rgb,
-            } => {
-                finite3(*dir_to_light_world, &format!("{at}.dir_to_light_world"))?;
-                if length(*dir_to_light_world) < 1e-6 {
-                    return bad(format!("{at}.dir_to_light_world is zero"));
-                }
-                non_negative3(*irradiance_rgb, &format!("{at}.irradiance_rgb"))?;
-                directional.push((normalize(*dir_to_light_world), *irradiance_rgb));
+    if !(intensity.is_finite() && *intensity >= 0.0) {
+        return bad(format!("{at}.intensity must be finite and >= 0"));
+    }
+    if let Some(spp) = samples_per_pixel
+        && !(1..=4096).contains(spp)
+    {
+        return bad(format!(
+            "{at}.samples_per_pixel is {spp}; it must be in 1..=4096"
+        ));
+    }
+    let progressive = samples_per_pixel.is_none().then(Progressive::default);
+    let spp = samples_per_pixel.unwrap_or(Progressive::default().max_samples_per_pixel);
+    let map = Arc::new(match map {
+        EnvironmentMap::Sky {
+            sun_elevation_deg,
+            sun_azimuth_deg,
+        } => {
+            if !(sun_elevation_deg.is_finite() && sun_azimuth_deg.is_finite()) {
+                return bad(format!("{at}.map: sun angles must be finite"));
             }
-            Light::Point {
-                position_world,
-                intensity_rgb,
-            } => {
-                finite3(*position_world, &format!("{at}.position_world"))?;
-                non_negative3(*intensity_rgb, &format!("{at}.intensity_rgb"))?;
-                point.push((*position_world, *intensity_rgb));
-            }
-            Light::Environment {
-                map,
-                intensity,
-                samples_per_pixel,
-                visible,
-            } => {
-                if env.is_some() {
-                    return bad(format!("{at}: a scene has at most one environment light"));
-                }
-                if !(intensity.is_finite() && *intensity >= 0.0) {
-                    return bad(format!("{at}.intensity must be finite and >= 0"));
-                }
-                if let Some(spp) = samples_per_pixel
-                    && !(1..=4096).contains(spp)
-                {
-                    return bad(format!(
-                        "{at}.samples_per_pixel is {spp}; it must be in 1..=4096"
-                    ));
-                }
-                let progressive = samples_per_pixel.is_none().then(Progressive::default);
-                let spp = samples_per_pixel.unwrap_or(Progressive::default().max_samples_per_pixel);
-                let map = Arc::new(match map {
-                    EnvironmentMap::Sky {
-                        sun_elevation_deg,
-                        sun_azimuth_deg,
-                    } => {
-                        if !(sun_elevation_deg.is_finite() && sun_azimuth_deg.is_finite()) {
-                            return bad(format!("{at}.map: sun angles must be finite"));
-                        }
-                        EnvMap::sky(*sun_elevation_deg, *sun_azimuth_deg)
-                    }
-                    EnvironmentMap::File { path } => match files {
-                        FileAccess::Allowed => EnvMap::from_file(path)?,
-                        FileAccess::Denied => {
-                            return bad(format!(
-                                "{at}.map: file environment maps are only read by local renders"
-                            ));
-                        }
-                    },
-                });
-                let sampler = EnvSampler::new(&map)?;
-                let samples = sampler.pool(&map, pool_size(spp), *intensity);
-                // The split between light and BSDF samples, combined by MIS, is set below
-                // from the materials' tables, once they are all known.
-                let bsdf = 0;
-                env = Some(PreparedEnv {
-                    map,
-                    samples,
-                    texel_density: sampler.texel_density(),
-                    intensity: *intensity,
-                    light_samples_per_pixel: spp - bsdf,
-                    bsdf_samples_per_pixel: bsdf,
-                    bsdf_samplers: Vec::new(),
-                    light_sample_offset: 0,
-                    bsdf_sample_offset: 0,
-                    bsdf_fraction: 0.5,
-                    progressive,
-                    visible: *visible,
-                });
-            }
+            EnvMap::sky(*sun_elevation_deg, *sun_azimuth_deg)
         }
-    }
-    if let Some(env) = &mut env {
-        env.bsdf_samplers = materials.iter().map(|m| BsdfSampler::new(m)).collect();
-        env.bsdf_fraction = env
-            .bsdf_samplers
-            .iter()
-            .map(BsdfSampler::bsdf_fraction)
-            .fold(0.1, f32::max);
-        let total = env.samples_per_pixel();
-        let bsdf = env.bsdf_share_of(total);
-        env.set_samples_per_pixel(total - bsdf, bsdf);
-    }
-    Ok(PreparedScene {
-        width_px: scene.width_px,
-        height_px: scene.height_px,
-        camera,
-        exposure_ev: scene.camera.exposure_ev,
-        objects,
-        materials,
-        directional,
-        point,
-        env,
-        background_rgb: scene.background_rgb,
+        EnvironmentMap::File { path } => match files {
+            FileAccess::Allowed => EnvMap::from_file(path)?,
+            FileAccess::Denied => {
+                return bad(format!(
+                    "{at}.map: file environment maps are only read by local renders"
+                ));
+            }
+        },
+    });
+    let sampler = EnvSampler::new(&map)?;
+    let samples = sampler.pool(&map, pool_size(spp), *intensity);
+    Ok(PreparedEnv {
+        map,
+        samples,
+        texel_density: sampler.texel_density(),
+        intensity: *intensity,
+        light_samples_per_pixel: spp,
+        bsdf_samples_per_pixel: 0,
+        bsdf_samplers: Vec::new(),
+        light_sample_offset: 0,
+        bsdf_sample_offset: 0,
+        bsdf_fraction: 0.5,
+        progressive,
+        visible: *visible,
     })
 }
 

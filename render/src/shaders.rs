@@ -11,12 +11,25 @@ pub const LIGHT_POINT: &str = include_str!("../../shaders/light_point.wgsl");
 pub const LIGHT_ENV: &str = include_str!("../../shaders/light_env.wgsl");
 /// The environment map binding and its texel lookup, for the light and the background.
 pub const ENV_LOOKUP: &str = include_str!("../../shaders/env_lookup.wgsl");
-/// `specula_sample` and `specula_pdf` over a material's θ_h table (environment scenes,
-/// and exported code).
-pub const BSDF_SAMPLING: &str = include_str!("../../shaders/bsdf_sampling.wgsl");
-/// The same two functions for exported GLSL and HLSL, with `VEC3`/`VEC4` standing for
-/// the language's vector types and the table as `SPECULA_SAMPLING_CDF`.
-pub const BSDF_SAMPLING_C: &str = include_str!("../../shaders/bsdf_sampling.glsl");
+/// `specula_sample` and `specula_pdf`: the cosine lobe mixed with a material's
+/// specular lobe (environment scenes, and exported code), which is one of the
+/// `LOBE_*` pairs below (`render::sampling::Lobe`).
+pub const BSDF_SAMPLING: &str = include_str!("../../shaders/sampling/mix.wgsl");
+/// The same two functions for exported GLSL and HLSL, with `VEC2`/`VEC3`/`VEC4`
+/// standing for the language's vector types.
+pub const BSDF_SAMPLING_C: &str = include_str!("../../shaders/sampling/mix.glsl");
+/// The θ_h table lobe.
+pub const LOBE_TABLE: &str = include_str!("../../shaders/sampling/table.wgsl");
+pub const LOBE_TABLE_C: &str = include_str!("../../shaders/sampling/table.glsl");
+/// GGX visible normals.
+pub const LOBE_GGX: &str = include_str!("../../shaders/sampling/ggx.wgsl");
+pub const LOBE_GGX_C: &str = include_str!("../../shaders/sampling/ggx.glsl");
+/// Beckmann normals (Cook–Torrance, Ward).
+pub const LOBE_BECKMANN: &str = include_str!("../../shaders/sampling/beckmann.wgsl");
+pub const LOBE_BECKMANN_C: &str = include_str!("../../shaders/sampling/beckmann.glsl");
+/// A Phong lobe about the normal (Blinn–Phong, Ashikhmin–Shirley).
+pub const LOBE_PHONG: &str = include_str!("../../shaders/sampling/phong.wgsl");
+pub const LOBE_PHONG_C: &str = include_str!("../../shaders/sampling/phong.glsl");
 /// The fragment entry; `SHADE_LIGHTS` is replaced by the calls.
 pub const MAIN: &str = include_str!("../../shaders/main.wgsl");
 /// The visible environment's own small pipeline, without its lookup (see
@@ -42,8 +55,10 @@ pub struct LightLayout {
     pub env: bool,
 }
 
-/// The object shader for one material module under one light layout.
-pub fn object_shader(material_code: &str, lights: LightLayout) -> String {
+/// The object shader for one material module under one light layout; under an
+/// environment, `sampling_lobe` is the material's specular lobe code
+/// ([`crate::sampling::Lobe::wgsl`]).
+pub fn object_shader(material_code: &str, lights: LightLayout, sampling_lobe: &str) -> String {
     let mut src = String::with_capacity(COMMON.len() + material_code.len() + 4096);
     src.push_str(COMMON);
     src.push_str("\n// ---- material ----\n");
@@ -68,6 +83,7 @@ pub fn object_shader(material_code: &str, lights: LightLayout) -> String {
         src.push_str(ENV_LOOKUP);
         src.push_str(LIGHT_ENV);
         src.push_str(BSDF_SAMPLING);
+        src.push_str(sampling_lobe);
         calls.push("sum = sum + light_env(pixel, t, b, n, v);");
     }
     if !calls.contains(&"sum = sum + light_env(pixel, t, b, n, v);") {

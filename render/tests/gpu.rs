@@ -481,7 +481,7 @@ fn exported_code_evaluates_to_the_brdf_values() {
 
 /// The exported `specula_pdf` and `specula_sample` (WGSL and GLSL, run on the device)
 /// compute what the renderer's `BsdfSampler` computes, for a mirror-like, a glossy and
-/// a fitted material.
+/// a fitted material and each analytic sampling lobe.
 #[test]
 fn exported_sampling_matches_the_renderers_sampler() {
     use render::exported::{Probe, run};
@@ -501,6 +501,13 @@ fn exported_sampling_matches_the_renderers_sampler() {
         ),
         ("fitted ggx", (*fixtures().fitted).clone()),
     ];
+    // One material per sampling lobe: GGX visible normals (chrome), the table (two
+    // lobes, the fit), and Beckmann and Phong from the fixtures' models.
+    let lobed = fixtures::analytic_models()
+        .into_iter()
+        .filter(|m| matches!(m.name(), "cook-torrance" | "blinn-phong"))
+        .map(|m| (m.name(), RenderMaterial::Analytic(vec![m])));
+    let materials: Vec<(&str, RenderMaterial)> = materials.into_iter().chain(lobed).collect();
     let dir = |t: f32, p: f32| [t.sin() * p.cos(), t.sin() * p.sin(), t.cos()];
     let views = [dir(0.2, 0.0), dir(0.9, 2.0), dir(1.3, -1.0)];
     for (name, m) in &materials {

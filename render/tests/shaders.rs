@@ -6,6 +6,7 @@ use proto::Form;
 use render::codegen::{self, ExportTarget, Lang, Numbers};
 use render::fixtures;
 use render::material::RenderMaterial;
+use render::sampling::{BsdfSampler, Lobe};
 use render::shaders::{self, LightLayout};
 
 fn validate_wgsl(src: &str, what: &str) {
@@ -111,13 +112,26 @@ fn every_scene_shader_validates() {
         );
         modules.push((format!("highlight {preset}"), module.code));
     }
+    let lobes = [
+        Lobe::Table,
+        Lobe::GgxVisible { alpha: 0.1 },
+        Lobe::Beckmann { m: 0.2 },
+        Lobe::Phong { exponent: 50.0 },
+    ];
     for (name, code) in &modules {
         for layout in layouts {
             validate_wgsl(
-                &shaders::object_shader(code, layout),
+                &shaders::object_shader(code, layout, Lobe::Table.wgsl()),
                 &format!("{name} {layout:?}"),
             );
         }
+    }
+    // Every sampling lobe under an environment (the lobe only matters there).
+    for lobe in lobes {
+        validate_wgsl(
+            &shaders::object_shader(&modules[0].1, layouts[2], lobe.wgsl()),
+            &format!("{lobe:?} under {:?}", layouts[2]),
+        );
     }
     validate_wgsl(&shaders::background_shader(), "background");
     validate_wgsl(shaders::DISPLAY, "display");
@@ -138,6 +152,7 @@ fn scene_shaders_hold_only_what_the_scene_uses() {
             point: 0,
             env: false,
         },
+        Lobe::Table.wgsl(),
     );
     assert!(!sun_only.contains("env_samples") && !sun_only.contains("light_point"));
     let env_only = shaders::object_shader(
@@ -147,16 +162,25 @@ fn scene_shaders_hold_only_what_the_scene_uses() {
             point: 0,
             env: true,
         },
+        Lobe::Table.wgsl(),
     );
     assert!(env_only.contains("env_samples") && !env_only.contains("var<storage, read> lights"));
     // Only the basis in use: Chebyshev code has no Bernstein powers, monomial code no
     // Chebyshev recurrence.
     assert!(!code.contains("px0") && code.contains("2.0 * crby"));
-    // A correction only where a channel has one (the fixture's red channel).
-    assert_eq!(code.matches("fn specula_sigma_r_correction").count(), 1);
+    // A correction only where a channel has one (the fixture's red channel): one shared
+    // correction function, with an exponent for red only, and none without corrections.
+    assert_eq!(code.matches("fn specula_correction").count(), 1);
+    assert!(code.contains("let er") && !code.contains("let eg") && !code.contains("let eb"));
+    let mut plain = fixtures::random_isf(Form::Curves, Basis::Chebyshev, 1);
+    plain.corrections = [None, None, None];
+    let plain = RenderMaterial::Isf(Box::new(plain));
     assert!(
-        !code.contains("specula_sigma_g_correction")
-            && !code.contains("specula_sigma_b_correction")
+        !plain
+            .shader_module()
+            .expect("module")
+            .code
+            .contains("specula_correction")
     );
     let mono = RenderMaterial::Isf(Box::new(fixtures::random_isf(
         Form::Curves,
@@ -196,9 +220,21 @@ fn exported_code_validates_in_every_language_naga_reads() {
         );
         let glsl = m.export(ExportTarget::Glsl, &name).expect("glsl");
         let wrapped = format!(
-            "#version 450\n{glsl}\nlayout(location = 0) out vec4 o_color;\nvoid main() {{ o_color = vec4(specula_brdf(vec3(0.3, 0.1, 0.9), vec3(-0.2, 0.3, 0.8)), 1.0); }}\n"
+            "#version 450\n{glsl}\nlayout(location = 0) out vec4 o_color;\nvoid main() {{ vec4 s = specula_sample(vec3(-0.2, 0.3, 0.8), vec3(0.5, 0.25, 0.75)); o_color = vec4(specula_brdf(vec3(0.3, 0.1, 0.9), vec3(-0.2, 0.3, 0.8)), specula_pdf(s.xyz, vec3(-0.2, 0.3, 0.8))); }}\n"
         );
         validate_glsl(&wrapped, &format!("{name} glsl export"));
+        // Only the material's own sampling lobe, and the θ_h table only for the table
+        // lobe: an analytic GGX export carries visible-normal sampling and no table.
+        let lobe = BsdfSampler::new(&m).lobe();
+        assert_eq!(
+            glsl.contains("SPECULA_SAMPLING_CDF"),
+            lobe == Lobe::Table,
+            "{name}: {lobe:?}"
+        );
+        if name == "analytic ggx" {
+            assert!(matches!(lobe, Lobe::GgxVisible { .. }), "{lobe:?}");
+            assert!(wgsl.contains("spherical-cap") && !wgsl.contains("Beckmann"));
+        }
         let explorer = m
             .export(ExportTarget::BrdfExplorer, &name)
             .expect("brdf explorer");

@@ -197,7 +197,12 @@ impl GpuRenderer {
         let mut seen_sources: Vec<u64> = Vec::new();
         for (material_index, material) in scene.materials.iter().enumerate() {
             let module = material.shader_module()?;
-            let source = shaders::object_shader(&module.code, resources.layout);
+            let sampler = scene
+                .env
+                .as_ref()
+                .map(|env| &env.bsdf_samplers[material_index]);
+            let lobe = sampler.map_or(crate::sampling::Lobe::Table, |s| s.lobe());
+            let source = shaders::object_shader(&module.code, resources.layout, lobe.wgsl());
             let pipeline = self.pipeline(&source, false, &mut stats.pipelines_created)?;
             let mut hasher = DefaultHasher::new();
             source.hash(&mut hasher);
@@ -208,10 +213,7 @@ impl GpuRenderer {
                 stats.shader_bytes += pipeline.shader_bytes as u64;
             }
             let measured = matches!(**material, crate::material::RenderMaterial::Measured(_));
-            let table = scene
-                .env
-                .as_ref()
-                .map(|env| env.bsdf_samplers[material_index].gpu_block());
+            let table = sampler.map(|s| s.gpu_block());
             let group1 = self.material_group(&pipeline, module, measured, table.as_deref());
             let group0 = self.scene_group(&pipeline, resources);
             bindings.push((pipeline, group0, group1));

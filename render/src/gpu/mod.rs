@@ -297,6 +297,24 @@ impl GpuRenderer {
             );
         }
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let pipeline = self.compile_pipeline(source, background);
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(self.remember_failure(key, e.to_string()));
+        }
+        *created += 1;
+        let entry = Arc::new(CachedPipeline {
+            pipeline,
+            shader_bytes: source.len(),
+        });
+        if let Ok(mut m) = self.pipelines.lock() {
+            m.insert(key, entry.clone());
+        }
+        Ok(entry)
+    }
+
+    /// The object (or background) pipeline of `source`, with the layout wgpu derives
+    /// from the shader; errors land in the caller's validation scope.
+    fn compile_pipeline(&self, source: &str, background: bool) -> wgpu::RenderPipeline {
         let module = self
             .device
             .create_shader_module(wgpu::ShaderModuleDescriptor {
@@ -313,8 +331,7 @@ impl GpuRenderer {
             step_mode: wgpu::VertexStepMode::Vertex,
             attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3],
         })];
-        let pipeline = self
-            .device
+        self.device
             .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                 label: Some(if background { "background" } else { "object" }),
                 layout: None,
@@ -353,19 +370,7 @@ impl GpuRenderer {
                 }),
                 multiview_mask: None,
                 cache: None,
-            });
-        if let Some(e) = pollster::block_on(scope.pop()) {
-            return Err(self.remember_failure(key, e.to_string()));
-        }
-        *created += 1;
-        let entry = Arc::new(CachedPipeline {
-            pipeline,
-            shader_bytes: source.len(),
-        });
-        if let Ok(mut m) = self.pipelines.lock() {
-            m.insert(key, entry.clone());
-        }
-        Ok(entry)
+            })
     }
 
     /// Records that the pipeline of source hash `key` failed, so that later renders

@@ -1,10 +1,12 @@
 //! BSDF importance sampling for every material the renderer draws, and the random
-//! numbers that drive it. One routine serves the ISF, the analytic models, measured MERL
-//! data and highlights alike: a tabulated distribution of the half-vector angle θ_h,
-//! built once per material from its own `cos_weighted` evaluation, mixed with a cosine
-//! lobe. `shaders/light_env.wgsl` implements the same sample and pdf in f32, reading
-//! the table from a uniform block; the CPU reference calls the functions below, so the
-//! two draw the same directions.
+//! numbers that drive it. A sampler mixes a cosine lobe with the material's specular
+//! lobe ([`Lobe`]): the model's standard routine for an analytic material with one
+//! specular term (GGX visible normals, Beckmann, Phong), and otherwise (the ISF,
+//! measured MERL data, highlights, sums of lobes) a tabulated distribution of the
+//! half-vector angle θ_h, built once per material from its own `cos_weighted`
+//! evaluation. `shaders/sampling/` implements the same sample and pdf in f32 for the
+//! GPU path, reading the table and the lobe's parameter from a uniform block; the CPU
+//! reference calls the functions below, so the two draw the same directions.
 //!
 //! The table has `BINS` bins uniform in u, with θ_h = (π/2)·u² (MERL's square-root
 //! spacing), so that a mirror-like lobe of a few thousandths of a radian still spans
@@ -14,8 +16,12 @@
 //!   p(h)   = p(θ_h) / (2π sin θ_h)                  (φ_h uniform),
 //!   p(l)   = p(h) / (4 |v·h|)                        (l = 2(v·h)h − v),
 //!
-//! and the mixture p = w_d·cos θ_l/π + (1 − w_d)·p(l). Any table gives an unbiased
+//! and the mixture p = w_d·cos θ_l/π + (1 − w_d)·p(l). Any lobe gives an unbiased
 //! estimate under multiple importance sampling; a good one only lowers the noise.
+
+mod lobe;
+
+pub use lobe::Lobe;
 
 use brdf::geometry::Vec3;
 
@@ -41,6 +47,8 @@ pub struct BsdfSampler {
     diffuse_weight: f32,
     /// The share of the material's mass within 10° of the mirror direction.
     peaked: f32,
+    /// Where the specular half vectors come from.
+    lobe: Lobe,
 }
 
 /// The view directions a table averages over (θ_v in degrees, φ_v = 0; the material is
@@ -129,6 +137,7 @@ impl BsdfSampler {
             cdf,
             diffuse_weight,
             peaked,
+            lobe: Lobe::of(material),
         }
     }
 
@@ -146,10 +155,21 @@ impl BsdfSampler {
         self.diffuse_weight
     }
 
-    /// The uniform block `BsdfTable` of `shaders/light_env.wgsl`: (w_d, 0, 0, 0), then
-    /// the CDF's upper bin edges c₁ … c_BINS.
+    /// The specular lobe's routine.
+    pub fn lobe(&self) -> Lobe {
+        self.lobe
+    }
+
+    /// The same sampler drawing its specular half vectors from `lobe` instead (any lobe
+    /// stays unbiased under MIS; the convergence benchmark compares them).
+    pub fn with_lobe(self, lobe: Lobe) -> BsdfSampler {
+        BsdfSampler { lobe, ..self }
+    }
+
+    /// The uniform block `BsdfTable` of `shaders/light_env.wgsl`: (w_d, shape, 0, 0),
+    /// then the CDF's upper bin edges c₁ … c_BINS.
     pub fn gpu_block(&self) -> Vec<f32> {
-        let mut block = vec![self.diffuse_weight, 0.0, 0.0, 0.0];
+        let mut block = vec![self.diffuse_weight, self.lobe.shape(), 0.0, 0.0];
         block.extend_from_slice(&self.cdf[1..]);
         block
     }
@@ -165,27 +185,14 @@ impl BsdfSampler {
             let l = [r * phi.cos(), r * phi.sin(), (1.0 - u[1]).max(0.0).sqrt()];
             return (l[2] > 0.0).then_some(l);
         }
-        // Invert the CDF by bisection (8 steps for 256 bins, as the shader does).
-        let (mut lo, mut hi) = (0usize, BINS);
-        while hi - lo > 1 {
-            let mid = (lo + hi) / 2;
-            if self.cdf[mid] <= u[1] {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
+        if v[2] <= 0.0 {
+            return None;
         }
-        let (c0, c1) = (self.cdf[lo], self.cdf[lo + 1]);
-        let t = if c1 > c0 {
-            ((u[1] - c0) / (c1 - c0)).clamp(0.0, 1.0)
-        } else {
-            0.5
+        let h = match self.lobe {
+            Lobe::Table => self.table_sample_h([u[1], u[2]]),
+            lobe => lobe.sample_h(v, [u[1], u[2]]),
         };
-        let uu = (lo as f32 + t) / BINS as f32;
-        let theta_h = 0.5 * PI * uu * uu;
-        let phi_h = 2.0 * PI * u[2];
-        let (st, ct) = theta_h.sin_cos();
-        let h = [st * phi_h.cos(), st * phi_h.sin(), ct];
+        // l = 2(v·h)h − v.
         let vh = v[0] * h[0] + v[1] * h[1] + v[2] * h[2];
         if vh <= 0.0 {
             return None;
@@ -198,6 +205,31 @@ impl BsdfSampler {
         (l[2] > 0.0).then_some(l)
     }
 
+    /// A half vector from the table: θ_h by inverting the CDF (bisection, 8 steps for
+    /// 256 bins, as the shader does), φ_h = 2π u₁.
+    fn table_sample_h(&self, u: [f32; 2]) -> V3 {
+        let (mut lo, mut hi) = (0usize, BINS);
+        while hi - lo > 1 {
+            let mid = (lo + hi) / 2;
+            if self.cdf[mid] <= u[0] {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let (c0, c1) = (self.cdf[lo], self.cdf[lo + 1]);
+        let t = if c1 > c0 {
+            ((u[0] - c0) / (c1 - c0)).clamp(0.0, 1.0)
+        } else {
+            0.5
+        };
+        let uu = (lo as f32 + t) / BINS as f32;
+        let theta_h = 0.5 * PI * uu * uu;
+        let phi_h = 2.0 * PI * u[1];
+        let (st, ct) = theta_h.sin_cos();
+        [st * phi_h.cos(), st * phi_h.sin(), ct]
+    }
+
     /// The solid-angle density of `sample` at `l` (both in the local frame).
     pub fn pdf(&self, l: V3, v: V3) -> f32 {
         if l[2] <= 0.0 {
@@ -206,7 +238,7 @@ impl BsdfSampler {
         let diffuse = self.diffuse_weight * l[2] / PI;
         let hs = [l[0] + v[0], l[1] + v[1], l[2] + v[2]];
         let len = (hs[0] * hs[0] + hs[1] * hs[1] + hs[2] * hs[2]).sqrt();
-        if len <= 1e-12 {
+        if len <= 1e-12 || v[2] <= 0.0 {
             return diffuse;
         }
         let h = [hs[0] / len, hs[1] / len, hs[2] / len];
@@ -214,50 +246,83 @@ impl BsdfSampler {
         if h[2] <= 0.0 || vh <= 0.0 {
             return diffuse;
         }
+        let lobe = match self.lobe {
+            Lobe::Table => self.table_pdf(h, vh),
+            lobe => lobe.pdf(v, h, vh),
+        };
+        diffuse + (1.0 - self.diffuse_weight) * lobe
+    }
+
+    /// p(l) = [m_k·BINS/(π u)]/(2π sin θ_h)/(4 v·h) for the table's half vector h.
+    fn table_pdf(&self, h: V3, vh: f32) -> f32 {
         let theta_h = h[2].min(1.0).acos();
         let uu = (theta_h / (0.5 * PI)).sqrt().clamp(MIN_U, 1.0);
         let k = ((uu * BINS as f32) as usize).min(BINS - 1);
         let m = self.cdf[k + 1] - self.cdf[k];
         let sin_theta_h = (0.5 * PI * uu * uu).sin();
         let p_h = m * BINS as f32 / (PI * uu) / (2.0 * PI * sin_theta_h);
-        diffuse + (1.0 - self.diffuse_weight) * p_h / (4.0 * vh)
+        p_h / (4.0 * vh)
     }
 }
 
 impl BsdfSampler {
-    /// `specula_sample` and `specula_pdf` over this table, self-contained, in `lang`
-    /// (the table as constants): what an export appends beside `specula_brdf`.
+    /// `specula_sample` and `specula_pdf` for this material, self-contained, in `lang`:
+    /// what an export appends beside `specula_brdf`. Only the material's own lobe is
+    /// included, and the θ_h table (as constants) only when that lobe is the table.
     pub fn export(&self, lang: Lang) -> String {
+        let table = self.lobe == Lobe::Table;
         let cdf: Vec<String> = self.cdf.iter().map(|c| format!("{c:.9e}")).collect();
         let cdf = cdf.join(", ");
         let w_d = format!("{:.9e}", self.diffuse_weight);
+        let shape = format!("{:.9e}", self.lobe.shape());
         let n = BINS + 1;
         match lang {
-            Lang::Wgsl => format!(
-                "// ---- importance sampling ----\n\
-                 var<private> SPECULA_SAMPLING_CDF: array<f32, {n}> = array<f32, {n}>({cdf});\n\n\
-                 fn specula_sampling_cdf(k: u32) -> f32 {{\n    return SPECULA_SAMPLING_CDF[k];\n}}\n\n\
-                 fn specula_sampling_lobe_weight() -> f32 {{\n    return {w_d};\n}}\n\n{}",
-                crate::shaders::BSDF_SAMPLING
-            ),
-            Lang::Glsl => format!(
-                "// ---- importance sampling ----\n\
-                 const float SPECULA_SAMPLING_PI = 3.14159265358979;\n\
-                 const float SPECULA_SAMPLING_LOBE_WEIGHT = {w_d};\n\
-                 const float SPECULA_SAMPLING_CDF[{n}] = float[{n}]({cdf});\n\n{}",
-                crate::shaders::BSDF_SAMPLING_C
-                    .replace("VEC3", "vec3")
-                    .replace("VEC4", "vec4")
-            ),
-            Lang::Hlsl => format!(
-                "// ---- importance sampling ----\n\
-                 static const float SPECULA_SAMPLING_PI = 3.14159265358979;\n\
-                 static const float SPECULA_SAMPLING_LOBE_WEIGHT = {w_d};\n\
-                 static const float SPECULA_SAMPLING_CDF[{n}] = {{ {cdf} }};\n\n{}",
-                crate::shaders::BSDF_SAMPLING_C
-                    .replace("VEC3", "float3")
-                    .replace("VEC4", "float4")
-            ),
+            Lang::Wgsl => {
+                let table_code = if table {
+                    format!(
+                        "var<private> SPECULA_SAMPLING_CDF: array<f32, {n}> = array<f32, {n}>({cdf});\n\n\
+                         fn specula_sampling_cdf(k: u32) -> f32 {{\n    return SPECULA_SAMPLING_CDF[k];\n}}\n\n"
+                    )
+                } else {
+                    String::new()
+                };
+                format!(
+                    "// ---- importance sampling ----\n{table_code}\
+                     fn specula_sampling_lobe_weight() -> f32 {{\n    return {w_d};\n}}\n\n\
+                     fn specula_sampling_shape() -> f32 {{\n    return {shape};\n}}\n\n{}\n{}",
+                    crate::shaders::BSDF_SAMPLING,
+                    self.lobe.wgsl()
+                )
+            }
+            Lang::Glsl | Lang::Hlsl => {
+                let (prefix, vec2, vec3, vec4) = match lang {
+                    Lang::Glsl => ("const", "vec2", "vec3", "vec4"),
+                    _ => ("static const", "float2", "float3", "float4"),
+                };
+                let table_code = match (table, lang) {
+                    (false, _) => String::new(),
+                    (true, Lang::Glsl) => {
+                        format!("const float SPECULA_SAMPLING_CDF[{n}] = float[{n}]({cdf});\n")
+                    }
+                    (true, _) => {
+                        format!("static const float SPECULA_SAMPLING_CDF[{n}] = {{ {cdf} }};\n")
+                    }
+                };
+                let code = format!(
+                    "{}\n{}",
+                    self.lobe.c_source(),
+                    crate::shaders::BSDF_SAMPLING_C
+                );
+                format!(
+                    "// ---- importance sampling ----\n\
+                     {prefix} float SPECULA_SAMPLING_PI = 3.14159265358979;\n\
+                     {prefix} float SPECULA_SAMPLING_LOBE_WEIGHT = {w_d};\n\
+                     {prefix} float SPECULA_SAMPLING_SHAPE = {shape};\n{table_code}\n{}",
+                    code.replace("VEC2", vec2)
+                        .replace("VEC3", vec3)
+                        .replace("VEC4", vec4)
+                )
+            }
         }
     }
 }
@@ -380,10 +445,11 @@ mod tests {
                 observed[i * PHI_BINS + j] += 1.0;
             }
         }
-        // Expected: ∫ pdf dω over each bin, dω = d(cos θ) dφ, by a 12×12 midpoint rule.
+        // Expected: ∫ pdf dω over each bin, dω = d(cos θ) dφ, by a 40×40 midpoint rule
+        // (fine enough for an α = 0.1 GGX lobe at an 88° view).
         let mut expected = vec![0.0f64; THETA_BINS * PHI_BINS];
         let mut integral = 0.0f64;
-        const SUB: usize = 12;
+        const SUB: usize = 40;
         for i in 0..THETA_BINS {
             for j in 0..PHI_BINS {
                 let mut sum = 0.0f64;
@@ -413,19 +479,102 @@ mod tests {
         assert_chi_square(&observed, &expected);
     }
 
+    fn analytic(model: &str, params: &[(&str, &str)]) -> RenderMaterial {
+        let params: Vec<(String, String)> = params
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect();
+        RenderMaterial::Analytic(vec![
+            AnalyticModel::from_params(model, &params).expect(model),
+        ])
+    }
+
+    /// Every lobe against its pdf, from normal to grazing views: the analytic models'
+    /// own routines and the table (a Lambertian, a sum of two GGX lobes, Lafortune).
     #[test]
     fn sampling_matches_the_pdf_by_chi_square() {
-        for (name, material) in [
+        let cases = [
             ("ggx 0.3", ggx(0.3, 0.1)),
             ("ggx 0.1", ggx(0.1, 0.02)),
+            (
+                "cook-torrance 0.25",
+                analytic("cook-torrance", &[("roughness", "0.25"), ("kd", "0.1")]),
+            ),
+            (
+                "ward 0.2",
+                analytic("ward", &[("alpha", "0.2"), ("kd", "0.05")]),
+            ),
+            (
+                "blinn-phong 40",
+                analytic("blinn-phong", &[("exponent", "40"), ("kd", "0.1")]),
+            ),
+            (
+                "ashikhmin-shirley 20",
+                analytic("ashikhmin-shirley", &[("exponent", "20")]),
+            ),
             ("lambert", lambert()),
-        ] {
+            (
+                "two-lobe ggx",
+                RenderMaterial::Analytic(crate::fixtures::two_lobe_ggx()),
+            ),
+            (
+                "lafortune",
+                RenderMaterial::Analytic(vec![
+                    crate::fixtures::analytic_models().pop().expect("lafortune"),
+                ]),
+            ),
+        ];
+        for (name, material) in cases {
             let sampler = BsdfSampler::new(&material);
-            for v in [dir(0.0, 0.0), dir(40.0, 30.0), dir(75.0, 200.0)] {
+            eprintln!("{name}: {:?}", sampler.lobe());
+            // The table's p(h) ∝ m₀/u³ at θ_h → 0, an integrable peak at the mirror
+            // direction that the midpoint rule cannot integrate inside one horizon bin:
+            // the grazing view is for the analytic lobes, whose densities are bounded.
+            let views = [
+                dir(0.0, 0.0),
+                dir(40.0, 30.0),
+                dir(75.0, 200.0),
+                dir(88.0, 10.0),
+            ];
+            let grazing = sampler.lobe() != Lobe::Table;
+            for &v in &views[..if grazing { 4 } else { 3 }] {
                 eprintln!("{name} v = {v:?}");
                 chi_square(&sampler, v);
             }
         }
+    }
+
+    /// Each analytic model gets its standard routine; sums of lobes and the
+    /// non-microfacet models keep the table.
+    #[test]
+    fn each_model_gets_its_own_lobe() {
+        let lobe = |m: &RenderMaterial| BsdfSampler::new(m).lobe();
+        assert_eq!(lobe(&ggx(0.3, 0.1)), Lobe::GgxVisible { alpha: 0.3 });
+        assert_eq!(
+            lobe(&analytic("cook-torrance", &[("roughness", "0.25")])),
+            Lobe::Beckmann { m: 0.25 }
+        );
+        assert_eq!(
+            lobe(&analytic("ward", &[("alpha", "0.2")])),
+            Lobe::Beckmann { m: 0.2 }
+        );
+        assert_eq!(
+            lobe(&analytic("blinn-phong", &[("exponent", "40")])),
+            Lobe::Phong { exponent: 40.0 }
+        );
+        assert_eq!(lobe(&lambert()), Lobe::Table);
+        assert_eq!(
+            lobe(&RenderMaterial::Analytic(crate::fixtures::two_lobe_ggx())),
+            Lobe::Table
+        );
+        // A GGX term with no specular albedo beside a Lambertian is a diffuse surface.
+        let diffuse_ggx = RenderMaterial::Analytic(vec![AnalyticModel::Ggx {
+            kd: [0.5; 3],
+            ks: [0.0; 3],
+            alpha: 0.3,
+            f0: 0.04,
+        }]);
+        assert_eq!(lobe(&diffuse_ggx), Lobe::Table);
     }
 
     /// For a mirror-like GGX the pdf integrates to the valid fraction too (the χ²
