@@ -704,19 +704,7 @@ pub fn fit_analytic_observed(
     if all.is_empty() {
         return Err(BrdfError::Empty("no valid sample to fit".into()));
     }
-    // Ngan drops grazing configurations, where measurements are least reliable.
-    let cos80 = 80f64.to_radians().cos();
-    let usable: Vec<Obs> = match opts.objective {
-        Objective::NganCosine => all
-            .iter()
-            .copied()
-            .filter(|o| o.l.z >= cos80 && o.v.z >= cos80)
-            .collect(),
-        Objective::Isf => all.clone(),
-    };
-    // A deterministic subsample: every k-th sample.
-    let step = usable.len().div_ceil(opts.max_samples.max(1)).max(1);
-    let obs: Vec<Obs> = usable.iter().step_by(step).copied().collect();
+    let obs = fitted_samples(&all, opts);
     // kd start: π × the 20th percentile of ρ per channel (mostly the diffuse floor).
     let kd0: Vec<f64> = (0..3)
         .map(|c| {
@@ -730,29 +718,104 @@ pub fn fit_analytic_observed(
     } else {
         vec![vec![0], vec![1], vec![2]]
     };
+    let mut run = Multistart {
+        opts,
+        obs: &obs,
+        kd0: &kd0,
+        started,
+        observer,
+        evaluations: 0,
+        starts: 0,
+        cancelled: false,
+    };
     let mut lobes_per_group = Vec::new();
-    let mut evaluations = 0;
-    let mut starts = 0;
     let mut stopped = String::new();
     let mut parameter_count = 0;
-    let mut cancelled = false;
     for channels in &groups {
+        let (layout, x, why) = run.fit_group(channels)?;
+        parameter_count += layout.count();
+        stopped = if run.cancelled {
+            "cancelled".into()
+        } else {
+            why
+        };
+        lobes_per_group.push((layout, x, channels.clone()));
+    }
+    let (lobes, params) = assemble(opts, &lobes_per_group);
+    let mut fit = AnalyticFit {
+        lobes,
+        params,
+        errors: [ChannelError {
+            e2: 0.0,
+            einf: 0.0,
+            elog: None,
+        }; 3],
+        parameter_count,
+        evaluations: run.evaluations,
+        starts: run.starts,
+        wall_ms: 0.0,
+        stopped_because: stopped,
+    };
+    fit.errors = isf_errors(&all, |l, v| fit.eval(l, v));
+    let mut errors = fit.errors;
+    with_elog(&mut errors, m, &|l, v| fit.eval(l, v));
+    fit.errors = errors;
+    fit.wall_ms = started.elapsed().as_secs_f64() * 1e3;
+    Ok(fit)
+}
+
+/// The samples the solver sees: Ngan drops grazing configurations (θ > 80°), where
+/// measurements are least reliable; then a deterministic subsample, every k-th, of at
+/// most `opts.max_samples`.
+fn fitted_samples(all: &[Obs], opts: &AnalyticFitOptions) -> Vec<Obs> {
+    let cos80 = 80f64.to_radians().cos();
+    let usable: Vec<Obs> = match opts.objective {
+        Objective::NganCosine => all
+            .iter()
+            .copied()
+            .filter(|o| o.l.z >= cos80 && o.v.z >= cos80)
+            .collect(),
+        Objective::Isf => all.to_vec(),
+    };
+    let step = usable.len().div_ceil(opts.max_samples.max(1)).max(1);
+    usable.iter().step_by(step).copied().collect()
+}
+
+/// The multistart Levenberg–Marquardt runs of one fit, and what they have counted.
+struct Multistart<'a> {
+    opts: &'a AnalyticFitOptions,
+    obs: &'a [Obs],
+    kd0: &'a [f64],
+    started: Instant,
+    observer: &'a (dyn Fn(&StartEvent) -> ControlFlow<()> + Sync),
+    evaluations: usize,
+    starts: usize,
+    /// Set once the observer breaks; no further start runs.
+    cancelled: bool,
+}
+
+/// A channel group's layout, its best parameters, and why its best start stopped.
+type GroupFit = (Layout, Vec<f64>, String);
+
+impl Multistart<'_> {
+    /// The best of the model's starting shapes for `channels` fitted together; after
+    /// the first, a start runs only within the time budget and uncancelled.
+    fn fit_group(&mut self, channels: &[usize]) -> Result<GroupFit> {
+        let opts = self.opts;
         let layout = Layout {
             model: opts.model,
             lobes: opts.lobes as usize,
             channels: channels.len(),
         };
-        parameter_count += layout.count();
-        let shapes = opts.model.starts();
         let mut best: Option<(f64, Vec<f64>, String)> = None;
-        for shape0 in shapes {
-            if best.is_some() && (cancelled || started.elapsed() > opts.time_budget) {
+        for shape0 in opts.model.starts() {
+            if best.is_some() && (self.cancelled || self.started.elapsed() > opts.time_budget) {
                 break;
             }
-            let kd_start: Vec<f64> = channels.iter().map(|&c| kd0[c]).collect();
+            let kd_start: Vec<f64> = channels.iter().map(|&c| self.kd0[c]).collect();
             let problem = Problem {
                 layout: &layout,
-                obs: &obs,
+                obs: self.obs,
                 channels,
                 objective: opts.objective,
                 x: DVector::from_vec(layout.start(&kd_start, &shape0)),
@@ -760,8 +823,8 @@ pub fn fit_analytic_observed(
             let (solved, report) = LevenbergMarquardt::new()
                 .with_patience(60)
                 .minimize(problem);
-            starts += 1;
-            evaluations += report.number_of_evaluations;
+            self.starts += 1;
+            self.evaluations += report.number_of_evaluations;
             let cost = report.objective_function;
             if cost.is_finite() && best.as_ref().is_none_or(|(b, _, _)| cost < *b) {
                 best = Some((
@@ -771,22 +834,28 @@ pub fn fit_analytic_observed(
                 ));
             }
             let event = StartEvent {
-                channels: channels.clone(),
-                start: starts,
+                channels: channels.to_vec(),
+                start: self.starts,
                 cost,
                 evaluations: report.number_of_evaluations,
-                elapsed_ms: started.elapsed().as_secs_f64() * 1e3,
+                elapsed_ms: self.started.elapsed().as_secs_f64() * 1e3,
             };
-            cancelled |= observer(&event).is_break();
+            self.cancelled |= (self.observer)(&event).is_break();
         }
         let (_, x, why) = best.ok_or_else(|| BrdfError::FitFailed {
             channel: "all",
             message: "no start gave a finite objective".into(),
         })?;
-        stopped = if cancelled { "cancelled".into() } else { why };
-        lobes_per_group.push((layout, x, channels.clone()));
+        Ok((layout, x, why))
     }
-    // Assemble per-channel models into RGB lobes.
+}
+
+/// The groups' parameters as RGB terms and the named parameters a document stores.
+/// Channels fitted apart have their own shapes: one term per channel, masked to it.
+fn assemble(
+    opts: &AnalyticFitOptions,
+    lobes_per_group: &[(Layout, Vec<f64>, Vec<usize>)],
+) -> (Vec<AnalyticModel>, Vec<NamedParam>) {
     let n_lobes = if opts.model == ModelKind::Lambert {
         1
     } else {
@@ -795,25 +864,69 @@ pub fn fit_analytic_observed(
     let mut lobes: Vec<AnalyticModel> = Vec::new();
     let mut params: Vec<NamedParam> = Vec::new();
     for lobe in 0..n_lobes {
-        let mut rgb_kd = [0.0; 3];
-        let mut rgb_ks = [0.0; 3];
-        let n_shape = opts.model.shape_params().len();
-        // shape[p][c]: shape parameter p of channel c.
-        let mut shape = vec![[0.0; 3]; n_shape];
-        let mut f0 = [0.0; 3];
-        for (layout, x, channels) in &lobes_per_group {
+        let rgb = LobeRgb::gather(opts, lobes_per_group, lobe);
+        rgb.push_params(opts, lobe, &mut params);
+        for c in 0..3 {
+            if opts.shared_lobe && c > 0 {
+                break;
+            }
+            let pick = |v: [f64; 3]| -> Rgb {
+                if opts.shared_lobe {
+                    v
+                } else {
+                    std::array::from_fn(|k| if k == c { v[k] } else { 0.0 })
+                }
+            };
+            let shape_c: Vec<f64> = rgb.shape.iter().map(|p| p[c]).collect();
+            lobes.push(
+                opts.model
+                    .build(pick(rgb.kd), pick(rgb.ks), &shape_c, rgb.f0[c]),
+            );
+        }
+    }
+    (lobes, params)
+}
+
+/// One lobe's parameters per channel, gathered from the channel groups.
+struct LobeRgb {
+    kd: Rgb,
+    ks: Rgb,
+    /// shape[p][c]: shape parameter p of channel c.
+    shape: Vec<[f64; 3]>,
+    f0: Rgb,
+}
+
+impl LobeRgb {
+    fn gather(
+        opts: &AnalyticFitOptions,
+        lobes_per_group: &[(Layout, Vec<f64>, Vec<usize>)],
+        lobe: usize,
+    ) -> LobeRgb {
+        let mut rgb = LobeRgb {
+            kd: [0.0; 3],
+            ks: [0.0; 3],
+            shape: vec![[0.0; 3]; opts.model.shape_params().len()],
+            f0: [0.0; 3],
+        };
+        for (layout, x, channels) in lobes_per_group {
             let (kd, ls) = layout.decode(x);
             for (i, &c) in channels.iter().enumerate() {
-                rgb_kd[c] = if lobe == 0 { kd[i] } else { 0.0 };
+                rgb.kd[c] = if lobe == 0 { kd[i] } else { 0.0 };
                 if let Some((ks, s, f)) = ls.get(lobe) {
-                    rgb_ks[c] = ks[i];
+                    rgb.ks[c] = ks[i];
                     for (p, v) in s.iter().enumerate() {
-                        shape[p][c] = *v;
+                        rgb.shape[p][c] = *v;
                     }
-                    f0[c] = *f;
+                    rgb.f0[c] = *f;
                 }
             }
         }
+        rgb
+    }
+
+    /// The lobe's named parameters (`ks2`, `alpha2`, … for the second lobe), one value
+    /// for a shared lobe shape and three otherwise.
+    fn push_params(&self, opts: &AnalyticFitOptions, lobe: usize, params: &mut Vec<NamedParam>) {
         let suffix = if lobe == 0 {
             String::new()
         } else {
@@ -829,78 +942,41 @@ pub fn fit_analytic_observed(
         if lobe == 0 {
             params.push(NamedParam {
                 name: opts.model.albedo_names().0.into(),
-                value: rgb_kd.to_vec(),
+                value: self.kd.to_vec(),
             });
         }
-        if opts.model != ModelKind::Lambert {
+        if opts.model == ModelKind::Lambert {
+            return;
+        }
+        params.push(NamedParam {
+            name: format!("{}{suffix}", opts.model.albedo_names().1),
+            value: self.ks.to_vec(),
+        });
+        for (p, (name, ..)) in opts.model.shape_params().iter().enumerate() {
+            if *name == "axis" {
+                // Reported as Lafortune's own coefficients.
+                params.push(NamedParam {
+                    name: format!("c_xy{suffix}"),
+                    value: one_or_three(self.shape[p].map(|k| lafortune_axis(k).0)),
+                });
+                params.push(NamedParam {
+                    name: format!("c_z{suffix}"),
+                    value: one_or_three(self.shape[p].map(|k| lafortune_axis(k).1)),
+                });
+                continue;
+            }
             params.push(NamedParam {
-                name: format!("{}{suffix}", opts.model.albedo_names().1),
-                value: rgb_ks.to_vec(),
+                name: format!("{name}{suffix}"),
+                value: one_or_three(self.shape[p]),
             });
-            for (p, (name, ..)) in opts.model.shape_params().iter().enumerate() {
-                if *name == "axis" {
-                    // Reported as Lafortune's own coefficients.
-                    params.push(NamedParam {
-                        name: format!("c_xy{suffix}"),
-                        value: one_or_three(shape[p].map(|k| lafortune_axis(k).0)),
-                    });
-                    params.push(NamedParam {
-                        name: format!("c_z{suffix}"),
-                        value: one_or_three(shape[p].map(|k| lafortune_axis(k).1)),
-                    });
-                    continue;
-                }
-                params.push(NamedParam {
-                    name: format!("{name}{suffix}"),
-                    value: one_or_three(shape[p]),
-                });
-            }
-            if opts.model.has_f0() {
-                params.push(NamedParam {
-                    name: format!("f0{suffix}"),
-                    value: one_or_three(f0),
-                });
-            }
         }
-        // Channels fitted apart have their own shapes: one model per channel, masked.
-        for c in 0..3 {
-            if opts.shared_lobe && c > 0 {
-                break;
-            }
-            let pick = |v: [f64; 3]| -> Rgb {
-                if opts.shared_lobe {
-                    v
-                } else {
-                    std::array::from_fn(|k| if k == c { v[k] } else { 0.0 })
-                }
-            };
-            let shape_c: Vec<f64> = shape.iter().map(|p| p[c]).collect();
-            lobes.push(
-                opts.model
-                    .build(pick(rgb_kd), pick(rgb_ks), &shape_c, f0[c]),
-            );
+        if opts.model.has_f0() {
+            params.push(NamedParam {
+                name: format!("f0{suffix}"),
+                value: one_or_three(self.f0),
+            });
         }
     }
-    let mut fit = AnalyticFit {
-        lobes,
-        params,
-        errors: [ChannelError {
-            e2: 0.0,
-            einf: 0.0,
-            elog: None,
-        }; 3],
-        parameter_count,
-        evaluations,
-        starts,
-        wall_ms: 0.0,
-        stopped_because: stopped,
-    };
-    fit.errors = isf_errors(&all, |l, v| fit.eval(l, v));
-    let mut errors = fit.errors;
-    with_elog(&mut errors, m, &|l, v| fit.eval(l, v));
-    fit.errors = errors;
-    fit.wall_ms = started.elapsed().as_secs_f64() * 1e3;
-    Ok(fit)
 }
 
 /// The raw-sample errors an analytic fit reports, of any sum of terms (an edited

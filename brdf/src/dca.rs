@@ -370,49 +370,129 @@ fn solve_step(
 ) -> Result<(Vec<f64>, Vec<f64>, f64)> {
     let (m, n) = (problem.m, problem.n);
     let cols = m + n + 1;
-    let (q_lo, q_hi, z_lo, q_floor, pb) = match step {
-        Step::Papamarkos => (
-            -Q_BOUND_PAPAMARKOS,
-            Q_BOUND_PAPAMARKOS,
-            0.0,
-            1.0,
-            p_bound(problem.basis) * Q_BOUND_PAPAMARKOS,
-        ),
-        Step::Dca { .. } => (-1.0, 1.0, f64::NEG_INFINITY, eps_q, p_bound(problem.basis)),
-    };
-    // Weighted errors can exceed the unweighted ones by max 1/w_k: z gets that room.
-    let z_bound = Z_BOUND * problem.weighted_scale().max(1.0);
-    let z_lo = z_lo.max(-z_bound);
-    let mut lower = vec![-pb; m];
-    lower.extend(std::iter::repeat_n(q_lo, n));
-    lower.push(z_lo);
-    let mut upper = vec![pb; m];
-    upper.extend(std::iter::repeat_n(q_hi, n));
-    upper.push(z_bound);
-    let mut objective = vec![0.0; cols];
-    objective[cols - 1] = 1.0;
+    let lp_step = LpStep::new(problem, step, eps_q);
     let batch = (2 * cols).max(8);
-    let (mut p_at, mut q_at) = (Vec::new(), Vec::new());
-    // Row k: ±(f Q − P) − δ w_k Q ≤ z · w_k Q_i (SPEC §10); Papamarkos: |f Q − P| ≤ z w_k.
-    let weight = |k: usize| match step {
-        Step::Papamarkos => (0.0, problem.weight(k)),
-        Step::Dca {
-            delta,
-            q_prev_at_data,
-        } => (
-            delta * problem.weight(k),
-            problem.weight(k) * q_prev_at_data[k],
-        ),
-    };
     for _round in 0..MAX_ROUNDS {
-        let mut lp = DenseLp::new(lower.clone(), upper.clone(), objective.clone());
+        let lp = lp_step.build(ws);
+        *lp_solves += 1;
+        // An interior-point solve can stall on a degenerate working set; a simplex
+        // backend, where compiled in, gets the same LP before the step is given up.
+        if deadline.is_some_and(|d| Instant::now() >= d) {
+            return Err(BrdfError::Lp(
+                "the time budget ran out inside a DCA step".into(),
+            ));
+        }
+        let x = solve_with_fallback(&lp, backend, lp_solves)?;
+        let (p, rest) = x.split_at(m);
+        let (q, z) = (&rest[..n], rest[n]);
+        let mut worst = lp_step.violations(ws, p, q, z);
+        if worst.iter().all(Vec::is_empty) {
+            return Ok((p.to_vec(), q.to_vec(), z));
+        }
+        for (kind, list) in worst.iter_mut().enumerate() {
+            list.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+            for &(_, i) in list.iter().take(batch) {
+                ws.add(kind, i);
+            }
+        }
+    }
+    Err(BrdfError::Lp(format!(
+        "the active set did not settle within {MAX_ROUNDS} rounds"
+    )))
+}
+
+/// A backend that fails (or stalls past LP_TIME_LIMIT) hands this LP, and the rest of
+/// the run, to the other backend.
+fn solve_with_fallback(
+    lp: &DenseLp,
+    backend: &mut LpBackend,
+    lp_solves: &mut u64,
+) -> Result<Vec<f64>> {
+    match lp.solve(*backend, Some(LP_TIME_LIMIT)) {
+        Ok(x) => Ok(x),
+        Err(e) => match LpBackend::available().into_iter().find(|b| b != backend) {
+            Some(other) => {
+                *lp_solves += 1;
+                let x = lp.solve(other, Some(LP_TIME_LIMIT)).map_err(|_| e)?;
+                *backend = other;
+                Ok(x)
+            }
+            None => Err(e),
+        },
+    }
+}
+
+/// One step's LP over (p, q, z): its bounds, and its rows for a working set.
+struct LpStep<'a> {
+    problem: &'a RationalProblem,
+    step: Step<'a>,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    /// Q ≥ q_floor at every point: 1 for Papamarkos, ε_Q for a DCA step.
+    q_floor: f64,
+}
+
+impl<'a> LpStep<'a> {
+    fn new(problem: &'a RationalProblem, step: Step<'a>, eps_q: f64) -> LpStep<'a> {
+        let (m, n) = (problem.m, problem.n);
+        let (q_lo, q_hi, z_lo, q_floor, pb) = match step {
+            Step::Papamarkos => (
+                -Q_BOUND_PAPAMARKOS,
+                Q_BOUND_PAPAMARKOS,
+                0.0,
+                1.0,
+                p_bound(problem.basis) * Q_BOUND_PAPAMARKOS,
+            ),
+            Step::Dca { .. } => (-1.0, 1.0, f64::NEG_INFINITY, eps_q, p_bound(problem.basis)),
+        };
+        // Weighted errors can exceed the unweighted ones by max 1/w_k: z gets that room.
+        let z_bound = Z_BOUND * problem.weighted_scale().max(1.0);
+        let z_lo = z_lo.max(-z_bound);
+        let mut lower = vec![-pb; m];
+        lower.extend(std::iter::repeat_n(q_lo, n));
+        lower.push(z_lo);
+        let mut upper = vec![pb; m];
+        upper.extend(std::iter::repeat_n(q_hi, n));
+        upper.push(z_bound);
+        LpStep {
+            problem,
+            step,
+            lower,
+            upper,
+            q_floor,
+        }
+    }
+
+    /// Row k: ±(f Q − P) − δ w_k Q ≤ z · w_k Q_i (SPEC §10); Papamarkos:
+    /// |f Q − P| ≤ z w_k. Returns (δ w_k, the weight of z).
+    fn weight(&self, k: usize) -> (f64, f64) {
+        match self.step {
+            Step::Papamarkos => (0.0, self.problem.weight(k)),
+            Step::Dca {
+                delta,
+                q_prev_at_data,
+            } => (
+                delta * self.problem.weight(k),
+                self.problem.weight(k) * q_prev_at_data[k],
+            ),
+        }
+    }
+
+    /// The LP over the working set's rows: minimise z.
+    fn build(&self, ws: &WorkingSet) -> DenseLp {
+        let problem = self.problem;
+        let (m, n) = (problem.m, problem.n);
+        let cols = m + n + 1;
+        let mut objective = vec![0.0; cols];
+        objective[cols - 1] = 1.0;
+        let mut lp = DenseLp::new(self.lower.clone(), self.upper.clone(), objective);
         for &k in &ws.rows[DATA_ERROR] {
             let phi = &problem.data_num[k * m..(k + 1) * m];
             let psi = &problem.data_den[k * n..(k + 1) * n];
             let f = problem.values[k];
             // (f − δw_k)·Q − P ≤ z·w and P − (f + δw_k)·Q ≤ z·w, with w = w_k·Q_i(x_k)
             // (δ = 0, w = w_k for Papamarkos).
-            let (delta, w) = weight(k);
+            let (delta, w) = self.weight(k);
             let mut plus = Vec::with_capacity(cols);
             plus.extend(phi.iter().map(|v| -v));
             plus.extend(psi.iter().map(|v| (f - delta) * v));
@@ -437,7 +517,7 @@ fn solve_step(
                     for (dst, v) in row[m..m + n].iter_mut().zip(&den[i * n..(i + 1) * n]) {
                         *dst = -v;
                     }
-                    lp.rows_le.push((row, -q_floor));
+                    lp.rows_le.push((row, -self.q_floor));
                 } else {
                     // −P ≤ 0, and at data points also −Q ≤ −floor
                     for (dst, v) in row[..m].iter_mut().zip(&num[i * m..(i + 1) * m]) {
@@ -449,7 +529,7 @@ fn solve_step(
                         for (dst, v) in qrow[m..m + n].iter_mut().zip(&den[i * n..(i + 1) * n]) {
                             *dst = -v;
                         }
-                        lp.rows_le.push((qrow, -q_floor));
+                        lp.rows_le.push((qrow, -self.q_floor));
                     }
                 }
             }
@@ -459,45 +539,35 @@ fn solve_step(
             row.push(0.0);
             lp.rows_eq.push((row, *b));
         }
-        *lp_solves += 1;
-        // An interior-point solve can stall on a degenerate working set; a simplex
-        // backend, where compiled in, gets the same LP before the step is given up.
-        if deadline.is_some_and(|d| Instant::now() >= d) {
-            return Err(BrdfError::Lp(
-                "the time budget ran out inside a DCA step".into(),
-            ));
-        }
-        // A backend that fails (or stalls past LP_TIME_LIMIT) hands this LP, and the
-        // rest of the run, to the other backend.
-        let x = match lp.solve(*backend, Some(LP_TIME_LIMIT)) {
-            Ok(x) => x,
-            Err(e) => match LpBackend::available().into_iter().find(|b| b != backend) {
-                Some(other) => {
-                    *lp_solves += 1;
-                    let x = lp.solve(other, Some(LP_TIME_LIMIT)).map_err(|_| e)?;
-                    *backend = other;
-                    x
-                }
-                None => return Err(e),
-            },
-        };
-        let (p, rest) = x.split_at(m);
-        let (q, z) = (&rest[..n], rest[n]);
-        // Scan every row for violations.
+        lp
+    }
+
+    /// Every row outside the working set that (p, q, z) violates, by kind, with its
+    /// violation.
+    fn violations(
+        &self,
+        ws: &WorkingSet,
+        p: &[f64],
+        q: &[f64],
+        z: f64,
+    ) -> [Vec<(f64, usize)>; KINDS] {
+        let problem = self.problem;
+        let (m, n) = (problem.m, problem.n);
+        let (mut p_at, mut q_at) = (Vec::new(), Vec::new());
         let mut worst: [Vec<(f64, usize)>; KINDS] = Default::default();
         matvec(&problem.data_num, m, p, &mut p_at);
         matvec(&problem.data_den, n, q, &mut q_at);
         for k in 0..problem.data_len() {
             let (f, pk, qk) = (problem.values[k], p_at[k], q_at[k]);
             if !ws.member[DATA_ERROR][k] {
-                let (delta, w) = weight(k);
+                let (delta, w) = self.weight(k);
                 let v = ((f - delta) * qk - pk - z * w).max(pk - (f + delta) * qk - z * w);
                 if v > ROW_TOL {
                     worst[DATA_ERROR].push((v, k));
                 }
             }
             if !ws.member[DATA_POSITIVE][k] {
-                let v = (-pk).max(q_floor - qk);
+                let v = (-pk).max(self.q_floor - qk);
                 if v > ROW_TOL {
                     worst[DATA_POSITIVE].push((v, k));
                 }
@@ -509,23 +579,12 @@ fn solve_step(
             if !ws.member[DOMAIN_P][d] && -p_at[d] > ROW_TOL {
                 worst[DOMAIN_P].push((-p_at[d], d));
             }
-            if !ws.member[DOMAIN_Q][d] && q_floor - q_at[d] > ROW_TOL {
-                worst[DOMAIN_Q].push((q_floor - q_at[d], d));
+            if !ws.member[DOMAIN_Q][d] && self.q_floor - q_at[d] > ROW_TOL {
+                worst[DOMAIN_Q].push((self.q_floor - q_at[d], d));
             }
         }
-        if worst.iter().all(Vec::is_empty) {
-            return Ok((p.to_vec(), q.to_vec(), z));
-        }
-        for (kind, list) in worst.iter_mut().enumerate() {
-            list.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
-            for &(_, i) in list.iter().take(batch) {
-                ws.add(kind, i);
-            }
-        }
+        worst
     }
-    Err(BrdfError::Lp(format!(
-        "the active set did not settle within {MAX_ROUNDS} rounds"
-    )))
 }
 
 /// δ = max_k |f_k − P/Q(x_k)|/w_k, or ∞ when Q ≤ 0 at a data point.
@@ -572,112 +631,178 @@ pub fn solve_from(
     observer: &dyn DcaObserver,
     warm: Option<&WarmStart>,
 ) -> Result<DcaOutcome> {
-    let started = Instant::now();
-    let elapsed_ms = || started.elapsed().as_secs_f64() * 1e3;
-    let mut lp_solves = 0u64;
-    let mut ws = WorkingSet::new(problem);
-    let mut q_at = Vec::new();
+    let mut run = DcaRun {
+        problem,
+        settings,
+        started: Instant::now(),
+        ws: WorkingSet::new(problem),
+        backend: settings.backend,
+        lp_solves: 0,
+        q_at: Vec::new(),
+        iterations: 0,
+        working_set: (0, 0),
+    };
     let warm = warm.filter(|w| warm_start_is_feasible(problem, w, settings.eps_q));
     if let Some(w) = warm {
         for (kind, rows) in w.rows.iter().enumerate() {
             for &i in rows {
-                if i < ws.member[kind].len() {
-                    ws.add(kind, i);
+                if i < run.ws.member[kind].len() {
+                    run.ws.add(kind, i);
                 }
             }
         }
     }
     // δ at this level is the LP solvers' own precision: the data are matched exactly.
     let exact = EXACT_RELATIVE * problem.weighted_scale();
-
-    // The start: Papamarkos's single LP (feasible, pole-free), else P = 0, Q = 1.
-    let mut current: Option<(Vec<f64>, Vec<f64>, f64)> = None;
-    let mut start_feasible = false;
-    let mut backend = settings.backend;
-    if let Some(w) = warm {
-        let delta = max_error(problem, &w.p, &w.q, &mut q_at);
-        start_feasible = true;
-        current = Some((w.p.clone(), w.q.clone(), delta));
-    } else if settings.papamarkos
-        && let Ok((p, q, _)) = solve_step(
-            problem,
-            Step::Papamarkos,
-            settings.eps_q,
-            &mut ws,
-            &mut backend,
-            &mut lp_solves,
-            settings.deadline,
-        )
-    {
-        let scale = q.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-        if scale > 0.0 {
-            let (p, q): (Vec<f64>, Vec<f64>) = (
-                p.iter().map(|v| v / scale).collect(),
-                q.iter().map(|v| v / scale).collect(),
-            );
-            let delta = max_error(problem, &p, &q, &mut q_at);
-            if delta.is_finite() {
-                start_feasible = 1.0 / scale >= settings.eps_q;
-                current = Some((p, q, delta));
-            }
-        }
-    }
-    let (p, q, mut delta) = match current {
-        Some(c) => c,
-        None => {
-            // P = 0, Q = 1 meets P ≥ 0 and Q ≥ ε_Q; it is a feasible (if poor) model
-            // unless the form adds equalities it breaks.
-            let p = vec![0.0; problem.m];
-            let q = problem.q_one.clone();
-            let delta = max_error(problem, &p, &q, &mut q_at);
-            start_feasible = problem.equalities.iter().all(|(a, b)| {
-                let lhs: f64 = a[problem.m..].iter().zip(&q).map(|(u, v)| u * v).sum();
-                (lhs - b).abs() <= 1e-12
-            });
-            (p, q, delta)
-        }
-    };
-    max_error(problem, &p, &q, &mut q_at);
+    let (p, q, delta, start_feasible) = run.start(warm);
     let mut history = vec![IterationRecord {
         iteration: 0,
         delta,
         lp_value: 0.0,
-        elapsed_ms: elapsed_ms(),
+        elapsed_ms: run.elapsed_ms(),
     }];
-    let mut best: Option<(Vec<f64>, Vec<f64>, f64)> =
-        start_feasible.then(|| (p.clone(), q.clone(), delta));
-    let mut stopped = StopReason::IterationCap;
-    let mut iterations = 0;
-    let mut working_set = ws.sizes();
-    let mut polish = LpBackend::available().into_iter().find(|b| *b != backend);
-    if observer.on_iteration(&history[0]).is_break() {
-        stopped = StopReason::Cancelled;
+    let mut best: Option<Iterate> = start_feasible.then(|| (p.clone(), q.clone(), delta));
+    run.working_set = run.ws.sizes();
+    let stopped = if observer.on_iteration(&history[0]).is_break() {
+        StopReason::Cancelled
     } else if delta <= exact && start_feasible {
-        stopped = StopReason::Exact;
+        StopReason::Exact
     } else {
+        run.iterate(observer, delta, &mut best, &mut history)?
+    };
+    let (p, q, delta) =
+        best.ok_or_else(|| BrdfError::Lp("no DCA iterate satisfied the constraints".into()))?;
+    Ok(DcaOutcome {
+        p,
+        q,
+        delta,
+        iterations: run.iterations,
+        history,
+        stopped_because: stopped,
+        lp_solves: run.lp_solves,
+        working_set: run.working_set,
+        rows: run.ws.rows,
+    })
+}
+
+/// An iterate: P's and Q's coefficients and its δ.
+type Iterate = (Vec<f64>, Vec<f64>, f64);
+
+/// The state of one DCA run between its LPs.
+struct DcaRun<'a> {
+    problem: &'a RationalProblem,
+    settings: &'a DcaSettings,
+    started: Instant,
+    ws: WorkingSet,
+    /// The LP backend in use; a failing one hands over to the other.
+    backend: LpBackend,
+    lp_solves: u64,
+    /// Q of the current iterate at the data points (the next step's weights).
+    q_at: Vec<f64>,
+    iterations: u32,
+    /// The largest working set seen (data rows, domain rows).
+    working_set: (usize, usize),
+}
+
+impl DcaRun<'_> {
+    fn elapsed_ms(&self) -> f64 {
+        self.started.elapsed().as_secs_f64() * 1e3
+    }
+
+    /// The start: the warm start, else Papamarkos's single LP (feasible, pole-free),
+    /// else P = 0, Q = 1. Returns it with its δ and whether it is feasible.
+    fn start(&mut self, warm: Option<&WarmStart>) -> (Vec<f64>, Vec<f64>, f64, bool) {
+        let (problem, settings) = (self.problem, self.settings);
+        let mut current: Option<Iterate> = None;
+        let mut start_feasible = false;
+        if let Some(w) = warm {
+            let delta = max_error(problem, &w.p, &w.q, &mut self.q_at);
+            start_feasible = true;
+            current = Some((w.p.clone(), w.q.clone(), delta));
+        } else if settings.papamarkos
+            && let Ok((p, q, _)) = solve_step(
+                problem,
+                Step::Papamarkos,
+                settings.eps_q,
+                &mut self.ws,
+                &mut self.backend,
+                &mut self.lp_solves,
+                settings.deadline,
+            )
+        {
+            let scale = q.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            if scale > 0.0 {
+                let (p, q): (Vec<f64>, Vec<f64>) = (
+                    p.iter().map(|v| v / scale).collect(),
+                    q.iter().map(|v| v / scale).collect(),
+                );
+                let delta = max_error(problem, &p, &q, &mut self.q_at);
+                if delta.is_finite() {
+                    start_feasible = 1.0 / scale >= settings.eps_q;
+                    current = Some((p, q, delta));
+                }
+            }
+        }
+        let (p, q, delta) = match current {
+            Some(c) => c,
+            None => {
+                // P = 0, Q = 1 meets P ≥ 0 and Q ≥ ε_Q; it is a feasible (if poor) model
+                // unless the form adds equalities it breaks.
+                let p = vec![0.0; problem.m];
+                let q = problem.q_one.clone();
+                let delta = max_error(problem, &p, &q, &mut self.q_at);
+                start_feasible = problem.equalities.iter().all(|(a, b)| {
+                    let lhs: f64 = a[problem.m..].iter().zip(&q).map(|(u, v)| u * v).sum();
+                    (lhs - b).abs() <= 1e-12
+                });
+                (p, q, delta)
+            }
+        };
+        max_error(problem, &p, &q, &mut self.q_at);
+        (p, q, delta, start_feasible)
+    }
+
+    /// DCA steps from δ until the stopping rule; `best` and `history` collect the
+    /// iterates. Returns why it stopped.
+    fn iterate(
+        &mut self,
+        observer: &dyn DcaObserver,
+        mut delta: f64,
+        best: &mut Option<Iterate>,
+        history: &mut Vec<IterationRecord>,
+    ) -> Result<StopReason> {
+        let (problem, settings) = (self.problem, self.settings);
+        let exact = EXACT_RELATIVE * problem.weighted_scale();
+        let mut polish = LpBackend::available()
+            .into_iter()
+            .find(|b| *b != self.backend);
+        let mut stopped = StopReason::IterationCap;
         for it in 1..=settings.max_iterations {
             if settings.deadline.is_some_and(|d| Instant::now() >= d) {
                 stopped = StopReason::TimeBudget;
                 break;
             }
-            if let Some((bp, bq, bd)) = &best {
-                ws.prune(problem, bp, bq, *bd, settings.eps_q);
+            if let Some((bp, bq, bd)) = best.as_ref() {
+                self.ws.prune(problem, bp, bq, *bd, settings.eps_q);
             }
             let step = Step::Dca {
                 delta,
-                q_prev_at_data: &q_at,
+                q_prev_at_data: &self.q_at,
             };
             let solved = solve_step(
                 problem,
                 step,
                 settings.eps_q,
-                &mut ws,
-                &mut backend,
-                &mut lp_solves,
+                &mut self.ws,
+                &mut self.backend,
+                &mut self.lp_solves,
                 settings.deadline,
             );
-            let sizes = ws.sizes();
-            working_set = (working_set.0.max(sizes.0), working_set.1.max(sizes.1));
+            let sizes = self.ws.sizes();
+            self.working_set = (
+                self.working_set.0.max(sizes.0),
+                self.working_set.1.max(sizes.1),
+            );
             let (p_new, q_new, z) = match solved {
                 Ok(x) => x,
                 Err(_)
@@ -689,27 +814,27 @@ pub fn solve_from(
                 Err(e) if best.is_none() && polish.is_none() => return Err(e),
                 Err(_) => {
                     if let Some(other) = polish.take() {
-                        backend = other;
+                        self.backend = other;
                         continue;
                     }
                     stopped = StopReason::NoImprovement;
                     break;
                 }
             };
-            iterations = it;
+            self.iterations = it;
             let mut q_at_new = Vec::new();
             let delta_new = max_error(problem, &p_new, &q_new, &mut q_at_new);
             let record = IterationRecord {
                 iteration: it,
                 delta: delta_new,
                 lp_value: z,
-                elapsed_ms: elapsed_ms(),
+                elapsed_ms: self.elapsed_ms(),
             };
             history.push(record);
             let improved = delta_new.is_finite() && best.as_ref().is_none_or(|b| delta_new < b.2);
             if improved {
-                best = Some((p_new.clone(), q_new.clone(), delta_new));
-                (delta, q_at) = (delta_new, q_at_new);
+                *best = Some((p_new.clone(), q_new.clone(), delta_new));
+                (delta, self.q_at) = (delta_new, q_at_new);
             }
             if observer.on_iteration(&record).is_break() {
                 stopped = StopReason::Cancelled;
@@ -729,27 +854,15 @@ pub fn solve_from(
                 // A step that does not improve is the LP solver's precision talking:
                 // polish with the other backend once before giving up.
                 if let Some(other) = polish.take() {
-                    backend = other;
+                    self.backend = other;
                     continue;
                 }
                 stopped = StopReason::NoImprovement;
                 break;
             }
         }
+        Ok(stopped)
     }
-    let (p, q, delta) =
-        best.ok_or_else(|| BrdfError::Lp("no DCA iterate satisfied the constraints".into()))?;
-    Ok(DcaOutcome {
-        p,
-        q,
-        delta,
-        iterations,
-        history,
-        stopped_because: stopped,
-        lp_solves,
-        working_set,
-        rows: ws.rows,
-    })
 }
 
 /// A warm start must be a valid iterate: the right sizes, |q_j| ≤ 1, Q ≥ ε_Q and P ≥ 0 at

@@ -290,135 +290,145 @@ fn polar_fade(rgb: [f32; 3]) -> Gradient {
 
 /// A new highlight from a preset shape or a thesis scenario, with `points` control points.
 pub fn preset(name: &str, points: usize) -> Result<Highlight> {
-    let size = DEFAULT_LAYER_SIZE;
-    let kd = [0.15, 0.15, 0.15];
-    let one = |curve: PolarSpline| -> Result<Highlight> {
-        Ok(Highlight::replicated(
-            LightingConfig {
-                curve,
-                layers: white_gradient(size)?,
-            },
-            kd,
-            DEFAULT_SPECULAR_SCALE,
-        ))
-    };
     match name {
-        "circle" => one(PolarSpline::circle(0.2, points)?),
-        "ellipse" => one(PolarSpline::ellipse(0.3, 0.15, points)?),
-        "petals" => one(PolarSpline::petals(4, 0.05, 0.25, points)?),
-        "star" => one(PolarSpline::star(5, 0.1, 0.3, points)?),
-        "rectangle" => one(PolarSpline::rectangle(0.4, 0.2, points)?),
-        "clover" => {
-            // Fig. 2.6: a four-leaf clover, green at n, blue at t, red at b, larger at t, b.
-            let mut h = one(PolarSpline::petals(4, 0.05, 0.25, points)?)?;
-            for (key, rgb, grow) in [
-                (Key::N, [0.0, 1.0, 0.0], 1.0),
-                (Key::T, [0.0, 0.0, 1.0], 1.4),
-                (Key::B, [1.0, 0.0, 0.0], 1.4),
-            ] {
-                let c = h.key_mut(key);
-                c.layers.paint_gradient(
-                    LayerKind::Colour,
-                    &Gradient::Polar(vec![
-                        ColourStop { at: 0.0, rgb },
-                        ColourStop { at: 1.0, rgb },
-                    ]),
-                )?;
-                c.curve = c.curve.scaled(grow)?;
-            }
-            Ok(h)
-        }
-        "dispersion" => {
-            // Fig. 2.8: round and white at normal incidence, rectangular and rainbow at
-            // grazing (the t and b keys), cartesian layers.
-            let mut h = one(PolarSpline::circle(0.15, points)?)?;
-            let rainbow = Gradient::Linear {
-                angle_rad: 0.0,
-                stops: [
-                    [1.0, 0.0, 0.0],
-                    [1.0, 0.6, 0.0],
-                    [1.0, 1.0, 0.0],
-                    [0.0, 1.0, 0.0],
-                    [0.0, 0.4, 1.0],
-                    [0.5, 0.0, 1.0],
-                ]
-                .iter()
-                .enumerate()
-                .map(|(i, rgb)| ColourStop {
-                    at: i as f64 / 5.0,
-                    rgb: *rgb,
-                })
-                .collect(),
-            };
-            for key in [Key::T, Key::B] {
-                let c = h.key_mut(key);
-                c.curve = PolarSpline::rectangle(0.5, 0.2, points)?;
-                c.layers.parametrization = Parametrization::Cartesian;
-                c.layers.paint_gradient(LayerKind::Colour, &rainbow)?;
-                c.layers.paint_gradient(
-                    LayerKind::Intensity,
-                    &Gradient::Polar(vec![
-                        ColourStop {
-                            at: 0.0,
-                            rgb: [1.0; 3],
-                        },
-                        ColourStop {
-                            at: 0.7,
-                            rgb: [0.8; 3],
-                        },
-                        ColourStop {
-                            at: 1.0,
-                            rgb: [0.0; 3],
-                        },
-                    ]),
-                )?;
-            }
-            let n = h.key_mut(Key::N);
-            n.layers.parametrization = Parametrization::Cartesian;
-            n.layers
-                .paint_gradient(LayerKind::Intensity, &polar_fade([1.0; 3]))?;
-            Ok(h)
-        }
-        "smiley" => {
-            // Fig. 2.9: a bitmap smiley in the intensity layer inside a circle; editing
-            // the curve (an hourglass) deforms it.
-            let mut h = one(PolarSpline::circle(0.25, points)?)?;
-            let mut layers =
-                Layers::uniform(size, Parametrization::Cartesian, [1.0, 0.9, 0.3], 0.0)?;
-            // Drawn upright as the object shows it (right, up), then put on the plane.
-            let upright = |p: [f64; 2]| crate::highlight::image_to_plane(p);
-            let face: Vec<[f64; 2]> = (0..64)
-                .map(|k| {
-                    let t = std::f64::consts::TAU * k as f64 / 64.0;
-                    upright([0.85 * t.cos(), 0.85 * t.sin()])
-                })
-                .collect();
-            layers.paint_brush(LayerKind::Intensity, &face, 0.08, [1.0; 3], 0.6)?;
-            // The eyes above the centre, the smile below.
-            layers.paint_brush(
-                LayerKind::Intensity,
-                &[upright([-0.3, 0.3]), upright([0.3, 0.3])],
-                0.12,
-                [1.0; 3],
-                0.6,
-            )?;
-            let smile: Vec<[f64; 2]> = (0..24)
-                .map(|k| {
-                    let t = std::f64::consts::PI * (0.15 + 0.7 * k as f64 / 23.0);
-                    upright([0.45 * t.cos(), -0.45 * t.sin()])
-                })
-                .collect();
-            layers.paint_brush(LayerKind::Intensity, &smile, 0.07, [1.0; 3], 0.6)?;
-            for key in Key::ALL {
-                h.key_mut(key).layers = layers.clone();
-            }
-            Ok(h)
-        }
+        "circle" => one_curve(PolarSpline::circle(0.2, points)?),
+        "ellipse" => one_curve(PolarSpline::ellipse(0.3, 0.15, points)?),
+        "petals" => one_curve(PolarSpline::petals(4, 0.05, 0.25, points)?),
+        "star" => one_curve(PolarSpline::star(5, 0.1, 0.3, points)?),
+        "rectangle" => one_curve(PolarSpline::rectangle(0.4, 0.2, points)?),
+        "clover" => clover(points),
+        "dispersion" => dispersion(points),
+        "smiley" => smiley(points),
         other => Err(bad(
             "preset",
             format!("{other:?}: expected one of {}", PRESETS.join(", ")),
         )),
     }
+}
+
+/// `curve` at every key, with a white gradient over a grey diffuse base.
+fn one_curve(curve: PolarSpline) -> Result<Highlight> {
+    Ok(Highlight::replicated(
+        LightingConfig {
+            curve,
+            layers: white_gradient(DEFAULT_LAYER_SIZE)?,
+        },
+        [0.15, 0.15, 0.15],
+        DEFAULT_SPECULAR_SCALE,
+    ))
+}
+
+/// Fig. 2.6: a four-leaf clover, green at n, blue at t, red at b, larger at t, b.
+fn clover(points: usize) -> Result<Highlight> {
+    let mut h = one_curve(PolarSpline::petals(4, 0.05, 0.25, points)?)?;
+    for (key, rgb, grow) in [
+        (Key::N, [0.0, 1.0, 0.0], 1.0),
+        (Key::T, [0.0, 0.0, 1.0], 1.4),
+        (Key::B, [1.0, 0.0, 0.0], 1.4),
+    ] {
+        let c = h.key_mut(key);
+        c.layers.paint_gradient(
+            LayerKind::Colour,
+            &Gradient::Polar(vec![
+                ColourStop { at: 0.0, rgb },
+                ColourStop { at: 1.0, rgb },
+            ]),
+        )?;
+        c.curve = c.curve.scaled(grow)?;
+    }
+    Ok(h)
+}
+
+/// Fig. 2.8: round and white at normal incidence, rectangular and rainbow at grazing
+/// (the t and b keys), cartesian layers.
+fn dispersion(points: usize) -> Result<Highlight> {
+    let mut h = one_curve(PolarSpline::circle(0.15, points)?)?;
+    let rainbow = Gradient::Linear {
+        angle_rad: 0.0,
+        stops: [
+            [1.0, 0.0, 0.0],
+            [1.0, 0.6, 0.0],
+            [1.0, 1.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.4, 1.0],
+            [0.5, 0.0, 1.0],
+        ]
+        .iter()
+        .enumerate()
+        .map(|(i, rgb)| ColourStop {
+            at: i as f64 / 5.0,
+            rgb: *rgb,
+        })
+        .collect(),
+    };
+    for key in [Key::T, Key::B] {
+        let c = h.key_mut(key);
+        c.curve = PolarSpline::rectangle(0.5, 0.2, points)?;
+        c.layers.parametrization = Parametrization::Cartesian;
+        c.layers.paint_gradient(LayerKind::Colour, &rainbow)?;
+        c.layers.paint_gradient(
+            LayerKind::Intensity,
+            &Gradient::Polar(vec![
+                ColourStop {
+                    at: 0.0,
+                    rgb: [1.0; 3],
+                },
+                ColourStop {
+                    at: 0.7,
+                    rgb: [0.8; 3],
+                },
+                ColourStop {
+                    at: 1.0,
+                    rgb: [0.0; 3],
+                },
+            ]),
+        )?;
+    }
+    let n = h.key_mut(Key::N);
+    n.layers.parametrization = Parametrization::Cartesian;
+    n.layers
+        .paint_gradient(LayerKind::Intensity, &polar_fade([1.0; 3]))?;
+    Ok(h)
+}
+
+/// Fig. 2.9: a bitmap smiley in the intensity layer inside a circle; editing the curve
+/// (an hourglass) deforms it.
+fn smiley(points: usize) -> Result<Highlight> {
+    let mut h = one_curve(PolarSpline::circle(0.25, points)?)?;
+    let mut layers = Layers::uniform(
+        DEFAULT_LAYER_SIZE,
+        Parametrization::Cartesian,
+        [1.0, 0.9, 0.3],
+        0.0,
+    )?;
+    // Drawn upright as the object shows it (right, up), then put on the plane.
+    let upright = |p: [f64; 2]| crate::highlight::image_to_plane(p);
+    let face: Vec<[f64; 2]> = (0..64)
+        .map(|k| {
+            let t = std::f64::consts::TAU * k as f64 / 64.0;
+            upright([0.85 * t.cos(), 0.85 * t.sin()])
+        })
+        .collect();
+    layers.paint_brush(LayerKind::Intensity, &face, 0.08, [1.0; 3], 0.6)?;
+    // The eyes above the centre, the smile below.
+    layers.paint_brush(
+        LayerKind::Intensity,
+        &[upright([-0.3, 0.3]), upright([0.3, 0.3])],
+        0.12,
+        [1.0; 3],
+        0.6,
+    )?;
+    let smile: Vec<[f64; 2]> = (0..24)
+        .map(|k| {
+            let t = std::f64::consts::PI * (0.15 + 0.7 * k as f64 / 23.0);
+            upright([0.45 * t.cos(), -0.45 * t.sin()])
+        })
+        .collect();
+    layers.paint_brush(LayerKind::Intensity, &smile, 0.07, [1.0; 3], 0.6)?;
+    for key in Key::ALL {
+        h.key_mut(key).layers = layers.clone();
+    }
+    Ok(h)
 }
 
 fn keys_of(key: &Option<String>) -> Result<Vec<Key>> {
@@ -459,13 +469,7 @@ pub fn apply(h: &mut Highlight, edit: &HighlightEdit) -> Result<()> {
             points,
             key,
         } => {
-            if !(3..=crate::highlight::MAX_POINTS as u32).contains(points) {
-                return Err(bad(
-                    "points",
-                    format!("{points} must be in 3..={}", crate::highlight::MAX_POINTS),
-                ));
-            }
-            let curve = shape(s, *points as usize)?;
+            let curve = shape_with_points(s, *points)?;
             for k in keys_of(key)? {
                 next.key_mut(k).curve = curve.clone();
             }
@@ -486,13 +490,7 @@ pub fn apply(h: &mut Highlight, edit: &HighlightEdit) -> Result<()> {
             layer,
             key,
         } => {
-            let g = match kind {
-                GradientKind::Polar => Gradient::Polar(stops(s)),
-                GradientKind::Linear => Gradient::Linear {
-                    angle_rad: angle_deg.to_radians(),
-                    stops: stops(s),
-                },
-            };
+            let g = gradient_of(*kind, s, *angle_deg);
             for k in keys_of(key)? {
                 next.key_mut(k)
                     .layers
@@ -518,20 +516,7 @@ pub fn apply(h: &mut Highlight, edit: &HighlightEdit) -> Result<()> {
             }
         }
         HighlightEdit::Filter { filter, size, key } => {
-            let f = match filter {
-                FilterKind::Gaussian => Filter::Gaussian { sigma_px: *size },
-                FilterKind::Box => {
-                    if !(size.is_finite() && *size >= 1.0 && size.fract() == 0.0) {
-                        return Err(bad(
-                            "size",
-                            format!("{size}: a box radius is a whole number of texels >= 1"),
-                        ));
-                    }
-                    Filter::Box {
-                        radius_px: *size as usize,
-                    }
-                }
-            };
+            let f = filter_of(*filter, *size)?;
             for k in keys_of(key)? {
                 next.key_mut(k).layers.filter(f)?;
             }
@@ -561,4 +546,44 @@ pub fn apply(h: &mut Highlight, edit: &HighlightEdit) -> Result<()> {
     next.validate()?;
     *h = next;
     Ok(())
+}
+
+/// A preset outline with `points` control points (3 to MAX_POINTS).
+fn shape_with_points(s: &ShapePreset, points: u32) -> Result<PolarSpline> {
+    if !(3..=crate::highlight::MAX_POINTS as u32).contains(&points) {
+        return Err(bad(
+            "points",
+            format!("{points} must be in 3..={}", crate::highlight::MAX_POINTS),
+        ));
+    }
+    shape(s, points as usize)
+}
+
+/// A gradient edit's gradient: polar, or linear at `angle_deg`.
+fn gradient_of(kind: GradientKind, s: &[GradientStop], angle_deg: f64) -> Gradient {
+    match kind {
+        GradientKind::Polar => Gradient::Polar(stops(s)),
+        GradientKind::Linear => Gradient::Linear {
+            angle_rad: angle_deg.to_radians(),
+            stops: stops(s),
+        },
+    }
+}
+
+/// A filter edit's filter; a box radius is a whole number of texels ≥ 1.
+fn filter_of(filter: FilterKind, size: f64) -> Result<Filter> {
+    Ok(match filter {
+        FilterKind::Gaussian => Filter::Gaussian { sigma_px: size },
+        FilterKind::Box => {
+            if !(size.is_finite() && size >= 1.0 && size.fract() == 0.0) {
+                return Err(bad(
+                    "size",
+                    format!("{size}: a box radius is a whole number of texels >= 1"),
+                ));
+            }
+            Filter::Box {
+                radius_px: size as usize,
+            }
+        }
+    })
 }

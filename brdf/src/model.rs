@@ -558,61 +558,7 @@ impl IsfModel {
                     &format!("{where_} correction"),
                 )?);
             }
-            channels.push(match (m.form, &ch.surface, &ch.curves) {
-                (Form::Bezier, None, None) => {
-                    let Some(bz) = &ch.bezier else {
-                        return bad(format!("{where_}: form is bezier but the channel has no bezier model"));
-                    };
-                    if !(bz.sigma00.is_finite() && bz.sigma00 >= 0.0) {
-                        return bad(format!("{where_}: sigma00 {} must be finite and >= 0", bz.sigma00));
-                    }
-                    let curve = |c: &proto::BezierCurve, name: &str| -> Result<QuadBezier> {
-                        let [x, y] = c.control;
-                        if !(x.is_finite() && (0.0..=1.0).contains(&x)) {
-                            return Err(BrdfError::InvalidMaterial(format!(
-                                "{where_} {name}: control x {x} must be in [0, 1]"
-                            )));
-                        }
-                        if !(y.is_finite() && c.weight.is_finite() && c.weight > 0.0) {
-                            return Err(BrdfError::InvalidMaterial(format!(
-                                "{where_} {name}: control y must be finite and weight > 0 (got {y}, {})",
-                                c.weight
-                            )));
-                        }
-                        Ok(QuadBezier { y0: bz.sigma00, control: c.control, weight: c.weight })
-                    };
-                    ChannelSigma::Bezier {
-                        sigma00: bz.sigma00,
-                        diffuse_per_sr: check_diffuse(bz.diffuse_per_sr, &where_)?,
-                        r_curve: curve(&bz.r_curve, "r_curve")?,
-                        s_curve: curve(&bz.s_curve, "s_curve")?,
-                    }
-                }
-                (_, _, _) if ch.bezier.is_some() => {
-                    return bad(format!("{where_}: a bezier model is only valid with form bezier"));
-                }
-                (Form::Surface, Some(rat), None) => ChannelSigma::Surface(Rational2 {
-                    basis: m.basis,
-                    num_degree: check_poly2(&rat.numerator, &format!("{where_} numerator"))?,
-                    den_degree: check_poly2(&rat.denominator, &format!("{where_} denominator"))?,
-                    numerator: rat.numerator.coefficients.clone(),
-                    denominator: rat.denominator.coefficients.clone(),
-                }),
-                (Form::Curves, None, Some(cm)) => {
-                    if !(cm.sigma00.is_finite() && cm.sigma00 >= 0.0) {
-                        return bad(format!("{where_}: sigma00 {} must be finite and >= 0", cm.sigma00));
-                    }
-                    ChannelSigma::Curves {
-                        sigma00: cm.sigma00,
-                        diffuse_per_sr: check_diffuse(cm.diffuse_per_sr, &where_)?,
-                        r_curve: curve_from(m.basis, &cm.r_curve, &format!("{where_} r_curve"))?,
-                        s_curve: curve_from(m.basis, &cm.s_curve, &format!("{where_} s_curve"))?,
-                    }
-                }
-                (form, _, _) => {
-                    return bad(format!("{where_}: form is {form:?} but the channel does not hold exactly that model"));
-                }
-            });
+            channels.push(channel_from(m, ch, &where_)?);
         }
         let channels: [ChannelSigma; 3] = channels
             .try_into()
@@ -837,3 +783,80 @@ fn curve_from(basis: Basis, c: &proto::Curve, what: &str) -> Result<Rational1> {
 
 #[cfg(test)]
 mod tests;
+
+/// One stored channel's σ, checked against the document's form: the model the form
+/// names and no other.
+fn channel_from(m: &IsfMaterial, ch: &ChannelModel, where_: &str) -> Result<ChannelSigma> {
+    let bad = |msg: String| BrdfError::InvalidMaterial(msg);
+    Ok(match (m.form, &ch.surface, &ch.curves) {
+        (Form::Bezier, None, None) => {
+            let Some(bz) = &ch.bezier else {
+                return Err(bad(format!(
+                    "{where_}: form is bezier but the channel has no bezier model"
+                )));
+            };
+            if !(bz.sigma00.is_finite() && bz.sigma00 >= 0.0) {
+                return Err(bad(format!(
+                    "{where_}: sigma00 {} must be finite and >= 0",
+                    bz.sigma00
+                )));
+            }
+            let curve = |c: &proto::BezierCurve, name: &str| -> Result<QuadBezier> {
+                let [x, y] = c.control;
+                if !(x.is_finite() && (0.0..=1.0).contains(&x)) {
+                    return Err(BrdfError::InvalidMaterial(format!(
+                        "{where_} {name}: control x {x} must be in [0, 1]"
+                    )));
+                }
+                if !(y.is_finite() && c.weight.is_finite() && c.weight > 0.0) {
+                    return Err(BrdfError::InvalidMaterial(format!(
+                        "{where_} {name}: control y must be finite and weight > 0 (got {y}, {})",
+                        c.weight
+                    )));
+                }
+                Ok(QuadBezier {
+                    y0: bz.sigma00,
+                    control: c.control,
+                    weight: c.weight,
+                })
+            };
+            ChannelSigma::Bezier {
+                sigma00: bz.sigma00,
+                diffuse_per_sr: check_diffuse(bz.diffuse_per_sr, where_)?,
+                r_curve: curve(&bz.r_curve, "r_curve")?,
+                s_curve: curve(&bz.s_curve, "s_curve")?,
+            }
+        }
+        (_, _, _) if ch.bezier.is_some() => {
+            return Err(bad(format!(
+                "{where_}: a bezier model is only valid with form bezier"
+            )));
+        }
+        (Form::Surface, Some(rat), None) => ChannelSigma::Surface(Rational2 {
+            basis: m.basis,
+            num_degree: check_poly2(&rat.numerator, &format!("{where_} numerator"))?,
+            den_degree: check_poly2(&rat.denominator, &format!("{where_} denominator"))?,
+            numerator: rat.numerator.coefficients.clone(),
+            denominator: rat.denominator.coefficients.clone(),
+        }),
+        (Form::Curves, None, Some(cm)) => {
+            if !(cm.sigma00.is_finite() && cm.sigma00 >= 0.0) {
+                return Err(bad(format!(
+                    "{where_}: sigma00 {} must be finite and >= 0",
+                    cm.sigma00
+                )));
+            }
+            ChannelSigma::Curves {
+                sigma00: cm.sigma00,
+                diffuse_per_sr: check_diffuse(cm.diffuse_per_sr, where_)?,
+                r_curve: curve_from(m.basis, &cm.r_curve, &format!("{where_} r_curve"))?,
+                s_curve: curve_from(m.basis, &cm.s_curve, &format!("{where_} s_curve"))?,
+            }
+        }
+        (form, _, _) => {
+            return Err(bad(format!(
+                "{where_}: form is {form:?} but the channel does not hold exactly that model"
+            )));
+        }
+    })
+}

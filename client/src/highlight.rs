@@ -248,20 +248,7 @@ pub fn run(remote: &Remote, command: HighlightCommand) -> Result<()> {
             stroke,
             arc_deg,
         } => {
-            let arc_rad = match arc_deg {
-                None => None,
-                Some(s) => {
-                    let v: Vec<f64> = s
-                        .split(',')
-                        .map(|p| p.trim().parse::<f64>())
-                        .collect::<Result<_, _>>()
-                        .with_context(|| format!("--arc-deg {s:?}: expected FROM,TO in degrees"))?;
-                    let [a, b] = v[..] else {
-                        bail!("--arc-deg {s:?}: expected FROM,TO in degrees");
-                    };
-                    Some([a.to_radians(), b.to_radians()])
-                }
-            };
+            let arc_rad = arc_deg.as_deref().map(arc_rad_of).transpose()?;
             edit_file(
                 &file,
                 &[HighlightEdit::FitStroke {
@@ -284,33 +271,7 @@ pub fn run(remote: &Remote, command: HighlightCommand) -> Result<()> {
         } => {
             let layer = layer_name(&layer)?;
             let edit = match (gradient, brush) {
-                (Some(g), None) => {
-                    let (kind, colours) = g.split_once(':').with_context(|| {
-                        format!("--gradient {g:?}: expected polar:#..,#.. or linear:#..,#..")
-                    })?;
-                    let kind = match kind {
-                        "polar" => GradientKind::Polar,
-                        "linear" => GradientKind::Linear,
-                        other => bail!("--gradient kind {other:?}: expected polar or linear"),
-                    };
-                    let list: Vec<[f32; 3]> =
-                        colours.split(',').map(hex_colour).collect::<Result<_>>()?;
-                    let n = list.len().max(2) - 1;
-                    HighlightEdit::Gradient {
-                        kind,
-                        stops: list
-                            .iter()
-                            .enumerate()
-                            .map(|(i, rgb)| GradientStop {
-                                at: i as f64 / n as f64,
-                                rgb: *rgb,
-                            })
-                            .collect(),
-                        angle_deg,
-                        layer,
-                        key,
-                    }
-                }
+                (Some(g), None) => gradient_edit(&g, angle_deg, layer, key)?,
                 (None, Some(path)) => HighlightEdit::Brush {
                     points: read_points(&path)?,
                     radius,
@@ -329,7 +290,7 @@ pub fn run(remote: &Remote, command: HighlightCommand) -> Result<()> {
             image,
             layer,
         } => {
-            let png = client::png_base64_of_image(&image).map_err(anyhow::Error::msg)?;
+            let png = client::png_base64_of_image(&image)?;
             edit_file(
                 &file,
                 &[HighlightEdit::ImportLayer {
@@ -387,29 +348,7 @@ pub fn run(remote: &Remote, command: HighlightCommand) -> Result<()> {
             println!("{}", record.id);
             Ok(())
         }
-        HighlightCommand::Ls { archived } => {
-            let client = remote.client();
-            let list = if archived {
-                client.archived_highlights()?
-            } else {
-                client.highlights()?
-            };
-            println!(
-                "{:<34} {:<4} {:<24} {:>8} tags",
-                "highlight", "ver", "name", "bytes"
-            );
-            for h in list {
-                println!(
-                    "{:<34} {:<4} {:<24} {:>8} {}",
-                    h.id,
-                    h.latest_version,
-                    h.name,
-                    h.bytes,
-                    h.tags.join(",")
-                );
-            }
-            Ok(())
-        }
+        HighlightCommand::Ls { archived } => list_highlights(remote, archived),
         HighlightCommand::Get {
             id,
             version,
@@ -419,4 +358,75 @@ pub fn run(remote: &Remote, command: HighlightCommand) -> Result<()> {
             write_asset(&output, &record.asset)
         }
     }
+}
+
+/// `--arc-deg FROM,TO` in radians.
+fn arc_rad_of(s: &str) -> Result<[f64; 2]> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|p| p.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .with_context(|| format!("--arc-deg {s:?}: expected FROM,TO in degrees"))?;
+    let [a, b] = v[..] else {
+        bail!("--arc-deg {s:?}: expected FROM,TO in degrees");
+    };
+    Ok([a.to_radians(), b.to_radians()])
+}
+
+/// `--gradient polar:#..,#..` (or `linear:`): stops spread evenly from 0 to 1.
+fn gradient_edit(
+    g: &str,
+    angle_deg: f64,
+    layer: LayerName,
+    key: Option<String>,
+) -> Result<HighlightEdit> {
+    let (kind, colours) = g
+        .split_once(':')
+        .with_context(|| format!("--gradient {g:?}: expected polar:#..,#.. or linear:#..,#.."))?;
+    let kind = match kind {
+        "polar" => GradientKind::Polar,
+        "linear" => GradientKind::Linear,
+        other => bail!("--gradient kind {other:?}: expected polar or linear"),
+    };
+    let list: Vec<[f32; 3]> = colours.split(',').map(hex_colour).collect::<Result<_>>()?;
+    let n = list.len().max(2) - 1;
+    Ok(HighlightEdit::Gradient {
+        kind,
+        stops: list
+            .iter()
+            .enumerate()
+            .map(|(i, rgb)| GradientStop {
+                at: i as f64 / n as f64,
+                rgb: *rgb,
+            })
+            .collect(),
+        angle_deg,
+        layer,
+        key,
+    })
+}
+
+/// `specula highlight ls [--archived]`: the library's highlights as a table.
+fn list_highlights(remote: &Remote, archived: bool) -> Result<()> {
+    let client = remote.client();
+    let list = if archived {
+        client.archived_highlights()?
+    } else {
+        client.highlights()?
+    };
+    println!(
+        "{:<34} {:<4} {:<24} {:>8} tags",
+        "highlight", "ver", "name", "bytes"
+    );
+    for h in list {
+        println!(
+            "{:<34} {:<4} {:<24} {:>8} {}",
+            h.id,
+            h.latest_version,
+            h.name,
+            h.bytes,
+            h.tags.join(",")
+        );
+    }
+    Ok(())
 }

@@ -38,6 +38,8 @@ pub enum ClientError {
         #[source]
         source: std::io::Error,
     },
+    #[error("{path}: {message}")]
+    Image { path: String, message: String },
 }
 
 /// `Result` with [`ClientError`].
@@ -480,14 +482,17 @@ fn percent_encode(s: &str) -> String {
 
 /// Any image the `image` crate reads, re-encoded as the base64 PNG a highlight's
 /// `import_layer` edit carries.
-pub fn png_base64_of_image(path: &Path) -> std::result::Result<String, String> {
+pub fn png_base64_of_image(path: &Path) -> Result<String> {
     use base64::Engine as _;
-    let img = image::open(path)
-        .map_err(|e| format!("{} is not a readable image: {e}", path.display()))?;
+    let image_error = |message: String| ClientError::Image {
+        path: path.display().to_string(),
+        message,
+    };
+    let img = image::open(path).map_err(|e| image_error(format!("not a readable image: {e}")))?;
     let mut png = Vec::new();
     img.to_rgb8()
         .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
-        .map_err(|e| format!("re-encoding {}: {e}", path.display()))?;
+        .map_err(|e| image_error(format!("re-encoding as PNG: {e}")))?;
     Ok(base64::engine::general_purpose::STANDARD.encode(png))
 }
 

@@ -623,7 +623,9 @@ async fn a_killed_upload_leaves_no_staging_file_after_restart_and_files_are_priv
         assert_eq!(mode(&dir), 0o700);
         assert_eq!(mode(&dir.join("specula.db")), 0o600);
         let info: MeasurementInfo = serde_json::from_slice(&body).expect("info");
-        assert_eq!(mode(&st.store.measurement_blob(&info.id)), 0o600);
+        // Blobs live under blobs/<first two hex digits>/<id> in the data directory.
+        let blob = dir.join("blobs").join(&info.id[..2]).join(&info.id);
+        assert_eq!(mode(&blob), 0o600);
     }
 }
 

@@ -121,7 +121,7 @@ async fn measurements_are_stored_once_per_hash_and_recorded_per_team() {
         let theirs = put_measurement(&store, Some(&team.id)).await;
         assert_eq!(theirs.id, first.id, "{backend}");
         assert_eq!(
-            std::fs::read(store.measurement_blob(&first.id)).expect("blob"),
+            store.measurement_bytes(&first.id).await.expect("blob"),
             bytes,
             "{backend}"
         );

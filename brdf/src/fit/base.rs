@@ -48,33 +48,8 @@ pub(super) fn fit_curves(
             estimate[c]
         }
     });
-    let with_base = |kd: &[f64; 3]| -> Vec<&str> {
-        (0..3)
-            .filter(|&c| kd[c] > 0.0)
-            .map(|c| proto::Channel::ALL[c].name())
-            .collect()
-    };
     if plain == based {
-        return match fit_form(data, Some(scorers), opts, observer, plain) {
-            Ok(out) => {
-                let names = with_base(&plain);
-                let note = if names.is_empty() {
-                    "lobes alone: on the axis data, a diffuse base would not render better in any channel"
-                        .to_string()
-                } else {
-                    format!(
-                        "curves over a diffuse base in {} (chosen on the axis data)",
-                        names.join(", ")
-                    )
-                };
-                Ok((out, Some(note)))
-            }
-            Err(_) if plain != NO_BASE => Ok((
-                fit_form(data, Some(scorers), opts, observer, NO_BASE)?,
-                Some("lobes alone: the curves over a diffuse base did not fit".into()),
-            )),
-            Err(e) => Err(e),
-        };
+        return fit_decided(data, scorers, opts, observer, plain);
     }
     // The two fits are independent: run side by side, each in parallel inside. The
     // second fits only the channels where the variants differ (those the axis data left
@@ -95,56 +70,132 @@ pub(super) fn fit_curves(
         }
         (Err(e), Err(_)) => return Err(e),
     };
-    let el = select.elog_of_model(&first.model);
-    // The second variant's channels that were not open are the first's.
-    let fitted = select.elog_of_model(&second.model);
-    let eb = Elog::from_channels(std::array::from_fn(|c| {
-        if open[c] {
-            fitted.channels[c]
-        } else {
-            el.channels[c]
-        }
-    }));
-    let take: [bool; 3] =
-        std::array::from_fn(|c| choice[c] == BaseChoice::Either && eb.channels[c] < el.channels[c]);
-    let mut out = first;
-    for c in (0..3).filter(|&c| take[c]) {
-        out.model.channels[c] = second.model.channels[c].clone();
-        out.report.channels[c] = second.report.channels[c].clone();
-        out.curve_linf[c] = second.curve_linf[c];
-    }
-    out.report.coefficients = out.report.channels.iter().map(|c| c.coefficients).sum();
-    out.report.lp_solves += second.report.lp_solves;
-    out.report.stages.fit_ms += second.report.stages.fit_ms;
-    out.report.stages.select_ms += second.report.stages.select_ms;
-    out.report.stages.report_ms += second.report.stages.report_ms;
-    if second.report.stopped_because == StopReason::Cancelled {
-        out.report.stopped_because = StopReason::Cancelled;
-    }
-    let kept: [f64; 3] = std::array::from_fn(|c| if take[c] { based[c] } else { plain[c] });
-    let names = with_base(&kept);
-    // Channels are scored apart, so the kept mix's Elog follows from theirs.
-    let kept_elog = Elog::from_channels(std::array::from_fn(|c| {
-        if take[c] {
-            eb.channels[c]
-        } else {
-            el.channels[c]
-        }
-    }));
-    let note = if names.is_empty() {
-        format!(
-            "lobes alone (Elog {:.4}) render better than lobes over a diffuse base (Elog {:.4})",
-            el.overall, eb.overall
-        )
-    } else {
-        format!(
-            "curves over a diffuse base in {} (Elog {:.4}; {:.4} without it in the channels the axis data left open)",
-            names.join(", "),
-            kept_elog.overall,
-            el.overall
-        )
+    let variants = Variants {
+        choice,
+        plain,
+        based,
+        open,
     };
+    let (out, note) = variants.keep_better(select, first, second);
     Ok((out, Some(note)))
+}
+
+/// The channels with a base under `kd`, by name.
+fn with_base(kd: &[f64; 3]) -> Vec<&'static str> {
+    (0..3)
+        .filter(|&c| kd[c] > 0.0)
+        .map(|c| proto::Channel::ALL[c].name())
+        .collect()
+}
+
+/// Every channel decided on the axis data: one fit with base `plain`, or lobes alone
+/// when the based curves do not fit.
+fn fit_decided(
+    data: &IsfData,
+    scorers: &[ChannelScorer],
+    opts: &FitOptions,
+    observer: &dyn FitObserver,
+    plain: [f64; 3],
+) -> Result<(FitOutput, Option<String>)> {
+    const NO_BASE: [f64; 3] = [0.0; 3];
+    match fit_form(data, Some(scorers), opts, observer, plain) {
+        Ok(out) => {
+            let names = with_base(&plain);
+            let note = if names.is_empty() {
+                "lobes alone: on the axis data, a diffuse base would not render better in any channel"
+                    .to_string()
+            } else {
+                format!(
+                    "curves over a diffuse base in {} (chosen on the axis data)",
+                    names.join(", ")
+                )
+            };
+            Ok((out, Some(note)))
+        }
+        Err(_) if plain != NO_BASE => Ok((
+            fit_form(data, Some(scorers), opts, observer, NO_BASE)?,
+            Some("lobes alone: the curves over a diffuse base did not fit".into()),
+        )),
+        Err(e) => Err(e),
+    }
+}
+
+/// The two variants of a curves fit: the axis data's choice per channel, the bases of
+/// the "plain" and "based" variants, and the channels where they differ.
+struct Variants {
+    choice: [BaseChoice; 3],
+    plain: [f64; 3],
+    based: [f64; 3],
+    open: [bool; 3],
+}
+
+impl Variants {
+    /// Per open channel, the variant that renders better (Elog on the selection
+    /// samples), merged into the first fit; and the note that says which was kept.
+    fn keep_better(
+        &self,
+        select: &ElogSamples,
+        first: FitOutput,
+        second: FitOutput,
+    ) -> (FitOutput, String) {
+        let el = select.elog_of_model(&first.model);
+        // The second variant's channels that were not open are the first's.
+        let fitted = select.elog_of_model(&second.model);
+        let eb = Elog::from_channels(std::array::from_fn(|c| {
+            if self.open[c] {
+                fitted.channels[c]
+            } else {
+                el.channels[c]
+            }
+        }));
+        let take: [bool; 3] = std::array::from_fn(|c| {
+            self.choice[c] == BaseChoice::Either && eb.channels[c] < el.channels[c]
+        });
+        let mut out = first;
+        for c in (0..3).filter(|&c| take[c]) {
+            out.model.channels[c] = second.model.channels[c].clone();
+            out.report.channels[c] = second.report.channels[c].clone();
+            out.curve_linf[c] = second.curve_linf[c];
+        }
+        out.report.coefficients = out.report.channels.iter().map(|c| c.coefficients).sum();
+        out.report.lp_solves += second.report.lp_solves;
+        out.report.stages.fit_ms += second.report.stages.fit_ms;
+        out.report.stages.select_ms += second.report.stages.select_ms;
+        out.report.stages.report_ms += second.report.stages.report_ms;
+        if second.report.stopped_because == StopReason::Cancelled {
+            out.report.stopped_because = StopReason::Cancelled;
+        }
+        let kept: [f64; 3] = std::array::from_fn(|c| {
+            if take[c] {
+                self.based[c]
+            } else {
+                self.plain[c]
+            }
+        });
+        let names = with_base(&kept);
+        // Channels are scored apart, so the kept mix's Elog follows from theirs.
+        let kept_elog = Elog::from_channels(std::array::from_fn(|c| {
+            if take[c] {
+                eb.channels[c]
+            } else {
+                el.channels[c]
+            }
+        }));
+        let note = if names.is_empty() {
+            format!(
+                "lobes alone (Elog {:.4}) render better than lobes over a diffuse base (Elog {:.4})",
+                el.overall, eb.overall
+            )
+        } else {
+            format!(
+                "curves over a diffuse base in {} (Elog {:.4}; {:.4} without it in the channels the axis data left open)",
+                names.join(", "),
+                kept_elog.overall,
+                el.overall
+            )
+        };
+        (out, note)
+    }
 }
 
 /// Whether a channel's curves go over a Lambertian base, as the axis data suggest

@@ -91,27 +91,7 @@ pub(super) fn fit_form_channels(
     let fit_ms = started.elapsed().as_secs_f64() * 1e3;
 
     let select_started = Instant::now();
-    // Channels are independent: select them in parallel, then fail on the first error.
-    let selected: Vec<Result<(ChannelSigma, Vec<Candidate>)>> = (0..3)
-        .into_par_iter()
-        .map(|c| {
-            if fitted[c] {
-                form.select_channel(c, &candidates)
-            } else {
-                Ok((unfitted_curves(opts.basis), Vec::new()))
-            }
-        })
-        .collect();
-    let mut channels: Vec<ChannelSigma> = Vec::new();
-    let mut chosen_parts: Vec<Vec<Candidate>> = Vec::new();
-    for result in selected {
-        let (sigma, parts) = result?;
-        channels.push(sigma);
-        chosen_parts.push(parts);
-    }
-    let channels: [ChannelSigma; 3] = channels
-        .try_into()
-        .map_err(|_| BrdfError::Lp("channel count".into()))?;
+    let (channels, chosen_parts) = form.select_channels(fitted, &candidates)?;
     let model = IsfModel::new(opts.form, opts.basis, opts.epsilon, channels);
     let select_ms = select_started.elapsed().as_secs_f64() * 1e3;
 
@@ -133,15 +113,7 @@ pub(super) fn fit_form_channels(
             .find(|s| !s.is_converged())
             .unwrap_or(StopReason::Converged)
     };
-    let clusters = ClusterSummary {
-        clusters: std::array::from_fn(|c| data.channels[c].clusters.len() as u64),
-        r_axis: std::array::from_fn(|c| data.channels[c].r_axis.len() as u64),
-        s_axis: std::array::from_fn(|c| data.channels[c].s_axis.len() as u64),
-        valid_samples: std::array::from_fn(|c| data.channels[c].raw.sigma.len() as u64),
-        median_spread: std::array::from_fn(|c| {
-            median_spread(&data.channels[c], form.channel_max[c])
-        }),
-    };
+    let clusters = cluster_summary(data, &form.channel_max);
     let report_ms = report_started.elapsed().as_secs_f64() * 1e3;
     let report = FitReport {
         form: opts.form,
@@ -175,6 +147,50 @@ pub(super) fn fit_form_channels(
         report,
         curve_linf,
     })
+}
+
+/// What the clustering made of each channel, for the report.
+fn cluster_summary(data: &IsfData, channel_max: &[f64; 3]) -> ClusterSummary {
+    ClusterSummary {
+        clusters: std::array::from_fn(|c| data.channels[c].clusters.len() as u64),
+        r_axis: std::array::from_fn(|c| data.channels[c].r_axis.len() as u64),
+        s_axis: std::array::from_fn(|c| data.channels[c].s_axis.len() as u64),
+        valid_samples: std::array::from_fn(|c| data.channels[c].raw.sigma.len() as u64),
+        median_spread: std::array::from_fn(|c| median_spread(&data.channels[c], channel_max[c])),
+    }
+}
+
+impl FormFit<'_> {
+    /// Each fitted channel's σ and the candidates it is made of (channels are
+    /// independent: selected in parallel, then the first error fails the fit); the
+    /// others hold `unfitted_curves`.
+    fn select_channels(
+        &self,
+        fitted: [bool; 3],
+        candidates: &[Candidate],
+    ) -> Result<([ChannelSigma; 3], Vec<Vec<Candidate>>)> {
+        let selected: Vec<Result<(ChannelSigma, Vec<Candidate>)>> = (0..3)
+            .into_par_iter()
+            .map(|c| {
+                if fitted[c] {
+                    self.select_channel(c, candidates)
+                } else {
+                    Ok((unfitted_curves(self.opts.basis), Vec::new()))
+                }
+            })
+            .collect();
+        let mut channels: Vec<ChannelSigma> = Vec::new();
+        let mut chosen_parts: Vec<Vec<Candidate>> = Vec::new();
+        for result in selected {
+            let (sigma, parts) = result?;
+            channels.push(sigma);
+            chosen_parts.push(parts);
+        }
+        let channels: [ChannelSigma; 3] = channels
+            .try_into()
+            .map_err(|_| BrdfError::Lp("channel count".into()))?;
+        Ok((channels, chosen_parts))
+    }
 }
 
 impl<'a> FormFit<'a> {

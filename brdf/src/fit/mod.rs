@@ -345,39 +345,15 @@ pub fn fit_scored(
                 // On a full grid the boundary axes are exact and dense: the curves form
                 // is the thesis's best there, and the surface costs seconds more.
                 (Ok(curves), Some(_)) if data.exact_grid => curves,
-                (Ok((curves, base_note)), Some(_)) => {
-                    // The render objective keeps whichever form renders better.
-                    let with_base = |note: String| match &base_note {
-                        Some(b) => format!("{b}; {note}"),
-                        None => note,
-                    };
-                    match fit_form(data, scorers, &surface_opts, observer, NO_BASE) {
-                        Ok(surface) => {
-                            let (ec, es) = (
-                                select.elog_of_model(&curves.model).overall,
-                                select.elog_of_model(&surface.model).overall,
-                            );
-                            if es < ec {
-                                (
-                                    surface,
-                                    Some(with_base(format!(
-                                        "surface ({} coefficients, Elog {es:.4}) renders better than curves (Elog {ec:.4}) on this measurement",
-                                        surface_opts.coefficients
-                                    ))),
-                                )
-                            } else {
-                                (
-                                    curves,
-                                    Some(with_base(format!(
-                                        "curves (Elog {ec:.4}) render better than surface ({} coefficients, Elog {es:.4}) on this measurement",
-                                        surface_opts.coefficients
-                                    ))),
-                                )
-                            }
-                        }
-                        Err(_) => (curves, base_note),
-                    }
-                }
+                (Ok((curves, base_note)), Some(_)) => better_form(
+                    data,
+                    scorers,
+                    select,
+                    &surface_opts,
+                    observer,
+                    curves,
+                    base_note,
+                ),
             }
         }
     };
@@ -399,6 +375,44 @@ pub fn fit_scored(
     out.report.form_note = note;
     out.report.wall_ms = started.elapsed().as_secs_f64() * 1e3;
     Ok(out)
+}
+
+/// The render objective's auto form: the curves fit against the surface fit of
+/// `surface_opts`, whichever renders better (Elog on `select`), with a note that says
+/// so after the curves' own note. The curves stand when the surface does not fit.
+fn better_form(
+    data: &IsfData,
+    scorers: Option<&[ChannelScorer]>,
+    select: &ElogSamples,
+    surface_opts: &FitOptions,
+    observer: &dyn FitObserver,
+    curves: FitOutput,
+    base_note: Option<String>,
+) -> (FitOutput, Option<String>) {
+    let with_base = |note: String| match &base_note {
+        Some(b) => format!("{b}; {note}"),
+        None => note,
+    };
+    let Ok(surface) = fit_form(data, scorers, surface_opts, observer, [0.0; 3]) else {
+        return (curves, base_note);
+    };
+    let (ec, es) = (
+        select.elog_of_model(&curves.model).overall,
+        select.elog_of_model(&surface.model).overall,
+    );
+    if es < ec {
+        let note = with_base(format!(
+            "surface ({} coefficients, Elog {es:.4}) renders better than curves (Elog {ec:.4}) on this measurement",
+            surface_opts.coefficients
+        ));
+        (surface, Some(note))
+    } else {
+        let note = with_base(format!(
+            "curves (Elog {ec:.4}) render better than surface ({} coefficients, Elog {es:.4}) on this measurement",
+            surface_opts.coefficients
+        ));
+        (curves, Some(note))
+    }
 }
 
 /// "a; b" of two optional notes.

@@ -82,41 +82,10 @@ pub(super) fn select_curves<'a>(
     ss: &[&'a Candidate],
     budget: u32,
 ) -> (&'a Candidate, &'a Candidate) {
-    let shortlist = |cands: &[&'a Candidate]| -> Vec<&'a Candidate> {
-        let mut picked: Vec<&'a Candidate> = Vec::new();
-        for b in 3..=budget {
-            let mut level: Vec<&'a Candidate> = cands
-                .iter()
-                .copied()
-                .filter(|k| coefficient_count(k) <= b)
-                .collect();
-            level.sort_by(|a, b| {
-                a.relative_linf
-                    .total_cmp(&b.relative_linf)
-                    .then(a.degrees.cmp(&b.degrees))
-            });
-            for k in level.into_iter().take(TOP_PER_BUDGET) {
-                if !picked.iter().any(|p| p.degrees == k.degrees) {
-                    picked.push(k);
-                }
-            }
-        }
-        picked.sort_by_key(|k| k.degrees);
-        picked
-    };
-    let (r_list, s_list) = (shortlist(rs), shortlist(ss));
-    let curve = |k: &Candidate| match &k.sigma {
-        Some(CandidateModel::Curve(c)) => c.clone(),
-        _ => Rational1 {
-            basis: Basis::Chebyshev,
-            numerator: vec![0.0],
-            denominator: vec![1.0],
-            kappa: 1.0,
-        },
-    };
+    let (r_list, s_list) = (shortlist(rs, budget), shortlist(ss, budget));
     let (r_curves, s_curves): (Vec<Rational1>, Vec<Rational1>) = (
-        r_list.iter().map(|k| curve(k)).collect(),
-        s_list.iter().map(|k| curve(k)).collect(),
+        r_list.iter().map(|k| curve_of(k)).collect(),
+        s_list.iter().map(|k| curve_of(k)).collect(),
     );
     let u: Vec<f64> = ch.clusters.iter().map(|p| contract(p.r, p.s)).collect();
     let inv00 = if sigma00 > 0.0 { 1.0 / sigma00 } else { 0.0 };
@@ -126,12 +95,6 @@ pub(super) fn select_curves<'a>(
     // in order of their bound until the bound exceeds the best full error found.
     let n = ch.clusters.len();
     let by_sigma = top_k(n, 1024, |k| ch.clusters[k].sigma);
-    let eval_at = |c: &Rational1, idx: &[usize], x: &(dyn Fn(usize) -> f64 + Sync)| -> Vec<f64> {
-        idx.par_iter()
-            .with_min_len(4096)
-            .map(|&k| c.eval(x(k)))
-            .collect()
-    };
     let all: Vec<usize> = (0..n).collect();
     let mut r_full: Vec<Option<Vec<f64>>> = vec![None; r_list.len()];
     let mut s_full: Vec<Option<Vec<f64>>> = vec![None; s_list.len()];
@@ -211,6 +174,52 @@ pub(super) fn select_curves<'a>(
     }
     let best = best.unwrap_or((0.0, 0, 0, 0));
     (r_list[best.2], s_list[best.3])
+}
+
+/// For every budget level b ≤ `budget`, the `TOP_PER_BUDGET` best curves of at most b
+/// coefficients by their own L∞; each degree pair once, by degrees.
+fn shortlist<'a>(cands: &[&'a Candidate], budget: u32) -> Vec<&'a Candidate> {
+    let mut picked: Vec<&'a Candidate> = Vec::new();
+    for b in 3..=budget {
+        let mut level: Vec<&'a Candidate> = cands
+            .iter()
+            .copied()
+            .filter(|k| coefficient_count(k) <= b)
+            .collect();
+        level.sort_by(|a, b| {
+            a.relative_linf
+                .total_cmp(&b.relative_linf)
+                .then(a.degrees.cmp(&b.degrees))
+        });
+        for k in level.into_iter().take(TOP_PER_BUDGET) {
+            if !picked.iter().any(|p| p.degrees == k.degrees) {
+                picked.push(k);
+            }
+        }
+    }
+    picked.sort_by_key(|k| k.degrees);
+    picked
+}
+
+/// A candidate's curve, or the zero curve for one without a model.
+fn curve_of(k: &Candidate) -> Rational1 {
+    match &k.sigma {
+        Some(CandidateModel::Curve(c)) => c.clone(),
+        _ => Rational1 {
+            basis: Basis::Chebyshev,
+            numerator: vec![0.0],
+            denominator: vec![1.0],
+            kappa: 1.0,
+        },
+    }
+}
+
+/// `c` at x(k) for each index k, in parallel.
+fn eval_at(c: &Rational1, idx: &[usize], x: &(dyn Fn(usize) -> f64 + Sync)) -> Vec<f64> {
+    idx.par_iter()
+        .with_min_len(4096)
+        .map(|&k| c.eval(x(k)))
+        .collect()
 }
 
 /// The indices of the `k` largest `key`s (ties by index), in no particular order: a

@@ -79,39 +79,7 @@ pub(crate) fn stem(path: &Path) -> String {
 }
 
 pub(crate) fn fit(a: FitArgs) -> Result<()> {
-    let opts = FitOptions {
-        form: a.form.into(),
-        auto_form: matches!(a.form, FormArg::Auto),
-        objective: brdf::fit::Objective::parse(a.objective.as_deref().unwrap_or("render"))?,
-        basis: a.basis.into(),
-        coefficients: a.coeffs,
-        reparametrization: Reparam::parse(&a.reparam)?,
-        papamarkos: !a.no_papamarkos,
-        max_iterations: a.max_iterations,
-        time_budget: Duration::try_from_secs_f64(a.time_budget)
-            .ok()
-            .filter(|d| !d.is_zero())
-            .with_context(|| {
-                format!(
-                    "--time-budget {} must be a positive number of seconds",
-                    a.time_budget
-                )
-            })?,
-        tolerance: a.tolerance,
-        eps_q: FitOptions::default().eps_q,
-        epsilon: a.epsilon,
-        backend: match &a.lp_backend {
-            Some(name) => LpBackend::parse(name)?,
-            None => LpBackend::default(),
-        },
-        cluster: ClusterSettings {
-            quantization: a.quantization,
-        },
-        warm_start: !a.no_warm_start,
-        diffuse_base: !a.no_diffuse_base,
-        correction: !a.no_correction,
-    };
-    opts.validate()?;
+    let opts = fit_options(&a)?;
     let (measurement, bytes, format) = read_measurement(&a.file)?;
     let measurement = match (a.resample_merl, measurement) {
         (Some(radius), Measurement::Samples(set)) => {
@@ -149,60 +117,104 @@ pub(crate) fn fit(a: FitArgs) -> Result<()> {
     let json = serde_json::to_string_pretty(&material)?;
     std::fs::write(&output, json + "\n")
         .with_context(|| format!("writing {}", output.display()))?;
-    let report = &out.report;
     let mut stdout = std::io::stdout().lock();
     if a.json {
-        serde_json::to_writer(&mut stdout, report)?;
+        serde_json::to_writer(&mut stdout, &out.report)?;
         writeln!(stdout)?;
     } else {
-        writeln!(
-            stdout,
-            "{} form, {:?} basis, {} coefficients, {:.1} ms, stopped because {:?}",
-            format!("{:?}", report.form).to_lowercase(),
-            report.basis,
-            report.coefficients,
-            report.wall_ms,
-            report.stopped_because
-        )?;
-        if let Some(note) = &report.form_note {
-            writeln!(stdout, "form: {note}")?;
-        }
-        if let (Some(elog), Some(floor)) = (report.elog, report.elog_floor) {
-            writeln!(
-                stdout,
-                "Elog {elog:.4} (the rendering error, SPEC §10; {} objective); (r, s) floor of the measurement {floor:.4}, {:.2}x",
-                report.objective.as_deref().unwrap_or("render"),
-                elog / floor.max(f64::MIN_POSITIVE)
-            )?;
-        }
-        writeln!(
-            stdout,
-            "channel  degrees            Elog     E2         Einf       E2(raw)    Einf(raw)  iters  stop"
-        )?;
-        for c in &report.channels {
-            let deg = match (c.degrees.surface, c.degrees.r_curve, c.degrees.s_curve) {
-                (Some(s), _, _) => format!("{}/{}", s.numerator, s.denominator),
-                (None, Some(r), Some(s)) => format!(
-                    "r {}/{} s {}/{}",
-                    r.numerator, r.denominator, s.numerator, s.denominator
-                ),
-                _ => "-".into(),
-            };
-            writeln!(
-                stdout,
-                "{:<8} {:<18} {:<8.4} {:<10.4e} {:<10.4e} {:<10.4e} {:<10.4e} {:<6} {:?}",
-                format!("{:?}", c.channel),
-                deg,
-                c.elog.unwrap_or(f64::NAN),
-                c.e2,
-                c.einf,
-                c.e2_raw,
-                c.einf_raw,
-                c.iterations,
-                c.stopped_because
-            )?;
-        }
+        write_report(&mut stdout, &out.report)?;
         writeln!(stdout, "wrote {}", output.display())?;
+    }
+    Ok(())
+}
+
+/// The fitter's options from the command line, validated.
+fn fit_options(a: &FitArgs) -> Result<FitOptions> {
+    let opts = FitOptions {
+        form: a.form.into(),
+        auto_form: matches!(a.form, FormArg::Auto),
+        objective: brdf::fit::Objective::parse(a.objective.as_deref().unwrap_or("render"))?,
+        basis: a.basis.into(),
+        coefficients: a.coeffs,
+        reparametrization: Reparam::parse(&a.reparam)?,
+        papamarkos: !a.no_papamarkos,
+        max_iterations: a.max_iterations,
+        time_budget: Duration::try_from_secs_f64(a.time_budget)
+            .ok()
+            .filter(|d| !d.is_zero())
+            .with_context(|| {
+                format!(
+                    "--time-budget {} must be a positive number of seconds",
+                    a.time_budget
+                )
+            })?,
+        tolerance: a.tolerance,
+        eps_q: FitOptions::default().eps_q,
+        epsilon: a.epsilon,
+        backend: match &a.lp_backend {
+            Some(name) => LpBackend::parse(name)?,
+            None => LpBackend::default(),
+        },
+        cluster: ClusterSettings {
+            quantization: a.quantization,
+        },
+        warm_start: !a.no_warm_start,
+        diffuse_base: !a.no_diffuse_base,
+        correction: !a.no_correction,
+    };
+    opts.validate()?;
+    Ok(opts)
+}
+
+/// The fit report as a table: the form, the rendering error against the floor, and
+/// one row per channel.
+fn write_report(out: &mut impl Write, report: &proto::FitReport) -> Result<()> {
+    writeln!(
+        out,
+        "{} form, {:?} basis, {} coefficients, {:.1} ms, stopped because {:?}",
+        format!("{:?}", report.form).to_lowercase(),
+        report.basis,
+        report.coefficients,
+        report.wall_ms,
+        report.stopped_because
+    )?;
+    if let Some(note) = &report.form_note {
+        writeln!(out, "form: {note}")?;
+    }
+    if let (Some(elog), Some(floor)) = (report.elog, report.elog_floor) {
+        writeln!(
+            out,
+            "Elog {elog:.4} (the rendering error, SPEC §10; {} objective); (r, s) floor of the measurement {floor:.4}, {:.2}x",
+            report.objective.as_deref().unwrap_or("render"),
+            elog / floor.max(f64::MIN_POSITIVE)
+        )?;
+    }
+    writeln!(
+        out,
+        "channel  degrees            Elog     E2         Einf       E2(raw)    Einf(raw)  iters  stop"
+    )?;
+    for c in &report.channels {
+        let deg = match (c.degrees.surface, c.degrees.r_curve, c.degrees.s_curve) {
+            (Some(s), _, _) => format!("{}/{}", s.numerator, s.denominator),
+            (None, Some(r), Some(s)) => format!(
+                "r {}/{} s {}/{}",
+                r.numerator, r.denominator, s.numerator, s.denominator
+            ),
+            _ => "-".into(),
+        };
+        writeln!(
+            out,
+            "{:<8} {:<18} {:<8.4} {:<10.4e} {:<10.4e} {:<10.4e} {:<10.4e} {:<6} {:?}",
+            format!("{:?}", c.channel),
+            deg,
+            c.elog.unwrap_or(f64::NAN),
+            c.e2,
+            c.einf,
+            c.e2_raw,
+            c.einf_raw,
+            c.iterations,
+            c.stopped_because
+        )?;
     }
     Ok(())
 }
@@ -537,77 +549,15 @@ pub(crate) struct CompareArgs<'a> {
     pub(crate) remote: Option<&'a Remote>,
 }
 
+/// Comparison rows, the reference render (PNG bytes and the renderer) where there is
+/// one, and what was compared.
+type Compared = (Vec<proto::ComparisonRow>, Option<(Vec<u8>, String)>, String);
+
 pub(crate) fn compare(a: CompareArgs<'_>) -> Result<()> {
     let prefix = a.prefix;
     let (rows, render_png, label) = match a.remote {
-        Some(remote) => {
-            let client = remote.client();
-            let measurement = if a.file.exists() {
-                let info = client.upload_file(a.file)?;
-                eprintln!("uploaded {} as {}", a.file.display(), info.id);
-                info.id
-            } else {
-                a.file.display().to_string()
-            };
-            let table = client.comparison(&measurement, a.budgets, a.models, a.lobes)?;
-            let render = (table.best_isf.is_some() && table.best_analytic.is_some())
-                .then(|| {
-                    client.comparison_render_png(&measurement, a.budgets, a.models, a.lobes, a.size)
-                })
-                .transpose();
-            // Sample lists have no reference render: the table still stands.
-            let render = match render {
-                Ok(r) => r.map(|f| (f.bytes, f.renderer.unwrap_or_else(|| "the server".into()))),
-                Err(e) => {
-                    eprintln!("no render: {e}");
-                    None
-                }
-            };
-            (
-                table.rows,
-                render,
-                format!("measurement {measurement}, on the server"),
-            )
-        }
-        None => {
-            let (measurement, bytes, format) = read_measurement(a.file)?;
-            let source = Source::of_bytes(
-                &bytes,
-                format,
-                a.file.file_name().map(|n| n.to_string_lossy().into_owned()),
-            );
-            let opts = brdf::compare::CompareOptions::parse(a.budgets, a.models, a.lobes)?;
-            let outcome = brdf::compare::compare(
-                &measurement,
-                &source,
-                &opts,
-                &brdf::fit::no_observer,
-                &|row| {
-                    eprintln!("  {} done in {:.0} ms", row.method, row.wall_ms);
-                    std::ops::ControlFlow::Continue(())
-                },
-            )?;
-            let render = match (&measurement, &outcome.best_isf, &outcome.best_analytic) {
-                (Measurement::Merl(merl), Some((isf, _)), Some((analytic, _))) => {
-                    let renderer = render::Renderer::new();
-                    let materials = [
-                        std::sync::Arc::new(render::RenderMaterial::Measured(std::sync::Arc::new(
-                            merl.clone(),
-                        ))),
-                        std::sync::Arc::new(render::RenderMaterial::Isf(Box::new(isf.clone()))),
-                        std::sync::Arc::new(render::RenderMaterial::Analytic(analytic.clone())),
-                    ];
-                    let (img, _) = renderer.strip(&materials, "sphere", "sun", a.size)?;
-                    Some((render::post::encode_png(&img)?, renderer.description()))
-                }
-                _ => None,
-            };
-            (
-                outcome.rows,
-                render,
-                format!("{} ({format})", a.file.display()),
-            )
-        }
+        Some(remote) => compare_remote(remote, &a)?,
+        None => compare_local(&a)?,
     };
     println!(
         "{label}: Elog, the rendering error below 80° (SPEC §10), and ISF-space errors over every raw valid sample, mean of r, g, b"
@@ -650,4 +600,75 @@ pub(crate) fn compare(a: CompareArgs<'_>) -> Result<()> {
         println!("wrote {prefix}-render.png (measured | best ISF | best analytic, on {renderer})");
     }
     Ok(())
+}
+
+/// The comparison on the server: FILE uploaded (or taken as a measurement id).
+fn compare_remote(remote: &Remote, a: &CompareArgs<'_>) -> Result<Compared> {
+    let client = remote.client();
+    let measurement = if a.file.exists() {
+        let info = client.upload_file(a.file)?;
+        eprintln!("uploaded {} as {}", a.file.display(), info.id);
+        info.id
+    } else {
+        a.file.display().to_string()
+    };
+    let table = client.comparison(&measurement, a.budgets, a.models, a.lobes)?;
+    let render = (table.best_isf.is_some() && table.best_analytic.is_some())
+        .then(|| client.comparison_render_png(&measurement, a.budgets, a.models, a.lobes, a.size))
+        .transpose();
+    // Sample lists have no reference render: the table still stands.
+    let render = match render {
+        Ok(r) => r.map(|f| (f.bytes, f.renderer.unwrap_or_else(|| "the server".into()))),
+        Err(e) => {
+            eprintln!("no render: {e}");
+            None
+        }
+    };
+    Ok((
+        table.rows,
+        render,
+        format!("measurement {measurement}, on the server"),
+    ))
+}
+
+/// The comparison here, and for a MERL-grid measurement the measured | best ISF |
+/// best analytic strip under the sun.
+fn compare_local(a: &CompareArgs<'_>) -> Result<Compared> {
+    let (measurement, bytes, format) = read_measurement(a.file)?;
+    let source = Source::of_bytes(
+        &bytes,
+        format,
+        a.file.file_name().map(|n| n.to_string_lossy().into_owned()),
+    );
+    let opts = brdf::compare::CompareOptions::parse(a.budgets, a.models, a.lobes)?;
+    let outcome = brdf::compare::compare(
+        &measurement,
+        &source,
+        &opts,
+        &brdf::fit::no_observer,
+        &|row| {
+            eprintln!("  {} done in {:.0} ms", row.method, row.wall_ms);
+            std::ops::ControlFlow::Continue(())
+        },
+    )?;
+    let render = match (&measurement, &outcome.best_isf, &outcome.best_analytic) {
+        (Measurement::Merl(merl), Some((isf, _)), Some((analytic, _))) => {
+            let renderer = render::Renderer::new();
+            let materials = [
+                std::sync::Arc::new(render::RenderMaterial::Measured(std::sync::Arc::new(
+                    merl.clone(),
+                ))),
+                std::sync::Arc::new(render::RenderMaterial::Isf(Box::new(isf.clone()))),
+                std::sync::Arc::new(render::RenderMaterial::Analytic(analytic.clone())),
+            ];
+            let (img, _) = renderer.strip(&materials, "sphere", "sun", a.size)?;
+            Some((render::post::encode_png(&img)?, renderer.description()))
+        }
+        _ => None,
+    };
+    Ok((
+        outcome.rows,
+        render,
+        format!("{} ({format})", a.file.display()),
+    ))
 }

@@ -76,137 +76,155 @@ pub(crate) fn preview(remote: &Remote, a: PreviewArgs) -> Result<()> {
         (None, None) => bail!("give a material (an id or a file), or --scene-file"),
     };
     let png = if local {
-        let fit = match &a.material {
-            Some(path) => Some(std::sync::Arc::new(read_render_material(Path::new(path))?)),
-            None => None,
-        };
-        let measured = match &a.measurement {
-            Some(path) => match Measurement::read(std::io::BufReader::new(
-                std::fs::File::open(path).with_context(|| format!("opening {}", path.display()))?,
-            ))
-            .with_context(|| format!("reading {}", path.display()))?
-            {
-                Measurement::Merl(m) => Some(std::sync::Arc::new(
-                    render::RenderMaterial::Measured(std::sync::Arc::new(m)),
-                )),
-                _ => bail!(
-                    "{}: only MERL measurements render as references",
-                    path.display()
-                ),
-            },
-            None => None,
-        };
-        let resolver = LocalMaterials { fit, measured };
-        let mut scene = match &a.scene_file {
-            Some(path) => {
-                let text = std::fs::read_to_string(path)
-                    .with_context(|| format!("reading {}", path.display()))?;
-                serde_json::from_str::<proto::Scene>(&text)
-                    .with_context(|| format!("{} is not a scene", path.display()))?
-            }
-            None => {
-                if resolver.fit.is_none() {
-                    bail!("give a material (an id or a file), or --scene-file");
-                }
-                render::scene::preset(
-                    &a.scene,
-                    &a.light,
-                    a.size,
-                    proto::MaterialRef::Library {
-                        id: "file".into(),
-                        version: None,
-                    },
-                )?
-            }
-        };
-        if a.spp.is_some() {
-            render::scene::set_samples_per_pixel(&mut scene, a.spp);
-        }
-        let renderer = render::Renderer::new();
-        let fit_scene = render::prepare(&scene, &resolver, render::FileAccess::Allowed)?;
-        let frame = renderer.render(&fit_scene)?;
-        eprintln!(
-            "rendered {}x{} on {} in {:.0} ms ({} pipelines, {} bytes of WGSL){}",
-            scene.width_px,
-            scene.height_px,
-            // The renderer's description, or why this render fell back to the CPU.
-            format_args!("{}: {}", frame.stats.renderer, frame.stats.device),
-            frame.stats.render_ms,
-            frame.stats.pipelines,
-            frame.stats.shader_bytes,
-            samples_note(
-                frame.stats.samples_per_pixel,
-                frame
-                    .stats
-                    .noise_srgb8
-                    .map(|n| format!("{n:.2}"))
-                    .as_deref()
-            )
-        );
-        if a.compare {
-            if resolver.measured.is_none() {
-                bail!("--compare on a material file needs --measurement FILE.binary");
-            }
-            let mut reference = scene.clone();
-            for o in &mut reference.objects {
-                o.material = proto::MaterialRef::Measured {
-                    material_id: "file".into(),
-                };
-            }
-            let reference = renderer.render(&render::prepare(
-                &reference,
-                &resolver,
-                render::FileAccess::Allowed,
-            )?)?;
-            let (img, diff) =
-                render::post::side_by_side(&reference.image, &frame.image, frame.exposure_ev)?;
-            eprintln!(
-                "measured | fit | difference: mean |d| {:.4}, max {:.4} (heat scale {:.4})",
-                diff.mean_abs, diff.max_abs, diff.heat_scale
-            );
-            render::post::encode_png(&img)?
-        } else {
-            frame.png()?
-        }
+        preview_local(&a)?
     } else {
-        let id = a.material.as_deref().unwrap_or_default();
-        let client = remote.client();
-        let fetched = if let Some(path) = &a.scene_file {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("reading {}", path.display()))?;
-            let mut scene: proto::Scene = serde_json::from_str(&text)
-                .with_context(|| format!("{} is not a scene", path.display()))?;
-            if a.spp.is_some() {
-                render::scene::set_samples_per_pixel(&mut scene, a.spp);
-            }
-            client.render_scene(&scene)?
-        } else {
-            match client.preview_png(id, &a.scene, &a.light, a.size, a.spp, a.compare) {
-                // Not a material: a highlight has the same previews.
-                Err(client::ClientError::Api(p))
-                    if p.code == "material.not_found" && !a.compare =>
-                {
-                    client.highlight_preview_png(id, &a.scene, &a.light, a.size, a.spp)?
-                }
-                other => other?,
-            }
-        };
-        let spp = fetched
-            .samples_per_pixel
-            .as_deref()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(0);
-        eprintln!(
-            "rendered by the server ({}, cache {}){}",
-            fetched.renderer.as_deref().unwrap_or("unknown renderer"),
-            fetched.cache.as_deref().unwrap_or("-"),
-            samples_note(spp, fetched.noise_srgb8.as_deref())
-        );
-        fetched.bytes
+        preview_remote(remote, &a)?
     };
     std::fs::write(&a.output, &png).with_context(|| format!("writing {}", a.output.display()))?;
     println!("{}", a.output.display());
     Ok(())
+}
+
+/// Renders here: the material file (or the scene file's materials) on the preset or
+/// the scene file, and with --compare the measurement beside it. The PNG's bytes.
+fn preview_local(a: &PreviewArgs) -> Result<Vec<u8>> {
+    let fit = match &a.material {
+        Some(path) => Some(std::sync::Arc::new(read_render_material(Path::new(path))?)),
+        None => None,
+    };
+    let measured = match &a.measurement {
+        Some(path) => Some(read_reference(path)?),
+        None => None,
+    };
+    let resolver = LocalMaterials { fit, measured };
+    let scene = local_scene(a, &resolver)?;
+    let renderer = render::Renderer::new();
+    let fit_scene = render::prepare(&scene, &resolver, render::FileAccess::Allowed)?;
+    let frame = renderer.render(&fit_scene)?;
+    eprintln!(
+        "rendered {}x{} on {} in {:.0} ms ({} pipelines, {} bytes of WGSL){}",
+        scene.width_px,
+        scene.height_px,
+        // The renderer's description, or why this render fell back to the CPU.
+        format_args!("{}: {}", frame.stats.renderer, frame.stats.device),
+        frame.stats.render_ms,
+        frame.stats.pipelines,
+        frame.stats.shader_bytes,
+        samples_note(
+            frame.stats.samples_per_pixel,
+            frame
+                .stats
+                .noise_srgb8
+                .map(|n| format!("{n:.2}"))
+                .as_deref()
+        )
+    );
+    if !a.compare {
+        return Ok(frame.png()?);
+    }
+    if resolver.measured.is_none() {
+        bail!("--compare on a material file needs --measurement FILE.binary");
+    }
+    let mut reference = scene.clone();
+    for o in &mut reference.objects {
+        o.material = proto::MaterialRef::Measured {
+            material_id: "file".into(),
+        };
+    }
+    let reference = renderer.render(&render::prepare(
+        &reference,
+        &resolver,
+        render::FileAccess::Allowed,
+    )?)?;
+    let (img, diff) =
+        render::post::side_by_side(&reference.image, &frame.image, frame.exposure_ev)?;
+    eprintln!(
+        "measured | fit | difference: mean |d| {:.4}, max {:.4} (heat scale {:.4})",
+        diff.mean_abs, diff.max_abs, diff.heat_scale
+    );
+    Ok(render::post::encode_png(&img)?)
+}
+
+/// A MERL-layout measurement as the measured reference material.
+fn read_reference(path: &Path) -> Result<std::sync::Arc<render::RenderMaterial>> {
+    let file = std::fs::File::open(path).with_context(|| format!("opening {}", path.display()))?;
+    match Measurement::read(std::io::BufReader::new(file))
+        .with_context(|| format!("reading {}", path.display()))?
+    {
+        Measurement::Merl(m) => Ok(std::sync::Arc::new(render::RenderMaterial::Measured(
+            std::sync::Arc::new(m),
+        ))),
+        _ => bail!(
+            "{}: only MERL measurements render as references",
+            path.display()
+        ),
+    }
+}
+
+/// The --scene-file, or the preset scene around the material file, with --spp applied.
+fn local_scene(a: &PreviewArgs, resolver: &LocalMaterials) -> Result<proto::Scene> {
+    let mut scene = match &a.scene_file {
+        Some(path) => read_scene(path)?,
+        None => {
+            if resolver.fit.is_none() {
+                bail!("give a material (an id or a file), or --scene-file");
+            }
+            render::scene::preset(
+                &a.scene,
+                &a.light,
+                a.size,
+                proto::MaterialRef::Library {
+                    id: "file".into(),
+                    version: None,
+                },
+            )?
+        }
+    };
+    if a.spp.is_some() {
+        render::scene::set_samples_per_pixel(&mut scene, a.spp);
+    }
+    Ok(scene)
+}
+
+fn read_scene(path: &Path) -> Result<proto::Scene> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    serde_json::from_str::<proto::Scene>(&text)
+        .with_context(|| format!("{} is not a scene", path.display()))
+}
+
+/// Renders on the server: the scene file (`POST /v1/previews`), or the library
+/// material's (or highlight's) preset preview. The PNG's bytes.
+fn preview_remote(remote: &Remote, a: &PreviewArgs) -> Result<Vec<u8>> {
+    let id = a.material.as_deref().unwrap_or_default();
+    let client = remote.client();
+    let fetched = if let Some(path) = &a.scene_file {
+        let mut scene = read_scene(path)?;
+        if a.spp.is_some() {
+            render::scene::set_samples_per_pixel(&mut scene, a.spp);
+        }
+        client.render_scene(&scene)?
+    } else {
+        match client.preview_png(id, &a.scene, &a.light, a.size, a.spp, a.compare) {
+            // Not a material: a highlight has the same previews.
+            Err(client::ClientError::Api(p)) if p.code == "material.not_found" && !a.compare => {
+                client.highlight_preview_png(id, &a.scene, &a.light, a.size, a.spp)?
+            }
+            other => other?,
+        }
+    };
+    let spp = fetched
+        .samples_per_pixel
+        .as_deref()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0);
+    eprintln!(
+        "rendered by the server ({}, cache {}){}",
+        fetched.renderer.as_deref().unwrap_or("unknown renderer"),
+        fetched.cache.as_deref().unwrap_or("-"),
+        samples_note(spp, fetched.noise_srgb8.as_deref())
+    );
+    Ok(fetched.bytes)
 }
 
 /// ", 96 samples per pixel (noise ~1.4/255)" for a render under an environment light.

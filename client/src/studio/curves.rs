@@ -585,7 +585,6 @@ impl CurveEditor {
         response.widget_info(|| egui::WidgetInfo::labeled(egui::WidgetType::Other, true, title));
         let map = self.mapping(rect);
         let to_screen = |x: f64, y: f64| map.to_screen(x, y);
-        let from_screen = |p: egui::Pos2| map.from_screen(p);
         let painter = ui.painter_at(rect);
         painter.rect_filled(rect, 4.0, egui::Color32::from_gray(24));
         painter.text(
@@ -602,6 +601,31 @@ impl CurveEditor {
                 Curve::S => "s",
             },
         );
+        self.draw_channels(&painter, &map, curve);
+        let (y0, r, s) = self.curves(self.channel);
+        let bz = pick_copy(curve, r, s);
+        let p0 = to_screen(0.0, y0);
+        let p1 = to_screen(bz.control[0], bz.control[1]);
+        let p2 = to_screen(1.0, 0.0);
+        painter.add(egui::Shape::dashed_line(
+            &[p0, p1, p2],
+            egui::Stroke::new(1.0, egui::Color32::LIGHT_GRAY),
+            4.0,
+            3.0,
+        ));
+        painter.circle_filled(p0, 5.0, egui::Color32::WHITE);
+        painter.rect_filled(
+            egui::Rect::from_center_size(p1, egui::vec2(9.0, 9.0)),
+            1.0,
+            egui::Color32::WHITE,
+        );
+        self.drag_handles(ui, &response, curve, &map, [p0, p1]);
+    }
+
+    /// Every channel's edited curve (bold for the one being edited) over its fitted
+    /// lobe (faint).
+    fn draw_channels(&self, painter: &egui::Painter, map: &Mapping, curve: Curve) {
+        let to_screen = |x: f64, y: f64| map.to_screen(x, y);
         let colours = [
             egui::Color32::from_rgb(230, 90, 80),
             egui::Color32::from_rgb(90, 200, 110),
@@ -636,25 +660,20 @@ impl CurveEditor {
                 egui::Stroke::new(width, colours[c]),
             ));
         }
-        let (y0, r, s) = self.curves(self.channel);
-        let bz = pick_copy(curve, r, s);
-        let p0 = to_screen(0.0, y0);
-        let p1 = to_screen(bz.control[0], bz.control[1]);
-        let p2 = to_screen(1.0, 0.0);
-        painter.add(egui::Shape::dashed_line(
-            &[p0, p1, p2],
-            egui::Stroke::new(1.0, egui::Color32::LIGHT_GRAY),
-            4.0,
-            3.0,
-        ));
-        painter.circle_filled(p0, 5.0, egui::Color32::WHITE);
-        painter.rect_filled(
-            egui::Rect::from_center_size(p1, egui::vec2(9.0, 9.0)),
-            1.0,
-            egui::Color32::WHITE,
-        );
-        // Dragging: the handle nearest the press (within 14 px) follows the pointer; the
-        // whole drag is one undoable step.
+    }
+
+    /// Dragging: the handle nearest the press (within 14 px) follows the pointer; the
+    /// whole drag is one undoable step. `handles` are P₀ and P₁ on screen.
+    fn drag_handles(
+        &mut self,
+        ui: &egui::Ui,
+        response: &egui::Response,
+        curve: Curve,
+        map: &Mapping,
+        handles: [egui::Pos2; 2],
+    ) {
+        let [p0, p1] = handles;
+        let from_screen = |p: egui::Pos2| map.from_screen(p);
         if response.drag_started()
             && let Some(pos) = ui
                 .input(|i| i.pointer.press_origin())

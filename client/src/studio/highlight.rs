@@ -417,7 +417,18 @@ impl Studio {
     /// brush, filters of the intensity layer, and image import.
     pub(super) fn gradient_zone(&mut self, ui: &mut egui::Ui) {
         ui.heading("Colour gradient");
-        // The gradient as it will be painted, inner stop at the left.
+        self.gradient_swatch(ui);
+        self.gradient_controls(ui);
+        ui.separator();
+        self.brush_settings(ui);
+        ui.separator();
+        self.layer_filters_ui(ui);
+        ui.separator();
+        self.import_ui(ui);
+    }
+
+    /// The gradient as it will be painted, inner stop at the left.
+    fn gradient_swatch(&self, ui: &mut egui::Ui) {
         let (rect, _) = ui.allocate_exact_size(egui::vec2(220.0, 18.0), egui::Sense::hover());
         let painter = ui.painter_at(rect);
         let steps = 32;
@@ -434,6 +445,10 @@ impl Studio {
                 egui::Rgba::from_rgb(c[0], c[1], c[2]),
             );
         }
+    }
+
+    /// Inner and outer colours, polar or linear, Apply, and the one-colour presets.
+    fn gradient_controls(&mut self, ui: &mut egui::Ui) {
         ui.horizontal(|ui| {
             let l = ui.label("Inner colour");
             ui.color_edit_button_rgb(&mut self.gradient_inner)
@@ -496,7 +511,9 @@ impl Studio {
                 }
             }
         });
-        ui.separator();
+    }
+
+    fn brush_settings(&mut self, ui: &mut egui::Ui) {
         ui.heading("Brush settings");
         ui.horizontal(|ui| {
             let l = ui.label("Brush colour");
@@ -515,7 +532,10 @@ impl Studio {
             )
             .on_hover_text("Paints the intensity layer with the brush colour's luminance: lights up black areas");
         });
-        ui.separator();
+    }
+
+    /// Blur or box-filter the intensity layer.
+    fn layer_filters_ui(&mut self, ui: &mut egui::Ui) {
         ui.heading("Filters");
         ui.horizontal(|ui| {
             ui.add(egui::Slider::new(&mut self.filter_size, 0.5..=8.0).text("texels"));
@@ -532,7 +552,10 @@ impl Studio {
                 }
             }
         });
-        ui.separator();
+    }
+
+    /// An image file as the colour layer, read and re-encoded on a worker.
+    fn import_ui(&mut self, ui: &mut egui::Ui) {
         ui.heading("Import an image");
         ui.horizontal(|ui| {
             let l = ui.label("Image file");
@@ -546,13 +569,15 @@ impl Studio {
                 // Read and re-encode on a worker; the edit is applied when it is back.
                 let (path, key) = (PathBuf::from(self.import_path.trim()), self.key_name());
                 self.worker().spawn_local(move || {
-                    Msg::Imported(crate::png_base64_of_image(&path).map(|png| {
-                        HighlightEdit::ImportLayer {
-                            png,
-                            layer: proto::LayerName::Colour,
-                            key,
-                        }
-                    }))
+                    Msg::Imported(
+                        crate::png_base64_of_image(&path)
+                            .map_err(|e| e.to_string())
+                            .map(|png| HighlightEdit::ImportLayer {
+                                png,
+                                layer: proto::LayerName::Colour,
+                                key,
+                            }),
+                    )
                 });
             }
         });

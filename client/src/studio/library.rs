@@ -465,6 +465,31 @@ impl Studio {
             version: Some(version),
             ..item.clone()
         };
+        self.detail_actions(ui, &detail, &at);
+        self.versions_ui(ui, &item, version, latest);
+        ui.separator();
+        self.fields_ui(ui, &detail, &item, latest);
+        self.tag_suggestions_ui(ui);
+        self.archive_ui(ui, &detail, &item, latest);
+        ui.separator();
+        ui.label(format!("tags: {}", detail.tags().join(", ")));
+        match &detail {
+            Detail::Material(m) => material_facts(ui, m),
+            Detail::Highlight(h) => {
+                ui.label(format!(
+                    "{} made from version {}",
+                    plural(h.edits.len(), "edit", "edits"),
+                    h.base_version
+                ));
+            }
+        }
+        if self.detail.is_none() {
+            self.detail = Some(detail);
+        }
+    }
+    /// View in 3-D, and Edit curves or Edit this highlight, for version `at`.
+    fn detail_actions(&mut self, ui: &mut egui::Ui, detail: &Detail, at: &ItemRef) {
+        let version = at.version.unwrap_or(1);
         ui.horizontal(|ui| {
             if ui
                 .button("View in 3-D")
@@ -473,7 +498,7 @@ impl Studio {
             {
                 self.open(at.clone(), OpenAs::Viewer);
             }
-            match &detail {
+            match detail {
                 Detail::Material(m) => {
                     let editable = curves_editable(m);
                     let button = ui.add_enabled(editable.is_ok(), egui::Button::new("Edit curves"));
@@ -501,6 +526,11 @@ impl Studio {
                 }
             }
         });
+    }
+
+    /// The item's versions, newest first; a click selects one, and Revert saves the
+    /// selected one as a new latest version.
+    fn versions_ui(&mut self, ui: &mut egui::Ui, item: &ItemRef, version: u32, latest: u32) {
         ui.label("Versions");
         ui.horizontal_wrapped(|ui| {
             for v in (1..=latest).rev().take(50) {
@@ -537,7 +567,10 @@ impl Studio {
                 format!("revert to v{version}"),
             );
         }
-        ui.separator();
+    }
+
+    /// Rename and retag, each a new version.
+    fn fields_ui(&mut self, ui: &mut egui::Ui, detail: &Detail, item: &ItemRef, latest: u32) {
         ui.horizontal(|ui| {
             let l = ui.label("Name");
             ui.add(egui::TextEdit::singleline(&mut self.detail_fields.name).desired_width(160.0))
@@ -582,7 +615,10 @@ impl Studio {
                 );
             }
         });
-        // Autocomplete: library tags that start with the word being typed.
+    }
+
+    /// Autocomplete for the tags field: library tags that start with the word typed.
+    fn tag_suggestions_ui(&mut self, ui: &mut egui::Ui) {
         let typing = self
             .detail_fields
             .tags
@@ -614,7 +650,11 @@ impl Studio {
                 }
             });
         }
-        let archived = match &detail {
+    }
+
+    /// Archive, or restore an archived item to the library list.
+    fn archive_ui(&mut self, ui: &mut egui::Ui, detail: &Detail, item: &ItemRef, latest: u32) {
+        let archived = match detail {
             Detail::Material(m) => m.archived,
             Detail::Highlight(h) => h.archived,
         };
@@ -643,21 +683,6 @@ impl Studio {
                     note.into(),
                 );
             }
-        }
-        ui.separator();
-        ui.label(format!("tags: {}", detail.tags().join(", ")));
-        match &detail {
-            Detail::Material(m) => material_facts(ui, m),
-            Detail::Highlight(h) => {
-                ui.label(format!(
-                    "{} made from version {}",
-                    plural(h.edits.len(), "edit", "edits"),
-                    h.base_version
-                ));
-            }
-        }
-        if self.detail.is_none() {
-            self.detail = Some(detail);
         }
     }
 }

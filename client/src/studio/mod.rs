@@ -372,47 +372,11 @@ impl Studio {
         self.worker().spawn(job);
     }
 
+    /// Applies every message the workers sent since the last frame.
     fn drain(&mut self, ctx: &egui::Context) {
         while let Ok(msg) = self.rx.try_recv() {
             match msg {
-                Msg::Library(Ok((m, h))) => {
-                    self.materials = m;
-                    self.highlights = h;
-                    self.loading = false;
-                    self.error = None;
-                    if let Some(want) = self.pending_open.take() {
-                        let found = self
-                            .materials
-                            .iter()
-                            .find(|m| m.name == want || m.id == want)
-                            .map(|m| (m.id.clone(), false))
-                            .or_else(|| {
-                                self.highlights
-                                    .iter()
-                                    .find(|h| h.name == want || h.id == want)
-                                    .map(|h| (h.id.clone(), true))
-                            });
-                        match found {
-                            Some((id, highlight)) => {
-                                let item = if highlight {
-                                    ItemRef::highlight(&id, None)
-                                } else {
-                                    ItemRef::material(&id, None)
-                                };
-                                self.open(item, OpenAs::Viewer)
-                            }
-                            // A server still seeding its library gets a minute.
-                            None if self.created.elapsed() < Duration::from_secs(60) => {
-                                self.pending_open = Some(want);
-                            }
-                            None => {
-                                self.error = Some(format!(
-                                    "no material or highlight named {want:?} in the library"
-                                ))
-                            }
-                        }
-                    }
-                }
+                Msg::Library(Ok((m, h))) => self.library_loaded(m, h),
                 Msg::Library(Err(e)) | Msg::Detail(Err(e)) => {
                     self.loading = false;
                     self.error = Some(e);
@@ -439,40 +403,8 @@ impl Studio {
                         self.refresh();
                     }
                 }
-                Msg::FitStarted(Ok(job)) => {
-                    self.fit.job = Some(job);
-                    self.fit.phase = FitPhase::Job(JobState::Queued);
-                }
-                Msg::FitStarted(Err(e)) => {
-                    self.fit.phase = FitPhase::NotSubmitted;
-                    self.error = Some(e);
-                }
-                Msg::FitEvent(JobEvent::Iteration { record, .. }) => {
-                    let n = self.fit.deltas.len() as f64;
-                    self.fit.deltas.push([n, record.delta.max(1e-12).log10()]);
-                }
-                Msg::FitEvent(JobEvent::AnalyticStart { cost, .. }) => {
-                    let n = self.fit.deltas.len() as f64;
-                    self.fit.deltas.push([n, cost.max(1e-300).log10()]);
-                }
-                Msg::FitEvent(JobEvent::State {
-                    state, material, ..
-                }) => {
-                    self.fit.phase = FitPhase::Job(state);
-                    if state == JobState::Succeeded
-                        && let Some(id) = material
-                    {
-                        // The result opens in the viewer and is selected in the library.
-                        self.open(ItemRef::material(&id, None), OpenAs::Viewer);
-                        self.select(ItemRef::material(&id, None));
-                        self.fit.material = Some(id);
-                    }
-                }
-                Msg::FitEnded(r) => {
-                    if let Err(e) = r {
-                        self.error = Some(e);
-                    }
-                    self.refresh();
+                msg @ (Msg::FitStarted(_) | Msg::FitEvent(_) | Msg::FitEnded(_)) => {
+                    self.fit_message(msg)
                 }
                 Msg::Rendered(generation, Ok((img, ms))) => {
                     if generation == self.editor.generation {
@@ -509,31 +441,7 @@ impl Studio {
                         self.refresh();
                     }
                 }
-                Msg::Opened(Ok(o)) => {
-                    if let Some(record) = o.record {
-                        match CurveEditor::open(&record) {
-                            Ok(editor) => {
-                                self.curves = Some(editor);
-                                self.curves_error = None;
-                            }
-                            Err(e) => self.curves_error = Some(e),
-                        }
-                        self.tab = Tab::Curves;
-                    } else {
-                        self.viewer.analytic = o
-                            .analytic
-                            .map(|d| AnalyticEditor::new(o.id.clone(), o.latest_version, *d));
-                        self.viewer.show_subject(Subject {
-                            name: o.name,
-                            id: o.id,
-                            version: o.version,
-                            latest_version: o.latest_version,
-                            highlight: o.highlight,
-                            material: o.material,
-                        });
-                        self.tab = Tab::Viewer;
-                    }
-                }
+                Msg::Opened(Ok(o)) => self.opened(o),
                 Msg::Opened(Err(e)) => self.error = Some(e),
                 Msg::Imported(Ok(edit)) => self.edit(edit),
                 Msg::Imported(Err(e)) => self.editor.error = Some(e),
@@ -546,6 +454,116 @@ impl Studio {
                 }
                 Msg::Listed(_, _, Err(e)) => self.error = Some(e),
             }
+        }
+    }
+
+    /// A fresh library listing; opens the item `--open` named once it is listed.
+    fn library_loaded(&mut self, m: Vec<proto::MaterialSummary>, h: Vec<proto::HighlightSummary>) {
+        self.materials = m;
+        self.highlights = h;
+        self.loading = false;
+        self.error = None;
+        if let Some(want) = self.pending_open.take() {
+            let found = self
+                .materials
+                .iter()
+                .find(|m| m.name == want || m.id == want)
+                .map(|m| (m.id.clone(), false))
+                .or_else(|| {
+                    self.highlights
+                        .iter()
+                        .find(|h| h.name == want || h.id == want)
+                        .map(|h| (h.id.clone(), true))
+                });
+            match found {
+                Some((id, highlight)) => {
+                    let item = if highlight {
+                        ItemRef::highlight(&id, None)
+                    } else {
+                        ItemRef::material(&id, None)
+                    };
+                    self.open(item, OpenAs::Viewer)
+                }
+                // A server still seeding its library gets a minute.
+                None if self.created.elapsed() < Duration::from_secs(60) => {
+                    self.pending_open = Some(want);
+                }
+                None => {
+                    self.error = Some(format!(
+                        "no material or highlight named {want:?} in the library"
+                    ))
+                }
+            }
+        }
+    }
+
+    /// The fit tab's job: submitted, its progress events, its end.
+    fn fit_message(&mut self, msg: Msg) {
+        match msg {
+            Msg::FitStarted(Ok(job)) => {
+                self.fit.job = Some(job);
+                self.fit.phase = FitPhase::Job(JobState::Queued);
+            }
+            Msg::FitStarted(Err(e)) => {
+                self.fit.phase = FitPhase::NotSubmitted;
+                self.error = Some(e);
+            }
+            Msg::FitEvent(JobEvent::Iteration { record, .. }) => {
+                let n = self.fit.deltas.len() as f64;
+                self.fit.deltas.push([n, record.delta.max(1e-12).log10()]);
+            }
+            Msg::FitEvent(JobEvent::AnalyticStart { cost, .. }) => {
+                let n = self.fit.deltas.len() as f64;
+                self.fit.deltas.push([n, cost.max(1e-300).log10()]);
+            }
+            Msg::FitEvent(JobEvent::State {
+                state, material, ..
+            }) => {
+                self.fit.phase = FitPhase::Job(state);
+                if state == JobState::Succeeded
+                    && let Some(id) = material
+                {
+                    // The result opens in the viewer and is selected in the library.
+                    self.open(ItemRef::material(&id, None), OpenAs::Viewer);
+                    self.select(ItemRef::material(&id, None));
+                    self.fit.material = Some(id);
+                }
+            }
+            Msg::FitEnded(r) => {
+                if let Err(e) = r {
+                    self.error = Some(e);
+                }
+                self.refresh();
+            }
+            _ => {}
+        }
+    }
+
+    /// A library item fetched for a view: the curve editor, or the 3-D viewer (with
+    /// the analytic parameter editor for an analytic material).
+    fn opened(&mut self, o: OpenedSubject) {
+        if let Some(record) = o.record {
+            match CurveEditor::open(&record) {
+                Ok(editor) => {
+                    self.curves = Some(editor);
+                    self.curves_error = None;
+                }
+                Err(e) => self.curves_error = Some(e),
+            }
+            self.tab = Tab::Curves;
+        } else {
+            self.viewer.analytic = o
+                .analytic
+                .map(|d| AnalyticEditor::new(o.id.clone(), o.latest_version, *d));
+            self.viewer.show_subject(Subject {
+                name: o.name,
+                id: o.id,
+                version: o.version,
+                latest_version: o.latest_version,
+                highlight: o.highlight,
+                material: o.material,
+            });
+            self.tab = Tab::Viewer;
         }
     }
 

@@ -91,15 +91,17 @@ async fn comparison(
             "this comparison is not computed yet, and computing it runs fits: a read-only token may only read computed comparisons".into(),
         ));
     }
-    let blob = state.store.measurement_blob(id);
     let measurement_id = id.to_string();
+    // The measurement is read only when the comparison is not cached, on its thread.
+    let (store, runtime) = (state.store.clone(), tokio::runtime::Handle::current());
     let done = state
         .renders
         .run_cached(&key, "json", move |_, cancel| {
-            let file = std::fs::File::open(&blob)
-                .map_err(|e| AppError::Internal(format!("opening the measurement: {e}")))?;
-            let measurement = brdf::Measurement::read(std::io::BufReader::new(file))
-                .map_err(AppError::BadMeasurement)?;
+            let bytes = runtime
+                .block_on(store.measurement_bytes(&measurement_id))
+                .map_err(|e| AppError::Internal(format!("reading the measurement: {e}")))?;
+            let measurement =
+                crate::store::parse_measurement(&bytes).map_err(AppError::BadMeasurement)?;
             let source = brdf::fit::Source {
                 sha256: measurement_id.clone(),
                 conversion: brdf::measured::conversion_of(&info.format),

@@ -247,9 +247,8 @@ async fn checked_document(
         proto::MaterialDocument::Analytic(mut a) => {
             let terms = brdf::analytic_fit::models_of(&a).map_err(|e| bad(e.to_string()))?;
             if let Some(measurement) = &current.measurement {
-                let blob = state.store.measurement_blob(measurement);
+                let m = super::measurements::load_measurement(state, measurement).await?;
                 a.provenance.errors = tokio::task::spawn_blocking(move || {
-                    let m = crate::store::read_measurement_blob(&blob)?;
                     brdf::analytic_fit::analytic_errors(&terms, &m).map_err(|e| e.to_string())
                 })
                 .await
@@ -262,9 +261,8 @@ async fn checked_document(
             let model = brdf::model::IsfModel::from_material(&d).map_err(|e| bad(e.to_string()))?;
             brdf::fit::check_sigma(&model, limits::MAX_NUMBER).map_err(|e| bad(e.to_string()))?;
             if let Some(measurement) = &current.measurement {
-                let blob = state.store.measurement_blob(measurement);
+                let m = super::measurements::load_measurement(state, measurement).await?;
                 let errors = tokio::task::spawn_blocking(move || {
-                    let m = crate::store::read_measurement_blob(&blob)?;
                     brdf::fit::model_errors(&model, &m).map_err(|e| e.to_string())
                 })
                 .await

@@ -269,10 +269,11 @@ pub(super) async fn data(
             StatusCode::NOT_MODIFIED.into_response()
         }));
     }
-    let path = state.store.measurement_blob(&id);
-    let bytes = tokio::fs::read(&path)
+    let bytes = state
+        .store
+        .measurement_bytes(&id)
         .await
-        .map_err(|e| AppError::Internal(format!("reading blob {}: {e}", path.display())))?;
+        .map_err(|e| AppError::Internal(format!("reading measurement {id}: {e}")))?;
     Ok(with_etag(&headers, &etag, || {
         (
             [(
@@ -283,4 +284,21 @@ pub(super) async fn data(
         )
             .into_response()
     }))
+}
+
+/// A stored measurement, read from the store and parsed on a blocking thread.
+pub(super) async fn load_measurement(
+    state: &AppState,
+    id: &str,
+) -> Result<brdf::Measurement, AppError> {
+    let bytes = state
+        .store
+        .measurement_bytes(id)
+        .await
+        .map_err(|e| AppError::Internal(format!("reading measurement {id}: {e}")))?;
+    tokio::task::spawn_blocking(move || {
+        crate::store::parse_measurement(&bytes).map_err(AppError::BadMeasurement)
+    })
+    .await
+    .map_err(|e| AppError::Internal(format!("parsing measurement {id}: {e}")))?
 }

@@ -107,22 +107,12 @@ pub(super) async fn load_measured(
     state: &AppState,
     measurement: &str,
 ) -> Result<RenderMaterial, AppError> {
-    let path = state.store.measurement_blob(measurement);
-    tokio::task::spawn_blocking(move || {
-        let file = std::fs::File::open(&path).map_err(|e| {
-            AppError::Internal(format!("opening measurement {}: {e}", path.display()))
-        })?;
-        match brdf::Measurement::read(std::io::BufReader::new(file))
-            .map_err(AppError::BadMeasurement)?
-        {
-            brdf::Measurement::Merl(m) => Ok(RenderMaterial::Measured(Arc::new(m))),
-            _ => Err(AppError::BadScene(
-                "only MERL measurements render as references; this one is a sample list".into(),
-            )),
-        }
-    })
-    .await
-    .map_err(|e| AppError::Internal(format!("loading a measurement: {e}")))?
+    match super::measurements::load_measurement(state, measurement).await? {
+        brdf::Measurement::Merl(m) => Ok(RenderMaterial::Measured(Arc::new(m))),
+        _ => Err(AppError::BadScene(
+            "only MERL measurements render as references; this one is a sample list".into(),
+        )),
+    }
 }
 
 /// The cached PNG for `key` as a response, if the cache holds it.
@@ -618,9 +608,9 @@ pub(super) async fn plot(
     ]);
     let model =
         brdf::model::IsfModel::from_material(isf).map_err(|e| AppError::Internal(e.to_string()))?;
-    let measurement_path = match (&kind[..], &m.measurement) {
+    let measurement_id = match (&kind[..], &m.measurement) {
         ("convergence", _) => None,
-        (_, Some(id)) => Some(state.store.measurement_blob(id)),
+        (_, Some(id)) => Some(id.clone()),
         (_, None) => {
             return Err(AppError::BadRequest(format!(
                 "material {id} has no stored measurement to plot"
@@ -634,15 +624,18 @@ pub(super) async fn plot(
         )));
     }
     let quantization = isf.provenance.settings.quantization;
+    // The measurement is read only when the plot is not cached, on the render thread.
+    let (store, runtime) = (state.store.clone(), tokio::runtime::Handle::current());
     let preview = state
         .renders
         .render(&key, move |_, _| {
-            let img = match (kind.as_str(), measurement_path, report) {
+            let img = match (kind.as_str(), measurement_id, report) {
                 ("convergence", _, Some(report)) => render::plot::convergence(&report, 560, 320),
-                (k, Some(path), _) => {
-                    let file = std::fs::File::open(&path)
-                        .map_err(|e| AppError::Internal(format!("opening the measurement: {e}")))?;
-                    let measurement = brdf::Measurement::read(std::io::BufReader::new(file))
+                (k, Some(measurement_id), _) => {
+                    let bytes = runtime
+                        .block_on(store.measurement_bytes(&measurement_id))
+                        .map_err(|e| AppError::Internal(format!("reading the measurement: {e}")))?;
+                    let measurement = crate::store::parse_measurement(&bytes)
                         .map_err(AppError::BadMeasurement)?;
                     let settings = brdf::cluster::ClusterSettings {
                         quantization: if quantization > 0.0 {

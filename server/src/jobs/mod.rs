@@ -272,6 +272,8 @@ impl Jobs {
         }
     }
 
+    /// Runs one claimed job to its end: the fit on a blocking thread, supervised by a
+    /// heartbeat, then its result recorded, unless another worker took the job.
     async fn run(&self, job: Job, worker: &str) {
         let cancel = Arc::new(AtomicBool::new(false));
         if let Ok(mut table) = self.cancels.lock() {
@@ -285,14 +287,54 @@ impl Jobs {
                 error: None,
             },
         );
-        let progress = Arc::new(Mutex::new(JobProgress::default()));
-        let blob = self.store.measurement_blob(&job.measurement);
         let info = self
             .store
             .measurement(&job.measurement, job.team.clone())
             .await
             .ok()
             .flatten();
+        let shared = FitShared {
+            cancel,
+            progress: Arc::new(Mutex::new(JobProgress::default())),
+            last_event: Arc::new(Mutex::new(None)),
+        };
+        let fit = self.spawn_fit(&job, &shared).await;
+        let (outcome, held) = self.supervise(&job, worker, fit, &shared).await;
+        if let Ok(mut table) = self.cancels.lock() {
+            table.remove(&job.id);
+        }
+        if !held {
+            tracing::warn!(job = %job.id, worker, "lost the job's lease; its result is dropped");
+            return;
+        }
+        let cancelled = shared.cancel.load(Ordering::Relaxed);
+        let (state, material, error) = self.settle(&job, info.as_ref(), outcome, cancelled).await;
+        match self
+            .store
+            .finish_job(&job.id, state, material.clone(), error.clone())
+            .await
+        {
+            Ok(_) => tracing::info!(job = %job.id, state = state.as_str(), "fit finished"),
+            Err(e) => tracing::error!(job = %job.id, error = %e, "recording the job's end failed"),
+        }
+        self.emit(
+            &job.id,
+            JobEvent::State {
+                state,
+                material,
+                error,
+            },
+        );
+    }
+
+    /// The fit on a blocking thread, its panics caught; its events go to this
+    /// process's subscribers and to `shared.last_event` for the heartbeat.
+    async fn spawn_fit(&self, job: &Job, shared: &FitShared) -> tokio::task::JoinHandle<FitThread> {
+        let bytes = self
+            .store
+            .measurement_bytes(&job.measurement)
+            .await
+            .map_err(|e| format!("the measurement's blob is unreadable: {e}"));
         let budget = job
             .request
             .time_budget_s
@@ -301,34 +343,42 @@ impl Jobs {
         let request = job.request.clone();
         let events = self.events.clone();
         let job_id = job.id.clone();
-        // The newest progress event, for the heartbeat (other processes stream it).
-        let last_event = Arc::new(Mutex::new(None::<JobEvent>));
-        let last_event2 = Arc::clone(&last_event);
-        let (cancel2, progress2) = (Arc::clone(&cancel), Arc::clone(&progress));
+        let last_event = Arc::clone(&shared.last_event);
+        let (cancel, progress) = (Arc::clone(&shared.cancel), Arc::clone(&shared.progress));
         let started = std::time::Instant::now();
-        let mut fit = tokio::task::spawn_blocking(move || {
+        tokio::task::spawn_blocking(move || {
             std::panic::catch_unwind(AssertUnwindSafe(|| {
                 fit_blocking(
-                    &blob,
+                    &bytes?,
                     &request,
                     budget,
-                    &cancel2,
-                    &progress2,
+                    &cancel,
+                    &progress,
                     started,
                     &|ev| {
-                        if let Ok(mut last) = last_event2.lock() {
+                        if let Ok(mut last) = last_event.lock() {
                             *last = Some(ev.clone());
                         }
                         let _ = events.send((job_id.clone(), ev));
                     },
                 )
             }))
-        });
-        // The heartbeat: progress reaches the store, and the lease is renewed, twice a
-        // second while the fit runs; it also brings a cancel from another process.
+        })
+    }
+
+    /// Waits for the fit with a heartbeat twice a second: progress reaches the store,
+    /// the lease is renewed, and a cancel from another process arrives. Returns the
+    /// fit's outcome and whether this worker still holds the job.
+    async fn supervise(
+        &self,
+        job: &Job,
+        worker: &str,
+        mut fit: tokio::task::JoinHandle<FitThread>,
+        shared: &FitShared,
+    ) -> (FitOutcome, bool) {
         let beat = async || {
-            let p = progress.lock().map(|p| *p).unwrap_or_default();
-            let ev = last_event.lock().ok().and_then(|mut e| e.take());
+            let p = shared.progress.lock().map(|p| *p).unwrap_or_default();
+            let ev = shared.last_event.lock().ok().and_then(|mut e| e.take());
             match self
                 .store
                 .heartbeat(&job.id, worker, p, ev, self.limits.lease_ms)
@@ -336,7 +386,7 @@ impl Jobs {
             {
                 Ok(Some(cancel_requested)) => {
                     if cancel_requested {
-                        cancel.store(true, Ordering::Relaxed);
+                        shared.cancel.store(true, Ordering::Relaxed);
                     }
                     true
                 }
@@ -357,26 +407,30 @@ impl Jobs {
                         // Another worker took the job (this one's lease ran out) or it
                         // ended: stop, and leave its record to whoever holds it.
                         held = false;
-                        cancel.store(true, Ordering::Relaxed);
+                        shared.cancel.store(true, Ordering::Relaxed);
                     }
                 }
             }
         };
-        held = held && beat().await;
-        if let Ok(mut table) = self.cancels.lock() {
-            table.remove(&job.id);
-        }
-        if !held {
-            tracing::warn!(job = %job.id, worker, "lost the job's lease; its result is dropped");
-            return;
-        }
-        let (state, material, error) = match outcome {
-            Ok(Ok(Ok(out))) if cancel.load(Ordering::Relaxed) || out.was_cancelled() => (
+        let held = held && beat().await;
+        (outcome, held)
+    }
+
+    /// The job's end state, its material (stored here) and its error.
+    async fn settle(
+        &self,
+        job: &Job,
+        info: Option<&proto::MeasurementInfo>,
+        outcome: FitOutcome,
+        cancelled: bool,
+    ) -> (JobState, Option<String>, Option<String>) {
+        match outcome {
+            Ok(Ok(Ok(out))) if cancelled || out.was_cancelled() => (
                 JobState::Cancelled,
                 None,
                 Some("cancelled while running".to_string()),
             ),
-            Ok(Ok(Ok(out))) => match self.store_material(&job, info.as_ref(), out).await {
+            Ok(Ok(Ok(out))) => match self.store_material(job, info, out).await {
                 Ok(id) => (JobState::Succeeded, Some(id), None),
                 Err(e) => (
                     JobState::Failed,
@@ -402,23 +456,7 @@ impl Jobs {
                 None,
                 Some(format!("the fit task failed: {e}")),
             ),
-        };
-        match self
-            .store
-            .finish_job(&job.id, state, material.clone(), error.clone())
-            .await
-        {
-            Ok(_) => tracing::info!(job = %job.id, state = state.as_str(), "fit finished"),
-            Err(e) => tracing::error!(job = %job.id, error = %e, "recording the job's end failed"),
         }
-        self.emit(
-            &job.id,
-            JobEvent::State {
-                state,
-                material,
-                error,
-            },
-        );
     }
 
     async fn store_material(
@@ -616,8 +654,21 @@ fn part_name(part: Part) -> &'static str {
 }
 
 /// The fit itself, on a blocking thread.
+/// What the fit thread returns: the fit's result, or the panic it caught.
+type FitThread = std::thread::Result<Result<FitDone, String>>;
+/// The fit thread's result, or why the task could not be joined.
+type FitOutcome = Result<FitThread, tokio::task::JoinError>;
+
+/// What a running fit shares with its supervisor.
+struct FitShared {
+    cancel: Arc<AtomicBool>,
+    progress: Arc<Mutex<JobProgress>>,
+    /// The newest progress event, for the heartbeat (other processes stream it).
+    last_event: Arc<Mutex<Option<JobEvent>>>,
+}
+
 fn fit_blocking(
-    blob: &std::path::Path,
+    measurement_bytes: &[u8],
     request: &FitRequest,
     budget_s: f64,
     cancel: &AtomicBool,
@@ -625,7 +676,8 @@ fn fit_blocking(
     started: std::time::Instant,
     emit: &(dyn Fn(JobEvent) + Sync),
 ) -> Result<FitDone, String> {
-    let measurement = crate::store::read_measurement_blob(blob)?;
+    let measurement =
+        crate::store::parse_measurement(measurement_bytes).map_err(|e| e.to_string())?;
     if request.kind == Some(FitKind::Analytic) {
         let options = analytic_options(request, budget_s).map_err(|e| e.to_string())?;
         let observer = |ev: &StartEvent| {

@@ -44,11 +44,9 @@ pub type StoreResult<T> = Result<T, StoreError>;
 /// A boxed future, so that the trait stays object safe.
 pub type StoreFuture<'a, T> = Pin<Box<dyn Future<Output = StoreResult<T>> + Send + 'a>>;
 
-/// A stored measurement's bytes, parsed (blocking: call it on a blocking thread).
-pub fn read_measurement_blob(blob: &Path) -> Result<brdf::Measurement, String> {
-    let file = std::fs::File::open(blob)
-        .map_err(|e| format!("the measurement's blob is unreadable: {e}"))?;
-    brdf::Measurement::read(std::io::BufReader::new(file)).map_err(|e| e.to_string())
+/// A stored measurement's bytes, parsed (CPU work: call it on a blocking thread).
+pub fn parse_measurement(bytes: &[u8]) -> Result<brdf::Measurement, brdf::BrdfError> {
+    brdf::Measurement::read(std::io::Cursor::new(bytes))
 }
 
 /// A new material, as a finished fit produces it.
@@ -187,8 +185,9 @@ pub trait Store: TeamStore + std::fmt::Debug {
         id: &str,
         viewer: Option<String>,
     ) -> StoreFuture<'_, Option<MeasurementInfo>>;
-    /// The path of a measurement's bytes.
-    fn measurement_blob(&self, id: &str) -> PathBuf;
+    /// A measurement's bytes, as they were uploaded. The store hands out bytes, not
+    /// paths, so that a blob store that is not a filesystem can implement it.
+    fn measurement_bytes(&self, id: &str) -> StoreFuture<'_, Vec<u8>>;
     /// A directory on the blob store's filesystem for staging uploads.
     fn staging_dir(&self) -> PathBuf;
     /// At the start of the server that takes uploads: removes what a killed upload

@@ -214,8 +214,13 @@ impl Store for SqlStore {
         Box::pin(async move { self.measurement_of(&id, viewer.as_deref(), false).await })
     }
 
-    fn measurement_blob(&self, id: &str) -> PathBuf {
-        self.blobs.path(id)
+    fn measurement_bytes(&self, id: &str) -> StoreFuture<'_, Vec<u8>> {
+        let path = self.blobs.path(id);
+        Box::pin(async move {
+            tokio::fs::read(&path)
+                .await
+                .map_err(|source| StoreError::Blob { path, source })
+        })
     }
 
     fn staging_dir(&self) -> PathBuf {
