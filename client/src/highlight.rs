@@ -242,6 +242,41 @@ pub fn run(remote: &Remote, command: HighlightCommand) -> Result<()> {
                 &brdf::highlight_asset::to_asset(&model, Some(shape))?,
             )
         }
+        command @ (HighlightCommand::FitStroke { .. }
+        | HighlightCommand::Paint { .. }
+        | HighlightCommand::Layer { .. }
+        | HighlightCommand::Scale { .. }
+        | HighlightCommand::Shape { .. }
+        | HighlightCommand::Filter { .. }
+        | HighlightCommand::Edit { .. }) => edit(command),
+        HighlightCommand::Push { file, name, tag } => {
+            let asset = read_asset(&file)?;
+            let record = remote.client().create_highlight(&proto::NewHighlight {
+                name: name.or_else(|| asset.name.clone()),
+                tags: Some(tag),
+                preset: None,
+                points: None,
+                asset: Some(asset),
+            })?;
+            println!("{}", record.id);
+            Ok(())
+        }
+        HighlightCommand::Ls { archived } => list_highlights(remote, archived),
+        HighlightCommand::Get {
+            id,
+            version,
+            output,
+        } => {
+            let record = remote.client().highlight(&id, version)?;
+            write_asset(&output, &record.asset)
+        }
+    }
+}
+
+/// The commands that edit a local asset file: each appends its operations to the
+/// file's history (`edit_file`).
+fn edit(command: HighlightCommand) -> Result<()> {
+    match command {
         HighlightCommand::FitStroke {
             file,
             key,
@@ -336,27 +371,7 @@ pub fn run(remote: &Remote, command: HighlightCommand) -> Result<()> {
                 .with_context(|| format!("{} is not a list of edit operations", ops.display()))?;
             edit_file(&file, &edits)
         }
-        HighlightCommand::Push { file, name, tag } => {
-            let asset = read_asset(&file)?;
-            let record = remote.client().create_highlight(&proto::NewHighlight {
-                name: name.or_else(|| asset.name.clone()),
-                tags: Some(tag),
-                preset: None,
-                points: None,
-                asset: Some(asset),
-            })?;
-            println!("{}", record.id);
-            Ok(())
-        }
-        HighlightCommand::Ls { archived } => list_highlights(remote, archived),
-        HighlightCommand::Get {
-            id,
-            version,
-            output,
-        } => {
-            let record = remote.client().highlight(&id, version)?;
-            write_asset(&output, &record.asset)
-        }
+        other => bail!("{other:?} does not edit an asset file"),
     }
 }
 

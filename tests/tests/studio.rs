@@ -386,6 +386,50 @@ fn the_studio_browses_fits_and_edits_against_a_real_server() {
         harness.state().editor
     );
     assert!(harness.state().editor.edit_ms.is_some_and(|ms| ms < 100.0));
+    // A new outline re-maps the painting by default; chosen, it starts white instead,
+    // as one undoable action.
+    let painted = harness.state().editor.model.clone();
+    harness.get_by_label("starts white").click();
+    harness.run_ok();
+    harness.get_by_label("Star").click();
+    harness.run_ok();
+    let fresh = brdf::highlight_asset::preset("circle", 40).expect("preset");
+    let layers = |h: &brdf::highlight::Highlight| h.key(brdf::highlight::Key::N).layers.clone();
+    let reset = layers(&harness.state().editor.model);
+    assert_eq!(harness.state().editor.edits.len(), 12);
+    assert!(
+        reset
+            .colour
+            .iter()
+            .flatten()
+            .all(|c| (c - 1.0).abs() < 1e-6),
+        "the colour is white again"
+    );
+    assert_eq!(
+        reset.parametrization,
+        brdf::highlight::Parametrization::Polar
+    );
+    assert_eq!(reset.size, layers(&fresh).size);
+    let max_diff = reset
+        .intensity
+        .iter()
+        .zip(&layers(&fresh).intensity)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0f32, f32::max);
+    assert!(
+        max_diff < 1e-6,
+        "the brightness is a new asset's fade: {max_diff}"
+    );
+    assert_ne!(layers(&painted), reset);
+    harness.get_by_label("Undo").click();
+    harness.run_ok();
+    assert_eq!(harness.state().editor.model, painted);
+    assert_eq!(harness.state().editor.edits.len(), 8);
+    harness.get_by_label("Redo").click();
+    harness.run_ok();
+    assert_eq!(harness.state().editor.edits.len(), 12);
+    harness.get_by_label("keeps the painting").click();
+    harness.run_ok();
     harness.get_by_label("Save to library").click();
     wait(&mut harness, "the save", |s| s.saved.is_some());
     wait(&mut harness, "the reloaded library", |s| {

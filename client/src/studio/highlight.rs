@@ -33,6 +33,11 @@ pub struct Editor {
     pub base: Highlight,
     pub edits: Vec<HighlightEdit>,
     pub undone: Vec<HighlightEdit>,
+    /// How many edits each user action applied, oldest first (undo takes back one
+    /// action: a new outline that resets the painting is four edits).
+    applied_groups: Vec<usize>,
+    /// The same for the undone actions, most recently undone last.
+    undone_groups: Vec<usize>,
     pub model: Highlight,
     pub key: Key,
     /// The stroke being sketched, in plane coordinates.
@@ -60,6 +65,8 @@ impl Editor {
             base,
             edits: Vec::new(),
             undone: Vec::new(),
+            applied_groups: Vec::new(),
+            undone_groups: Vec::new(),
             key: Key::N,
             stroke: Vec::new(),
             preview: None,
@@ -76,20 +83,27 @@ impl Editor {
 
     /// Applies one edit (kept for undo), or reports why it cannot be.
     pub fn apply(&mut self, edit: HighlightEdit) -> bool {
+        self.apply_all(vec![edit])
+    }
+
+    /// Applies `edits` as one action, all or none: one undo takes them all back.
+    pub fn apply_all(&mut self, edits: Vec<HighlightEdit>) -> bool {
         let start = Instant::now();
-        match brdf::highlight_asset::apply(&mut self.model, &edit) {
-            Ok(()) => {
-                self.edits.push(edit);
-                self.undone.clear();
-                self.error = None;
-                self.edit_ms = Some(start.elapsed().as_secs_f64() * 1e3);
-                true
-            }
-            Err(e) => {
+        let mut model = self.model.clone();
+        for edit in &edits {
+            if let Err(e) = brdf::highlight_asset::apply(&mut model, edit) {
                 self.error = Some(e.to_string());
-                false
+                return false;
             }
         }
+        self.model = model;
+        self.applied_groups.push(edits.len());
+        self.edits.extend(edits);
+        self.undone.clear();
+        self.undone_groups.clear();
+        self.error = None;
+        self.edit_ms = Some(start.elapsed().as_secs_f64() * 1e3);
+        true
     }
 
     /// After a save: the saved model is the new base, so the next save sends only
@@ -98,26 +112,36 @@ impl Editor {
         self.base = self.model.clone();
         self.edits.clear();
         self.undone.clear();
+        self.applied_groups.clear();
+        self.undone_groups.clear();
         self.note.clear();
         self.revert_to = None;
         self.library_id = Some(library_id);
     }
 
-    /// Replays every edit but the last from the base.
+    /// Replays every edit but the last action's from the base.
     pub fn undo(&mut self) -> bool {
-        let Some(last) = self.edits.pop() else {
+        let Some(n) = self.applied_groups.pop() else {
             return false;
         };
-        self.undone.push(last);
+        let taken = self.edits.split_off(self.edits.len().saturating_sub(n));
+        // Kept most recent last, in reverse, so that redo pops them in order.
+        self.undone.extend(taken.into_iter().rev());
+        self.undone_groups.push(n);
         self.replay();
         true
     }
 
     pub fn redo(&mut self) -> bool {
-        let Some(next) = self.undone.pop() else {
+        let Some(n) = self.undone_groups.pop() else {
             return false;
         };
-        self.edits.push(next);
+        for _ in 0..n {
+            if let Some(next) = self.undone.pop() {
+                self.edits.push(next);
+            }
+        }
+        self.applied_groups.push(n);
         self.replay();
         true
     }
@@ -174,6 +198,42 @@ impl Studio {
         }
     }
 
+    /// A new outline for the selected key: the painting re-mapped inside it (the
+    /// layers are in curve-relative coordinates), or, when the user chose to start
+    /// over, the key's layers reset to the white highlight of a new asset (polar, white,
+    /// brightness fading to the outline). One undo.
+    fn outline_edit(&mut self, edit: HighlightEdit) {
+        let mut edits = vec![edit];
+        if self.outline_resets_painting {
+            let key = self.key_name();
+            let gradient = |layer, inner: [f32; 3], outer: [f32; 3]| HighlightEdit::Gradient {
+                kind: GradientKind::Polar,
+                stops: vec![
+                    GradientStop {
+                        at: 0.0,
+                        rgb: inner,
+                    },
+                    GradientStop {
+                        at: 1.0,
+                        rgb: outer,
+                    },
+                ],
+                angle_deg: 0.0,
+                layer,
+                key: key.clone(),
+            };
+            edits.push(HighlightEdit::SetParametrization {
+                parametrization: proto::LayerParametrization::Polar,
+                key: key.clone(),
+            });
+            edits.push(gradient(proto::LayerName::Colour, [1.0; 3], [1.0; 3]));
+            edits.push(gradient(proto::LayerName::Intensity, [1.0; 3], [0.0; 3]));
+        }
+        if self.editor.apply_all(edits) {
+            self.render_editor();
+        }
+    }
+
     /// Fits the sketched stroke to the selected key's curve.
     /// With the Replace arc tool, only the arc between the stroke's ends (taken
     /// counter-clockwise from the end it turns away from) is replaced.
@@ -195,7 +255,7 @@ impl Studio {
             }
             _ => None,
         };
-        self.edit(HighlightEdit::FitStroke {
+        self.outline_edit(HighlightEdit::FitStroke {
             key: self.editor.key.name().into(),
             points,
             arc_rad,
@@ -349,6 +409,12 @@ impl Studio {
             ui.selectable_value(&mut self.tool, Tool::ReplaceArc, "Replace arc");
             ui.selectable_value(&mut self.tool, Tool::Brush, "Brush");
             ui.separator();
+            ui.label("A new outline");
+            ui.selectable_value(&mut self.outline_resets_painting, false, "keeps the painting")
+                .on_hover_text("The colour and brightness painted inside the old outline are stretched to the new one");
+            ui.selectable_value(&mut self.outline_resets_painting, true, "starts white")
+                .on_hover_text("The key's colour and brightness go back to a new highlight's white gradient");
+            ui.separator();
             if ui.button("Undo").clicked() {
                 self.undo();
             }
@@ -403,7 +469,7 @@ impl Studio {
             ];
             for (label, shape) in presets {
                 if ui.small_button(label).clicked() {
-                    self.edit(HighlightEdit::SetShape {
+                    self.outline_edit(HighlightEdit::SetShape {
                         shape,
                         points: 40,
                         key: key.clone(),

@@ -247,6 +247,8 @@ pub struct Studio {
     pub brush_radius: f64,
     /// The layer the brush paints: colour, or brightness (intensity).
     pub brush_layer: proto::LayerName,
+    /// Whether a new outline resets the key's painting (else it is re-mapped inside).
+    pub outline_resets_painting: bool,
     pub gradient_inner: [f32; 3],
     pub gradient_outer: [f32; 3],
     pub gradient_linear: bool,
@@ -318,6 +320,7 @@ impl Studio {
             brush_rgb: [1.0, 0.85, 0.3],
             brush_radius: 0.15,
             brush_layer: proto::LayerName::Colour,
+            outline_resets_painting: false,
             gradient_inner: [1.0, 1.0, 1.0],
             gradient_outer: [1.0, 0.5, 0.1],
             gradient_linear: false,
