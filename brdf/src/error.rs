@@ -77,6 +77,10 @@ pub enum BrdfError {
         channel: &'static str,
         message: String,
     },
+    /// A candidate's solution that failed validation (a pole, a negative numerator,
+    /// a non-finite coefficient); the fit goes on with the other candidates.
+    #[error("{0}")]
+    Rejected(String),
 }
 
 /// `Result` with [`BrdfError`].

@@ -136,7 +136,7 @@ fn measurement_code(e: &brdf::BrdfError) -> &'static str {
         E::Io { .. } => "measurement.io",
         E::InvalidParameter { .. } => "measurement.invalid_parameter",
         E::InvalidMaterial(_) => "material.invalid",
-        E::Lp(_) | E::FitFailed { .. } => "fit.failed",
+        E::Lp(_) | E::FitFailed { .. } | E::Rejected(_) => "fit.failed",
     }
 }
 

@@ -162,15 +162,14 @@ pub(super) fn fit_validated(
     settings: &DcaSettings,
     observer: &dyn DcaObserver,
     warm: Option<&WarmStart>,
-) -> std::result::Result<DcaOutcome, String> {
+) -> Result<DcaOutcome> {
     let mut extra: Vec<usize> = Vec::new();
     for _ in 0..=REFINEMENTS {
         let problem = build(&extra);
         // A refined domain set invalidates the warm start only if it violates the new points.
-        let outcome =
-            dca::solve_from(&problem, settings, observer, warm).map_err(|e| e.to_string())?;
+        let outcome = dca::solve_from(&problem, settings, observer, warm)?;
         if outcome.p.iter().chain(&outcome.q).any(|v| !v.is_finite()) {
-            return Err("non-finite coefficients".into());
+            return Err(BrdfError::Rejected("non-finite coefficients".into()));
         }
         let failing = check(&outcome.p, &outcome.q);
         if failing.is_empty() {
@@ -180,7 +179,9 @@ pub(super) fn fit_validated(
         extra.sort_unstable();
         extra.dedup();
     }
-    Err("a pole or a negative numerator remained after refining the domain set".into())
+    Err(BrdfError::Rejected(
+        "a pole or a negative numerator remained after refining the domain set".into(),
+    ))
 }
 
 // Validation on the dense check set: Q ≥ ε_Q/2 (no pole) and σ = P/Q ≥ −1e-6 in units
@@ -260,7 +261,7 @@ pub(super) fn fit_curve(
             }));
             cand.outcome = Some(outcome);
         }
-        Err(e) => cand.rejected = Some(e),
+        Err(e) => cand.rejected = Some(e.to_string()),
     }
     cand
 }
@@ -342,7 +343,7 @@ pub(super) fn fit_surface(
             }));
             cand.outcome = Some(outcome);
         }
-        Err(e) => cand.rejected = Some(e),
+        Err(e) => cand.rejected = Some(e.to_string()),
     }
     cand
 }
