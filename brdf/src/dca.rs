@@ -652,8 +652,6 @@ pub fn solve_from(
             }
         }
     }
-    // δ at this level is the LP solvers' own precision: the data are matched exactly.
-    let exact = EXACT_RELATIVE * problem.weighted_scale();
     let (p, q, delta, start_feasible) = run.start(warm);
     let mut history = vec![IterationRecord {
         iteration: 0,
@@ -665,7 +663,7 @@ pub fn solve_from(
     run.working_set = run.ws.sizes();
     let stopped = if observer.on_iteration(&history[0]).is_break() {
         StopReason::Cancelled
-    } else if delta <= exact && start_feasible {
+    } else if delta <= run.exact_delta() && start_feasible {
         StopReason::Exact
     } else {
         run.iterate(observer, delta, &mut best, &mut history)?
@@ -707,6 +705,11 @@ struct DcaRun<'a> {
 impl DcaRun<'_> {
     fn elapsed_ms(&self) -> f64 {
         self.started.elapsed().as_secs_f64() * 1e3
+    }
+
+    /// δ at this level is the LP solvers' own precision: the data are matched exactly.
+    fn exact_delta(&self) -> f64 {
+        EXACT_RELATIVE * self.problem.weighted_scale()
     }
 
     /// The start: the warm start, else Papamarkos's single LP (feasible, pole-free),
@@ -772,7 +775,7 @@ impl DcaRun<'_> {
         history: &mut Vec<IterationRecord>,
     ) -> Result<StopReason> {
         let (problem, settings) = (self.problem, self.settings);
-        let exact = EXACT_RELATIVE * problem.weighted_scale();
+        let exact = self.exact_delta();
         let mut polish = LpBackend::available()
             .into_iter()
             .find(|b| *b != self.backend);

@@ -206,21 +206,8 @@ impl Studio {
         let mut edits = vec![edit];
         if self.outline_resets_painting {
             let key = self.key_name();
-            let gradient = |layer, inner: [f32; 3], outer: [f32; 3]| HighlightEdit::Gradient {
-                kind: GradientKind::Polar,
-                stops: vec![
-                    GradientStop {
-                        at: 0.0,
-                        rgb: inner,
-                    },
-                    GradientStop {
-                        at: 1.0,
-                        rgb: outer,
-                    },
-                ],
-                angle_deg: 0.0,
-                layer,
-                key: key.clone(),
+            let gradient = |layer, inner, outer| {
+                two_stop_gradient(GradientKind::Polar, inner, outer, 0.0, layer, key.clone())
             };
             edits.push(HighlightEdit::SetParametrization {
                 parametrization: proto::LayerParametrization::Polar,
@@ -535,28 +522,22 @@ impl Studio {
         ui.horizontal(|ui| {
             if ui.button("Apply gradient").clicked() {
                 let (inner, outer) = (self.gradient_inner, self.gradient_outer);
-                self.edit(HighlightEdit::Gradient {
-                    kind: if self.gradient_linear {
-                        GradientKind::Linear
-                    } else {
-                        GradientKind::Polar
-                    },
-                    stops: vec![
-                        GradientStop {
-                            at: 0.0,
-                            rgb: inner,
-                        },
-                        GradientStop {
-                            at: 1.0,
-                            rgb: outer,
-                        },
-                    ],
-                    // The slider's angle is on the upright picture (0° right, 90°
-                    // up); the plane's 0° (+x) is up there.
-                    angle_deg: (self.gradient_angle_deg - 90.0 + 180.0).rem_euclid(360.0) - 180.0,
-                    layer: proto::LayerName::Colour,
-                    key: self.key_name(),
-                });
+                let kind = if self.gradient_linear {
+                    GradientKind::Linear
+                } else {
+                    GradientKind::Polar
+                };
+                // The slider's angle is on the upright picture (0° right, 90° up); the
+                // plane's 0° (+x) is up there.
+                let angle_deg = (self.gradient_angle_deg - 90.0 + 180.0).rem_euclid(360.0) - 180.0;
+                self.edit(two_stop_gradient(
+                    kind,
+                    inner,
+                    outer,
+                    angle_deg,
+                    proto::LayerName::Colour,
+                    self.key_name(),
+                ));
             }
             for (label, rgb) in [
                 ("Gold", [1.0, 0.7, 0.1]),
@@ -567,13 +548,14 @@ impl Studio {
                     // The swatches show what was applied.
                     self.gradient_inner = rgb;
                     self.gradient_outer = rgb;
-                    self.edit(HighlightEdit::Gradient {
-                        kind: GradientKind::Polar,
-                        stops: vec![GradientStop { at: 0.0, rgb }, GradientStop { at: 1.0, rgb }],
-                        angle_deg: 0.0,
-                        layer: proto::LayerName::Colour,
-                        key: self.key_name(),
-                    });
+                    self.edit(two_stop_gradient(
+                        GradientKind::Polar,
+                        rgb,
+                        rgb,
+                        0.0,
+                        proto::LayerName::Colour,
+                        self.key_name(),
+                    ));
                 }
             }
         });
@@ -813,4 +795,32 @@ pub fn plane_picture(model: &Highlight, key: Key, n: usize) -> Vec<u8> {
         }
     }
     rgba
+}
+
+/// A gradient edit from `inner` (at the centre, or the start of a linear gradient) to
+/// `outer`.
+fn two_stop_gradient(
+    kind: GradientKind,
+    inner: [f32; 3],
+    outer: [f32; 3],
+    angle_deg: f64,
+    layer: proto::LayerName,
+    key: Option<String>,
+) -> HighlightEdit {
+    HighlightEdit::Gradient {
+        kind,
+        stops: vec![
+            GradientStop {
+                at: 0.0,
+                rgb: inner,
+            },
+            GradientStop {
+                at: 1.0,
+                rgb: outer,
+            },
+        ],
+        angle_deg,
+        layer,
+        key,
+    }
 }

@@ -97,11 +97,8 @@ async fn comparison(
     let done = state
         .renders
         .run_cached(&key, "json", move |_, cancel| {
-            let bytes = runtime
-                .block_on(store.measurement_bytes(&measurement_id))
-                .map_err(|e| AppError::Internal(format!("reading the measurement: {e}")))?;
             let measurement =
-                crate::store::parse_measurement(&bytes).map_err(AppError::BadMeasurement)?;
+                super::measurements::load_measurement_blocking(&*store, &runtime, &measurement_id)?;
             let source = brdf::fit::Source {
                 sha256: measurement_id.clone(),
                 conversion: brdf::measured::conversion_of(&info.format),

@@ -302,3 +302,16 @@ pub(super) async fn load_measurement(
     .await
     .map_err(|e| AppError::Internal(format!("parsing measurement {id}: {e}")))?
 }
+
+/// [`load_measurement`] from a blocking thread (a cached render's job, which reads the
+/// measurement only on a cache miss): `runtime` is the server's.
+pub(super) fn load_measurement_blocking(
+    store: &dyn crate::store::Store,
+    runtime: &tokio::runtime::Handle,
+    id: &str,
+) -> Result<brdf::Measurement, AppError> {
+    let bytes = runtime
+        .block_on(store.measurement_bytes(id))
+        .map_err(|e| AppError::Internal(format!("reading the measurement: {e}")))?;
+    crate::store::parse_measurement(&bytes).map_err(AppError::BadMeasurement)
+}

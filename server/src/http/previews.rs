@@ -632,11 +632,11 @@ pub(super) async fn plot(
             let img = match (kind.as_str(), measurement_id, report) {
                 ("convergence", _, Some(report)) => render::plot::convergence(&report, 560, 320),
                 (k, Some(measurement_id), _) => {
-                    let bytes = runtime
-                        .block_on(store.measurement_bytes(&measurement_id))
-                        .map_err(|e| AppError::Internal(format!("reading the measurement: {e}")))?;
-                    let measurement = crate::store::parse_measurement(&bytes)
-                        .map_err(AppError::BadMeasurement)?;
+                    let measurement = super::measurements::load_measurement_blocking(
+                        &*store,
+                        &runtime,
+                        &measurement_id,
+                    )?;
                     let settings = brdf::cluster::ClusterSettings {
                         quantization: if quantization > 0.0 {
                             quantization
