@@ -48,15 +48,20 @@ python3 -m venv "$oas_venv"
 "$oas_venv/bin/pip" install --quiet "openapi-spec-validator==0.9.0"
 "$oas_venv/bin/openapi-spec-validator" --schema 3.1 docs/openapi.json
 rm -rf "$oas_venv"
-# A throwaway PostgreSQL (scripts/postgres.sh) for the store suite, which runs on SQLite
-# and on PostgreSQL, and for the worker-process test; stopped on every exit path.
+# A throwaway PostgreSQL (scripts/postgres.sh) and S3-protocol server (scripts/s3.sh)
+# for the store suite, which runs on SQLite + files and on PostgreSQL + S3, and for the
+# worker-process test; both stopped on every exit path.
 eval "$(./scripts/postgres.sh start)"
-export SPECULA_REQUIRE_POSTGRES=1
 trap './scripts/postgres.sh stop "$SPECULA_PG_DIR"' EXIT
+eval "$(./scripts/s3.sh start)"
+trap './scripts/postgres.sh stop "$SPECULA_PG_DIR"; ./scripts/s3.sh stop "$SPECULA_S3_DIR"' EXIT
+export SPECULA_REQUIRE_POSTGRES=1 SPECULA_REQUIRE_S3=1
 cargo test --workspace --locked
 ./scripts/postgres.sh stop "$SPECULA_PG_DIR"
+./scripts/s3.sh stop "$SPECULA_S3_DIR"
 trap - EXIT
-unset SPECULA_TEST_POSTGRES_URL SPECULA_REQUIRE_POSTGRES
+unset SPECULA_TEST_POSTGRES_URL SPECULA_REQUIRE_POSTGRES SPECULA_TEST_S3_URL SPECULA_REQUIRE_S3
+unset AWS_ENDPOINT_URL AWS_ACCESS_KEY_ID AWS_SECRET_ACCESS_KEY AWS_REGION
 # The renderer's tests again on wgpu's GL backend, which binds textures and samplers
 # differently (the default adapter above is lavapipe's Vulkan).
 WGPU_BACKEND=gl cargo test --workspace --locked --test gpu --test plots --test shaders

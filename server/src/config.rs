@@ -17,6 +17,13 @@ pub struct Config {
     /// (credentials as libpq takes them). Default: `specula.db` in --data-dir.
     #[arg(long, env = "SPECULA_DATABASE_URL")]
     pub database_url: Option<String>,
+    /// Where blobs (measurements, the render cache) are kept: `file://PATH`, or
+    /// `s3://BUCKET/PREFIX` on an S3-compatible store whose endpoint and credentials come
+    /// from the standard AWS variables (`AWS_ENDPOINT_URL`, `AWS_ACCESS_KEY_ID`,
+    /// `AWS_SECRET_ACCESS_KEY`, `AWS_REGION`). Default: --data-dir. Uploads are staged
+    /// in --data-dir either way.
+    #[arg(long, env = "SPECULA_BLOB_URL")]
+    pub blob_url: Option<String>,
     /// Fits run at once in this process (each on its own blocking thread); 0 runs an
     /// API server whose fits run in `specula-server worker` processes (PostgreSQL).
     #[arg(long, env = "SPECULA_WORKERS", default_value_t = 1)]
@@ -79,12 +86,18 @@ pub struct Config {
 }
 
 impl Config {
+    /// `--lease-s` in milliseconds, within 1 s..=1 h.
+    pub fn lease_ms(&self) -> i64 {
+        (self.lease_s.clamp(1.0, 3600.0) * 1e3) as i64
+    }
+
     /// Defaults for tests: a data directory, everything else as shipped, no demo.
     pub fn for_tests(data_dir: PathBuf) -> Config {
         Config {
             bind: SocketAddr::from(([127, 0, 0, 1], 0)),
             data_dir,
             database_url: None,
+            blob_url: None,
             workers: 1,
             lease_s: 30.0,
             queue_capacity: 64,

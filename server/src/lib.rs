@@ -20,10 +20,16 @@ pub use http::{AppState, app};
 use jobs::{JobLimits, Jobs};
 use store::{SqlStore, Store, StoreError};
 
-/// Opens the store (embedded, or the one --database-url names).
+/// Opens the store (embedded, or the database and blob store --database-url and
+/// --blob-url name).
 pub async fn open_store(config: &Config) -> Result<Arc<dyn Store>, StoreError> {
     Ok(Arc::new(
-        SqlStore::connect(config.database_url.as_deref(), &config.data_dir).await?,
+        SqlStore::connect(
+            config.database_url.as_deref(),
+            config.blob_url.as_deref(),
+            &config.data_dir,
+        )
+        .await?,
     ))
 }
 
@@ -34,7 +40,7 @@ pub fn job_system(store: Arc<dyn Store>, config: &Config) -> Arc<Jobs> {
         JobLimits {
             queue_capacity: config.queue_capacity,
             fit_time_budget_s: config.fit_time_budget_s,
-            lease_ms: (config.lease_s.clamp(1.0, 3600.0) * 1e3) as i64,
+            lease_ms: config.lease_ms(),
         },
     )
 }
@@ -59,7 +65,8 @@ pub async fn build(config: Config) -> Result<AppState, StoreError> {
         config.render_workers,
         config.render_queue,
         config.renderer == "cpu",
-        config.data_dir.join("previews"),
+        store.render_cache(),
+        store.is_shared().then(|| Arc::clone(&store)),
     );
     let state = AppState {
         store,

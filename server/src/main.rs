@@ -26,15 +26,28 @@ enum Command {
     /// Manage teams and tokens in the store of --data-dir (or --database-url).
     #[command(subcommand)]
     Admin(Admin),
-    /// Run fits from a shared queue (PostgreSQL, --database-url) without serving HTTP:
-    /// start as many as the fits need, on any machine that sees the database and the
-    /// blobs of --data-dir. `kill -9` loses nothing: the job's lease runs out
-    /// (--lease-s) and another worker takes it.
+    /// Run fits (or previews, --role render) from a shared queue (PostgreSQL,
+    /// --database-url) without serving HTTP: start as many as the work needs, on any
+    /// machine that sees the database and the blob store (--blob-url s3://…, or a
+    /// --data-dir shared with the API server). `kill -9` loses nothing: the job's lease
+    /// runs out (--lease-s) and another worker takes it.
     Worker {
-        /// Fits this process runs at once.
+        /// `fit`: fit jobs. `render`: the previews of API servers on the same store,
+        /// drawn on this machine's GPU (or its CPU reference, --renderer cpu); while a
+        /// render worker is alive, API servers queue their previews for it.
+        #[arg(long, value_enum, default_value_t = Role::Fit)]
+        role: Role,
+        /// Fits (or renders) this process runs at once.
         #[arg(long, default_value_t = 1)]
         concurrency: usize,
     },
+}
+
+/// What a worker process runs.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+enum Role {
+    Fit,
+    Render,
 }
 
 #[derive(clap::Subcommand, Debug)]
@@ -125,8 +138,8 @@ async fn admin(config: &server::Config, command: Admin) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// `specula-server worker`: fit workers on the shared queue until interrupted.
-async fn worker(config: &server::Config, concurrency: usize) -> anyhow::Result<()> {
+/// `specula-server worker`: fit or render workers on the shared queue until interrupted.
+async fn worker(config: &server::Config, role: Role, concurrency: usize) -> anyhow::Result<()> {
     if concurrency == 0 {
         anyhow::bail!("--concurrency must be at least 1");
     }
@@ -139,9 +152,26 @@ async fn worker(config: &server::Config, concurrency: usize) -> anyhow::Result<(
              (the embedded SQLite store runs its fits in the server process, --workers N)"
         );
     }
-    let jobs = server::job_system(store, config);
-    jobs.spawn_workers(concurrency);
-    tracing::info!(concurrency, data_dir = %config.data_dir.display(), "fit worker running");
+    let blobs = store.blob_url().to_string();
+    match role {
+        Role::Fit => {
+            let jobs = server::job_system(store, config);
+            jobs.spawn_workers(concurrency);
+            tracing::info!(concurrency, %blobs, "fit worker running");
+        }
+        Role::Render => {
+            let renderer = server::jobs::remote_render::RenderWorkers::spawn(
+                store,
+                config.renderer == "cpu",
+                concurrency,
+                config.lease_ms(),
+                config.max_preview_spp,
+            )
+            .await
+            .context("starting the render workers")?;
+            tracing::info!(concurrency, %blobs, %renderer, "render worker running");
+        }
+    }
     let _ = tokio::signal::ctrl_c().await;
     Ok(())
 }
@@ -196,7 +226,9 @@ async fn run() -> anyhow::Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Some(Command::Admin(command)) => return admin(&cli.config, command).await,
-        Some(Command::Worker { concurrency }) => return worker(&cli.config, concurrency).await,
+        Some(Command::Worker { role, concurrency }) => {
+            return worker(&cli.config, role, concurrency).await;
+        }
         None => {}
     }
     let bind = cli.config.bind;
@@ -222,7 +254,7 @@ async fn run() -> anyhow::Result<()> {
     let listener = tokio::net::TcpListener::bind(bind)
         .await
         .with_context(|| format!("binding {bind}"))?;
-    tracing::info!(addr = %listener.local_addr()?, data_dir = %state.config.data_dir.display(), "listening");
+    tracing::info!(addr = %listener.local_addr()?, data_dir = %state.config.data_dir.display(), blobs = %state.store.blob_url(), "listening");
     let limits = server::serve::ConnectionLimits::of(&state.config);
     server::serve::serve(listener, server::app(state), limits, async {
         let _ = tokio::signal::ctrl_c().await;

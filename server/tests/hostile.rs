@@ -103,6 +103,7 @@ async fn overflowing_values_are_refused_at_upload_and_poisoned_rows_never_break_
             document: poisoned,
             report: None,
             team: None,
+            finishes: None,
         })
         .await
         .expect_err("a NaN document must not be stored");

@@ -1,30 +1,41 @@
-//! One suite for every store backend: the embedded SQLite file and PostgreSQL. Each
-//! test runs on SQLite, and on a fresh PostgreSQL database when
+//! One suite for every store backend: the embedded SQLite file with blobs in a
+//! directory, and PostgreSQL with blobs in an S3-compatible object store. Each test runs
+//! on SQLite + files, and on a fresh PostgreSQL database when
 //! `SPECULA_TEST_POSTGRES_URL` names a server (an admin URL such as
-//! `postgres://postgres@127.0.0.1:5433/postgres`; the test command starts one). With
-//! `SPECULA_REQUIRE_POSTGRES=1` a missing URL fails instead of skipping PostgreSQL.
+//! `postgres://postgres@127.0.0.1:5433/postgres`), with its blobs under a fresh prefix
+//! of `SPECULA_TEST_S3_URL` (`s3://BUCKET`, endpoint and credentials in the AWS
+//! variables) when that is set; the test command starts both servers. With
+//! `SPECULA_REQUIRE_POSTGRES=1` (`SPECULA_REQUIRE_S3=1`) a missing URL fails instead of
+//! skipping that backend.
 
 use std::collections::HashSet;
 use std::sync::Arc;
 use std::time::Duration;
 
 use proto::{FitRequest, JobEvent, JobProgress, JobState, MaterialPatch, MeasurementInfo};
-use server::store::{NewMaterial, SqlStore, Store, TeamStore as _, TokenAccess};
+use server::store::{HeldJob, NewMaterial, SqlStore, Store, TeamStore as _, TokenAccess};
 
 #[path = "common/mod.rs"]
 mod common;
-use common::{fresh_database, postgres_url, temp_dir, text_measurement};
+use common::{fresh_blob_url, fresh_database, postgres_url, temp_dir, text_measurement};
 
-/// The backends to run a test on: SQLite always, PostgreSQL when configured.
+/// The backends to run a test on: SQLite + files always, PostgreSQL + S3 when
+/// configured (PostgreSQL + files when only PostgreSQL is).
 async fn backends(name: &str) -> Vec<(&'static str, Arc<SqlStore>)> {
     let sqlite = SqlStore::open(&temp_dir(name)).await.expect("sqlite store");
-    let mut out = vec![("sqlite", Arc::new(sqlite))];
+    let mut out = vec![("sqlite+file", Arc::new(sqlite))];
     if let Some(admin_url) = postgres_url() {
         let url = fresh_database(&admin_url, name).await;
-        let pg = SqlStore::connect(Some(&url), &temp_dir(name))
+        let blobs = fresh_blob_url(name);
+        let pg = SqlStore::connect(Some(&url), blobs.as_deref(), &temp_dir(name))
             .await
             .expect("postgres store");
-        out.push(("postgres", Arc::new(pg)));
+        let label = if blobs.is_some() {
+            "postgres+s3"
+        } else {
+            "postgres+file"
+        };
+        out.push((label, Arc::new(pg)));
     }
     out
 }
@@ -205,7 +216,13 @@ async fn a_claimed_job_is_held_by_its_heartbeat_and_cancelled_through_it() {
         );
         assert!(
             store
-                .finish_job(&job.id, JobState::Cancelled, None, Some("asked".into()))
+                .finish_job(
+                    &job.id,
+                    JobState::Cancelled,
+                    None,
+                    Some("asked".into()),
+                    Some("w-a"),
+                )
                 .await
                 .expect("finish"),
             "{backend}"
@@ -228,6 +245,10 @@ async fn a_claimed_job_is_held_by_its_heartbeat_and_cancelled_through_it() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_job_whose_lease_ran_out_is_claimed_by_another_worker() {
     for (backend, store) in backends("expiry").await {
+        // Leases are on the store's clock (the database server's on PostgreSQL), which
+        // on this one machine agrees with the process's.
+        let skew_ms = store.clock_ms().await.expect("clock") - server::store::now_ms();
+        assert!(skew_ms.abs() < 1_000, "{backend}: {skew_ms} ms");
         let job = job_on(&store, Some(("w-dead", 50))).await;
         tokio::time::sleep(Duration::from_millis(120)).await;
         let taken = store
@@ -245,6 +266,56 @@ async fn a_job_whose_lease_ran_out_is_claimed_by_another_worker() {
             None,
             "{backend}: the dead worker's late heartbeat finds the job gone"
         );
+        // The dead worker's late result stores nothing and ends nothing: the job is
+        // the live worker's, whose material and success are one transaction.
+        let materials = store.material_count().await.expect("count");
+        let late = |worker: &str| NewMaterial {
+            name: format!("by {worker}"),
+            description: String::new(),
+            tags: Vec::new(),
+            measurement: Some(job.measurement.clone()),
+            document: document(),
+            report: None,
+            team: None,
+            finishes: Some(HeldJob {
+                job: job.id.clone(),
+                worker: worker.to_string(),
+            }),
+        };
+        let err = store
+            .create_material(late("w-dead"))
+            .await
+            .expect_err("a lost lease stores no material");
+        assert!(
+            matches!(err, server::store::StoreError::LeaseLost { .. }),
+            "{backend}: {err}"
+        );
+        assert_eq!(store.material_count().await.expect("count"), materials);
+        assert!(
+            !store
+                .finish_job(
+                    &job.id,
+                    JobState::Failed,
+                    None,
+                    Some("late".into()),
+                    Some("w-dead")
+                )
+                .await
+                .expect("finish"),
+            "{backend}: a lost lease ends nothing"
+        );
+        let stored = store
+            .create_material(late("w-live"))
+            .await
+            .expect("the holder stores its material");
+        let done = store.job(&job.id).await.expect("read").expect("job");
+        assert_eq!(done.state, JobState::Succeeded, "{backend}");
+        assert_eq!(
+            done.material.as_deref(),
+            Some(stored.id.as_str()),
+            "{backend}"
+        );
+        assert_eq!(store.material_count().await.expect("count"), materials + 1);
     }
 }
 
@@ -302,7 +373,7 @@ async fn the_embedded_restart_requeues_running_jobs() {
         let back = store.job(&job.id).await.expect("read").expect("job");
         assert_eq!(back.state, JobState::Queued, "{backend}");
         assert_eq!(back.worker, None, "{backend}");
-        assert_eq!(store.is_shared(), backend == "postgres");
+        assert_eq!(store.is_shared(), backend.starts_with("postgres"));
     }
 }
 
@@ -320,6 +391,7 @@ async fn materials_keep_every_version_and_refuse_a_stale_edit() {
                 document: document.clone(),
                 report: None,
                 team: None,
+                finishes: None,
             })
             .await
             .expect("create");
@@ -503,4 +575,54 @@ async fn opening_a_store_leaves_staged_uploads_alone_until_the_server_clears_the
     );
     assert_eq!(server.remove_staging_leftovers().expect("clean"), 1);
     assert!(!staged.exists());
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn blobs_are_shared_by_every_process_on_the_store_and_ids_name_only_blobs() {
+    for (backend, store) in backends("blobs").await {
+        let info = put_measurement(&store, None).await;
+        // A worker process opens the same database and blob store from elsewhere: it
+        // reads the upload and the render cache the first process wrote.
+        let database = store.database_url().to_string();
+        let worker = SqlStore::connect(
+            Some(&database),
+            Some(store.blob_url()),
+            &temp_dir("blobs-worker"),
+        )
+        .await
+        .expect("second store");
+        assert_eq!(
+            worker.measurement_bytes(&info.id).await.expect("bytes"),
+            text_measurement(0.3),
+            "{backend}"
+        );
+        let cache = store.render_cache();
+        let theirs = worker.render_cache();
+        assert!(!theirs.contains("k1.png").await, "{backend}");
+        assert_eq!(theirs.get("k1.png").await, None, "{backend}");
+        cache
+            .put("k1.png", b"png bytes".to_vec())
+            .await
+            .expect("cache put");
+        assert!(theirs.contains("k1.png").await, "{backend}");
+        assert_eq!(
+            theirs.get("k1.png").await.as_deref(),
+            Some(&b"png bytes"[..]),
+            "{backend}"
+        );
+        // A missing blob is an error naming it; an id that is not a hash names nothing.
+        let missing = "ab".repeat(32);
+        let err = worker
+            .measurement_bytes(&missing)
+            .await
+            .expect_err("missing blob")
+            .to_string();
+        assert!(err.contains(&missing), "{backend}: {err}");
+        let err = store
+            .measurement_bytes("../specula.db")
+            .await
+            .expect_err("path")
+            .to_string();
+        assert!(err.contains("not a hex content hash"), "{backend}: {err}");
+    }
 }

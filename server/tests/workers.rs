@@ -1,5 +1,7 @@
 //! The scaled-out service as an operator runs it: an API server with `--workers 0` and
-//! two `specula-server worker` processes on one PostgreSQL queue and one blob
+//! two `specula-server worker` processes on one PostgreSQL queue and one blob store:
+//! an S3 bucket when the test command's S3 server is there (`SPECULA_TEST_S3_URL`), so
+//! that the processes share no directory, as on separate machines; else one blob
 //! directory. Six fits spread over both workers, one worker is killed with SIGKILL in
 //! the middle of a fit and the other finishes that job once its lease runs out, and the
 //! API server streams the progress of fits it does not run and passes a cancel on to
@@ -27,11 +29,33 @@ impl Drop for Process {
     }
 }
 
-/// `specula-server` with the shared store's flags, then `extra`.
-fn spawn(database_url: &str, data_dir: &Path, extra: &[&str]) -> Process {
-    let child = Command::new(env!("CARGO_BIN_EXE_specula-server"))
-        .args(["--database-url", database_url, "--data-dir"])
-        .arg(data_dir)
+/// The store every process shares.
+struct Shared {
+    database_url: String,
+    /// `s3://…`; `None`: the processes share `data_dir`'s blobs.
+    blob_url: Option<String>,
+    data_dir: std::path::PathBuf,
+}
+
+/// `specula-server` with the shared store's flags, then `extra`. With an object store,
+/// each process has a data directory of its own (only uploads stage there).
+fn spawn(shared: &Shared, extra: &[&str]) -> Process {
+    let own_dir;
+    let data_dir: &Path = match &shared.blob_url {
+        Some(_) => {
+            own_dir = common::temp_dir("workers-process");
+            &own_dir
+        }
+        None => &shared.data_dir,
+    };
+    let mut command = Command::new(env!("CARGO_BIN_EXE_specula-server"));
+    command
+        .args(["--database-url", &shared.database_url, "--data-dir"])
+        .arg(data_dir);
+    if let Some(blob_url) = &shared.blob_url {
+        command.args(["--blob-url", blob_url]);
+    }
+    let child = command
         .args(["--demo", "false", "--lease-s", "2"])
         .args(extra)
         .env("RUST_LOG", "warn")
@@ -71,25 +95,19 @@ fn read_events(addr: SocketAddr, id: &str) -> String {
     text
 }
 
-#[test]
-fn two_worker_processes_share_the_queue_and_survive_a_sigkill() {
-    let Some(admin_url) = common::postgres_url() else {
-        return;
-    };
-    let runtime = tokio::runtime::Runtime::new().expect("runtime");
-    let url = runtime.block_on(common::fresh_database(&admin_url, "workers"));
-    let data_dir = common::temp_dir("workers");
+/// An API server on `shared` with `extra` flags, once it answers; its base URL and
+/// address.
+fn api_server(shared: &Shared, extra: &[&str]) -> (Process, String, SocketAddr) {
     let port = std::net::TcpListener::bind("127.0.0.1:0")
         .and_then(|l| l.local_addr())
         .expect("a free port")
         .port();
     let addr: SocketAddr = format!("127.0.0.1:{port}").parse().expect("addr");
     let base = format!("http://{addr}");
-    let _api = spawn(
-        &url,
-        &data_dir,
-        &["--bind", &addr.to_string(), "--workers", "0"],
-    );
+    let bind = addr.to_string();
+    let mut args = vec!["--bind", bind.as_str()];
+    args.extend_from_slice(extra);
+    let process = spawn(shared, &args);
     let started = Instant::now();
     while ureq::get(format!("{base}/healthz")).call().is_err() {
         assert!(
@@ -98,9 +116,30 @@ fn two_worker_processes_share_the_queue_and_survive_a_sigkill() {
         );
         std::thread::sleep(Duration::from_millis(50));
     }
+    (process, base, addr)
+}
+
+/// The store of one test: a fresh PostgreSQL database, and a fresh S3 prefix when the
+/// test command's S3 server is there; `None` without PostgreSQL.
+fn shared_store(name: &str) -> Option<Shared> {
+    let admin_url = common::postgres_url()?;
+    let runtime = tokio::runtime::Runtime::new().expect("runtime");
+    Some(Shared {
+        database_url: runtime.block_on(common::fresh_database(&admin_url, name)),
+        blob_url: common::fresh_blob_url(name),
+        data_dir: common::temp_dir(name),
+    })
+}
+
+#[test]
+fn two_worker_processes_share_the_queue_and_survive_a_sigkill() {
+    let Some(shared) = shared_store("workers") else {
+        return;
+    };
+    let (_api, base, addr) = api_server(&shared, &["--workers", "0"]);
     // Workers after the API server: it ran the migrations.
-    let mut worker_a = Some(spawn(&url, &data_dir, &["worker", "--concurrency", "1"]));
-    let _worker_b = spawn(&url, &data_dir, &["worker", "--concurrency", "1"]);
+    let mut worker_a = Some(spawn(&shared, &["worker", "--concurrency", "1"]));
+    let _worker_b = spawn(&shared, &["worker", "--concurrency", "1"]);
     let pid_a = worker_a.as_ref().map(|w| w.0.id()).expect("worker a");
 
     let measurement: proto::MeasurementInfo = ureq::post(format!("{base}/v1/measurements?name=w"))
@@ -239,4 +278,98 @@ fn two_worker_processes_share_the_queue_and_survive_a_sigkill() {
         material.measurement.as_deref(),
         Some(measurement.id.as_str())
     );
+    // Exactly one material per succeeded fit: the killed worker's fit stored none.
+    let library: Vec<proto::MaterialSummary> = get_json(&base, "/v1/materials");
+    assert_eq!(library.len(), ids.len(), "{library:?}");
+}
+
+/// A highlight's preview at `size` px: its `X-Specula-Cache`, `X-Specula-Render-Worker`
+/// (present when a render worker process drew it) and `X-Specula-Renderer`.
+fn preview(base: &str, id: &str, size: u32) -> (String, Option<String>, String) {
+    let response = ureq::get(format!(
+        "{base}/v1/highlights/{id}/preview.png?size={size}&spp=2"
+    ))
+    .call()
+    .unwrap_or_else(|e| panic!("preview at {size} px: {e}"));
+    let header = |name: &str| {
+        response
+            .headers()
+            .get(name)
+            .and_then(|v| v.to_str().ok())
+            .map(str::to_string)
+    };
+    (
+        header("x-specula-cache").unwrap_or_default(),
+        header("x-specula-render-worker"),
+        header("x-specula-renderer").unwrap_or_default(),
+    )
+}
+
+#[test]
+fn a_render_worker_process_draws_an_api_servers_previews_into_the_shared_cache() {
+    let Some(shared) = shared_store("renders") else {
+        return;
+    };
+    let cpu = ["--workers", "0", "--renderer", "cpu"];
+    let (_api, base, _) = api_server(&shared, &cpu);
+    let created: proto::HighlightRecord = ureq::post(format!("{base}/v1/highlights"))
+        .send_json(serde_json::json!({ "preset": "clover" }))
+        .expect("create a highlight")
+        .body_mut()
+        .read_json()
+        .expect("record");
+    let id = created.id;
+    // No render worker yet: the API server draws its previews itself.
+    let (cache, worker, _) = preview(&base, &id, 32);
+    assert_eq!((cache.as_str(), worker), ("miss", None));
+
+    let render_worker = spawn(
+        &shared,
+        &["--renderer", "cpu", "worker", "--role", "render"],
+    );
+    let pid = render_worker.0.id();
+    // Once it has said it is alive, the API server queues its previews for it.
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let mut size = 33;
+    let drawn_by = loop {
+        let (cache, worker, renderer) = preview(&base, &id, size);
+        if let Some(worker) = worker {
+            assert_eq!(cache, "miss");
+            assert!(renderer.starts_with("cpu"), "{renderer}");
+            break worker;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "no preview was drawn by the render worker"
+        );
+        size += 1;
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    assert!(
+        drawn_by.contains(&format!(":{pid}/render")),
+        "drawn by the render worker process {pid}: {drawn_by}"
+    );
+    // Another API server on the same store, with nothing of its own, serves that PNG
+    // from the cache on the blob store.
+    let (_api2, base2, _) = api_server(&shared, &cpu);
+    let (cache, worker, _) = preview(&base2, &id, size);
+    assert_eq!((cache.as_str(), worker), ("hit", None));
+
+    // With the render worker gone (SIGKILL), previews are drawn in process again.
+    drop(render_worker);
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
+        size += 1;
+        let (cache, worker, renderer) = preview(&base, &id, size);
+        if worker.is_none() {
+            assert_eq!(cache, "miss");
+            assert!(renderer.starts_with("cpu"), "{renderer}");
+            break;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "previews still wait for a dead render worker"
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
 }

@@ -204,6 +204,7 @@ pub(super) async fn chart(
         png,
         cache: crate::jobs::render::CacheStatus::Hit,
         stats: None,
+        worker: None,
     };
     Ok(png_response(
         &headers,

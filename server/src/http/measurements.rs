@@ -291,16 +291,7 @@ pub(super) async fn load_measurement(
     state: &AppState,
     id: &str,
 ) -> Result<brdf::Measurement, AppError> {
-    let bytes = state
-        .store
-        .measurement_bytes(id)
-        .await
-        .map_err(|e| AppError::Internal(format!("reading measurement {id}: {e}")))?;
-    tokio::task::spawn_blocking(move || {
-        crate::store::parse_measurement(&bytes).map_err(AppError::BadMeasurement)
-    })
-    .await
-    .map_err(|e| AppError::Internal(format!("parsing measurement {id}: {e}")))?
+    crate::jobs::remote_render::read_measurement(&*state.store, id).await
 }
 
 /// [`load_measurement`] from a blocking thread (a cached render's job, which reads the

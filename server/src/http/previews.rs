@@ -14,13 +14,14 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
 use proto::{MaterialRef, Scene};
 use render::material::RenderMaterial;
-use render::scene::{FileAccess, MaterialResolver};
+use render::scene::FileAccess;
 
 use super::query::{Checked, CodeQuery, PresetQuery, VersionQuery};
 use super::{AppState, Caller, JsonBody, with_etag};
 use crate::digest::{Key, parts_hex, sha256_hex};
 use crate::error::AppError;
-use crate::jobs::render::{CacheStatus, Preview};
+use crate::jobs::remote_render::{self, RenderRequest, Resolved, Source};
+use crate::jobs::render::{CacheStatus, Preview, Target};
 
 pub fn router() -> Router<AppState> {
     Router::new()
@@ -31,32 +32,12 @@ pub fn router() -> Router<AppState> {
         .route("/v1/previews", post(scene_preview))
 }
 
-/// The scene's material references, resolved before the blocking render.
-struct Resolved {
-    materials: Vec<(MaterialRef, Arc<RenderMaterial>)>,
-    /// Content hashes of what library references pointed at, in order.
-    hashes: Vec<String>,
-}
-
-impl MaterialResolver for Resolved {
-    fn resolve(&self, reference: &MaterialRef) -> render::Result<Arc<RenderMaterial>> {
-        self.materials
-            .iter()
-            .find(|(r, _)| r == reference)
-            .map(|(_, m)| Arc::clone(m))
-            .ok_or_else(|| render::RenderError::Scene("unresolved material".into()))
-    }
-}
-
 async fn resolve_refs(
     state: &AppState,
     caller: &Caller,
     scene: &Scene,
 ) -> Result<Resolved, AppError> {
-    let mut out = Resolved {
-        materials: Vec::new(),
-        hashes: Vec::new(),
-    };
+    let mut out = Resolved::default();
     for (i, object) in scene.objects.iter().enumerate() {
         let r = &object.material;
         if out.materials.iter().any(|(known, _)| known == r) {
@@ -68,20 +49,23 @@ async fn resolve_refs(
                 let doc = serde_json::to_vec(&m.document)
                     .map_err(|e| AppError::Internal(format!("serialising a material: {e}")))?;
                 out.hashes.push(sha256_hex(&doc));
-                Arc::new(
-                    RenderMaterial::from_document(&m.document).map_err(|e| {
-                        AppError::BadScene(format!("objects[{i}].material {id}: {e}"))
-                    })?,
-                )
+                let material = RenderMaterial::from_document(&m.document)
+                    .map_err(|e| AppError::BadScene(format!("objects[{i}].material {id}: {e}")))?;
+                let document = Box::new(m.document);
+                out.sources.push((r.clone(), Source::Document { document }));
+                Arc::new(material)
             }
             MaterialRef::Highlight { id, version } => {
                 let h = super::highlights::visible(state, caller, id, *version).await?;
                 let doc = serde_json::to_vec(&h.asset)
                     .map_err(|e| AppError::Internal(format!("serialising a highlight: {e}")))?;
                 out.hashes.push(sha256_hex(&doc));
-                Arc::new(RenderMaterial::from_highlight(&h.asset).map_err(|e| {
+                let material = RenderMaterial::from_highlight(&h.asset).map_err(|e| {
                     AppError::BadScene(format!("objects[{i}].material highlight {id}: {e}"))
-                })?)
+                })?;
+                let asset = Box::new(h.asset);
+                out.sources.push((r.clone(), Source::Highlight { asset }));
+                Arc::new(material)
             }
             MaterialRef::Measured { material_id } => {
                 let m = super::materials::visible(state, caller, material_id, None).await?;
@@ -91,7 +75,10 @@ async fn resolve_refs(
                     ))
                 })?;
                 out.hashes.push(measurement.clone());
-                Arc::new(load_measured(state, &measurement).await?)
+                let material = load_measured(state, &measurement).await?;
+                out.sources
+                    .push((r.clone(), Source::Measurement { id: measurement }));
+                Arc::new(material)
             }
             inline => render::scene::resolve_inline(inline)
                 .unwrap_or_else(|| Err(render::RenderError::Scene("unknown material kind".into())))
@@ -107,12 +94,7 @@ pub(super) async fn load_measured(
     state: &AppState,
     measurement: &str,
 ) -> Result<RenderMaterial, AppError> {
-    match super::measurements::load_measurement(state, measurement).await? {
-        brdf::Measurement::Merl(m) => Ok(RenderMaterial::Measured(Arc::new(m))),
-        _ => Err(AppError::BadScene(
-            "only MERL measurements render as references; this one is a sample list".into(),
-        )),
-    }
+    remote_render::measured_material(&*state.store, measurement).await
 }
 
 /// The cached PNG for `key` as a response, if the cache holds it.
@@ -127,6 +109,7 @@ pub(super) async fn cached_response(
         png,
         cache: CacheStatus::Hit,
         stats: None,
+        worker: None,
     };
     Some(png_response(headers, key, preview, renderer, &[]))
 }
@@ -221,11 +204,7 @@ fn preset_scene(
 /// A progressive render (no sample count) stops at this server's `--max-preview-spp`
 /// too, as a given count must.
 fn cap_progressive(state: &AppState, prepared: &mut render::PreparedScene) {
-    if let Some(p) = prepared.env.as_mut().and_then(|e| e.progressive.as_mut()) {
-        p.max_samples_per_pixel = p
-            .max_samples_per_pixel
-            .min(state.config.max_preview_spp.max(2));
-    }
+    remote_render::cap_progressive(state.config.max_preview_spp, prepared);
 }
 
 /// `spp`: environment samples per pixel, 1..=--max-preview-spp; absent: progressive.
@@ -324,6 +303,9 @@ pub(super) fn png_response(
         .take(512)
         .collect();
     put("x-specula-renderer", drawn_by);
+    if let Some(worker) = &preview.worker {
+        put("x-specula-render-worker", worker.clone());
+    }
     if let Some(s) = &preview.stats {
         put("x-specula-render-ms", format!("{:.1}", s.render_ms));
         if s.samples_per_pixel > 0 {
@@ -369,8 +351,8 @@ async fn render_scene(
     scene: Scene,
     resolved: Resolved,
 ) -> Result<Response, AppError> {
-    let renderer = state.renders.renderer().await?;
-    let description = renderer.description();
+    let target = state.renders.target().await?;
+    let description = target.description();
     let key = cache_key("scene", &scene, &resolved, &description)?;
     if super::etag_matches(headers, &format!("\"{}\"", &key[..32])) {
         return Ok(png_response(
@@ -380,6 +362,7 @@ async fn render_scene(
                 png: Vec::new(),
                 cache: CacheStatus::Hit,
                 stats: None,
+                worker: None,
             },
             &description,
             &[],
@@ -390,6 +373,17 @@ async fn render_scene(
     }
     // Validate before queueing, so a bad scene is a 400 and not a queued failure.
     let mut prepared = render::prepare(&scene, &resolved, FileAccess::Denied)?;
+    if let Target::Remote { .. } = target {
+        let request = RenderRequest {
+            scene,
+            sources: resolved.sources,
+        };
+        if let Some(preview) = state.renders.render_remote(&key, &request).await? {
+            return Ok(png_response(headers, &key, preview, &description, &[]));
+        }
+        // The render workers went away before drawing it: drawn here, under the key it
+        // was asked by (the image is the same within the renderers' tolerance).
+    }
     cap_progressive(state, &mut prepared);
     let preview = state
         .renders
@@ -485,8 +479,8 @@ pub(super) async fn compare(
     // The key needs only the measurement's id (its hash): a cache hit never reads it.
     let m = super::materials::visible(&state, &caller, &id, None).await?;
     let mut keyed = Resolved {
-        materials: Vec::new(),
         hashes: resolved.hashes.clone(),
+        ..Resolved::default()
     };
     keyed.hashes.push(m.measurement.clone().unwrap_or_default());
     let key = cache_key("compare", &fit, &keyed, &description)?;

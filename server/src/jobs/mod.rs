@@ -8,6 +8,7 @@
 //! another process through the heartbeat). Events of fits that run in another process
 //! reach this one's streams through `watch_remote`, which polls the store.
 
+pub mod remote_render;
 pub mod render;
 
 use std::collections::HashMap;
@@ -23,7 +24,7 @@ use proto::{FitKind, FitRequest, Job, JobEvent, JobProgress, JobState};
 use tokio::sync::{Notify, broadcast};
 
 use crate::error::AppError;
-use crate::store::{NewMaterial, Store};
+use crate::store::{HeldJob, NewMaterial, Store, StoreError};
 
 /// Queue limits and the fit budget.
 #[derive(Debug, Clone, Copy)]
@@ -75,8 +76,8 @@ impl Jobs {
 
     /// When the queue is shared with other processes, relays the progress and state of
     /// the fits they run to this process's event streams: every 250 ms while anyone
-    /// listens, the jobs changed since the last look (with 2 s of slack for clocks and
-    /// commits that lag), each update once.
+    /// listens, the jobs changed since the last look (on the store's clock, with 2 s of
+    /// slack for commits that lag), each update once.
     pub fn watch_remote(self: &Arc<Self>) {
         if !self.store.is_shared() {
             return;
@@ -84,15 +85,22 @@ impl Jobs {
         let jobs = Arc::clone(self);
         tokio::spawn(async move {
             let mut seen: HashMap<String, (JobState, i64)> = HashMap::new();
-            let mut since_ms = crate::store::now_ms();
+            // The store's clock, which the workers' change times are on.
+            let clock = || async {
+                jobs.store
+                    .clock_ms()
+                    .await
+                    .unwrap_or_else(|_| crate::store::now_ms())
+            };
+            let mut since_ms = clock().await;
             loop {
                 tokio::time::sleep(Duration::from_millis(250)).await;
                 if jobs.events.receiver_count() == 0 {
-                    since_ms = crate::store::now_ms();
+                    since_ms = clock().await;
                     seen.clear();
                     continue;
                 }
-                let now = crate::store::now_ms();
+                let now = clock().await;
                 let changed = match jobs.store.jobs_changed_since(since_ms - 2_000).await {
                     Ok(changed) => changed,
                     Err(e) => {
@@ -230,6 +238,7 @@ impl Jobs {
                     JobState::Cancelled,
                     None,
                     Some("cancelled before it ran".into()),
+                    None,
                 )
                 .await?
         {
@@ -308,13 +317,34 @@ impl Jobs {
             return;
         }
         let cancelled = shared.cancel.load(Ordering::Relaxed);
-        let (state, material, error) = self.settle(&job, info.as_ref(), outcome, cancelled).await;
-        match self
-            .store
-            .finish_job(&job.id, state, material.clone(), error.clone())
+        let Some((state, material, error)) = self
+            .settle(&job, worker, info.as_ref(), outcome, cancelled)
             .await
-        {
-            Ok(_) => tracing::info!(job = %job.id, state = state.as_str(), "fit finished"),
+        else {
+            tracing::warn!(job = %job.id, worker, "lost the job's lease while storing its material; nothing was stored");
+            return;
+        };
+        // A success was recorded with its material, in one transaction.
+        let recorded = match state {
+            JobState::Succeeded => Ok(true),
+            _ => {
+                self.store
+                    .finish_job(
+                        &job.id,
+                        state,
+                        material.clone(),
+                        error.clone(),
+                        Some(worker),
+                    )
+                    .await
+            }
+        };
+        match recorded {
+            Ok(true) => tracing::info!(job = %job.id, state = state.as_str(), "fit finished"),
+            Ok(false) => {
+                tracing::warn!(job = %job.id, worker, "lost the job's lease at its end; its result is dropped");
+                return;
+            }
             Err(e) => tracing::error!(job = %job.id, error = %e, "recording the job's end failed"),
         }
         self.emit(
@@ -417,21 +447,25 @@ impl Jobs {
     }
 
     /// The job's end state, its material (stored here) and its error.
+    /// The job's final state, material and error; `None` when `worker` lost the job
+    /// while storing its material (another worker holds it, and nothing was stored).
     async fn settle(
         &self,
         job: &Job,
+        worker: &str,
         info: Option<&proto::MeasurementInfo>,
         outcome: FitOutcome,
         cancelled: bool,
-    ) -> (JobState, Option<String>, Option<String>) {
-        match outcome {
+    ) -> Option<(JobState, Option<String>, Option<String>)> {
+        Some(match outcome {
             Ok(Ok(Ok(out))) if cancelled || out.was_cancelled() => (
                 JobState::Cancelled,
                 None,
                 Some("cancelled while running".to_string()),
             ),
-            Ok(Ok(Ok(out))) => match self.store_material(job, info, out).await {
+            Ok(Ok(Ok(out))) => match self.store_material(job, worker, info, out).await {
                 Ok(id) => (JobState::Succeeded, Some(id), None),
+                Err(AppError::Store(StoreError::LeaseLost { .. })) => return None,
                 Err(e) => (
                     JobState::Failed,
                     None,
@@ -456,12 +490,13 @@ impl Jobs {
                 None,
                 Some(format!("the fit task failed: {e}")),
             ),
-        }
+        })
     }
 
     async fn store_material(
         &self,
         job: &Job,
+        worker: &str,
         info: Option<&proto::MeasurementInfo>,
         out: FitDone,
     ) -> Result<String, AppError> {
@@ -505,6 +540,10 @@ impl Jobs {
                 document,
                 report,
                 team: job.team.clone(),
+                finishes: Some(HeldJob {
+                    job: job.id.clone(),
+                    worker: worker.to_string(),
+                }),
             })
             .await?;
         Ok(material.id)
@@ -527,7 +566,7 @@ impl Jobs {
 }
 
 /// `host:pid/`, the prefix of this process's worker names (`host:pid/n`).
-fn worker_prefix() -> String {
+pub(crate) fn worker_prefix() -> String {
     let host = std::fs::read_to_string("/proc/sys/kernel/hostname")
         .ok()
         .or_else(|| std::env::var("HOSTNAME").ok())

@@ -2,17 +2,20 @@
 //! time, with at most `render_queue` more waiting (then 429). The renderer is opened on
 //! first use: a wgpu device when an adapter exists, the CPU reference otherwise, which
 //! is logged once and reported on every preview in `X-Specula-Renderer`. Finished PNGs
-//! are cached on disk under the content hash of what was rendered, so a repeat costs
-//! no render.
+//! are cached on the blob store under the content hash of what was rendered (shared by
+//! every process on the store), so a repeat costs no render. On a shared store with a
+//! render worker process alive, previews are queued for the render workers instead
+//! (`remote_render`), and this process only waits for them.
 
-use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use render::Renderer;
 use tokio::sync::{OnceCell, Semaphore};
 
+use super::remote_render::{RENDER_WORKER_GONE_MS, RenderRequest};
 use crate::error::AppError;
+use crate::store::{Cache, RenderOutcome, Store};
 
 /// Whether a preview came from the cache.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -28,6 +31,28 @@ pub struct Preview {
     pub cache: CacheStatus,
     /// Present when this request rendered (a miss).
     pub stats: Option<proto::RenderStats>,
+    /// The render worker process that drew it, when one did.
+    pub worker: Option<String>,
+}
+
+/// What draws a preview: this process's renderer, or the render worker processes.
+#[derive(Debug, Clone)]
+pub enum Target {
+    Local(Arc<Renderer>),
+    /// `description`: the live render workers' devices.
+    Remote {
+        description: String,
+    },
+}
+
+impl Target {
+    /// What draws, as `X-Specula-Renderer` says and cache keys hold.
+    pub fn description(&self) -> String {
+        match self {
+            Target::Local(renderer) => renderer.description(),
+            Target::Remote { description } => description.clone(),
+        }
+    }
 }
 
 /// The bounded render queue and its cache.
@@ -40,16 +65,22 @@ pub struct Renders {
     in_system: Arc<AtomicUsize>,
     workers: usize,
     queue_capacity: usize,
-    cache_dir: PathBuf,
+    cache: Cache,
+    /// The shared store whose render workers may draw (`None`: always in process).
+    remote: Option<Arc<dyn Store>>,
+    /// The live render workers' devices, and when the store was last asked (ms).
+    devices: std::sync::Mutex<(i64, Vec<String>)>,
 }
 
 impl Renders {
-    /// `force_cpu` skips adapter creation (`--renderer cpu`).
+    /// `force_cpu` skips adapter creation (`--renderer cpu`); `remote`: the shared store
+    /// whose render worker processes draw previews while any is alive.
     pub fn new(
         workers: usize,
         queue_capacity: usize,
         force_cpu: bool,
-        cache_dir: PathBuf,
+        cache: Cache,
+        remote: Option<Arc<dyn Store>>,
     ) -> Arc<Renders> {
         Arc::new(Renders {
             force_cpu,
@@ -58,8 +89,113 @@ impl Renders {
             in_system: Arc::new(AtomicUsize::new(0)),
             workers: workers.max(1),
             queue_capacity,
-            cache_dir,
+            cache,
+            remote,
+            devices: std::sync::Mutex::new((i64::MIN, Vec::new())),
         })
+    }
+
+    /// What draws the next preview: the render workers while any is alive, else this
+    /// process's renderer.
+    pub async fn target(&self) -> Result<Target, AppError> {
+        let devices = self.remote_devices().await;
+        if devices.is_empty() {
+            Ok(Target::Local(self.renderer().await?))
+        } else {
+            Ok(Target::Remote {
+                description: format!("render workers: {}", devices.join("; ")),
+            })
+        }
+    }
+
+    /// The live render workers' devices, asked of the store at most once a second.
+    async fn remote_devices(&self) -> Vec<String> {
+        let Some(store) = &self.remote else {
+            return Vec::new();
+        };
+        let now = crate::store::now_ms();
+        if let Ok(seen) = self.devices.lock()
+            && now.saturating_sub(seen.0) < 1_000
+        {
+            return seen.1.clone();
+        }
+        let devices = store
+            .render_devices(RENDER_WORKER_GONE_MS)
+            .await
+            .unwrap_or_else(|e| {
+                tracing::warn!(error = %e, "listing render workers failed; rendering here");
+                Vec::new()
+            });
+        if let Ok(mut seen) = self.devices.lock() {
+            *seen = (now, devices.clone());
+        }
+        devices
+    }
+
+    /// The cached PNG for `key`, or one drawn by a render worker process from
+    /// `request`; `None` when every render worker went away before drawing it (the
+    /// caller then draws it itself). Admission is bounded as for local renders; a
+    /// request that leaves early leaves the render queued (its PNG is cached for the
+    /// next one).
+    pub async fn render_remote(
+        &self,
+        key: &str,
+        request: &RenderRequest,
+    ) -> Result<Option<Preview>, AppError> {
+        let name = format!("{key}.png");
+        if let Some(png) = self.cache.get(&name).await {
+            return Ok(Some(Preview {
+                png,
+                cache: CacheStatus::Hit,
+                stats: None,
+                worker: None,
+            }));
+        }
+        let store = self
+            .remote
+            .as_ref()
+            .ok_or_else(|| AppError::Internal("no shared store to queue renders on".into()))?;
+        let admitted = self.in_system.fetch_add(1, Ordering::SeqCst);
+        let _leave = Leave(Arc::clone(&self.in_system));
+        if admitted >= self.queue_capacity + self.workers {
+            return Err(AppError::RenderQueueFull {
+                capacity: self.queue_capacity,
+            });
+        }
+        let text = serde_json::to_string(request)
+            .map_err(|e| AppError::Internal(format!("serialising a render request: {e}")))?;
+        store.submit_render(key, &text).await?;
+        // A small query per look: every 10 ms at first, then every 50 ms.
+        let mut wait = std::time::Duration::from_millis(10);
+        loop {
+            match store.render_outcome(key).await? {
+                Some(RenderOutcome::Done { stats, worker }) => {
+                    let png = self.cache.get(&name).await.ok_or_else(|| {
+                        AppError::Render(format!(
+                            "render worker {worker} drew {key}, but its PNG is not in the render cache"
+                        ))
+                    })?;
+                    return Ok(Some(Preview {
+                        png,
+                        cache: CacheStatus::Miss,
+                        stats: Some(stats),
+                        worker: Some(worker),
+                    }));
+                }
+                Some(RenderOutcome::Failed {
+                    bad_scene: true,
+                    message,
+                }) => return Err(AppError::BadScene(message)),
+                Some(RenderOutcome::Failed { message, .. }) => {
+                    return Err(AppError::Render(message));
+                }
+                None if self.remote_devices().await.is_empty() => return Ok(None),
+                None => {
+                    tokio::time::sleep(wait).await;
+                    wait = (wait * 2).min(std::time::Duration::from_millis(50));
+                }
+            }
+        }
     }
 
     /// The renderer, opened on first use (on a blocking thread: adapter creation can
@@ -67,16 +203,7 @@ impl Renders {
     pub async fn renderer(&self) -> Result<Arc<Renderer>, AppError> {
         self.renderer
             .get_or_try_init(|| async {
-                let force_cpu = self.force_cpu;
-                let r = tokio::task::spawn_blocking(move || {
-                    if force_cpu {
-                        Renderer::cpu("--renderer cpu")
-                    } else {
-                        Renderer::new()
-                    }
-                })
-                    .await
-                    .map_err(|e| AppError::Internal(format!("opening the renderer: {e}")))?;
+                let r = open_renderer(self.force_cpu).await?;
                 if r.gpu().is_some() {
                     tracing::info!(renderer = %r.description(), "previews render on the GPU path");
                 } else {
@@ -88,20 +215,14 @@ impl Renders {
             .cloned()
     }
 
-    fn cache_path(&self, key: &str, ext: &str) -> PathBuf {
-        self.cache_dir.join(format!("{key}.{ext}"))
-    }
-
-    /// Whether `key` (a file ending `.{ext}`) is in the cache.
+    /// Whether `key` (an entry ending `.{ext}`) is in the cache.
     pub async fn is_cached(&self, key: &str, ext: &str) -> bool {
-        tokio::fs::try_exists(self.cache_path(key, ext))
-            .await
-            .unwrap_or(false)
+        self.cache.contains(&format!("{key}.{ext}")).await
     }
 
     /// The cached PNG for `key`, if any.
     pub async fn cached(&self, key: &str) -> Option<Vec<u8>> {
-        tokio::fs::read(self.cache_path(key, "png")).await.ok()
+        self.cache.get(&format!("{key}.png")).await
     }
 
     /// The cached PNG for `key`, or the result of `job` run on the render queue (and
@@ -126,12 +247,13 @@ impl Renders {
             + Send
             + 'static,
     {
-        let path = self.cache_path(key, ext);
-        if let Ok(png) = tokio::fs::read(&path).await {
+        let name = format!("{key}.{ext}");
+        if let Some(png) = self.cache.get(&name).await {
             return Ok(Preview {
                 png,
                 cache: CacheStatus::Hit,
                 stats: None,
+                worker: None,
             });
         }
         // Admission: `workers` renders run and at most `queue_capacity` more wait.
@@ -144,8 +266,7 @@ impl Renders {
         }
         let renderer = self.renderer().await?;
         let slots = Arc::clone(&self.slots);
-        let cache_dir = self.cache_dir.clone();
-        let tmp = cache_dir.join(format!("{key}.{}.tmp", crate::store::new_id()));
+        let cache = self.cache.clone();
         // The work runs in its own task, and is called off when the request that asked
         // for it is dropped (the client left, or the request timed out): a waiting
         // render gives up its turn, a running one stops at its next check and caches
@@ -172,11 +293,9 @@ impl Renders {
                     "the client left during its render".into(),
                 ));
             }
-            // Write-then-rename, so a reader never sees half a file.
-            if tokio::fs::create_dir_all(&cache_dir).await.is_ok()
-                && tokio::fs::write(&tmp, &bytes).await.is_ok()
-            {
-                let _ = tokio::fs::rename(&tmp, &path).await;
+            // A failure only costs a later render.
+            if let Err(e) = cache.put(&name, bytes.clone()).await {
+                tracing::warn!(error = %e, "caching a render failed");
             }
             Ok::<_, AppError>((bytes, stats))
         });
@@ -189,8 +308,24 @@ impl Renders {
             png,
             cache: CacheStatus::Miss,
             stats: Some(stats),
+            worker: None,
         })
     }
+}
+
+/// Opens the renderer on a blocking thread (adapter creation can take a while on
+/// software drivers): a wgpu device when an adapter exists, else the CPU reference, or
+/// that with `force_cpu` (`--renderer cpu`).
+pub async fn open_renderer(force_cpu: bool) -> Result<Renderer, AppError> {
+    tokio::task::spawn_blocking(move || {
+        if force_cpu {
+            Renderer::cpu("--renderer cpu")
+        } else {
+            Renderer::new()
+        }
+    })
+    .await
+    .map_err(|e| AppError::Internal(format!("opening the renderer: {e}")))
 }
 
 /// Calls a render off when the request that asked for it is dropped.

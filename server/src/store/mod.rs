@@ -2,7 +2,7 @@
 //! the job queue with its leases, and versioned materials. **Nothing outside `store/`
 //! knows which backend runs**: the server holds an `Arc<dyn Store>`. One SQL backend
 //! (`sql.rs`) runs on the embedded SQLite file (WAL, migrations) or on PostgreSQL, with
-//! the blobs in a directory (`blobs.rs`).
+//! the blobs in a directory or an S3-compatible object store (`blobs/`).
 
 mod blobs;
 mod sql;
@@ -16,6 +16,7 @@ use proto::{
     MaterialSummary, MeasurementInfo,
 };
 
+pub use blobs::Cache;
 pub use sql::{Dialect, SqlStore};
 
 /// Errors of a store backend.
@@ -31,6 +32,16 @@ pub enum StoreError {
         #[source]
         source: std::io::Error,
     },
+    #[error("object store at {key}: {source}")]
+    Object {
+        key: String,
+        #[source]
+        source: object_store::Error,
+    },
+    /// A worker's result for a job it no longer holds (its lease ran out and another
+    /// worker took the job): nothing was stored.
+    #[error("job {job} is no longer held by worker {worker}")]
+    LeaseLost { job: String, worker: String },
     #[error("corrupt record {what}: {message}")]
     Corrupt { what: String, message: String },
     /// A value that cannot be stored as it is (nothing was written).
@@ -60,6 +71,18 @@ pub struct NewMaterial {
     pub report: Option<FitReport>,
     /// The owning team; `None` in single-team mode.
     pub team: Option<String>,
+    /// The running job whose result this is: the material is stored only while the
+    /// worker still holds the job, and that job succeeds with it in the same
+    /// transaction, so a fit whose lease ran out (another worker took the job) stores no
+    /// second material.
+    pub finishes: Option<HeldJob>,
+}
+
+/// A running job and the worker that holds it.
+#[derive(Debug, Clone)]
+pub struct HeldJob {
+    pub job: String,
+    pub worker: String,
 }
 
 /// A highlight version to store.
@@ -166,8 +189,61 @@ pub trait TeamStore: Send + Sync {
     fn revoke_token(&self, id_or_token: &str) -> StoreFuture<'_, u64>;
 }
 
+/// A render another process asked for, as a render worker claims it.
+#[derive(Debug, Clone)]
+pub struct RenderTask {
+    /// The content hash of what it draws: the PNG's key in the render cache.
+    pub key: String,
+    /// What to draw (JSON, `jobs::remote_render::RenderRequest`).
+    pub request: String,
+}
+
+/// How a queued render ended.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RenderOutcome {
+    /// The PNG is in the render cache under the task's key.
+    Done {
+        stats: proto::RenderStats,
+        /// The render worker that drew it.
+        worker: String,
+    },
+    /// `bad_scene`: the scene cannot render as asked (a 400); else the renderer failed.
+    Failed { bad_scene: bool, message: String },
+}
+
+/// The queue of previews that render worker processes draw (part of every [`Store`]).
+/// Only a shared store (PostgreSQL) has other processes to draw them; on the embedded
+/// store no render worker ever registers, and API servers render in process.
+pub trait RenderQueue: Send + Sync {
+    /// A render worker is alive, and `device` draws its renders (sent every second).
+    fn register_render_worker(&self, worker: &str, device: &str) -> StoreFuture<'_, ()>;
+    /// The devices of the render workers heard from in the last `within_ms` (on the
+    /// store's clock), sorted, each once.
+    fn render_devices(&self, within_ms: i64) -> StoreFuture<'_, Vec<String>>;
+    /// Queues a render of `key` unless one is queued, running or done (a failed one is
+    /// queued again).
+    fn submit_render(&self, key: &str, request: &str) -> StoreFuture<'_, ()>;
+    /// Takes the oldest queued render, or a running one whose lease ran out, for
+    /// `worker` with a lease of `lease_ms`; finished rows older than ten minutes are
+    /// removed on the way (their PNGs stay cached).
+    fn claim_render(&self, worker: &str, lease_ms: i64) -> StoreFuture<'_, Option<RenderTask>>;
+    /// Renews `worker`'s lease; false when it no longer holds the render.
+    fn renew_render(&self, key: &str, worker: &str, lease_ms: i64) -> StoreFuture<'_, bool>;
+    /// Records how `worker`'s render ended; false when it no longer held it.
+    fn finish_render(
+        &self,
+        key: &str,
+        worker: &str,
+        outcome: RenderOutcome,
+    ) -> StoreFuture<'_, bool>;
+    /// How the render of `key` ended; `None` while it is queued or running, or when no
+    /// render of it is known.
+    fn render_outcome(&self, key: &str) -> StoreFuture<'_, Option<RenderOutcome>>;
+}
+
 /// The storage the service runs on.
-pub trait Store: TeamStore + std::fmt::Debug {
+pub trait Store: TeamStore + RenderQueue + std::fmt::Debug {
     /// Stores a measurement whose bytes are in the file `staged` (moved into the blob
     /// store on success) as `team`'s (`None`: without a team, visible to all). The
     /// bytes are stored once per hash; each team has its own record (name, time).
@@ -188,11 +264,20 @@ pub trait Store: TeamStore + std::fmt::Debug {
     /// A measurement's bytes, as they were uploaded. The store hands out bytes, not
     /// paths, so that a blob store that is not a filesystem can implement it.
     fn measurement_bytes(&self, id: &str) -> StoreFuture<'_, Vec<u8>>;
-    /// A directory on the blob store's filesystem for staging uploads.
+    /// A local directory for staging uploads while they are hashed and validated
+    /// (`put_measurement` then moves or puts the file into the blob store).
     fn staging_dir(&self) -> PathBuf;
     /// At the start of the server that takes uploads: removes what a killed upload
     /// left staged (never called by worker processes, which share the directory).
     fn remove_staging_leftovers(&self) -> StoreResult<u64>;
+    /// The render cache on the blob store, shared by every process on this store.
+    fn render_cache(&self) -> Cache;
+    /// Where the blobs are (`file://…` or `s3://…`), for logs.
+    fn blob_url(&self) -> &str;
+    /// The clock that leases and job change times are on, ms since the Unix epoch: on a
+    /// shared store the database server's, so that processes on machines whose clocks
+    /// disagree agree on when a lease runs out.
+    fn clock_ms(&self) -> StoreFuture<'_, i64>;
 
     fn create_job(&self, request: FitRequest, team: Option<String>) -> StoreFuture<'_, Job>;
     fn job(&self, id: &str) -> StoreFuture<'_, Option<Job>>;
@@ -220,13 +305,16 @@ pub trait Store: TeamStore + std::fmt::Debug {
     /// Jobs changed at or after `since_ms`, with their workers' last events, for the
     /// event streams of fits that run in another process.
     fn jobs_changed_since(&self, since_ms: i64) -> StoreFuture<'_, Vec<(Job, Option<JobEvent>)>>;
-    /// Moves a job to a final state (only from queued or running); false if it was final.
+    /// Moves a job to a final state (only from queued or running, and with `worker`
+    /// given, only while that worker holds it); false if it was final or held by
+    /// another worker.
     fn finish_job(
         &self,
         id: &str,
         state: JobState,
         material: Option<String>,
         error: Option<String>,
+        worker: Option<&str>,
     ) -> StoreFuture<'_, bool>;
     /// At the start of the embedded server, the only worker of its queue: jobs left
     /// running by a stopped server go back to the queue.

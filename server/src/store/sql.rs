@@ -15,13 +15,14 @@ use sqlx::AnyPool;
 use sqlx::Row;
 
 mod connect;
+mod renders;
 mod rows;
 mod teams;
 
 pub use connect::Dialect;
 use rows::{corrupt, encode, json};
 
-use super::blobs::Blobs;
+use super::blobs::{Blobs, Cache};
 use super::{
     MaterialQuery, NewHighlightVersion, NewMaterial, Store, StoreError, StoreFuture, StoreResult,
     new_id, now_ms,
@@ -39,6 +40,8 @@ struct TeamsSeen {
 pub struct SqlStore {
     pool: AnyPool,
     dialect: Dialect,
+    /// The URL it was opened on (may hold credentials: not for logs).
+    database_url: String,
     blobs: Blobs,
     /// Whether a team exists, and when the database was last asked (`has_teams`).
     teams: std::sync::Arc<TeamsSeen>,
@@ -154,6 +157,31 @@ fn form_name(form: proto::Form) -> &'static str {
     }
 }
 
+/// The claim of a queue table's oldest claimable row, for worker `$2` with a lease
+/// until `$3` (`$1` is now), writing `set` too and returning `returning`. Claimable:
+/// queued, or running on a lease that ran out; the outer test keeps a row that changed
+/// after the subquery chose it. PostgreSQL: `SKIP LOCKED` lets concurrent claimers take
+/// different rows instead of queueing on the first (SQLite has one writer anyway).
+pub(super) fn claim_sql(
+    dialect: Dialect,
+    table: &str,
+    key: &str,
+    set: &str,
+    returning: &str,
+) -> String {
+    let lock = match dialect {
+        Dialect::Sqlite => "",
+        Dialect::Postgres => " FOR UPDATE SKIP LOCKED",
+    };
+    let claimable =
+        "(state = 'queued' OR (state = 'running' AND COALESCE(lease_until_ms, 0) < $1))";
+    format!(
+        "UPDATE {table} SET state = 'running', updated_ms = $1, worker_id = $2, lease_until_ms = $3{set} \
+         WHERE {key} = (SELECT {key} FROM {table} WHERE {claimable} ORDER BY created_ms, {key} LIMIT 1{lock}) \
+         AND {claimable} RETURNING {returning}"
+    )
+}
+
 impl Store for SqlStore {
     fn put_measurement(
         &self,
@@ -169,10 +197,10 @@ impl Store for SqlStore {
                 .fetch_optional(&self.pool)
                 .await?;
             if known.is_some() {
-                let _ = std::fs::remove_file(&staged);
+                let _ = tokio::fs::remove_file(&staged).await;
             } else {
                 // Blob first, then the row: a row never points at a missing blob.
-                self.blobs.commit(&info.id, &staged)?;
+                self.blobs.commit_measurement(&info.id, &staged).await?;
             }
             // The bytes' row keeps no uploader's name or time: those are per team.
             sqlx::query(
@@ -215,12 +243,8 @@ impl Store for SqlStore {
     }
 
     fn measurement_bytes(&self, id: &str) -> StoreFuture<'_, Vec<u8>> {
-        let path = self.blobs.path(id);
-        Box::pin(async move {
-            tokio::fs::read(&path)
-                .await
-                .map_err(|source| StoreError::Blob { path, source })
-        })
+        let id = id.to_string();
+        Box::pin(async move { self.blobs.measurement(&id).await })
     }
 
     fn staging_dir(&self) -> PathBuf {
@@ -231,9 +255,21 @@ impl Store for SqlStore {
         self.blobs.remove_staging_leftovers()
     }
 
+    fn render_cache(&self) -> Cache {
+        self.blobs.cache()
+    }
+
+    fn blob_url(&self) -> &str {
+        self.blobs.url()
+    }
+
+    fn clock_ms(&self) -> StoreFuture<'_, i64> {
+        Box::pin(self.clock())
+    }
+
     fn create_job(&self, request: FitRequest, team: Option<String>) -> StoreFuture<'_, Job> {
         Box::pin(async move {
-            let now = now_ms();
+            let now = self.clock().await?;
             let job = Job {
                 id: new_id(),
                 state: JobState::Queued,
@@ -297,22 +333,13 @@ impl Store for SqlStore {
     fn claim_job(&self, worker: &str, lease_ms: i64) -> StoreFuture<'_, Option<Job>> {
         let worker = worker.to_string();
         Box::pin(async move {
-            let now = now_ms();
-            // PostgreSQL: SKIP LOCKED lets concurrent claimers take different rows
-            // instead of queueing on the first. SQLite has one writer at a time anyway.
-            let lock = match self.dialect {
-                Dialect::Sqlite => "",
-                Dialect::Postgres => " FOR UPDATE SKIP LOCKED",
-            };
-            // Claimable: queued, or running on a lease that ran out. The outer test
-            // keeps a row that changed after the subquery chose it.
-            let claimable =
-                "(state = 'queued' OR (state = 'running' AND COALESCE(lease_until_ms, 0) < $1))";
-            let sql = format!(
-                "UPDATE jobs SET state = 'running', updated_ms = $1, worker_id = $2, lease_until_ms = $3, \
-                 cancel_requested = 0, last_event = NULL WHERE id = \
-                 (SELECT id FROM jobs WHERE {claimable} ORDER BY created_ms, id LIMIT 1{lock}) \
-                 AND {claimable} RETURNING *"
+            let now = self.clock().await?;
+            let sql = claim_sql(
+                self.dialect,
+                "jobs",
+                "id",
+                ", cancel_requested = 0, last_event = NULL",
+                "*",
             );
             let row = sqlx::query(&sql)
                 .bind(now)
@@ -334,7 +361,7 @@ impl Store for SqlStore {
     ) -> StoreFuture<'_, Option<bool>> {
         let (id, worker) = (id.to_string(), worker.to_string());
         Box::pin(async move {
-            let now = now_ms();
+            let now = self.clock().await?;
             let event = last_event
                 .as_ref()
                 .map(|e| encode("job event", e))
@@ -363,7 +390,7 @@ impl Store for SqlStore {
                 "UPDATE jobs SET cancel_requested = 1, updated_ms = $2 WHERE id = $1 AND state = 'running'",
             )
             .bind(&id)
-            .bind(now_ms())
+            .bind(self.clock().await?)
             .execute(&self.pool)
             .await?
             .rows_affected();
@@ -395,21 +422,30 @@ impl Store for SqlStore {
         state: JobState,
         material: Option<String>,
         error: Option<String>,
+        worker: Option<&str>,
     ) -> StoreFuture<'_, bool> {
         let id = id.to_string();
+        let worker = worker.map(str::to_string);
         Box::pin(async move {
-            let changed = sqlx::query(
+            let held = if worker.is_some() {
+                " AND state = 'running' AND worker_id = $6"
+            } else {
+                ""
+            };
+            let sql = format!(
                 "UPDATE jobs SET state = $2, material_id = $3, error = $4, updated_ms = $5 \
-                 WHERE id = $1 AND state IN ('queued', 'running')",
-            )
-            .bind(&id)
-            .bind(state.as_str())
-            .bind(material)
-            .bind(error)
-            .bind(now_ms())
-            .execute(&self.pool)
-            .await?
-            .rows_affected();
+                 WHERE id = $1 AND state IN ('queued', 'running'){held}"
+            );
+            let mut query = sqlx::query(&sql)
+                .bind(&id)
+                .bind(state.as_str())
+                .bind(material)
+                .bind(error)
+                .bind(self.clock().await?);
+            if let Some(worker) = &worker {
+                query = query.bind(worker);
+            }
+            let changed = query.execute(&self.pool).await?.rows_affected();
             Ok(changed > 0)
         })
     }
@@ -420,7 +456,7 @@ impl Store for SqlStore {
                 "UPDATE jobs SET state = 'queued', updated_ms = $1, worker_id = NULL, lease_until_ms = NULL \
                  WHERE state = 'running'",
             )
-            .bind(now_ms())
+            .bind(self.clock().await?)
             .execute(&self.pool)
             .await?
             .rows_affected();
@@ -460,6 +496,26 @@ impl Store for SqlStore {
             .bind(now)
             .execute(&mut *tx)
             .await?;
+            if let Some(held) = &m.finishes {
+                let finished = sqlx::query(
+                    "UPDATE jobs SET state = 'succeeded', material_id = $3, error = NULL, updated_ms = $4 \
+                     WHERE id = $1 AND worker_id = $2 AND state = 'running'",
+                )
+                .bind(&held.job)
+                .bind(&held.worker)
+                .bind(&id)
+                .bind(self.clock().await?)
+                .execute(&mut *tx)
+                .await?
+                .rows_affected();
+                if finished == 0 {
+                    tx.rollback().await?;
+                    return Err(StoreError::LeaseLost {
+                        job: held.job.clone(),
+                        worker: held.worker.clone(),
+                    });
+                }
+            }
             tx.commit().await?;
             self.material_at(&id, None)
                 .await?

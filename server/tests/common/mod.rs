@@ -56,6 +56,26 @@ pub fn postgres_url() -> Option<String> {
     }
 }
 
+/// A fresh prefix of the S3 bucket the test command exports (`SPECULA_TEST_S3_URL`);
+/// `None` (PostgreSQL keeps its blobs in files) only when `SPECULA_REQUIRE_S3` is unset.
+pub fn fresh_blob_url(name: &str) -> Option<String> {
+    match std::env::var("SPECULA_TEST_S3_URL") {
+        Ok(url) => Some(format!(
+            "{}/{name}-{}",
+            url.trim_end_matches('/'),
+            &server::store::new_id()[..12]
+        )),
+        Err(_) => {
+            assert!(
+                std::env::var("SPECULA_REQUIRE_S3").is_err(),
+                "SPECULA_REQUIRE_S3 is set but SPECULA_TEST_S3_URL is not"
+            );
+            eprintln!("SPECULA_TEST_S3_URL is not set: PostgreSQL keeps its blobs in files");
+            None
+        }
+    }
+}
+
 pub async fn state(name: &str, tweak: impl FnOnce(&mut Config)) -> AppState {
     let mut config = Config::for_tests(temp_dir(name));
     tweak(&mut config);

@@ -39,13 +39,17 @@ impl SqlStore {
     /// Opens (creating if needed) the embedded store in `data_dir`: `specula.db` and
     /// the blobs beside it.
     pub async fn open(data_dir: &Path) -> StoreResult<SqlStore> {
-        SqlStore::connect(None, data_dir).await
+        SqlStore::connect(None, None, data_dir).await
     }
 
     /// Opens the store on `database_url` (`sqlite://…` or `postgres://…`; `None`: the
-    /// embedded SQLite file in `data_dir`), runs its migrations, and keeps the blobs in
-    /// `data_dir`.
-    pub async fn connect(database_url: Option<&str>, data_dir: &Path) -> StoreResult<SqlStore> {
+    /// embedded SQLite file in `data_dir`), runs its migrations, and keeps the blobs on
+    /// the backend `blob_url` names (`file://…` or `s3://…`; `None`: `data_dir`).
+    pub async fn connect(
+        database_url: Option<&str>,
+        blob_url: Option<&str>,
+        data_dir: &Path,
+    ) -> StoreResult<SqlStore> {
         sqlx::any::install_default_drivers();
         std::fs::create_dir_all(data_dir).map_err(|source| StoreError::Blob {
             path: data_dir.to_path_buf(),
@@ -61,6 +65,7 @@ impl SqlStore {
             str::to_string,
         );
         let dialect = Dialect::of_url(&url)?;
+        let blobs = Blobs::open(blob_url, data_dir)?;
         let pool = match dialect {
             Dialect::Sqlite => {
                 AnyPoolOptions::new()
@@ -100,10 +105,31 @@ impl SqlStore {
         Ok(SqlStore {
             pool,
             dialect,
-            blobs: Blobs::open(data_dir.to_path_buf())?,
+            database_url: url,
+            blobs,
             teams: Default::default(),
             undecodable: Default::default(),
         })
+    }
+
+    /// The database URL this store was opened on (it may hold credentials).
+    pub fn database_url(&self) -> &str {
+        &self.database_url
+    }
+
+    /// The store's clock, ms since the Unix epoch: the database server's on PostgreSQL,
+    /// so that the leases and change times that processes on different machines write
+    /// are on one clock (a worker whose own clock runs ahead cannot take a live lease);
+    /// this process's on the embedded SQLite store, its only process.
+    pub async fn clock(&self) -> StoreResult<i64> {
+        match self.dialect {
+            Dialect::Sqlite => Ok(super::super::now_ms()),
+            Dialect::Postgres => Ok(sqlx::query_scalar(
+                "SELECT CAST(FLOOR(EXTRACT(EPOCH FROM clock_timestamp()) * 1000) AS BIGINT)",
+            )
+            .fetch_one(&self.pool)
+            .await?),
+        }
     }
 
     /// Which SQL dialect the database speaks.
