@@ -147,14 +147,9 @@ fn mean(v: impl Iterator<Item = f64>) -> f64 {
     s / f64::from(n.max(1))
 }
 
-fn main() {
-    let only_real = std::env::var("SPECULA_SUITE").is_ok_and(|v| v == "real");
-    let analytic = std::env::var("SPECULA_FIDELITY_GGX").map_or(true, |v| v != "0");
-    let mut materials = real();
-    if !only_real {
-        materials.extend(synthetic());
-    }
-    let isf_methods: [(&str, FitOptions); 5] = [
+/// The ISF fits the bench compares: the default and what each of its parts buys.
+fn isf_methods() -> [(&'static str, FitOptions); 5] {
+    [
         ("isf default", FitOptions::default()),
         (
             "isf no correction",
@@ -188,130 +183,137 @@ fn main() {
                 ..FitOptions::default()
             },
         ),
-    ];
-    let mut rows: Vec<Row> = Vec::new();
+    ]
+}
+
+fn print_row(r: &Row) {
     println!(
-        "| material | method | coeffs | Elog | Elog / floor | E2 (raw) | Einf (raw) | wall ms | note |"
+        "| {} | {} | {} | {:.4} | {:.2} | {:.3e} | {:.3e} | {:.0} | {} |",
+        r.material,
+        r.method,
+        r.coefficients,
+        r.elog,
+        r.elog / r.floor.max(1e-12),
+        r.e2,
+        r.einf,
+        r.wall_ms,
+        r.note
     );
-    println!("|---|---|---|---|---|---|---|---|---|");
-    let print = |r: &Row| {
-        println!(
-            "| {} | {} | {} | {:.4} | {:.2} | {:.3e} | {:.3e} | {:.0} | {} |",
-            r.material,
-            r.method,
-            r.coefficients,
-            r.elog,
-            r.elog / r.floor.max(1e-12),
-            r.e2,
-            r.einf,
-            r.wall_ms,
-            r.note
-        );
-    };
-    let only = std::env::var("SPECULA_FIDELITY_ONLY").unwrap_or_default();
-    let methods = std::env::var("SPECULA_FIDELITY_METHODS").unwrap_or_default();
-    for (name, m) in materials.iter().filter(|(n, _)| n.contains(&only)) {
-        let samples = ElogSamples::from_measurement(m);
-        let floor = samples.floor().overall;
-        for (method, opts) in isf_methods.iter().filter(|(m, _)| m.contains(&methods)) {
-            let started = Instant::now();
-            let row = match fit::fit_measurement(m, opts, &fit::no_observer) {
-                Ok((_, out)) if std::env::var("SPECULA_FIDELITY_DEBUG").is_ok() => {
-                    let r = &out.report;
-                    eprintln!(
-                        "{name} {method}: stages {:?}, lp solves {}",
-                        r.stages, r.lp_solves
-                    );
-                    for c in &r.channels {
-                        eprintln!(
-                            "  {:?} {:?} iters {} stop {:?} fitted {} rejected {} {:?} elog {:?}",
-                            c.channel,
-                            c.degrees,
-                            c.iterations,
-                            c.stopped_because,
-                            c.candidates_fitted,
-                            c.candidates_rejected,
-                            c.rejections.first(),
-                            c.elog
-                        );
-                    }
-                    continue;
-                }
-                Ok((_, out)) => Row {
-                    material: name.clone(),
-                    method,
-                    coefficients: out.report.coefficients as usize,
-                    elog: out.report.elog.unwrap_or(f64::NAN),
-                    floor,
-                    e2: mean(out.report.channels.iter().map(|c| c.e2_raw)),
-                    einf: mean(out.report.channels.iter().map(|c| c.einf_raw)),
-                    wall_ms: started.elapsed().as_secs_f64() * 1e3,
-                    note: format!(
-                        "{:?}{}",
-                        out.report.form,
-                        out.report
-                            .form_note
-                            .as_deref()
-                            .map(|n| format!(": {n}"))
-                            .unwrap_or_default()
-                    )
-                    .to_lowercase(),
-                },
-                Err(e) => Row {
-                    material: name.clone(),
-                    method,
-                    coefficients: 0,
-                    elog: f64::NAN,
-                    floor,
-                    e2: f64::NAN,
-                    einf: f64::NAN,
-                    wall_ms: started.elapsed().as_secs_f64() * 1e3,
-                    note: format!("failed: {e}"),
-                },
-            };
-            print(&row);
-            rows.push(row);
-        }
-        if analytic {
-            for (method, lobes) in [("ggx 1 lobe", 1), ("ggx 2 lobes", 2)] {
-                let opts = AnalyticFitOptions {
-                    model: ModelKind::Ggx,
-                    lobes,
-                    ..AnalyticFitOptions::default()
-                };
-                let started = Instant::now();
-                let row = match fit_analytic(m, &opts) {
-                    Ok(f) => Row {
-                        material: name.clone(),
-                        method,
-                        coefficients: f.parameter_count,
-                        elog: samples
-                            .elog_of_brdf(&|l, v| f.eval(l, v))
-                            .map_or(f64::NAN, |e| e.overall),
-                        floor,
-                        e2: mean(f.errors.iter().map(|e| e.e2)),
-                        einf: mean(f.errors.iter().map(|e| e.einf)),
-                        wall_ms: started.elapsed().as_secs_f64() * 1e3,
-                        note: String::new(),
-                    },
-                    Err(e) => Row {
-                        material: name.clone(),
-                        method,
-                        coefficients: 0,
-                        elog: f64::NAN,
-                        floor,
-                        e2: f64::NAN,
-                        einf: f64::NAN,
-                        wall_ms: started.elapsed().as_secs_f64() * 1e3,
-                        note: format!("failed: {e}"),
-                    },
-                };
-                print(&row);
-                rows.push(row);
-            }
-        }
-        println!("| {name} | (r, s) floor | 65536 cells | {floor:.4} | 1 | | | | |");
+}
+
+/// The row of a fit that failed.
+fn failed_row(
+    material: &str,
+    method: &'static str,
+    floor: f64,
+    started: Instant,
+    e: impl std::fmt::Display,
+) -> Row {
+    Row {
+        material: material.to_string(),
+        method,
+        coefficients: 0,
+        elog: f64::NAN,
+        floor,
+        e2: f64::NAN,
+        einf: f64::NAN,
+        wall_ms: started.elapsed().as_secs_f64() * 1e3,
+        note: format!("failed: {e}"),
     }
+}
+
+/// One ISF fit's row; `None` with `SPECULA_FIDELITY_DEBUG`, which prints the report's
+/// stages and channels instead.
+fn isf_row(
+    name: &str,
+    m: &Measurement,
+    method: &'static str,
+    opts: &FitOptions,
+    floor: f64,
+) -> Option<Row> {
+    let started = Instant::now();
+    let out = match fit::fit_measurement(m, opts, &fit::no_observer) {
+        Ok((_, out)) => out,
+        Err(e) => return Some(failed_row(name, method, floor, started, e)),
+    };
+    if std::env::var("SPECULA_FIDELITY_DEBUG").is_ok() {
+        let r = &out.report;
+        eprintln!(
+            "{name} {method}: stages {:?}, lp solves {}",
+            r.stages, r.lp_solves
+        );
+        for c in &r.channels {
+            eprintln!(
+                "  {:?} {:?} iters {} stop {:?} fitted {} rejected {} {:?} elog {:?}",
+                c.channel,
+                c.degrees,
+                c.iterations,
+                c.stopped_because,
+                c.candidates_fitted,
+                c.candidates_rejected,
+                c.rejections.first(),
+                c.elog
+            );
+        }
+        return None;
+    }
+    Some(Row {
+        material: name.to_string(),
+        method,
+        coefficients: out.report.coefficients as usize,
+        elog: out.report.elog.unwrap_or(f64::NAN),
+        floor,
+        e2: mean(out.report.channels.iter().map(|c| c.e2_raw)),
+        einf: mean(out.report.channels.iter().map(|c| c.einf_raw)),
+        wall_ms: started.elapsed().as_secs_f64() * 1e3,
+        note: format!(
+            "{:?}{}",
+            out.report.form,
+            out.report
+                .form_note
+                .as_deref()
+                .map(|n| format!(": {n}"))
+                .unwrap_or_default()
+        )
+        .to_lowercase(),
+    })
+}
+
+/// One GGX fit's row, its Elog on `samples`.
+fn ggx_row(
+    name: &str,
+    m: &Measurement,
+    samples: &ElogSamples,
+    method: &'static str,
+    lobes: u32,
+    floor: f64,
+) -> Row {
+    let opts = AnalyticFitOptions {
+        model: ModelKind::Ggx,
+        lobes,
+        ..AnalyticFitOptions::default()
+    };
+    let started = Instant::now();
+    match fit_analytic(m, &opts) {
+        Ok(f) => Row {
+            material: name.to_string(),
+            method,
+            coefficients: f.parameter_count,
+            elog: samples
+                .elog_of_brdf(&|l, v| f.eval(l, v))
+                .map_or(f64::NAN, |e| e.overall),
+            floor,
+            e2: mean(f.errors.iter().map(|e| e.e2)),
+            einf: mean(f.errors.iter().map(|e| e.einf)),
+            wall_ms: started.elapsed().as_secs_f64() * 1e3,
+            note: String::new(),
+        },
+        Err(e) => failed_row(name, method, floor, started, e),
+    }
+}
+
+/// Writes every row to `fidelity.csv` in the target directory.
+fn write_csv(rows: &[Row]) {
     let target = std::env::var("CARGO_TARGET_DIR")
         .unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../target").into());
     let path = std::path::Path::new(&target).join("fidelity.csv");
@@ -321,7 +323,7 @@ fn main() {
             "material,method,coefficients,elog,floor,e2,einf,wall_ms"
         )
         .ok();
-        for r in &rows {
+        for r in rows {
             writeln!(
                 csv,
                 "{:?},{},{},{},{},{},{},{}",
@@ -331,4 +333,40 @@ fn main() {
         }
         println!("\nwrote {}", path.display());
     }
+}
+
+fn main() {
+    let only_real = std::env::var("SPECULA_SUITE").is_ok_and(|v| v == "real");
+    let analytic = std::env::var("SPECULA_FIDELITY_GGX").map_or(true, |v| v != "0");
+    let mut materials = real();
+    if !only_real {
+        materials.extend(synthetic());
+    }
+    let isf_methods = isf_methods();
+    let mut rows: Vec<Row> = Vec::new();
+    println!(
+        "| material | method | coeffs | Elog | Elog / floor | E2 (raw) | Einf (raw) | wall ms | note |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|");
+    let only = std::env::var("SPECULA_FIDELITY_ONLY").unwrap_or_default();
+    let methods = std::env::var("SPECULA_FIDELITY_METHODS").unwrap_or_default();
+    for (name, m) in materials.iter().filter(|(n, _)| n.contains(&only)) {
+        let samples = ElogSamples::from_measurement(m);
+        let floor = samples.floor().overall;
+        for (method, opts) in isf_methods.iter().filter(|(m, _)| m.contains(&methods)) {
+            if let Some(row) = isf_row(name, m, method, opts, floor) {
+                print_row(&row);
+                rows.push(row);
+            }
+        }
+        if analytic {
+            for (method, lobes) in [("ggx 1 lobe", 1), ("ggx 2 lobes", 2)] {
+                let row = ggx_row(name, m, &samples, method, lobes, floor);
+                print_row(&row);
+                rows.push(row);
+            }
+        }
+        println!("| {name} | (r, s) floor | 65536 cells | {floor:.4} | 1 | | | | |");
+    }
+    write_csv(&rows);
 }

@@ -37,15 +37,10 @@ fn tab(m: &AnalyticModel) -> MerlBrdf {
     MerlBrdf::tabulate(|l, v| m.eval(l, v))
 }
 
-fn main() {
-    let suite_kind = std::env::var("SPECULA_SUITE").unwrap_or_default();
-    let quick = suite_kind == "quick";
-    let surface_max = match suite_kind.as_str() {
-        "quick" => 5,
-        "medium" => 10,
-        _ => 20,
-    };
-    let suite: Vec<(&str, MerlBrdf)> = vec![
+/// The synthetic suite: diffuse, glossy to mirror-like, retro-reflective, two lobes,
+/// chromatic, noisy, missing samples and near-black.
+fn suite() -> Vec<(&'static str, MerlBrdf)> {
+    vec![
         (
             "diffuse",
             tab(&AnalyticModel::Lambert {
@@ -128,7 +123,53 @@ fn main() {
                 f0: 0.04,
             }),
         ),
-    ];
+    ]
+}
+
+/// One fit of the suite as a CSV row.
+fn fit_row(name: &str, data: &IsfData, form: Form, budget: u32, papamarkos: bool) -> String {
+    let opts = FitOptions {
+        form,
+        coefficients: budget,
+        papamarkos,
+        time_budget: std::time::Duration::from_secs(60),
+        ..FitOptions::default()
+    };
+    let t = Instant::now();
+    match fit::fit(data, &opts, &fit::no_observer) {
+        Ok(out) => {
+            let r = &out.report;
+            let c0 = &r.channels[0];
+            format!(
+                "{name},{form:?},{budget},{papamarkos},{},{:.4e},{:.4e},{:.4e},{},{},{:.0},{:.0},{:?}",
+                r.coefficients,
+                c0.e2,
+                c0.einf,
+                r.channels.iter().map(|c| c.einf).fold(0.0f64, f64::max),
+                r.channels.iter().map(|c| c.iterations).sum::<u32>(),
+                r.lp_solves,
+                t.elapsed().as_secs_f64() * 1e3,
+                r.stages.fit_ms,
+                r.stopped_because
+            )
+        }
+        Err(e) => format!(
+            "{name},{form:?},{budget},{papamarkos},0,,,,,,{:.0},,error: {}",
+            t.elapsed().as_secs_f64() * 1e3,
+            e.to_string().replace(',', ";")
+        ),
+    }
+}
+
+fn main() {
+    let suite_kind = std::env::var("SPECULA_SUITE").unwrap_or_default();
+    let quick = suite_kind == "quick";
+    let surface_max = match suite_kind.as_str() {
+        "quick" => 5,
+        "medium" => 10,
+        _ => 20,
+    };
+    let suite = suite();
     let budgets: &[u32] = if quick { &[5, 10] } else { &[5, 10, 20] };
     let target = std::env::var("CARGO_TARGET_DIR")
         .unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../target").into());
@@ -148,37 +189,7 @@ fn main() {
                     continue;
                 }
                 for papamarkos in [true, false] {
-                    let opts = FitOptions {
-                        form,
-                        coefficients: budget,
-                        papamarkos,
-                        time_budget: std::time::Duration::from_secs(60),
-                        ..FitOptions::default()
-                    };
-                    let t = Instant::now();
-                    let row = match fit::fit(&data, &opts, &fit::no_observer) {
-                        Ok(out) => {
-                            let r = &out.report;
-                            let c0 = &r.channels[0];
-                            format!(
-                                "{name},{form:?},{budget},{papamarkos},{},{:.4e},{:.4e},{:.4e},{},{},{:.0},{:.0},{:?}",
-                                r.coefficients,
-                                c0.e2,
-                                c0.einf,
-                                r.channels.iter().map(|c| c.einf).fold(0.0f64, f64::max),
-                                r.channels.iter().map(|c| c.iterations).sum::<u32>(),
-                                r.lp_solves,
-                                t.elapsed().as_secs_f64() * 1e3,
-                                r.stages.fit_ms,
-                                r.stopped_because
-                            )
-                        }
-                        Err(e) => format!(
-                            "{name},{form:?},{budget},{papamarkos},0,,,,,,{:.0},,error: {}",
-                            t.elapsed().as_secs_f64() * 1e3,
-                            e.to_string().replace(',', ";")
-                        ),
-                    };
+                    let row = fit_row(name, &data, form, budget, papamarkos);
                     println!("| {} |", row.replace(',', " | "));
                     std::io::stdout().flush().ok();
                     writeln!(csv, "{row}").ok();

@@ -22,8 +22,8 @@ fn median_ms(runs: usize, mut f: impl FnMut()) -> f64 {
     t[t.len() / 2]
 }
 
-fn main() {
-    let base = preset("clover", 40).expect("clover");
+/// The edits the bench times, by what the table calls them.
+fn edits() -> Vec<(&'static str, HighlightEdit)> {
     let stroke: Vec<[f64; 2]> = (0..200)
         .map(|k| {
             let t = std::f64::consts::TAU * k as f64 / 200.0;
@@ -36,7 +36,7 @@ fn main() {
         .layers
         .intensity_png
         .clone();
-    let edits: Vec<(&str, HighlightEdit)> = vec![
+    vec![
         (
             "scale (all keys)",
             HighlightEdit::Scale {
@@ -126,7 +126,12 @@ fn main() {
                 key: Some("n".into()),
             },
         ),
-    ];
+    ]
+}
+
+fn main() {
+    let base = preset("clover", 40).expect("clover");
+    let edits = edits();
     println!("| operation | median ms |");
     println!("|---|---|");
     for (name, edit) in &edits {

@@ -15,8 +15,6 @@ use proto::Form;
 
 fn main() {
     let backends = LpBackend::available();
-    // 1. One dense LP of the size the issue measured (26 columns, 20k rows), built
-    //    from a DCA step of a surface fit: the cost without an active set.
     let model = AnalyticModel::Ggx {
         kd: [0.1; 3],
         ks: [1.0; 3],
@@ -25,6 +23,17 @@ fn main() {
     };
     let merl = MerlBrdf::tabulate(|l, v| model.eval(l, v));
     let data = IsfData::from_merl(&merl);
+    let (lp, cols) = dense_lp(&data);
+    dense_table(&lp, cols, &backends);
+    if backends.contains(&LpBackend::Microlp) {
+        working_set_table(&lp, cols);
+    }
+    dca_table(&data, &backends);
+}
+
+/// 1. One dense LP of the size the issue measured (26 columns, 20k rows), built from a
+///    DCA step of a surface fit: the cost without an active set. The LP and its columns.
+fn dense_lp(data: &IsfData) -> (DenseLp, usize) {
     let ch = &data.channels[0];
     let max = ch.clusters.iter().fold(0.0f64, |a, k| a.max(k.sigma));
     let step = ch.clusters.len() / 10_000;
@@ -70,13 +79,17 @@ fn main() {
         lp.rows_le.push((plus, 0.0));
         lp.rows_le.push((minus, 0.0));
     }
+    (lp, cols)
+}
+
+fn dense_table(lp: &DenseLp, cols: usize, backends: &[LpBackend]) {
     println!(
         "One dense DCA LP: {cols} columns, {} rows",
         lp.rows_le.len()
     );
     println!("| backend | time (ms) | objective |");
     println!("|---|---|---|");
-    for &b in &backends {
+    for &b in backends {
         let t = Instant::now();
         let result = lp.solve(b, None);
         let ms = t.elapsed().as_secs_f64() * 1e3;
@@ -85,58 +98,62 @@ fn main() {
             .unwrap_or_else(|e| format!("failed: {e}"));
         println!("| {} | {ms:.1} | {z} |", b.name());
     }
-    // 2. microlp on LPs of an active set's size (a subset of the rows above): as given,
-    //    and through the dual (`DenseLp::solve`, which recovers x and checks it).
-    if backends.contains(&LpBackend::Microlp) {
-        println!();
-        println!("microlp on working-set LPs ({cols} columns): as given against through the dual");
+}
+
+/// 2. microlp on LPs of an active set's size (a subset of the rows of `lp`): as given,
+///    and through the dual (`DenseLp::solve`, which recovers x and checks it).
+fn working_set_table(lp: &DenseLp, cols: usize) {
+    println!();
+    println!("microlp on working-set LPs ({cols} columns): as given against through the dual");
+    println!(
+        "| rows | as given (ms) | through the dual (ms) | ratio | objective as given | through the dual |"
+    );
+    println!("|---|---|---|---|---|---|");
+    for per_col in [4, 8, 16] {
+        let want = per_col * cols;
+        let step = (lp.rows_le.len() / want).max(1);
+        let mut small = lp.clone();
+        small.rows_le = lp
+            .rows_le
+            .iter()
+            .step_by(step)
+            .take(want)
+            .cloned()
+            .collect();
+        const REPEATS: usize = 20;
+        let time = |f: &dyn Fn() -> Option<f64>| {
+            let t = Instant::now();
+            let mut z = None;
+            for _ in 0..REPEATS {
+                z = f();
+            }
+            (t.elapsed().as_secs_f64() * 1e3 / REPEATS as f64, z)
+        };
+        let (primal_ms, zp) = time(&|| {
+            small
+                .solve_primal(LpBackend::Microlp, None)
+                .ok()
+                .map(|x| x[cols - 1])
+        });
+        let (dual_ms, zd) = time(&|| {
+            small
+                .solve(LpBackend::Microlp, None)
+                .ok()
+                .map(|x| x[cols - 1])
+        });
+        let show = |z: Option<f64>| z.map_or("failed".into(), |z| format!("{z:.10}"));
         println!(
-            "| rows | as given (ms) | through the dual (ms) | ratio | objective as given | through the dual |"
+            "| {} | {primal_ms:.2} | {dual_ms:.2} | {:.2} | {} | {} |",
+            small.rows_le.len(),
+            primal_ms / dual_ms,
+            show(zp),
+            show(zd)
         );
-        println!("|---|---|---|---|---|---|");
-        for per_col in [4, 8, 16] {
-            let want = per_col * cols;
-            let step = (lp.rows_le.len() / want).max(1);
-            let mut small = lp.clone();
-            small.rows_le = lp
-                .rows_le
-                .iter()
-                .step_by(step)
-                .take(want)
-                .cloned()
-                .collect();
-            const REPEATS: usize = 20;
-            let time = |f: &dyn Fn() -> Option<f64>| {
-                let t = Instant::now();
-                let mut z = None;
-                for _ in 0..REPEATS {
-                    z = f();
-                }
-                (t.elapsed().as_secs_f64() * 1e3 / REPEATS as f64, z)
-            };
-            let (primal_ms, zp) = time(&|| {
-                small
-                    .solve_primal(LpBackend::Microlp, None)
-                    .ok()
-                    .map(|x| x[cols - 1])
-            });
-            let (dual_ms, zd) = time(&|| {
-                small
-                    .solve(LpBackend::Microlp, None)
-                    .ok()
-                    .map(|x| x[cols - 1])
-            });
-            let show = |z: Option<f64>| z.map_or("failed".into(), |z| format!("{z:.10}"));
-            println!(
-                "| {} | {primal_ms:.2} | {dual_ms:.2} | {:.2} | {} | {} |",
-                small.rows_le.len(),
-                primal_ms / dual_ms,
-                show(zp),
-                show(zd)
-            );
-        }
     }
-    // 3. Whole DCA runs with the active set (small LPs), and whole fits.
+}
+
+/// 3. Whole DCA runs with the active set (small LPs), and whole fits.
+fn dca_table(data: &IsfData, backends: &[LpBackend]) {
     println!();
     println!("Active-set DCA and whole fits (GGX alpha = 0.1)");
     println!(
@@ -147,7 +164,7 @@ fn main() {
     let fs: Vec<f64> = xs.iter().map(|&x| 1.0 / (0.02 + x) / 50.0).collect();
     let grid: Vec<f64> = (0..4097).map(|i| i as f64 / 4096.0).collect();
     let p1 = RationalProblem::new_1d(Basis::Chebyshev, (4, 4), &xs, &fs, &grid);
-    for &b in &backends {
+    for &b in backends {
         let settings = DcaSettings {
             backend: b,
             ..DcaSettings::default()
@@ -168,7 +185,7 @@ fn main() {
                 ..FitOptions::default()
             };
             let t = Instant::now();
-            let res = fit::fit(&data, &opts, &fit::no_observer);
+            let res = fit::fit(data, &opts, &fit::no_observer);
             times.push(t.elapsed().as_secs_f64() * 1e3);
             if let (Form::Surface, Ok(o)) = (form, &res) {
                 einf = o.report.channels[0].einf;

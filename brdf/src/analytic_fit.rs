@@ -20,6 +20,7 @@ use std::time::{Duration, Instant};
 
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt, TerminationReason};
 use nalgebra::{DMatrix, DVector, Dyn, Owned};
+pub use proto::AnalyticStop;
 
 use crate::analytic::{AnalyticModel, Brdf, LafortuneLobe, Rgb};
 use crate::error::{BrdfError, Result};
@@ -285,7 +286,7 @@ pub struct AnalyticFit {
     pub starts: usize,
     pub wall_ms: f64,
     /// Why the best start's solver stopped.
-    pub stopped_because: String,
+    pub stopped_because: AnalyticStop,
 }
 
 impl AnalyticFit {
@@ -358,7 +359,7 @@ impl AnalyticFit {
                 starts: self.starts as u32,
                 evaluations: self.evaluations as u64,
                 wall_ms: self.wall_ms,
-                stopped_because: self.stopped_because.clone(),
+                stopped_because: self.stopped_because,
                 generator: format!("specula {}", env!("CARGO_PKG_VERSION")),
             },
         })
@@ -657,13 +658,13 @@ impl LeastSquaresProblem<f64, Dyn, Dyn> for Problem<'_> {
     }
 }
 
-fn termination(t: &TerminationReason) -> String {
+fn termination(t: &TerminationReason) -> AnalyticStop {
     match t {
-        TerminationReason::Converged { .. } => "converged".into(),
-        TerminationReason::ResidualsZero => "exact".into(),
-        TerminationReason::Orthogonal => "converged (gradient orthogonal)".into(),
-        TerminationReason::LostPatience => "evaluation cap".into(),
-        other => format!("{other:?}").to_lowercase(),
+        TerminationReason::Converged { .. } => AnalyticStop::Converged,
+        TerminationReason::ResidualsZero => AnalyticStop::Exact,
+        TerminationReason::Orthogonal => AnalyticStop::GradientOrthogonal,
+        TerminationReason::LostPatience => AnalyticStop::EvaluationCap,
+        _ => AnalyticStop::Other,
     }
 }
 
@@ -729,13 +730,13 @@ pub fn fit_analytic_observed(
         cancelled: false,
     };
     let mut lobes_per_group = Vec::new();
-    let mut stopped = String::new();
+    let mut stopped = AnalyticStop::Other;
     let mut parameter_count = 0;
     for channels in &groups {
         let (layout, x, why) = run.fit_group(channels)?;
         parameter_count += layout.count();
         stopped = if run.cancelled {
-            "cancelled".into()
+            AnalyticStop::Cancelled
         } else {
             why
         };
@@ -795,7 +796,7 @@ struct Multistart<'a> {
 }
 
 /// A channel group's layout, its best parameters, and why its best start stopped.
-type GroupFit = (Layout, Vec<f64>, String);
+type GroupFit = (Layout, Vec<f64>, AnalyticStop);
 
 impl Multistart<'_> {
     /// The best of the model's starting shapes for `channels` fitted together; after
@@ -807,7 +808,7 @@ impl Multistart<'_> {
             lobes: opts.lobes as usize,
             channels: channels.len(),
         };
-        let mut best: Option<(f64, Vec<f64>, String)> = None;
+        let mut best: Option<(f64, Vec<f64>, AnalyticStop)> = None;
         for shape0 in opts.model.starts() {
             if best.is_some() && (self.cancelled || self.started.elapsed() > opts.time_budget) {
                 break;

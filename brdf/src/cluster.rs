@@ -117,105 +117,12 @@ impl IsfData {
     /// 180 − k coincide; on θ_h = 0 (s = 0) every φ_d coincides, and so on θ_d = 0 (r = 0).
     /// Keys are dense integers, so grouping is a counting sort: linear in the samples.
     pub fn from_merl(m: &MerlBrdf) -> IsfData {
-        const K_CLASSES: usize = merl::PHI_D_RES / 2 + 1;
-        const KEYS: usize = merl::THETA_H_RES * merl::THETA_D_RES * K_CLASSES;
-        let key_of = |i: usize, j: usize, k: usize| -> (usize, usize, usize) {
-            if i == 0 || j == 0 {
-                (i, j, 0)
-            } else {
-                (i, j, k.min(merl::PHI_D_RES - k))
-            }
-        };
-        let sc = |a: f64| a.sin_cos();
-        let th: Vec<(f64, f64)> = (0..merl::THETA_H_RES)
-            .map(|i| sc(merl::theta_h_rad(i)))
-            .collect();
-        let td: Vec<(f64, f64)> = (0..merl::THETA_D_RES)
-            .map(|j| sc(merl::theta_d_rad(j)))
-            .collect();
-        let cos_pd: Vec<f64> = (0..merl::PHI_D_RES)
-            .map(|k| merl::phi_d_rad(k).cos())
-            .collect();
-        // Per bin: its key and t = (n·l)(n·v), or None below the horizon. With l = R_y(θ_h)·d:
-        // n·l = cosθ_h cosθ_d − sinθ_h sinθ_d cosφ_d, n·v = cosθ_h cosθ_d + sinθ_h sinθ_d cosφ_d.
-        let geometry: Vec<Option<(u32, f64)>> = (0..merl::SAMPLES)
-            .into_par_iter()
-            .map(|idx| {
-                let (i, j, k) = merl::unindex(idx);
-                let ((sh, ch), (sd, cd)) = (th[i], td[j]);
-                let (a, b) = (ch * cd, sh * sd * cos_pd[k]);
-                let (nl, nv) = (a - b, a + b);
-                if nl <= 0.0 || nv <= 0.0 {
-                    return None;
-                }
-                let (ki, kj, kk) = key_of(i, j, k);
-                Some((
-                    ((ki * merl::THETA_D_RES + kj) * K_CLASSES + kk) as u32,
-                    nl * nv,
-                ))
-            })
-            .collect();
-        let key_coords = |key: usize| {
-            let (ij, kk) = (key / K_CLASSES, key % K_CLASSES);
-            let (ki, kj) = (ij / merl::THETA_D_RES, ij % merl::THETA_D_RES);
-            // Stark::from_half_diff from the tables, the same products in the same order:
-            // s = sin²θ_h, r = sin²θ_d·(cos²θ_h + sin²θ_h·cos²φ_d).
-            let ((sh, ch), (sd, _), cp) = (th[ki], td[kj], cos_pd[kk]);
-            let (s, r) = (sh * sh, sd * sd * (ch * ch + sh * sh * cp * cp));
-            (
-                Stark {
-                    r,
-                    s,
-                    t: 1.0 - r - s,
-                },
-                axis_bits(ki == 0, kj == 0),
-            )
-        };
+        let keys = MerlKeys::new();
+        let geometry = keys.geometry();
         // Channels are independent: group them in parallel.
         let grouped: Vec<ChannelData> = (0..3)
             .into_par_iter()
-            .map(|c| {
-                // Counting sort of the valid samples by key.
-                let mut counts = vec![0u32; KEYS + 1];
-                for (idx, g) in geometry.iter().enumerate() {
-                    if let (Some((key, _)), Some(_)) = (g, m.value(c, idx)) {
-                        counts[*key as usize + 1] += 1;
-                    }
-                }
-                for key in 0..KEYS {
-                    counts[key + 1] += counts[key];
-                }
-                let total = counts[KEYS] as usize;
-                let mut sigma = vec![0.0f64; total];
-                let mut cursor = counts.clone();
-                for (idx, g) in geometry.iter().enumerate() {
-                    if let (Some((key, t)), Some(rho)) = (g, m.value(c, idx)) {
-                        let slot = &mut cursor[*key as usize];
-                        sigma[*slot as usize] = t * rho;
-                        *slot += 1;
-                    }
-                }
-                let mut clusters = Vec::new();
-                let mut flags = Vec::new();
-                let mut raw = RawSamples::default();
-                raw.sigma.reserve(total);
-                let mut scratch = Vec::new();
-                for key in 0..KEYS {
-                    let (lo, hi) = (counts[key] as usize, counts[key + 1] as usize);
-                    if lo == hi {
-                        continue;
-                    }
-                    let members = &mut sigma[lo..hi];
-                    members.sort_by(f64::total_cmp);
-                    let (st, bits) = key_coords(key);
-                    let id = clusters.len() as u32;
-                    clusters.push(summarise(st.r, st.s, members, &mut scratch));
-                    flags.push(bits);
-                    raw.sigma.extend_from_slice(members);
-                    raw.cluster.extend(std::iter::repeat_n(id, members.len()));
-                }
-                finish(clusters, flags, raw)
-            })
+            .map(|c| keys.group_channel(m, c, &geometry))
             .collect();
         let channels: [ChannelData; 3] = grouped
             .try_into()
@@ -362,5 +269,130 @@ fn median_of_sorted(v: &[f64]) -> f64 {
         0 => 0.0,
         n if n % 2 == 1 => v[n / 2],
         n => (v[n / 2 - 1] + v[n / 2]) / 2.0,
+    }
+}
+
+/// MERL's bins grouped by symmetry class: a key per (θ_h, θ_d, φ_d class), where φ_d and
+/// π − φ_d (and every φ_d on an axis) share a class, with the bins' sines and cosines
+/// tabulated once.
+struct MerlKeys {
+    th: Vec<(f64, f64)>,
+    td: Vec<(f64, f64)>,
+    cos_pd: Vec<f64>,
+}
+
+/// φ_d classes of a MERL key: φ_d and π − φ_d share one.
+const K_CLASSES: usize = merl::PHI_D_RES / 2 + 1;
+/// Keys of the MERL grid.
+const KEYS: usize = merl::THETA_H_RES * merl::THETA_D_RES * K_CLASSES;
+
+impl MerlKeys {
+    fn new() -> MerlKeys {
+        let sc = |a: f64| a.sin_cos();
+        MerlKeys {
+            th: (0..merl::THETA_H_RES)
+                .map(|i| sc(merl::theta_h_rad(i)))
+                .collect(),
+            td: (0..merl::THETA_D_RES)
+                .map(|j| sc(merl::theta_d_rad(j)))
+                .collect(),
+            cos_pd: (0..merl::PHI_D_RES)
+                .map(|k| merl::phi_d_rad(k).cos())
+                .collect(),
+        }
+    }
+
+    fn key_of(i: usize, j: usize, k: usize) -> usize {
+        let (ki, kj, kk) = if i == 0 || j == 0 {
+            (i, j, 0)
+        } else {
+            (i, j, k.min(merl::PHI_D_RES - k))
+        };
+        (ki * merl::THETA_D_RES + kj) * K_CLASSES + kk
+    }
+
+    /// Per bin: its key and t = (n·l)(n·v), or None below the horizon. With l = R_y(θ_h)·d:
+    /// n·l = cosθ_h cosθ_d − sinθ_h sinθ_d cosφ_d, n·v = cosθ_h cosθ_d + sinθ_h sinθ_d cosφ_d.
+    fn geometry(&self) -> Vec<Option<(u32, f64)>> {
+        (0..merl::SAMPLES)
+            .into_par_iter()
+            .map(|idx| {
+                let (i, j, k) = merl::unindex(idx);
+                let ((sh, ch), (sd, cd)) = (self.th[i], self.td[j]);
+                let (a, b) = (ch * cd, sh * sd * self.cos_pd[k]);
+                let (nl, nv) = (a - b, a + b);
+                if nl <= 0.0 || nv <= 0.0 {
+                    return None;
+                }
+                Some((MerlKeys::key_of(i, j, k) as u32, nl * nv))
+            })
+            .collect()
+    }
+
+    /// A key's Stark coordinates and axis bits.
+    fn coords(&self, key: usize) -> (Stark, u8) {
+        let (ij, kk) = (key / K_CLASSES, key % K_CLASSES);
+        let (ki, kj) = (ij / merl::THETA_D_RES, ij % merl::THETA_D_RES);
+        // Stark::from_half_diff from the tables, the same products in the same order:
+        // s = sin²θ_h, r = sin²θ_d·(cos²θ_h + sin²θ_h·cos²φ_d).
+        let ((sh, ch), (sd, _), cp) = (self.th[ki], self.td[kj], self.cos_pd[kk]);
+        let (s, r) = (sh * sh, sd * sd * (ch * ch + sh * sh * cp * cp));
+        (
+            Stark {
+                r,
+                s,
+                t: 1.0 - r - s,
+            },
+            axis_bits(ki == 0, kj == 0),
+        )
+    }
+
+    /// Channel `c`'s valid samples σ = t·ρ, grouped by key (a counting sort), one
+    /// cluster per non-empty key.
+    fn group_channel(
+        &self,
+        m: &MerlBrdf,
+        c: usize,
+        geometry: &[Option<(u32, f64)>],
+    ) -> ChannelData {
+        let mut counts = vec![0u32; KEYS + 1];
+        for (idx, g) in geometry.iter().enumerate() {
+            if let (Some((key, _)), Some(_)) = (g, m.value(c, idx)) {
+                counts[*key as usize + 1] += 1;
+            }
+        }
+        for key in 0..KEYS {
+            counts[key + 1] += counts[key];
+        }
+        let total = counts[KEYS] as usize;
+        let mut sigma = vec![0.0f64; total];
+        let mut cursor = counts.clone();
+        for (idx, g) in geometry.iter().enumerate() {
+            if let (Some((key, t)), Some(rho)) = (g, m.value(c, idx)) {
+                let slot = &mut cursor[*key as usize];
+                sigma[*slot as usize] = t * rho;
+                *slot += 1;
+            }
+        }
+        let mut clusters = Vec::new();
+        let mut flags = Vec::new();
+        let mut raw = RawSamples::default();
+        raw.sigma.reserve(total);
+        let mut scratch = Vec::new();
+        for key in 0..KEYS {
+            let (lo, hi) = (counts[key] as usize, counts[key + 1] as usize);
+            if lo == hi {
+                continue;
+            }
+            let members = &mut sigma[lo..hi];
+            members.sort_by(f64::total_cmp);
+            let (st, bits) = self.coords(key);
+            let id = clusters.len() as u32;
+            clusters.push(summarise(st.r, st.s, members, &mut scratch));
+            flags.push(bits);
+            raw.sigma.extend_from_slice(members);
+            raw.cluster.extend(std::iter::repeat_n(id, members.len()));
+        }
+        finish(clusters, flags, raw)
     }
 }

@@ -44,7 +44,7 @@ fn a_ggx_measurement_gives_back_its_parameters() {
     assert!(fit.errors.iter().all(|e| e.e2 < 1e-4), "{:?}", fit.errors);
     assert!(fit.starts >= 2 && fit.wall_ms > 0.0 && fit.parameter_count == 8);
     assert!(
-        fit.stopped_because.contains("converged") || fit.stopped_because == "exact",
+        fit.stopped_because.is_converged(),
         "{}",
         fit.stopped_because
     );

@@ -70,8 +70,8 @@ pub struct AnalyticProvenance {
     pub starts: u32,
     pub evaluations: u64,
     pub wall_ms: f64,
-    /// Why the best start's solver stopped (`converged`, `evaluation cap`, `cancelled`, …).
-    pub stopped_because: String,
+    /// Why the best start's solver stopped.
+    pub stopped_because: AnalyticStop,
     pub generator: String,
 }
 
@@ -211,4 +211,86 @@ pub struct Comparison {
     /// The analytic fit with the lowest Elog, as a material document.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub best_analytic: Option<AnalyticMaterial>,
+}
+
+/// Why an analytic fit's best solver start stopped. The names are the API's (and the
+/// ones stored documents hold).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub enum AnalyticStop {
+    /// The steps became smaller than the solver's tolerances.
+    #[serde(rename = "converged")]
+    Converged,
+    /// The residuals are zero: the model matches the data exactly.
+    #[serde(rename = "exact")]
+    Exact,
+    /// The gradient is orthogonal to the residuals: a stationary point.
+    #[serde(rename = "converged (gradient orthogonal)")]
+    GradientOrthogonal,
+    /// The cap on residual evaluations was reached; the best parameters are kept.
+    #[serde(rename = "evaluation cap")]
+    EvaluationCap,
+    /// The fit was cancelled; the best start so far is kept.
+    #[serde(rename = "cancelled")]
+    Cancelled,
+    /// Any other stop of the solver (no improvement possible within the tolerances, a
+    /// numerical failure).
+    #[serde(rename = "other", other)]
+    Other,
+}
+
+impl AnalyticStop {
+    /// The name the API uses.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            AnalyticStop::Converged => "converged",
+            AnalyticStop::Exact => "exact",
+            AnalyticStop::GradientOrthogonal => "converged (gradient orthogonal)",
+            AnalyticStop::EvaluationCap => "evaluation cap",
+            AnalyticStop::Cancelled => "cancelled",
+            AnalyticStop::Other => "other",
+        }
+    }
+
+    /// True when the stop means a (local) optimum was reached.
+    pub fn is_converged(self) -> bool {
+        matches!(
+            self,
+            AnalyticStop::Converged | AnalyticStop::Exact | AnalyticStop::GradientOrthogonal
+        )
+    }
+}
+
+impl std::fmt::Display for AnalyticStop {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::AnalyticStop;
+
+    #[test]
+    fn analytic_stops_read_what_stored_documents_hold() {
+        // The names fits wrote before the enum existed, and any other solver stop
+        // (they were its lowercase debug form), read back; each variant round-trips.
+        for (text, stop) in [
+            ("converged", AnalyticStop::Converged),
+            ("exact", AnalyticStop::Exact),
+            (
+                "converged (gradient orthogonal)",
+                AnalyticStop::GradientOrthogonal,
+            ),
+            ("evaluation cap", AnalyticStop::EvaluationCap),
+            ("cancelled", AnalyticStop::Cancelled),
+            ("noimprovementpossible(\"gtol\")", AnalyticStop::Other),
+        ] {
+            let read: AnalyticStop = serde_json::from_value(serde_json::json!(text)).expect(text);
+            assert_eq!(read, stop, "{text}");
+            let written = serde_json::to_value(stop).expect("write");
+            assert_eq!(written, serde_json::json!(stop.as_str()));
+            assert_eq!(stop.to_string(), stop.as_str());
+        }
+    }
 }

@@ -131,12 +131,10 @@ fn prepared(material: &Arc<RenderMaterial>, size: u32, light: u32, bsdf: u32) ->
     p
 }
 
-fn main() {
-    let size: u32 = std::env::var("SPECULA_BENCH_SIZE")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(128);
-    let renderer = if std::env::var("SPECULA_BENCH_CPU").is_ok() {
+/// The bench's renderer: the GPU path, or the CPU reference with `SPECULA_BENCH_CPU` or
+/// without an adapter.
+fn bench_renderer() -> Renderer {
+    if std::env::var("SPECULA_BENCH_CPU").is_ok() {
         Renderer::Cpu
     } else {
         match GpuRenderer::new() {
@@ -149,7 +147,12 @@ fn main() {
                 Renderer::Cpu
             }
         }
-    };
+    }
+}
+
+/// The materials of the tables: analytic, their default ISF fits and a MERL table, and
+/// RGL paper (raw and fitted) where the shared data is beside the repository.
+fn materials() -> Vec<(&'static str, Arc<RenderMaterial>)> {
     let chrome = AnalyticModel::Ggx {
         kd: [0.0; 3],
         ks: [1.0; 3],
@@ -213,6 +216,16 @@ fn main() {
             paper.display()
         ),
     }
+    materials
+}
+
+fn main() {
+    let size: u32 = std::env::var("SPECULA_BENCH_SIZE")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(128);
+    let renderer = bench_renderer();
+    let materials = materials();
     let preview_renderer = match &renderer {
         Renderer::Gpu(_) => render::Renderer::new(),
         Renderer::Cpu => render::Renderer::cpu("SPECULA_BENCH_CPU"),

@@ -56,15 +56,12 @@ fn viewer_scene() -> Scene {
     }
 }
 
-fn main() {
-    let runs: usize = std::env::var("SPECULA_BENCH_RUNS")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(15);
+/// What the Studio shows: a fitted and an edited ISF, a highlight and an analytic GGX.
+fn materials() -> Vec<(&'static str, Arc<RenderMaterial>)> {
     let fitted = fixtures::fitted_ggx(&fixtures::ggx_measurement());
     let edited = fitted.to_bezier().expect("curves are editable");
     let highlight = brdf::highlight_asset::preset("clover", 40).expect("clover");
-    let materials: Vec<(&str, Arc<RenderMaterial>)> = vec![
+    vec![
         (
             "ISF curves (GGX fit)",
             Arc::new(RenderMaterial::Isf(Box::new(fitted))),
@@ -81,7 +78,15 @@ fn main() {
             "analytic GGX",
             Arc::new(RenderMaterial::Analytic(vec![fixtures::ggx_reference()])),
         ),
-    ];
+    ]
+}
+
+fn main() {
+    let runs: usize = std::env::var("SPECULA_BENCH_RUNS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(15);
+    let materials = materials();
     let renderer = Renderer::new();
     let gpu = GpuRenderer::new().ok();
     println!("renderer: {}", renderer.description());

@@ -93,21 +93,7 @@ fn main() {
         .build()
         .into();
 
-    // Upload throughput: three distinct 35 MB files, one after the other.
-    let files: Vec<Vec<u8>> = [0.1, 0.2, 0.3].iter().map(|&a| merl_bytes(a)).collect();
-    let started = Instant::now();
-    let mut ids = Vec::new();
-    for f in &files {
-        let mut r = client
-            .post(format!("{base}/v1/measurements"))
-            .header("Content-Type", "application/octet-stream")
-            .send(&f[..])
-            .expect("upload");
-        let info: proto::MeasurementInfo = r.body_mut().read_json().expect("info");
-        ids.push(info.id);
-    }
-    let secs = started.elapsed().as_secs_f64();
-    let mb = files.iter().map(|f| f.len()).sum::<usize>() as f64 / 1e6;
+    let (ids, mb, secs) = upload_three(&client, &base);
 
     // One material to read, fitted for real.
     let mut r = client
@@ -126,6 +112,42 @@ fn main() {
         std::thread::sleep(std::time::Duration::from_millis(100));
     };
 
+    read_table(&client, &base, &material, trivial);
+    println!();
+    println!(
+        "| upload of 3 × 35 MB MERL (validated, hashed, fsynced) | {mb:.0} MB in {secs:.2} s = {:.0} MB/s |",
+        mb / secs
+    );
+
+    memory_row(&client, &base, &ids[1]);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::process::exit(0);
+}
+
+/// Upload throughput: three distinct 35 MB files, one after the other; their ids, the
+/// megabytes sent and the seconds it took.
+fn upload_three(client: &ureq::Agent, base: &str) -> (Vec<String>, f64, f64) {
+    let files: Vec<Vec<u8>> = [0.1, 0.2, 0.3].iter().map(|&a| merl_bytes(a)).collect();
+    let started = Instant::now();
+    let mut ids = Vec::new();
+    for f in &files {
+        let mut r = client
+            .post(format!("{base}/v1/measurements"))
+            .header("Content-Type", "application/octet-stream")
+            .send(&f[..])
+            .expect("upload");
+        let info: proto::MeasurementInfo = r.body_mut().read_json().expect("info");
+        ids.push(info.id);
+    }
+    let secs = started.elapsed().as_secs_f64();
+    let mb = files.iter().map(|f| f.len()).sum::<usize>() as f64 / 1e6;
+
+    (ids, mb, secs)
+}
+
+/// Reads of a material against the trivial handler, through wrk, at 64 and 256
+/// connections.
+fn read_table(client: &ureq::Agent, base: &str, material: &str, trivial: std::net::SocketAddr) {
     // What a read sends: the body, and (for the table) its size.
     let body_bytes = client
         .get(format!("{base}/v1/materials/{material}"))
@@ -150,18 +172,15 @@ fn main() {
             }
         }
     }
-    println!();
-    println!(
-        "| upload of 3 × 35 MB MERL (validated, hashed, fsynced) | {mb:.0} MB in {secs:.2} s = {:.0} MB/s |",
-        mb / secs
-    );
+}
 
-    // Peak RSS with 8 concurrent uploads and a full queue.
+/// Peak RSS with 8 concurrent uploads and a full queue (fits of `measurement`).
+fn memory_row(client: &ureq::Agent, base: &str, measurement: &str) {
     let more: Vec<Vec<u8>> = (0..8).map(|i| merl_bytes(0.05 + 0.01 * i as f64)).collect();
     std::thread::scope(|scope| {
         for f in &more {
             let client = client.clone();
-            let base = base.clone();
+            let base = base.to_string();
             scope.spawn(move || {
                 let _ = client
                     .post(format!("{base}/v1/measurements"))
@@ -172,15 +191,13 @@ fn main() {
     });
     let mut statuses = Vec::new();
     for _ in 0..8 {
-        let r = client
-            .post(format!("{base}/v1/fits"))
-            .send_json(serde_json::json!({"measurement": ids[1], "form": "surface", "coeffs": 10}));
+        let r = client.post(format!("{base}/v1/fits")).send_json(
+            serde_json::json!({"measurement": measurement, "form": "surface", "coeffs": 10}),
+        );
         statuses.push(r.map(|r| r.status().as_u16()).unwrap_or(0));
     }
     println!(
         "| peak RSS after 8 concurrent uploads and a full queue (fit answers {statuses:?}) | {:.0} MB |",
         peak_rss_mb()
     );
-    let _ = std::fs::remove_dir_all(&dir);
-    std::process::exit(0);
 }

@@ -3,6 +3,22 @@
 use std::net::SocketAddr;
 use std::path::PathBuf;
 
+/// What draws previews (`--renderer`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum RendererChoice {
+    /// A wgpu adapter if one exists, else the CPU reference.
+    Auto,
+    /// The CPU reference renderer, always.
+    Cpu,
+}
+
+impl RendererChoice {
+    /// Whether the CPU reference is forced.
+    pub fn forces_cpu(self) -> bool {
+        self == RendererChoice::Cpu
+    }
+}
+
 /// `specula-server` settings; every flag also reads `SPECULA_*` from the environment.
 #[derive(Debug, Clone, clap::Args)]
 pub struct Config {
@@ -57,8 +73,8 @@ pub struct Config {
     #[arg(long, env = "SPECULA_RENDER_QUEUE", default_value_t = 16)]
     pub render_queue: usize,
     /// `auto` (a wgpu adapter if one exists, else the CPU reference) or `cpu`.
-    #[arg(long, env = "SPECULA_RENDERER", default_value = "auto", value_parser = ["auto", "cpu"])]
-    pub renderer: String,
+    #[arg(long, env = "SPECULA_RENDERER", value_enum, default_value_t = RendererChoice::Auto)]
+    pub renderer: RendererChoice,
     /// Largest preview side, in pixels.
     #[arg(long, env = "SPECULA_MAX_PREVIEW_PX", default_value_t = 2048)]
     pub max_preview_px: u32,
@@ -108,7 +124,7 @@ impl Config {
             fit_time_budget_s: 60.0,
             render_workers: 1,
             render_queue: 16,
-            renderer: "auto".into(),
+            renderer: RendererChoice::Auto,
             max_preview_px: 2048,
             max_preview_spp: 1024,
             max_preview_megasamples: 1100,

@@ -64,7 +64,7 @@ pub async fn build(config: Config) -> Result<AppState, StoreError> {
     let renders = jobs::render::Renders::new(
         config.render_workers,
         config.render_queue,
-        config.renderer == "cpu",
+        config.renderer.forces_cpu(),
         store.render_cache(),
         store.is_shared().then(|| Arc::clone(&store)),
     );

@@ -162,7 +162,7 @@ async fn worker(config: &server::Config, role: Role, concurrency: usize) -> anyh
         Role::Render => {
             let renderer = server::jobs::remote_render::RenderWorkers::spawn(
                 store,
-                config.renderer == "cpu",
+                config.renderer.forces_cpu(),
                 concurrency,
                 config.lease_ms(),
                 config.max_preview_spp,

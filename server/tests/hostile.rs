@@ -801,7 +801,7 @@ async fn heads_hyper_refuses_are_problem_json_on_the_socket() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_render_whose_client_left_is_cancelled() {
     let st = state("cancel-render", |c| {
-        c.renderer = "cpu".into();
+        c.renderer = server::config::RendererChoice::Cpu;
         c.render_workers = 1;
         c.request_timeout_s = 120;
     })

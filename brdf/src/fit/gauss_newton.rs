@@ -500,6 +500,27 @@ fn refit_curve(
     (curve != *start && valid_curve(&curve, eps_q)).then_some(curve)
 }
 
+/// The numerator's and denominator's basis values at one (r, s) point, and the point.
+type BasisAt = (Vec<f64>, Vec<f64>, (f64, f64));
+
+/// The numerator's and denominator's basis values of `rat`'s degrees at the points
+/// (i/steps, j/steps), i + j ≤ steps, of the (r, s) triangle, with each point.
+fn triangle_basis(rat: &Rational2, steps: usize) -> Vec<BasisAt> {
+    let (m, n) = (rat.num_degree, rat.den_degree);
+    let (lm, ln) = (basis::count_2d(m), basis::count_2d(n));
+    let mut out = Vec::new();
+    for i in 0..=steps {
+        for j in 0..=steps - i {
+            let (r, s) = (i as f64 / steps as f64, j as f64 / steps as f64);
+            let (mut phi, mut psi) = (vec![0.0; lm], vec![0.0; ln]);
+            basis::eval_2d(rat.basis, m, r, s, &mut phi);
+            basis::eval_2d(rat.basis, n, r, s, &mut psi);
+            out.push((phi, psi, (r, s)));
+        }
+    }
+    out
+}
+
 /// Refines a surface P/Q on the raw samples the same way (no fixed factor; the only
 /// equality is the normalisation Q(0, 0) = 1). Returns it, unchanged when no step
 /// helped, and its mean square.
@@ -521,18 +542,16 @@ pub(crate) fn refine_surface(
     if q0.is_nan() || q0 <= 0.0 {
         return (start, best);
     }
-    let (mut phi, mut psi) = (vec![0.0; lm], vec![0.0; ln]);
-    let steps = REG_TRIANGLE_STEPS;
-    let mut reg = Vec::new();
-    for i in 0..=steps {
-        for j in 0..=steps - i {
-            let (r, s) = (i as f64 / steps as f64, j as f64 / steps as f64);
-            basis::eval_2d(basis, m, r, s, &mut phi);
-            basis::eval_2d(basis, n, r, s, &mut psi);
+    // The regulariser pulls P and Q towards the start's on a triangle grid, in units of
+    // Q(0, 0); the one equality is Q(0, 0) = 1.
+    let reg: Vec<_> = triangle_basis(&start, REG_TRIANGLE_STEPS)
+        .into_iter()
+        .map(|(phi, psi, (r, s))| {
             let (p, q) = start.parts(r, s);
-            reg.push((phi.clone(), psi.clone(), p / q0, q / q0));
-        }
-    }
+            (phi, psi, p / q0, q / q0)
+        })
+        .collect();
+    let mut psi = vec![0.0; ln];
     basis::eval_2d(basis, n, 0.0, 0.0, &mut psi);
     let eqs = [(
         vec![0.0; lm]
@@ -541,20 +560,10 @@ pub(crate) fn refine_surface(
             .collect::<Vec<f64>>(),
         1.0,
     )];
-    let pin_points: Vec<(Vec<f64>, Vec<f64>)> = {
-        let steps = PIN_TRIANGLE_STEPS;
-        let mut out = Vec::new();
-        for i in 0..=steps {
-            for j in 0..=steps - i {
-                let (r, s) = (i as f64 / steps as f64, j as f64 / steps as f64);
-                let (mut phi, mut psi) = (vec![0.0; lm], vec![0.0; ln]);
-                basis::eval_2d(basis, m, r, s, &mut phi);
-                basis::eval_2d(basis, n, r, s, &mut psi);
-                out.push((phi, psi));
-            }
-        }
-        out
-    };
+    let pin_points: Vec<(Vec<f64>, Vec<f64>)> = triangle_basis(&start, PIN_TRIANGLE_STEPS)
+        .into_iter()
+        .map(|(phi, psi, _)| (phi, psi))
+        .collect();
     let mut surface = start.clone();
     let mut kept = start.clone();
     for _ in 0..SURFACE_STEPS {

@@ -187,6 +187,17 @@ impl CurveBlock {
     }
 }
 
+/// A curve's unknowns in the units where Q(x' = 0) = 1; `None` where Q(0) is not positive.
+fn in_q0_units(c: &Rational1) -> Option<Vec<f64>> {
+    let q0 = Rational1 {
+        kappa: 1.0,
+        ..c.clone()
+    }
+    .parts(0.0)
+    .1;
+    (q0 > 0.0 && q0.is_finite()).then(|| in_units_of_q(c, q0))
+}
+
 /// Polishes the pair (and ρ_d when the scorer's base is not 0); returns the pair, ρ_d
 /// and the mean square, the start unchanged when no step helped.
 pub(crate) fn polish(
@@ -202,16 +213,6 @@ pub(crate) fn polish(
     if sigma00 <= 0.0 || scorer.len() < 64 {
         return unchanged(r_curve, s_curve);
     }
-    // Unknowns in the units where Q(x' = 0) = 1 for each curve.
-    let in_q0_units = |c: &Rational1| -> Option<Vec<f64>> {
-        let q0 = Rational1 {
-            kappa: 1.0,
-            ..c.clone()
-        }
-        .parts(0.0)
-        .1;
-        (q0 > 0.0 && q0.is_finite()).then(|| in_units_of_q(c, q0))
-    };
     let (Some(xr), Some(xs)) = (in_q0_units(&r_curve), in_q0_units(&s_curve)) else {
         return unchanged(r_curve, s_curve);
     };

@@ -596,7 +596,7 @@ impl FitDone {
             FitDone::Isf { output, .. } => {
                 output.report.stopped_because == proto::StopReason::Cancelled
             }
-            FitDone::Analytic { fit, .. } => fit.stopped_because == "cancelled",
+            FitDone::Analytic { fit, .. } => fit.stopped_because == proto::AnalyticStop::Cancelled,
         }
     }
 }

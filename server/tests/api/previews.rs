@@ -247,7 +247,10 @@ async fn a_full_render_queue_answers_429() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn without_an_adapter_previews_come_from_the_cpu_renderer() {
-    let st = state("cpu-previews", |c| c.renderer = "cpu".into()).await;
+    let st = state("cpu-previews", |c| {
+        c.renderer = server::config::RendererChoice::Cpu
+    })
+    .await;
     let scene = serde_json::json!({
         "width_px": 40, "height_px": 30,
         "lights": [{"kind": "point", "position_world": [1.0, 2.0, 3.0], "intensity_rgb": [20.0, 20.0, 20.0]}],
