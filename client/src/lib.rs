@@ -68,6 +68,8 @@ pub struct Fetched {
     pub samples_per_pixel: Option<String>,
     /// `X-Specula-Noise-Srgb8`: its estimated RMS noise, for a progressive render.
     pub noise_srgb8: Option<String>,
+    /// `X-Specula-Render-Worker`: the render worker process that drew it, when one did.
+    pub render_worker: Option<String>,
 }
 
 impl Client {
@@ -135,6 +137,7 @@ impl Client {
         let cache = header("x-specula-cache");
         let samples_per_pixel = header("x-specula-samples-per-pixel");
         let noise_srgb8 = header("x-specula-noise-srgb8");
+        let render_worker = header("x-specula-render-worker");
         let bytes = response
             .body_mut()
             .with_config()
@@ -158,6 +161,7 @@ impl Client {
         Ok(Fetched {
             bytes,
             renderer,
+            render_worker,
             cache,
             samples_per_pixel,
             noise_srgb8,

@@ -218,8 +218,13 @@ fn preview_remote(remote: &Remote, a: &PreviewArgs) -> Result<Vec<u8>> {
         .as_deref()
         .and_then(|s| s.parse().ok())
         .unwrap_or(0);
+    let by = fetched
+        .render_worker
+        .as_deref()
+        .map(|w| format!(" on its render worker {w}"))
+        .unwrap_or_default();
     eprintln!(
-        "rendered by the server ({}, cache {}){}",
+        "rendered by the server{by} ({}, cache {}){}",
         fetched.renderer.as_deref().unwrap_or("unknown renderer"),
         fetched.cache.as_deref().unwrap_or("-"),
         samples_note(spp, fetched.noise_srgb8.as_deref())
