@@ -446,7 +446,6 @@ impl Jobs {
         (outcome, held)
     }
 
-    /// The job's end state, its material (stored here) and its error.
     /// The job's final state, material and error; `None` when `worker` lost the job
     /// while storing its material (another worker holds it, and nothing was stored).
     async fn settle(

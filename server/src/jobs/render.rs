@@ -132,25 +132,17 @@ impl Renders {
         devices
     }
 
-    /// The cached PNG for `key`, or one drawn by a render worker process from
-    /// `request`; `None` when every render worker went away before drawing it (the
-    /// caller then draws it itself). Admission is bounded as for local renders; a
-    /// request that leaves early leaves the render queued (its PNG is cached for the
-    /// next one).
+    /// The PNG of `key` (a cache miss: the caller has looked) drawn by a render worker
+    /// process from `request`; `None` when every render worker went away before
+    /// drawing it (the caller then draws it itself). Admission is bounded as for local
+    /// renders; a request that leaves early leaves the render queued (its PNG is
+    /// cached for the next one).
     pub async fn render_remote(
         &self,
         key: &str,
         request: &RenderRequest,
     ) -> Result<Option<Preview>, AppError> {
         let name = format!("{key}.png");
-        if let Some(png) = self.cache.get(&name).await {
-            return Ok(Some(Preview {
-                png,
-                cache: CacheStatus::Hit,
-                stats: None,
-                worker: None,
-            }));
-        }
         let store = self
             .remote
             .as_ref()

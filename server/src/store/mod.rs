@@ -225,12 +225,12 @@ pub trait RenderQueue: Send + Sync {
     /// queued again).
     fn submit_render(&self, key: &str, request: &str) -> StoreFuture<'_, ()>;
     /// Takes the oldest queued render, or a running one whose lease ran out, for
-    /// `worker` with a lease of `lease_ms`; finished rows older than ten minutes are
-    /// removed on the way (their PNGs stay cached).
+    /// `worker` with a lease of `lease_ms`.
     fn claim_render(&self, worker: &str, lease_ms: i64) -> StoreFuture<'_, Option<RenderTask>>;
     /// Renews `worker`'s lease; false when it no longer holds the render.
     fn renew_render(&self, key: &str, worker: &str, lease_ms: i64) -> StoreFuture<'_, bool>;
-    /// Records how `worker`'s render ended; false when it no longer held it.
+    /// Records how `worker`'s render ended; false when it no longer held it. Finished
+    /// rows older than ten minutes are removed on the way (their PNGs stay cached).
     fn finish_render(
         &self,
         key: &str,

@@ -472,6 +472,11 @@ impl Store for SqlStore {
         Box::pin(async move {
             let id = new_id();
             let now = now_ms();
+            // The job's end is on the store's clock, read before the transaction opens.
+            let finished_ms = match m.finishes {
+                Some(_) => Some(self.clock().await?),
+                None => None,
+            };
             let mut tx = self.pool.begin().await?;
             sqlx::query(
                 "INSERT INTO materials (id, measurement_id, form, latest_version, created_ms, team_id) VALUES ($1, $2, $3, 1, $4, $5)",
@@ -496,7 +501,7 @@ impl Store for SqlStore {
             .bind(now)
             .execute(&mut *tx)
             .await?;
-            if let Some(held) = &m.finishes {
+            if let (Some(held), Some(finished_ms)) = (&m.finishes, finished_ms) {
                 let finished = sqlx::query(
                     "UPDATE jobs SET state = 'succeeded', material_id = $3, error = NULL, updated_ms = $4 \
                      WHERE id = $1 AND worker_id = $2 AND state = 'running'",
@@ -504,7 +509,7 @@ impl Store for SqlStore {
                 .bind(&held.job)
                 .bind(&held.worker)
                 .bind(&id)
-                .bind(self.clock().await?)
+                .bind(finished_ms)
                 .execute(&mut *tx)
                 .await?
                 .rows_affected();

@@ -63,12 +63,6 @@ impl RenderQueue for SqlStore {
         let worker = worker.to_string();
         Box::pin(async move {
             let now = self.clock().await?;
-            sqlx::query(
-                "DELETE FROM render_jobs WHERE state IN ('done', 'failed') AND updated_ms < $1",
-            )
-            .bind(now - FINISHED_KEPT_MS)
-            .execute(&self.pool)
-            .await?;
             let sql = claim_sql(self.dialect, "render_jobs", "key", "", "key, request");
             let row: Option<(String, String)> = sqlx::query_as(&sql)
                 .bind(now)
@@ -111,6 +105,7 @@ impl RenderQueue for SqlStore {
                 RenderOutcome::Done { .. } => "done",
                 RenderOutcome::Failed { .. } => "failed",
             };
+            let now = self.clock().await?;
             let finished = sqlx::query(
                 "UPDATE render_jobs SET state = $3, outcome = $4, updated_ms = $5, lease_until_ms = NULL \
                  WHERE key = $1 AND worker_id = $2 AND state = 'running'",
@@ -119,10 +114,17 @@ impl RenderQueue for SqlStore {
             .bind(&worker)
             .bind(state)
             .bind(encode("render outcome", &outcome)?)
-            .bind(self.clock().await?)
+            .bind(now)
             .execute(&self.pool)
             .await?
             .rows_affected();
+            // Once per render, not per idle poll: forget what finished long ago.
+            sqlx::query(
+                "DELETE FROM render_jobs WHERE state IN ('done', 'failed') AND updated_ms < $1",
+            )
+            .bind(now - FINISHED_KEPT_MS)
+            .execute(&self.pool)
+            .await?;
             Ok(finished > 0)
         })
     }
