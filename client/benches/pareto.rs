@@ -85,7 +85,6 @@ fn suite() -> Vec<(&'static str, AnalyticModel)> {
 struct Row {
     material: &'static str,
     method: String,
-    kind: usize,
     coefficients: usize,
     e2: f64,
     einf: f64,
@@ -122,7 +121,6 @@ fn main() {
             rows.push(Row {
                 material: name,
                 method: r.method.replace("isf curves", "isf"),
-                kind: (r.kind == "analytic") as usize,
                 coefficients: r.coefficients as usize,
                 e2: r.e2,
                 einf: r.einf,
@@ -146,24 +144,14 @@ fn main() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../target");
     let _ = std::fs::create_dir_all(&dir);
     std::fs::write(dir.join("pareto.csv"), csv).expect("csv");
-    let points: Vec<render::plot::Point> = rows
-        .iter()
-        .map(|r| render::plot::Point {
-            x: r.wall_ms,
-            // Exact fits (the generating family) sit at the 1e-8 floor.
-            y: r.einf.max(1e-8),
-            series: r.kind,
-            label: r.method.clone(),
-        })
-        .collect();
-    let chart = render::plot::scatter(
-        &points,
-        "einf against wall ms (isf blue, analytic red; exact fits at 1e-8)",
-        "wall ms",
-        "einf",
-        720,
-        400,
-    );
+    // One series per method, its materials as points, named in a legend.
+    let chart = render::plot::pareto_chart(
+        &rows
+            .iter()
+            .map(|r| (r.method.clone(), r.wall_ms, r.einf))
+            .collect::<Vec<_>>(),
+    )
+    .expect("chart");
     std::fs::write(
         dir.join("pareto.png"),
         render::post::encode_png(&chart).expect("png"),

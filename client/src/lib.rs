@@ -173,8 +173,8 @@ impl Client {
     pub fn preview_png(
         &self,
         id: &str,
-        scene: &str,
-        light: &str,
+        scene: proto::ScenePreset,
+        light: proto::LightPreset,
         size: u32,
         spp: Option<u32>,
         compare: bool,
@@ -183,8 +183,8 @@ impl Client {
         let url = self.url(&format!(
             "/v1/materials/{}/{kind}.png?scene={}&light={}&size={size}{}",
             percent_encode(id),
-            percent_encode(scene),
-            percent_encode(light),
+            scene.as_str(),
+            light.as_str(),
             spp_query(spp)
         ));
         let result = self.auth(self.agent.get(&url)).call();
@@ -404,16 +404,16 @@ impl Client {
     pub fn highlight_preview_png(
         &self,
         id: &str,
-        scene: &str,
-        light: &str,
+        scene: proto::ScenePreset,
+        light: proto::LightPreset,
         size: u32,
         spp: Option<u32>,
     ) -> Result<Fetched> {
         let url = self.url(&format!(
             "/v1/highlights/{}/preview.png?scene={}&light={}&size={size}{}",
             percent_encode(id),
-            percent_encode(scene),
-            percent_encode(light),
+            scene.as_str(),
+            light.as_str(),
             spp_query(spp)
         ));
         let result = self.auth(self.agent.get(&url)).call();

@@ -50,6 +50,26 @@ pub enum Form {
     Analytic,
 }
 
+impl Form {
+    /// Every form, in the order listings offer them.
+    pub const ALL: [Form; 4] = [Form::Curves, Form::Surface, Form::Bezier, Form::Analytic];
+
+    /// The wire name: `curves`, `surface`, `bezier` or `analytic`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Form::Curves => "curves",
+            Form::Surface => "surface",
+            Form::Bezier => "bezier",
+            Form::Analytic => "analytic",
+        }
+    }
+
+    /// The form a wire name names.
+    pub fn parse(name: &str) -> Option<Form> {
+        Form::ALL.into_iter().find(|f| f.as_str() == name)
+    }
+}
+
 /// Polynomial bases. 1-D terms are indexed by k = 0..=degree; 2-D terms by the
 /// `terms` exponent pairs stored beside the coefficients.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]

@@ -24,3 +24,16 @@ pub struct Problem {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub location: Option<String>,
 }
+
+/// The `code`s of the problems that mean "your token": missing, unknown, or not allowed
+/// to do this. The server writes them and clients tell them apart by them.
+pub const AUTH_MISSING: &str = "auth.missing";
+pub const AUTH_INVALID: &str = "auth.invalid";
+pub const AUTH_FORBIDDEN: &str = "auth.forbidden";
+
+impl Problem {
+    /// Whether the server refused the caller's token, rather than the request.
+    pub fn is_auth(&self) -> bool {
+        [AUTH_MISSING, AUTH_INVALID, AUTH_FORBIDDEN].contains(&self.code.as_str())
+    }
+}

@@ -225,10 +225,110 @@ pub enum MaterialRef {
     },
 }
 
-/// Preset scene names (`?scene=`).
-pub const SCENE_PRESETS: [&str; 3] = ["sphere", "plane", "shader_ball"];
-/// Preset lighting names (`?light=`).
-pub const LIGHT_PRESETS: [&str; 3] = ["env", "sun", "point"];
+/// The preset scenes (`?scene=`): one object, framed by its own camera.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(rename_all = "snake_case")]
+pub enum ScenePreset {
+    #[default]
+    Sphere,
+    Plane,
+    #[serde(alias = "shaderball")]
+    ShaderBall,
+}
+
+impl ScenePreset {
+    pub const ALL: [ScenePreset; 3] = [
+        ScenePreset::Sphere,
+        ScenePreset::Plane,
+        ScenePreset::ShaderBall,
+    ];
+
+    /// The name `?scene=` takes.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ScenePreset::Sphere => "sphere",
+            ScenePreset::Plane => "plane",
+            ScenePreset::ShaderBall => "shader_ball",
+        }
+    }
+}
+
+impl std::str::FromStr for ScenePreset {
+    type Err = String;
+
+    /// A preset's name (`shaderball` too); else what the names are.
+    fn from_str(name: &str) -> Result<ScenePreset, String> {
+        let name = if name == "shaderball" {
+            "shader_ball"
+        } else {
+            name
+        };
+        ScenePreset::ALL
+            .into_iter()
+            .find(|p| p.as_str() == name)
+            .ok_or_else(|| {
+                let names = ScenePreset::ALL.map(ScenePreset::as_str);
+                format!("scene {name:?} is not a preset; use one of {names:?}")
+            })
+    }
+}
+
+/// The preset lightings (`?light=`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(rename_all = "snake_case")]
+pub enum LightPreset {
+    /// The procedural sky.
+    #[default]
+    #[serde(alias = "sky")]
+    Env,
+    /// One directional light.
+    Sun,
+    /// One point light.
+    Point,
+}
+
+impl LightPreset {
+    pub const ALL: [LightPreset; 3] = [LightPreset::Env, LightPreset::Sun, LightPreset::Point];
+
+    /// The name `?light=` takes.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            LightPreset::Env => "env",
+            LightPreset::Sun => "sun",
+            LightPreset::Point => "point",
+        }
+    }
+}
+
+impl std::str::FromStr for LightPreset {
+    type Err = String;
+
+    /// A preset's name (`sky` for `env` too); else what the names are.
+    fn from_str(name: &str) -> Result<LightPreset, String> {
+        let name = if name == "sky" { "env" } else { name };
+        LightPreset::ALL
+            .into_iter()
+            .find(|p| p.as_str() == name)
+            .ok_or_else(|| {
+                let names = LightPreset::ALL.map(LightPreset::as_str);
+                format!("light {name:?} is not a preset; use one of {names:?}")
+            })
+    }
+}
+
+impl std::fmt::Display for ScenePreset {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl std::fmt::Display for LightPreset {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
 
 /// What a render did, returned beside the image (in headers on HTTP).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -253,4 +353,25 @@ pub struct RenderStats {
     /// its progressive passes; absent when the sample count was given (one pass).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub noise_srgb8: Option<f64>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn presets_parse_from_their_names_and_aliases_and_say_what_exists() {
+        for p in ScenePreset::ALL {
+            assert_eq!(p.as_str().parse::<ScenePreset>(), Ok(p));
+        }
+        for p in LightPreset::ALL {
+            assert_eq!(p.as_str().parse::<LightPreset>(), Ok(p));
+        }
+        assert_eq!("shaderball".parse(), Ok(ScenePreset::ShaderBall));
+        assert_eq!("sky".parse(), Ok(LightPreset::Env));
+        let e = "cube".parse::<ScenePreset>().expect_err("no cube");
+        assert!(e.contains("\"cube\"") && e.contains("shader_ball"), "{e}");
+        let e = "moon".parse::<LightPreset>().expect_err("no moon");
+        assert!(e.contains("\"moon\"") && e.contains("point"), "{e}");
+    }
 }

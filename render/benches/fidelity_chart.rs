@@ -4,6 +4,10 @@
 //! GGX fit's Elog on the same material (below 1: the fit renders better than GGX) against
 //! its wall time, to `target/fidelity.png`.
 //! `cargo bench -p specula-render --bench fidelity_chart`.
+//!
+//! Given the Pareto bench's CSV instead (`material,method,coefficients,e2,einf,wall_ms`,
+//! e.g. `docs/pareto.csv`), it redraws that chart, to `target/pareto.png`, without
+//! refitting.
 
 use std::collections::HashMap;
 
@@ -39,6 +43,9 @@ fn main() {
         println!("no {csv_path}: run `cargo bench -p specula-brdf --bench fidelity` first");
         return;
     };
+    if text.starts_with("material,method,coefficients,e2,einf,wall_ms") {
+        return pareto(&text, &target);
+    }
     let rows: Vec<Row> = text.lines().skip(1).filter_map(parse).collect();
     let ggx: HashMap<&str, f64> = rows
         .iter()
@@ -46,38 +53,52 @@ fn main() {
         .filter(|r| r.method == "ggx 1 lobe" && r.elog.is_finite() && r.elog > 1e-9)
         .map(|r| (r.material.as_str(), r.elog))
         .collect();
-    let points: Vec<render::plot::Point> = rows
-        .iter()
-        .filter(|r| r.method != "ggx 1 lobe" && r.elog.is_finite())
-        .filter_map(|r| {
-            let reference = ggx.get(r.material.as_str())?;
-            let (series, label) = match r.method.as_str() {
-                // Lower case: the plot font has no capital D, A, S or X.
-                "isf default" => (0, "d"),
-                "ggx 2 lobes" => (1, "g2"),
-                "isf absolute (thesis)" => (2, "a"),
-                "isf lobes alone" => (2, "l"),
-                "isf no correction" => (2, "n"),
-                _ => (2, "s16"),
-            };
-            Some(render::plot::Point {
-                x: r.wall_ms,
-                y: (r.elog / reference).max(1e-3),
-                series,
-                label: label.into(),
-            })
-        })
-        .collect();
+    // One series per method, one point per material: the legend names the methods.
+    let series = render::plot::Series::by_name(
+        rows.iter()
+            .filter(|r| r.method != "ggx 1 lobe" && r.elog.is_finite())
+            .filter_map(|r| {
+                let reference = ggx.get(r.material.as_str())?;
+                let point = (r.wall_ms.max(0.1), (r.elog / reference).max(1e-3));
+                Some((r.method.clone(), point))
+            }),
+        false,
+    );
     let chart = render::plot::scatter(
-        &points,
-        "elog / elog(ggx 1) vs ms: d default, n uncorrected, l lobes, a absolute, s16, g2",
-        "wall ms",
-        "elog / ggx",
-        900,
-        420,
+        &series,
+        &render::plot::Axes {
+            title: "Rendering error against fit time, relative to a one-lobe GGX fit".into(),
+            x_name: "wall time of the fit, ms (log)".into(),
+            y_name: "Elog / Elog of GGX (below 1: renders better)".into(),
+            log_x: true,
+            y_reference: Some((1.0, "GGX, one lobe".into())),
+        },
+        860,
+        440,
     );
     let out = format!("{target}/fidelity.png");
-    match render::post::encode_png(&chart) {
+    match chart.and_then(|c| render::post::encode_png(&c)) {
+        Ok(png) if std::fs::write(&out, &png).is_ok() => println!("wrote {out}"),
+        _ => println!("could not write {out}"),
+    }
+}
+
+/// The Pareto chart from the Pareto bench's CSV: (method, wall ms, E∞) per line.
+fn pareto(text: &str, target: &str) {
+    let rows: Vec<(String, f64, f64)> = text
+        .lines()
+        .skip(1)
+        .filter_map(|line| {
+            let f: Vec<&str> = line.split(',').collect();
+            Some((
+                f.get(1)?.to_string(),
+                f.get(5)?.parse().ok()?,
+                f.get(4)?.parse().ok()?,
+            ))
+        })
+        .collect();
+    let out = format!("{target}/pareto.png");
+    match render::plot::pareto_chart(&rows).and_then(|c| render::post::encode_png(&c)) {
         Ok(png) if std::fs::write(&out, &png).is_ok() => println!("wrote {out}"),
         _ => println!("could not write {out}"),
     }

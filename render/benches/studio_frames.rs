@@ -133,8 +133,8 @@ fn main() {
             renderer
                 .strip(
                     &[Arc::clone(&materials[0].1), Arc::clone(&materials[1].1)],
-                    "sphere",
-                    "sun",
+                    proto::ScenePreset::Sphere,
+                    proto::LightPreset::Sun,
                     160,
                 )
                 .expect("strip"),
@@ -143,7 +143,12 @@ fn main() {
     let result = median_ms(runs, || {
         std::hint::black_box(
             renderer
-                .strip(&[Arc::clone(&materials[2].1)], "sphere", "sun", 160)
+                .strip(
+                    &[Arc::clone(&materials[2].1)],
+                    proto::ScenePreset::Sphere,
+                    proto::LightPreset::Sun,
+                    160,
+                )
                 .expect("strip"),
         );
     });

@@ -26,6 +26,9 @@ pub enum RenderError {
     /// Encoding the output image failed.
     #[error("image encoding: {0}")]
     Encode(String),
+    /// Drawing a chart failed.
+    #[error("chart: {0}")]
+    Plot(String),
     /// The render was called off through its [`crate::Cancel`] before it finished.
     #[error("the render was cancelled")]
     Cancelled,

@@ -196,8 +196,8 @@ pub fn fitted_ggx(merl: &MerlBrdf) -> IsfModel {
 pub fn sphere_under_the_sky(size_px: u32) -> crate::PreparedScene {
     let material = std::sync::Arc::new(crate::RenderMaterial::Analytic(vec![ggx_reference()]));
     let scene = crate::scene::preset(
-        "sphere",
-        "env",
+        proto::ScenePreset::Sphere,
+        proto::LightPreset::Env,
         size_px,
         proto::MaterialRef::Library {
             id: "m".into(),

@@ -184,8 +184,8 @@ impl Renderer {
     pub fn strip(
         &self,
         materials: &[Arc<RenderMaterial>],
-        scene: &str,
-        light: &str,
+        scene: proto::ScenePreset,
+        light: proto::LightPreset,
         size_px: u32,
     ) -> Result<(image::RgbaImage, proto::RenderStats)> {
         self.strip_toned(
@@ -204,8 +204,8 @@ impl Renderer {
     pub fn strip_toned(
         &self,
         materials: &[Arc<RenderMaterial>],
-        scene: &str,
-        light: &str,
+        scene: proto::ScenePreset,
+        light: proto::LightPreset,
         size_px: u32,
         tone: ToneMap,
         cancel: &Cancel,

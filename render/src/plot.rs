@@ -1,221 +1,113 @@
-//! Plots as PNG, drawn straight into an `image` buffer with a built-in 3×5 pixel font
-//! (no font files, no system libraries):
+//! Charts of fits as images, drawn with `plotters` into an RGB buffer, with text set in
+//! an embedded TrueType font (egui's Ubuntu Light, through `ab_glyph`: no font files
+//! on disk, no system libraries):
 //! - the ISF over the (r, s) triangle, measured cluster medians beside the fit, on a
-//!   log colour scale (the thesis's Fig. 3.5);
+//!   log colour scale with a labelled colour bar (the thesis's Fig. 3.5);
 //! - the two boundary curves σ(r, 0) and σ(0, s), fitted lines with the measured
 //!   medians on the axes as crosses, log σ (Fig. 3.6);
-//! - δ per DCA iteration of each channel's chosen model (log δ).
+//! - δ per DCA iteration of each channel's chosen model (log δ);
+//! - scatter charts of named series (the comparison chart, the benches' Pareto and
+//!   fidelity charts), one colour and marker per series named in a legend, so that no
+//!   point carries a label that could overlap another.
 //!
 //! Channels are drawn in their own colour (r, g, b) except the heat map, which shows
 //! luminance 0.2126 r + 0.7152 g + 0.0722 b.
 
+use std::error::Error;
+use std::sync::OnceLock;
+
 use brdf::cluster::IsfData;
 use brdf::model::IsfModel;
 use image::{Rgba, RgbaImage};
+use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
+use plotters::prelude::*;
+use plotters::style::{FontStyle, register_font};
 
-use crate::post::heat;
+use crate::error::{RenderError, Result};
+use crate::post::{heat, label};
 
-const BG: Rgba<u8> = Rgba([250, 250, 248, 255]);
-const INK: Rgba<u8> = Rgba([40, 40, 45, 255]);
-const GRID: Rgba<u8> = Rgba([215, 215, 210, 255]);
-const EMPTY: Rgba<u8> = Rgba([200, 200, 200, 255]);
-const CHANNEL: [Rgba<u8>; 3] = [
-    Rgba([205, 40, 40, 255]),
-    Rgba([30, 150, 50, 255]),
-    Rgba([40, 70, 210, 255]),
+type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+/// What a drawing step returns: plotters' errors, boxed, become one [`RenderError::Plot`].
+type Drawn = std::result::Result<(), Box<dyn Error>>;
+
+/// The family every chart's text is set in, registered once from the embedded font.
+const FONT: &str = "sans-serif";
+const BG: RGBColor = RGBColor(250, 250, 248);
+const INK: RGBColor = RGBColor(40, 40, 45);
+const GRID: RGBColor = RGBColor(228, 228, 222);
+const EMPTY: RGBColor = RGBColor(200, 200, 200);
+const CHANNEL: [RGBColor; 3] = [
+    RGBColor(205, 40, 40),
+    RGBColor(30, 150, 50),
+    RGBColor(40, 70, 210),
+];
+const CHANNEL_NAME: [&str; 3] = ["red", "green", "blue"];
+/// Series colours: Tableau 10, distinct for the colour-blind in the first few.
+const PALETTE: [RGBColor; 10] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(255, 127, 14),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
 ];
 const LUMA: [f64; 3] = [0.2126, 0.7152, 0.0722];
+const TITLE_PT: u32 = 17;
+const AXIS_PT: u32 = 14;
+const TICK_PT: u32 = 12;
 
-/// 3×5 glyphs, one row per entry, bit 2 = left column.
-fn glyph(c: char) -> [u8; 5] {
-    match c {
-        '0' => [7, 5, 5, 5, 7],
-        '1' => [2, 6, 2, 2, 7],
-        '2' => [7, 1, 7, 4, 7],
-        '3' => [7, 1, 7, 1, 7],
-        '4' => [5, 5, 7, 1, 1],
-        '5' => [7, 4, 7, 1, 7],
-        '6' => [7, 4, 7, 5, 7],
-        '7' => [7, 1, 1, 1, 1],
-        '8' => [7, 5, 7, 5, 7],
-        '9' => [7, 5, 7, 1, 7],
-        '.' => [0, 0, 0, 0, 2],
-        '-' => [0, 0, 7, 0, 0],
-        '+' => [0, 2, 7, 2, 0],
-        '(' => [1, 2, 2, 2, 1],
-        ')' => [4, 2, 2, 2, 4],
-        ',' => [0, 0, 0, 2, 4],
-        '=' => [0, 7, 0, 7, 0],
-        ':' => [0, 2, 0, 2, 0],
-        '|' => [2, 2, 2, 2, 2],
-        'a' => [0, 6, 1, 7, 7],
-        'c' => [0, 7, 4, 4, 7],
-        'd' => [1, 1, 7, 5, 7],
-        'e' => [2, 5, 7, 4, 3],
-        'f' => [3, 4, 6, 4, 4],
-        'g' => [7, 5, 7, 1, 6],
-        'h' => [4, 4, 7, 5, 5],
-        'i' => [2, 0, 2, 2, 2],
-        'l' => [6, 2, 2, 2, 7],
-        'm' => [0, 7, 7, 5, 5],
-        'n' => [0, 6, 5, 5, 5],
-        'o' => [0, 7, 5, 5, 7],
-        'p' => [7, 5, 7, 4, 4],
-        'r' => [0, 5, 6, 4, 4],
-        's' => [3, 4, 2, 1, 6],
-        't' => [4, 7, 4, 4, 3],
-        'u' => [0, 5, 5, 5, 7],
-        'v' => [0, 5, 5, 5, 2],
-        'x' => [0, 5, 2, 2, 5],
-        'k' => [4, 5, 6, 5, 5],
-        'w' => [0, 5, 5, 7, 7],
-        'b' => [4, 4, 6, 5, 6],
-        'j' => [1, 0, 1, 1, 6],
-        'q' => [7, 5, 7, 1, 1],
-        'z' => [0, 7, 2, 4, 7],
-        '/' => [1, 1, 2, 4, 4],
-        '_' => [0, 0, 0, 0, 7],
-        'y' => [5, 5, 7, 1, 6],
-        'E' => [7, 4, 7, 4, 7],
-        'R' => [6, 5, 6, 5, 5],
-        'G' => [7, 4, 5, 5, 7],
-        'B' => [6, 5, 6, 5, 6],
-        _ => [0; 5],
-    }
+/// Registers the embedded font under [`FONT`], once per process.
+fn register_fonts() -> Result<()> {
+    static REGISTERED: OnceLock<bool> = OnceLock::new();
+    let ok = *REGISTERED.get_or_init(|| {
+        register_font(FONT, FontStyle::Normal, epaint_default_fonts::UBUNTU_LIGHT).is_ok()
+    });
+    ok.then_some(())
+        .ok_or_else(|| RenderError::Plot("the embedded chart font does not load".into()))
 }
 
-/// Draws `text` with its top-left at (x, y), each font pixel `k`×`k`.
-pub fn text(img: &mut RgbaImage, x: i32, y: i32, text: &str, k: i32, color: Rgba<u8>) {
-    for (n, c) in text.chars().enumerate() {
-        let rows = glyph(c);
-        for (row, bits) in rows.iter().enumerate() {
-            for col in 0..3 {
-                if bits & (4 >> col) != 0 {
-                    fill(
-                        img,
-                        x + (n as i32 * 4 + col) * k,
-                        y + row as i32 * k,
-                        k,
-                        k,
-                        color,
-                    );
-                }
-            }
-        }
+/// A `width`×`height` chart: `draw` paints on a blank canvas, the result comes back as
+/// an opaque RGBA image.
+fn canvas(width: u32, height: u32, draw: impl FnOnce(&Area) -> Drawn) -> Result<RgbaImage> {
+    register_fonts()?;
+    let mut rgb = vec![0u8; width as usize * height as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (width, height)).into_drawing_area();
+        let drawn: Drawn = root
+            .fill(&BG)
+            .map_err(Into::into)
+            .and_then(|()| draw(&root))
+            .and_then(|()| root.present().map_err(Into::into));
+        drawn.map_err(|e| RenderError::Plot(e.to_string()))?;
     }
+    Ok(RgbaImage::from_fn(width, height, |x, y| {
+        let i = (y as usize * width as usize + x as usize) * 3;
+        Rgba([rgb[i], rgb[i + 1], rgb[i + 2], 255])
+    }))
 }
 
-fn fill(img: &mut RgbaImage, x: i32, y: i32, w: i32, h: i32, color: Rgba<u8>) {
-    for yy in y.max(0)..(y + h).min(img.height() as i32) {
-        for xx in x.max(0)..(x + w).min(img.width() as i32) {
-            img.put_pixel(xx as u32, yy as u32, color);
-        }
-    }
+fn font(pt: u32) -> TextStyle<'static> {
+    (FONT, pt).into_font().color(&INK)
 }
 
-fn put(img: &mut RgbaImage, x: i32, y: i32, color: Rgba<u8>) {
-    if x >= 0 && y >= 0 && (x as u32) < img.width() && (y as u32) < img.height() {
-        img.put_pixel(x as u32, y as u32, color);
-    }
+/// A tick label in the chart's short number format (see [`label`]).
+fn tick(v: &f64) -> String {
+    label(*v)
 }
 
-fn line(img: &mut RgbaImage, (x0, y0): (f64, f64), (x1, y1): (f64, f64), color: Rgba<u8>) {
-    let steps = ((x1 - x0).abs().max((y1 - y0).abs()).ceil() as i32).max(1);
-    for k in 0..=steps {
-        let t = k as f64 / steps as f64;
-        let (x, y) = (x0 + (x1 - x0) * t, y0 + (y1 - y0) * t);
-        put(img, x.round() as i32, y.round() as i32, color);
-        put(img, x.round() as i32, y.round() as i32 + 1, color);
-    }
-}
-
-fn cross(img: &mut RgbaImage, x: f64, y: f64, color: Rgba<u8>) {
-    let (x, y) = (x.round() as i32, y.round() as i32);
-    for d in -2..=2 {
-        put(img, x + d, y + d, color);
-        put(img, x + d, y - d, color);
-    }
-}
-
-/// A short number label: 3 significant digits, exponent form outside [1e-2, 1e3).
-pub fn label(v: f64) -> String {
-    if v == 0.0 {
-        "0".into()
-    } else if (1e-2..1e3).contains(&v.abs()) {
-        let s = format!("{v:.3}");
-        s.trim_end_matches('0').trim_end_matches('.').to_string()
+/// A tick of a log axis drawn as linear in log10: two significant digits, whole numbers
+/// written out up to a million (10^2.5 → "320").
+fn round_label(v: f64) -> String {
+    if (1.0..1e6).contains(&v) {
+        let step = 10f64.powi(v.log10().floor() as i32 - 1);
+        format!("{:.0}", (v / step).round() * step)
     } else {
-        format!("{v:.1e}")
-    }
-}
-
-/// A plot frame: the pixel box of the data area and its value ranges.
-struct Frame {
-    x0: f64,
-    y0: f64,
-    w: f64,
-    h: f64,
-    /// Value ranges; y is log10 when `log_y`.
-    xr: (f64, f64),
-    yr: (f64, f64),
-    log_y: bool,
-}
-
-impl Frame {
-    fn px(&self, x: f64, y: f64) -> (f64, f64) {
-        let y = if self.log_y { y.max(1e-300).log10() } else { y };
-        let fx = (x - self.xr.0) / (self.xr.1 - self.xr.0);
-        let fy = ((y - self.yr.0) / (self.yr.1 - self.yr.0)).clamp(-0.02, 1.02);
-        (self.x0 + fx * self.w, self.y0 + (1.0 - fy) * self.h)
-    }
-
-    fn axes(&self, img: &mut RgbaImage, x_name: &str, y_name: &str) {
-        for k in 0..=4 {
-            let t = k as f64 / 4.0;
-            let gx = self.x0 + t * self.w;
-            let gy = self.y0 + t * self.h;
-            line(img, (gx, self.y0), (gx, self.y0 + self.h), GRID);
-            line(img, (self.x0, gy), (self.x0 + self.w, gy), GRID);
-            let xv = self.xr.0 + t * (self.xr.1 - self.xr.0);
-            text(
-                img,
-                gx as i32 - 6,
-                (self.y0 + self.h) as i32 + 6,
-                &label(xv),
-                2,
-                INK,
-            );
-            let yv = self.yr.1 - t * (self.yr.1 - self.yr.0);
-            let yl = if self.log_y {
-                label(10f64.powf(yv))
-            } else {
-                label(yv)
-            };
-            text(
-                img,
-                self.x0 as i32 - 8 * yl.len() as i32 - 6,
-                gy as i32 - 5,
-                &yl,
-                2,
-                INK,
-            );
-        }
-        line(
-            img,
-            (self.x0, self.y0 + self.h),
-            (self.x0 + self.w, self.y0 + self.h),
-            INK,
-        );
-        line(img, (self.x0, self.y0), (self.x0, self.y0 + self.h), INK);
-        text(
-            img,
-            (self.x0 + self.w / 2.0) as i32 - 4 * x_name.len() as i32,
-            (self.y0 + self.h) as i32 + 22,
-            x_name,
-            2,
-            INK,
-        );
-        text(img, self.x0 as i32 - 4, self.y0 as i32 - 16, y_name, 2, INK);
+        label(v)
     }
 }
 
@@ -223,20 +115,38 @@ fn luminance(v: [f64; 3]) -> f64 {
     LUMA[0] * v[0] + LUMA[1] * v[1] + LUMA[2] * v[2]
 }
 
-/// Log colour of σ between `lo` and `hi`.
-fn heat_log(v: f64, lo: f64, hi: f64) -> Rgba<u8> {
-    let t = ((v.max(lo).log10() - lo.log10()) / (hi.log10() - lo.log10())) as f32;
-    let c = heat(t);
-    Rgba([c[0], c[1], c[2], 255])
+/// Where the parts of [`isf_heatmap`] lie, in pixels: what a test needs to read a
+/// panel back.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct HeatmapLayout {
+    /// Top-left pixel of the measured and the fitted panel's data area; each is
+    /// `side`² with r to the right and s up.
+    pub panel_px: [(u32, u32); 2],
+    pub side: u32,
+    pub width: u32,
+    pub height: u32,
 }
 
-/// Measured cluster medians beside the fitted σ over the (r, s) triangle (luminance, log
-/// scale over four decades below the largest measured value). Each panel is `side`².
-pub fn isf_heatmap(data: &IsfData, model: &IsfModel, side: u32) -> RgbaImage {
-    let margin = 60u32;
-    let mut img = RgbaImage::from_pixel(2 * side + 3 * margin, side + 2 * margin, BG);
-    // Luminance of every cluster: clusters of the three channels share (r, s) cells.
-    let n = side as usize;
+impl HeatmapLayout {
+    const LEFT: u32 = 58;
+    const TOP: u32 = 40;
+    const BOTTOM: u32 = 52;
+    const BAR: u32 = 150;
+
+    pub fn new(side: u32) -> HeatmapLayout {
+        let panel = |k: u32| (Self::LEFT + k * (side + Self::LEFT), Self::TOP);
+        HeatmapLayout {
+            panel_px: [panel(0), panel(1)],
+            side,
+            width: 2 * (side + Self::LEFT) + Self::BAR,
+            height: Self::TOP + side + Self::BOTTOM,
+        }
+    }
+}
+
+/// The luminance of the measured cluster medians on a `n`×`n` grid of (r, s) cells
+/// (row j is s, column i is r); `None` where no cluster falls.
+fn measured_cells(data: &IsfData, n: usize) -> Vec<Option<f64>> {
     let mut sum = vec![0.0f64; n * n];
     let mut count = vec![0u32; n * n];
     for (c, ch) in data.channels.iter().enumerate() {
@@ -255,7 +165,7 @@ pub fn isf_heatmap(data: &IsfData, model: &IsfModel, side: u32) -> RgbaImage {
         .collect();
     // MERL's θ_h grid leaves rows of empty cells between its s values: show each empty
     // cell as the nearest measured cell of its column within 4 cells (display only).
-    let measured: Vec<Option<f64>> = (0..n * n)
+    (0..n * n)
         .map(|idx| {
             let (i, j) = (idx % n, idx / n);
             (0..=4usize).find_map(|d| {
@@ -264,295 +174,549 @@ pub fn isf_heatmap(data: &IsfData, model: &IsfModel, side: u32) -> RgbaImage {
                 below.or(above)
             })
         })
-        .collect();
+        .collect()
+}
+
+/// The heat colour of `v` on a log scale from `lo` (cold) to `hi` (hot).
+fn heat_log(v: f64, lo: f64, hi: f64) -> RGBColor {
+    let t = ((v.max(lo).log10() - lo.log10()) / (hi.log10() - lo.log10())) as f32;
+    let c = heat(t);
+    RGBColor(c[0], c[1], c[2])
+}
+
+/// Measured cluster medians beside the fitted σ over the (r, s) triangle (luminance, log
+/// scale over four decades below the largest measured value), with a colour bar. Each
+/// panel's data area is `side`²; [`HeatmapLayout::new`] says where.
+pub fn isf_heatmap(data: &IsfData, model: &IsfModel, side: u32) -> Result<RgbaImage> {
+    let layout = HeatmapLayout::new(side);
+    let n = side as usize;
+    let measured = measured_cells(data, n);
     let hi = measured
         .iter()
         .flatten()
         .fold(0.0f64, |m, v| m.max(*v))
         .max(1e-12);
     let lo = hi * 1e-4;
-    for (panel, name) in [(0u32, "measured"), (1, "fit")] {
-        let ox = margin + panel * (side + margin);
-        for j in 0..side {
-            for i in 0..side {
-                let (r, s) = (
-                    (i as f64 + 0.5) / side as f64,
-                    (j as f64 + 0.5) / side as f64,
-                );
-                if r + s > 1.0 {
-                    continue;
+    canvas(layout.width, layout.height, |root| {
+        let titles = ["measured (cluster medians)", "fit σ(r, s)"];
+        for (panel, title) in titles.into_iter().enumerate() {
+            let (x0, y0) = layout.panel_px[panel];
+            let area = root.clone().shrink(
+                (x0 - HeatmapLayout::LEFT, y0),
+                (side + HeatmapLayout::LEFT, side + HeatmapLayout::BOTTOM),
+            );
+            let mut chart = ChartBuilder::on(&area)
+                .set_label_area_size(LabelAreaPosition::Left, HeatmapLayout::LEFT)
+                .set_label_area_size(LabelAreaPosition::Bottom, HeatmapLayout::BOTTOM)
+                .build_cartesian_2d(0.0..1.0f64, 0.0..1.0f64)?;
+            chart
+                .configure_mesh()
+                .disable_mesh()
+                .x_desc("r")
+                .y_desc("s")
+                .x_labels(6)
+                .y_labels(6)
+                .x_label_formatter(&tick)
+                .y_label_formatter(&tick)
+                .label_style(font(TICK_PT))
+                .axis_desc_style(font(AXIS_PT))
+                .draw()?;
+            for j in 0..side {
+                for i in 0..side - j.min(side) {
+                    let (r, s) = (
+                        (i as f64 + 0.5) / side as f64,
+                        (j as f64 + 0.5) / side as f64,
+                    );
+                    if r + s > 1.0 {
+                        continue;
+                    }
+                    let color = if panel == 0 {
+                        measured[j as usize * n + i as usize].map_or(EMPTY, |v| heat_log(v, lo, hi))
+                    } else {
+                        heat_log(luminance(model.sigma(r, s)), lo, hi)
+                    };
+                    let (px, py) = ((x0 + i) as i32, (y0 + side - 1 - j) as i32);
+                    root.draw_pixel((px, py), &color)?;
                 }
-                let color = if panel == 0 {
-                    measured[j as usize * n + i as usize].map_or(EMPTY, |v| heat_log(v, lo, hi))
-                } else {
-                    heat_log(luminance(model.sigma(r, s)), lo, hi)
-                };
-                img.put_pixel(ox + i, margin + side - 1 - j, color);
             }
+            root.draw(&Text::new(
+                title,
+                (x0 as i32, (y0 / 2) as i32 - 8),
+                font(TITLE_PT),
+            ))?;
         }
-        let frame = Frame {
-            x0: ox as f64,
-            y0: margin as f64,
-            w: side as f64,
-            h: side as f64,
-            xr: (0.0, 1.0),
-            yr: (0.0, 1.0),
-            log_y: false,
-        };
-        frame.axes(&mut img, "r", "s");
-        text(&mut img, ox as i32 + side as i32 / 2 - 16, 8, name, 3, INK);
-    }
-    // The colour bar, with its ends labelled.
-    let bar_x = (2 * side + 2 * margin + 10) as i32;
-    for y in 0..side as i32 {
-        let t = 1.0 - y as f32 / side as f32;
-        let c = heat(t);
-        fill(
-            &mut img,
-            bar_x,
-            margin as i32 + y,
-            14,
-            1,
-            Rgba([c[0], c[1], c[2], 255]),
-        );
-    }
-    text(&mut img, bar_x - 4, margin as i32 - 14, &label(hi), 2, INK);
-    text(
-        &mut img,
-        bar_x - 4,
-        (margin + side) as i32 + 4,
-        &label(lo),
-        2,
-        INK,
-    );
-    img
+        colour_bar(root, &layout, lo, hi)
+    })
 }
 
-/// σ(r, 0) and σ(0, s): fitted curves as lines, measured axis medians as crosses.
-pub fn boundary_curves(data: &IsfData, model: &IsfModel, side: u32) -> RgbaImage {
-    let margin = 70u32;
-    let mut img = RgbaImage::from_pixel(2 * side + 3 * margin, side + 2 * margin, BG);
+/// The heat map's colour bar right of the panels: log σ luminance from `lo` (bottom) to
+/// `hi` (top), a tick and a label at each power of ten and at both ends.
+fn colour_bar(root: &Area, layout: &HeatmapLayout, lo: f64, hi: f64) -> Drawn {
+    let (x0, y0) = (
+        layout.panel_px[1].0 + layout.side + 18,
+        layout.panel_px[1].1,
+    );
+    let (bar_w, side) = (16u32, layout.side);
+    for y in 0..side {
+        let t = 1.0 - y as f32 / (side - 1).max(1) as f32;
+        let c = heat(t);
+        root.draw(&Rectangle::new(
+            [
+                (x0 as i32, (y0 + y) as i32),
+                ((x0 + bar_w) as i32, (y0 + y + 1) as i32),
+            ],
+            RGBColor(c[0], c[1], c[2]).filled(),
+        ))?;
+    }
+    let (log_lo, log_hi) = (lo.log10(), hi.log10());
+    let y_of = |v: f64| {
+        let t = (v.log10() - log_lo) / (log_hi - log_lo);
+        y0 as i32 + ((1.0 - t) * f64::from(side - 1)).round() as i32
+    };
+    let decades = (log_lo.ceil() as i32..=log_hi.floor() as i32).map(|p| 10f64.powi(p));
+    let mut ticks: Vec<f64> = decades.collect();
+    // The ends too, unless a power of ten sits within a label's height of one.
+    for end in [lo, hi] {
+        if ticks.iter().all(|t| (y_of(*t) - y_of(end)).abs() > 14) {
+            ticks.push(end);
+        }
+    }
+    let right = (x0 + bar_w) as i32;
+    for t in ticks {
+        let y = y_of(t);
+        root.draw(&PathElement::new(vec![(right, y), (right + 5, y)], INK))?;
+        root.draw(&Text::new(label(t), (right + 8, y - 7), font(TICK_PT)))?;
+    }
+    root.draw(&Text::new(
+        "σ luminance, 1/sr",
+        (x0 as i32 - 6, y0 as i32 - 22),
+        font(TICK_PT),
+    ))?;
+    Ok(())
+}
+
+/// The log range a set of positive values spans, widened by `pad` on each side; `None`
+/// when no value is positive.
+fn log_span(values: impl Iterator<Item = f64>, pad: f64) -> Option<(f64, f64)> {
+    let (lo, hi) = values
+        .filter(|v| *v > 0.0 && v.is_finite())
+        .fold((f64::INFINITY, 0.0f64), |(lo, hi), v| {
+            (lo.min(v), hi.max(v))
+        });
+    (lo.is_finite() && hi > 0.0).then(|| {
+        let hi = if hi > lo { hi } else { lo * 10.0 };
+        (lo / pad, hi * pad)
+    })
+}
+
+/// σ(r, 0) and σ(0, s): fitted curves as lines, measured axis medians as crosses, each
+/// channel in its colour; each panel's data area is about `side`².
+pub fn boundary_curves(data: &IsfData, model: &IsfModel, side: u32) -> Result<RgbaImage> {
     let mut hi = 0.0f64;
     for ch in &data.channels {
         for k in ch.r_axis.iter().chain(&ch.s_axis) {
             hi = hi.max(ch.clusters[*k as usize].sigma);
         }
     }
-    let hi = hi
-        .max((0..3).map(|c| model.sigma(0.0, 0.0)[c]).fold(0.0, f64::max))
-        .max(1e-12);
+    let hi = hi.max(model.sigma(0.0, 0.0).into_iter().fold(0.0, f64::max)) * 1.2;
+    let hi = hi.max(1e-12);
     let lo = hi * 1e-4;
-    for (panel, name) in [(0u32, "s=0: sigma(r)"), (1, "r=0: sigma(s)")] {
-        let frame = Frame {
-            x0: (margin + panel * (side + margin)) as f64,
-            y0: margin as f64,
-            w: side as f64,
-            h: side as f64,
-            xr: (0.0, 1.0),
-            yr: (lo.log10(), hi.log10() + 0.05),
-            log_y: true,
-        };
-        frame.axes(&mut img, if panel == 0 { "r" } else { "s" }, "");
-        text(&mut img, frame.x0 as i32 + 10, 10, name, 3, INK);
-        for (c, ch) in data.channels.iter().enumerate() {
-            let axis = if panel == 0 { &ch.r_axis } else { &ch.s_axis };
-            for k in axis {
-                let cl = &ch.clusters[*k as usize];
-                let x = if panel == 0 { cl.r } else { cl.s };
-                let (px, py) = frame.px(x, cl.sigma.max(lo));
-                cross(&mut img, px, py, CHANNEL[c]);
-            }
-            let mut prev = None;
-            for k in 0..=400 {
-                let x = k as f64 / 400.0 * 0.999;
-                let v = if panel == 0 {
-                    model.sigma(x, 0.0)
-                } else {
-                    model.sigma(0.0, x)
-                }[c];
-                let p = frame.px(x, v.max(lo));
-                if let Some(q) = prev {
-                    line(&mut img, q, p, CHANNEL[c]);
+    let (left, bottom, top) = (70u32, 50u32, 44u32);
+    let (width, height) = (2 * (side + left + 20), side + bottom + top);
+    canvas(width, height, |root| {
+        let panels = root.split_evenly((1, 2));
+        for (panel, area) in panels.iter().enumerate() {
+            let (title, x_name) = match panel {
+                0 => ("along s = 0: σ(r, 0)", "r"),
+                _ => ("along r = 0: σ(0, s)", "s"),
+            };
+            let mut chart = ChartBuilder::on(area)
+                .caption(title, font(TITLE_PT))
+                .margin_right(20)
+                .set_label_area_size(LabelAreaPosition::Left, left)
+                .set_label_area_size(LabelAreaPosition::Bottom, bottom)
+                .build_cartesian_2d(0.0..1.0f64, (lo..hi).log_scale())?;
+            chart
+                .configure_mesh()
+                .light_line_style(TRANSPARENT)
+                .bold_line_style(GRID)
+                .x_desc(x_name)
+                .y_desc("σ, 1/sr")
+                .x_label_formatter(&tick)
+                .y_label_formatter(&tick)
+                .y_labels(6)
+                .label_style(font(TICK_PT))
+                .axis_desc_style(font(AXIS_PT))
+                .draw()?;
+            for (c, ch) in data.channels.iter().enumerate() {
+                let color = CHANNEL[c];
+                let axis = if panel == 0 { &ch.r_axis } else { &ch.s_axis };
+                let crosses = axis.iter().map(|k| {
+                    let cl = &ch.clusters[*k as usize];
+                    let x = if panel == 0 { cl.r } else { cl.s };
+                    Cross::new((x, cl.sigma.clamp(lo, hi)), 3, color)
+                });
+                let measured = chart.draw_series(crosses)?;
+                if c == 0 {
+                    measured
+                        .label("measured medians")
+                        .legend(|(x, y)| Cross::new((x + 10, y), 4, INK));
                 }
-                prev = Some(p);
+                let fitted = (0..=400).map(|k| {
+                    let x = k as f64 / 400.0 * 0.999;
+                    let v = if panel == 0 {
+                        model.sigma(x, 0.0)
+                    } else {
+                        model.sigma(0.0, x)
+                    }[c];
+                    (x, v.clamp(lo, hi))
+                });
+                chart
+                    .draw_series(LineSeries::new(fitted, color.stroke_width(2)))?
+                    .label(format!("fit, {}", CHANNEL_NAME[c]))
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                    });
+            }
+            if panel == 0 {
+                legend(&mut chart, SeriesLabelPosition::LowerLeft)?;
             }
         }
-    }
-    img
+        Ok(())
+    })
 }
 
-/// δ per DCA iteration of each channel's chosen model, log δ against iteration.
-pub fn convergence(report: &proto::FitReport, width: u32, height: u32) -> RgbaImage {
-    let margin = 70u32;
-    let mut img = RgbaImage::from_pixel(width + 2 * margin, height + 2 * margin, BG);
+/// Draws a chart's legend in a framed box.
+fn legend<'a, X, Y>(
+    chart: &mut ChartContext<'a, BitMapBackend<'a>, Cartesian2d<X, Y>>,
+    at: SeriesLabelPosition,
+) -> Drawn
+where
+    X: Ranged,
+    Y: Ranged,
+{
+    chart
+        .configure_series_labels()
+        .position(at)
+        .background_style(BG.mix(0.9))
+        .border_style(INK.mix(0.4))
+        .label_font(font(TICK_PT))
+        .draw()?;
+    Ok(())
+}
+
+/// δ per DCA iteration of each channel's chosen model, log δ against iteration; the data
+/// area is about `width`×`height`.
+pub fn convergence(report: &proto::FitReport, width: u32, height: u32) -> Result<RgbaImage> {
     let histories: Vec<&Vec<proto::IterationRecord>> =
         report.channels.iter().map(|c| &c.delta_history).collect();
-    let max_iter = histories.iter().map(|h| h.len()).max().unwrap_or(1).max(2) as f64 - 1.0;
-    let deltas = histories
-        .iter()
-        .flat_map(|h| h.iter().map(|r| r.delta))
-        .filter(|d| *d > 0.0);
-    let (lo, hi) = deltas.fold((f64::INFINITY, 0.0f64), |(lo, hi), d| {
-        (lo.min(d), hi.max(d))
-    });
-    let (lo, hi) = if lo.is_finite() && hi > 0.0 {
-        (lo * 0.8, hi * 1.25)
-    } else {
-        (1e-3, 1.0)
-    };
-    let frame = Frame {
-        x0: margin as f64,
-        y0: margin as f64,
-        w: width as f64,
-        h: height as f64,
-        xr: (0.0, max_iter),
-        yr: (lo.log10(), hi.log10()),
-        log_y: true,
-    };
-    frame.axes(&mut img, "iteration", "delta");
+    let max_iter = histories.iter().map(|h| h.len()).max().unwrap_or(1).max(2) - 1;
+    let deltas = histories.iter().flat_map(|h| h.iter().map(|r| r.delta));
+    let (lo, hi) = log_span(deltas, 1.5).unwrap_or((1e-3, 1.0));
     let title = match report.form {
-        proto::Form::Curves => "delta per dca iteration (s-curve, then r-curve)",
-        _ => "delta per dca iteration",
+        proto::Form::Curves => "δ per DCA iteration (s-curve, then r-curve)",
+        _ => "δ per DCA iteration",
     };
-    text(&mut img, margin as i32, 10, title, 3, INK);
-    for (c, h) in histories.iter().enumerate() {
-        let mut prev = None;
-        for (k, rec) in h.iter().enumerate() {
-            let p = frame.px(k as f64, rec.delta.max(lo));
-            cross(&mut img, p.0, p.1, CHANNEL[c]);
-            if let Some(q) = prev {
-                line(&mut img, q, p, CHANNEL[c]);
-            }
-            prev = Some(p);
+    canvas(width + 110, height + 110, |root| {
+        let mut chart = ChartBuilder::on(root)
+            .caption(title, font(TITLE_PT))
+            .margin(12)
+            .set_label_area_size(LabelAreaPosition::Left, 70)
+            .set_label_area_size(LabelAreaPosition::Bottom, 48)
+            .build_cartesian_2d(0.0..max_iter as f64, (lo..hi).log_scale())?;
+        chart
+            .configure_mesh()
+            .light_line_style(TRANSPARENT)
+            .bold_line_style(GRID)
+            .x_desc("iteration")
+            .y_desc("δ (relative to the fitted maximum)")
+            .x_label_formatter(&|v| format!("{v:.0}"))
+            .y_label_formatter(&tick)
+            .y_labels(6)
+            .label_style(font(TICK_PT))
+            .axis_desc_style(font(AXIS_PT))
+            .draw()?;
+        for (c, h) in histories.iter().enumerate() {
+            let color = CHANNEL[c % 3];
+            let points: Vec<(f64, f64)> = h
+                .iter()
+                .enumerate()
+                .map(|(k, rec)| (k as f64, rec.delta.clamp(lo, hi)))
+                .collect();
+            chart
+                .draw_series(LineSeries::new(
+                    points.iter().copied(),
+                    color.stroke_width(2),
+                ))?
+                .label(CHANNEL_NAME[c % 3])
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                });
+            chart.draw_series(points.iter().map(|p| Circle::new(*p, 3, color.filled())))?;
         }
-        text(
-            &mut img,
-            (margin + width) as i32 - 40,
-            margin as i32 + 10 + 14 * c as i32,
-            ["R", "G", "B"][c],
-            2,
-            CHANNEL[c],
-        );
-    }
-    img
+        legend(&mut chart, SeriesLabelPosition::UpperRight)
+    })
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn labels_are_short_and_every_label_character_has_a_glyph() {
-        assert_eq!(label(0.5), "0.5");
-        assert_eq!(label(1.0), "1");
-        assert_eq!(label(2.5e-5), "2.5e-5");
-        for name in [
-            "measured",
-            "fit",
-            "iteration",
-            "delta",
-            "delta per dca iteration (s-curve, then r-curve)",
-            "s=0: sigma(r)",
-            "r=0: sigma(s)",
-            "RGB",
-            "0123456789.-+e",
-        ] {
-            for c in name.chars().filter(|c| *c != ' ') {
-                assert!(glyph(c) != [0; 5], "no glyph for {c:?}");
-            }
-        }
-    }
-}
-
-/// One point of a comparison chart.
+/// One named series of a scatter chart: its points are joined by a line when `joined`.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Point {
-    pub x: f64,
-    /// Plotted on a log axis; must be > 0.
-    pub y: f64,
-    /// 0: ISF, 1: analytic (colour); drawn as a cross with its label.
-    pub series: usize,
-    pub label: String,
+pub struct Series {
+    pub name: String,
+    pub points: Vec<(f64, f64)>,
+    pub joined: bool,
 }
 
-/// A scatter chart, log y, linear x: e.g. E₂ against coefficient count, ISF fits in blue
-/// and analytic fits in red, each point labelled.
-pub fn scatter(
-    points: &[Point],
-    title: &str,
-    x_name: &str,
-    y_name: &str,
-    width: u32,
-    height: u32,
-) -> RgbaImage {
-    let margin = 80u32;
-    let mut img = RgbaImage::from_pixel(width + 2 * margin, height + 2 * margin, BG);
-    let xs = points.iter().map(|p| p.x);
-    let (x_lo, x_hi) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
-        (lo.min(x), hi.max(x))
-    });
-    let (x_lo, x_hi) = if x_lo.is_finite() {
-        (0.0f64.min(x_lo), x_hi * 1.1 + 1.0)
-    } else {
-        (0.0, 1.0)
-    };
-    let ys = points.iter().map(|p| p.y).filter(|y| *y > 0.0);
-    let (y_lo, y_hi) = ys.fold((f64::INFINITY, 0.0f64), |(lo, hi), y| {
-        (lo.min(y), hi.max(y))
-    });
-    let (y_lo, y_hi) = if y_lo.is_finite() && y_hi > 0.0 {
-        (y_lo / 2.0, y_hi * 2.0)
-    } else {
-        (1e-3, 1.0)
-    };
-    let frame = Frame {
-        x0: margin as f64,
-        y0: margin as f64,
-        w: width as f64,
-        h: height as f64,
-        xr: (x_lo, x_hi),
-        yr: (y_lo.log10(), y_hi.log10()),
-        log_y: true,
-    };
-    frame.axes(&mut img, x_name, y_name);
-    text(&mut img, margin as i32, 10, title, 3, INK);
-    let colors = [CHANNEL[2], CHANNEL[0], CHANNEL[1]];
-    for p in points {
-        let (px, py) = frame.px(p.x, p.y.max(y_lo));
-        let color = colors[p.series % colors.len()];
-        for d in -1..=1 {
-            cross(&mut img, px + d as f64 * 0.5, py, color);
+impl Series {
+    /// Named points grouped into one series per name, in order of first appearance,
+    /// each series' points sorted by x.
+    pub fn by_name(
+        points: impl IntoIterator<Item = (String, (f64, f64))>,
+        joined: bool,
+    ) -> Vec<Series> {
+        let mut out: Vec<Series> = Vec::new();
+        for (name, point) in points {
+            match out.iter_mut().find(|s| s.name == name) {
+                Some(s) => s.points.push(point),
+                None => out.push(Series {
+                    name,
+                    points: vec![point],
+                    joined,
+                }),
+            }
         }
-        text(
-            &mut img,
-            px as i32 + 6,
-            py as i32 - 4,
-            &p.label.to_lowercase(),
-            1,
-            color,
-        );
+        for s in &mut out {
+            s.points.sort_by(|a, b| a.0.total_cmp(&b.0));
+        }
+        out
     }
-    img
 }
 
-/// E₂ against coefficient count for a comparison table: ISF fits blue, analytic red,
-/// each point labelled with its method.
-pub fn comparison_chart(rows: &[proto::ComparisonRow]) -> RgbaImage {
-    let points: Vec<Point> = rows
+/// How a scatter chart's axes read.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Axes {
+    pub title: String,
+    pub x_name: String,
+    pub y_name: String,
+    pub log_x: bool,
+    /// A horizontal reference line and its legend name, e.g. the (r, s) floor.
+    pub y_reference: Option<(f64, String)>,
+}
+
+/// A scatter chart of `series`, log y (and log x when `axes.log_x`), one colour and
+/// marker per series named in the legend; the data area is about `width`×`height`.
+pub fn scatter(series: &[Series], axes: &Axes, width: u32, height: u32) -> Result<RgbaImage> {
+    let xs = series.iter().flat_map(|s| s.points.iter().map(|p| p.0));
+    let ys = series
         .iter()
-        .map(|r| Point {
-            x: r.coefficients as f64,
-            y: r.e2.max(1e-30),
-            series: (r.kind == "analytic") as usize,
-            label: r.method.clone(),
+        .flat_map(|s| s.points.iter().map(|p| p.1))
+        .chain(axes.y_reference.iter().map(|r| r.0));
+    let (y_lo, y_hi) = log_span(ys, 2.0).unwrap_or((1e-3, 1.0));
+    // Room on the right for the legend, one line per series.
+    let longest = series
+        .iter()
+        .map(|s| s.name.chars().count())
+        .max()
+        .unwrap_or(4);
+    let legend_w = 40 + 7 * longest as u32;
+    // A log x axis is drawn as a linear axis over log10 x, its ticks labelled 10^v.
+    let to_x = |x: f64| if axes.log_x { x.max(1e-300).log10() } else { x };
+    let (x_lo, x_hi) = if axes.log_x {
+        let (lo, hi) = log_span(xs, 1.5).unwrap_or((1.0, 10.0));
+        (lo.log10(), hi.log10())
+    } else {
+        let (lo, hi) = xs.fold((0.0f64, 1.0f64), |(lo, hi), x| (lo.min(x), hi.max(x)));
+        (lo, hi + 0.08 * (hi - lo))
+    };
+    let series: Vec<Series> = series
+        .iter()
+        .map(|s| Series {
+            points: s.points.iter().map(|&(x, y)| (to_x(x), y)).collect(),
+            ..s.clone()
         })
         .collect();
+    canvas(width + 120 + legend_w, height + 110, |root| {
+        let x_label = |v: &f64| {
+            if axes.log_x {
+                round_label(10f64.powf(*v))
+            } else {
+                label(*v)
+            }
+        };
+        let mut chart = ChartBuilder::on(root)
+            .caption(axes.title.as_str(), font(TITLE_PT))
+            .margin(12)
+            .margin_right(12 + legend_w)
+            .set_label_area_size(LabelAreaPosition::Left, 76)
+            .set_label_area_size(LabelAreaPosition::Bottom, 48)
+            .build_cartesian_2d(x_lo..x_hi, (y_lo..y_hi).log_scale())?;
+        chart
+            .configure_mesh()
+            .light_line_style(TRANSPARENT)
+            .bold_line_style(GRID)
+            .x_desc(axes.x_name.as_str())
+            .y_desc(axes.y_name.as_str())
+            .x_label_formatter(&x_label)
+            .y_label_formatter(&tick)
+            .y_labels(6)
+            .label_style(font(TICK_PT))
+            .axis_desc_style(font(AXIS_PT))
+            .draw()?;
+        scatter_series(root, &mut chart, &series, axes, (x_lo, x_hi), (y_lo, y_hi))
+    })
+}
+
+type ScatterChart<'a> =
+    ChartContext<'a, BitMapBackend<'a>, Cartesian2d<RangedCoordf64, LogCoord<f64>>>;
+
+/// The points (and lines) of every series and the reference line, then the legend
+/// beside the data area, where it covers nothing.
+fn scatter_series(
+    root: &Area,
+    chart: &mut ScatterChart,
+    series: &[Series],
+    axes: &Axes,
+    (x_lo, x_hi): (f64, f64),
+    (y_lo, y_hi): (f64, f64),
+) -> Drawn {
+    let clamp = |(x, y): (f64, f64)| (x.clamp(x_lo, x_hi), y.clamp(y_lo, y_hi));
+    let mut entries: Vec<(&str, Option<usize>, RGBColor)> = Vec::new();
+    if let Some((y, name)) = &axes.y_reference {
+        let line = [(x_lo, *y), (x_hi, *y)];
+        chart.draw_series(DashedLineSeries::new(line, 6, 4, INK.stroke_width(1)))?;
+        entries.push((name.as_str(), None, INK));
+    }
+    for (k, s) in series.iter().enumerate() {
+        let color = PALETTE[k % PALETTE.len()];
+        let marker = k / PALETTE.len() % 3;
+        let points: Vec<(f64, f64)> = s.points.iter().copied().map(clamp).collect();
+        if s.joined && points.len() > 1 {
+            chart.draw_series(LineSeries::new(
+                points.iter().copied(),
+                color.stroke_width(2),
+            ))?;
+        }
+        chart.draw_series(points.iter().map(|p| marker_at(*p, marker, color)))?;
+        entries.push((s.name.as_str(), Some(marker), color));
+    }
+    let (xs, ys) = chart.plotting_area().get_pixel_range();
+    side_legend(root, (xs.end + 14, ys.start), &entries)
+}
+
+/// A legend at pixel `(x, y)`: per entry its marker (`None`: a dashed line)
+/// in its colour, then its name, one entry per line.
+fn side_legend(
+    root: &Area,
+    (x, y): (i32, i32),
+    entries: &[(&str, Option<usize>, RGBColor)],
+) -> Drawn {
+    let line_h = 20;
+    for (k, (name, marker, color)) in entries.iter().enumerate() {
+        let cy = y + 10 + line_h * k as i32;
+        match marker {
+            Some(m) => root.draw(&marker_at((x + 8, cy), *m, *color))?,
+            None => {
+                root.draw(&PathElement::new(vec![(x, cy), (x + 6, cy)], INK))?;
+                root.draw(&PathElement::new(vec![(x + 10, cy), (x + 16, cy)], INK))?;
+            }
+        }
+        root.draw(&Text::new(*name, (x + 24, cy - 8), font(TICK_PT)))?;
+    }
+    Ok(())
+}
+
+/// A series marker: a filled circle, a triangle or a cross.
+fn marker_at<DB, C>(at: C, marker: usize, color: RGBColor) -> DynElement<'static, DB, C>
+where
+    DB: DrawingBackend,
+    C: Clone + 'static,
+{
+    match marker {
+        0 => Circle::new(at, 4, color.filled()).into_dyn(),
+        1 => TriangleMarker::new(at, 5, color.filled()).into_dyn(),
+        _ => Cross::new(at, 4, color.stroke_width(2)).into_dyn(),
+    }
+}
+
+/// The comparison of fits on one measurement: E₂ (ISF space) and, where the rows have
+/// it, the rendering error Elog with the (r, s) floor, each against the coefficient
+/// count. ISF rows of one form are one series joined by a line over their budgets;
+/// each analytic model is its own series.
+pub fn comparison_chart(rows: &[proto::ComparisonRow]) -> Result<RgbaImage> {
+    // `isf curves 8` → `isf curves`; analytic methods are named as they are.
+    let name = |r: &proto::ComparisonRow| match r.kind.as_str() {
+        "isf" => r
+            .method
+            .trim_end_matches(|c: char| c.is_ascii_digit())
+            .trim_end()
+            .to_string(),
+        _ => r.method.clone(),
+    };
+    let series_of = |metric: fn(&proto::ComparisonRow) -> Option<f64>| {
+        let isf = rows.iter().filter(|r| r.kind == "isf");
+        let analytic = rows.iter().filter(|r| r.kind != "isf");
+        let points = |r: &proto::ComparisonRow| {
+            metric(r).map(|y| (name(r), (f64::from(r.coefficients), y.max(1e-30))))
+        };
+        let mut out = Series::by_name(isf.filter_map(points), true);
+        out.extend(Series::by_name(analytic.filter_map(points), false));
+        out
+    };
+    let e2 = scatter(
+        &series_of(|r| Some(r.e2)),
+        &Axes {
+            title: "typical error E₂ (ISF space) against coefficients".into(),
+            x_name: "coefficients (ISF) or parameters (analytic)".into(),
+            y_name: "E₂".into(),
+            log_x: false,
+            y_reference: None,
+        },
+        560,
+        340,
+    )?;
+    let elog_series = series_of(|r| r.elog);
+    if elog_series.is_empty() {
+        return Ok(e2);
+    }
+    let floor = rows.iter().find_map(|r| r.elog_floor);
+    let elog = scatter(
+        &elog_series,
+        &Axes {
+            title: "rendering error Elog (SPEC §10) against coefficients".into(),
+            x_name: "coefficients (ISF) or parameters (analytic)".into(),
+            y_name: "Elog".into(),
+            log_x: false,
+            y_reference: floor.map(|f| (f, "(r, s) floor".into())),
+        },
+        560,
+        340,
+    )?;
+    let (w, h) = (e2.width().max(elog.width()), e2.height() + elog.height());
+    let mut out = RgbaImage::from_pixel(w, h, Rgba([BG.0, BG.1, BG.2, 255]));
+    image::imageops::replace(&mut out, &e2, 0, 0);
+    image::imageops::replace(&mut out, &elog, 0, i64::from(e2.height()));
+    Ok(out)
+}
+
+/// The Pareto chart of the synthetic suite (`cargo bench -p specula-client --bench
+/// pareto`): E∞ against fit time, one series per method and one point per material;
+/// `rows` are (method, wall ms, E∞). Exact fits sit at the 1e-8 floor.
+pub fn pareto_chart(rows: &[(String, f64, f64)]) -> Result<RgbaImage> {
+    let series = Series::by_name(
+        rows.iter()
+            .map(|(method, ms, einf)| (method.clone(), (ms.max(0.1), einf.max(1e-8)))),
+        false,
+    );
     scatter(
-        &points,
-        "e2 against coefficients (isf blue, analytic red)",
-        "coefficients",
-        "e2",
-        640,
-        360,
+        &series,
+        &Axes {
+            title: "Peak error E∞ against fit time, one point per material (exact fits at 1e-8)"
+                .into(),
+            x_name: "wall time of the fit, ms (log)".into(),
+            y_name: "E∞ (ISF space)".into(),
+            log_x: true,
+            y_reference: None,
+        },
+        760,
+        420,
     )
 }

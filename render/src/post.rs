@@ -2,7 +2,7 @@
 //! and the side-by-side comparison of a reference and a fit with the absolute-difference
 //! heat map between them (the thesis's Fig. 3.8).
 
-use image::{ImageEncoder as _, RgbaImage};
+use image::{ImageEncoder as _, Rgba, RgbaImage};
 
 use crate::error::{RenderError, Result};
 
@@ -146,7 +146,7 @@ pub fn side_by_side(
     let p99_diff = percentile(diffs.clone(), 0.99);
     let p99_ref = percentile(reference.pixels.iter().map(|p| lum(*p) * k).collect(), 0.99);
     let heat_scale = p99_diff.max(0.05 * p99_ref).max(1e-6);
-    let mut out = RgbaImage::from_pixel(3 * w, h + colour_bar_rows(w), image::Rgba([0, 0, 0, 255]));
+    let mut out = RgbaImage::from_pixel(3 * w, h + colour_bar_rows(w), Rgba([0, 0, 0, 255]));
     let left = reference.to_srgb8(exposure_ev);
     let middle = fit.to_srgb8(exposure_ev);
     for y in 0..h {
@@ -154,7 +154,7 @@ pub fn side_by_side(
             out.put_pixel(x, y, *left.get_pixel(x, y));
             out.put_pixel(w + x, y, *middle.get_pixel(x, y));
             let c = heat(diffs[(y * w + x) as usize] / heat_scale);
-            out.put_pixel(2 * w + x, y, image::Rgba([c[0], c[1], c[2], 255]));
+            out.put_pixel(2 * w + x, y, Rgba([c[0], c[1], c[2], 255]));
         }
     }
     draw_colour_bar(&mut out, 2 * w, h, w, heat_scale);
@@ -178,26 +178,134 @@ fn draw_colour_bar(img: &mut RgbaImage, x0: u32, y0: u32, panel_px: u32, top: f3
     for dx in 0..ramp_w {
         let c = heat(dx as f32 / (ramp_w - 1).max(1) as f32);
         for dy in 0..4 * k {
-            img.put_pixel(
-                ramp_x0 + dx,
-                y0 + k + dy,
-                image::Rgba([c[0], c[1], c[2], 255]),
-            );
+            img.put_pixel(ramp_x0 + dx, y0 + k + dy, Rgba([c[0], c[1], c[2], 255]));
         }
     }
-    let white = image::Rgba([235, 235, 235, 255]);
+    let white = Rgba([235, 235, 235, 255]);
     let text_y = (y0 + 6 * k) as i32;
-    crate::plot::text(img, ramp_x0 as i32, text_y, "0", k as i32, white);
-    let top = crate::plot::label(f64::from(top));
+    text(img, ramp_x0 as i32, text_y, "0", k as i32, white);
+    let top = label(f64::from(top));
     // Font cells are 4k wide (3 lit, 1 gap).
     let top_w = (4 * top.chars().count() as u32 - 1) * k;
     let top_x = (ramp_x0 + ramp_w).saturating_sub(top_w);
-    crate::plot::text(img, top_x as i32, text_y, &top, k as i32, white);
+    text(img, top_x as i32, text_y, &top, k as i32, white);
+}
+
+// The colour bar's two labels, in a 3×5 pixel font (charts use plotters and a TTF).
+
+/// 3×5 glyphs, one row per entry, bit 2 = left column.
+fn glyph(c: char) -> [u8; 5] {
+    match c {
+        '0' => [7, 5, 5, 5, 7],
+        '1' => [2, 6, 2, 2, 7],
+        '2' => [7, 1, 7, 4, 7],
+        '3' => [7, 1, 7, 1, 7],
+        '4' => [5, 5, 7, 1, 1],
+        '5' => [7, 4, 7, 1, 7],
+        '6' => [7, 4, 7, 5, 7],
+        '7' => [7, 1, 1, 1, 1],
+        '8' => [7, 5, 7, 5, 7],
+        '9' => [7, 5, 7, 1, 7],
+        '.' => [0, 0, 0, 0, 2],
+        '-' => [0, 0, 7, 0, 0],
+        '+' => [0, 2, 7, 2, 0],
+        '(' => [1, 2, 2, 2, 1],
+        ')' => [4, 2, 2, 2, 4],
+        ',' => [0, 0, 0, 2, 4],
+        '=' => [0, 7, 0, 7, 0],
+        ':' => [0, 2, 0, 2, 0],
+        '|' => [2, 2, 2, 2, 2],
+        'a' => [0, 6, 1, 7, 7],
+        'c' => [0, 7, 4, 4, 7],
+        'd' => [1, 1, 7, 5, 7],
+        'e' => [2, 5, 7, 4, 3],
+        'f' => [3, 4, 6, 4, 4],
+        'g' => [7, 5, 7, 1, 6],
+        'h' => [4, 4, 7, 5, 5],
+        'i' => [2, 0, 2, 2, 2],
+        'l' => [6, 2, 2, 2, 7],
+        'm' => [0, 7, 7, 5, 5],
+        'n' => [0, 6, 5, 5, 5],
+        'o' => [0, 7, 5, 5, 7],
+        'p' => [7, 5, 7, 4, 4],
+        'r' => [0, 5, 6, 4, 4],
+        's' => [3, 4, 2, 1, 6],
+        't' => [4, 7, 4, 4, 3],
+        'u' => [0, 5, 5, 5, 7],
+        'v' => [0, 5, 5, 5, 2],
+        'x' => [0, 5, 2, 2, 5],
+        'k' => [4, 5, 6, 5, 5],
+        'w' => [0, 5, 5, 7, 7],
+        'b' => [4, 4, 6, 5, 6],
+        'j' => [1, 0, 1, 1, 6],
+        'q' => [7, 5, 7, 1, 1],
+        'z' => [0, 7, 2, 4, 7],
+        '/' => [1, 1, 2, 4, 4],
+        '_' => [0, 0, 0, 0, 7],
+        'y' => [5, 5, 7, 1, 6],
+        'E' => [7, 4, 7, 4, 7],
+        'R' => [6, 5, 6, 5, 5],
+        'G' => [7, 4, 5, 5, 7],
+        'B' => [6, 5, 6, 5, 6],
+        _ => [0; 5],
+    }
+}
+
+/// Draws `text` with its top-left at (x, y), each font pixel `k`×`k`.
+fn text(img: &mut RgbaImage, x: i32, y: i32, text: &str, k: i32, color: Rgba<u8>) {
+    for (n, c) in text.chars().enumerate() {
+        let rows = glyph(c);
+        for (row, bits) in rows.iter().enumerate() {
+            for col in 0..3 {
+                if bits & (4 >> col) != 0 {
+                    fill(
+                        img,
+                        x + (n as i32 * 4 + col) * k,
+                        y + row as i32 * k,
+                        k,
+                        k,
+                        color,
+                    );
+                }
+            }
+        }
+    }
+}
+
+fn fill(img: &mut RgbaImage, x: i32, y: i32, w: i32, h: i32, color: Rgba<u8>) {
+    for yy in y.max(0)..(y + h).min(img.height() as i32) {
+        for xx in x.max(0)..(x + w).min(img.width() as i32) {
+            img.put_pixel(xx as u32, yy as u32, color);
+        }
+    }
+}
+
+/// A short number label: 3 significant digits, exponent form outside [1e-2, 1e3).
+pub fn label(v: f64) -> String {
+    if v == 0.0 {
+        "0".into()
+    } else if (1e-2..1e3).contains(&v.abs()) {
+        let s = format!("{v:.3}");
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        format!("{v:.1e}")
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn labels_are_short_and_every_label_character_has_a_glyph() {
+        assert_eq!(label(0.5), "0.5");
+        assert_eq!(label(1.0), "1");
+        assert_eq!(label(2.5e-5), "2.5e-5");
+        assert_eq!(label(1234.0), "1.2e3");
+        for c in "0123456789.-+e".chars() {
+            assert!(glyph(c) != [0; 5], "no glyph for {c:?}");
+        }
+    }
 
     #[test]
     fn srgb_endpoints_and_png_round_trip() {
@@ -279,7 +387,7 @@ mod tests {
             (x0..x1).any(|x| (h + 6 * k..h + 11 * k).any(|y| out.get_pixel(x, y).0[0] > 200))
         };
         assert!(lit(2 * w + k, 2 * w + 5 * k), "a 0 on the left");
-        let top = crate::plot::label(f64::from(d.heat_scale));
+        let top = label(f64::from(d.heat_scale));
         assert_eq!(top, "0.25", "the difference is 0.25 everywhere");
         assert!(lit(3 * w - 20 * k, 3 * w - k), "the top on the right");
     }

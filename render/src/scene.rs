@@ -4,7 +4,10 @@
 
 use std::sync::Arc;
 
-use proto::{Camera, EnvironmentMap, Geometry, Light, MaterialRef, Scene, SceneObject};
+use proto::{
+    Camera, EnvironmentMap, Geometry, Light, LightPreset, MaterialRef, Scene, SceneObject,
+    ScenePreset,
+};
 
 use crate::env::{EnvMap, EnvSample, EnvSampler, pool_size};
 use crate::error::{RenderError, Result};
@@ -471,10 +474,15 @@ pub fn set_samples_per_pixel(scene: &mut Scene, samples: Option<u32>) {
     }
 }
 
-/// A preset scene: `scene` ∈ `proto::SCENE_PRESETS`, `light` ∈ `proto::LIGHT_PRESETS`.
-pub fn preset(scene: &str, light: &str, size_px: u32, material: MaterialRef) -> Result<Scene> {
+/// A preset scene: its object and camera, its lights, `size_px` square.
+pub fn preset(
+    scene: ScenePreset,
+    light: LightPreset,
+    size_px: u32,
+    material: MaterialRef,
+) -> Result<Scene> {
     let (geometry, camera) = match scene {
-        "sphere" => (
+        ScenePreset::Sphere => (
             Geometry::Sphere,
             Camera {
                 position: [0.0, 0.8, 4.2],
@@ -483,7 +491,7 @@ pub fn preset(scene: &str, light: &str, size_px: u32, material: MaterialRef) -> 
                 ..Camera::default()
             },
         ),
-        "plane" => (
+        ScenePreset::Plane => (
             Geometry::Plane,
             Camera {
                 position: [0.0, 2.4, 2.4],
@@ -492,7 +500,7 @@ pub fn preset(scene: &str, light: &str, size_px: u32, material: MaterialRef) -> 
                 ..Camera::default()
             },
         ),
-        "shader_ball" | "shaderball" => (
+        ScenePreset::ShaderBall => (
             Geometry::ShaderBall,
             Camera {
                 position: [0.0, 1.0, 4.2],
@@ -501,29 +509,17 @@ pub fn preset(scene: &str, light: &str, size_px: u32, material: MaterialRef) -> 
                 ..Camera::default()
             },
         ),
-        other => {
-            return Err(RenderError::Scene(format!(
-                "scene {other:?} is not a preset; use one of {:?}",
-                proto::SCENE_PRESETS
-            )));
-        }
     };
     let lights = match light {
-        "env" | "sky" => vec![default_environment()],
-        "sun" => vec![Light::Directional {
+        LightPreset::Env => vec![default_environment()],
+        LightPreset::Sun => vec![Light::Directional {
             dir_to_light_world: [0.6, 0.7, 0.8],
             irradiance_rgb: [3.0, 3.0, 3.0],
         }],
-        "point" => vec![Light::Point {
+        LightPreset::Point => vec![Light::Point {
             position_world: [1.5, 2.5, 3.0],
             intensity_rgb: [40.0, 40.0, 40.0],
         }],
-        other => {
-            return Err(RenderError::Scene(format!(
-                "light {other:?} is not a preset; use one of {:?}",
-                proto::LIGHT_PRESETS
-            )));
-        }
     };
     if !(16..=MAX_SIDE_PX).contains(&size_px) {
         return Err(RenderError::Scene(format!(

@@ -3,7 +3,7 @@
 
 use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
-use proto::Problem;
+use proto::{Problem, problem};
 
 use crate::store::StoreError;
 
@@ -72,9 +72,12 @@ impl From<render::RenderError> for AppError {
                 AppError::BadScene(format!("environment map {path}: {reason}"))
             }
             E::Brdf(e) => AppError::BadScene(e.to_string()),
-            e @ (E::NoGpu(_) | E::Pipeline(_) | E::Device(_) | E::Encode(_) | E::Cancelled) => {
-                AppError::Render(e.to_string())
-            }
+            e @ (E::NoGpu(_)
+            | E::Pipeline(_)
+            | E::Device(_)
+            | E::Encode(_)
+            | E::Plot(_)
+            | E::Cancelled) => AppError::Render(e.to_string()),
         }
     }
 }
@@ -105,9 +108,9 @@ impl AppError {
                 (StatusCode::CONFLICT, format!("{what}.conflict"))
             }
             AppError::BadDocument(_) => (StatusCode::BAD_REQUEST, "material.invalid".into()),
-            AppError::AuthMissing => (StatusCode::UNAUTHORIZED, "auth.missing".into()),
-            AppError::AuthInvalid => (StatusCode::UNAUTHORIZED, "auth.invalid".into()),
-            AppError::Forbidden(_) => (StatusCode::FORBIDDEN, "auth.forbidden".into()),
+            AppError::AuthMissing => (StatusCode::UNAUTHORIZED, problem::AUTH_MISSING.into()),
+            AppError::AuthInvalid => (StatusCode::UNAUTHORIZED, problem::AUTH_INVALID.into()),
+            AppError::Forbidden(_) => (StatusCode::FORBIDDEN, problem::AUTH_FORBIDDEN.into()),
             AppError::Store(StoreError::Invalid { .. }) => (
                 StatusCode::UNPROCESSABLE_ENTITY,
                 "store.invalid_value".into(),
@@ -157,7 +160,7 @@ impl IntoResponse for AppError {
         let mut response = (status, axum::Json(body)).into_response();
         response.headers_mut().insert(
             header::CONTENT_TYPE,
-            HeaderValue::from_static(proto::problem::PROBLEM_CONTENT_TYPE),
+            HeaderValue::from_static(problem::PROBLEM_CONTENT_TYPE),
         );
         let retry_after_s = match &self {
             AppError::QueueFull { retry_after_s, .. } => Some(*retry_after_s),

@@ -1031,8 +1031,8 @@ fn the_sketching_plane_is_oriented_like_the_object() {
                 &[std::sync::Arc::new(render::RenderMaterial::Highlight(
                     std::sync::Arc::new(m),
                 ))],
-                "sphere",
-                "sun",
+                proto::ScenePreset::Sphere,
+                proto::LightPreset::Sun,
                 192,
             )
             .expect("render")

@@ -397,7 +397,7 @@ pub(crate) fn plot(
             let Some(report) = record.report else {
                 bail!("{}: the record has no fit report", path.display());
             };
-            render::plot::convergence(&report, 560, 320)
+            render::plot::convergence(&report, 560, 320)?
         } else {
             let Some(mpath) = measurement else {
                 bail!("--kind {kind} on a material file needs --measurement FILE");
@@ -406,9 +406,9 @@ pub(crate) fn plot(
             let (m, _, _) = read_measurement(mpath)?;
             let data = IsfData::from_measurement(&m, ClusterSettings::default())?;
             if kind == "isf" {
-                render::plot::isf_heatmap(&data, &model, 320)
+                render::plot::isf_heatmap(&data, &model, 320)?
             } else {
-                render::plot::boundary_curves(&data, &model, 280)
+                render::plot::boundary_curves(&data, &model, 280)?
             }
         };
         render::post::encode_png(&img)?
@@ -590,7 +590,7 @@ pub(crate) fn compare(a: CompareArgs<'_>) -> Result<()> {
     .with_context(|| format!("writing {prefix}.json"))?;
     std::fs::write(
         format!("{prefix}.png"),
-        render::post::encode_png(&render::plot::comparison_chart(&rows))?,
+        render::post::encode_png(&render::plot::comparison_chart(&rows)?)?,
     )
     .with_context(|| format!("writing {prefix}.png"))?;
     println!("wrote {prefix}.csv, {prefix}.json, {prefix}.png");
@@ -661,7 +661,12 @@ fn compare_local(a: &CompareArgs<'_>) -> Result<Compared> {
                 std::sync::Arc::new(render::RenderMaterial::Isf(Box::new(isf.clone()))),
                 std::sync::Arc::new(render::RenderMaterial::Analytic(analytic.clone())),
             ];
-            let (img, _) = renderer.strip(&materials, "sphere", "sun", a.size)?;
+            let (img, _) = renderer.strip(
+                &materials,
+                proto::ScenePreset::Sphere,
+                proto::LightPreset::Sun,
+                a.size,
+            )?;
             Some((render::post::encode_png(&img)?, renderer.description()))
         }
         _ => None,

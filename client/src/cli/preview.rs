@@ -15,10 +15,10 @@ pub(crate) struct PreviewArgs {
     pub(crate) size: u32,
     /// sphere, plane or shader_ball.
     #[arg(long, default_value = "sphere")]
-    pub(crate) scene: String,
+    pub(crate) scene: proto::ScenePreset,
     /// env (the procedural sky), sun or point.
     #[arg(long, default_value = "env")]
-    pub(crate) light: String,
+    pub(crate) light: proto::LightPreset,
     /// Environment samples per pixel (1..=4096), half from the sky and half from the
     /// material. Default: progressive, until the noise is about 1/255 or a second has
     /// passed. Also applies to a --scene-file's environment lights.
@@ -170,8 +170,8 @@ fn local_scene(a: &PreviewArgs, resolver: &LocalMaterials) -> Result<proto::Scen
                 bail!("give a material (an id or a file), or --scene-file");
             }
             render::scene::preset(
-                &a.scene,
-                &a.light,
+                a.scene,
+                a.light,
                 a.size,
                 proto::MaterialRef::Library {
                     id: "file".into(),
@@ -205,10 +205,10 @@ fn preview_remote(remote: &Remote, a: &PreviewArgs) -> Result<Vec<u8>> {
         }
         client.render_scene(&scene)?
     } else {
-        match client.preview_png(id, &a.scene, &a.light, a.size, a.spp, a.compare) {
+        match client.preview_png(id, a.scene, a.light, a.size, a.spp, a.compare) {
             // Not a material: a highlight has the same previews.
             Err(client::ClientError::Api(p)) if p.code == "material.not_found" && !a.compare => {
-                client.highlight_preview_png(id, &a.scene, &a.light, a.size, a.spp)?
+                client.highlight_preview_png(id, a.scene, a.light, a.size, a.spp)?
             }
             other => other?,
         }

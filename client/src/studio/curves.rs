@@ -282,7 +282,12 @@ impl CurveEditor {
         worker.spawn_local(move || {
             let start = Instant::now();
             let result = renderer()
-                .strip(&panels, "sphere", "sun", PREVIEW_PX)
+                .strip(
+                    &panels,
+                    proto::ScenePreset::Sphere,
+                    proto::LightPreset::Sun,
+                    PREVIEW_PX,
+                )
                 .map(|(img, _)| {
                     let size = [img.width() as usize, img.height() as usize];
                     (

@@ -171,8 +171,8 @@ impl Studio {
             let result = renderer()
                 .strip_toned(
                     &[Arc::new(render::RenderMaterial::Highlight(model))],
-                    "sphere",
-                    "sun",
+                    proto::ScenePreset::Sphere,
+                    proto::LightPreset::Sun,
                     PREVIEW_PX,
                     render::ToneMap::KeepHue,
                     &render::Cancel::default(),

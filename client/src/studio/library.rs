@@ -8,7 +8,7 @@ use std::sync::Arc;
 use eframe::egui;
 
 use super::highlight::Editor;
-use super::{Msg, OpenedSubject, Studio, Tab, describe};
+use super::{FormFilter, Msg, OpenedSubject, Studio, Tab, describe};
 
 /// What the detail panel shows.
 #[derive(Debug, Clone)]
@@ -166,12 +166,11 @@ impl Studio {
             (q.is_empty() || name.to_lowercase().contains(&q))
                 && (tag.is_empty() || tags.iter().any(|t| t == tag))
         };
-        let form = self.form.as_str();
-        let form_ok = |f: proto::Form| form.is_empty() || form_name(f) == form;
+        let form = self.form;
         let mut out: Vec<GridItem> = self
             .materials
             .iter()
-            .filter(|m| keep(&m.name, &m.tags) && form_ok(m.form))
+            .filter(|m| keep(&m.name, &m.tags) && form.keeps_material(m.form))
             .map(|m| GridItem {
                 item: ItemRef::material(&m.id, None),
                 name: m.name.clone(),
@@ -181,7 +180,7 @@ impl Studio {
         out.extend(
             self.highlights
                 .iter()
-                .filter(|h| keep(&h.name, &h.tags) && (form.is_empty() || form == "highlight"))
+                .filter(|h| keep(&h.name, &h.tags) && form.keeps_highlights())
                 .map(|h| GridItem {
                     item: ItemRef::highlight(&h.id, None),
                     name: h.name.clone(),
@@ -304,12 +303,21 @@ impl Studio {
         let (id, kind) = (g.item.id.clone(), g.item.kind);
         self.spawn(move |c| {
             let png = match kind {
-                ItemKind::Highlight => {
-                    c.highlight_preview_png(&id, "sphere", "sun", THUMB_PX as u32, None)
-                }
-                ItemKind::Material => {
-                    c.preview_png(&id, "sphere", "sun", THUMB_PX as u32, None, false)
-                }
+                ItemKind::Highlight => c.highlight_preview_png(
+                    &id,
+                    proto::ScenePreset::Sphere,
+                    proto::LightPreset::Sun,
+                    THUMB_PX as u32,
+                    None,
+                ),
+                ItemKind::Material => c.preview_png(
+                    &id,
+                    proto::ScenePreset::Sphere,
+                    proto::LightPreset::Sun,
+                    THUMB_PX as u32,
+                    None,
+                    false,
+                ),
             };
             Msg::Thumb(key, png.map(|f| f.bytes).map_err(|e| e.to_string()))
         });
@@ -358,18 +366,10 @@ impl Studio {
                 .labelled_by(label.id);
             let label = ui.label("Form");
             egui::ComboBox::from_id_salt("form-filter")
-                .selected_text(if self.form.is_empty() {
-                    "any"
-                } else {
-                    &self.form
-                })
+                .selected_text(self.form.label())
                 .show_ui(ui, |ui| {
-                    for f in ["", "curves", "surface", "bezier", "analytic", "highlight"] {
-                        ui.selectable_value(
-                            &mut self.form,
-                            f.to_string(),
-                            if f.is_empty() { "any" } else { f },
-                        );
+                    for f in FormFilter::all() {
+                        ui.selectable_value(&mut self.form, f, f.label());
                     }
                 })
                 .response
@@ -720,7 +720,7 @@ fn curves_editable(m: &proto::Material) -> Result<(), String> {
 /// The material's errors, fit report and provenance, in plain words with the
 /// symbols in tooltips.
 fn material_facts(ui: &mut egui::Ui, m: &proto::Material) {
-    ui.label(format!("form {}", form_name(m.form)));
+    ui.label(format!("form {}", m.form.as_str()));
     let tip = "Rendering error: Elog, the cosine-weighted RMS of log(1 + ρ cos θᵢ) (SPEC §10). \
                Typical error: E2, the RMS of σ. Peak error: E∞, the largest |σ error|.";
     match &m.document {
@@ -811,13 +811,4 @@ fn material_facts(ui: &mut egui::Ui, m: &proto::Material) {
         Some(id) => format!("measurement {}", id.get(..12).unwrap_or(id)),
         None => "no measurement".into(),
     });
-}
-
-fn form_name(f: proto::Form) -> &'static str {
-    match f {
-        proto::Form::Curves => "curves",
-        proto::Form::Surface => "surface",
-        proto::Form::Bezier => "bezier",
-        proto::Form::Analytic => "analytic",
-    }
 }

@@ -134,7 +134,7 @@ pub fn describe(e: &ClientError) -> String {
         ClientError::Unreachable { url, message } => format!(
             "The server at {url} is unreachable ({message}). Start it with `specula serve`, or open the Studio with --server URL."
         ),
-        ClientError::Api(p) if p.code.starts_with("auth.") => format!(
+        ClientError::Api(p) if p.is_auth() => format!(
             "The server refused the token ({}): {}. Set SPECULA_TOKEN or run `specula login`.",
             p.code, p.detail
         ),
@@ -190,7 +190,7 @@ pub use browser::{Browse, Browsed, FileBrowser};
 pub use fit::{FitPhase, FitRun};
 pub use highlight::{Editor, Tool, plane_picture};
 pub use library::{Detail, DetailFields, GridItem, ItemChange, ItemKind, ItemRef, OpenAs};
-pub use settings::Settings;
+pub use settings::{FormFilter, Settings};
 
 /// The tabs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -236,8 +236,8 @@ pub struct Studio {
     pub saved: Option<String>,
     ctx: Option<egui::Context>,
     last_refresh: Instant,
-    /// `""` or a form name: the library's form filter.
-    pub form: String,
+    /// The library's form filter.
+    pub form: FormFilter,
     pub viewer: Viewer,
     pub curves: Option<CurveEditor>,
     /// Why "Edit curves" could not open a material.
@@ -312,7 +312,7 @@ impl Studio {
             saved: None,
             ctx: None,
             last_refresh: Instant::now(),
-            form: String::new(),
+            form: FormFilter::Any,
             viewer: Viewer::default(),
             curves: None,
             curves_error: None,

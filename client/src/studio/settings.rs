@@ -7,14 +7,70 @@ use std::time::{Duration, Instant};
 use super::Studio;
 use super::viewer::ViewSettings;
 
+/// The library's form filter. Saved as the name the filter shows: `""` (any), a form's
+/// wire name, or `highlight`; a name this build does not know reads as any.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(from = "String", into = "String")]
+pub enum FormFilter {
+    #[default]
+    Any,
+    Form(proto::Form),
+    Highlight,
+}
+
+impl FormFilter {
+    /// Every filter, in the order the combo box lists them.
+    pub fn all() -> impl Iterator<Item = FormFilter> {
+        std::iter::once(FormFilter::Any)
+            .chain(proto::Form::ALL.into_iter().map(FormFilter::Form))
+            .chain(std::iter::once(FormFilter::Highlight))
+    }
+
+    /// What the combo box shows.
+    pub fn label(self) -> &'static str {
+        match self {
+            FormFilter::Any => "any",
+            FormFilter::Form(f) => f.as_str(),
+            FormFilter::Highlight => "highlight",
+        }
+    }
+
+    /// Whether a material of form `form` passes.
+    pub fn keeps_material(self, form: proto::Form) -> bool {
+        matches!(self, FormFilter::Any) || self == FormFilter::Form(form)
+    }
+
+    /// Whether highlight assets pass.
+    pub fn keeps_highlights(self) -> bool {
+        matches!(self, FormFilter::Any | FormFilter::Highlight)
+    }
+}
+
+impl From<String> for FormFilter {
+    fn from(name: String) -> FormFilter {
+        match name.as_str() {
+            "highlight" => FormFilter::Highlight,
+            other => proto::Form::parse(other).map_or(FormFilter::Any, FormFilter::Form),
+        }
+    }
+}
+
+impl From<FormFilter> for String {
+    fn from(f: FormFilter) -> String {
+        match f {
+            FormFilter::Any => String::new(),
+            other => other.label().to_string(),
+        }
+    }
+}
+
 /// What the Studio remembers between sessions.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default)]
 pub struct Settings {
     pub search: String,
     pub tag: String,
-    /// `""` (any), `curves`, `surface`, `bezier` or `analytic`.
-    pub form: String,
+    pub form: FormFilter,
     pub fit_model: String,
     pub fit_coeffs: u32,
     pub view: ViewSettings,
@@ -26,7 +82,7 @@ impl Default for Settings {
         Settings {
             search: String::new(),
             tag: String::new(),
-            form: String::new(),
+            form: FormFilter::Any,
             fit_model: "isf".into(),
             fit_coeffs: 8,
             view: ViewSettings::default(),
@@ -73,7 +129,7 @@ impl Studio {
         Settings {
             search: self.search.clone(),
             tag: self.tag.clone(),
-            form: self.form.clone(),
+            form: self.form,
             fit_model: self.fit_model.clone(),
             fit_coeffs: self.fit_coeffs,
             view: self.viewer.settings.clone(),
@@ -84,7 +140,7 @@ impl Studio {
     pub fn apply_settings(&mut self, s: &Settings) {
         self.search = s.search.clone();
         self.tag = s.tag.clone();
-        self.form = s.form.clone();
+        self.form = s.form;
         self.fit_model = s.fit_model.clone();
         self.fit_coeffs = s.fit_coeffs.clamp(3, 20);
         self.viewer.settings = s.view.clone();
@@ -108,5 +164,30 @@ impl Studio {
             }
             self.saved_settings = now;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The filter saves as the name it shows, so settings files written when it was a
+    /// string still load; a name this build does not know reads as "any".
+    #[test]
+    fn the_form_filter_round_trips_through_its_saved_name() {
+        for f in FormFilter::all() {
+            let json = serde_json::to_string(&f).expect("serialise");
+            assert_eq!(serde_json::from_str::<FormFilter>(&json).expect("parse"), f);
+        }
+        let old: Settings = serde_json::from_str(r#"{"form": "surface"}"#).expect("old file");
+        assert_eq!(old.form, FormFilter::Form(proto::Form::Surface));
+        let any: Settings = serde_json::from_str(r#"{"form": ""}"#).expect("empty");
+        assert_eq!(any.form, FormFilter::Any);
+        let unknown: Settings = serde_json::from_str(r#"{"form": "voxels"}"#).expect("unknown");
+        assert_eq!(unknown.form, FormFilter::Any);
+        assert!(FormFilter::Highlight.keeps_highlights());
+        assert!(!FormFilter::Highlight.keeps_material(proto::Form::Curves));
+        assert!(FormFilter::Form(proto::Form::Curves).keeps_material(proto::Form::Curves));
+        assert!(!FormFilter::Form(proto::Form::Curves).keeps_material(proto::Form::Surface));
     }
 }

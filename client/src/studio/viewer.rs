@@ -480,13 +480,13 @@ impl Viewer {
         let Some(s) = &self.subject else { return };
         let id = s.id.clone();
         let light = match self.settings.lighting {
-            Lighting::Sun => "sun",
-            Lighting::Sky | Lighting::File => "env",
+            Lighting::Sun => proto::LightPreset::Sun,
+            Lighting::Sky | Lighting::File => proto::LightPreset::Env,
         };
         let scene = match self.settings.shape {
-            Shape::Sphere => "sphere",
-            Shape::ShaderBall => "shader_ball",
-            Shape::Plane => "plane",
+            Shape::Sphere => proto::ScenePreset::Sphere,
+            Shape::ShaderBall => proto::ScenePreset::ShaderBall,
+            Shape::Plane => proto::ScenePreset::Plane,
         };
         worker.spawn(move |c| {
             Msg::Compared(

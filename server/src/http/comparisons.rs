@@ -188,7 +188,7 @@ pub(super) async fn csv(
         ("budgets" = Option<String>, Query, description = "As for the JSON"),
         ("models" = Option<String>, Query, description = "As for the JSON"),
         ("lobes" = Option<u32>, Query, description = "As for the JSON")),
-    responses((status = 200, description = "E2 against coefficients, ISF blue and analytic red", content_type = "image/png"),
+    responses((status = 200, description = "E2, and Elog with the (r, s) floor, against coefficients: one colour per method, named in a legend", content_type = "image/png"),
         (status = 400, description = "Bad settings", body = proto::Problem, content_type = "application/problem+json"),
         (status = 404, description = "Unknown measurement", body = proto::Problem, content_type = "application/problem+json")))]
 pub(super) async fn chart(
@@ -199,7 +199,7 @@ pub(super) async fn chart(
     headers: HeaderMap,
 ) -> Result<Response, AppError> {
     let (table, key) = comparison(&state, &caller, &id, &q).await?;
-    let png = render::post::encode_png(&render::plot::comparison_chart(&table.rows))?;
+    let png = render::post::encode_png(&render::plot::comparison_chart(&table.rows)?)?;
     let preview = crate::jobs::render::Preview {
         png,
         cache: crate::jobs::render::CacheStatus::Hit,
@@ -208,7 +208,7 @@ pub(super) async fn chart(
     };
     Ok(png_response(
         &headers,
-        &parts_hex(&[b"chart", key.as_bytes()]),
+        &parts_hex(&[b"chart-2", key.as_bytes()]),
         preview,
         "plot",
         &[],
@@ -261,8 +261,8 @@ pub(super) async fn side_by_side(
         .render(&render_key, move |r, cancel| {
             let (img, stats) = r.strip_toned(
                 &[Arc::new(measured), Arc::new(isf), Arc::new(analytic)],
-                "sphere",
-                "sun",
+                proto::ScenePreset::Sphere,
+                proto::LightPreset::Sun,
                 size,
                 render::ToneMap::Clamp,
                 cancel,

@@ -12,7 +12,7 @@ use axum::extract::{Path, State};
 use axum::http::{HeaderMap, HeaderValue, header};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
-use proto::{MaterialRef, Scene};
+use proto::{LightPreset, MaterialRef, Scene, ScenePreset};
 use render::material::RenderMaterial;
 use render::scene::FileAccess;
 
@@ -193,10 +193,19 @@ fn preset_scene(
     material: MaterialRef,
 ) -> Result<Scene, AppError> {
     let size = size_of(state, q.size.as_deref(), 512)?;
-    let scene = q.scene.as_deref().unwrap_or("sphere");
-    let light = q.light.as_deref().unwrap_or("env");
-    let mut preset = render::scene::preset(scene, light, size, material)
-        .map_err(|e| AppError::BadRequest(e.to_string()))?;
+    let scene = q
+        .scene
+        .as_deref()
+        .map_or(Ok(ScenePreset::Sphere), str::parse);
+    let light = q.light.as_deref().map_or(Ok(LightPreset::Env), str::parse);
+    let invalid = |e: String| AppError::BadRequest(format!("invalid scene: {e}"));
+    let mut preset = render::scene::preset(
+        scene.map_err(invalid)?,
+        light.map_err(invalid)?,
+        size,
+        material,
+    )
+    .map_err(|e| AppError::BadRequest(e.to_string()))?;
     render::scene::set_samples_per_pixel(&mut preset, spp_of(state, q.spp.as_deref())?);
     Ok(preset)
 }
@@ -595,7 +604,7 @@ pub(super) async fn plot(
     };
     let doc = serde_json::to_vec(&m.document).map_err(|e| AppError::Internal(e.to_string()))?;
     let key = parts_hex(&[
-        b"specula-plot-1",
+        b"specula-plot-2",
         kind.as_bytes(),
         &doc,
         m.measurement.as_deref().unwrap_or("").as_bytes(),
@@ -624,7 +633,7 @@ pub(super) async fn plot(
         .renders
         .render(&key, move |_, _| {
             let img = match (kind.as_str(), measurement_id, report) {
-                ("convergence", _, Some(report)) => render::plot::convergence(&report, 560, 320),
+                ("convergence", _, Some(report)) => render::plot::convergence(&report, 560, 320)?,
                 (k, Some(measurement_id), _) => {
                     let measurement = super::measurements::load_measurement_blocking(
                         &*store,
@@ -641,9 +650,9 @@ pub(super) async fn plot(
                     let data = brdf::cluster::IsfData::from_measurement(&measurement, settings)
                         .map_err(AppError::BadMeasurement)?;
                     if k == "isf" {
-                        render::plot::isf_heatmap(&data, &model, 320)
+                        render::plot::isf_heatmap(&data, &model, 320)?
                     } else {
-                        render::plot::boundary_curves(&data, &model, 280)
+                        render::plot::boundary_curves(&data, &model, 280)?
                     }
                 }
                 _ => return Err(AppError::Internal("plot inputs".into())),

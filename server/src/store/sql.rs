@@ -148,15 +148,6 @@ impl SqlStore {
     }
 }
 
-fn form_name(form: proto::Form) -> &'static str {
-    match form {
-        proto::Form::Curves => "curves",
-        proto::Form::Surface => "surface",
-        proto::Form::Bezier => "bezier",
-        proto::Form::Analytic => "analytic",
-    }
-}
-
 /// The claim of a queue table's oldest claimable row, for worker `$2` with a lease
 /// until `$3` (`$1` is now), writing `set` too and returning `returning`. Claimable:
 /// queued, or running on a lease that ran out; the outer test keeps a row that changed
@@ -483,7 +474,7 @@ impl Store for SqlStore {
             )
             .bind(&id)
             .bind(&m.measurement)
-            .bind(form_name(m.document.form()))
+            .bind(m.document.form().as_str())
             .bind(now)
             .bind(&m.team)
                 .execute(&mut *tx)
@@ -659,7 +650,7 @@ impl Store for SqlStore {
                 (Some(doc), _) => (
                     encode("material document", doc)?,
                     None,
-                    Some(form_name(doc.form())),
+                    Some(doc.form().as_str()),
                 ),
                 (None, Some(to)) => {
                     let old = sqlx::query(
@@ -673,7 +664,7 @@ impl Store for SqlStore {
                     let document: String = old.try_get("document")?;
                     let form =
                         json::<proto::MaterialDocument>("material document", &document)?.form();
-                    (document, old.try_get("report")?, Some(form_name(form)))
+                    (document, old.try_get("report")?, Some(form.as_str()))
                 }
                 (None, None) => (row.try_get("document")?, row.try_get("report")?, None),
             };
