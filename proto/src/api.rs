@@ -33,11 +33,110 @@ pub struct MeasurementSummary {
     pub brdf_max: [f64; 3],
 }
 
-/// `POST /v1/fits`.
+/// `POST /v1/fits`: an ISF fit or an analytic fit of a stored measurement. Each kind
+/// holds only its own settings. On the wire it is one flat object, [`FitRequestBody`],
+/// whose `kind` (default `isf`) says which; a field of the other kind is an error.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "FitRequestBody", into = "FitRequestBody")]
+pub enum FitRequest {
+    Isf(IsfFitRequest),
+    Analytic(AnalyticFitRequest),
+}
+
+/// What every fit request says: what to fit, what to call the result, how long to try.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FitCommon {
+    /// The measurement id.
+    pub measurement: String,
+    /// Name of the new material [default: the measurement's name].
+    pub name: Option<String>,
+    pub tags: Option<Vec<String>>,
+    /// Wall-clock budget of the fit, seconds (capped by the server's limit).
+    pub time_budget_s: Option<f64>,
+}
+
+/// The rational ISF fit (Differential Correction).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct IsfFitRequest {
+    pub common: FitCommon,
+    /// `render` (the weighted DCA of SPEC §10, splits and form chosen by Elog) or
+    /// `absolute` (the thesis's L∞) [default: render].
+    pub objective: Option<String>,
+    /// `curves` or `surface` [default: chosen by Elog]; never `analytic`.
+    pub form: Option<Form>,
+    /// Coefficient budget ("at most"): per curve for curves, in total for surface.
+    pub coeffs: Option<u32>,
+    pub basis: Option<Basis>,
+}
+
+/// A nonlinear least-squares fit of an analytic model.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct AnalyticFitRequest {
+    pub common: FitCommon,
+    /// `ggx`, `cook-torrance`, `blinn-phong`, `ward`, `ashikhmin-shirley`, `lafortune` or
+    /// `lambert`.
+    pub model: String,
+    /// Specular lobes, 1 or 2 [default: 1].
+    pub lobes: Option<u32>,
+    /// `ngan` or `isf` [default: ngan].
+    pub objective: Option<String>,
+    /// Fit every channel on its own instead of one shared lobe shape.
+    pub per_channel: Option<bool>,
+}
+
+impl FitRequest {
+    /// The default ISF fit of `measurement`.
+    pub fn isf(measurement: impl Into<String>) -> FitRequest {
+        FitRequest::Isf(IsfFitRequest {
+            common: FitCommon {
+                measurement: measurement.into(),
+                ..FitCommon::default()
+            },
+            ..IsfFitRequest::default()
+        })
+    }
+
+    /// A one-lobe analytic fit of `model` to `measurement`.
+    pub fn analytic(measurement: impl Into<String>, model: impl Into<String>) -> FitRequest {
+        FitRequest::Analytic(AnalyticFitRequest {
+            common: FitCommon {
+                measurement: measurement.into(),
+                ..FitCommon::default()
+            },
+            model: model.into(),
+            ..AnalyticFitRequest::default()
+        })
+    }
+
+    pub fn kind(&self) -> FitKind {
+        match self {
+            FitRequest::Isf(_) => FitKind::Isf,
+            FitRequest::Analytic(_) => FitKind::Analytic,
+        }
+    }
+
+    pub fn common(&self) -> &FitCommon {
+        match self {
+            FitRequest::Isf(r) => &r.common,
+            FitRequest::Analytic(r) => &r.common,
+        }
+    }
+
+    pub fn common_mut(&mut self) -> &mut FitCommon {
+        match self {
+            FitRequest::Isf(r) => &mut r.common,
+            FitRequest::Analytic(r) => &mut r.common,
+        }
+    }
+}
+
+/// `POST /v1/fits`, and a job's `request`: an ISF fit (`kind` absent or `isf`) or an
+/// analytic fit (`kind` `analytic`, with a `model`); a field of the other kind is a 400.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[cfg_attr(feature = "openapi", schema(as = FitRequest))]
 #[serde(deny_unknown_fields)]
-pub struct FitRequest {
+pub struct FitRequestBody {
     /// The measurement id.
     pub measurement: String,
     /// `isf` (the rational fit) or `analytic` [default: isf].
@@ -73,6 +172,106 @@ pub struct FitRequest {
     /// Wall-clock budget of the fit, seconds (capped by the server's limit).
     #[serde(default)]
     pub time_budget_s: Option<f64>,
+}
+
+impl TryFrom<FitRequestBody> for FitRequest {
+    type Error = String;
+
+    /// The request of the kind `kind` names, when no field of the other kind is set.
+    fn try_from(b: FitRequestBody) -> Result<FitRequest, String> {
+        let common = FitCommon {
+            measurement: b.measurement,
+            name: b.name,
+            tags: b.tags,
+            time_budget_s: b.time_budget_s,
+        };
+        let first_set = |fields: &[(&'static str, bool)]| {
+            fields.iter().find(|(_, set)| *set).map(|(field, _)| *field)
+        };
+        match b.kind.unwrap_or_default() {
+            FitKind::Isf => {
+                let analytic_only = [
+                    ("model", b.model.is_some()),
+                    ("lobes", b.lobes.is_some()),
+                    ("per_channel", b.per_channel.is_some()),
+                ];
+                if let Some(field) = first_set(&analytic_only) {
+                    return Err(format!(
+                        "{field} applies to analytic fits; add \"kind\": \"analytic\""
+                    ));
+                }
+                if b.form == Some(Form::Analytic) {
+                    return Err(
+                        "form analytic is not an ISF form; send \"kind\": \"analytic\" with a model"
+                            .into(),
+                    );
+                }
+                Ok(FitRequest::Isf(IsfFitRequest {
+                    common,
+                    objective: b.objective,
+                    form: b.form,
+                    coeffs: b.coeffs,
+                    basis: b.basis,
+                }))
+            }
+            FitKind::Analytic => {
+                let isf_only = [
+                    ("form", b.form.is_some()),
+                    ("coeffs", b.coeffs.is_some()),
+                    ("basis", b.basis.is_some()),
+                ];
+                if let Some(field) = first_set(&isf_only) {
+                    return Err(format!("{field} applies to ISF fits, not to kind analytic"));
+                }
+                let model = b.model.ok_or_else(|| {
+                    "an analytic fit needs a model (e.g. \"model\": \"ggx\")".to_string()
+                })?;
+                Ok(FitRequest::Analytic(AnalyticFitRequest {
+                    common,
+                    model,
+                    lobes: b.lobes,
+                    objective: b.objective,
+                    per_channel: b.per_channel,
+                }))
+            }
+        }
+    }
+}
+
+impl From<FitRequest> for FitRequestBody {
+    fn from(r: FitRequest) -> FitRequestBody {
+        let kind = Some(r.kind());
+        let (common, body) = match r {
+            FitRequest::Isf(r) => (
+                r.common,
+                FitRequestBody {
+                    objective: r.objective,
+                    form: r.form,
+                    coeffs: r.coeffs,
+                    basis: r.basis,
+                    ..FitRequestBody::default()
+                },
+            ),
+            FitRequest::Analytic(r) => (
+                r.common,
+                FitRequestBody {
+                    model: Some(r.model),
+                    lobes: r.lobes,
+                    objective: r.objective,
+                    per_channel: r.per_channel,
+                    ..FitRequestBody::default()
+                },
+            ),
+        };
+        FitRequestBody {
+            measurement: common.measurement,
+            kind,
+            name: common.name,
+            tags: common.tags,
+            time_budget_s: common.time_budget_s,
+            ..body
+        }
+    }
 }
 
 /// Which fit a job runs.
@@ -147,6 +346,7 @@ pub struct Job {
     pub id: String,
     pub state: JobState,
     pub measurement: String,
+    #[cfg_attr(feature = "openapi", schema(value_type = FitRequestBody))]
     pub request: FitRequest,
     #[serde(default)]
     pub progress: JobProgress,
@@ -305,4 +505,101 @@ pub struct MaterialPatch {
 pub struct Team {
     pub id: String,
     pub name: String,
+}
+
+#[cfg(test)]
+mod fit_request_tests {
+    use super::*;
+
+    fn parse(json: &str) -> Result<FitRequest, String> {
+        serde_json::from_str(json).map_err(|e| e.to_string())
+    }
+
+    /// A request without `kind` is an ISF fit, as it always was; jobs stored before the
+    /// type was an enum (no kind, nulls for the other kind's fields) read back.
+    #[test]
+    fn a_request_without_kind_is_an_isf_fit_and_old_stored_requests_read_back() {
+        let r = parse(r#"{"measurement": "m", "coeffs": 6}"#).expect("isf");
+        assert_eq!(r.kind(), FitKind::Isf);
+        let FitRequest::Isf(isf) = &r else {
+            panic!("{r:?}")
+        };
+        assert_eq!(
+            (isf.common.measurement.as_str(), isf.coeffs),
+            ("m", Some(6))
+        );
+        let stored = r#"{"measurement":"m","kind":null,"model":null,"lobes":null,
+            "objective":null,"per_channel":null,"form":"curves","coeffs":8,"basis":null,
+            "name":"n","tags":["a"],"time_budget_s":null}"#;
+        let old = parse(stored).expect("stored");
+        assert_eq!(old.common().tags.as_deref(), Some(&["a".to_string()][..]));
+    }
+
+    #[test]
+    fn each_kind_round_trips_through_its_wire_form() {
+        let mut analytic = FitRequest::analytic("m", "ggx");
+        if let FitRequest::Analytic(a) = &mut analytic {
+            a.lobes = Some(2);
+            a.per_channel = Some(true);
+        }
+        analytic.common_mut().name = Some("gold".into());
+        let mut isf = FitRequest::isf("m");
+        if let FitRequest::Isf(i) = &mut isf {
+            i.form = Some(Form::Surface);
+            i.basis = Some(Basis::Bernstein);
+        }
+        for r in [analytic, isf] {
+            let json = serde_json::to_string(&r).expect("serialise");
+            assert!(
+                json.contains(&format!(
+                    "\"kind\":\"{}\"",
+                    match r.kind() {
+                        FitKind::Isf => "isf",
+                        FitKind::Analytic => "analytic",
+                    }
+                )),
+                "{json}"
+            );
+            assert_eq!(parse(&json).expect("parse back"), r);
+        }
+    }
+
+    /// A field of the other kind, or an analytic fit without its model, is refused with
+    /// the field named.
+    #[test]
+    fn fields_of_the_other_kind_are_refused_by_name() {
+        for (json, field) in [
+            (
+                r#"{"measurement": "m", "model": "ggx"}"#,
+                "model applies to analytic fits",
+            ),
+            (
+                r#"{"measurement": "m", "lobes": 2}"#,
+                "lobes applies to analytic fits",
+            ),
+            (
+                r#"{"measurement": "m", "form": "analytic"}"#,
+                "form analytic is not an ISF form",
+            ),
+            (
+                r#"{"measurement": "m", "kind": "analytic", "model": "ggx", "coeffs": 4}"#,
+                "coeffs applies to ISF fits",
+            ),
+            (
+                r#"{"measurement": "m", "kind": "analytic", "model": "ggx", "basis": "bernstein"}"#,
+                "basis applies to ISF fits",
+            ),
+            (
+                r#"{"measurement": "m", "kind": "analytic"}"#,
+                "needs a model",
+            ),
+            (
+                r#"{"measurement": "m", "colour": "red"}"#,
+                "unknown field `colour`",
+            ),
+        ] {
+            let e = parse(json).expect_err(json);
+            assert!(e.contains(field), "{json}: {e}");
+        }
+    }
 }

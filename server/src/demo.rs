@@ -5,7 +5,7 @@
 
 use brdf::analytic::{AnalyticModel, Brdf};
 use brdf::merl::MerlBrdf;
-use proto::{FitRequest, MeasurementInfo};
+use proto::{AnalyticFitRequest, FitCommon, FitRequest, IsfFitRequest, MeasurementInfo};
 
 use crate::error::AppError;
 use crate::http::AppState;
@@ -103,13 +103,16 @@ pub async fn seed(state: &AppState) -> Result<(), AppError> {
         state
             .jobs
             .submit(
-                FitRequest {
-                    measurement: digest.clone(),
+                FitRequest::Isf(IsfFitRequest {
+                    common: FitCommon {
+                        measurement: digest.clone(),
+                        name: Some(name.into()),
+                        tags: Some(tags),
+                        time_budget_s: None,
+                    },
                     coeffs: Some(8),
-                    name: Some(name.into()),
-                    tags: Some(tags),
                     ..Default::default()
-                },
+                }),
                 None,
             )
             .await?;
@@ -118,14 +121,16 @@ pub async fn seed(state: &AppState) -> Result<(), AppError> {
             state
                 .jobs
                 .submit(
-                    FitRequest {
-                        measurement: digest,
-                        kind: Some(proto::FitKind::Analytic),
-                        model: Some("ggx".into()),
-                        name: Some(format!("{name}-ggx")),
-                        tags: Some(vec!["demo".into(), "analytic".into()]),
+                    FitRequest::Analytic(AnalyticFitRequest {
+                        common: FitCommon {
+                            measurement: digest,
+                            name: Some(format!("{name}-ggx")),
+                            tags: Some(vec!["demo".into(), "analytic".into()]),
+                            time_budget_s: None,
+                        },
+                        model: "ggx".into(),
                         ..Default::default()
-                    },
+                    }),
                     None,
                 )
                 .await?;

@@ -67,11 +67,14 @@ async fn put_measurement(store: &SqlStore, team: Option<&str>) -> MeasurementInf
 }
 
 fn fit_request(measurement: &str) -> FitRequest {
-    FitRequest {
-        measurement: measurement.into(),
+    FitRequest::Isf(proto::IsfFitRequest {
+        common: proto::FitCommon {
+            measurement: measurement.into(),
+            ..Default::default()
+        },
         coeffs: Some(5),
         ..Default::default()
-    }
+    })
 }
 
 /// A queued job of a fresh measurement, claimed by `worker` for `lease_ms` when given.

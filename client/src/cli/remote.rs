@@ -86,29 +86,28 @@ pub(crate) fn remote_fit(remote: &Remote, a: FitArgs) -> Result<()> {
     } else {
         a.file.display().to_string()
     };
+    let common = proto::FitCommon {
+        measurement,
+        name: a.name.clone(),
+        tags: None,
+        time_budget_s: Some(a.time_budget),
+    };
     let request = match &a.model {
         // The same flags as a local analytic fit.
-        Some(model) => proto::FitRequest {
-            measurement,
-            kind: Some(proto::FitKind::Analytic),
-            model: Some(model.clone()),
+        Some(model) => proto::FitRequest::Analytic(proto::AnalyticFitRequest {
+            common,
+            model: model.clone(),
             lobes: Some(a.lobes),
             objective: Some(a.objective.clone().unwrap_or_else(|| "ngan".into())),
             per_channel: Some(a.per_channel),
-            name: a.name.clone(),
-            time_budget_s: Some(a.time_budget),
-            ..Default::default()
-        },
-        None => proto::FitRequest {
-            measurement,
+        }),
+        None => proto::FitRequest::Isf(proto::IsfFitRequest {
+            common,
             form: (!matches!(a.form, FormArg::Auto)).then(|| a.form.into()),
             objective: a.objective.clone(),
             coeffs: Some(a.coeffs),
             basis: Some(a.basis.into()),
-            name: a.name.clone(),
-            time_budget_s: Some(a.time_budget),
-            ..Default::default()
-        },
+        }),
     };
     let created = client.fit(&request)?;
     // A live progress line from the job's event stream (hidden when stderr is not a terminal).

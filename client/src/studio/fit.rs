@@ -87,25 +87,26 @@ impl Studio {
                 }
             };
             let request = client.upload_file(&path).and_then(|info| {
+                let common = proto::FitCommon {
+                    measurement: info.id,
+                    name,
+                    tags,
+                    time_budget_s: None,
+                };
                 let req = if model == "isf" {
-                    proto::FitRequest {
-                        measurement: info.id,
+                    proto::FitRequest::Isf(proto::IsfFitRequest {
+                        common,
                         coeffs: Some(coeffs),
                         form: Some(form),
-                        name,
-                        tags,
                         ..Default::default()
-                    }
+                    })
                 } else {
-                    proto::FitRequest {
-                        measurement: info.id,
-                        kind: Some(proto::FitKind::Analytic),
-                        model: Some(model.clone()),
+                    proto::FitRequest::Analytic(proto::AnalyticFitRequest {
+                        common,
+                        model: model.clone(),
                         lobes: Some(lobes),
-                        name,
-                        tags,
                         ..Default::default()
-                    }
+                    })
                 };
                 client.fit(&req)
             });

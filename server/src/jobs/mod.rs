@@ -20,7 +20,7 @@ use std::time::Duration;
 
 use brdf::analytic_fit::{AnalyticFit, AnalyticFitOptions, StartEvent};
 use brdf::fit::{FitEvent, FitOptions, Part, Source};
-use proto::{FitKind, FitRequest, Job, JobEvent, JobProgress, JobState};
+use proto::{AnalyticFitRequest, FitRequest, IsfFitRequest, Job, JobEvent, JobProgress, JobState};
 use tokio::sync::{Notify, broadcast};
 
 use crate::error::AppError;
@@ -164,17 +164,19 @@ impl Jobs {
     pub async fn submit(&self, request: FitRequest, team: Option<String>) -> Result<Job, AppError> {
         if self
             .store
-            .measurement(&request.measurement, team.clone())
+            .measurement(&request.common().measurement, team.clone())
             .await?
             .is_none()
         {
             return Err(AppError::NotFound {
                 what: "measurement",
-                id: request.measurement,
+                id: request.common().measurement.clone(),
             });
         }
         validate_kind(&request)?;
-        if let Some(c) = request.coeffs
+        if let FitRequest::Isf(IsfFitRequest {
+            coeffs: Some(c), ..
+        }) = request
             && !(2..=brdf::fit::MAX_COEFFICIENTS).contains(&c)
         {
             return Err(AppError::BadRequest(format!(
@@ -182,7 +184,7 @@ impl Jobs {
                 brdf::fit::MAX_COEFFICIENTS
             )));
         }
-        if let Some(t) = request.time_budget_s
+        if let Some(t) = request.common().time_budget_s
             && !(t.is_finite() && t > 0.0)
         {
             return Err(AppError::BadRequest(format!(
@@ -367,6 +369,7 @@ impl Jobs {
             .map_err(|e| format!("the measurement's blob is unreadable: {e}"));
         let budget = job
             .request
+            .common()
             .time_budget_s
             .unwrap_or(self.limits.fit_time_budget_s)
             .min(self.limits.fit_time_budget_s);
@@ -501,6 +504,7 @@ impl Jobs {
     ) -> Result<String, AppError> {
         let name = job
             .request
+            .common()
             .name
             .clone()
             .or_else(|| info.and_then(|i| i.name.clone()))
@@ -534,7 +538,7 @@ impl Jobs {
             .create_material(NewMaterial {
                 name,
                 description: String::new(),
-                tags: job.request.tags.clone().unwrap_or_default(),
+                tags: job.request.common().tags.clone().unwrap_or_default(),
                 measurement: Some(job.measurement.clone()),
                 document,
                 report,
@@ -600,68 +604,33 @@ impl FitDone {
     }
 }
 
-/// Checks the fields that belong to the other kind of fit are absent, and the analytic
-/// settings parse, so a bad request is a 400 before it is queued.
+/// Checks the settings name what this server knows (an objective, a model), so a bad
+/// request is a 400 before it is queued; that each field belongs to its kind of fit the
+/// request's type already says.
 fn validate_kind(request: &FitRequest) -> Result<(), AppError> {
-    match request.kind.unwrap_or_default() {
-        FitKind::Isf => {
-            let analytic_only = [
-                ("model", request.model.is_some()),
-                ("lobes", request.lobes.is_some()),
-                ("per_channel", request.per_channel.is_some()),
-            ];
-            if let Some((field, _)) = analytic_only.iter().find(|(_, set)| *set) {
-                return Err(AppError::BadRequest(format!(
-                    "{field} applies to analytic fits; add \"kind\": \"analytic\""
-                )));
-            }
-            if let Some(objective) = &request.objective {
+    match request {
+        FitRequest::Isf(r) => {
+            if let Some(objective) = &r.objective {
                 brdf::fit::Objective::parse(objective).map_err(|_| {
                     AppError::BadRequest(format!(
                         "objective {objective:?}: an ISF fit takes render or absolute (ngan and isf are analytic objectives)"
                     ))
                 })?;
             }
-            if request.form == Some(proto::Form::Analytic) {
-                return Err(AppError::BadRequest(
-                    "form analytic is not an ISF form; send \"kind\": \"analytic\" with a model"
-                        .into(),
-                ));
-            }
             Ok(())
         }
-        FitKind::Analytic => {
-            let isf_only = [
-                ("form", request.form.is_some()),
-                ("coeffs", request.coeffs.is_some()),
-                ("basis", request.basis.is_some()),
-            ];
-            if let Some((field, _)) = isf_only.iter().find(|(_, set)| *set) {
-                return Err(AppError::BadRequest(format!(
-                    "{field} applies to ISF fits, not to kind analytic"
-                )));
-            }
-            analytic_options(request, 60.0)
-                .map(|_| ())
-                .map_err(|e| AppError::BadRequest(e.to_string()))
-        }
+        FitRequest::Analytic(r) => analytic_options(r, 60.0)
+            .map(|_| ())
+            .map_err(|e| AppError::BadRequest(e.to_string())),
     }
 }
 
 /// The options of an analytic fit request.
 fn analytic_options(
-    request: &FitRequest,
+    request: &AnalyticFitRequest,
     budget_s: f64,
 ) -> Result<AnalyticFitOptions, brdf::BrdfError> {
-    let model = request.model.as_deref().ok_or_else(|| {
-        brdf::BrdfError::param(
-            "model",
-            format!(
-                "an analytic fit needs a model, one of {:?}",
-                brdf::analytic_fit::ModelKind::NAMES
-            ),
-        )
-    })?;
+    let model = request.model.as_str();
     let lobes = request.lobes.unwrap_or(1);
     if !(1..=2).contains(&lobes) {
         return Err(brdf::BrdfError::param(
@@ -716,34 +685,20 @@ fn fit_blocking(
 ) -> Result<FitDone, String> {
     let measurement =
         crate::store::parse_measurement(measurement_bytes).map_err(|e| e.to_string())?;
-    if request.kind == Some(FitKind::Analytic) {
-        let options = analytic_options(request, budget_s).map_err(|e| e.to_string())?;
-        let observer = |ev: &StartEvent| {
-            if let Ok(mut p) = progress.lock() {
-                p.iterations += 1;
-                p.last_delta = ev.cost;
-                p.elapsed_ms = started.elapsed().as_secs_f64() * 1e3;
-            }
-            emit(JobEvent::AnalyticStart {
-                channels: ev.channels.iter().map(|&c| ["r", "g", "b"][c]).collect(),
-                start: ev.start as u32,
-                cost: ev.cost,
-                evaluations: ev.evaluations as u64,
-                elapsed_ms: ev.elapsed_ms,
-            });
-            if cancel.load(Ordering::Relaxed) {
-                ControlFlow::Break(())
-            } else {
-                ControlFlow::Continue(())
-            }
-        };
-        let fit = brdf::analytic_fit::fit_analytic_observed(&measurement, &options, &observer)
-            .map_err(|e| e.to_string())?;
-        return Ok(FitDone::Analytic {
-            fit: Box::new(fit),
-            options,
-        });
-    }
+    let request = match request {
+        FitRequest::Isf(r) => r,
+        FitRequest::Analytic(r) => {
+            return fit_analytic_blocking(
+                &measurement,
+                r,
+                budget_s,
+                cancel,
+                progress,
+                started,
+                emit,
+            );
+        }
+    };
     let defaults = FitOptions::default();
     let options = FitOptions {
         form: request.form.unwrap_or(defaults.form),
@@ -780,6 +735,44 @@ fn fit_blocking(
         brdf::fit::fit_measurement(&measurement, &options, &observer).map_err(|e| e.to_string())?;
     Ok(FitDone::Isf {
         output: Box::new(output),
+        options,
+    })
+}
+
+/// An analytic fit, on the fit's blocking thread.
+fn fit_analytic_blocking(
+    measurement: &brdf::Measurement,
+    request: &AnalyticFitRequest,
+    budget_s: f64,
+    cancel: &AtomicBool,
+    progress: &Mutex<JobProgress>,
+    started: std::time::Instant,
+    emit: &(dyn Fn(JobEvent) + Sync),
+) -> Result<FitDone, String> {
+    let options = analytic_options(request, budget_s).map_err(|e| e.to_string())?;
+    let observer = |ev: &StartEvent| {
+        if let Ok(mut p) = progress.lock() {
+            p.iterations += 1;
+            p.last_delta = ev.cost;
+            p.elapsed_ms = started.elapsed().as_secs_f64() * 1e3;
+        }
+        emit(JobEvent::AnalyticStart {
+            channels: ev.channels.iter().map(|&c| ["r", "g", "b"][c]).collect(),
+            start: ev.start as u32,
+            cost: ev.cost,
+            evaluations: ev.evaluations as u64,
+            elapsed_ms: ev.elapsed_ms,
+        });
+        if cancel.load(Ordering::Relaxed) {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
+    };
+    let fit = brdf::analytic_fit::fit_analytic_observed(measurement, &options, &observer)
+        .map_err(|e| e.to_string())?;
+    Ok(FitDone::Analytic {
+        fit: Box::new(fit),
         options,
     })
 }

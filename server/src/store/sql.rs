@@ -264,7 +264,7 @@ impl Store for SqlStore {
             let job = Job {
                 id: new_id(),
                 state: JobState::Queued,
-                measurement: request.measurement.clone(),
+                measurement: request.common().measurement.clone(),
                 request,
                 progress: JobProgress::default(),
                 material: None,

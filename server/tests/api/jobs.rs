@@ -249,11 +249,14 @@ async fn a_job_left_running_by_a_stopped_server_is_requeued_and_finished() {
             .put_measurement(info, &staged, None)
             .await
             .expect("put");
-        let request = proto::FitRequest {
-            measurement: id,
+        let request = proto::FitRequest::Isf(proto::IsfFitRequest {
+            common: proto::FitCommon {
+                measurement: id,
+                ..Default::default()
+            },
             coeffs: Some(5),
             ..Default::default()
-        };
+        });
         store.create_job(request, None).await.expect("job");
         let running = store
             .claim_job("a-dead-server", 60_000)
