@@ -191,6 +191,14 @@ impl Client {
         self.finish_bytes(&url, result)
     }
 
+    /// A stored measurement's bytes (`GET /v1/measurements/{id}/data`), e.g. to render
+    /// it as the reference beside a fit.
+    pub fn measurement_data(&self, id: &str) -> Result<Vec<u8>> {
+        let url = self.url(&format!("/v1/measurements/{}/data", percent_encode(id)));
+        let result = self.auth(self.agent.get(&url)).call();
+        Ok(self.finish_bytes(&url, result)?.bytes)
+    }
+
     /// A plot of a library material: `kind` = isf, curves or convergence.
     pub fn plot_png(&self, id: &str, kind: &str) -> Result<Fetched> {
         let url = self.url(&format!(

@@ -127,6 +127,13 @@ fn the_studio_browses_fits_and_edits_against_a_real_server() {
         s.viewer.compare.is_some()
     });
     harness.get_by_label("measured | fit | difference");
+    // Drawn here, from the viewer's camera and light (the material's measurement was
+    // fetched from the server), not from the server's preset camera.
+    let note = harness.state().viewer.compare.as_ref().map(|c| c.1.clone());
+    assert_eq!(
+        note.as_deref(),
+        Some("from this view and light, rendered here")
+    );
     harness.get_by_label("Boundary curves").click();
     wait(&mut harness, "the curves plot", |s| {
         s.viewer.plot.as_ref().is_some_and(|p| p.0 == "curves")

@@ -58,7 +58,8 @@ pub enum Msg {
     /// The viewer's render on the window's device: the registered texture.
     ViewedOnDevice(Result<(egui::TextureId, f64, String), String>),
     /// measured | fit | difference, PNG.
-    Compared(Result<Vec<u8>, String>),
+    /// Measured | fit | difference (PNG) and where it was seen from.
+    Compared(Result<(Vec<u8>, String), String>),
     /// An ISF plot (`isf` or `curves`), PNG.
     Plotted(&'static str, Result<Vec<u8>, String>),
     CurvesRendered(Result<(egui::ColorImage, f64), String>),

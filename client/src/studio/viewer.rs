@@ -33,6 +33,72 @@ pub const MAX_VIEW_PX: u32 = 1024;
 /// 4/3 of the last). A sun needs one pass: it is not sampled.
 const ENV_PASSES_SPP: [u32; 4] = [8, 32, 128, 512];
 
+/// Side of each panel of measured | fit | difference, pixels.
+const COMPARE_PX: u32 = 192;
+/// Environment samples per pixel of each compare panel.
+const COMPARE_SPP: u32 = 64;
+
+/// The measurement of the last compare, by id, kept so that the next compare of the
+/// same material does not fetch it again.
+type MeasuredCache = Arc<std::sync::Mutex<Option<(String, Arc<render::RenderMaterial>)>>>;
+
+/// The stored measurement of material `id` (at `version`) as a render material: from
+/// `cache` when it holds that measurement, else fetched and parsed.
+fn measured_material(
+    c: &crate::Client,
+    id: &str,
+    version: u32,
+    cache: &MeasuredCache,
+) -> Result<Arc<render::RenderMaterial>, String> {
+    let material = c
+        .material(id, Some(version))
+        .map_err(|e| super::describe(&e))?;
+    let Some(measurement) = material.measurement else {
+        return Err("the material has no stored measurement".into());
+    };
+    if let Ok(held) = cache.lock()
+        && let Some((held_id, m)) = held.as_ref()
+        && *held_id == measurement
+    {
+        return Ok(Arc::clone(m));
+    }
+    let bytes = c
+        .measurement_data(&measurement)
+        .map_err(|e| super::describe(&e))?;
+    let m = match brdf::Measurement::read(std::io::Cursor::new(bytes)) {
+        Ok(brdf::Measurement::Merl(m)) => Arc::new(render::RenderMaterial::Measured(Arc::new(m))),
+        Ok(_) => return Err("only MERL measurements render as references".into()),
+        Err(e) => return Err(format!("the measurement does not read: {e}")),
+    };
+    if let Ok(mut held) = cache.lock() {
+        *held = Some((measurement, Arc::clone(&m)));
+    }
+    Ok(m)
+}
+
+/// Renders `scene` in the measured reference and in the fit, and puts them side by
+/// side with their difference (and its colour bar), as a PNG.
+fn compare_here(
+    scene: &Scene,
+    fit: Arc<render::RenderMaterial>,
+    measured: Arc<render::RenderMaterial>,
+) -> Result<Vec<u8>, String> {
+    let r = renderer();
+    let draw = |m: Arc<render::RenderMaterial>| {
+        render::prepare(
+            scene,
+            &render::SingleMaterial(m),
+            render::FileAccess::Allowed,
+        )
+        .and_then(|prepared| r.render(&prepared))
+        .map_err(|e| e.to_string())
+    };
+    let (reference, fitted) = (draw(measured)?, draw(fit)?);
+    render::post::side_by_side(&reference.image, &fitted.image, fitted.exposure_ev)
+        .and_then(|(img, _)| render::post::encode_png(&img))
+        .map_err(|e| e.to_string())
+}
+
 /// What the viewer shows.
 #[derive(Debug, Clone)]
 pub struct Subject {
@@ -293,7 +359,10 @@ pub struct Viewer {
     pub renderer: String,
     busy: bool,
     dirty: bool,
-    pub compare: Option<egui::TextureHandle>,
+    /// Measured | fit | difference, and where it was seen from.
+    pub compare: Option<(egui::TextureHandle, String)>,
+    /// The last measurement fetched for a compare: its id and its render material.
+    measured: MeasuredCache,
     pub plot: Option<(String, egui::TextureHandle)>,
     pub pick: Option<Pick>,
     pub error: Option<String>,
@@ -475,25 +544,33 @@ impl Viewer {
         }
     }
 
-    /// Fetches measured | fit | difference from the service.
+    /// Measured | fit | difference from the viewer's own camera and light, rendered
+    /// here from the material's stored measurement (fetched once, then kept); from the
+    /// server's preset camera when the measurement cannot be had here.
     pub fn request_compare(&mut self, worker: &Worker) {
         let Some(s) = &self.subject else { return };
-        let id = s.id.clone();
+        let (id, version, fit) = (s.id.clone(), s.version, Arc::clone(&s.material));
+        let scene = self.settings.scene(COMPARE_PX, COMPARE_SPP);
+        let measured = Arc::clone(&self.measured);
         let light = match self.settings.lighting {
             Lighting::Sun => proto::LightPreset::Sun,
             Lighting::Sky | Lighting::File => proto::LightPreset::Env,
         };
-        let scene = match self.settings.shape {
+        let preset = match self.settings.shape {
             Shape::Sphere => proto::ScenePreset::Sphere,
             Shape::ShaderBall => proto::ScenePreset::ShaderBall,
             Shape::Plane => proto::ScenePreset::Plane,
         };
         worker.spawn(move |c| {
-            Msg::Compared(
-                c.preview_png(&id, scene, light, 192, None, true)
-                    .map(|f| f.bytes)
+            let here = measured_material(c, &id, version, &measured)
+                .and_then(|m| compare_here(&scene, fit, m));
+            Msg::Compared(match here {
+                Ok(png) => Ok((png, "from this view and light, rendered here".into())),
+                Err(why) => c
+                    .preview_png(&id, preset, light, COMPARE_PX, None, true)
+                    .map(|f| (f.bytes, format!("from the server's preset camera: {why}")))
                     .map_err(|e| super::describe(&e)),
-            )
+            })
         });
     }
 
@@ -511,10 +588,10 @@ impl Viewer {
         });
     }
 
-    pub fn compared(&mut self, ctx: &egui::Context, result: Result<Vec<u8>, String>) {
-        match result.and_then(|png| load_png(ctx, "compare", &png)) {
-            Ok(t) => {
-                self.compare = Some(t);
+    pub fn compared(&mut self, ctx: &egui::Context, result: Result<(Vec<u8>, String), String>) {
+        match result.and_then(|(png, note)| Ok((load_png(ctx, "compare", &png)?, note))) {
+            Ok((t, note)) => {
+                self.compare = Some((t, note));
                 self.error = None;
             }
             Err(e) => self.error = Some(e),
@@ -741,8 +818,10 @@ impl Viewer {
                 self.request_plot(worker, "curves");
             }
         });
-        if let Some(t) = &self.compare {
-            ui.label("measured | fit | difference");
+        if let Some((t, note)) = &self.compare {
+            ui.label("measured | fit | difference")
+                .on_hover_text(note.as_str());
+            ui.small(note.as_str());
             // Three square panels over the difference's colour bar: keep the aspect.
             let size = t.size_vec2();
             let w = ui.available_width().min(576.0);
