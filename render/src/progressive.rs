@@ -146,6 +146,22 @@ impl PassCost {
     }
 }
 
+/// Sets `scene`'s environment to draw `pass_spp` more samples per pixel after the
+/// `done` drawn by earlier passes: both strategies continue their sequences where those
+/// passes stopped, and the split of the running total is the one-pass split of that
+/// total, so the passes' sample-weighted mean is the one-pass render of the total. A
+/// scene without an environment is left as it is.
+pub fn continue_sequences(scene: &mut PreparedScene, done: u32, pass_spp: u32) {
+    if let Some(env) = scene.env.as_mut() {
+        let total = done + pass_spp;
+        let (bsdf_done, bsdf_total) = (env.bsdf_share_of(done), env.bsdf_share_of(total));
+        env.bsdf_sample_offset = bsdf_done;
+        env.light_sample_offset = done - bsdf_done;
+        let bsdf = bsdf_total - bsdf_done;
+        env.set_samples_per_pixel(pass_spp - bsdf, bsdf);
+    }
+}
+
 /// Renders `scene` progressively with `render_pass`, which draws the scene it is given
 /// (its environment's sample counts and offset set for that pass) and returns linear
 /// RGBA. The first pass has 4 samples per pixel and the second at most as many; each
@@ -164,16 +180,7 @@ pub fn render<E>(
     let mut noise = None;
     let mut cost = PassCost::default();
     loop {
-        if let Some(env) = pass_scene.env.as_mut() {
-            // Both strategies continue from where the previous passes stopped, and the
-            // split of the running total is the one-pass split of that total.
-            let (done, total) = (acc.samples, acc.samples + pass_spp);
-            let (bsdf_done, bsdf_total) = (env.bsdf_share_of(done), env.bsdf_share_of(total));
-            env.bsdf_sample_offset = bsdf_done;
-            env.light_sample_offset = done - bsdf_done;
-            let bsdf = bsdf_total - bsdf_done;
-            env.set_samples_per_pixel(pass_spp - bsdf, bsdf);
-        }
+        continue_sequences(&mut pass_scene, acc.samples, pass_spp);
         let pass_start = Instant::now();
         let pixels = render_pass(&pass_scene)?;
         let pass_ms = pass_start.elapsed().as_secs_f64() * 1e3;

@@ -15,6 +15,9 @@ use super::{Msg, Studio, describe, error_label, note_field, note_or, renderer};
 
 /// Side of the 3-D result, pixels.
 const PREVIEW_PX: u32 = 240;
+/// Vertical field of view of the 3-D result zoomed to the highlight, degrees (the
+/// preset sphere's camera has 34°).
+const ZOOM_FOV_DEG: f32 = 11.0;
 
 /// The highlight editor's tools on the sketching plane.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -56,6 +59,8 @@ pub struct Editor {
     pub revert_to: Option<u32>,
     /// The note the next save stores in its version.
     pub note: String,
+    /// The 3-D result framed on the highlight rather than on the whole sphere.
+    pub zoom: bool,
 }
 
 impl Editor {
@@ -78,6 +83,7 @@ impl Editor {
             name: "studio highlight".into(),
             note: String::new(),
             revert_to: None,
+            zoom: false,
         }
     }
 
@@ -156,6 +162,37 @@ impl Editor {
     }
 }
 
+/// The 3-D result's scene: the preset sphere under the sun, or (`zoom`) the same camera
+/// aimed at the highlight's centre, the point of the unit sphere whose normal is the
+/// half vector h = normalize(l + v) of the light l and the view v, with a narrow field.
+fn result_scene(zoom: bool) -> render::Result<proto::Scene> {
+    let mut scene = render::scene::preset(
+        proto::ScenePreset::Sphere,
+        proto::LightPreset::Sun,
+        PREVIEW_PX,
+        proto::MaterialRef::Library {
+            id: "edited".into(),
+            version: None,
+        },
+    )?;
+    let light = scene.lights.iter().find_map(|l| match l {
+        proto::Light::Directional {
+            dir_to_light_world, ..
+        } => Some(*dir_to_light_world),
+        _ => None,
+    });
+    if let (true, Some(l)) = (zoom, light) {
+        let unit = |v: [f32; 3]| {
+            let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt().max(1e-6);
+            v.map(|c| c / n)
+        };
+        let (l, v) = (unit(l), unit(scene.camera.position));
+        scene.camera.target = unit([l[0] + v[0], l[1] + v[1], l[2] + v[2]]);
+        scene.camera.fov_y_deg = ZOOM_FOV_DEG;
+    }
+    Ok(scene)
+}
+
 impl Studio {
     /// Re-renders the edited highlight on a worker thread.
     pub fn render_editor(&mut self) {
@@ -163,21 +200,25 @@ impl Studio {
         self.editor.generation += 1;
         let generation = self.editor.generation;
         let model = Arc::new(self.editor.model.clone());
+        let zoom = self.editor.zoom;
         let (tx, ctx) = (self.tx.clone(), self.ctx.clone());
         std::thread::spawn(move || {
             let start = Instant::now();
             // Hue kept: a gold or green highlight brighter than white shows its colour,
             // not a white disk with a coloured fringe.
-            let result = renderer()
-                .strip_toned(
-                    &[Arc::new(render::RenderMaterial::Highlight(model))],
-                    proto::ScenePreset::Sphere,
-                    proto::LightPreset::Sun,
-                    PREVIEW_PX,
-                    render::ToneMap::KeepHue,
-                    &render::Cancel::default(),
-                )
-                .map(|(img, _)| {
+            let result = result_scene(zoom)
+                .and_then(|scene| {
+                    let material = render::RenderMaterial::Highlight(model);
+                    let resolver = render::SingleMaterial(Arc::new(material));
+                    render::prepare(&scene, &resolver, render::FileAccess::Denied)
+                })
+                .and_then(|prepared| renderer().render(&prepared))
+                .map(|frame| {
+                    frame
+                        .image
+                        .to_srgb8_toned(frame.exposure_ev, render::ToneMap::KeepHue)
+                })
+                .map(|img| {
                     let size = [img.width() as usize, img.height() as usize];
                     (
                         egui::ColorImage::from_rgba_unmultiplied(size, img.as_raw()),
@@ -318,6 +359,12 @@ impl Studio {
                             .fit_to_exact_size(egui::vec2(PREVIEW_PX as f32, PREVIEW_PX as f32)),
                     );
                 }
+                let zoom = ui
+                    .checkbox(&mut self.editor.zoom, "Zoom to the highlight")
+                    .on_hover_text("Frame the result on the highlight's centre, where the sun's mirror direction meets the sphere");
+                if zoom.changed() {
+                    self.render_editor();
+                }
                 if let Some(ms) = self.editor.render_ms {
                     ui.label(format!("rendered in {ms:.0} ms"));
                 }
@@ -385,7 +432,9 @@ impl Studio {
     }
 
     pub(super) fn editor_toolbar(&mut self, ui: &mut egui::Ui) {
-        ui.horizontal(|ui| {
+        // Wrapped: beside the 3-D result the row may not fit the window's width, and a
+        // clipped Undo or Redo would not answer.
+        ui.horizontal_wrapped(|ui| {
             ui.label("Key");
             for k in Key::ALL {
                 ui.selectable_value(&mut self.editor.key, k, k.name());
@@ -822,5 +871,35 @@ fn two_stop_gradient(
         angle_deg,
         layer,
         key,
+    }
+}
+
+#[cfg(test)]
+mod zoom_tests {
+    use super::*;
+
+    /// Zoomed, the 3-D result looks at the highlight's centre with a narrow field, so
+    /// the highlight covers more of the picture than on the whole sphere.
+    #[test]
+    fn zooming_frames_the_highlight_larger() {
+        let h = brdf::highlight_asset::preset("circle", 40).expect("circle");
+        let material = Arc::new(render::RenderMaterial::Highlight(Arc::new(h)));
+        let lit_share = |zoom: bool| {
+            let scene = result_scene(zoom).expect("scene");
+            let resolver = render::SingleMaterial(Arc::clone(&material));
+            let prepared =
+                render::prepare(&scene, &resolver, render::FileAccess::Denied).expect("prepare");
+            let pixels = render::cpu::render(&prepared);
+            let lit = pixels.iter().filter(|p| p[0] + p[1] + p[2] > 0.3).count();
+            lit as f64 / pixels.len() as f64
+        };
+        let (whole, zoomed) = (lit_share(false), lit_share(true));
+        assert!(whole > 0.0, "the highlight shows on the sphere");
+        assert!(zoomed > 4.0 * whole, "zoomed {zoomed} vs whole {whole}");
+        let scene = result_scene(true).expect("scene");
+        assert_eq!(scene.camera.fov_y_deg, ZOOM_FOV_DEG);
+        let t = scene.camera.target;
+        let r = (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]).sqrt();
+        assert!((r - 1.0).abs() < 1e-5, "the target lies on the unit sphere");
     }
 }

@@ -53,10 +53,10 @@ pub enum Msg {
     FitEnded(Result<String, String>),
     Rendered(u64, Result<(egui::ColorImage, f64), String>),
     Saved(Result<String, String>),
-    /// The viewer's render: image, milliseconds, renderer.
-    Viewed(Result<(egui::ColorImage, f64, String), String>),
-    /// The viewer's render on the window's device: the registered texture.
-    ViewedOnDevice(Result<(egui::TextureId, f64, String), String>),
+    /// A pass of the viewer's render: its image so far.
+    Viewed(Result<viewer::ViewPass<egui::ColorImage>, String>),
+    /// A pass of the viewer's render on the window's device: the registered texture.
+    ViewedOnDevice(Result<viewer::ViewPass<egui::TextureId>, String>),
     /// measured | fit | difference, PNG.
     /// Measured | fit | difference (PNG) and where it was seen from.
     Compared(Result<(Vec<u8>, String), String>),

@@ -380,6 +380,101 @@ pub struct Viewer {
     pub env_browser: Option<FileBrowser>,
     /// The parameter sliders of an analytic subject.
     pub analytic: Option<AnalyticEditor>,
+    /// The view being refined, between its passes.
+    refining: Option<Refining>,
+    /// Milliseconds of every pass of the view shown so far: the time to reach
+    /// `spp_shown` from the view's first pass.
+    pub refine_ms: f64,
+}
+
+/// A pass of the view, drawn: what to show (an image, or a texture on the window's
+/// device), how long it took, on what, and the view's state for the next pass.
+#[derive(Debug)]
+pub struct ViewPass<T> {
+    pub shown: T,
+    pub ms: f64,
+    pub renderer: String,
+    pub refining: Refining,
+}
+
+/// A view refined pass by pass: its scene, prepared once (mesh, materials, the
+/// environment's and the BSDF's samplers), and the running sum of the host passes.
+pub struct Refining {
+    prepared: render::PreparedScene,
+    /// Σ n_i·m_i over the passes so far: each pass's per-pixel mean m_i times its
+    /// samples n_i (linear RGBA).
+    sum: Vec<[f32; 4]>,
+    samples: u32,
+}
+
+impl std::fmt::Debug for Refining {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Refining")
+            .field("samples", &self.samples)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Refining {
+    /// The view carried over from the last pass, or the scene and material of a new
+    /// view, prepared now.
+    fn start(
+        from: Result<Refining, (Scene, Arc<render::RenderMaterial>)>,
+    ) -> render::Result<Refining> {
+        let (scene, material) = match from {
+            Ok(refining) => return Ok(refining),
+            Err(new) => new,
+        };
+        let prepared = render::prepare(
+            &scene,
+            &render::SingleMaterial(material),
+            render::FileAccess::Allowed,
+        )?;
+        let pixels = (prepared.width_px * prepared.height_px) as usize;
+        Ok(Refining {
+            prepared,
+            sum: vec![[0.0; 4]; pixels],
+            samples: 0,
+        })
+    }
+
+    /// The scene of the next host pass: the samples from those drawn so far up to
+    /// `total_spp`, continuing the sample sequences.
+    fn next_pass(&self, total_spp: u32) -> render::PreparedScene {
+        let mut scene = self.prepared.clone();
+        let more = total_spp.saturating_sub(self.samples).max(1);
+        render::progressive::continue_sequences(&mut scene, self.samples, more);
+        scene
+    }
+
+    /// The whole render to `total_spp`, from the first sample (a device pass).
+    fn whole(&self, total_spp: u32) -> render::PreparedScene {
+        let mut scene = self.prepared.clone();
+        render::progressive::continue_sequences(&mut scene, 0, total_spp.max(1));
+        scene
+    }
+
+    /// Adds a pass drawn by [`Refining::next_pass`] up to `total_spp`; the mean of
+    /// every pass so far, M = Σ n_i·m_i / Σ n_i.
+    fn add(
+        &mut self,
+        pass: &render::post::LinearImage,
+        total_spp: u32,
+    ) -> render::post::LinearImage {
+        let n = total_spp.saturating_sub(self.samples).max(1);
+        for (s, p) in self.sum.iter_mut().zip(&pass.pixels) {
+            for c in 0..4 {
+                s[c] += n as f32 * p[c];
+            }
+        }
+        self.samples += n;
+        let inv = 1.0 / self.samples as f32;
+        render::post::LinearImage {
+            width: pass.width,
+            height: pass.height,
+            pixels: self.sum.iter().map(|s| s.map(|v| v * inv)).collect(),
+        }
+    }
 }
 
 impl std::fmt::Debug for Viewer {
@@ -432,9 +527,15 @@ impl Viewer {
         };
         self.pass += 1;
         self.busy = true;
-        let scene = self.settings.scene(self.view_px.max(VIEW_PX), spp);
         self.rendering_spp = spp;
-        let material = Arc::clone(&subject.material);
+        // The first pass prepares the view; later ones continue it.
+        let refining = match self.refining.take() {
+            Some(r) if self.pass > 1 => Ok(r),
+            _ => Err((
+                self.settings.scene(self.view_px.max(VIEW_PX), spp),
+                Arc::clone(&subject.material),
+            )),
+        };
         if let Some(gpu) = &self.gpu {
             let (renderer, egui_renderer, device, previous) = (
                 Arc::clone(&gpu.renderer),
@@ -445,27 +546,34 @@ impl Viewer {
             let description = gpu.description();
             worker.spawn_local(move || {
                 let start = Instant::now();
-                let result = render::prepare(
-                    &scene,
-                    &render::SingleMaterial(material),
-                    render::FileAccess::Allowed,
-                )
-                .and_then(|prepared| renderer.render_display(&prepared, prepared.exposure_ev))
-                .and_then(|(texture, _)| renderer.wait_idle().map(|()| texture))
-                .map(|texture| {
-                    let view = texture.create_view(&Default::default());
-                    let filter = eframe::egui_wgpu::wgpu::FilterMode::Linear;
-                    let mut r = egui_renderer.write();
-                    let id = match previous {
-                        Some(id) => {
-                            r.update_egui_texture_from_wgpu_texture(&device, &view, filter, id);
-                            id
+                let result = Refining::start(refining)
+                    .and_then(|refining| {
+                        // On the device a pass is the whole render to `spp`: the texture
+                        // is shown as it is, with no host copy to add passes on.
+                        let scene = refining.whole(spp);
+                        let (texture, _) = renderer.render_display(&scene, scene.exposure_ev)?;
+                        renderer.wait_idle()?;
+                        Ok((texture, refining))
+                    })
+                    .map(|(texture, refining)| {
+                        let view = texture.create_view(&Default::default());
+                        let filter = eframe::egui_wgpu::wgpu::FilterMode::Linear;
+                        let mut r = egui_renderer.write();
+                        let id = match previous {
+                            Some(id) => {
+                                r.update_egui_texture_from_wgpu_texture(&device, &view, filter, id);
+                                id
+                            }
+                            None => r.register_native_texture(&device, &view, filter),
+                        };
+                        ViewPass {
+                            shown: id,
+                            ms: start.elapsed().as_secs_f64() * 1e3,
+                            renderer: description,
+                            refining,
                         }
-                        None => r.register_native_texture(&device, &view, filter),
-                    };
-                    (id, start.elapsed().as_secs_f64() * 1e3, description)
-                })
-                .map_err(|e| e.to_string());
+                    })
+                    .map_err(|e| e.to_string());
                 Msg::ViewedOnDevice(result)
             });
             return;
@@ -473,22 +581,24 @@ impl Viewer {
         worker.spawn_local(move || {
             let start = Instant::now();
             let r = renderer();
-            let result = render::prepare(
-                &scene,
-                &render::SingleMaterial(material),
-                render::FileAccess::Allowed,
-            )
-            .and_then(|prepared| r.render(&prepared))
-            .map(|frame| {
-                let img = frame.image.to_srgb8(frame.exposure_ev);
-                let size = [img.width() as usize, img.height() as usize];
-                (
-                    egui::ColorImage::from_rgba_unmultiplied(size, img.as_raw()),
-                    start.elapsed().as_secs_f64() * 1e3,
-                    r.description(),
-                )
-            })
-            .map_err(|e| e.to_string());
+            let result = Refining::start(refining)
+                .and_then(|mut refining| {
+                    // On the host a pass draws only the samples the last one had not:
+                    // the shown image is the running mean of every pass so far.
+                    let frame = r.render(&refining.next_pass(spp))?;
+                    let mean = refining.add(&frame.image, spp);
+                    Ok((mean.to_srgb8(frame.exposure_ev), refining))
+                })
+                .map(|(img, refining)| {
+                    let size = [img.width() as usize, img.height() as usize];
+                    ViewPass {
+                        shown: egui::ColorImage::from_rgba_unmultiplied(size, img.as_raw()),
+                        ms: start.elapsed().as_secs_f64() * 1e3,
+                        renderer: r.description(),
+                        refining,
+                    }
+                })
+                .map_err(|e| e.to_string());
             Msg::Viewed(result)
         });
     }
@@ -497,33 +607,43 @@ impl Viewer {
     pub fn rendered(
         &mut self,
         ctx: &egui::Context,
-        result: Result<(egui::ColorImage, f64, String), String>,
+        result: Result<ViewPass<egui::ColorImage>, String>,
     ) {
         self.busy = false;
         self.renders += 1;
         match result {
-            Ok((img, ms, renderer)) => {
-                self.image = Some(ctx.load_texture("viewer", img, egui::TextureOptions::LINEAR));
-                self.render_ms = Some(ms);
-                self.spp_shown = self.rendering_spp;
-                self.renderer = renderer;
-                self.error = None;
+            Ok(pass) => {
+                self.image =
+                    Some(ctx.load_texture("viewer", pass.shown, egui::TextureOptions::LINEAR));
+                self.passed(pass.ms, pass.renderer, pass.refining);
             }
             Err(e) => self.error = Some(e),
         }
     }
 
+    /// What every pass that came back updates; the view's state is kept for the next
+    /// pass unless the view changed meanwhile.
+    fn passed(&mut self, ms: f64, renderer: String, refining: Refining) {
+        self.render_ms = Some(ms);
+        self.refine_ms = if self.pass <= 1 {
+            ms
+        } else {
+            self.refine_ms + ms
+        };
+        self.spp_shown = self.rendering_spp;
+        self.renderer = renderer;
+        self.error = None;
+        self.refining = (!self.dirty).then_some(refining);
+    }
+
     /// A render on the window's device came back as a registered texture.
-    pub fn rendered_on_device(&mut self, result: Result<(egui::TextureId, f64, String), String>) {
+    pub fn rendered_on_device(&mut self, result: Result<ViewPass<egui::TextureId>, String>) {
         self.busy = false;
         self.renders += 1;
         match (result, &mut self.gpu) {
-            (Ok((id, ms, renderer)), Some(gpu)) => {
-                gpu.texture = Some(id);
-                self.render_ms = Some(ms);
-                self.spp_shown = self.rendering_spp;
-                self.renderer = renderer;
-                self.error = None;
+            (Ok(pass), Some(gpu)) => {
+                gpu.texture = Some(pass.shown);
+                self.passed(pass.ms, pass.renderer, pass.refining);
             }
             (Ok(_), None) => {}
             (Err(e), _) => {
@@ -634,12 +754,15 @@ impl Viewer {
                 let progress = if self.settings.lighting == Lighting::Sun {
                     String::new()
                 } else if self.spp_shown >= last && !self.busy {
-                    format!(", converged at {} samples per pixel", self.spp_shown)
+                    format!(
+                        ", converged at {} samples per pixel in {:.0} ms",
+                        self.spp_shown, self.refine_ms
+                    )
                 } else {
                     format!(", {} of {last} samples per pixel, refining", self.spp_shown)
                 };
                 ui.label(format!(
-                    "{0}×{0} px rendered in {ms:.0} ms ({1}){progress}",
+                    "{0}×{0} px, last pass {ms:.0} ms ({1}){progress}",
                     self.view_px, self.renderer
                 ));
             }
