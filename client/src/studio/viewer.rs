@@ -1012,6 +1012,54 @@ impl Viewer {
 mod tests {
     use super::*;
 
+    /// The passes of a view, drawn on one prepared scene and added up, are the one-pass
+    /// render of their total (to rounding, with an even split of the two strategies, and
+    /// within a few per cent with the sky's own split, whose MIS weights differ per pass).
+    #[test]
+    fn a_views_passes_add_up_to_the_one_pass_render_of_their_total() {
+        let settings = ViewSettings {
+            lighting: Lighting::Sky,
+            ..ViewSettings::default()
+        };
+        let material = Arc::new(render::RenderMaterial::Analytic(vec![
+            render::fixtures::ggx_reference(),
+        ]));
+        let side = 32;
+        let refined = |fraction: Option<f32>| {
+            let mut refining =
+                Refining::start(Err((settings.scene(side, 8), Arc::clone(&material))))
+                    .expect("prepare");
+            if let (Some(f), Some(env)) = (fraction, refining.prepared.env.as_mut()) {
+                env.bsdf_fraction = f;
+            }
+            let mut mean = None;
+            for total in [8, 32, 128] {
+                let pass = refining.next_pass(total);
+                let image = render::post::LinearImage {
+                    width: side,
+                    height: side,
+                    pixels: render::cpu::render(&pass),
+                };
+                mean = Some(refining.add(&image, total));
+            }
+            assert_eq!(refining.samples, 128);
+            let whole = render::cpu::render(&refining.whole(128));
+            (mean.expect("passes").pixels, whole)
+        };
+        for (fraction, tolerance) in [(Some(0.5f32), 1e-4f32), (None, 0.05)] {
+            let (mean, whole) = refined(fraction);
+            let (mut diff, mut sum) = (0.0f32, 0.0f32);
+            for (a, b) in mean.iter().zip(&whole) {
+                for c in 0..3 {
+                    diff += (a[c] - b[c]).abs();
+                    sum += b[c].abs();
+                }
+            }
+            assert!(sum > 0.0, "the sphere is lit");
+            assert!(diff <= tolerance * sum, "{fraction:?}: {diff} of {sum}");
+        }
+    }
+
     #[test]
     fn the_default_camera_matches_the_preview_preset() {
         let c = ViewSettings::default().camera();
