@@ -528,13 +528,18 @@ impl Viewer {
         self.pass += 1;
         self.busy = true;
         self.rendering_spp = spp;
-        // The first pass prepares the view; later ones continue it.
+        // The first pass prepares the view; later ones continue it. It is prepared for
+        // the last pass's count, so that the environment's light-sample pool is the one
+        // a one-pass render to that count draws (every pass sets its own counts).
         let refining = match self.refining.take() {
             Some(r) if self.pass > 1 => Ok(r),
-            _ => Err((
-                self.settings.scene(self.view_px.max(VIEW_PX), spp),
-                Arc::clone(&subject.material),
-            )),
+            _ => {
+                let last_spp = self.settings.passes_spp().last().copied().unwrap_or(spp);
+                Err((
+                    self.settings.scene(self.view_px.max(VIEW_PX), last_spp),
+                    Arc::clone(&subject.material),
+                ))
+            }
         };
         if let Some(gpu) = &self.gpu {
             let (renderer, egui_renderer, device, previous) = (
@@ -1027,7 +1032,7 @@ mod tests {
         let side = 32;
         let refined = |fraction: Option<f32>| {
             let mut refining =
-                Refining::start(Err((settings.scene(side, 8), Arc::clone(&material))))
+                Refining::start(Err((settings.scene(side, 128), Arc::clone(&material))))
                     .expect("prepare");
             if let (Some(f), Some(env)) = (fraction, refining.prepared.env.as_mut()) {
                 env.bsdf_fraction = f;
@@ -1043,7 +1048,20 @@ mod tests {
                 mean = Some(refining.add(&image, total));
             }
             assert_eq!(refining.samples, 128);
-            let whole = render::cpu::render(&refining.whole(128));
+            // The one-pass render, prepared on its own.
+            let one_pass = render::prepare(
+                &settings.scene(side, 128),
+                &render::SingleMaterial(Arc::clone(&material)),
+                render::FileAccess::Allowed,
+            )
+            .expect("prepare");
+            let mut one_pass = one_pass;
+            if let (Some(f), Some(env)) = (fraction, one_pass.env.as_mut()) {
+                env.bsdf_fraction = f;
+                let bsdf = env.bsdf_share_of(128);
+                env.set_samples_per_pixel(128 - bsdf, bsdf);
+            }
+            let whole = render::cpu::render(&one_pass);
             (mean.expect("passes").pixels, whole)
         };
         for (fraction, tolerance) in [(Some(0.5f32), 1e-4f32), (None, 0.05)] {
