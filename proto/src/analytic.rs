@@ -203,7 +203,7 @@ pub struct ComparisonRow {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct Comparison {
-    pub measurement: String,
+    pub measurement: crate::ids::MeasurementId,
     pub rows: Vec<ComparisonRow>,
     /// The ISF fit with the lowest Elog, as a material document.
     #[serde(default, skip_serializing_if = "Option::is_none")]

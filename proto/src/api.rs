@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::analytic::MaterialDocument;
+use crate::ids::{JobId, MaterialId, MeasurementId};
 use crate::material::{Basis, Form};
 use crate::report::{FitReport, IterationRecord};
 
@@ -11,7 +12,7 @@ use crate::report::{FitReport, IterationRecord};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct MeasurementInfo {
-    pub id: String,
+    pub id: MeasurementId,
     /// `merl_binary` or `text_samples`.
     pub format: String,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -47,7 +48,7 @@ pub enum FitRequest {
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct FitCommon {
     /// The measurement id.
-    pub measurement: String,
+    pub measurement: MeasurementId,
     /// Name of the new material [default: the measurement's name].
     pub name: Option<String>,
     pub tags: Option<Vec<String>>,
@@ -86,7 +87,7 @@ pub struct AnalyticFitRequest {
 
 impl FitRequest {
     /// The default ISF fit of `measurement`.
-    pub fn isf(measurement: impl Into<String>) -> FitRequest {
+    pub fn isf(measurement: impl Into<MeasurementId>) -> FitRequest {
         FitRequest::Isf(IsfFitRequest {
             common: FitCommon {
                 measurement: measurement.into(),
@@ -97,7 +98,7 @@ impl FitRequest {
     }
 
     /// A one-lobe analytic fit of `model` to `measurement`.
-    pub fn analytic(measurement: impl Into<String>, model: impl Into<String>) -> FitRequest {
+    pub fn analytic(measurement: impl Into<MeasurementId>, model: impl Into<String>) -> FitRequest {
         FitRequest::Analytic(AnalyticFitRequest {
             common: FitCommon {
                 measurement: measurement.into(),
@@ -138,7 +139,7 @@ impl FitRequest {
 #[serde(deny_unknown_fields)]
 pub struct FitRequestBody {
     /// The measurement id.
-    pub measurement: String,
+    pub measurement: MeasurementId,
     /// `isf` (the rational fit) or `analytic` [default: isf].
     #[serde(default)]
     pub kind: Option<FitKind>,
@@ -343,16 +344,16 @@ pub struct JobProgress {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct Job {
-    pub id: String,
+    pub id: JobId,
     pub state: JobState,
-    pub measurement: String,
+    pub measurement: MeasurementId,
     #[cfg_attr(feature = "openapi", schema(value_type = FitRequestBody))]
     pub request: FitRequest,
     #[serde(default)]
     pub progress: JobProgress,
     /// The new material's id, once `succeeded`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub material: Option<String>,
+    pub material: Option<MaterialId>,
     /// Why it failed or was cancelled.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
@@ -370,7 +371,7 @@ pub struct Job {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct JobCreated {
-    pub id: String,
+    pub id: JobId,
     pub state: JobState,
 }
 
@@ -400,7 +401,7 @@ pub enum JobEvent {
     State {
         state: JobState,
         #[serde(default, skip_serializing_if = "Option::is_none")]
-        material: Option<String>,
+        material: Option<MaterialId>,
         #[serde(default, skip_serializing_if = "Option::is_none")]
         error: Option<String>,
     },
@@ -410,7 +411,7 @@ pub enum JobEvent {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct Material {
-    pub id: String,
+    pub id: MaterialId,
     pub version: u32,
     /// The newest version.
     pub latest_version: u32,
@@ -420,7 +421,7 @@ pub struct Material {
     pub form: Form,
     /// The measurement it was fitted to.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub measurement: Option<String>,
+    pub measurement: Option<MeasurementId>,
     /// The owning team (absent: created without authentication, visible to all).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub team: Option<String>,
@@ -445,7 +446,7 @@ pub struct Material {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct MaterialSummary {
-    pub id: String,
+    pub id: MaterialId,
     pub latest_version: u32,
     pub name: String,
     pub description: String,

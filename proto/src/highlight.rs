@@ -210,7 +210,7 @@ pub enum FilterKind {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct HighlightRecord {
-    pub id: String,
+    pub id: crate::ids::HighlightId,
     pub version: u32,
     pub latest_version: u32,
     pub name: String,
@@ -241,7 +241,7 @@ pub struct HighlightRecord {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct HighlightSummary {
-    pub id: String,
+    pub id: crate::ids::HighlightId,
     pub latest_version: u32,
     pub name: String,
     pub tags: Vec<String>,

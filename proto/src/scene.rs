@@ -197,7 +197,7 @@ pub enum Geometry {
 pub enum MaterialRef {
     /// A library material by id (its latest version, or `version`).
     Library {
-        id: String,
+        id: crate::ids::MaterialId,
         #[serde(default, skip_serializing_if = "Option::is_none")]
         version: Option<u32>,
     },
@@ -212,10 +212,10 @@ pub enum MaterialRef {
     },
     /// The measurement a library material was fitted from (its source file), rendered by
     /// nearest-bin lookup: the reference a fit is judged against.
-    Measured { material_id: String },
+    Measured { material_id: crate::ids::MaterialId },
     /// A library highlight asset by id (its latest version, or `version`).
     Highlight {
-        id: String,
+        id: crate::ids::HighlightId,
         #[serde(default, skip_serializing_if = "Option::is_none")]
         version: Option<u32>,
     },

@@ -137,7 +137,7 @@ fn upload_three(client: &ureq::Agent, base: &str) -> (Vec<String>, f64, f64) {
             .send(&f[..])
             .expect("upload");
         let info: proto::MeasurementInfo = r.body_mut().read_json().expect("info");
-        ids.push(info.id);
+        ids.push(info.id.into_string());
     }
     let secs = started.elapsed().as_secs_f64();
     let mb = files.iter().map(|f| f.len()).sum::<usize>() as f64 / 1e6;

@@ -121,7 +121,7 @@ fn run_suite(base: &str, suite: &[Vec<u8>]) -> f64 {
                 .body_mut()
                 .read_json()
                 .expect("info");
-            info.id
+            info.id.into_string()
         })
         .collect();
     let clock = Instant::now();
@@ -134,7 +134,7 @@ fn run_suite(base: &str, suite: &[Vec<u8>]) -> f64 {
                 .body_mut()
                 .read_json()
                 .expect("created");
-            created.id
+            created.id.into_string()
         })
         .collect();
     for id in &jobs {

@@ -92,7 +92,7 @@ pub async fn seed(state: &AppState) -> Result<(), AppError> {
             .await
             .map_err(|e| AppError::Internal(format!("demo task: {e}")))??;
         let info = MeasurementInfo {
-            id: digest.clone(),
+            id: digest.clone().into(),
             format: "merl_binary".into(),
             name: Some(name.into()),
             bytes,
@@ -105,7 +105,7 @@ pub async fn seed(state: &AppState) -> Result<(), AppError> {
             .submit(
                 FitRequest::Isf(IsfFitRequest {
                     common: FitCommon {
-                        measurement: digest.clone(),
+                        measurement: digest.clone().into(),
                         name: Some(name.into()),
                         tags: Some(tags),
                         time_budget_s: None,
@@ -123,7 +123,7 @@ pub async fn seed(state: &AppState) -> Result<(), AppError> {
                 .submit(
                     FitRequest::Analytic(AnalyticFitRequest {
                         common: FitCommon {
-                            measurement: digest,
+                            measurement: digest.into(),
                             name: Some(format!("{name}-ggx")),
                             tags: Some(vec!["demo".into(), "analytic".into()]),
                             time_budget_s: None,

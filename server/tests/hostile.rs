@@ -625,7 +625,7 @@ async fn a_killed_upload_leaves_no_staging_file_after_restart_and_files_are_priv
         assert_eq!(mode(&dir.join("specula.db")), 0o600);
         let info: MeasurementInfo = serde_json::from_slice(&body).expect("info");
         // Blobs live under blobs/<first two hex digits>/<id> in the data directory.
-        let blob = dir.join("blobs").join(&info.id[..2]).join(&info.id);
+        let blob = dir.join("blobs").join(&info.id[..2]).join(info.id.as_str());
         assert_eq!(mode(&blob), 0o600);
     }
 }

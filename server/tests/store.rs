@@ -48,7 +48,7 @@ async fn put_measurement(store: &SqlStore, team: Option<&str>) -> MeasurementInf
         .join(format!("t-{}", server::store::new_id()));
     std::fs::write(&staged, &bytes).expect("stage");
     let info = MeasurementInfo {
-        id: brdf::fit::Source::of_bytes(&bytes, "", None).sha256,
+        id: brdf::fit::Source::of_bytes(&bytes, "", None).sha256.into(),
         format: "text_samples".into(),
         name: Some("paint".into()),
         bytes: bytes.len() as u64,
@@ -276,12 +276,12 @@ async fn a_job_whose_lease_ran_out_is_claimed_by_another_worker() {
             name: format!("by {worker}"),
             description: String::new(),
             tags: Vec::new(),
-            measurement: Some(job.measurement.clone()),
+            measurement: Some(job.measurement.clone().into()),
             document: document(),
             report: None,
             team: None,
             finishes: Some(HeldJob {
-                job: job.id.clone(),
+                job: job.id.clone().into(),
                 worker: worker.to_string(),
             }),
         };
@@ -390,7 +390,7 @@ async fn materials_keep_every_version_and_refuse_a_stale_edit() {
                 name: "blue paint".into(),
                 description: "satin".into(),
                 tags: vec!["paint".into()],
-                measurement: Some(m.id.clone()),
+                measurement: Some(m.id.clone().into()),
                 document: document.clone(),
                 report: None,
                 team: None,

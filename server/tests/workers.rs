@@ -149,7 +149,7 @@ fn two_worker_processes_share_the_queue_and_survive_a_sigkill() {
         .body_mut()
         .read_json()
         .expect("measurement");
-    let ids: Vec<String> = (0..6)
+    let ids: Vec<proto::JobId> = (0..6)
         .map(|k| {
             let created: proto::JobCreated = ureq::post(format!("{base}/v1/fits"))
                 .send_json(serde_json::json!({
@@ -196,7 +196,7 @@ fn two_worker_processes_share_the_queue_and_survive_a_sigkill() {
                 .find(|j| j.state == JobState::Running && on_a(j))
         {
             worker_a = None;
-            killed = Some(running.id.clone());
+            killed = Some(running.id.clone().into());
         }
         std::thread::sleep(Duration::from_millis(50));
     };

@@ -610,7 +610,7 @@ fn compare_remote(remote: &Remote, a: &CompareArgs<'_>) -> Result<Compared> {
         eprintln!("uploaded {} as {}", a.file.display(), info.id);
         info.id
     } else {
-        a.file.display().to_string()
+        a.file.display().to_string().into()
     };
     let table = client.comparison(&measurement, a.budgets, a.models, a.lobes)?;
     let render = (table.best_isf.is_some() && table.best_analytic.is_some())

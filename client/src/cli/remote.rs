@@ -84,7 +84,7 @@ pub(crate) fn remote_fit(remote: &Remote, a: FitArgs) -> Result<()> {
         eprintln!("uploaded {} as {}", a.file.display(), info.id);
         info.id
     } else {
-        a.file.display().to_string()
+        a.file.display().to_string().into()
     };
     let common = proto::FitCommon {
         measurement,

@@ -102,7 +102,7 @@ impl CurveEditor {
             }
         };
         Ok(CurveEditor {
-            material_id: m.id.clone(),
+            material_id: m.id.clone().into(),
             opened_version: m.version,
             base_version: m.latest_version,
             note: String::new(),
@@ -366,7 +366,7 @@ impl CurveEditor {
                     self.source = (**doc).clone();
                 }
                 self.error = None;
-                Some(m.id.clone())
+                Some(m.id.clone().into())
             }
             Err(e) => {
                 self.status = None;

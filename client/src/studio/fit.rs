@@ -118,14 +118,16 @@ impl Studio {
                     return;
                 }
             };
-            let _ = tx.send(Msg::FitStarted(Ok(job.clone())));
+            let _ = tx.send(Msg::FitStarted(Ok(job.to_string())));
             repaint();
             let ended = client.follow(&job, |ev| {
                 let _ = tx.send(Msg::FitEvent(ev.clone()));
                 repaint();
                 ControlFlow::Continue(())
             });
-            let _ = tx.send(Msg::FitEnded(ended.map(|_| job).map_err(|e| describe(&e))));
+            let _ = tx.send(Msg::FitEnded(
+                ended.map(|_| job.into_string()).map_err(|e| describe(&e)),
+            ));
             repaint();
         });
     }
@@ -133,7 +135,11 @@ impl Studio {
     pub fn cancel_fit(&mut self) {
         if let Some(job) = self.fit.job.clone() {
             self.spawn(move |c| {
-                Msg::FitEnded(c.cancel(&job).map(|j| j.id).map_err(|e| describe(&e)))
+                Msg::FitEnded(
+                    c.cancel(&job)
+                        .map(|j| j.id.into_string())
+                        .map_err(|e| describe(&e)),
+                )
             });
         }
     }

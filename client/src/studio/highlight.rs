@@ -330,7 +330,7 @@ impl Studio {
                             ..Default::default()
                         },
                     )
-                    .map(|r| r.id)
+                    .map(|r| r.id.into_string())
                     .map_err(|e| describe(&e)),
                 (None, Ok(asset)) => c
                     .create_highlight(&proto::NewHighlight {
@@ -340,7 +340,7 @@ impl Studio {
                         points: None,
                         asset: Some(asset),
                     })
-                    .map(|r| r.id)
+                    .map(|r| r.id.into_string())
                     .map_err(|e| describe(&e)),
                 (None, Err(e)) => Err(e.to_string()),
             };

@@ -516,7 +516,7 @@ impl Studio {
                     if ui.button("Edit this highlight").clicked()
                         && let Ok(model) = brdf::highlight_asset::from_asset(&h.asset)
                     {
-                        self.editor = Editor::new(model, Some(h.id.clone()));
+                        self.editor = Editor::new(model, Some(h.id.clone().into()));
                         self.editor.name = h.name.clone();
                         self.editor.revert_to =
                             (h.version != h.latest_version).then_some(h.version);

@@ -472,12 +472,12 @@ impl Studio {
                 .materials
                 .iter()
                 .find(|m| m.name == want || m.id == want)
-                .map(|m| (m.id.clone(), false))
+                .map(|m| (m.id.to_string(), false))
                 .or_else(|| {
                     self.highlights
                         .iter()
                         .find(|h| h.name == want || h.id == want)
-                        .map(|h| (h.id.clone(), true))
+                        .map(|h| (h.id.to_string(), true))
                 });
             match found {
                 Some((id, highlight)) => {
@@ -530,7 +530,7 @@ impl Studio {
                     // The result opens in the viewer and is selected in the library.
                     self.open(ItemRef::material(&id, None), OpenAs::Viewer);
                     self.select(ItemRef::material(&id, None));
-                    self.fit.material = Some(id);
+                    self.fit.material = Some(id.into());
                 }
             }
             Msg::FitEnded(r) => {

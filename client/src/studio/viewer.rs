@@ -20,6 +20,12 @@ use render::math::{CameraFrame, V3, dot, normalize, tangent_frame};
 use super::browser::{self, Browse, Browsed, FileBrowser};
 use super::{AnalyticEditor, Msg, Worker, error_label, load_png, renderer};
 
+mod compare;
+mod passes;
+
+use compare::{COMPARE_PX, COMPARE_SPP, MeasuredCache, compare_here, measured_material};
+pub use passes::{Refining, ViewPass};
+
 /// Side of the viewer's render, pixels.
 pub const VIEW_PX: u32 = 256;
 
@@ -32,72 +38,6 @@ pub const MAX_VIEW_PX: u32 = 1024;
 /// then refinements, each a whole render at 4× the samples of the one before (together
 /// 4/3 of the last). A sun needs one pass: it is not sampled.
 const ENV_PASSES_SPP: [u32; 4] = [8, 32, 128, 512];
-
-/// Side of each panel of measured | fit | difference, pixels.
-const COMPARE_PX: u32 = 192;
-/// Environment samples per pixel of each compare panel.
-const COMPARE_SPP: u32 = 64;
-
-/// The measurement of the last compare, by id, kept so that the next compare of the
-/// same material does not fetch it again.
-type MeasuredCache = Arc<std::sync::Mutex<Option<(String, Arc<render::RenderMaterial>)>>>;
-
-/// The stored measurement of material `id` (at `version`) as a render material: from
-/// `cache` when it holds that measurement, else fetched and parsed.
-fn measured_material(
-    c: &crate::Client,
-    id: &str,
-    version: u32,
-    cache: &MeasuredCache,
-) -> Result<Arc<render::RenderMaterial>, String> {
-    let material = c
-        .material(id, Some(version))
-        .map_err(|e| super::describe(&e))?;
-    let Some(measurement) = material.measurement else {
-        return Err("the material has no stored measurement".into());
-    };
-    if let Ok(held) = cache.lock()
-        && let Some((held_id, m)) = held.as_ref()
-        && *held_id == measurement
-    {
-        return Ok(Arc::clone(m));
-    }
-    let bytes = c
-        .measurement_data(&measurement)
-        .map_err(|e| super::describe(&e))?;
-    let m = match brdf::Measurement::read(std::io::Cursor::new(bytes)) {
-        Ok(brdf::Measurement::Merl(m)) => Arc::new(render::RenderMaterial::Measured(Arc::new(m))),
-        Ok(_) => return Err("only MERL measurements render as references".into()),
-        Err(e) => return Err(format!("the measurement does not read: {e}")),
-    };
-    if let Ok(mut held) = cache.lock() {
-        *held = Some((measurement, Arc::clone(&m)));
-    }
-    Ok(m)
-}
-
-/// Renders `scene` in the measured reference and in the fit, and puts them side by
-/// side with their difference (and its colour bar), as a PNG.
-fn compare_here(
-    scene: &Scene,
-    fit: Arc<render::RenderMaterial>,
-    measured: Arc<render::RenderMaterial>,
-) -> Result<Vec<u8>, String> {
-    let r = renderer();
-    let draw = |m: Arc<render::RenderMaterial>| {
-        render::prepare(
-            scene,
-            &render::SingleMaterial(m),
-            render::FileAccess::Allowed,
-        )
-        .and_then(|prepared| r.render(&prepared))
-        .map_err(|e| e.to_string())
-    };
-    let (reference, fitted) = (draw(measured)?, draw(fit)?);
-    render::post::side_by_side(&reference.image, &fitted.image, fitted.exposure_ev)
-        .and_then(|(img, _)| render::post::encode_png(&img))
-        .map_err(|e| e.to_string())
-}
 
 /// What the viewer shows.
 #[derive(Debug, Clone)]
@@ -385,96 +325,6 @@ pub struct Viewer {
     /// Milliseconds of every pass of the view shown so far: the time to reach
     /// `spp_shown` from the view's first pass.
     pub refine_ms: f64,
-}
-
-/// A pass of the view, drawn: what to show (an image, or a texture on the window's
-/// device), how long it took, on what, and the view's state for the next pass.
-#[derive(Debug)]
-pub struct ViewPass<T> {
-    pub shown: T,
-    pub ms: f64,
-    pub renderer: String,
-    pub refining: Refining,
-}
-
-/// A view refined pass by pass: its scene, prepared once (mesh, materials, the
-/// environment's and the BSDF's samplers), and the running sum of the host passes.
-pub struct Refining {
-    prepared: render::PreparedScene,
-    /// Σ n_i·m_i over the passes so far: each pass's per-pixel mean m_i times its
-    /// samples n_i (linear RGBA).
-    sum: Vec<[f32; 4]>,
-    samples: u32,
-}
-
-impl std::fmt::Debug for Refining {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Refining")
-            .field("samples", &self.samples)
-            .finish_non_exhaustive()
-    }
-}
-
-impl Refining {
-    /// The view carried over from the last pass, or the scene and material of a new
-    /// view, prepared now.
-    fn start(
-        from: Result<Refining, (Scene, Arc<render::RenderMaterial>)>,
-    ) -> render::Result<Refining> {
-        let (scene, material) = match from {
-            Ok(refining) => return Ok(refining),
-            Err(new) => new,
-        };
-        let prepared = render::prepare(
-            &scene,
-            &render::SingleMaterial(material),
-            render::FileAccess::Allowed,
-        )?;
-        let pixels = (prepared.width_px * prepared.height_px) as usize;
-        Ok(Refining {
-            prepared,
-            sum: vec![[0.0; 4]; pixels],
-            samples: 0,
-        })
-    }
-
-    /// The scene of the next host pass: the samples from those drawn so far up to
-    /// `total_spp`, continuing the sample sequences.
-    fn next_pass(&self, total_spp: u32) -> render::PreparedScene {
-        let mut scene = self.prepared.clone();
-        let more = total_spp.saturating_sub(self.samples).max(1);
-        render::progressive::continue_sequences(&mut scene, self.samples, more);
-        scene
-    }
-
-    /// The whole render to `total_spp`, from the first sample (a device pass).
-    fn whole(&self, total_spp: u32) -> render::PreparedScene {
-        let mut scene = self.prepared.clone();
-        render::progressive::continue_sequences(&mut scene, 0, total_spp.max(1));
-        scene
-    }
-
-    /// Adds a pass drawn by [`Refining::next_pass`] up to `total_spp`; the mean of
-    /// every pass so far, M = Σ n_i·m_i / Σ n_i.
-    fn add(
-        &mut self,
-        pass: &render::post::LinearImage,
-        total_spp: u32,
-    ) -> render::post::LinearImage {
-        let n = total_spp.saturating_sub(self.samples).max(1);
-        for (s, p) in self.sum.iter_mut().zip(&pass.pixels) {
-            for c in 0..4 {
-                s[c] += n as f32 * p[c];
-            }
-        }
-        self.samples += n;
-        let inv = 1.0 / self.samples as f32;
-        render::post::LinearImage {
-            width: pass.width,
-            height: pass.height,
-            pixels: self.sum.iter().map(|s| s.map(|v| v * inv)).collect(),
-        }
-    }
 }
 
 impl std::fmt::Debug for Viewer {

@@ -94,7 +94,7 @@ impl MaterialBodies {
                 map.clear();
                 *count = 0;
             }
-            let versions = map.entry(material.id.clone()).or_default();
+            let versions = map.entry(material.id.clone().into()).or_default();
             if versions.insert(version, cached.clone()).is_none() {
                 *count += 1;
             }

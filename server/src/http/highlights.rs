@@ -268,7 +268,10 @@ pub(super) async fn preview(
         &caller,
         &headers,
         &q,
-        MaterialRef::Highlight { id, version },
+        MaterialRef::Highlight {
+            id: id.into(),
+            version,
+        },
     )
     .await
 }

@@ -112,7 +112,7 @@ pub(super) async fn upload(
         .await
         .map_err(|e| AppError::Internal(format!("validation task: {e}")))??;
     let info = MeasurementInfo {
-        id: digest,
+        id: digest.into(),
         format,
         name: q.name.or(file_name),
         bytes,

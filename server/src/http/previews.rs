@@ -74,10 +74,14 @@ async fn resolve_refs(
                         "objects[{i}].material: material {material_id} has no stored measurement"
                     ))
                 })?;
-                out.hashes.push(measurement.clone());
+                out.hashes.push(measurement.clone().into());
                 let material = load_measured(state, &measurement).await?;
-                out.sources
-                    .push((r.clone(), Source::Measurement { id: measurement }));
+                out.sources.push((
+                    r.clone(),
+                    Source::Measurement {
+                        id: measurement.into(),
+                    },
+                ));
                 Arc::new(material)
             }
             inline => render::scene::resolve_inline(inline)
@@ -429,7 +433,10 @@ pub(super) async fn preview(
         &caller,
         &headers,
         &q,
-        MaterialRef::Library { id, version },
+        MaterialRef::Library {
+            id: id.into(),
+            version,
+        },
     )
     .await
 }
@@ -474,13 +481,13 @@ pub(super) async fn compare(
         &state,
         &q,
         MaterialRef::Library {
-            id: id.clone(),
+            id: id.clone().into(),
             version,
         },
     )?;
     let mut measured = fit.clone();
     measured.objects[0].material = MaterialRef::Measured {
-        material_id: id.clone(),
+        material_id: id.clone().into(),
     };
     let mut resolved = resolve_refs(&state, &caller, &fit).await?;
     let renderer = state.renders.renderer().await?;
@@ -491,7 +498,9 @@ pub(super) async fn compare(
         hashes: resolved.hashes.clone(),
         ..Resolved::default()
     };
-    keyed.hashes.push(m.measurement.clone().unwrap_or_default());
+    keyed
+        .hashes
+        .push(m.measurement.clone().unwrap_or_default().into());
     let key = cache_key("compare", &fit, &keyed, &description)?;
     if let Some(response) = cached_response(&state, &headers, &key, &description).await {
         return Ok(response);

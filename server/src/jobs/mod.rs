@@ -132,7 +132,7 @@ impl Jobs {
         {
             return;
         }
-        let before = seen.insert(job.id.clone(), (job.state, job.updated_ms));
+        let before = seen.insert(job.id.clone().into(), (job.state, job.updated_ms));
         if before == Some((job.state, job.updated_ms)) {
             return;
         }
@@ -170,7 +170,7 @@ impl Jobs {
         {
             return Err(AppError::NotFound {
                 what: "measurement",
-                id: request.common().measurement.clone(),
+                id: request.common().measurement.clone().into(),
             });
         }
         validate_kind(&request)?;
@@ -288,7 +288,7 @@ impl Jobs {
     async fn run(&self, job: Job, worker: &str) {
         let cancel = Arc::new(AtomicBool::new(false));
         if let Ok(mut table) = self.cancels.lock() {
-            table.insert(job.id.clone(), Arc::clone(&cancel));
+            table.insert(job.id.clone().into(), Arc::clone(&cancel));
         }
         self.emit(
             &job.id,
@@ -312,7 +312,7 @@ impl Jobs {
         let fit = self.spawn_fit(&job, &shared).await;
         let (outcome, held) = self.supervise(&job, worker, fit, &shared).await;
         if let Ok(mut table) = self.cancels.lock() {
-            table.remove(&job.id);
+            table.remove(job.id.as_str());
         }
         if !held {
             tracing::warn!(job = %job.id, worker, "lost the job's lease; its result is dropped");
@@ -353,7 +353,7 @@ impl Jobs {
             &job.id,
             JobEvent::State {
                 state,
-                material,
+                material: material.map(Into::into),
                 error,
             },
         );
@@ -392,7 +392,7 @@ impl Jobs {
                         if let Ok(mut last) = last_event.lock() {
                             *last = Some(ev.clone());
                         }
-                        let _ = events.send((job_id.clone(), ev));
+                        let _ = events.send((job_id.clone().into(), ev));
                     },
                 )
             }))
@@ -516,7 +516,7 @@ impl Jobs {
             });
         let format = info.map_or_else(|| "unknown".into(), |i| i.format.clone());
         let source = Source {
-            sha256: job.measurement.clone(),
+            sha256: job.measurement.clone().into(),
             conversion: brdf::measured::conversion_of(&format),
             format,
             name: info.and_then(|i| i.name.clone()),
@@ -539,17 +539,17 @@ impl Jobs {
                 name,
                 description: String::new(),
                 tags: job.request.common().tags.clone().unwrap_or_default(),
-                measurement: Some(job.measurement.clone()),
+                measurement: Some(job.measurement.clone().into()),
                 document,
                 report,
                 team: job.team.clone(),
                 finishes: Some(HeldJob {
-                    job: job.id.clone(),
+                    job: job.id.clone().into(),
                     worker: worker.to_string(),
                 }),
             })
             .await?;
-        Ok(material.id)
+        Ok(material.id.into())
     }
 
     /// At the start of the embedded server: requeue what it left running. A shared

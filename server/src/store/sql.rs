@@ -77,7 +77,7 @@ impl SqlStore {
         let summary: String = row.try_get("summary")?;
         let bytes: i64 = row.try_get("bytes")?;
         Ok(Some(MeasurementInfo {
-            id: row.try_get("id")?,
+            id: row.try_get::<String, _>("id")?.into(),
             format: row.try_get("format")?,
             name: row.try_get("name")?,
             bytes: bytes as u64,
@@ -119,7 +119,7 @@ impl SqlStore {
         let base: i64 = row.try_get("base_version")?;
         Ok(Some(proto::HighlightRecord {
             base_version: base as u32,
-            id: row.try_get("id")?,
+            id: row.try_get::<String, _>("id")?.into(),
             version: v as u32,
             latest_version: latest as u32,
             name: row.try_get("name")?,
@@ -184,7 +184,7 @@ impl Store for SqlStore {
         Box::pin(async move {
             let team = team.unwrap_or_default();
             let known: Option<i64> = sqlx::query_scalar("SELECT 1 FROM measurements WHERE id = $1")
-                .bind(&info.id)
+                .bind(info.id.as_str())
                 .fetch_optional(&self.pool)
                 .await?;
             if known.is_some() {
@@ -198,7 +198,7 @@ impl Store for SqlStore {
                 "INSERT INTO measurements (id, format, name, bytes, summary, created_ms) VALUES ($1, $2, NULL, $3, $4, $5) \
                  ON CONFLICT(id) DO NOTHING",
             )
-            .bind(&info.id)
+            .bind(info.id.as_str())
             .bind(&info.format)
             .bind(info.bytes as i64)
             .bind(encode("measurement summary", &info.summary)?)
@@ -209,7 +209,7 @@ impl Store for SqlStore {
                 "INSERT INTO measurement_owners (measurement_id, team_id, name, created_ms) VALUES ($1, $2, $3, $4) \
                  ON CONFLICT(measurement_id, team_id) DO NOTHING",
             )
-            .bind(&info.id)
+            .bind(info.id.as_str())
             .bind(&team)
             .bind(&info.name)
             .bind(info.created_ms)
@@ -262,7 +262,7 @@ impl Store for SqlStore {
         Box::pin(async move {
             let now = self.clock().await?;
             let job = Job {
-                id: new_id(),
+                id: new_id().into(),
                 state: JobState::Queued,
                 measurement: request.common().measurement.clone(),
                 request,
@@ -278,8 +278,8 @@ impl Store for SqlStore {
                 "INSERT INTO jobs (id, measurement_id, request, state, progress, created_ms, updated_ms, team_id) \
                  VALUES ($1, $2, $3, 'queued', $4, $5, $5, $6)",
             )
-            .bind(&job.id)
-            .bind(&job.measurement)
+            .bind(job.id.as_str())
+            .bind(job.measurement.as_str())
             .bind(encode("job request", &job.request)?)
             .bind(encode("job progress", &job.progress)?)
             .bind(now)
@@ -793,7 +793,7 @@ impl Store for SqlStore {
                     let latest: i64 = row.try_get("latest_version")?;
                     let bytes: i64 = row.try_get("bytes")?;
                     Ok(proto::HighlightSummary {
-                        id: row.try_get("id")?,
+                        id: row.try_get::<String, _>("id")?.into(),
                         latest_version: latest as u32,
                         name: row.try_get("name")?,
                         tags: json("highlight tags", &tags)?,

@@ -234,7 +234,7 @@ async fn a_job_left_running_by_a_stopped_server_is_requeued_and_finished() {
         std::fs::write(&staged, &bytes).expect("stage");
         let id = brdf::fit::Source::of_bytes(&bytes, "", None).sha256;
         let info = MeasurementInfo {
-            id: id.clone(),
+            id: id.clone().into(),
             format: "text_samples".into(),
             name: Some("restart".into()),
             bytes: bytes.len() as u64,
@@ -251,7 +251,7 @@ async fn a_job_left_running_by_a_stopped_server_is_requeued_and_finished() {
             .expect("put");
         let request = proto::FitRequest::Isf(proto::IsfFitRequest {
             common: proto::FitCommon {
-                measurement: id,
+                measurement: id.into(),
                 ..Default::default()
             },
             coeffs: Some(5),

@@ -51,12 +51,14 @@ impl SqlStore {
         let progress: String = row.try_get("progress")?;
         let request: String = row.try_get("request")?;
         Ok(Job {
-            id: row.try_get("id")?,
+            id: row.try_get::<String, _>("id")?.into(),
             state: JobState::parse(&state).ok_or_else(|| corrupt("job state", &state))?,
-            measurement: row.try_get("measurement_id")?,
+            measurement: row.try_get::<String, _>("measurement_id")?.into(),
             request: json::<FitRequest>("job request", &request)?,
             progress: json::<JobProgress>("job progress", &progress).unwrap_or_default(),
-            material: row.try_get("material_id")?,
+            material: row
+                .try_get::<Option<String>, _>("material_id")?
+                .map(Into::into),
             error: row.try_get("error")?,
             team: row.try_get("team_id")?,
             created_ms: row.try_get("created_ms")?,
@@ -73,7 +75,7 @@ impl SqlStore {
         let version: i64 = row.try_get("version")?;
         let latest: i64 = row.try_get("latest_version")?;
         Ok(Material {
-            id: row.try_get("id")?,
+            id: row.try_get::<String, _>("id")?.into(),
             version: version as u32,
             latest_version: latest as u32,
             name: row.try_get("name")?,
@@ -81,7 +83,9 @@ impl SqlStore {
             tags: json("material tags", &tags)?,
             // Each version's own form: an edit can turn curves into Bézier curves.
             form: document.form(),
-            measurement: row.try_get("measurement_id")?,
+            measurement: row
+                .try_get::<Option<String>, _>("measurement_id")?
+                .map(Into::into),
             team: row.try_get("team_id")?,
             shared: row.try_get::<i64, _>("shared")? != 0,
             archived: row.try_get::<i64, _>("archived")? != 0,
