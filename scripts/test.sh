@@ -65,6 +65,14 @@ unset AWS_ENDPOINT_URL AWS_ACCESS_KEY_ID AWS_SECRET_ACCESS_KEY AWS_REGION
 # The renderer's tests again on wgpu's GL backend, which binds textures and samplers
 # differently (the default adapter above is lavapipe's Vulkan).
 WGPU_BACKEND=gl cargo test --workspace --locked --test gpu --test plots --test shaders
+# The feature matrix: the numerics with each LP backend alone (good_lp needs one): clippy,
+# the library's tests and the DCA's, where that backend solves every LP; and the typed
+# client without the Studio (what a user of the API library compiles: no eframe).
+for lp in lp-microlp lp-clarabel; do
+  cargo clippy -p specula-brdf --no-default-features --features "$lp" --all-targets --locked -- -D warnings
+  cargo test -p specula-brdf --no-default-features --features "$lp" --locked --lib --test dca
+done
+cargo clippy -p specula-client --no-default-features --all-targets --locked -- -D warnings
 # Every measurement parser under libFuzzer, briefly (scripts/fuzz-smoke.sh).
 ./scripts/fuzz-smoke.sh
 

@@ -12,9 +12,9 @@
 
 use std::time::Duration;
 
-use good_lp::{
-    Expression, ProblemVariables, Solution, Solver, SolverModel, Variable, WithTimeLimit, variable,
-};
+#[cfg(any(feature = "lp-microlp", feature = "lp-highs"))]
+use good_lp::WithTimeLimit;
+use good_lp::{Expression, ProblemVariables, Solution, Solver, SolverModel, Variable, variable};
 
 use crate::error::{BrdfError, Result};
 
@@ -123,7 +123,11 @@ impl DenseLp {
         backend: LpBackend,
         time_limit: Option<Duration>,
     ) -> Result<Vec<f64>> {
+        // Clarabel has its own iteration cap and takes no time limit.
+        #[cfg(any(feature = "lp-microlp", feature = "lp-highs"))]
         let secs = time_limit.map(|d| d.as_secs_f64().max(1e-3));
+        #[cfg(not(any(feature = "lp-microlp", feature = "lp-highs")))]
+        let _ = time_limit;
         match backend {
             #[cfg(feature = "lp-clarabel")]
             LpBackend::Clarabel => {

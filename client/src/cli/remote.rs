@@ -347,6 +347,7 @@ pub(crate) fn studio(
     data_dir: Option<PathBuf>,
     open: Option<String>,
 ) -> Result<()> {
+    studio_built_in()?;
     let client = remote.client();
     if client.health().is_err() {
         if remote.server.is_some() {
@@ -356,8 +357,7 @@ pub(crate) fn studio(
                 "the server at {} does not answer yet; the Studio retries every few seconds",
                 client.base_url()
             );
-            return client::studio::run(client, open)
-                .map_err(|e| anyhow::anyhow!("the Studio window: {e}"));
+            return run_studio(client, open);
         }
         // The embedded default: a local server on a free loopback port.
         let exe = std::env::current_exe().context("locating the specula binary")?;
@@ -396,10 +396,32 @@ pub(crate) fn studio(
             }
             std::thread::sleep(Duration::from_millis(100));
         }
-        return client::studio::run(local_client, open)
-            .map_err(|e| anyhow::anyhow!("the Studio window: {e}"));
+        return run_studio(local_client, open);
     }
+    run_studio(client, open)
+}
+
+/// Whether this build has the Studio (feature `studio`, on by default): said before a
+/// local server is started for a window that cannot open.
+fn studio_built_in() -> Result<()> {
+    if cfg!(feature = "studio") {
+        Ok(())
+    } else {
+        bail!(
+            "this specula was built without the Studio (feature `studio`); rebuild it with `cargo build --release -p specula-client --features studio`"
+        )
+    }
+}
+
+/// Opens the Studio window on `client`'s server.
+#[cfg(feature = "studio")]
+fn run_studio(client: client::Client, open: Option<String>) -> Result<()> {
     client::studio::run(client, open).map_err(|e| anyhow::anyhow!("the Studio window: {e}"))
+}
+
+#[cfg(not(feature = "studio"))]
+fn run_studio(_client: client::Client, _open: Option<String>) -> Result<()> {
+    studio_built_in()
 }
 
 /// A child process killed (and reaped) when dropped.
