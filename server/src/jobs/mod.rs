@@ -381,20 +381,19 @@ impl Jobs {
         let started = std::time::Instant::now();
         tokio::task::spawn_blocking(move || {
             std::panic::catch_unwind(AssertUnwindSafe(|| {
-                fit_blocking(
-                    &bytes?,
-                    &request,
-                    budget,
-                    &cancel,
-                    &progress,
+                let emit = |ev: JobEvent| {
+                    if let Ok(mut last) = last_event.lock() {
+                        *last = Some(ev.clone());
+                    }
+                    let _ = events.send((job_id.clone().into(), ev));
+                };
+                let watch = FitWatch {
+                    cancel: &cancel,
+                    progress: &progress,
                     started,
-                    &|ev| {
-                        if let Ok(mut last) = last_event.lock() {
-                            *last = Some(ev.clone());
-                        }
-                        let _ = events.send((job_id.clone().into(), ev));
-                    },
-                )
+                    emit: &emit,
+                };
+                fit_blocking(&bytes?, &request, budget, &watch)
             }))
         })
     }
@@ -674,29 +673,44 @@ struct FitShared {
     last_event: Arc<Mutex<Option<JobEvent>>>,
 }
 
+/// What a fit thread reports to and hears from its supervisor, for both kinds of fit.
+struct FitWatch<'a> {
+    cancel: &'a AtomicBool,
+    progress: &'a Mutex<JobProgress>,
+    started: std::time::Instant,
+    emit: &'a (dyn Fn(JobEvent) + Sync),
+}
+
+impl FitWatch<'_> {
+    /// One step of the fit (a DCA iteration, a solver start): counted in the progress
+    /// with its δ or cost, sent as `event`; stops the fit once it was cancelled.
+    fn step(&self, last_delta: f64, event: JobEvent) -> ControlFlow<()> {
+        if let Ok(mut p) = self.progress.lock() {
+            p.iterations += 1;
+            p.last_delta = last_delta;
+            p.elapsed_ms = self.started.elapsed().as_secs_f64() * 1e3;
+        }
+        (self.emit)(event);
+        if self.cancel.load(Ordering::Relaxed) {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
+    }
+}
+
 fn fit_blocking(
     measurement_bytes: &[u8],
     request: &FitRequest,
     budget_s: f64,
-    cancel: &AtomicBool,
-    progress: &Mutex<JobProgress>,
-    started: std::time::Instant,
-    emit: &(dyn Fn(JobEvent) + Sync),
+    watch: &FitWatch,
 ) -> Result<FitDone, String> {
     let measurement =
         crate::store::parse_measurement(measurement_bytes).map_err(|e| e.to_string())?;
     let request = match request {
         FitRequest::Isf(r) => r,
         FitRequest::Analytic(r) => {
-            return fit_analytic_blocking(
-                &measurement,
-                r,
-                budget_s,
-                cancel,
-                progress,
-                started,
-                emit,
-            );
+            return fit_analytic_blocking(&measurement, r, budget_s, watch);
         }
     };
     let defaults = FitOptions::default();
@@ -714,22 +728,13 @@ fn fit_blocking(
         ..defaults
     };
     let observer = |ev: &FitEvent| {
-        if let Ok(mut p) = progress.lock() {
-            p.iterations += 1;
-            p.last_delta = ev.record.delta;
-            p.elapsed_ms = started.elapsed().as_secs_f64() * 1e3;
-        }
-        emit(JobEvent::Iteration {
+        let event = JobEvent::Iteration {
             channel: ev.channel,
             part: part_name(ev.part).into(),
             degrees: [ev.degrees.0, ev.degrees.1],
             record: ev.record,
-        });
-        if cancel.load(Ordering::Relaxed) {
-            ControlFlow::Break(())
-        } else {
-            ControlFlow::Continue(())
-        }
+        };
+        watch.step(ev.record.delta, event)
     };
     let (_, output) =
         brdf::fit::fit_measurement(&measurement, &options, &observer).map_err(|e| e.to_string())?;
@@ -744,30 +749,18 @@ fn fit_analytic_blocking(
     measurement: &brdf::Measurement,
     request: &AnalyticFitRequest,
     budget_s: f64,
-    cancel: &AtomicBool,
-    progress: &Mutex<JobProgress>,
-    started: std::time::Instant,
-    emit: &(dyn Fn(JobEvent) + Sync),
+    watch: &FitWatch,
 ) -> Result<FitDone, String> {
     let options = analytic_options(request, budget_s).map_err(|e| e.to_string())?;
     let observer = |ev: &StartEvent| {
-        if let Ok(mut p) = progress.lock() {
-            p.iterations += 1;
-            p.last_delta = ev.cost;
-            p.elapsed_ms = started.elapsed().as_secs_f64() * 1e3;
-        }
-        emit(JobEvent::AnalyticStart {
+        let event = JobEvent::AnalyticStart {
             channels: ev.channels.iter().map(|&c| ["r", "g", "b"][c]).collect(),
             start: ev.start as u32,
             cost: ev.cost,
             evaluations: ev.evaluations as u64,
             elapsed_ms: ev.elapsed_ms,
-        });
-        if cancel.load(Ordering::Relaxed) {
-            ControlFlow::Break(())
-        } else {
-            ControlFlow::Continue(())
-        }
+        };
+        watch.step(ev.cost, event)
     };
     let fit = brdf::analytic_fit::fit_analytic_observed(measurement, &options, &observer)
         .map_err(|e| e.to_string())?;
