@@ -29,6 +29,17 @@ pub enum RenderMaterial {
 }
 
 impl RenderMaterial {
+    /// A measurement as the measured reference a fit is judged against: MERL tables
+    /// render by nearest-bin lookup; a scattered sample list has no table to look up.
+    pub fn measured(m: brdf::Measurement) -> Result<Self> {
+        match m {
+            brdf::Measurement::Merl(m) => Ok(RenderMaterial::Measured(Arc::new(m))),
+            _ => Err(RenderError::Material(
+                "only MERL measurements render as references; this one is a sample list".into(),
+            )),
+        }
+    }
+
     /// Validates a stored ISF document.
     pub fn from_isf(doc: &IsfMaterial) -> Result<Self> {
         Ok(RenderMaterial::Isf(Box::new(IsfModel::from_material(doc)?)))
@@ -155,5 +166,25 @@ impl RenderMaterial {
             ),
         };
         Ok(codegen::export(&code, title, target))
+    }
+}
+
+#[cfg(test)]
+mod measured_tests {
+    use super::*;
+
+    /// A MERL table renders as the measured reference; a sample list is refused by name.
+    #[test]
+    fn only_a_merl_table_is_a_measured_reference() {
+        let merl = crate::fixtures::ggx_measurement();
+        assert!(matches!(
+            RenderMaterial::measured(brdf::Measurement::Merl(merl)),
+            Ok(RenderMaterial::Measured(_))
+        ));
+        let samples = brdf::Measurement::Samples(brdf::text::SampleSet {
+            samples: Vec::new(),
+        });
+        let e = RenderMaterial::measured(samples).expect_err("a sample list");
+        assert!(e.to_string().contains("sample list"), "{e}");
     }
 }

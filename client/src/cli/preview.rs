@@ -148,17 +148,11 @@ fn preview_local(a: &PreviewArgs) -> Result<Vec<u8>> {
 /// A MERL-layout measurement as the measured reference material.
 fn read_reference(path: &Path) -> Result<std::sync::Arc<render::RenderMaterial>> {
     let file = std::fs::File::open(path).with_context(|| format!("opening {}", path.display()))?;
-    match Measurement::read(std::io::BufReader::new(file))
-        .with_context(|| format!("reading {}", path.display()))?
-    {
-        Measurement::Merl(m) => Ok(std::sync::Arc::new(render::RenderMaterial::Measured(
-            std::sync::Arc::new(m),
-        ))),
-        _ => bail!(
-            "{}: only MERL measurements render as references",
-            path.display()
-        ),
-    }
+    let m = Measurement::read(std::io::BufReader::new(file))
+        .with_context(|| format!("reading {}", path.display()))?;
+    let reference =
+        render::RenderMaterial::measured(m).with_context(|| path.display().to_string())?;
+    Ok(std::sync::Arc::new(reference))
 }
 
 /// The --scene-file, or the preset scene around the material file, with --spp applied.

@@ -83,12 +83,9 @@ pub async fn read_measurement(store: &dyn Store, id: &str) -> Result<brdf::Measu
 
 /// The measured MERL data of a stored measurement, for reference renders.
 pub async fn measured_material(store: &dyn Store, id: &str) -> Result<RenderMaterial, AppError> {
-    match read_measurement(store, id).await? {
-        brdf::Measurement::Merl(m) => Ok(RenderMaterial::Measured(Arc::new(m))),
-        _ => Err(AppError::BadScene(
-            "only MERL measurements render as references; this one is a sample list".into(),
-        )),
-    }
+    Ok(RenderMaterial::measured(
+        read_measurement(store, id).await?,
+    )?)
 }
 
 impl RenderRequest {

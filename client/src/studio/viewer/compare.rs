@@ -41,11 +41,10 @@ pub(super) fn measured_material(
     let bytes = c
         .measurement_data(&measurement)
         .map_err(|e| super::super::describe(&e))?;
-    let m = match brdf::Measurement::read(std::io::Cursor::new(bytes)) {
-        Ok(brdf::Measurement::Merl(m)) => Arc::new(render::RenderMaterial::Measured(Arc::new(m))),
-        Ok(_) => return Err("only MERL measurements render as references".into()),
-        Err(e) => return Err(format!("the measurement does not read: {e}")),
-    };
+    let m = brdf::Measurement::read(std::io::Cursor::new(bytes))
+        .map_err(|e| format!("the measurement does not read: {e}"))
+        .and_then(|m| render::RenderMaterial::measured(m).map_err(|e| e.to_string()))
+        .map(Arc::new)?;
     if let Ok(mut held) = cache.lock() {
         *held = Some((measurement.into(), Arc::clone(&m)));
     }
