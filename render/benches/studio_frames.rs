@@ -3,7 +3,10 @@
 //! Studio does) and on the device path (`render_display`: encode on the device, no
 //! read-back, as the Studio on a wgpu window does), side by side in one run; the curve
 //! editor's fitted | edited strip and the highlight editor's result (160² panels); and
-//! the CPU reference for scale. Median of repeated warm frames, milliseconds.
+//! the CPU reference for scale; and a view refined under the sky in the Studio's passes
+//! (8, 32, 128, 512 samples per pixel), each pass a whole render (as the device path did
+//! before its passes added up) or continuing the last one. Median of repeated warm
+//! frames, milliseconds.
 //! `cargo bench -p specula-render --bench studio_frames`.
 
 use std::sync::Arc;
@@ -175,4 +178,91 @@ fn main() {
     }
     println!("| curve editor: fitted \\| edited, 2 × 160² | {strip:.1} |");
     println!("| highlight editor: 3-D result, 160² | {result:.1} |");
+    if let Some(g) = &gpu {
+        println!("\n| sky view 256², passes to 512 spp | ms | / accumulated on the device |");
+        println!("|---|---:|---:|");
+        for k in [3, 0] {
+            let (name, material) = &materials[k];
+            refinement(g, &renderer, name, material, runs.min(3));
+        }
+    }
+}
+
+/// The viewer's passes under the sky to 512 samples per pixel, on one device: every pass
+/// a whole render from the first sample (680 samples in all), or each continuing the
+/// last and added to the mean (512), on the device and on the host.
+fn refinement(
+    g: &GpuRenderer,
+    renderer: &Renderer,
+    name: &str,
+    material: &Arc<RenderMaterial>,
+    runs: usize,
+) {
+    const PASSES_SPP: [u32; 4] = [8, 32, 128, 512];
+    let mut scene = viewer_scene();
+    scene.lights = vec![Light::Environment {
+        map: Default::default(),
+        intensity: 1.0,
+        samples_per_pixel: Some(512),
+        visible: true,
+    }];
+    let prepared = prepare(
+        &scene,
+        &SingleMaterial(Arc::clone(material)),
+        FileAccess::Denied,
+    )
+    .expect("scene");
+    let pass = |done: u32, n: u32| {
+        let mut p = prepared.clone();
+        render::progressive::continue_sequences(&mut p, done, n);
+        p
+    };
+    let whole = median_ms(runs, || {
+        for spp in PASSES_SPP {
+            let (t, _) = g
+                .render_display(&pass(0, spp), prepared.exposure_ev)
+                .expect("display render");
+            g.wait_idle().expect("idle");
+            std::hint::black_box(t);
+        }
+    });
+    let accumulated = median_ms(runs, || {
+        let (mut mean, mut done) = (None, 0);
+        for spp in PASSES_SPP {
+            let (t, m, _) = g
+                .render_display_pass(
+                    &pass(done, spp - done),
+                    spp - done,
+                    mean.take(),
+                    prepared.exposure_ev,
+                )
+                .expect("display pass");
+            g.wait_idle().expect("idle");
+            std::hint::black_box(t);
+            (mean, done) = (Some(m), spp);
+        }
+    });
+    let host = median_ms(runs, || {
+        let (mut sum, mut done) = (vec![[0.0f32; 4]; 256 * 256], 0);
+        for spp in PASSES_SPP {
+            let frame = renderer.render(&pass(done, spp - done)).expect("render");
+            for (s, p) in sum.iter_mut().zip(&frame.image.pixels) {
+                for c in 0..4 {
+                    s[c] += (spp - done) as f32 * p[c];
+                }
+            }
+            std::hint::black_box(&sum);
+            done = spp;
+        }
+    });
+
+    println!(
+        "| {name}: device, whole render per pass (680 spp) | {whole:.0} | {:.2} |",
+        whole / accumulated
+    );
+    println!("| {name}: device, passes added up there (512 spp) | {accumulated:.0} | 1.00 |");
+    println!(
+        "| {name}: host, passes added up there (512 spp) | {host:.0} | {:.2} |",
+        host / accumulated
+    );
 }

@@ -592,3 +592,82 @@ fn the_display_texture_matches_host_encoding() {
         assert!(worst <= 1, "{name}: differs by {worst} steps");
     }
 }
+
+/// A view's passes added up on the device (`render_display_pass`) are the host's
+/// sample-weighted mean of the same passes, Σ n_i·m_i / Σ n_i, and the display texture
+/// shows that mean; a pass of another size starts a new mean.
+#[test]
+fn display_passes_add_up_on_the_device() {
+    let Some(g) = gpu() else { return };
+    let (name, scene) = scenes()
+        .into_iter()
+        .find(|(_, s)| {
+            s.lights
+                .iter()
+                .any(|l| matches!(l, Light::Environment { .. }))
+        })
+        .expect("a scene lit by an environment");
+    let prepared = prepare(&scene);
+    let pixels = (prepared.width_px * prepared.height_px) as usize;
+    let (mut host_sum, mut mean, mut done) = (vec![[0.0f32; 4]; pixels], None, 0u32);
+    let mut shown = Vec::new();
+    for pass_spp in [2u32, 6, 24] {
+        let mut pass = prepared.clone();
+        render::progressive::continue_sequences(&mut pass, done, pass_spp);
+        let (linear, _) = g.render(&pass).expect("host pass");
+        for (s, p) in host_sum.iter_mut().zip(&linear) {
+            for c in 0..4 {
+                s[c] += pass_spp as f32 * p[c];
+            }
+        }
+        let (texture, next, _) = g
+            .render_display_pass(&pass, pass_spp, mean.take(), prepared.exposure_ev)
+            .expect("device pass");
+        done += pass_spp;
+        assert_eq!(next.samples(), done, "{name}");
+        shown = g.read_display(&texture).expect("read display");
+        mean = Some(next);
+    }
+    let mean = mean.expect("passes");
+    let device = g.read_mean(&mean).expect("read mean");
+    let host: Vec<[f32; 4]> = host_sum
+        .iter()
+        .map(|s| s.map(|v| v / done as f32))
+        .collect();
+    // Rgba16Float (GL) holds 11 significant bits.
+    let (mut diff, mut sum) = (0.0f32, 0.0f32);
+    for (d, h) in device.iter().zip(&host) {
+        for c in 0..3 {
+            let err = (d[c] - h[c]).abs();
+            assert!(err <= 2e-3 * h[c].abs() + 1e-4, "{name}: {d:?} vs {h:?}");
+            diff += err;
+            sum += h[c].abs();
+        }
+    }
+    assert!(sum > 0.0 && diff <= 1e-3 * sum, "{name}: {diff} of {sum}");
+    let encoded = LinearImage {
+        width: prepared.width_px,
+        height: prepared.height_px,
+        pixels: host,
+    }
+    .to_srgb8(prepared.exposure_ev);
+    let worst = shown
+        .iter()
+        .zip(encoded.as_raw())
+        .map(|(a, b)| a.abs_diff(*b))
+        .max()
+        .unwrap_or(0);
+    assert!(worst <= 1, "{name}: the display differs by {worst} steps");
+
+    // A pass of another size (a resized view) starts a new mean.
+    let smaller = {
+        let mut s = scene.clone();
+        s.width_px /= 2;
+        s.height_px /= 2;
+        prepare(&s)
+    };
+    let (_, restarted, _) = g
+        .render_display_pass(&smaller, 4, Some(mean), smaller.exposure_ev)
+        .expect("resized pass");
+    assert_eq!(restarted.samples(), 4);
+}

@@ -472,6 +472,18 @@ fn an_unreachable_server_is_said_plainly_and_retried() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The viewer, checked to have drawn its last frame on the window's device, unfailed.
+fn drawn_on_device<'h>(harness: &'h Harness<'_, Studio>) -> &'h client::studio::viewer::Viewer {
+    let viewer = &harness.state().viewer;
+    assert_eq!(viewer.error, None);
+    assert!(
+        viewer.renderer.starts_with("egui_wgpu on"),
+        "{}",
+        viewer.renderer
+    );
+    viewer
+}
+
 /// The viewer on the window's own wgpu device (the egui_wgpu path): the frame drawn in
 /// the UI, read back from egui's rendering of the whole window, matches the CPU
 /// reference render of the same scene within a tolerance. The window's snapshot is
@@ -508,13 +520,7 @@ fn the_viewer_draws_through_egui_wgpu_like_the_cpu_reference() {
     wait(&mut harness, "the frame on the device", |s| {
         s.viewer.gpu.as_ref().is_some_and(|g| g.texture.is_some()) || s.viewer.error.is_some()
     });
-    let viewer = &harness.state().viewer;
-    assert_eq!(viewer.error, None);
-    assert!(
-        viewer.renderer.starts_with("egui_wgpu on"),
-        "{}",
-        viewer.renderer
-    );
+    let viewer = drawn_on_device(&harness);
     let subject = viewer.subject.clone().expect("a subject");
     let side = viewer.view_px;
     let scene = viewer.settings.scene(side, viewer.spp_shown);
@@ -539,7 +545,7 @@ fn the_viewer_draws_through_egui_wgpu_like_the_cpu_reference() {
 
     let prepared = render::prepare(
         &scene,
-        &render::SingleMaterial(subject.material),
+        &render::SingleMaterial(std::sync::Arc::clone(&subject.material)),
         render::FileAccess::Denied,
     )
     .expect("scene");
@@ -570,11 +576,102 @@ fn the_viewer_draws_through_egui_wgpu_like_the_cpu_reference() {
     );
     eprintln!("egui_wgpu frame vs CPU reference: mean |d| {mean:.4}, p99 {p99:.4}");
 
+    // Under the sky the view refines in passes, and on the device they add up there:
+    // the converged frame is the sample-weighted mean of every pass (each continuing
+    // the sample sequences), as the host adds them up, and not the last pass alone.
+    harness.set_size(egui::vec2(640.0, 560.0));
+    harness.state_mut().viewer.settings.lighting = client::studio::viewer::Lighting::Sky;
+    harness.state_mut().viewer.invalidate();
+    harness.step();
+    wait(&mut harness, "the sky view to converge", |s| {
+        s.viewer.converged() || s.viewer.error.is_some()
+    });
+    let viewer = drawn_on_device(&harness);
+    let (side, passes) = (viewer.view_px, viewer.settings.passes_spp().to_vec());
+    let total = *passes.last().expect("passes");
+    assert_eq!(viewer.spp_shown, total);
+    let prepared = render::prepare(
+        &viewer.settings.scene(side, total),
+        &render::SingleMaterial(std::sync::Arc::clone(&subject.material)),
+        render::FileAccess::Denied,
+    )
+    .expect("scene");
+    let host_gpu = render::gpu::GpuRenderer::new().expect("a headless device");
+    let (mut sum, mut last_pass, mut done) =
+        (vec![[0.0f32; 4]; (side * side) as usize], Vec::new(), 0);
+    for &upto in &passes {
+        let mut pass = prepared.clone();
+        render::progressive::continue_sequences(&mut pass, done, upto - done);
+        let (pixels, _) = host_gpu.render(&pass).expect("pass");
+        for (s, p) in sum.iter_mut().zip(&pixels) {
+            for c in 0..4 {
+                s[c] += (upto - done) as f32 * p[c];
+            }
+        }
+        (last_pass, done) = (pixels, upto);
+    }
+    let encode = |pixels: Vec<[f32; 4]>| {
+        render::LinearImage {
+            width: side,
+            height: side,
+            pixels,
+        }
+        .to_srgb8(prepared.exposure_ev)
+    };
+    let host_mean = encode(sum.iter().map(|s| s.map(|v| v / total as f32)).collect());
+    let last_pass = encode(last_pass);
+    let window = harness.render().expect("the window renders on wgpu");
+    let rect = harness.get_by_label("3-D view").rect();
+    // On the narrow window the side panel gives way: it does not cover the view.
+    let side_panel = harness.get_by_label("Compare with measurement").rect();
+    assert!(
+        side_panel.min.x >= rect.max.x && side_panel.max.x <= 640.0,
+        "the side panel {side_panel:?} beside the view {rect:?}"
+    );
+    let (x0, y0) = (
+        (rect.min.x * ppp).round() as u32,
+        (rect.min.y * ppp).round() as u32,
+    );
+    let shown = image::imageops::crop_imm(&window, x0, y0, side, side).to_image();
+    let mean_abs = |other: &image::RgbaImage| {
+        let sum: u64 = shown
+            .pixels()
+            .zip(other.pixels())
+            .flat_map(|(a, b)| (0..3).map(move |c| u64::from(a[c].abs_diff(b[c]))))
+            .sum();
+        sum as f64 / (3 * side * side) as f64 / 255.0
+    };
+    let _ = window.save(snapshots.join("viewer-narrow-sky.png"));
+    let (to_mean, to_last) = (mean_abs(&host_mean), mean_abs(&last_pass));
+    eprintln!(
+        "converged sky frame, {side} px: mean |d| {to_mean:.5} to the passes' mean, \
+         {to_last:.5} to the last pass alone"
+    );
+    assert!(
+        to_mean < 0.002 && to_mean < 0.5 * to_last,
+        "the converged frame is the passes' mean: mean |d| {to_mean:.5} to it, \
+         {to_last:.5} to the last pass alone"
+    );
+    harness.set_size(egui::vec2(1100.0, 720.0));
+    harness.state_mut().viewer.settings.lighting = client::studio::viewer::Lighting::Sun;
+
     // The editors, rendered the same way and written beside it for inspection.
     harness.state_mut().tab = Tab::Highlight;
     wait(&mut harness, "the highlight result", |s| {
         s.editor.preview.is_some()
     });
+    // The result takes the room the plane and the colour zone leave: larger than the
+    // 240 px it had, with the colour zone still beside the plane.
+    let (plane, import) = (
+        harness.get_by_label("Sketching plane").rect(),
+        harness.get_by_label("Import as colour layer").rect(),
+    );
+    assert!(
+        harness.state().editor.result_px >= 280,
+        "{}",
+        harness.state().editor.result_px
+    );
+    assert!(import.min.x > plane.max.x, "{import:?} beside {plane:?}");
     let _ = harness
         .render()
         .expect("render")

@@ -13,8 +13,15 @@ use proto::{GradientKind, GradientStop, HighlightEdit};
 
 use super::{Msg, Studio, describe, error_label, note_field, note_or, renderer};
 
-/// Side of the 3-D result, pixels.
-const PREVIEW_PX: u32 = 240;
+/// Side of the 3-D result, pixels: it follows its panel, in steps (a render per step, not
+/// per pixel of a resize), between these bounds.
+const RESULT_MIN_PX: u32 = 200;
+const RESULT_MAX_PX: u32 = 360;
+const RESULT_STEP_PX: u32 = 40;
+/// Side of the sketching plane, points.
+const PLANE_PX: f32 = 320.0;
+/// The width the colour zone needs beside the plane; a narrower editor puts it below.
+const GRADIENT_ZONE_PX: f32 = 380.0;
 /// Vertical field of view of the 3-D result zoomed to the highlight, degrees (the
 /// preset sphere's camera has 34°).
 const ZOOM_FOV_DEG: f32 = 11.0;
@@ -61,6 +68,8 @@ pub struct Editor {
     pub note: String,
     /// The 3-D result framed on the highlight rather than on the whole sphere.
     pub zoom: bool,
+    /// Side of the 3-D result, pixels.
+    pub result_px: u32,
 }
 
 impl Editor {
@@ -84,6 +93,7 @@ impl Editor {
             note: String::new(),
             revert_to: None,
             zoom: false,
+            result_px: 240,
         }
     }
 
@@ -165,11 +175,11 @@ impl Editor {
 /// The 3-D result's scene: the preset sphere under the sun, or (`zoom`) the same camera
 /// aimed at the highlight's centre, the point of the unit sphere whose normal is the
 /// half vector h = normalize(l + v) of the light l and the view v, with a narrow field.
-fn result_scene(zoom: bool) -> render::Result<proto::Scene> {
+fn result_scene(zoom: bool, side_px: u32) -> render::Result<proto::Scene> {
     let mut scene = render::scene::preset(
         proto::ScenePreset::Sphere,
         proto::LightPreset::Sun,
-        PREVIEW_PX,
+        side_px,
         proto::MaterialRef::Library {
             id: "edited".into(),
             version: None,
@@ -200,13 +210,13 @@ impl Studio {
         self.editor.generation += 1;
         let generation = self.editor.generation;
         let model = Arc::new(self.editor.model.clone());
-        let zoom = self.editor.zoom;
+        let (zoom, side_px) = (self.editor.zoom, self.editor.result_px);
         let (tx, ctx) = (self.tx.clone(), self.ctx.clone());
         std::thread::spawn(move || {
             let start = Instant::now();
             // Hue kept: a gold or green highlight brighter than white shows its colour,
             // not a white disk with a coloured fringe.
-            let result = result_scene(zoom)
+            let result = result_scene(zoom, side_px)
                 .and_then(|scene| {
                     let material = render::RenderMaterial::Highlight(model);
                     let resolver = render::SingleMaterial(Arc::new(material));
@@ -349,15 +359,23 @@ impl Studio {
     }
 
     pub(super) fn editor_ui(&mut self, ui: &mut egui::Ui) {
+        // The result takes the room the plane and the colour zone leave, within bounds.
+        let result_max = (ui.available_width() - PLANE_PX - GRADIENT_ZONE_PX - 48.0)
+            .clamp(RESULT_MIN_PX as f32 + 24.0, RESULT_MAX_PX as f32 + 24.0);
         egui::Panel::right("result")
-            .default_size(PREVIEW_PX as f32 + 40.0)
+            .default_size(result_max)
+            .max_size(result_max)
             .show(ui, |ui| {
                 ui.heading("Result");
+                let fit = (ui.available_width().max(0.0) as u32 / RESULT_STEP_PX) * RESULT_STEP_PX;
+                let side_px = fit.clamp(RESULT_MIN_PX, RESULT_MAX_PX);
+                if side_px != self.editor.result_px {
+                    self.editor.result_px = side_px;
+                    self.render_editor();
+                }
+                let side = side_px as f32;
                 if let Some(t) = &self.editor.preview {
-                    ui.add(
-                        egui::Image::new(t)
-                            .fit_to_exact_size(egui::vec2(PREVIEW_PX as f32, PREVIEW_PX as f32)),
-                    );
+                    ui.add(egui::Image::new(t).fit_to_exact_size(egui::vec2(side, side)));
                 }
                 let zoom = ui
                     .checkbox(&mut self.editor.zoom, "Zoom to the highlight")
@@ -380,11 +398,11 @@ impl Studio {
                     let l = ui.label("Highlight name");
                     ui.add(
                         egui::TextEdit::singleline(&mut self.editor.name)
-                            .desired_width(PREVIEW_PX as f32),
+                            .desired_width(side),
                     )
                     .labelled_by(l.id);
                 } else {
-                    note_field(ui, &mut self.editor.note, PREVIEW_PX as f32);
+                    note_field(ui, &mut self.editor.note, side);
                 }
                 let save = ui.add_enabled(
                     self.editor.library_id.is_none()
@@ -410,19 +428,27 @@ impl Studio {
                 if let Some(e) = &self.editor.error {
                     error_label(ui, e.clone());
                 }
-                ui.horizontal_top(|ui| {
-                    ui.vertical(|ui| {
-                        ui.label(match self.tool {
-                            Tool::Sketch => "Shape: sketch the outline (drag), then Fit stroke",
-                            Tool::ReplaceArc => {
-                                "Shape: sketch over part of the outline, then Fit stroke (replaces that arc)"
-                            }
-                            Tool::Brush => "Paint: drag to paint the colour layer",
-                        });
-                        self.sketch_plane(ui);
+                let plane = |studio: &mut Studio, ui: &mut egui::Ui| {
+                    ui.label(match studio.tool {
+                        Tool::Sketch => "Shape: sketch the outline (drag), then Fit stroke",
+                        Tool::ReplaceArc => {
+                            "Shape: sketch over part of the outline, then Fit stroke (replaces that arc)"
+                        }
+                        Tool::Brush => "Paint: drag to paint the colour layer",
                     });
-                    ui.vertical(|ui| self.gradient_zone(ui));
-                });
+                    studio.sketch_plane(ui);
+                };
+                // The colour zone beside the plane where there is room, else below it.
+                if ui.available_width() >= PLANE_PX + GRADIENT_ZONE_PX {
+                    ui.horizontal_top(|ui| {
+                        ui.vertical(|ui| plane(self, ui));
+                        ui.vertical(|ui| self.gradient_zone(ui));
+                    });
+                } else {
+                    plane(self, ui);
+                    ui.separator();
+                    self.gradient_zone(ui);
+                }
             });
         });
     }
@@ -458,7 +484,7 @@ impl Studio {
                 self.redo();
             }
         });
-        ui.horizontal(|ui| {
+        ui.horizontal_wrapped(|ui| {
             let key = self.key_name();
             if ui.button("Fit stroke").clicked() {
                 self.fit_stroke();
@@ -551,7 +577,7 @@ impl Studio {
 
     /// Inner and outer colours, polar or linear, Apply, and the one-colour presets.
     fn gradient_controls(&mut self, ui: &mut egui::Ui) {
-        ui.horizontal(|ui| {
+        ui.horizontal_wrapped(|ui| {
             let l = ui.label("Inner colour");
             ui.color_edit_button_rgb(&mut self.gradient_inner)
                 .labelled_by(l.id);
@@ -559,7 +585,7 @@ impl Studio {
             ui.color_edit_button_rgb(&mut self.gradient_outer)
                 .labelled_by(l.id);
         });
-        ui.horizontal(|ui| {
+        ui.horizontal_wrapped(|ui| {
             ui.selectable_value(&mut self.gradient_linear, false, "Polar");
             ui.selectable_value(&mut self.gradient_linear, true, "Linear");
             if self.gradient_linear {
@@ -568,7 +594,7 @@ impl Studio {
                 );
             }
         });
-        ui.horizontal(|ui| {
+        ui.horizontal_wrapped(|ui| {
             if ui.button("Apply gradient").clicked() {
                 let (inner, outer) = (self.gradient_inner, self.gradient_outer);
                 let kind = if self.gradient_linear {
@@ -612,13 +638,13 @@ impl Studio {
 
     fn brush_settings(&mut self, ui: &mut egui::Ui) {
         ui.heading("Brush settings");
-        ui.horizontal(|ui| {
+        ui.horizontal_wrapped(|ui| {
             let l = ui.label("Brush colour");
             ui.color_edit_button_rgb(&mut self.brush_rgb)
                 .labelled_by(l.id);
             ui.add(egui::Slider::new(&mut self.brush_radius, 0.02..=0.6).text("radius"));
         });
-        ui.horizontal(|ui| {
+        ui.horizontal_wrapped(|ui| {
             // The result is colour × brightness: over a black area only brightness shows.
             ui.label("The brush paints");
             ui.selectable_value(&mut self.brush_layer, proto::LayerName::Colour, "Colour");
@@ -634,7 +660,7 @@ impl Studio {
     /// Blur or box-filter the intensity layer.
     fn layer_filters_ui(&mut self, ui: &mut egui::Ui) {
         ui.heading("Filters");
-        ui.horizontal(|ui| {
+        ui.horizontal_wrapped(|ui| {
             ui.add(egui::Slider::new(&mut self.filter_size, 0.5..=8.0).text("texels"));
             for (label, filter) in [
                 ("Blur", proto::FilterKind::Gaussian),
@@ -654,7 +680,7 @@ impl Studio {
     /// An image file as the colour layer, read and re-encoded on a worker.
     fn import_ui(&mut self, ui: &mut egui::Ui) {
         ui.heading("Import an image");
-        ui.horizontal(|ui| {
+        ui.horizontal_wrapped(|ui| {
             let l = ui.label("Image file");
             ui.add(
                 egui::TextEdit::singleline(&mut self.import_path)
@@ -703,7 +729,7 @@ impl Studio {
     /// The sketching plane: the key's colour inside its curve, the curve, and the stroke
     /// being drawn. Plane coordinates span [−0.5, 0.5] over the canvas.
     pub(super) fn sketch_plane(&mut self, ui: &mut egui::Ui) {
-        let side = 320.0;
+        let side = PLANE_PX;
         let (response, painter) = ui.allocate_painter(egui::vec2(side, side), egui::Sense::drag());
         response.widget_info(|| {
             egui::WidgetInfo::labeled(egui::WidgetType::Other, true, "Sketching plane")
@@ -885,7 +911,7 @@ mod zoom_tests {
         let h = brdf::highlight_asset::preset("circle", 40).expect("circle");
         let material = Arc::new(render::RenderMaterial::Highlight(Arc::new(h)));
         let lit_share = |zoom: bool| {
-            let scene = result_scene(zoom).expect("scene");
+            let scene = result_scene(zoom, 240).expect("scene");
             let resolver = render::SingleMaterial(Arc::clone(&material));
             let prepared =
                 render::prepare(&scene, &resolver, render::FileAccess::Denied).expect("prepare");
@@ -896,7 +922,7 @@ mod zoom_tests {
         let (whole, zoomed) = (lit_share(false), lit_share(true));
         assert!(whole > 0.0, "the highlight shows on the sphere");
         assert!(zoomed > 4.0 * whole, "zoomed {zoomed} vs whole {whole}");
-        let scene = result_scene(true).expect("scene");
+        let scene = result_scene(true, 240).expect("scene");
         assert_eq!(scene.camera.fov_y_deg, ZOOM_FOV_DEG);
         let t = scene.camera.target;
         let r = (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]).sqrt();

@@ -620,7 +620,8 @@ impl Studio {
             self.tab = Tab::Fit;
         }
         egui::Panel::top("tabs").show(ui, |ui| {
-            ui.horizontal(|ui| {
+            // Wrapped, so that a narrow window does not widen every panel below.
+            ui.horizontal_wrapped(|ui| {
                 ui.heading("Specula Studio");
                 ui.selectable_value(&mut self.tab, Tab::Library, "Library");
                 ui.selectable_value(&mut self.tab, Tab::Viewer, "3-D viewer");

@@ -34,9 +34,12 @@ pub const VIEW_PX: u32 = 256;
 const VIEW_STEP_PX: u32 = 32;
 pub const MAX_VIEW_PX: u32 = 1024;
 
-/// Samples per pixel of the viewer's passes under an environment: a first frame fast,
-/// then refinements, each a whole render at 4× the samples of the one before (together
-/// 4/3 of the last). A sun needs one pass: it is not sampled.
+/// The width the three orbit sliders need side by side, points.
+const ORBIT_ROW_PX: f32 = 600.0;
+
+/// Samples per pixel reached by the viewer's passes under an environment: a first frame
+/// fast, then refinements, each adding the samples that bring the view to 4× the one
+/// before. A sun needs one pass: it is not sampled.
 const ENV_PASSES_SPP: [u32; 4] = [8, 32, 128, 512];
 
 /// What the viewer shows.
@@ -402,11 +405,10 @@ impl Viewer {
             worker.spawn_local(move || {
                 let start = Instant::now();
                 let result = Refining::start(refining)
-                    .and_then(|refining| {
-                        // On the device a pass is the whole render to `spp`: the texture
-                        // is shown as it is, with no host copy to add passes on.
-                        let scene = refining.whole(spp);
-                        let (texture, _) = renderer.render_display(&scene, scene.exposure_ev)?;
+                    .and_then(|mut refining| {
+                        // On the device too a pass draws only the samples the last one
+                        // had not, added to the running mean kept on the device.
+                        let texture = refining.device_pass(&renderer, spp)?;
                         renderer.wait_idle()?;
                         Ok((texture, refining))
                     })
@@ -456,6 +458,12 @@ impl Viewer {
                 .map_err(|e| e.to_string());
             Msg::Viewed(result)
         });
+    }
+
+    /// Whether the view shown has every pass of its lighting (none is running or due).
+    pub fn converged(&self) -> bool {
+        let last = self.settings.passes_spp().last().copied().unwrap_or(1);
+        self.spp_shown >= last && !self.busy && !self.dirty
     }
 
     /// A render came back.
@@ -586,9 +594,16 @@ impl Viewer {
     /// The viewer tab.
     pub fn ui(&mut self, ui: &mut egui::Ui, worker: &Worker) {
         let before = self.settings.clone();
+        // The side panel gives way on a narrow window, so that it never covers the view.
+        let side_max = (ui.available_width() * 0.45).max(180.0);
         egui::Panel::right("viewer-side")
-            .default_size(420.0)
-            .show(ui, |ui| self.side_ui(ui, worker));
+            .default_size(420.0f32.min(side_max))
+            .max_size(side_max)
+            .show(ui, |ui| {
+                egui::ScrollArea::vertical()
+                    .auto_shrink([false, true])
+                    .show(ui, |ui| self.side_ui(ui, worker));
+            });
         egui::CentralPanel::default().show(ui, |ui| {
             match &self.subject {
                 None => {
@@ -608,7 +623,7 @@ impl Viewer {
                 let last = passes.last().copied().unwrap_or(1);
                 let progress = if self.settings.lighting == Lighting::Sun {
                     String::new()
-                } else if self.spp_shown >= last && !self.busy {
+                } else if self.converged() {
                     format!(
                         ", converged at {} samples per pixel in {:.0} ms",
                         self.spp_shown, self.refine_ms
@@ -636,13 +651,13 @@ impl Viewer {
 
     fn controls_ui(&mut self, ui: &mut egui::Ui, worker: &Worker) {
         let s = &mut self.settings;
-        ui.horizontal(|ui| {
+        ui.horizontal_wrapped(|ui| {
             ui.label("Object");
             ui.selectable_value(&mut s.shape, Shape::Sphere, "Sphere");
             ui.selectable_value(&mut s.shape, Shape::ShaderBall, "Shader ball");
             ui.selectable_value(&mut s.shape, Shape::Plane, "Plane");
         });
-        ui.horizontal(|ui| {
+        ui.horizontal_wrapped(|ui| {
             ui.label("Lighting");
             ui.selectable_value(&mut s.lighting, Lighting::Sun, "Sun");
             ui.selectable_value(&mut s.lighting, Lighting::Sky, "Sky");
@@ -650,7 +665,7 @@ impl Viewer {
         });
         if s.lighting == Lighting::File {
             // The path is used once loaded, not at every keystroke.
-            ui.horizontal(|ui| {
+            ui.horizontal_wrapped(|ui| {
                 let label = ui.label("Environment map (.hdr or .exr path)");
                 ui.add(egui::TextEdit::singleline(&mut self.env_path_draft).hint_text("path"))
                     .labelled_by(label.id);
@@ -678,12 +693,19 @@ impl Viewer {
                 }
             }
         }
-        ui.horizontal(|ui| {
+        // A slider with its value and text is a row of its own, which a wrapping row
+        // cannot break: on a narrow panel the three go one under another.
+        let orbit = |ui: &mut egui::Ui| {
             ui.add(egui::Slider::new(&mut s.yaw_deg, -180.0..=180.0).text("yaw°"));
             ui.add(egui::Slider::new(&mut s.pitch_deg, -85.0..=85.0).text("pitch°"));
             ui.add(egui::Slider::new(&mut s.distance, 2.0..=12.0).text("distance"));
-        });
-        ui.horizontal(|ui| {
+        };
+        if ui.available_width() >= ORBIT_ROW_PX {
+            ui.horizontal(orbit);
+        } else {
+            ui.vertical(orbit);
+        }
+        ui.horizontal_wrapped(|ui| {
             let l = ui.label("Exposure");
             ui.add(
                 egui::Slider::new(&mut s.exposure_ev, -6.0..=6.0)
@@ -776,7 +798,8 @@ impl Viewer {
             ui.separator();
         }
         let material = self.subject.as_ref().is_some_and(|s| !s.highlight);
-        ui.horizontal(|ui| {
+        // Wrapped: a row wider than the panel would push the panel over the view.
+        ui.horizontal_wrapped(|ui| {
             if ui
                 .add_enabled(material, egui::Button::new("Compare with measurement"))
                 .clicked()

@@ -4,7 +4,8 @@
 //! `Rgba32Float` texture that is copied back to the host (after wgpu's
 //! `render_to_texture` example). A viewer that shares its device with the renderer
 //! ([`GpuRenderer::with_device`], e.g. the Studio on eframe's device) gets the frame as
-//! a display-encoded texture instead ([`GpuRenderer::render_display`]): no read-back.
+//! a display-encoded texture instead ([`GpuRenderer::render_display`]): no read-back;
+//! its passes add up on the device ([`GpuRenderer::render_display_pass`]).
 
 use std::collections::HashMap;
 use std::collections::hash_map::DefaultHasher;
@@ -15,9 +16,11 @@ use wgpu::util::DeviceExt as _;
 
 use crate::error::{RenderError, Result};
 use crate::scene::PreparedScene;
-use crate::shaders;
 
+mod display;
 mod encode;
+
+pub use display::{DISPLAY_FORMAT, DeviceMean};
 
 /// The colour target: 32-bit float where the adapter can render to it, else 16-bit
 /// (GL backends cannot render to `Rgba32Float`).
@@ -109,12 +112,9 @@ pub struct GpuRenderer {
     failed: Mutex<HashMap<u64, String>>,
     /// Source fragments whose pipelines are refused (`refuse_pipelines_containing`).
     refused: Mutex<Vec<String>>,
-    display: Mutex<Option<Arc<wgpu::RenderPipeline>>>,
+    /// The full-screen pipelines of `shaders/display.wgsl`, by fragment entry point.
+    display: Mutex<HashMap<&'static str, Arc<wgpu::RenderPipeline>>>,
 }
-
-/// The format of [`GpuRenderer::render_display`]'s textures: 8-bit, holding
-/// sRGB-encoded (gamma) values, as egui's textures do.
-pub const DISPLAY_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 
 impl GpuRenderer {
     /// A renderer on a device someone else opened (a window's), sharing its queue.
@@ -139,7 +139,7 @@ impl GpuRenderer {
             pipelines: Mutex::new(HashMap::new()),
             failed: Mutex::new(HashMap::new()),
             refused: Mutex::new(Vec::new()),
-            display: Mutex::new(None),
+            display: Mutex::new(HashMap::new()),
         })
     }
 
@@ -186,7 +186,7 @@ impl GpuRenderer {
             pipelines: Mutex::new(HashMap::new()),
             failed: Mutex::new(HashMap::new()),
             refused: Mutex::new(Vec::new()),
-            display: Mutex::new(None),
+            display: Mutex::new(HashMap::new()),
         })
     }
 
@@ -475,143 +475,18 @@ impl GpuRenderer {
 
     /// Renders linear RGBA, row-major, top row first.
     pub fn render(&self, scene: &PreparedScene) -> Result<(Vec<[f32; 4]>, GpuStats)> {
+        self.validated(|| self.render_inner(scene))
+    }
+
+    /// Runs `work` inside a validation error scope: a validation error it caused is
+    /// returned as [`RenderError::Device`] instead of reaching the uncaptured handler.
+    fn validated<T>(&self, work: impl FnOnce() -> Result<T>) -> Result<T> {
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let out = self.render_inner(scene);
+        let out = work();
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(RenderError::Device(e.to_string()));
         }
         out
-    }
-
-    /// Renders into a texture of [`DISPLAY_FORMAT`] (scaled by 2^`exposure_ev`, sRGB
-    /// encoded by `shaders/display.wgsl`) that stays on the device: a viewer on the same
-    /// device draws it as it is. The work is submitted, not waited for.
-    pub fn render_display(
-        &self,
-        scene: &PreparedScene,
-        exposure_ev: f32,
-    ) -> Result<(wgpu::Texture, GpuStats)> {
-        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let out = self.render_display_inner(scene, exposure_ev);
-        if let Some(e) = pollster::block_on(scope.pop()) {
-            return Err(RenderError::Device(e.to_string()));
-        }
-        out
-    }
-
-    fn display_pipeline(&self) -> Result<Arc<wgpu::RenderPipeline>> {
-        if let Some(p) = self.display.lock().ok().and_then(|p| p.clone()) {
-            return Ok(p);
-        }
-        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let module = self
-            .device
-            .create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some("specula display"),
-                source: wgpu::ShaderSource::Wgsl(shaders::DISPLAY.into()),
-            });
-        let pipeline = Arc::new(self.device.create_render_pipeline(
-            &wgpu::RenderPipelineDescriptor {
-                label: Some("display"),
-                layout: None,
-                vertex: wgpu::VertexState {
-                    module: &module,
-                    entry_point: Some("vs_display"),
-                    compilation_options: Default::default(),
-                    buffers: &[],
-                },
-                primitive: Default::default(),
-                depth_stencil: None,
-                multisample: Default::default(),
-                fragment: Some(wgpu::FragmentState {
-                    module: &module,
-                    entry_point: Some("fs_display"),
-                    compilation_options: Default::default(),
-                    targets: &[Some(wgpu::ColorTargetState {
-                        format: DISPLAY_FORMAT,
-                        blend: None,
-                        write_mask: wgpu::ColorWrites::ALL,
-                    })],
-                }),
-                multiview_mask: None,
-                cache: None,
-            },
-        ));
-        if let Some(e) = pollster::block_on(scope.pop()) {
-            return Err(RenderError::Pipeline(e.to_string()));
-        }
-        if let Ok(mut p) = self.display.lock() {
-            *p = Some(Arc::clone(&pipeline));
-        }
-        Ok(pipeline)
-    }
-
-    fn render_display_inner(
-        &self,
-        scene: &PreparedScene,
-        exposure_ev: f32,
-    ) -> Result<(wgpu::Texture, GpuStats)> {
-        let (mut encoder, hdr, stats) = self.encode(scene)?;
-        let pipeline = self.display_pipeline()?;
-        let out = self.device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("display"),
-            size: hdr.size(),
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: DISPLAY_FORMAT,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT
-                | wgpu::TextureUsages::TEXTURE_BINDING
-                | wgpu::TextureUsages::COPY_SRC,
-            view_formats: &[],
-        });
-        let scale: [f32; 4] = [exposure_ev.exp2(), 0.0, 0.0, 0.0];
-        let uniform = self
-            .device
-            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("display"),
-                contents: bytemuck::cast_slice(&scale),
-                usage: wgpu::BufferUsages::UNIFORM,
-            });
-        let hdr_view = hdr.create_view(&Default::default());
-        let group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("display"),
-            layout: &pipeline.get_bind_group_layout(0),
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: wgpu::BindingResource::TextureView(&hdr_view),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: uniform.as_entire_binding(),
-                },
-            ],
-        });
-        let out_view = out.create_view(&Default::default());
-        {
-            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("display"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &out_view,
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
-                        store: wgpu::StoreOp::Store,
-                    },
-                })],
-                depth_stencil_attachment: None,
-                timestamp_writes: None,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
-            pass.set_pipeline(&pipeline);
-            pass.set_bind_group(0, &group, &[]);
-            pass.draw(0..3, 0..1);
-        }
-        self.queue.submit([encoder.finish()]);
-        Ok((out, stats))
     }
 
     /// Waits until the device has finished the work submitted so far.
@@ -620,12 +495,6 @@ impl GpuRenderer {
             .poll(wgpu::PollType::wait_indefinitely())
             .map(|_| ())
             .map_err(|e| RenderError::Device(e.to_string()))
-    }
-
-    /// Reads a [`DISPLAY_FORMAT`] texture back as RGBA8 rows (for tests and checks).
-    pub fn read_display(&self, texture: &wgpu::Texture) -> Result<Vec<u8>> {
-        let encoder = self.device.create_command_encoder(&Default::default());
-        self.copy_out(encoder, texture, 4)
     }
 
     /// Appends a copy of `texture` to `encoder`, submits it and returns the texels,
@@ -670,9 +539,19 @@ impl GpuRenderer {
 
     fn render_inner(&self, scene: &PreparedScene) -> Result<(Vec<[f32; 4]>, GpuStats)> {
         let (encoder, color, stats) = self.encode(scene)?;
+        Ok((self.read_linear(encoder, &color)?, stats))
+    }
+
+    /// Appends a copy of a colour-target texture (of `color_format`) to `encoder`,
+    /// submits it and returns its linear RGBA texels, row-major, top row first.
+    fn read_linear(
+        &self,
+        encoder: wgpu::CommandEncoder,
+        color: &wgpu::Texture,
+    ) -> Result<Vec<[f32; 4]>> {
         let f32_texels = self.color_format == wgpu::TextureFormat::Rgba32Float;
-        let bytes = self.copy_out(encoder, &color, if f32_texels { 16 } else { 8 })?;
-        let pixels = if f32_texels {
+        let bytes = self.copy_out(encoder, color, if f32_texels { 16 } else { 8 })?;
+        Ok(if f32_texels {
             bytemuck::pod_collect_to_vec::<u8, [f32; 4]>(&bytes)
         } else {
             bytes
@@ -683,7 +562,6 @@ impl GpuRenderer {
                     })
                 })
                 .collect()
-        };
-        Ok((pixels, stats))
+        })
     }
 }

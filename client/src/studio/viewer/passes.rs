@@ -1,5 +1,5 @@
 //! A view refined pass by pass: the scene prepared once, each pass continuing the sample
-//! sequences, the host passes added to a running mean.
+//! sequences and added to a running mean (on the host, or on the window's device).
 
 use std::sync::Arc;
 
@@ -16,12 +16,15 @@ pub struct ViewPass<T> {
 }
 
 /// A view refined pass by pass: its scene, prepared once (mesh, materials, the
-/// environment's and the BSDF's samplers), and the running sum of the host passes.
+/// environment's and the BSDF's samplers), and the running mean of its passes: a sum on
+/// the host, or a texture on the window's device.
 pub struct Refining {
     pub(super) prepared: render::PreparedScene,
-    /// Σ n_i·m_i over the passes so far: each pass's per-pixel mean m_i times its
-    /// samples n_i (linear RGBA).
+    /// Σ n_i·m_i over the host passes so far: each pass's per-pixel mean m_i times its
+    /// samples n_i (linear RGBA); allocated by the first host pass.
     sum: Vec<[f32; 4]>,
+    /// The mean of the device passes so far, M = Σ n_i·m_i / Σ n_i.
+    device_mean: Option<render::gpu::DeviceMean>,
     pub(super) samples: u32,
 }
 
@@ -48,28 +51,41 @@ impl Refining {
             &render::SingleMaterial(material),
             render::FileAccess::Allowed,
         )?;
-        let pixels = (prepared.width_px * prepared.height_px) as usize;
         Ok(Refining {
             prepared,
-            sum: vec![[0.0; 4]; pixels],
+            sum: Vec::new(),
+            device_mean: None,
             samples: 0,
         })
     }
 
-    /// The scene of the next host pass: the samples from those drawn so far up to
+    /// The scene of the next pass: the samples from those drawn so far up to
     /// `total_spp`, continuing the sample sequences.
     pub(super) fn next_pass(&self, total_spp: u32) -> render::PreparedScene {
         let mut scene = self.prepared.clone();
-        let more = total_spp.saturating_sub(self.samples).max(1);
-        render::progressive::continue_sequences(&mut scene, self.samples, more);
+        render::progressive::continue_sequences(&mut scene, self.samples, self.pass_spp(total_spp));
         scene
     }
 
-    /// The whole render to `total_spp`, from the first sample (a device pass).
-    pub(super) fn whole(&self, total_spp: u32) -> render::PreparedScene {
-        let mut scene = self.prepared.clone();
-        render::progressive::continue_sequences(&mut scene, 0, total_spp.max(1));
-        scene
+    /// Samples per pixel of the pass up to `total_spp` (at least one).
+    fn pass_spp(&self, total_spp: u32) -> u32 {
+        total_spp.saturating_sub(self.samples).max(1)
+    }
+
+    /// Draws the next pass up to `total_spp` on `gpu`'s device and adds it to the mean
+    /// kept there: the display texture of the new mean, which stays on the device.
+    pub(super) fn device_pass(
+        &mut self,
+        gpu: &render::gpu::GpuRenderer,
+        total_spp: u32,
+    ) -> render::Result<eframe::egui_wgpu::wgpu::Texture> {
+        let scene = self.next_pass(total_spp);
+        let n = self.pass_spp(total_spp);
+        let (texture, mean, _) =
+            gpu.render_display_pass(&scene, n, self.device_mean.take(), scene.exposure_ev)?;
+        self.samples = mean.samples();
+        self.device_mean = Some(mean);
+        Ok(texture)
     }
 
     /// Adds a pass drawn by [`Refining::next_pass`] up to `total_spp`; the mean of
@@ -79,7 +95,10 @@ impl Refining {
         pass: &render::post::LinearImage,
         total_spp: u32,
     ) -> render::post::LinearImage {
-        let n = total_spp.saturating_sub(self.samples).max(1);
+        let n = self.pass_spp(total_spp);
+        if self.sum.is_empty() {
+            self.sum = vec![[0.0; 4]; pass.pixels.len()];
+        }
         for (s, p) in self.sum.iter_mut().zip(&pass.pixels) {
             for c in 0..4 {
                 s[c] += n as f32 * p[c];
