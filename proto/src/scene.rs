@@ -225,6 +225,45 @@ pub enum MaterialRef {
     },
 }
 
+/// A preset enum's names: `ALL`, `as_str` (the name its query parameter takes), `Display`
+/// and `FromStr` (one alias too; an unknown name is refused with the names to use).
+macro_rules! preset_names {
+    ($ty:ident, $what:literal, alias $alias:literal => $canon:literal,
+     { $($variant:ident => $name:literal),+ $(,)? }) => {
+        impl $ty {
+            pub const ALL: [$ty; [$($name),+].len()] = [$($ty::$variant),+];
+
+            /// The name its query parameter takes.
+            pub fn as_str(self) -> &'static str {
+                match self {
+                    $($ty::$variant => $name),+
+                }
+            }
+        }
+
+        impl std::str::FromStr for $ty {
+            type Err = String;
+
+            fn from_str(name: &str) -> Result<$ty, String> {
+                let name = if name == $alias { $canon } else { name };
+                $ty::ALL
+                    .into_iter()
+                    .find(|p| p.as_str() == name)
+                    .ok_or_else(|| {
+                        let names = $ty::ALL.map($ty::as_str);
+                        format!(concat!($what, " {:?} is not a preset; use one of {:?}"), name, names)
+                    })
+            }
+        }
+
+        impl std::fmt::Display for $ty {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str(self.as_str())
+            }
+        }
+    };
+}
+
 /// The preset scenes (`?scene=`): one object, framed by its own camera.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
@@ -237,42 +276,11 @@ pub enum ScenePreset {
     ShaderBall,
 }
 
-impl ScenePreset {
-    pub const ALL: [ScenePreset; 3] = [
-        ScenePreset::Sphere,
-        ScenePreset::Plane,
-        ScenePreset::ShaderBall,
-    ];
-
-    /// The name `?scene=` takes.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            ScenePreset::Sphere => "sphere",
-            ScenePreset::Plane => "plane",
-            ScenePreset::ShaderBall => "shader_ball",
-        }
-    }
-}
-
-impl std::str::FromStr for ScenePreset {
-    type Err = String;
-
-    /// A preset's name (`shaderball` too); else what the names are.
-    fn from_str(name: &str) -> Result<ScenePreset, String> {
-        let name = if name == "shaderball" {
-            "shader_ball"
-        } else {
-            name
-        };
-        ScenePreset::ALL
-            .into_iter()
-            .find(|p| p.as_str() == name)
-            .ok_or_else(|| {
-                let names = ScenePreset::ALL.map(ScenePreset::as_str);
-                format!("scene {name:?} is not a preset; use one of {names:?}")
-            })
-    }
-}
+preset_names!(ScenePreset, "scene", alias "shaderball" => "shader_ball", {
+    Sphere => "sphere",
+    Plane => "plane",
+    ShaderBall => "shader_ball",
+});
 
 /// The preset lightings (`?light=`).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -289,46 +297,11 @@ pub enum LightPreset {
     Point,
 }
 
-impl LightPreset {
-    pub const ALL: [LightPreset; 3] = [LightPreset::Env, LightPreset::Sun, LightPreset::Point];
-
-    /// The name `?light=` takes.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            LightPreset::Env => "env",
-            LightPreset::Sun => "sun",
-            LightPreset::Point => "point",
-        }
-    }
-}
-
-impl std::str::FromStr for LightPreset {
-    type Err = String;
-
-    /// A preset's name (`sky` for `env` too); else what the names are.
-    fn from_str(name: &str) -> Result<LightPreset, String> {
-        let name = if name == "sky" { "env" } else { name };
-        LightPreset::ALL
-            .into_iter()
-            .find(|p| p.as_str() == name)
-            .ok_or_else(|| {
-                let names = LightPreset::ALL.map(LightPreset::as_str);
-                format!("light {name:?} is not a preset; use one of {names:?}")
-            })
-    }
-}
-
-impl std::fmt::Display for ScenePreset {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
-
-impl std::fmt::Display for LightPreset {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
+preset_names!(LightPreset, "light", alias "sky" => "env", {
+    Env => "env",
+    Sun => "sun",
+    Point => "point",
+});
 
 /// What a render did, returned beside the image (in headers on HTTP).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

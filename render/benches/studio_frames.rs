@@ -179,7 +179,7 @@ fn main() {
     println!("| curve editor: fitted \\| edited, 2 × 160² | {strip:.1} |");
     println!("| highlight editor: 3-D result, 160² | {result:.1} |");
     if let Some(g) = &gpu {
-        println!("\n| sky view 256², passes to 512 spp | ms | / accumulated on the device |");
+        println!("\n| sky view 256², passes to 512 spp | ms | / added up on the device |");
         println!("|---|---:|---:|");
         for k in [3, 0] {
             let (name, material) = &materials[k];
@@ -190,7 +190,8 @@ fn main() {
 
 /// The viewer's passes under the sky to 512 samples per pixel, on one device: every pass
 /// a whole render from the first sample (680 samples in all), or each continuing the
-/// last and added to the mean (512), on the device and on the host.
+/// last and added to the mean (512), on the device and on the host; and what a new
+/// exposure then costs, the converged mean encoded again.
 fn refinement(
     g: &GpuRenderer,
     renderer: &Renderer,
@@ -226,6 +227,7 @@ fn refinement(
             std::hint::black_box(t);
         }
     });
+    let mut converged = None;
     let accumulated = median_ms(runs, || {
         let (mut mean, mut done) = (None, 0);
         for spp in PASSES_SPP {
@@ -241,6 +243,16 @@ fn refinement(
             std::hint::black_box(t);
             (mean, done) = (Some(m), spp);
         }
+        converged = mean;
+    });
+    // A new exposure on the converged view: its mean encoded again, no new samples.
+    let converged = converged.expect("the passes ran");
+    let reexposed = median_ms(15, || {
+        let t = g
+            .display_mean(&converged, prepared.exposure_ev + 1.0)
+            .expect("display mean");
+        g.wait_idle().expect("idle");
+        std::hint::black_box(t);
     });
     let host = median_ms(runs, || {
         let (mut sum, mut done) = (vec![[0.0f32; 4]; 256 * 256], 0);
@@ -261,6 +273,10 @@ fn refinement(
         whole / accumulated
     );
     println!("| {name}: device, passes added up there (512 spp) | {accumulated:.0} | 1.00 |");
+    println!(
+        "| {name}: device, the converged mean at a new exposure (0 new spp) | {reexposed:.1} | {:.4} |",
+        reexposed / accumulated
+    );
     println!(
         "| {name}: host, passes added up there (512 spp) | {host:.0} | {:.2} |",
         host / accumulated

@@ -583,19 +583,15 @@ fn the_display_texture_matches_host_encoding() {
         assert_eq!(texture.format(), render::gpu::DISPLAY_FORMAT);
         let device = g.read_display(&texture).expect("read back");
         assert_eq!(device.len(), host.as_raw().len(), "{name}");
-        let worst = device
-            .iter()
-            .zip(host.as_raw())
-            .map(|(a, b)| a.abs_diff(*b))
-            .max()
-            .unwrap_or(0);
+        let worst = max_step(&device, host.as_raw());
         assert!(worst <= 1, "{name}: differs by {worst} steps");
     }
 }
 
 /// A view's passes added up on the device (`render_display_pass`) are the host's
 /// sample-weighted mean of the same passes, Σ n_i·m_i / Σ n_i, and the display texture
-/// shows that mean; a pass of another size starts a new mean.
+/// shows that mean, at a new exposure too (`display_mean`); a pass of another size starts
+/// a new mean.
 #[test]
 fn display_passes_add_up_on_the_device() {
     let Some(g) = gpu() else { return };
@@ -645,19 +641,30 @@ fn display_passes_add_up_on_the_device() {
         }
     }
     assert!(sum > 0.0 && diff <= 1e-3 * sum, "{name}: {diff} of {sum}");
-    let encoded = LinearImage {
-        width: prepared.width_px,
-        height: prepared.height_px,
-        pixels: host,
-    }
-    .to_srgb8(prepared.exposure_ev);
-    let worst = shown
-        .iter()
-        .zip(encoded.as_raw())
-        .map(|(a, b)| a.abs_diff(*b))
-        .max()
-        .unwrap_or(0);
+    let encoded_at = |ev: f32| {
+        LinearImage {
+            width: prepared.width_px,
+            height: prepared.height_px,
+            pixels: host.clone(),
+        }
+        .to_srgb8(ev)
+    };
+    let encoded = encoded_at(prepared.exposure_ev);
+    let worst = max_step(&shown, encoded.as_raw());
     assert!(worst <= 1, "{name}: the display differs by {worst} steps");
+
+    // A change of exposure alone re-encodes the mean, with no new samples.
+    let brighter = g
+        .display_mean(&mean, prepared.exposure_ev + 1.0)
+        .expect("re-exposed");
+    let shown = g.read_display(&brighter).expect("read display");
+    let encoded = encoded_at(prepared.exposure_ev + 1.0);
+    let worst = max_step(&shown, encoded.as_raw());
+    assert!(
+        worst <= 1,
+        "{name}: the re-exposed display differs by {worst} steps"
+    );
+    assert_eq!(mean.samples(), done);
 
     // A pass of another size (a resized view) starts a new mean.
     let smaller = {
@@ -670,4 +677,13 @@ fn display_passes_add_up_on_the_device() {
         .render_display_pass(&smaller, 4, Some(mean), smaller.exposure_ev)
         .expect("resized pass");
     assert_eq!(restarted.samples(), 4);
+}
+
+/// The largest difference between two 8-bit images, in steps.
+fn max_step(a: &[u8], b: &[u8]) -> u8 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| x.abs_diff(*y))
+        .max()
+        .unwrap_or(0)
 }

@@ -1,11 +1,12 @@
 //! The Studio frame benchmark: the 3-D viewport at the default window size (1100 × 720),
 //! a demo material under the sky, driven by `egui_kittest` against a real server on a
-//! loopback port, as `tests/tests/studio.rs` drives it. It prints when each refinement
+//! loopback port, as `tests/tests/studio/` drives it. It prints when each refinement
 //! pass reached the screen (the first, fast frame and the converged one included) and
 //! what one UI frame costs while the viewport refines and once it is idle, on the two
 //! paths side by side in one run: the host path (passes read back and added up on the
 //! host) and the egui_wgpu path (the window's device renders, and adds the passes up
-//! there).
+//! there). Then it moves the exposure of the converged view and times the new frame
+//! (the same samples encoded again).
 //!
 //! `cargo bench -p specula-e2e --bench studio_frame`
 
@@ -28,6 +29,8 @@ struct Run {
     reached: Vec<(u32, f64)>,
     refining_frame_ms: Vec<f64>,
     idle_frame_ms: Vec<f64>,
+    /// From a change of exposure on the converged view to its frame on screen, ms.
+    reexposed_ms: f64,
 }
 
 fn median(v: &mut [f64]) -> f64 {
@@ -109,7 +112,16 @@ fn run(url: &str, on_device: bool) -> Run {
         harness.step();
         idle_frame_ms.push(t.elapsed().as_secs_f64() * 1e3);
     }
+    // A new exposure on the converged view: the same samples, encoded again.
+    let (renders, t) = (harness.state().viewer.renders, Instant::now());
+    harness.state_mut().viewer.settings.exposure_ev = 1.0;
+    while harness.state().viewer.renders == renders || !harness.state().viewer.converged() {
+        step(&mut harness);
+    }
+    let reexposed_ms = t.elapsed().as_secs_f64() * 1e3;
     let viewer = &harness.state().viewer;
+    assert_eq!(viewer.error, None);
+    assert_eq!(viewer.spp_shown, reached.last().map_or(0, |r| r.0));
     Run {
         path: if on_device {
             "egui_wgpu (device)"
@@ -121,6 +133,7 @@ fn run(url: &str, on_device: bool) -> Run {
         reached,
         refining_frame_ms,
         idle_frame_ms,
+        reexposed_ms,
     }
 }
 
@@ -160,6 +173,13 @@ fn main() {
             ms(device)
         );
     }
+    println!(
+        "| a new exposure on the converged view (ms from the change) | {} | {:.0} | {:.0} | {:.2} |",
+        runs[0].reached.last().map_or(0, |r| r.0),
+        runs[0].reexposed_ms,
+        runs[1].reexposed_ms,
+        runs[1].reexposed_ms / runs[0].reexposed_ms
+    );
     for r in &mut runs {
         println!(
             "{}: UI frame (median) {:.2} ms while refining ({} frames), {:.2} ms idle",

@@ -2,16 +2,19 @@
 //! history, the sketching plane (strokes fitted to the key's curve, the brush), the colour
 //! gradients, filters and image import, and the 3-D result re-rendered after each edit.
 
-use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
 
 use eframe::egui;
 
 use brdf::highlight::{Highlight, Key, image_to_plane, plane_to_image};
-use proto::{GradientKind, GradientStop, HighlightEdit};
+use proto::{GradientKind, HighlightEdit};
 
 use super::{Msg, Studio, describe, error_label, note_field, note_or, renderer};
+
+mod colour;
+
+use colour::two_stop_gradient;
 
 /// Side of the 3-D result, pixels: it follows its panel, in steps (a render per step, not
 /// per pixel of a resize), between these bounds.
@@ -460,7 +463,15 @@ impl Studio {
     pub(super) fn editor_toolbar(&mut self, ui: &mut egui::Ui) {
         // Wrapped: beside the 3-D result the row may not fit the window's width, and a
         // clipped Undo or Redo would not answer.
+        // Undo and Redo lead the row, so that they stay together when it wraps.
         ui.horizontal_wrapped(|ui| {
+            if ui.button("Undo").clicked() {
+                self.undo();
+            }
+            if ui.button("Redo").clicked() {
+                self.redo();
+            }
+            ui.separator();
             ui.label("Key");
             for k in Key::ALL {
                 ui.selectable_value(&mut self.editor.key, k, k.name());
@@ -470,19 +481,13 @@ impl Studio {
             ui.selectable_value(&mut self.tool, Tool::Sketch, "Sketch shape");
             ui.selectable_value(&mut self.tool, Tool::ReplaceArc, "Replace arc");
             ui.selectable_value(&mut self.tool, Tool::Brush, "Brush");
-            ui.separator();
+        });
+        ui.horizontal_wrapped(|ui| {
             ui.label("A new outline");
             ui.selectable_value(&mut self.outline_resets_painting, false, "keeps the painting")
                 .on_hover_text("The colour and brightness painted inside the old outline are stretched to the new one");
             ui.selectable_value(&mut self.outline_resets_painting, true, "starts white")
                 .on_hover_text("The key's colour and brightness go back to a new highlight's white gradient");
-            ui.separator();
-            if ui.button("Undo").clicked() {
-                self.undo();
-            }
-            if ui.button("Redo").clicked() {
-                self.redo();
-            }
         });
         ui.horizontal_wrapped(|ui| {
             let key = self.key_name();
@@ -537,171 +542,6 @@ impl Studio {
                         key: key.clone(),
                     });
                 }
-            }
-        });
-    }
-
-    /// The colour zone: a vector gradient (inner → outer stop, polar or linear), the
-    /// brush, filters of the intensity layer, and image import.
-    pub(super) fn gradient_zone(&mut self, ui: &mut egui::Ui) {
-        ui.heading("Colour gradient");
-        self.gradient_swatch(ui);
-        self.gradient_controls(ui);
-        ui.separator();
-        self.brush_settings(ui);
-        ui.separator();
-        self.layer_filters_ui(ui);
-        ui.separator();
-        self.import_ui(ui);
-    }
-
-    /// The gradient as it will be painted, inner stop at the left.
-    fn gradient_swatch(&self, ui: &mut egui::Ui) {
-        let (rect, _) = ui.allocate_exact_size(egui::vec2(220.0, 18.0), egui::Sense::hover());
-        let painter = ui.painter_at(rect);
-        let steps = 32;
-        for k in 0..steps {
-            let t = k as f32 / (steps - 1) as f32;
-            let c: [f32; 3] = std::array::from_fn(|i| {
-                self.gradient_inner[i] + t * (self.gradient_outer[i] - self.gradient_inner[i])
-            });
-            let x0 = rect.min.x + rect.width() * k as f32 / steps as f32;
-            let x1 = rect.min.x + rect.width() * (k + 1) as f32 / steps as f32;
-            painter.rect_filled(
-                egui::Rect::from_min_max(egui::pos2(x0, rect.min.y), egui::pos2(x1, rect.max.y)),
-                0.0,
-                egui::Rgba::from_rgb(c[0], c[1], c[2]),
-            );
-        }
-    }
-
-    /// Inner and outer colours, polar or linear, Apply, and the one-colour presets.
-    fn gradient_controls(&mut self, ui: &mut egui::Ui) {
-        ui.horizontal_wrapped(|ui| {
-            let l = ui.label("Inner colour");
-            ui.color_edit_button_rgb(&mut self.gradient_inner)
-                .labelled_by(l.id);
-            let l = ui.label("Outer colour");
-            ui.color_edit_button_rgb(&mut self.gradient_outer)
-                .labelled_by(l.id);
-        });
-        ui.horizontal_wrapped(|ui| {
-            ui.selectable_value(&mut self.gradient_linear, false, "Polar");
-            ui.selectable_value(&mut self.gradient_linear, true, "Linear");
-            if self.gradient_linear {
-                ui.add(
-                    egui::Slider::new(&mut self.gradient_angle_deg, -180.0..=180.0).text("angle°"),
-                );
-            }
-        });
-        ui.horizontal_wrapped(|ui| {
-            if ui.button("Apply gradient").clicked() {
-                let (inner, outer) = (self.gradient_inner, self.gradient_outer);
-                let kind = if self.gradient_linear {
-                    GradientKind::Linear
-                } else {
-                    GradientKind::Polar
-                };
-                // The slider's angle is on the upright picture (0° right, 90° up); the
-                // plane's 0° (+x) is up there.
-                let angle_deg = (self.gradient_angle_deg - 90.0 + 180.0).rem_euclid(360.0) - 180.0;
-                self.edit(two_stop_gradient(
-                    kind,
-                    inner,
-                    outer,
-                    angle_deg,
-                    proto::LayerName::Colour,
-                    self.key_name(),
-                ));
-            }
-            for (label, rgb) in [
-                ("Gold", [1.0, 0.7, 0.1]),
-                ("Blue", [0.1, 0.3, 1.0]),
-                ("White", [1.0, 1.0, 1.0]),
-            ] {
-                if ui.small_button(label).clicked() {
-                    // The swatches show what was applied.
-                    self.gradient_inner = rgb;
-                    self.gradient_outer = rgb;
-                    self.edit(two_stop_gradient(
-                        GradientKind::Polar,
-                        rgb,
-                        rgb,
-                        0.0,
-                        proto::LayerName::Colour,
-                        self.key_name(),
-                    ));
-                }
-            }
-        });
-    }
-
-    fn brush_settings(&mut self, ui: &mut egui::Ui) {
-        ui.heading("Brush settings");
-        ui.horizontal_wrapped(|ui| {
-            let l = ui.label("Brush colour");
-            ui.color_edit_button_rgb(&mut self.brush_rgb)
-                .labelled_by(l.id);
-            ui.add(egui::Slider::new(&mut self.brush_radius, 0.02..=0.6).text("radius"));
-        });
-        ui.horizontal_wrapped(|ui| {
-            // The result is colour × brightness: over a black area only brightness shows.
-            ui.label("The brush paints");
-            ui.selectable_value(&mut self.brush_layer, proto::LayerName::Colour, "Colour");
-            ui.selectable_value(
-                &mut self.brush_layer,
-                proto::LayerName::Intensity,
-                "Brightness",
-            )
-            .on_hover_text("Paints the intensity layer with the brush colour's luminance: lights up black areas");
-        });
-    }
-
-    /// Blur or box-filter the intensity layer.
-    fn layer_filters_ui(&mut self, ui: &mut egui::Ui) {
-        ui.heading("Filters");
-        ui.horizontal_wrapped(|ui| {
-            ui.add(egui::Slider::new(&mut self.filter_size, 0.5..=8.0).text("texels"));
-            for (label, filter) in [
-                ("Blur", proto::FilterKind::Gaussian),
-                ("Box filter", proto::FilterKind::Box),
-            ] {
-                if ui.button(label).clicked() {
-                    self.edit(HighlightEdit::Filter {
-                        filter,
-                        size: self.filter_size,
-                        key: self.key_name(),
-                    });
-                }
-            }
-        });
-    }
-
-    /// An image file as the colour layer, read and re-encoded on a worker.
-    fn import_ui(&mut self, ui: &mut egui::Ui) {
-        ui.heading("Import an image");
-        ui.horizontal_wrapped(|ui| {
-            let l = ui.label("Image file");
-            ui.add(
-                egui::TextEdit::singleline(&mut self.import_path)
-                    .hint_text("path to a PNG, JPEG, …")
-                    .desired_width(180.0),
-            )
-            .labelled_by(l.id);
-            if ui.button("Import as colour layer").clicked() {
-                // Read and re-encode on a worker; the edit is applied when it is back.
-                let (path, key) = (PathBuf::from(self.import_path.trim()), self.key_name());
-                self.worker().spawn_local(move || {
-                    Msg::Imported(
-                        crate::png_base64_of_image(&path)
-                            .map_err(|e| e.to_string())
-                            .map(|png| HighlightEdit::ImportLayer {
-                                png,
-                                layer: proto::LayerName::Colour,
-                                key,
-                            }),
-                    )
-                });
             }
         });
     }
@@ -870,34 +710,6 @@ pub fn plane_picture(model: &Highlight, key: Key, n: usize) -> Vec<u8> {
         }
     }
     rgba
-}
-
-/// A gradient edit from `inner` (at the centre, or the start of a linear gradient) to
-/// `outer`.
-fn two_stop_gradient(
-    kind: GradientKind,
-    inner: [f32; 3],
-    outer: [f32; 3],
-    angle_deg: f64,
-    layer: proto::LayerName,
-    key: Option<String>,
-) -> HighlightEdit {
-    HighlightEdit::Gradient {
-        kind,
-        stops: vec![
-            GradientStop {
-                at: 0.0,
-                rgb: inner,
-            },
-            GradientStop {
-                at: 1.0,
-                rgb: outer,
-            },
-        ],
-        angle_deg,
-        layer,
-        key,
-    }
 }
 
 #[cfg(test)]

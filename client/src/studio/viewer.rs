@@ -10,21 +10,20 @@
 //! reports the highlight's key weights (l_z², l_x², l_y²) at the picked point.
 
 use std::sync::Arc;
-use std::time::Instant;
 
-use brdf::highlight::Key;
 use eframe::egui;
-use proto::{Camera, EnvironmentMap, Geometry, Light, MaterialRef, Scene, SceneObject};
-use render::math::{CameraFrame, V3, dot, normalize, tangent_frame};
+use render::math::{dot, normalize};
 
 use super::browser::{self, Browse, Browsed, FileBrowser};
-use super::{AnalyticEditor, Msg, Worker, error_label, load_png, renderer};
+use super::{AnalyticEditor, Msg, Worker, error_label, load_png};
 
 mod compare;
 mod passes;
+mod view;
 
 use compare::{COMPARE_PX, COMPARE_SPP, MeasuredCache, compare_here, measured_material};
 pub use passes::{Refining, ViewPass};
+pub use view::{Lighting, Pick, Shape, ViewSettings};
 
 /// Side of the viewer's render, pixels.
 pub const VIEW_PX: u32 = 256;
@@ -37,11 +36,6 @@ pub const MAX_VIEW_PX: u32 = 1024;
 /// The width the three orbit sliders need side by side, points.
 const ORBIT_ROW_PX: f32 = 600.0;
 
-/// Samples per pixel reached by the viewer's passes under an environment: a first frame
-/// fast, then refinements, each adding the samples that bring the view to 4× the one
-/// before. A sun needs one pass: it is not sampled.
-const ENV_PASSES_SPP: [u32; 4] = [8, 32, 128, 512];
-
 /// What the viewer shows.
 #[derive(Debug, Clone)]
 pub struct Subject {
@@ -53,196 +47,6 @@ pub struct Subject {
     pub latest_version: u32,
     pub highlight: bool,
     pub material: Arc<render::RenderMaterial>,
-}
-
-/// How the scene is lit.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub enum Lighting {
-    Sun,
-    Sky,
-    File,
-}
-
-/// The object the material is shown on.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub enum Shape {
-    Sphere,
-    ShaderBall,
-    Plane,
-}
-
-/// The viewer's settings (kept between sessions).
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(default)]
-pub struct ViewSettings {
-    pub yaw_deg: f32,
-    pub pitch_deg: f32,
-    pub distance: f32,
-    /// Unit vector towards the light, world frame (y up).
-    pub dir_to_light_world: V3,
-    pub lighting: Lighting,
-    pub env_path: String,
-    pub shape: Shape,
-    /// Exposure in stops.
-    pub exposure_ev: f32,
-    /// Whether the environment shows behind the object.
-    pub background: bool,
-}
-
-impl Default for ViewSettings {
-    fn default() -> Self {
-        ViewSettings {
-            yaw_deg: 0.0,
-            pitch_deg: 11.0,
-            distance: 4.3,
-            dir_to_light_world: normalize([0.6, 0.7, 0.8]),
-            lighting: Lighting::Sun,
-            env_path: String::new(),
-            shape: Shape::Sphere,
-            exposure_ev: 0.0,
-            background: true,
-        }
-    }
-}
-
-impl ViewSettings {
-    /// Camera on a sphere of radius `distance` around the origin:
-    /// p = d·(cos φ sin θ, sin φ, cos φ cos θ), θ = yaw, φ = pitch.
-    pub fn camera(&self) -> Camera {
-        let (yaw, pitch) = (self.yaw_deg.to_radians(), self.pitch_deg.to_radians());
-        let d = self.distance;
-        Camera {
-            position: [
-                d * pitch.cos() * yaw.sin(),
-                d * pitch.sin(),
-                d * pitch.cos() * yaw.cos(),
-            ],
-            target: [0.0; 3],
-            fov_y_deg: 34.0,
-            exposure_ev: self.exposure_ev,
-            ..Camera::default()
-        }
-    }
-
-    pub fn frame(&self) -> CameraFrame {
-        let c = self.camera();
-        CameraFrame::new(c.position, c.target, c.up, c.fov_y_deg, 1.0)
-    }
-
-    /// The passes' samples per pixel under this lighting.
-    pub fn passes_spp(&self) -> &'static [u32] {
-        match self.lighting {
-            Lighting::Sun => &[1],
-            Lighting::Sky | Lighting::File => &ENV_PASSES_SPP,
-        }
-    }
-
-    /// The scene the viewer renders at `spp` environment samples per pixel; every
-    /// object reference resolves to the subject.
-    pub fn scene(&self, size_px: u32, spp: u32) -> Scene {
-        let l = self.dir_to_light_world;
-        // The sky's sun: azimuth from +x towards +z, elevation above the horizon.
-        let sky = |map| Light::Environment {
-            map,
-            intensity: 1.0,
-            samples_per_pixel: Some(spp),
-            visible: self.background,
-        };
-        let lights = match self.lighting {
-            Lighting::Sun => vec![Light::Directional {
-                dir_to_light_world: l,
-                irradiance_rgb: [3.0; 3],
-            }],
-            Lighting::Sky => vec![sky(EnvironmentMap::Sky {
-                sun_elevation_deg: l[1].clamp(-1.0, 1.0).asin().to_degrees(),
-                sun_azimuth_deg: l[2].atan2(l[0]).to_degrees(),
-            })],
-            Lighting::File => vec![sky(EnvironmentMap::File {
-                path: self.env_path.trim().to_string(),
-            })],
-        };
-        let geometry = match self.shape {
-            Shape::Sphere => Geometry::Sphere,
-            Shape::ShaderBall => Geometry::ShaderBall,
-            Shape::Plane => Geometry::Plane,
-        };
-        Scene {
-            width_px: size_px,
-            height_px: size_px,
-            camera: self.camera(),
-            lights,
-            objects: vec![SceneObject {
-                geometry,
-                material: MaterialRef::Library {
-                    id: "viewer".into(),
-                    version: None,
-                },
-                translate_world: [0.0; 3],
-                scale: 1.0,
-            }],
-            background_rgb: [0.02, 0.02, 0.025],
-        }
-    }
-
-    /// The highlight's key weights where the primary ray through (x, y) (pixels of a
-    /// `size_px` square) meets the unit sphere, with the light in that point's local
-    /// frame (t, b, n) — the frame the renderers use. `None` off the sphere.
-    pub fn pick(&self, x: f32, y: f32, size_px: u32) -> Option<Pick> {
-        let frame = self.frame();
-        let d = frame.ray_dir(x, y, size_px, size_px);
-        let o = frame.position;
-        // |o + t·d|² = 1: t² + 2(o·d)t + |o|² − 1 = 0, nearest root.
-        let b = dot(o, d);
-        let c = dot(o, o) - 1.0;
-        let disc = b * b - c;
-        if disc < 0.0 {
-            return None;
-        }
-        let t = -b - disc.sqrt();
-        if t <= 0.0 {
-            return None;
-        }
-        let n = normalize([o[0] + t * d[0], o[1] + t * d[1], o[2] + t * d[2]]);
-        let (tangent, bitangent) = tangent_frame(n);
-        let l = self.dir_to_light_world;
-        let local = brdf::geometry::Vec3::new(
-            f64::from(dot(l, tangent)),
-            f64::from(dot(l, bitangent)),
-            f64::from(dot(l, n)),
-        );
-        Some(Pick {
-            normal_world: n,
-            lit: local.z > 0.0,
-            weights: Key::weights(local),
-            dominant: brdf::highlight::Highlight::dominant_key(local),
-        })
-    }
-}
-
-/// What picking found.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Pick {
-    pub normal_world: V3,
-    /// Whether the light is above the surface there.
-    pub lit: bool,
-    /// (n, t, b) key weights.
-    pub weights: [f64; 3],
-    pub dominant: Key,
-}
-
-impl Pick {
-    pub fn describe(&self) -> String {
-        let [n, t, b] = self.weights.map(|w| w * 100.0);
-        format!(
-            "key {} dominates here (n {n:.0} %, t {t:.0} %, b {b:.0} %){}",
-            self.dominant.name(),
-            if self.lit {
-                ""
-            } else {
-                "; the light is below the surface"
-            }
-        )
-    }
 }
 
 /// The viewer drawing through `egui_wgpu`: a renderer on the window's own device, whose
@@ -302,6 +106,10 @@ pub struct Viewer {
     pub renderer: String,
     busy: bool,
     dirty: bool,
+    /// Set when only the exposure changed: the view's samples so far are shown again.
+    reexpose_due: bool,
+    /// The settings the view shown (or in flight) was drawn with.
+    drawn_settings: Option<ViewSettings>,
     /// Measured | fit | difference, and where it was seen from.
     pub compare: Option<(egui::TextureHandle, String)>,
     /// The last measurement fetched for a compare: its id and its render material.
@@ -365,6 +173,21 @@ impl Viewer {
     /// Starts the next pass, if any and none is running: a change of view starts again
     /// from the first, fast pass.
     pub fn pump(&mut self, worker: &Worker) {
+        // What changed since the view was drawn: the exposure alone re-encodes the
+        // samples so far; anything else is a new view.
+        if let Some(drawn) = &self.drawn_settings
+            && *drawn != self.settings
+        {
+            let exposure_only = ViewSettings {
+                exposure_ev: drawn.exposure_ev,
+                ..self.settings.clone()
+            } == *drawn;
+            if exposure_only {
+                self.reexpose_due = true;
+            } else {
+                self.dirty = true;
+            }
+        }
         if self.busy {
             return;
         }
@@ -373,7 +196,31 @@ impl Viewer {
         };
         if self.dirty {
             self.dirty = false;
+            self.reexpose_due = false;
+            self.drawn_settings = Some(self.settings.clone());
             self.pass = 0;
+        } else if std::mem::take(&mut self.reexpose_due) {
+            // A change of exposure alone shows the samples so far again, encoded at
+            // the new exposure; the passes to come are drawn at it too.
+            match self.refining.take() {
+                Some(mut refining) if refining.samples > 0 => {
+                    refining.set_exposure(self.settings.exposure_ev);
+                    self.drawn_settings = Some(self.settings.clone());
+                    self.busy = true;
+                    passes::spawn(
+                        worker,
+                        self.gpu.as_ref(),
+                        Ok(refining),
+                        passes::Job::Reexpose,
+                    );
+                    return;
+                }
+                // Nothing drawn to show again: start the view from its first pass.
+                _ => {
+                    self.drawn_settings = Some(self.settings.clone());
+                    self.pass = 0;
+                }
+            }
         }
         let Some(&spp) = self.settings.passes_spp().get(self.pass) else {
             return;
@@ -394,76 +241,18 @@ impl Viewer {
                 ))
             }
         };
-        if let Some(gpu) = &self.gpu {
-            let (renderer, egui_renderer, device, previous) = (
-                Arc::clone(&gpu.renderer),
-                Arc::clone(&gpu.egui),
-                gpu.device.clone(),
-                gpu.texture,
-            );
-            let description = gpu.description();
-            worker.spawn_local(move || {
-                let start = Instant::now();
-                let result = Refining::start(refining)
-                    .and_then(|mut refining| {
-                        // On the device too a pass draws only the samples the last one
-                        // had not, added to the running mean kept on the device.
-                        let texture = refining.device_pass(&renderer, spp)?;
-                        renderer.wait_idle()?;
-                        Ok((texture, refining))
-                    })
-                    .map(|(texture, refining)| {
-                        let view = texture.create_view(&Default::default());
-                        let filter = eframe::egui_wgpu::wgpu::FilterMode::Linear;
-                        let mut r = egui_renderer.write();
-                        let id = match previous {
-                            Some(id) => {
-                                r.update_egui_texture_from_wgpu_texture(&device, &view, filter, id);
-                                id
-                            }
-                            None => r.register_native_texture(&device, &view, filter),
-                        };
-                        ViewPass {
-                            shown: id,
-                            ms: start.elapsed().as_secs_f64() * 1e3,
-                            renderer: description,
-                            refining,
-                        }
-                    })
-                    .map_err(|e| e.to_string());
-                Msg::ViewedOnDevice(result)
-            });
-            return;
-        }
-        worker.spawn_local(move || {
-            let start = Instant::now();
-            let r = renderer();
-            let result = Refining::start(refining)
-                .and_then(|mut refining| {
-                    // On the host a pass draws only the samples the last one had not:
-                    // the shown image is the running mean of every pass so far.
-                    let frame = r.render(&refining.next_pass(spp))?;
-                    let mean = refining.add(&frame.image, spp);
-                    Ok((mean.to_srgb8(frame.exposure_ev), refining))
-                })
-                .map(|(img, refining)| {
-                    let size = [img.width() as usize, img.height() as usize];
-                    ViewPass {
-                        shown: egui::ColorImage::from_rgba_unmultiplied(size, img.as_raw()),
-                        ms: start.elapsed().as_secs_f64() * 1e3,
-                        renderer: r.description(),
-                        refining,
-                    }
-                })
-                .map_err(|e| e.to_string());
-            Msg::Viewed(result)
-        });
+        passes::spawn(
+            worker,
+            self.gpu.as_ref(),
+            refining,
+            passes::Job::Pass { total_spp: spp },
+        );
     }
 
     /// Whether the view shown has every pass of its lighting (none is running or due).
     pub fn converged(&self) -> bool {
         let last = self.settings.passes_spp().last().copied().unwrap_or(1);
-        self.spp_shown >= last && !self.busy && !self.dirty
+        self.spp_shown >= last && !self.busy && !self.dirty && !self.reexpose_due
     }
 
     /// A render came back.
@@ -476,27 +265,30 @@ impl Viewer {
         self.renders += 1;
         match result {
             Ok(pass) => {
-                self.image =
-                    Some(ctx.load_texture("viewer", pass.shown, egui::TextureOptions::LINEAR));
-                self.passed(pass.ms, pass.renderer, pass.refining);
+                let (shown, pass) = pass.take_shown();
+                self.image = Some(ctx.load_texture("viewer", shown, egui::TextureOptions::LINEAR));
+                self.passed(pass);
             }
             Err(e) => self.error = Some(e),
         }
     }
 
     /// What every pass that came back updates; the view's state is kept for the next
-    /// pass unless the view changed meanwhile.
-    fn passed(&mut self, ms: f64, renderer: String, refining: Refining) {
-        self.render_ms = Some(ms);
-        self.refine_ms = if self.pass <= 1 {
-            ms
-        } else {
-            self.refine_ms + ms
-        };
-        self.spp_shown = self.rendering_spp;
-        self.renderer = renderer;
+    /// pass unless the view changed meanwhile. A re-exposed mean adds no samples and
+    /// no pass time.
+    fn passed<T>(&mut self, pass: ViewPass<T>) {
+        if !pass.reexposed {
+            self.render_ms = Some(pass.ms);
+            self.refine_ms = if self.pass <= 1 {
+                pass.ms
+            } else {
+                self.refine_ms + pass.ms
+            };
+            self.spp_shown = self.rendering_spp;
+            self.renderer = pass.renderer;
+        }
         self.error = None;
-        self.refining = (!self.dirty).then_some(refining);
+        self.refining = (!self.dirty).then_some(pass.refining);
     }
 
     /// A render on the window's device came back as a registered texture.
@@ -506,7 +298,7 @@ impl Viewer {
         match (result, &mut self.gpu) {
             (Ok(pass), Some(gpu)) => {
                 gpu.texture = Some(pass.shown);
-                self.passed(pass.ms, pass.renderer, pass.refining);
+                self.passed(pass);
             }
             (Ok(_), None) => {}
             (Err(e), _) => {
@@ -593,7 +385,6 @@ impl Viewer {
 
     /// The viewer tab.
     pub fn ui(&mut self, ui: &mut egui::Ui, worker: &Worker) {
-        let before = self.settings.clone();
         // The side panel gives way on a narrow window, so that it never covers the view.
         let side_max = (ui.available_width() * 0.45).max(180.0);
         egui::Panel::right("viewer-side")
@@ -643,9 +434,6 @@ impl Viewer {
                 error_label(ui, e.clone());
             }
         });
-        if self.settings != before {
-            self.dirty = true;
-        }
         self.pump(worker);
     }
 
@@ -948,67 +736,6 @@ mod tests {
             }
             assert!(sum > 0.0, "the sphere is lit");
             assert!(diff <= tolerance * sum, "{fraction:?}: {diff} of {sum}");
-        }
-    }
-
-    #[test]
-    fn the_default_camera_matches_the_preview_preset() {
-        let c = ViewSettings::default().camera();
-        // The service's sphere preset sits at (0, 0.8, 4.2).
-        assert!((c.position[0]).abs() < 1e-6);
-        assert!((c.position[1] - 0.82).abs() < 0.02, "{:?}", c.position);
-        assert!((c.position[2] - 4.22).abs() < 0.02, "{:?}", c.position);
-    }
-
-    #[test]
-    fn picking_the_centre_facing_the_light_gives_key_n() {
-        let s = ViewSettings {
-            pitch_deg: 0.0,
-            dir_to_light_world: [0.0, 0.0, 1.0],
-            ..ViewSettings::default()
-        };
-        let p = s
-            .pick(VIEW_PX as f32 / 2.0, VIEW_PX as f32 / 2.0, VIEW_PX)
-            .expect("the centre is on the sphere");
-        assert!((p.normal_world[2] - 1.0).abs() < 1e-3, "{p:?}");
-        assert_eq!(p.dominant, Key::N);
-        assert!(p.weights[0] > 0.99 && p.lit);
-        // A grazing light at the centre: tangent keys dominate, the n weight vanishes.
-        let grazing = ViewSettings {
-            dir_to_light_world: [1.0, 0.0, 0.0],
-            ..s.clone()
-        };
-        let p = grazing
-            .pick(VIEW_PX as f32 / 2.0, VIEW_PX as f32 / 2.0, VIEW_PX)
-            .expect("on the sphere");
-        assert!(p.weights[0] < 1e-3 && p.dominant != Key::N, "{p:?}");
-        assert!((p.weights.iter().sum::<f64>() - 1.0).abs() < 1e-6);
-        assert!(
-            s.pick(1.0, 1.0, VIEW_PX).is_none(),
-            "a corner misses the sphere"
-        );
-    }
-
-    #[test]
-    fn the_sky_sun_follows_the_gizmo() {
-        let s = ViewSettings {
-            lighting: Lighting::Sky,
-            dir_to_light_world: normalize([0.0, 1.0, 1.0]),
-            ..ViewSettings::default()
-        };
-        match &s.scene(64, 8).lights[0] {
-            Light::Environment {
-                map:
-                    EnvironmentMap::Sky {
-                        sun_elevation_deg,
-                        sun_azimuth_deg,
-                    },
-                ..
-            } => {
-                assert!((sun_elevation_deg - 45.0).abs() < 1e-3);
-                assert!((sun_azimuth_deg - 90.0).abs() < 1e-3);
-            }
-            other => panic!("{other:?}"),
         }
     }
 }

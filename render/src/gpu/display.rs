@@ -104,22 +104,44 @@ impl GpuRenderer {
                     samples: pass_spp,
                 },
             };
-            let out = self.target(
-                "display",
-                mean.texture.size(),
-                DISPLAY_FORMAT,
-                wgpu::TextureUsages::COPY_SRC,
-            );
-            self.full_screen(
-                &mut encoder,
-                FullScreen::Display,
-                (&mean.texture, None),
-                [exposure_ev.exp2(), 0.0, 0.0, 0.0],
-                &out,
-            )?;
+            let out = self.encode_display(&mut encoder, &mean.texture, exposure_ev)?;
             self.queue.submit([encoder.finish()]);
             Ok((out, mean, stats))
         })
+    }
+
+    /// Display-encodes `mean` again at `exposure_ev`, with no new samples: what a change
+    /// of exposure alone shows. The work is submitted, not waited for.
+    pub fn display_mean(&self, mean: &DeviceMean, exposure_ev: f32) -> Result<wgpu::Texture> {
+        self.validated(|| {
+            let mut encoder = self.device.create_command_encoder(&Default::default());
+            let out = self.encode_display(&mut encoder, &mean.texture, exposure_ev)?;
+            self.queue.submit([encoder.finish()]);
+            Ok(out)
+        })
+    }
+
+    /// Appends the display encoding of a linear texture (2^ev, sRGB) to `encoder`.
+    fn encode_display(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        linear: &wgpu::Texture,
+        exposure_ev: f32,
+    ) -> Result<wgpu::Texture> {
+        let out = self.target(
+            "display",
+            linear.size(),
+            DISPLAY_FORMAT,
+            wgpu::TextureUsages::COPY_SRC,
+        );
+        self.full_screen(
+            encoder,
+            FullScreen::Display,
+            (linear, None),
+            [exposure_ev.exp2(), 0.0, 0.0, 0.0],
+            &out,
+        )?;
+        Ok(out)
     }
 
     /// Reads a [`DISPLAY_FORMAT`] texture back as RGBA8 rows (for tests and checks).
