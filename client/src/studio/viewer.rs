@@ -36,6 +36,14 @@ pub const MAX_VIEW_PX: u32 = 1024;
 /// The width the three orbit sliders need side by side, points.
 const ORBIT_ROW_PX: f32 = 600.0;
 
+/// How the viewer's settings differ from those its view was drawn with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Change {
+    None,
+    Exposure,
+    View,
+}
+
 /// What the viewer shows.
 #[derive(Debug, Clone)]
 pub struct Subject {
@@ -106,8 +114,6 @@ pub struct Viewer {
     pub renderer: String,
     busy: bool,
     dirty: bool,
-    /// Set when only the exposure changed: the view's samples so far are shown again.
-    reexpose_due: bool,
     /// The settings the view shown (or in flight) was drawn with.
     drawn_settings: Option<ViewSettings>,
     /// Measured | fit | difference, and where it was seen from.
@@ -173,39 +179,25 @@ impl Viewer {
     /// Starts the next pass, if any and none is running: a change of view starts again
     /// from the first, fast pass.
     pub fn pump(&mut self, worker: &Worker) {
-        // What changed since the view was drawn: the exposure alone re-encodes the
-        // samples so far; anything else is a new view.
-        if let Some(drawn) = &self.drawn_settings
-            && *drawn != self.settings
-        {
-            let exposure_only = ViewSettings {
-                exposure_ev: drawn.exposure_ev,
-                ..self.settings.clone()
-            } == *drawn;
-            if exposure_only {
-                self.reexpose_due = true;
-            } else {
-                self.dirty = true;
-            }
-        }
         if self.busy {
             return;
         }
         let Some(subject) = &self.subject else {
             return;
         };
-        if self.dirty {
-            self.dirty = false;
-            self.reexpose_due = false;
+        let change = self.change();
+        if self.dirty || change != Change::None {
             self.drawn_settings = Some(self.settings.clone());
+        }
+        if self.dirty || change == Change::View {
+            self.dirty = false;
             self.pass = 0;
-        } else if std::mem::take(&mut self.reexpose_due) {
+        } else if change == Change::Exposure {
             // A change of exposure alone shows the samples so far again, encoded at
             // the new exposure; the passes to come are drawn at it too.
             match self.refining.take() {
                 Some(mut refining) if refining.samples > 0 => {
                     refining.set_exposure(self.settings.exposure_ev);
-                    self.drawn_settings = Some(self.settings.clone());
                     self.busy = true;
                     passes::spawn(
                         worker,
@@ -216,10 +208,7 @@ impl Viewer {
                     return;
                 }
                 // Nothing drawn to show again: start the view from its first pass.
-                _ => {
-                    self.drawn_settings = Some(self.settings.clone());
-                    self.pass = 0;
-                }
+                _ => self.pass = 0,
             }
         }
         let Some(&spp) = self.settings.passes_spp().get(self.pass) else {
@@ -252,7 +241,26 @@ impl Viewer {
     /// Whether the view shown has every pass of its lighting (none is running or due).
     pub fn converged(&self) -> bool {
         let last = self.settings.passes_spp().last().copied().unwrap_or(1);
-        self.spp_shown >= last && !self.busy && !self.dirty && !self.reexpose_due
+        self.spp_shown >= last && !self.busy && !self.dirty && self.change() == Change::None
+    }
+
+    /// How the settings differ from those the view was drawn with: the exposure alone
+    /// re-encodes the samples so far; anything else is a new view.
+    fn change(&self) -> Change {
+        match &self.drawn_settings {
+            Some(drawn) if *drawn != self.settings => {
+                let exposure_only = ViewSettings {
+                    exposure_ev: drawn.exposure_ev,
+                    ..self.settings.clone()
+                } == *drawn;
+                if exposure_only {
+                    Change::Exposure
+                } else {
+                    Change::View
+                }
+            }
+            _ => Change::None,
+        }
     }
 
     /// A render came back.
@@ -265,9 +273,9 @@ impl Viewer {
         self.renders += 1;
         match result {
             Ok(pass) => {
-                let (shown, pass) = pass.take_shown();
-                self.image = Some(ctx.load_texture("viewer", shown, egui::TextureOptions::LINEAR));
-                self.passed(pass);
+                self.image =
+                    Some(ctx.load_texture("viewer", pass.shown, egui::TextureOptions::LINEAR));
+                self.passed(pass.ms, pass.renderer, pass.refining, pass.reexposed);
             }
             Err(e) => self.error = Some(e),
         }
@@ -276,19 +284,19 @@ impl Viewer {
     /// What every pass that came back updates; the view's state is kept for the next
     /// pass unless the view changed meanwhile. A re-exposed mean adds no samples and
     /// no pass time.
-    fn passed<T>(&mut self, pass: ViewPass<T>) {
-        if !pass.reexposed {
-            self.render_ms = Some(pass.ms);
+    fn passed(&mut self, ms: f64, renderer: String, refining: Refining, reexposed: bool) {
+        if !reexposed {
+            self.render_ms = Some(ms);
             self.refine_ms = if self.pass <= 1 {
-                pass.ms
+                ms
             } else {
-                self.refine_ms + pass.ms
+                self.refine_ms + ms
             };
             self.spp_shown = self.rendering_spp;
-            self.renderer = pass.renderer;
+            self.renderer = renderer;
         }
         self.error = None;
-        self.refining = (!self.dirty).then_some(pass.refining);
+        self.refining = (!self.dirty).then_some(refining);
     }
 
     /// A render on the window's device came back as a registered texture.
@@ -298,7 +306,7 @@ impl Viewer {
         match (result, &mut self.gpu) {
             (Ok(pass), Some(gpu)) => {
                 gpu.texture = Some(pass.shown);
-                self.passed(pass);
+                self.passed(pass.ms, pass.renderer, pass.refining, pass.reexposed);
             }
             (Ok(_), None) => {}
             (Err(e), _) => {
@@ -698,7 +706,6 @@ mod tests {
             if let (Some(f), Some(env)) = (fraction, refining.prepared.env.as_mut()) {
                 env.bsdf_fraction = f;
             }
-            let mut mean = None;
             for total in [8, 32, 128] {
                 let pass = refining.next_pass(total);
                 let image = render::post::LinearImage {
@@ -706,9 +713,10 @@ mod tests {
                     height: side,
                     pixels: render::cpu::render(&pass),
                 };
-                mean = Some(refining.add(&image, total));
+                refining.add(&image, total);
             }
             assert_eq!(refining.samples, 128);
+            let mean = refining.host_mean();
             // The one-pass render, prepared on its own.
             let one_pass = render::prepare(
                 &settings.scene(side, 128),

@@ -245,7 +245,7 @@ impl GpuRenderer {
         Ok(())
     }
 
-    /// The pipeline of `kind` into `format`, built once.
+    /// The pipeline of `kind` into `format`, built once per entry point and format.
     fn full_screen_pipeline(
         &self,
         kind: FullScreen,
@@ -256,7 +256,7 @@ impl GpuRenderer {
             .display
             .lock()
             .ok()
-            .and_then(|p| p.get(entry_point).cloned())
+            .and_then(|p| p.get(&(entry_point, format)).cloned())
         {
             return Ok(p);
         }
@@ -298,7 +298,7 @@ impl GpuRenderer {
             return Err(RenderError::Pipeline(e.to_string()));
         }
         if let Ok(mut p) = self.display.lock() {
-            p.insert(entry_point, Arc::clone(&pipeline));
+            p.insert((entry_point, format), Arc::clone(&pipeline));
         }
         Ok(pipeline)
     }

@@ -112,8 +112,9 @@ pub struct GpuRenderer {
     failed: Mutex<HashMap<u64, String>>,
     /// Source fragments whose pipelines are refused (`refuse_pipelines_containing`).
     refused: Mutex<Vec<String>>,
-    /// The full-screen pipelines of `shaders/display.wgsl`, by fragment entry point.
-    display: Mutex<HashMap<&'static str, Arc<wgpu::RenderPipeline>>>,
+    /// The full-screen pipelines of `shaders/display.wgsl`, by fragment entry point and
+    /// target format.
+    display: Mutex<HashMap<(&'static str, wgpu::TextureFormat), Arc<wgpu::RenderPipeline>>>,
 }
 
 impl GpuRenderer {

@@ -81,15 +81,14 @@ pub(super) fn spawn(
         let r = renderer();
         let result = Refining::start(from)
             .and_then(|mut refining| {
-                let mean = match job {
-                    // On the host a pass draws only the samples the last one had not:
-                    // the shown image is the running mean of every pass so far.
-                    Job::Pass { total_spp } => {
-                        let frame = r.render(&refining.next_pass(total_spp))?;
-                        refining.add(&frame.image, total_spp)
-                    }
-                    Job::Reexpose => refining.host_mean().ok_or_else(nothing_to_show)?,
-                };
+                // On the host a pass draws only the samples the last one had not: the
+                // shown image is the running mean of every pass so far (a re-exposure
+                // shows it again as it is).
+                if let Job::Pass { total_spp } = job {
+                    let frame = r.render(&refining.next_pass(total_spp))?;
+                    refining.add(&frame.image, total_spp);
+                }
+                let mean = refining.host_mean().ok_or_else(nothing_to_show)?;
                 Ok((mean.to_srgb8(refining.exposure_ev()), refining))
             })
             .map(|(img, refining)| {
@@ -123,27 +122,6 @@ pub struct ViewPass<T> {
     pub refining: Refining,
     /// Whether this is the mean so far shown at a new exposure, with no new samples.
     pub reexposed: bool,
-}
-
-impl<T> ViewPass<T> {
-    /// What to show, apart from the rest of the pass.
-    pub fn take_shown(self) -> (T, ViewPass<()>) {
-        let ViewPass {
-            shown,
-            ms,
-            renderer,
-            refining,
-            reexposed,
-        } = self;
-        let rest = ViewPass {
-            shown: (),
-            ms,
-            renderer,
-            refining,
-            reexposed,
-        };
-        (shown, rest)
-    }
 }
 
 /// A view refined pass by pass: its scene, prepared once (mesh, materials, the
@@ -219,13 +197,9 @@ impl Refining {
         Ok(texture)
     }
 
-    /// Adds a pass drawn by [`Refining::next_pass`] up to `total_spp`; the mean of
-    /// every pass so far, M = Σ n_i·m_i / Σ n_i.
-    pub(super) fn add(
-        &mut self,
-        pass: &render::post::LinearImage,
-        total_spp: u32,
-    ) -> render::post::LinearImage {
+    /// Adds a pass drawn by [`Refining::next_pass`] up to `total_spp` to the sum of
+    /// the host passes ([`Refining::host_mean`] is then their mean).
+    pub(super) fn add(&mut self, pass: &render::post::LinearImage, total_spp: u32) {
         let n = self.pass_spp(total_spp);
         if self.sum.is_empty() {
             self.sum = vec![[0.0; 4]; pass.pixels.len()];
@@ -236,7 +210,6 @@ impl Refining {
             }
         }
         self.samples += n;
-        self.host_mean().unwrap_or_else(|| pass.clone())
     }
 
     /// The mean of the host passes so far, M = Σ n_i·m_i / Σ n_i (none before the first).
