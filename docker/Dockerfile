@@ -1,7 +1,8 @@
 # Multi-stage image of the Specula server. Build from the repository root:
 #   docker build -f docker/Dockerfile -t specula .
 # The build step is the README's: `cargo build --release --locked -p specula-server -p specula-client`
-# (what ./scripts/run.sh runs), so CI's run of the README commands covers it.
+# (what ./scripts/run.sh runs). The test command builds the same sources once, in the test
+# profile, and smoke-runs those binaries; it no longer compiles everything again in release.
 FROM rust:1.95-bookworm AS build
 WORKDIR /src
 COPY . .

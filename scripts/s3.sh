@@ -2,7 +2,8 @@
 # Starts a throwaway S3-protocol server for the tests and prints the lines to eval:
 #   eval "$(scripts/s3.sh start)"   # exports SPECULA_TEST_S3_URL, SPECULA_S3_DIR, AWS_*
 #   scripts/s3.sh stop "$SPECULA_S3_DIR"
-# The server is moto's S3 server (pinned, from PyPI, in a throwaway venv), a separate
+# The server is moto's S3 server (pinned, from PyPI, in a venv made once per machine by
+# scripts/venv.sh, in the cache directory outside the clone), a separate
 # process on a free loopback port speaking the S3 REST protocol over HTTP; the bucket
 # `specula-test` is created in it, and each test takes a fresh prefix of it. The
 # credentials are placeholders that moto accepts and the client signs requests with.
@@ -10,12 +11,10 @@ set -euo pipefail
 MOTO_VERSION=5.2.7
 case "${1:-}" in
   start)
+    venv=$("$(dirname "$0")/venv.sh" moto "moto[server]==$MOTO_VERSION")
     dir=$(mktemp -d /tmp/specula-s3.XXXXXX)
-    python3 -m venv "$dir/venv"
-    "$dir/venv/bin/pip" install --quiet "moto[server]==$MOTO_VERSION" >"$dir/pip.log" 2>&1 \
-      || { cat "$dir/pip.log" >&2; exit 1; }
     port=$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
-    "$dir/venv/bin/moto_server" -H 127.0.0.1 -p "$port" >"$dir/server.log" 2>&1 &
+    "$venv/bin/moto_server" -H 127.0.0.1 -p "$port" >"$dir/server.log" 2>&1 &
     echo $! > "$dir/pid"
     # Wait for it to answer, then create the bucket (moto takes unsigned requests).
     python3 - "$port" <<'PY' \

@@ -10,6 +10,7 @@
 //! active, then checked against the primal rows and the dual's objective. Whatever the
 //! check refuses (a degenerate dual, too few independent active rows) is solved as given.
 
+use std::sync::OnceLock;
 use std::time::Duration;
 
 #[cfg(any(feature = "lp-microlp", feature = "lp-highs"))]
@@ -38,10 +39,29 @@ impl LpBackend {
         }
     }
 
-    /// The backends this build can run, the default first: microlp, which is the
+    /// The backends this process can run, the default first: microlp, which is the
     /// fastest on the DCA's small active-set LPs (docs/benchmarks.md), then Clarabel,
-    /// which also serves as the fallback when an LP fails.
+    /// which also serves as the fallback when an LP fails. These are the ones compiled in,
+    /// narrowed by [`BACKENDS_ENV`] where it is set.
     pub fn available() -> Vec<LpBackend> {
+        Self::available_here().to_vec()
+    }
+
+    /// Whether this process may run the backend (see [`LpBackend::available`]).
+    pub fn is_available(self) -> bool {
+        Self::available_here().contains(&self)
+    }
+
+    fn available_here() -> &'static [LpBackend] {
+        static AVAILABLE: OnceLock<Vec<LpBackend>> = OnceLock::new();
+        AVAILABLE.get_or_init(|| {
+            let only = std::env::var(BACKENDS_ENV).ok();
+            narrowed(Self::compiled(), only.as_deref())
+        })
+    }
+
+    /// The backends compiled into this build, the default first.
+    pub fn compiled() -> Vec<LpBackend> {
         let mut out = Vec::new();
         if cfg!(feature = "lp-microlp") {
             out.push(LpBackend::Microlp);
@@ -72,6 +92,24 @@ impl LpBackend {
                 )
             })
     }
+}
+
+/// `SPECULA_LP_BACKENDS=microlp` (a comma-separated list of names) makes the process run
+/// as a build with only those backends would: [`LpBackend::available`] lists no other, so
+/// neither the default, nor the fallback, nor a solve asks for one. The test command runs
+/// the library's and the DCA's tests so with each backend alone, on the build it has.
+pub const BACKENDS_ENV: &str = "SPECULA_LP_BACKENDS";
+
+/// `compiled` narrowed to the names in `only` (all of them where `only` is unset or blank).
+fn narrowed(compiled: Vec<LpBackend>, only: Option<&str>) -> Vec<LpBackend> {
+    let Some(only) = only.map(str::trim).filter(|s| !s.is_empty()) else {
+        return compiled;
+    };
+    let names: Vec<&str> = only.split(',').map(str::trim).collect();
+    compiled
+        .into_iter()
+        .filter(|b| names.contains(&b.name()))
+        .collect()
 }
 
 impl Default for LpBackend {
@@ -128,6 +166,12 @@ impl DenseLp {
         let secs = time_limit.map(|d| d.as_secs_f64().max(1e-3));
         #[cfg(not(any(feature = "lp-microlp", feature = "lp-highs")))]
         let _ = time_limit;
+        if !backend.is_available() {
+            return Err(BrdfError::Lp(format!(
+                "backend {} is not available in this process ({BACKENDS_ENV})",
+                backend.name()
+            )));
+        }
         match backend {
             #[cfg(feature = "lp-clarabel")]
             LpBackend::Clarabel => {
@@ -474,6 +518,35 @@ mod tests {
         for backend in LpBackend::available() {
             let x = lp.solve(backend, None).expect("solvable");
             assert!((x[0] + x[1] - 2.0).abs() < 1e-7, "{backend:?} {x:?}");
+        }
+    }
+
+    #[test]
+    fn the_environment_narrows_the_backends_by_name() {
+        let all = vec![LpBackend::Microlp, LpBackend::Clarabel];
+        assert_eq!(narrowed(all.clone(), None), all);
+        assert_eq!(narrowed(all.clone(), Some(" ")), all);
+        assert_eq!(
+            narrowed(all.clone(), Some("clarabel")),
+            vec![LpBackend::Clarabel]
+        );
+        assert_eq!(
+            narrowed(all.clone(), Some("clarabel, microlp")),
+            all,
+            "the order stays the build's: microlp is the default"
+        );
+        assert!(narrowed(all, Some("highs")).is_empty());
+    }
+
+    #[test]
+    fn the_process_runs_only_the_backends_it_is_given() {
+        let only = std::env::var(BACKENDS_ENV).ok();
+        let available = LpBackend::available();
+        assert_eq!(available, narrowed(LpBackend::compiled(), only.as_deref()));
+        let lp = DenseLp::new(vec![0.0], vec![1.0], vec![1.0]);
+        for backend in LpBackend::compiled() {
+            let solved = lp.solve(backend, None);
+            assert_eq!(solved.is_ok(), available.contains(&backend), "{backend:?}");
         }
     }
 
