@@ -6,7 +6,7 @@
 # Lean by construction (docs/benchmarks.md, "The test command"): every source is
 # compiled once for the tests, and clippy lints the workspace's crates in that same
 # build (clippy-driver as cargo's workspace wrapper, `-D warnings`), so no separate
-# check pass of the ~700 dependencies runs; the feature matrix is clippy in check mode
+# check pass of the ~430 dependencies runs; the feature matrix is clippy in check mode
 # plus the LP tests run on that build with one backend at a time; the smoke checks run
 # the binaries the test build made; Python tools live in venvs made once per machine
 # under $SPECULA_CACHE_DIR. Each step's wall time is printed at the end (and written to
@@ -133,8 +133,8 @@ services_up() {
 }
 step "postgres + s3 up" services_up
 # cargo-nextest runs the test binaries side by side (one process a test, as many at once
-# as there are cores) where `cargo test` runs them one after the other: 237 s against
-# 371 s here. Without it, cargo test runs them; doctests run through cargo test either way.
+# as there are cores) where `cargo test` runs them one after the other: 242 s against
+# 379 s here (docs/benchmarks.md). Without it, cargo test runs them; doctests run through cargo test either way.
 if cargo nextest --version >/dev/null 2>&1; then nextest=1; else nextest=0; fi
 workspace_tests() {
   export SPECULA_REQUIRE_POSTGRES=1 SPECULA_REQUIRE_S3=1
