@@ -81,7 +81,8 @@ install() {
   venv_log=$(mktemp)
   cleanups+=("rm -f '$venv_log' '$venv_log.err'")
   ( ./scripts/venv.sh openapi "openapi-spec-validator==0.9.0" \
-    && ./scripts/venv.sh moto "moto[server]==5.2.7" ) > "$venv_log" 2> "$venv_log.err" &
+    && ./scripts/venv.sh moto "moto[server]==5.2.7" \
+    && ./scripts/venv.sh mitsuba "mitsuba==3.9.1" "numpy==2.4.6" ) > "$venv_log" 2> "$venv_log.err" &
   venv_pid=$!
   rustup component add rustfmt clippy >/dev/null 2>&1 || true
 }
@@ -116,7 +117,8 @@ venvs_ready() {
     echo "making the Python tools' venvs failed" >&2
     return 1
   fi
-  oas_venv=$(head -n 1 "$venv_log")
+  oas_venv=$(sed -n 1p "$venv_log")
+  mitsuba_venv=$(sed -n 3p "$venv_log")
 }
 step "venvs ready" venvs_ready
 step "openapi validator" "$oas_venv/bin/openapi-spec-validator" --schema 3.1 docs/openapi.json
@@ -164,6 +166,19 @@ gl_tests() {
   fi
 }
 step "render tests on GL" gl_tests
+
+# Specula against a reference renderer: Mitsuba 3 (scalar_rgb) renders the same sphere
+# scenes as `specula preview --linear` (Lambert, every analytic model from its published
+# formula, the RGL files through Mitsuba's own `measured` plugin, two furnace tests);
+# tests/reference/mitsuba_harness.py compares them per pixel, writes the figures of
+# docs/validation.md (to $SPECULA_VALIDATION_DIR, default the target dir) and fails on a
+# case past its bound.
+reference_renderer() {
+  "$mitsuba_venv/bin/python" tests/reference/mitsuba_harness.py \
+    --specula "$target_dir/debug/specula" --data ../shared/data \
+    --out "${SPECULA_VALIDATION_DIR:-$target_dir/validation}"
+}
+step "reference renderer (Mitsuba 3)" reference_renderer
 
 # The feature matrix's tests: the library's tests and the DCA's with each LP backend
 # alone, on the build above, as a build with that backend alone runs them

@@ -103,7 +103,8 @@ fn rgl_paper_white_matches_an_independent_evaluation() {
             .split_whitespace()
             .map(|v| v.parse().expect("number"))
             .collect();
-        let got = brdf.eval(
+        // numpy evaluates the reference value S = fr·cos θ_o, as powitacq does.
+        let got = brdf.eval_cosine(
             Vec3::from_spherical(*ti, *pi),
             Vec3::from_spherical(*to, *po),
         );
@@ -123,6 +124,17 @@ fn rgl_paper_white_matches_an_independent_evaluation() {
     );
     assert!(n.iter().all(|v| (0.15..0.4).contains(v)), "{n:?}");
     assert!(tensor.description().is_some_and(|d| !d.is_empty()));
+    // fr is S over cos θ_o.
+    for (ti, pi, to, po) in &dirs {
+        let (wi, wo) = (
+            Vec3::from_spherical(*ti, *pi),
+            Vec3::from_spherical(*to, *po),
+        );
+        let (fr, s) = (brdf.eval(wi, wo), brdf.eval_cosine(wi, wo));
+        for c in 0..3 {
+            assert!((fr[c] * wo.z - s[c]).abs() <= 1e-9 * s[c].abs().max(1e-9));
+        }
+    }
 }
 
 #[test]
@@ -410,6 +422,43 @@ fn corrupted_files_are_refused_with_clear_errors() {
     );
 }
 
+/// White paper is close to Lambertian: seen from normal incidence, its BRDF is nearly
+/// flat in θ_o, while the reference value S = fr·cos θ_o falls with the cosine. The
+/// import must return the flat one (imports before v2 returned S, and every sphere
+/// rendered from them darkened towards its rim: 23–35 % against Mitsuba 3).
+#[test]
+fn rgl_import_returns_the_brdf_not_the_foreshortened_value() {
+    let paper = measured::rgl::RglBrdf::parse(&shared("paper_white_rgb.bsdf")).expect("rgl");
+    let wi = Vec3::from_spherical(0.0, 0.0);
+    let at = |theta_o_deg: f64| {
+        let wo = Vec3::from_spherical(theta_o_deg.to_radians(), 0.7);
+        (paper.eval(wi, wo)[1], paper.eval_cosine(wi, wo)[1])
+    };
+    let (fr_10, s_10) = at(10.0);
+    let (fr_70, s_70) = at(70.0);
+    let fr_ratio = fr_70 / fr_10;
+    let s_ratio = s_70 / s_10;
+    assert!(
+        (0.75..1.25).contains(&fr_ratio),
+        "fr(70°)/fr(10°) = {fr_ratio}: paper's BRDF should be nearly flat"
+    );
+    assert!(
+        (s_ratio - fr_ratio * 70f64.to_radians().cos() / 10f64.to_radians().cos()).abs() < 1e-6,
+        "S carries cos θ_o: {s_ratio} vs {fr_ratio}"
+    );
+    // The import's provenance says which import it was; the old note is stale.
+    let read =
+        measured::read(&shared("paper_white_rgb.bsdf"), ReadOptions::default()).expect("rgl");
+    let note = read.conversion.expect("a conversion note");
+    assert!(note.starts_with("rgl import v2:"), "{note}");
+    assert_eq!(measured::stale_import("rgl_bsdf", Some(&note)), None);
+    let old =
+        "RGL tensor evaluated as EPFL's powitacq_rgb at every MERL bin; θ beyond 85° unmeasured";
+    assert!(measured::stale_import("rgl_bsdf", Some(old)).is_some_and(|why| why.contains("refit")));
+    assert!(measured::stale_import("rgl_bsdf", None).is_some());
+    assert_eq!(measured::stale_import("merl_binary", None), None);
+}
+
 #[test]
 fn conversions_to_merl_layout_keep_the_data() {
     // RGL → MERL: the grid holds the reference evaluation, averaged over bins k and
@@ -486,4 +535,67 @@ fn conversions_to_merl_layout_keep_the_data() {
     assert!(measured_bins > brdf::merl::SAMPLES / 4, "{measured_bins}");
     let v = resampled.value(0, idx).expect("a measured bin");
     assert!((v - 0.5 / std::f64::consts::PI).abs() < 1e-9, "{v}");
+}
+
+/// An RGL export read back by Specula's own reader stays within Elog 1e-3 of the
+/// material (over the material's own MERL samples below 80°) for a GGX of α 0.25 and
+/// the measured paper (its MERL-grid import). Sharp lobes lose more between the
+/// tabulated incident angles towards grazing: a GGX of α 0.1 is held to 3e-3 and the
+/// glossy cc_ibiza_sunset (its MERL grid, whose own (r, s) floor is 3.7e-2) to 5e-3
+/// (docs/validation.md gives the figures).
+#[test]
+fn rgl_exports_read_back_within_elog_1e_3() {
+    use brdf::fidelity::ElogSamples;
+    use brdf::measured::rgl_write::{ExportOptions, export};
+    let grid_of = |name: &str| match measured::read(&shared(name), ReadOptions::default())
+        .expect("rgl")
+        .data
+    {
+        Measurement::Merl(grid) => grid,
+        Measurement::Samples(_) => unreachable!("RGL reads as a MERL grid"),
+    };
+    let (paper, ibiza) = (
+        grid_of("paper_white_rgb.bsdf"),
+        grid_of("cc_ibiza_sunset_rgb.bsdf"),
+    );
+    let sharp = AnalyticModel::Ggx {
+        kd: [0.05, 0.1, 0.2],
+        ks: [1.0; 3],
+        alpha: 0.1,
+        f0: 0.04,
+    };
+    let ggx = ggx();
+    type Fr<'a> = &'a (dyn Fn(Vec3, Vec3) -> [f64; 3] + Sync);
+    let cases: [(&str, Fr, f64); 4] = [
+        ("ggx alpha 0.25", &|l, v| ggx.eval(l, v), 1e-3),
+        (
+            "paper_white_rgb",
+            &|l, v| paper.eval_trilinear(l, v).map(|x| x.max(0.0)),
+            1e-3,
+        ),
+        ("ggx alpha 0.1", &|l, v| sharp.eval(l, v), 3e-3),
+        (
+            "cc_ibiza_sunset_rgb",
+            &|l, v| ibiza.eval_trilinear(l, v).map(|x| x.max(0.0)),
+            5e-3,
+        ),
+    ];
+    for (name, fr, bound) in cases {
+        let bytes = export(fr, &ExportOptions::default()).expect("export");
+        let back = measured::rgl::RglBrdf::parse(&bytes).expect("read back");
+        let samples = ElogSamples::subsample(
+            &Measurement::Merl(brdf::merl::MerlBrdf::tabulate(fr)),
+            200_000,
+            7,
+        );
+        let elog = samples
+            .elog_of_brdf(&|l, v| back.eval(l, v))
+            .expect("directions");
+        eprintln!(
+            "{name}: round-trip Elog {:.2e} (bound {bound:.0e}, {} bytes)",
+            elog.overall,
+            bytes.len()
+        );
+        assert!(elog.overall <= bound, "{name}: Elog {:.3e}", elog.overall);
+    }
 }

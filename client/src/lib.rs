@@ -236,6 +236,26 @@ impl Client {
         })
     }
 
+    /// The material (or with `measured` its measurement) as an RGL `.bsdf` file
+    /// (`GET /v1/materials/{id}/export.bsdf`).
+    pub fn export_rgl(&self, id: &str, version: Option<u32>, measured: bool) -> Result<Vec<u8>> {
+        let mut path = format!("/v1/materials/{}/export.bsdf", percent_encode(id));
+        let mut query = Vec::new();
+        if let Some(v) = version {
+            query.push(format!("version={v}"));
+        }
+        if measured {
+            query.push("measured=true".to_string());
+        }
+        if !query.is_empty() {
+            path.push('?');
+            path.push_str(&query.join("&"));
+        }
+        let url = self.url(&path);
+        let result = self.auth(self.agent.get(&url)).call();
+        Ok(self.finish_bytes(&url, result)?.bytes)
+    }
+
     fn get_json<T: serde::de::DeserializeOwned>(&self, path: &str) -> Result<T> {
         let url = self.url(path);
         let result = self.auth(self.agent.get(&url)).call();
@@ -369,6 +389,11 @@ impl Client {
             format!("?{}", query.join("&"))
         };
         self.get_json(&format!("/v1/materials{suffix}"))
+    }
+
+    /// The materials that must be refitted (`GET /v1/materials?stale=true`).
+    pub fn stale_materials(&self) -> Result<Vec<MaterialSummary>> {
+        self.get_json("/v1/materials?stale=true")
     }
 
     /// Creates a highlight from a preset or an asset (`POST /v1/highlights`).

@@ -80,12 +80,17 @@ enum Command {
         /// A version other than the latest.
         #[arg(long)]
         version: Option<u32>,
-        /// json, or shader code: wgsl, glsl, hlsl, brdf-explorer (Disney BRDF Explorer's .brdf).
+        /// json, rgl (an RGL .bsdf tensor file, as Mitsuba 3's `measured` plugin loads:
+        /// a material file or a measurement file here, a library material on the server),
+        /// or shader code: wgsl, glsl, hlsl, brdf-explorer (Disney BRDF Explorer's .brdf).
         #[arg(long, default_value = "json")]
         format: String,
         /// Write only the ISF material document (what `specula eval` reads).
         #[arg(long)]
         document: bool,
+        /// With --format rgl: the library material's measurement instead of its fit.
+        #[arg(long)]
+        measured: bool,
         #[arg(short, long)]
         output: Option<PathBuf>,
     },
@@ -157,6 +162,20 @@ enum Command {
         /// List the archived materials instead (`specula archive`).
         #[arg(long)]
         archived: bool,
+        /// List only the materials that must be refitted: made by an import since found
+        /// wrong (`specula refit --stale` refits them).
+        #[arg(long, conflicts_with_all = ["tag", "q", "archived"])]
+        stale: bool,
+    },
+    /// Fit materials again from their measurements, with the settings they were fitted
+    /// with; each becomes its next version, with a note. `--stale` refits every material
+    /// the library lists as made by a stale import (e.g. RGL files read before import v2).
+    Refit {
+        /// Material ids.
+        materials: Vec<String>,
+        /// Every material made by a stale import.
+        #[arg(long)]
+        stale: bool,
     },
     /// Archive a material or a highlight (or with --restore, bring it back): it leaves the
     /// library list but stays readable, renderable and exportable by id. Makes a new
@@ -410,8 +429,11 @@ fn main() -> std::process::ExitCode {
             version,
             format,
             document,
+            measured,
             output,
-        } => get(&remote, &material, version, &format, document, output),
+        } => get(
+            &remote, &material, version, &format, document, measured, output,
+        ),
         Command::Preview(a) => preview(&remote, a),
         Command::Bezier { material, output } => bezier(&material, &output),
         Command::Compare {
@@ -442,7 +464,13 @@ fn main() -> std::process::ExitCode {
             measurement,
             output,
         } => plot(&remote, &material, &kind, measurement.as_deref(), &output),
-        Command::Ls { tag, q, archived } => ls(&remote, tag.as_deref(), q.as_deref(), archived),
+        Command::Ls {
+            tag,
+            q,
+            archived,
+            stale,
+        } => ls(&remote, tag.as_deref(), q.as_deref(), archived, stale),
+        Command::Refit { materials, stale } => refit(&remote, &materials, stale),
         Command::Archive {
             material,
             restore,

@@ -136,6 +136,21 @@ impl MaterialDocument {
         }
     }
 
+    /// The measurement's `source_format` and the reader's `conversion` note, from the
+    /// provenance of either kind.
+    pub fn source(&self) -> (&str, Option<&str>) {
+        match self {
+            MaterialDocument::Isf(m) => (
+                &m.provenance.source_format,
+                m.provenance.conversion.as_deref(),
+            ),
+            MaterialDocument::Analytic(m) => (
+                &m.provenance.source_format,
+                m.provenance.conversion.as_deref(),
+            ),
+        }
+    }
+
     /// Largest E∞ over channels, over every raw valid sample (both kinds report it).
     pub fn einf_raw(&self) -> f64 {
         match self {

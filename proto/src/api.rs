@@ -54,6 +54,9 @@ pub struct FitCommon {
     pub tags: Option<Vec<String>>,
     /// Wall-clock budget of the fit, seconds (capped by the server's limit).
     pub time_budget_s: Option<f64>,
+    /// Store the result as a new version of this material (fitted from the same
+    /// measurement), with a note, instead of as a new material.
+    pub refit: Option<MaterialId>,
 }
 
 /// The rational ISF fit (Differential Correction).
@@ -173,6 +176,11 @@ pub struct FitRequestBody {
     /// Wall-clock budget of the fit, seconds (capped by the server's limit).
     #[serde(default)]
     pub time_budget_s: Option<f64>,
+    /// A material fitted from this measurement: the result becomes its next version
+    /// (name, description and tags kept; the version's note says it is a refit)
+    /// instead of a new material. Write access to the material is needed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub refit: Option<MaterialId>,
 }
 
 impl TryFrom<FitRequestBody> for FitRequest {
@@ -185,6 +193,7 @@ impl TryFrom<FitRequestBody> for FitRequest {
             name: b.name,
             tags: b.tags,
             time_budget_s: b.time_budget_s,
+            refit: b.refit,
         };
         let first_set = |fields: &[(&'static str, bool)]| {
             fields.iter().find(|(_, set)| *set).map(|(field, _)| *field)
@@ -270,6 +279,7 @@ impl From<FitRequest> for FitRequestBody {
             name: common.name,
             tags: common.tags,
             time_budget_s: common.time_budget_s,
+            refit: common.refit,
             ..body
         }
     }
@@ -436,6 +446,11 @@ pub struct Material {
     /// What this version was saved for, as its author wrote it ("" when none was given).
     #[serde(default)]
     pub note: String,
+    /// Why this material must be refitted, when it must: it was made by an import since
+    /// found wrong (an RGL `.bsdf` read before import v2 took fr·cos θ_o for fr). A
+    /// refit (`POST /v1/fits` with `refit`, `specula refit`) makes a corrected version.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stale_import: Option<String>,
     /// The ISF coefficients (`specula-isf`) or the analytic model (`specula-analytic`).
     pub document: MaterialDocument,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -461,6 +476,10 @@ pub struct MaterialSummary {
     #[serde(default)]
     pub archived: bool,
     pub created_ms: i64,
+    /// Why this material must be refitted (see [`Material::stale_import`]); `?stale=true`
+    /// lists only these.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stale_import: Option<String>,
 }
 
 /// `PATCH /v1/materials/{id}`: every given field replaces the current one.

@@ -97,6 +97,28 @@ impl RenderMaterial {
         }
     }
 
+    /// ρ(l, v) in sr⁻¹: [`RenderMaterial::cos_weighted`] without the cosine (0 below
+    /// the horizon).
+    pub fn brdf(&self, dir_in: Vec3, dir_out: Vec3) -> [f64; 3] {
+        if dir_in.z <= 0.0 || dir_out.z <= 0.0 {
+            return [0.0; 3];
+        }
+        self.cos_weighted(dir_in, dir_out).map(|v| v / dir_in.z)
+    }
+
+    /// The material as an RGL `.bsdf` tensor file (Mitsuba 3's `measured` plugin loads
+    /// it): [`brdf::measured::rgl_write`] at its default resolution.
+    pub fn rgl_bsdf(&self, description: &str) -> Result<Vec<u8>> {
+        let options = brdf::measured::rgl_write::ExportOptions {
+            description: description.to_string(),
+            ..Default::default()
+        };
+        Ok(brdf::measured::rgl_write::export(
+            &|l, v| self.brdf(l, v),
+            &options,
+        )?)
+    }
+
     /// Short, stable description of the shader structure, e.g. `isf curves chebyshev`.
     pub fn kind(&self) -> String {
         match self {

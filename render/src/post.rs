@@ -77,6 +77,26 @@ pub fn encode_png(img: &RgbaImage) -> Result<Vec<u8>> {
     Ok(out)
 }
 
+/// The linear radiance as an OpenEXR file (RGB, 32-bit float, no exposure applied):
+/// what a reference renderer's image is compared with, pixel for pixel.
+pub fn encode_exr(img: &LinearImage) -> Result<Vec<u8>> {
+    let rgb: Vec<u8> = img
+        .pixels
+        .iter()
+        .flat_map(|p| p[..3].iter().flat_map(|c| c.to_ne_bytes()))
+        .collect();
+    let mut out = std::io::Cursor::new(Vec::new());
+    image::codecs::openexr::OpenExrEncoder::new(&mut out)
+        .write_image(
+            &rgb,
+            img.width,
+            img.height,
+            image::ExtendedColorType::Rgb32F,
+        )
+        .map_err(|e| RenderError::Encode(e.to_string()))?;
+    Ok(out.into_inner())
+}
+
 /// A perceptual dark-to-bright ramp (black, purple, orange, yellow, white) for t in [0, 1].
 pub fn heat(t: f32) -> [u8; 3] {
     const STOPS: [[f32; 3]; 5] = [
@@ -304,6 +324,32 @@ mod tests {
         assert_eq!(label(1234.0), "1.2e3");
         for c in "0123456789.-+e".chars() {
             assert!(glyph(c) != [0; 5], "no glyph for {c:?}");
+        }
+    }
+
+    /// Linear EXR keeps every value, HDR ones included, in place and unchanged.
+    #[test]
+    fn exr_round_trips_linear_radiance() {
+        let pixels: Vec<[f32; 4]> = (0..6)
+            .map(|i| {
+                [
+                    i as f32 * 0.37,
+                    12.5 / (1.0 + i as f32),
+                    1e-4 * i as f32,
+                    1.0,
+                ]
+            })
+            .collect();
+        let img = LinearImage {
+            width: 3,
+            height: 2,
+            pixels: pixels.clone(),
+        };
+        let exr = encode_exr(&img).expect("exr");
+        let back = image::load_from_memory(&exr).expect("decode").to_rgb32f();
+        assert_eq!(back.dimensions(), (3, 2));
+        for (got, want) in back.pixels().zip(&pixels) {
+            assert_eq!(got.0, [want[0], want[1], want[2]]);
         }
     }
 

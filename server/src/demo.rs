@@ -109,6 +109,7 @@ pub async fn seed(state: &AppState) -> Result<(), AppError> {
                         name: Some(name.into()),
                         tags: Some(tags),
                         time_budget_s: None,
+                        refit: None,
                     },
                     coeffs: Some(8),
                     ..Default::default()
@@ -127,6 +128,7 @@ pub async fn seed(state: &AppState) -> Result<(), AppError> {
                             name: Some(format!("{name}-ggx")),
                             tags: Some(vec!["demo".into(), "analytic".into()]),
                             time_budget_s: None,
+                            refit: None,
                         },
                         model: "ggx".into(),
                         ..Default::default()

@@ -47,6 +47,33 @@ pub fn job_system(store: Arc<dyn Store>, config: &Config) -> Arc<Jobs> {
 
 /// Opens the store, requeues interrupted jobs, starts the workers and, on a first
 /// start, seeds the demo library in the background.
+/// A refit job writes the next version of an existing material from a worker, outside
+/// any handler: when a job succeeds, the cached bodies of its material are forgotten
+/// (a new material has none, so forgetting it costs a map lookup). A lagging listener
+/// forgets every body.
+fn forget_refitted_bodies(state: &AppState) {
+    let mut events = state.jobs.subscribe();
+    let bodies = Arc::clone(&state.bodies);
+    tokio::spawn(async move {
+        use tokio::sync::broadcast::error::RecvError;
+        loop {
+            match events.recv().await {
+                Ok((
+                    _,
+                    proto::JobEvent::State {
+                        state: proto::JobState::Succeeded,
+                        material: Some(id),
+                        ..
+                    },
+                )) => bodies.forget(&id),
+                Ok(_) => {}
+                Err(RecvError::Lagged(_)) => bodies.forget_all(),
+                Err(RecvError::Closed) => break,
+            }
+        }
+    });
+}
+
 pub async fn build(config: Config) -> Result<AppState, StoreError> {
     let store = open_store(&config).await?;
     store.remove_staging_leftovers()?;
@@ -75,6 +102,7 @@ pub async fn build(config: Config) -> Result<AppState, StoreError> {
         config: Arc::new(config),
         bodies: Arc::default(),
     };
+    forget_refitted_bodies(&state);
     if state.config.demo {
         let seed_state = state.clone();
         tokio::spawn(async move {

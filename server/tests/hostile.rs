@@ -104,6 +104,8 @@ async fn overflowing_values_are_refused_at_upload_and_poisoned_rows_never_break_
             report: None,
             team: None,
             finishes: None,
+            refit_of: None,
+            note: String::new(),
         })
         .await
         .expect_err("a NaN document must not be stored");

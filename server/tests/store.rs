@@ -284,6 +284,8 @@ async fn a_job_whose_lease_ran_out_is_claimed_by_another_worker() {
                 job: job.id.clone().into(),
                 worker: worker.to_string(),
             }),
+            refit_of: None,
+            note: String::new(),
         };
         let err = store
             .create_material(late("w-dead"))
@@ -395,6 +397,8 @@ async fn materials_keep_every_version_and_refuse_a_stale_edit() {
                 report: None,
                 team: None,
                 finishes: None,
+                refit_of: None,
+                note: String::new(),
             })
             .await
             .expect("create");

@@ -655,3 +655,105 @@ fn the_thesis_highlight_scenarios_from_the_cli() {
     assert!(!okb && err.contains("#rrggbb"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A library that holds a material fitted from an RGL file before import v2 (which took
+/// fr·cos θ_o for fr): `specula ls` flags it, `specula ls --stale` lists it, and
+/// `specula refit --stale` makes its corrected next version with the settings it was
+/// fitted with, through a real socket.
+#[test]
+fn a_stale_rgl_material_is_listed_and_refitted_in_one_command() {
+    let dir = std::env::temp_dir().join(format!("specula-e2e-refit-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let (runtime, url, state) = common::start_server_with_state(&dir, false, "127.0.0.1:0");
+    let rgl = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/paper_white_rgb.bsdf");
+    let rgl = rgl.to_str().expect("utf-8 path");
+    let (ok, id, err) = run(&["upload", rgl], &url, &dir);
+    assert!(ok, "{err}");
+    let id = id.trim().to_string();
+    let (ok, fresh, err) = run(
+        &["fit", &id, "--remote", "--model", "ggx", "--name", "paper"],
+        &url,
+        &dir,
+    );
+    assert!(ok, "{err}");
+    let fresh = fresh.trim().to_string();
+    let (ok, out, _) = run(&["ls"], &url, &dir);
+    assert!(ok && out.contains(&fresh) && !out.contains(" ! "), "{out}");
+
+    // The same fit as stored before the fix: the old import's conversion note.
+    let old = runtime.block_on(async {
+        let current = state
+            .store
+            .material(&fresh, None)
+            .await
+            .expect("read")
+            .expect("the fresh material");
+        let mut document = current.document;
+        if let proto::MaterialDocument::Analytic(a) = &mut document {
+            a.provenance.conversion = Some(
+                "RGL tensor evaluated as EPFL's powitacq_rgb at every MERL bin; θ beyond 85° unmeasured"
+                    .into(),
+            );
+        }
+        state
+            .store
+            .create_material(server::store::NewMaterial {
+                name: "paper, 2025".into(),
+                description: String::new(),
+                tags: Vec::new(),
+                measurement: Some(id.clone()),
+                document,
+                report: None,
+                team: None,
+                finishes: None,
+                refit_of: None,
+                note: String::new(),
+            })
+            .await
+            .expect("an old material")
+    });
+    let old_id = old.id.to_string();
+    let (ok, out, _) = run(&["ls"], &url, &dir);
+    assert!(
+        ok && out.contains(&format!("`specula refit {old_id}`")),
+        "{out}"
+    );
+    let (ok, out, _) = run(&["ls", "--stale"], &url, &dir);
+    assert!(
+        ok && out.contains(&old_id) && !out.contains(&fresh),
+        "{out}"
+    );
+
+    let (ok, out, err) = run(&["refit", "--stale"], &url, &dir);
+    assert!(ok, "{err}");
+    assert_eq!(out.trim(), format!("{old_id} v2 (was v1)"), "{err}");
+    assert!(err.contains("import before v2"), "{err}");
+    let (ok, out, _) = run(&["ls", "--stale"], &url, &dir);
+    assert!(ok && !out.contains(&old_id), "{out}");
+    let (ok, out, err) = run(&["refit", "--stale"], &url, &dir);
+    assert!(
+        ok && out.is_empty() && err.contains("no material needs a refit"),
+        "{out}{err}"
+    );
+    let refitted = runtime
+        .block_on(state.store.material(&old_id, None))
+        .expect("read")
+        .expect("material");
+    assert_eq!(
+        (refitted.version, refitted.name.as_str()),
+        (2, "paper, 2025")
+    );
+    assert!(
+        refitted.note.starts_with("refit from its measurement"),
+        "{}",
+        refitted.note
+    );
+    match &refitted.document {
+        proto::MaterialDocument::Analytic(a) => {
+            assert_eq!((a.model.as_str(), a.provenance.settings.lobes), ("ggx", 1))
+        }
+        other => panic!("an analytic GGX expected: {other:?}"),
+    }
+    drop(runtime);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -11,6 +11,7 @@
 pub mod astm;
 pub mod cornell;
 pub mod rgl;
+pub mod rgl_write;
 pub mod spectral;
 pub mod utia;
 
@@ -50,13 +51,37 @@ impl Format {
 /// The conversion a format's reader applies, by format name (for provenance).
 pub fn conversion_of(format_name: &str) -> Option<String> {
     match format_name {
-        "rgl_bsdf" => Some(format!(
-            "RGL tensor evaluated as EPFL's powitacq_rgb at every MERL bin; θ beyond {}° unmeasured",
-            ReadOptions::default().cutoff_deg
-        )),
+        "rgl_bsdf" => Some(rgl_conversion(ReadOptions::default().cutoff_deg)),
         "pbrt_irregular_isotropic" => Some(spectral::CONVERSION_NOTE.to_string()),
         _ => None,
     }
+}
+
+/// The conversion note of an RGL import: it starts with the import's version marker.
+fn rgl_conversion(cutoff_deg: f64) -> String {
+    format!(
+        "rgl import v{}: fr = powitacq_rgb's value / cos θ_o (the value carries the foreshortening of ωo), \
+at every MERL bin, made reciprocal (the mean over l and v swapped); θ beyond {cutoff_deg}° unmeasured",
+        rgl::IMPORT_VERSION
+    )
+}
+
+/// Why something read by an earlier, wrong import must be redone, from its provenance's
+/// `source_format` and `conversion`; `None` when the import is current. RGL imports
+/// without the `rgl import v2` marker took fr·cos θ_o for fr (23–35 % dark on a
+/// rendered sphere, against Mitsuba 3).
+pub fn stale_import(source_format: &str, conversion: Option<&str>) -> Option<String> {
+    if source_format != Format::RglBsdf.name() {
+        return None;
+    }
+    let marker = format!("rgl import v{}:", rgl::IMPORT_VERSION);
+    let current = conversion.is_some_and(|c| c.starts_with(&marker));
+    (!current).then(|| {
+        format!(
+            "fitted from an RGL .bsdf read by an import before v{}, which took fr·cos θ_o for fr; refit it from its measurement",
+            rgl::IMPORT_VERSION
+        )
+    })
 }
 
 /// What an unknown file is told.
@@ -155,10 +180,7 @@ pub fn read(bytes: &[u8], options: ReadOptions) -> Result<Measured> {
             let brdf = rgl::RglBrdf::parse(bytes)?;
             (
                 Measurement::Merl(rgl_to_merl(&brdf, options.cutoff_deg)?),
-                Some(format!(
-                    "RGL tensor evaluated as EPFL's powitacq_rgb at every MERL bin; θ beyond {}° unmeasured",
-                    options.cutoff_deg
-                )),
+                Some(rgl_conversion(options.cutoff_deg)),
             )
         }
         Format::PbrtIrregularIsotropic => (

@@ -3,12 +3,21 @@
 //! isotropic RGB BRDF it holds, evaluated as EPFL's reference loader (`powitacq_rgb`)
 //! does:
 //!
-//!   fr(ωi, ωo) = max(0, rgb(vndf⁻¹(u_m))) · ndf(u_m) / (4 · sigma(u_i)),
+//!   S(ωi, ωo) = max(0, rgb(vndf⁻¹(u_m))) · ndf(u_m) / (4 · sigma(u_i)),
 //!
 //! with u = (√(2θ/π), (φ + π)/2π) and, for isotropic files, the half vector's azimuth
 //! taken relative to φ_i. `vndf⁻¹` inverts a marginal–conditional warp of a bilinear
 //! density; `rgb`, `ndf` and `sigma` are bilinear interpolants, all linearly
-//! interpolated in the incident angles they are tabulated over.
+//! interpolated in the incident angles they are tabulated over. The factor
+//! ndf/(4·sigma) is applied only when the file's `jacobian` flag is set (or absent, as
+//! in powitacq, which always applies it), as Mitsuba 3's `measured` plugin does.
+//!
+//! **S is not the BRDF: it is fr(ωi, ωo)·cos θ_o.** It carries the foreshortening of
+//! ωo, as every value of Mitsuba's `BSDF::eval` does (its `measured` plugin returns S
+//! unchanged, and its importance sampler's weight S/pdf is a throughput). So
+//! [`RglBrdf::eval`] returns fr = S / cos θ_o in sr⁻¹ and [`RglBrdf::eval_cosine`]
+//! returns S. Imports before [`IMPORT_VERSION`] 2 took S for fr; the harness in
+//! `tests/reference/` renders both against Mitsuba 3 and shows which is right.
 //!
 //! The container: `tensor_file\0`, version (1, 0), a u32 field count, then per field a
 //! u16 name length and name, u16 rank, u8 dtype, u64 byte offset and u64 extents; all
@@ -17,7 +26,12 @@
 use crate::error::{BrdfError, Result};
 use crate::geometry::Vec3;
 
-const MAGIC: &[u8; 12] = b"tensor_file\0";
+pub(super) const MAGIC: &[u8; 12] = b"tensor_file\0";
+
+/// The version of the RGL import, recorded in every measurement's and fit's provenance
+/// (the conversion note, `rgl import v2: …`). Version 1 (no marker) took the reference
+/// loader's value S = fr·cos θ_o for fr; materials fitted from it are of the wrong BRDF.
+pub const IMPORT_VERSION: u32 = 2;
 const FORMAT: &str = "RGL .bsdf";
 
 fn bad(at: impl Into<String>, message: impl Into<String>) -> BrdfError {
@@ -254,7 +268,7 @@ impl<'a> TensorFile<'a> {
 /// parameters (each tabulated at given values, linearly interpolated), with the
 /// marginal–conditional CDFs that invert it when `invertible`.
 #[derive(Debug, Clone)]
-struct Warp {
+pub(super) struct Warp {
     nx: usize,
     ny: usize,
     param_values: Vec<Vec<f32>>,
@@ -277,7 +291,7 @@ struct ParamWeights {
 
 impl Warp {
     /// `data` is C-ordered [P0, P1, …, ny, nx].
-    fn new(
+    pub(super) fn new(
         nx: usize,
         ny: usize,
         data: Vec<f32>,
@@ -417,7 +431,7 @@ impl Warp {
     }
 
     /// The bilinear interpolant at `pos` ∈ [0, 1]² (for the raw, unnormalised warps).
-    fn eval(&self, pos: [f32; 2], params: &[f32]) -> f32 {
+    pub(super) fn eval(&self, pos: [f32; 2], params: &[f32]) -> f32 {
         let pw = self.weights(params);
         let (fx, fy) = (pos[0] * (self.nx - 1) as f32, pos[1] * (self.ny - 1) as f32);
         let (ix, iy) = (
@@ -437,7 +451,7 @@ impl Warp {
     /// The inverse of the marginal–conditional warp: the uniform sample that maps to
     /// `pos` (the x coordinate through the conditional CDF of the bilinear rows, y through
     /// the marginal).
-    fn invert(&self, pos: [f32; 2], params: &[f32]) -> [f32; 2] {
+    pub(super) fn invert(&self, pos: [f32; 2], params: &[f32]) -> [f32; 2] {
         let pw = self.weights(params);
         let (nx, ny) = (self.nx, self.ny);
         let n = nx * ny;
@@ -476,14 +490,17 @@ pub struct RglBrdf {
     sigma: Warp,
     vndf: Warp,
     rgb: Warp,
+    /// The `jacobian` flag: whether the tabulated values are divided by the warp's
+    /// Jacobian ndf/(4·sigma) (every RGL database file is).
+    jacobian: bool,
     pub description: Option<String>,
 }
 
-fn theta_to_u(theta: f32) -> f32 {
+pub(super) fn theta_to_u(theta: f32) -> f32 {
     (theta * (2.0 / std::f32::consts::PI)).sqrt()
 }
 
-fn phi_to_u(phi: f32) -> f32 {
+pub(super) fn phi_to_u(phi: f32) -> f32 {
     (phi + std::f32::consts::PI) / (2.0 * std::f32::consts::PI)
 }
 
@@ -555,17 +572,42 @@ impl RglBrdf {
             false,
             "field \"rgb\"",
         )?;
+        let jacobian = match tf.field("jacobian") {
+            None => true,
+            Some(f) if f.dtype == DType::U8 && f.bytes >= 1 => tf.data[f.offset as usize] != 0,
+            Some(f) => {
+                return Err(bad(
+                    "field \"jacobian\"",
+                    format!(
+                        "element type {:?} with {} bytes; expected one uint8",
+                        f.dtype, f.bytes
+                    ),
+                ));
+            }
+        };
         Ok(RglBrdf {
             ndf,
             sigma,
             vndf,
             rgb,
+            jacobian,
             description: tf.description(),
         })
     }
 
-    /// fr(l, v) in sr⁻¹ per RGB channel, as `powitacq_rgb` evaluates it (in f32).
+    /// fr(ωi, ωo) in sr⁻¹ per RGB channel: the reference value S over cos θ_o
+    /// (0 where either direction is at or below the horizon).
     pub fn eval(&self, dir_in: Vec3, dir_out: Vec3) -> [f64; 3] {
+        if dir_out.z <= 0.0 {
+            return [0.0; 3];
+        }
+        self.eval_cosine(dir_in, dir_out).map(|s| s / dir_out.z)
+    }
+
+    /// S(ωi, ωo) = fr(ωi, ωo)·cos θ_o per RGB channel, exactly as `powitacq_rgb` and
+    /// Mitsuba 3's `measured` plugin evaluate it (in f32), with ωi the direction the
+    /// file tabulates (θ_i, φ_i).
+    pub fn eval_cosine(&self, dir_in: Vec3, dir_out: Vec3) -> [f64; 3] {
         if dir_in.z <= 0.0 || dir_out.z <= 0.0 {
             return [0.0; 3];
         }
@@ -584,7 +626,11 @@ impl RglBrdf {
         u_wm[1] -= u_wm[1].floor();
         let params = [phi_i, theta_i];
         let sample = self.vndf.invert(u_wm, &params);
-        let scale = self.ndf.eval(u_wm, &[]) / (4.0 * self.sigma.eval(u_wi, &[]));
+        let scale = if self.jacobian {
+            self.ndf.eval(u_wm, &[]) / (4.0 * self.sigma.eval(u_wi, &[]))
+        } else {
+            1.0
+        };
         std::array::from_fn(|c| {
             let v = self.rgb.eval(sample, &[phi_i, theta_i, c as f32]).max(0.0) * scale;
             if v.is_finite() { v as f64 } else { 0.0 }

@@ -7,9 +7,14 @@ use crate::*;
 pub(crate) struct PreviewArgs {
     /// A library material id, or a material file to render here.
     pub(crate) material: Option<String>,
-    /// The PNG to write.
+    /// The PNG to write (an OpenEXR file with --linear).
     #[arg(short, long)]
     pub(crate) output: PathBuf,
+    /// Write the linear radiance as OpenEXR (RGB float, no exposure, no display
+    /// encoding) instead of a PNG: for comparing with another renderer pixel by pixel.
+    /// Local renders only (a material file or a --scene-file), without --compare.
+    #[arg(long)]
+    pub(crate) linear: bool,
     /// Side of the image (of each panel with --compare), pixels.
     #[arg(long, default_value_t = 512)]
     pub(crate) size: u32,
@@ -75,6 +80,11 @@ pub(crate) fn preview(remote: &Remote, a: PreviewArgs) -> Result<()> {
         (Some(m), None) => Path::new(m).is_file(),
         (None, None) => bail!("give a material (an id or a file), or --scene-file"),
     };
+    if a.linear && (!local || a.compare) {
+        bail!(
+            "--linear writes one render made here: give a material file or a --scene-file, without --remote or --compare"
+        );
+    }
     let png = if local {
         preview_local(&a)?
     } else {
@@ -86,7 +96,8 @@ pub(crate) fn preview(remote: &Remote, a: PreviewArgs) -> Result<()> {
 }
 
 /// Renders here: the material file (or the scene file's materials) on the preset or
-/// the scene file, and with --compare the measurement beside it. The PNG's bytes.
+/// the scene file, and with --compare the measurement beside it. The PNG's bytes (the
+/// EXR's with --linear).
 fn preview_local(a: &PreviewArgs) -> Result<Vec<u8>> {
     let fit = match &a.material {
         Some(path) => Some(std::sync::Arc::new(read_render_material(Path::new(path))?)),
@@ -119,6 +130,9 @@ fn preview_local(a: &PreviewArgs) -> Result<Vec<u8>> {
                 .as_deref()
         )
     );
+    if a.linear {
+        return Ok(render::post::encode_exr(&frame.image)?);
+    }
     if !a.compare {
         return Ok(frame.png()?);
     }

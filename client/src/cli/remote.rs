@@ -91,6 +91,7 @@ pub(crate) fn remote_fit(remote: &Remote, a: FitArgs) -> Result<()> {
         name: a.name.clone(),
         tags: None,
         time_budget_s: Some(a.time_budget),
+        refit: None,
     };
     let request = match &a.model {
         // The same flags as a local analytic fit.
@@ -110,6 +111,27 @@ pub(crate) fn remote_fit(remote: &Remote, a: FitArgs) -> Result<()> {
         }),
     };
     let created = client.fit(&request)?;
+    let material = follow_fit(&client, &created, a.model.is_some())?;
+    if a.json {
+        // The fit report of an ISF fit; an analytic document carries its own.
+        let m = client.material(&material, None)?;
+        match (&m.report, &m.document) {
+            (Some(report), _) => println!("{}", serde_json::to_string(report)?),
+            (None, doc) => println!("{}", serde_json::to_string(doc)?),
+        }
+    } else {
+        println!("{material}");
+    }
+    Ok(())
+}
+
+/// Follows a fit job to its end with a live progress line; the material it made (or,
+/// for a refit, replaced with a new version).
+fn follow_fit(
+    client: &client::Client,
+    created: &proto::JobCreated,
+    analytic: bool,
+) -> Result<proto::MaterialId> {
     // A live progress line from the job's event stream (hidden when stderr is not a terminal).
     let bar = indicatif::ProgressBar::new_spinner();
     bar.set_style(
@@ -147,7 +169,7 @@ pub(crate) fn remote_fit(remote: &Remote, a: FitArgs) -> Result<()> {
         "job {} {} after {iterations} {}",
         created.id,
         last.as_ref().map_or("ended", |l| l.0.as_str()),
-        if a.model.is_some() {
+        if analytic {
             "solver starts"
         } else {
             "DCA iterations"
@@ -155,19 +177,7 @@ pub(crate) fn remote_fit(remote: &Remote, a: FitArgs) -> Result<()> {
     );
     let job = client.job(&created.id)?;
     match (job.state, job.material) {
-        (proto::JobState::Succeeded, Some(material)) => {
-            if a.json {
-                // The fit report of an ISF fit; an analytic document carries its own.
-                let m = client.material(&material, None)?;
-                match (&m.report, &m.document) {
-                    (Some(report), _) => println!("{}", serde_json::to_string(report)?),
-                    (None, doc) => println!("{}", serde_json::to_string(doc)?),
-                }
-            } else {
-                println!("{material}");
-            }
-            Ok(())
-        }
+        (proto::JobState::Succeeded, Some(material)) => Ok(material),
         (state, _) => bail!(
             "job {} ended {}: {}",
             created.id,
@@ -175,6 +185,95 @@ pub(crate) fn remote_fit(remote: &Remote, a: FitArgs) -> Result<()> {
             job.error.or(last.and_then(|l| l.2)).unwrap_or_default()
         ),
     }
+}
+
+/// The fit request that made `m` again, from its provenance's settings, as a refit of
+/// it: an analytic model with its lobes, objective and channel sharing; an ISF fit with
+/// its objective, basis and budget, and its form unless the render objective chose it
+/// (then the refit chooses again, on the corrected data).
+fn refit_request(m: &proto::Material) -> Result<proto::FitRequest> {
+    let Some(measurement) = m.measurement.clone() else {
+        bail!(
+            "{} has no measurement to fit again (an uploaded document)",
+            m.id
+        );
+    };
+    let common = |time_budget_s: f64| proto::FitCommon {
+        measurement,
+        name: None,
+        tags: None,
+        time_budget_s: Some(time_budget_s),
+        refit: Some(m.id.clone()),
+    };
+    Ok(match &m.document {
+        proto::MaterialDocument::Analytic(a) => {
+            let s = &a.provenance.settings;
+            proto::FitRequest::Analytic(proto::AnalyticFitRequest {
+                common: common(s.time_budget_s),
+                model: a.model.clone(),
+                lobes: Some(s.lobes),
+                objective: Some(s.objective.clone()),
+                per_channel: Some(!s.shared_lobe),
+            })
+        }
+        proto::MaterialDocument::Isf(d) => {
+            let s = &d.provenance.settings;
+            let chosen_by_elog = s.objective.as_deref().is_none_or(|o| o == "render");
+            let form = match s.form {
+                _ if chosen_by_elog => None,
+                proto::Form::Bezier => Some(proto::Form::Curves),
+                f => Some(f),
+            };
+            proto::FitRequest::Isf(proto::IsfFitRequest {
+                common: common(s.time_budget_s),
+                objective: s.objective.clone(),
+                form,
+                coeffs: Some(s.coefficients),
+                basis: Some(s.basis),
+            })
+        }
+    })
+}
+
+/// `specula refit`: each material fitted again from its measurement, as its next
+/// version; with `stale`, every material the server lists as made by a stale import.
+pub(crate) fn refit(remote: &Remote, ids: &[String], stale: bool) -> Result<()> {
+    let client = remote.client();
+    let mut ids: Vec<String> = ids.to_vec();
+    if stale {
+        let listed = client.stale_materials()?;
+        if listed.is_empty() && ids.is_empty() {
+            eprintln!("no material needs a refit");
+            return Ok(());
+        }
+        ids.extend(listed.into_iter().map(|m| m.id.into()));
+    }
+    if ids.is_empty() {
+        bail!("give material ids, or --stale for every material made by a stale import");
+    }
+    for id in &ids {
+        let current = client.material(id, None)?;
+        if let Some(why) = &current.stale_import {
+            eprintln!("{id} ({}): {why}", current.name);
+        }
+        let request = refit_request(&current)?;
+        let created = client.fit(&request)?;
+        let analytic = matches!(request, proto::FitRequest::Analytic(_));
+        let material = follow_fit(&client, &created, analytic)?;
+        let now = client.material(&material, None)?;
+        println!(
+            "{} v{} (was v{}){}",
+            now.id,
+            now.version,
+            current.version,
+            if now.stale_import.is_some() {
+                ": still stale"
+            } else {
+                ""
+            }
+        );
+    }
+    Ok(())
 }
 
 pub(crate) fn jobs(remote: &Remote) -> Result<()> {
@@ -202,13 +301,20 @@ pub(crate) fn get(
     version: Option<u32>,
     format: &str,
     document: bool,
+    measured: bool,
     output: Option<PathBuf>,
 ) -> Result<()> {
     let local = Path::new(id).is_file();
+    if format == "rgl" {
+        return get_rgl(remote, id, version, measured, output.as_deref());
+    }
+    if measured {
+        bail!("--measured applies to --format rgl");
+    }
     if format != "json" {
         let Some(target) = render::codegen::ExportTarget::parse(format) else {
             bail!(
-                "--format {format:?}: expected json or one of {:?}",
+                "--format {format:?}: expected json, rgl or one of {:?}",
                 render::codegen::ExportTarget::NAMES
             );
         };
@@ -242,13 +348,70 @@ pub(crate) fn get(
     Ok(())
 }
 
+/// `specula get X --format rgl -o X.bsdf`: a library material (its fit, or with
+/// `measured` its measurement) exported by the server, or a file here: a material file
+/// (ISF or analytic), or a measurement of any format Specula reads (MERL-grid data as
+/// it is, scattered samples resampled onto the MERL grid).
+fn get_rgl(
+    remote: &Remote,
+    id: &str,
+    version: Option<u32>,
+    measured: bool,
+    output: Option<&Path>,
+) -> Result<()> {
+    let Some(output) = output else {
+        bail!("--format rgl writes a binary file: give -o FILE.bsdf");
+    };
+    let path = Path::new(id);
+    let bytes = if path.is_file() {
+        if version.is_some() || measured {
+            bail!("--version and --measured apply to library materials, not to a file");
+        }
+        let (material, what) = match read_material_file(path) {
+            Ok(doc) => (
+                render::RenderMaterial::from_document(&doc)?,
+                doc.name().unwrap_or(id).to_string(),
+            ),
+            Err(not_a_material) => {
+                let m = Measurement::open(path).map_err(|e| {
+                    anyhow::anyhow!(
+                        "{} is neither a material file ({not_a_material:#}) nor a measurement ({e})",
+                        path.display()
+                    )
+                })?;
+                let grid = match m {
+                    Measurement::Merl(grid) => grid,
+                    Measurement::Samples(set) => brdf::measured::resample_to_merl(&set, 0.1),
+                };
+                (
+                    render::RenderMaterial::measured(Measurement::Merl(grid))?,
+                    format!("the measurement {}", path.display()),
+                )
+            }
+        };
+        let description = format!("Specula export of {what}");
+        material.rgl_bsdf(&description)?
+    } else {
+        remote.client().export_rgl(id, version, measured)?
+    };
+    std::fs::write(output, &bytes).with_context(|| format!("writing {}", output.display()))?;
+    eprintln!("{}: {} bytes (RGL .bsdf)", output.display(), bytes.len());
+    Ok(())
+}
+
 pub(crate) fn ls(
     remote: &Remote,
     tag: Option<&str>,
     q: Option<&str>,
     archived: bool,
+    stale: bool,
 ) -> Result<()> {
-    let list = remote.client().list_materials(tag, q, archived)?;
+    let client = remote.client();
+    let list = if stale {
+        client.stale_materials()?
+    } else {
+        client.list_materials(tag, q, archived)?
+    };
     println!(
         "{:<34} {:<4} {:<24} {:<8} {:<7} {:<10} tags",
         "material", "ver", "name", "form", "coeffs", "Einf"
@@ -262,8 +425,11 @@ pub(crate) fn ls(
             format!("{:?}", m.form).to_lowercase(),
             m.coefficients,
             m.einf,
-            m.tags.join(",")
+            m.tags.join(","),
         );
+        if let Some(why) = &m.stale_import {
+            println!("  ! {why} (`specula refit {}`)", m.id);
+        }
     }
     Ok(())
 }

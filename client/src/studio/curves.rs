@@ -676,6 +676,7 @@ mod tests {
             archived: false,
             created_ms: 0,
             note: String::new(),
+            stale_import: None,
             document: proto::MaterialDocument::Isf(Box::new(doc)),
             report: None,
         };

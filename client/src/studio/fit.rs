@@ -92,6 +92,7 @@ impl Studio {
                     name,
                     tags,
                     time_budget_s: None,
+                    refit: None,
                 };
                 let req = if model == "isf" {
                     proto::FitRequest::Isf(proto::IsfFitRequest {

@@ -2,8 +2,10 @@
 //! of `GET /v1/materials/{id}` (and of a version) costs a map lookup instead of a store
 //! join, a JSON parse, a re-serialisation and a SHA-256, and a 304 costs no store read.
 //!
-//! **Every write of a material goes through `forget`** (today: `PATCH`; fits create new
-//! ids, which nothing can have cached, as misses are not cached). A body holds the
+//! **Every write of a material goes through `forget`** (today: `PATCH`, and the success
+//! of every fit job, for a refit writes the next version of a material: `lib.rs`,
+//! `forget_refitted_bodies`; other fits create new ids, which nothing can have cached,
+//! as misses are not cached). A body holds the
 //! material's `latest_version`, so a new version makes every cached version of that
 //! material stale: `forget` drops them all. A read that started before a write may
 //! finish after it with the old body; a generation counter, bumped by every `forget`,
@@ -112,6 +114,14 @@ impl MaterialBodies {
             }
         }
     }
+
+    /// Drops every cached body (when the writes to forget are not known).
+    pub fn forget_all(&self) {
+        if let Ok(mut guard) = self.map.lock() {
+            self.generation.fetch_add(1, Ordering::AcqRel);
+            *guard = (Map::new(), 0);
+        }
+    }
 }
 
 #[cfg(test)]
@@ -158,6 +168,7 @@ mod tests {
             archived: false,
             created_ms: 0,
             note: String::new(),
+            stale_import: None,
             document: proto::MaterialDocument::Isf(Box::new(model.to_material(
                 None,
                 provenance,

@@ -28,6 +28,9 @@ pub(super) async fn create(
     if let Some(tags) = &request.common().tags {
         limits::check_tags(tags)?;
     }
+    if let Some(target) = &request.common().refit {
+        check_refit(&state, &caller, &request, target).await?;
+    }
     let job = state.jobs.submit(request, caller.team).await?;
     Ok((
         StatusCode::ACCEPTED,
@@ -36,4 +39,32 @@ pub(super) async fn create(
             state: job.state,
         }),
     ))
+}
+
+/// A refit replaces a material the caller owns with a fit of the measurement it was
+/// fitted from; it keeps the material's name and tags, so it takes neither.
+async fn check_refit(
+    state: &AppState,
+    caller: &Caller,
+    request: &FitRequest,
+    target: &proto::MaterialId,
+) -> Result<(), AppError> {
+    if request.common().name.is_some() || request.common().tags.is_some() {
+        return Err(AppError::BadRequest(
+            "a refit keeps the material's name and tags: drop name and tags, or PATCH them after"
+                .into(),
+        ));
+    }
+    let current = super::materials::visible(state, caller, target, None).await?;
+    caller.require_owner("material", target, current.team.as_deref())?;
+    let measurement = &request.common().measurement;
+    if current.measurement.as_ref() != Some(measurement) {
+        return Err(AppError::BadRequest(match &current.measurement {
+            Some(m) => format!(
+                "refit {target}: the material was fitted from measurement {m}, not {measurement}"
+            ),
+            None => format!("refit {target}: the material has no measurement to fit again"),
+        }));
+    }
+    Ok(())
 }

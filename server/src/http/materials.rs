@@ -27,7 +27,8 @@ pub fn router() -> Router<AppState> {
         ("q" = Option<String>, Query, description = "Text in name or description"),
         ("form" = Option<String>, Query, description = "curves, surface, bezier or analytic"),
         ("sort" = Option<String>, Query, description = "created (default), name or error"),
-        ("archived" = Option<bool>, Query, description = "true: the archived materials instead of the library (default false)")),
+        ("archived" = Option<bool>, Query, description = "true: the archived materials instead of the library (default false)"),
+        ("stale" = Option<bool>, Query, description = "true: only the materials that must be refitted, made by an import since found wrong (their stale_import says why)")),
     responses((status = 200, description = "The library", body = Vec<proto::MaterialSummary>), (status = 400, description = "Invalid query", body = proto::Problem, content_type = "application/problem+json")))]
 pub(super) async fn list(
     State(state): State<AppState>,
@@ -63,6 +64,7 @@ pub(super) async fn list(
         sort,
         viewer: caller.team.clone(),
         archived: q.archived.unwrap_or(false),
+        stale: q.stale.unwrap_or(false),
     };
     let list = state.store.materials(query).await?;
     Ok(json_with_etag(&headers, &list))

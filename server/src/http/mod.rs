@@ -4,6 +4,7 @@
 mod auth;
 pub mod bodies;
 mod comparisons;
+mod exports;
 mod fits;
 mod health;
 mod highlights;
@@ -60,6 +61,7 @@ pub fn app(state: AppState) -> Router {
         .merge(jobs::router())
         .merge(materials::router())
         .merge(previews::router())
+        .merge(exports::router())
         .merge(comparisons::router())
         .merge(highlights::router())
         .merge(measurements::read_router())

@@ -7,8 +7,8 @@ use axum::routing::get;
 use utoipa::OpenApi;
 
 use super::{
-    AppState, comparisons, fits, health, highlights, jobs, json_with_etag, materials, measurements,
-    previews,
+    AppState, comparisons, exports, fits, health, highlights, jobs, json_with_etag, materials,
+    measurements, previews,
 };
 
 #[derive(OpenApi)]
@@ -30,6 +30,7 @@ use super::{
         previews::preview,
         previews::compare,
         previews::code,
+        exports::export_rgl,
         previews::plot,
         previews::scene_preview,
         comparisons::json,

@@ -53,6 +53,14 @@ pub struct CodeQuery {
     pub version: Option<String>,
 }
 
+/// An export's `version` and `measured`.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExportQuery {
+    pub version: Option<String>,
+    pub measured: Option<bool>,
+}
+
 /// A comparison's settings: `budgets`, `models` and `lobes`.
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -93,6 +101,8 @@ pub struct MaterialListQuery {
     pub sort: Option<String>,
     /// `true`: the archived materials instead of the library.
     pub archived: Option<bool>,
+    /// `true`: only the materials that must be refitted (`stale_import`).
+    pub stale: Option<bool>,
 }
 
 /// The highlight list: `archived`.

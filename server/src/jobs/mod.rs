@@ -501,11 +501,14 @@ impl Jobs {
         info: Option<&proto::MeasurementInfo>,
         out: FitDone,
     ) -> Result<String, AppError> {
-        let name = job
-            .request
-            .common()
-            .name
-            .clone()
+        let refit_of = job.request.common().refit.clone().map(String::from);
+        // A refit's document keeps the material's name.
+        let refit_name = match &refit_of {
+            Some(id) => self.store.material(id, None).await?.map(|m| m.name),
+            None => None,
+        };
+        let name = refit_name
+            .or_else(|| job.request.common().name.clone())
             .or_else(|| info.and_then(|i| i.name.clone()))
             .unwrap_or_else(|| {
                 format!(
@@ -519,6 +522,14 @@ impl Jobs {
             conversion: brdf::measured::conversion_of(&format),
             format,
             name: info.and_then(|i| i.name.clone()),
+        };
+        // A refit says on its version what it is (the import it read the data with).
+        let note = match &refit_of {
+            Some(_) => format!(
+                "refit from its measurement ({})",
+                source.conversion.as_deref().unwrap_or(&source.format)
+            ),
+            None => String::new(),
         };
         let (document, report) = match out {
             FitDone::Isf { output, options } => (
@@ -546,6 +557,8 @@ impl Jobs {
                     job: job.id.clone().into(),
                     worker: worker.to_string(),
                 }),
+                refit_of,
+                note,
             })
             .await?;
         Ok(material.id.into())

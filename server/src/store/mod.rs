@@ -76,6 +76,11 @@ pub struct NewMaterial {
     /// transaction, so a fit whose lease ran out (another worker took the job) stores no
     /// second material.
     pub finishes: Option<HeldJob>,
+    /// A refit: the document becomes the next version of this material (its name,
+    /// description and tags kept, `note` on the version) instead of a new material.
+    pub refit_of: Option<String>,
+    /// The new version's note (a refit's); a new material's first version has none.
+    pub note: String,
 }
 
 /// A running job and the worker that holds it.
@@ -116,6 +121,8 @@ pub struct MaterialQuery {
     pub viewer: Option<String>,
     /// The archived materials instead of the library.
     pub archived: bool,
+    /// Only the materials that must be refitted (a stale import).
+    pub stale: bool,
 }
 
 /// What a token may do.

@@ -469,29 +469,73 @@ impl Store for SqlStore {
                 None => None,
             };
             let mut tx = self.pool.begin().await?;
-            sqlx::query(
-                "INSERT INTO materials (id, measurement_id, form, latest_version, created_ms, team_id) VALUES ($1, $2, $3, 1, $4, $5)",
-            )
-            .bind(&id)
-            .bind(&m.measurement)
-            .bind(m.document.form().as_str())
-            .bind(now)
-            .bind(&m.team)
-                .execute(&mut *tx)
-                .await?;
-            sqlx::query(
-                "INSERT INTO material_versions (material_id, version, name, description, tags, document, report, created_ms) \
-                 VALUES ($1, 1, $2, $3, $4, $5, $6, $7)",
-            )
-            .bind(&id)
-            .bind(&m.name)
-            .bind(&m.description)
-            .bind(encode("material tags", &m.tags)?)
-            .bind(encode("material document", &m.document)?)
-            .bind(m.report.as_ref().map(|r| encode("material report", r)).transpose()?)
-            .bind(now)
-            .execute(&mut *tx)
-            .await?;
+            let id = match &m.refit_of {
+                None => {
+                    sqlx::query(
+                        "INSERT INTO materials (id, measurement_id, form, latest_version, created_ms, team_id) VALUES ($1, $2, $3, 1, $4, $5)",
+                    )
+                    .bind(&id)
+                    .bind(&m.measurement)
+                    .bind(m.document.form().as_str())
+                    .bind(now)
+                    .bind(&m.team)
+                    .execute(&mut *tx)
+                    .await?;
+                    sqlx::query(
+                        "INSERT INTO material_versions (material_id, version, name, description, tags, document, report, created_ms, note) \
+                         VALUES ($1, 1, $2, $3, $4, $5, $6, $7, $8)",
+                    )
+                    .bind(&id)
+                    .bind(&m.name)
+                    .bind(&m.description)
+                    .bind(encode("material tags", &m.tags)?)
+                    .bind(encode("material document", &m.document)?)
+                    .bind(m.report.as_ref().map(|r| encode("material report", r)).transpose()?)
+                    .bind(now)
+                    .bind(&m.note)
+                    .execute(&mut *tx)
+                    .await?;
+                    id
+                }
+                // A refit: the next version of the material, keeping what its latest
+                // version is called and tagged.
+                Some(target) => {
+                    let row = sqlx::query(
+                        "SELECT v.version, v.name, v.description, v.tags FROM materials m \
+                         JOIN material_versions v ON v.material_id = m.id AND v.version = m.latest_version WHERE m.id = $1",
+                    )
+                    .bind(target)
+                    .fetch_optional(&mut *tx)
+                    .await?
+                    .ok_or_else(|| corrupt("material", "the material a refit replaces is gone"))?;
+                    let next = row.try_get::<i64, _>("version")? + 1;
+                    sqlx::query(
+                        "INSERT INTO material_versions (material_id, version, name, description, tags, document, report, created_ms, note) \
+                         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9)",
+                    )
+                    .bind(target)
+                    .bind(next)
+                    .bind(row.try_get::<String, _>("name")?)
+                    .bind(row.try_get::<String, _>("description")?)
+                    .bind(row.try_get::<String, _>("tags")?)
+                    .bind(encode("material document", &m.document)?)
+                    .bind(m.report.as_ref().map(|r| encode("material report", r)).transpose()?)
+                    .bind(now)
+                    .bind(&m.note)
+                    .execute(&mut *tx)
+                    .await?;
+                    sqlx::query(
+                        "UPDATE materials SET latest_version = $2, form = $3 WHERE id = $1",
+                    )
+                    .bind(target)
+                    .bind(next)
+                    .bind(m.document.form().as_str())
+                    .execute(&mut *tx)
+                    .await?;
+                    target.clone()
+                }
+            };
+
             if let (Some(held), Some(finished_ms)) = (&m.finishes, finished_ms) {
                 let finished = sqlx::query(
                     "UPDATE jobs SET state = 'succeeded', material_id = $3, error = NULL, updated_ms = $4 \
@@ -552,6 +596,9 @@ impl Store for SqlStore {
                 if q.form.is_some_and(|f| f != m.form) || m.archived != q.archived {
                     continue;
                 }
+                if q.stale && m.stale_import.is_none() {
+                    continue;
+                }
                 if let Some(viewer) = &q.viewer
                     && !(m.shared || m.team.is_none() || m.team.as_ref() == Some(viewer))
                 {
@@ -599,6 +646,7 @@ impl Store for SqlStore {
                     shared: m.shared,
                     archived: m.archived,
                     created_ms: m.created_ms,
+                    stale_import: m.stale_import,
                 });
             }
             match q.sort.as_deref() {

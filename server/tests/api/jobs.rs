@@ -273,3 +273,165 @@ async fn a_job_left_running_by_a_stopped_server_is_requeued_and_finished() {
     let job = wait_final(&st, &jobs[0].id).await;
     assert_eq!(job.state, JobState::Succeeded, "{job:?}");
 }
+
+/// A material fitted from an RGL file by an import before v2 (which took fr·cos θ_o
+/// for fr) is listed as stale, and one refit makes its corrected next version, with a
+/// note, keeping its name; a refit takes only a material fitted from the same
+/// measurement, and no name.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_material_from_a_stale_rgl_import_is_flagged_and_refitted_as_its_next_version() {
+    let st = state("refit", |_| {}).await;
+    let rgl = std::fs::read(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../shared/data/paper_white_rgb.bsdf"),
+    )
+    .expect("../shared/data/paper_white_rgb.bsdf");
+    let (status, _, body) = send(&st, upload(rgl)).await;
+    assert!(status.is_success(), "{}", String::from_utf8_lossy(&body));
+    let info: MeasurementInfo = serde_json::from_slice(&body).expect("info");
+    let lambert =
+        serde_json::json!({"measurement": info.id, "kind": "analytic", "model": "lambert"});
+    let (status, _, body) = send(&st, json_req("POST", "/v1/fits", lambert.clone())).await;
+    assert_eq!(
+        status,
+        StatusCode::ACCEPTED,
+        "{}",
+        String::from_utf8_lossy(&body)
+    );
+    let created: proto::JobCreated = serde_json::from_slice(&body).expect("created");
+    let current = wait_final(&st, &created.id)
+        .await
+        .material
+        .expect("material");
+    let (_, _, body) = send(&st, get(&format!("/v1/materials/{current}"))).await;
+    let fresh: Material = serde_json::from_slice(&body).expect("material");
+    assert_eq!(
+        fresh.stale_import, None,
+        "a fit on today's import is current"
+    );
+    let (format, conversion) = fresh.document.source();
+    assert_eq!(format, "rgl_bsdf");
+    assert!(
+        conversion.is_some_and(|c| c.starts_with("rgl import v2:")),
+        "{conversion:?}"
+    );
+
+    // What a fit of this file stored before the fix: the same document with the old
+    // import's note.
+    let mut old_document = fresh.document.clone();
+    if let proto::MaterialDocument::Analytic(a) = &mut old_document {
+        a.provenance.conversion = Some(
+            "RGL tensor evaluated as EPFL's powitacq_rgb at every MERL bin; θ beyond 85° unmeasured"
+                .into(),
+        );
+    }
+    let old = st
+        .store
+        .create_material(server::store::NewMaterial {
+            name: "paper, fitted in 2025".into(),
+            description: "kept".into(),
+            tags: vec!["paper".into()],
+            measurement: Some(info.id.clone().into()),
+            document: old_document,
+            report: None,
+            team: None,
+            finishes: None,
+            refit_of: None,
+            note: String::new(),
+        })
+        .await
+        .expect("an old material");
+    let (_, _, body) = send(&st, get(&format!("/v1/materials/{}", old.id))).await;
+    let read: Material = serde_json::from_slice(&body).expect("material");
+    assert!(
+        read.stale_import
+            .as_deref()
+            .is_some_and(|w| w.contains("refit")),
+        "{:?}",
+        read.stale_import
+    );
+    let (_, _, body) = send(&st, get("/v1/materials?stale=true")).await;
+    let stale: Vec<MaterialSummary> = serde_json::from_slice(&body).expect("list");
+    assert_eq!(
+        stale.iter().map(|m| m.id.as_str()).collect::<Vec<_>>(),
+        [old.id.as_str()]
+    );
+    let (_, _, body) = send(&st, get("/v1/materials")).await;
+    let all: Vec<MaterialSummary> = serde_json::from_slice(&body).expect("list");
+    assert_eq!(all.len(), 2);
+
+    // Refused: a name (a refit keeps it), another measurement, an unknown material.
+    let mut named = lambert.clone();
+    named["refit"] = old.id.to_string().into();
+    named["name"] = "renamed".into();
+    let (status, _, _) = send(&st, json_req("POST", "/v1/fits", named)).await;
+    assert_eq!(status, StatusCode::BAD_REQUEST);
+    let (_, _, body) = send(&st, upload(text_measurement(0.2))).await;
+    let other: MeasurementInfo = serde_json::from_slice(&body).expect("info");
+    let (status, _, body) = send(
+        &st,
+        json_req(
+            "POST",
+            "/v1/fits",
+            serde_json::json!({"measurement": other.id, "kind": "analytic", "model": "lambert", "refit": old.id}),
+        ),
+    )
+    .await;
+    assert_eq!(status, StatusCode::BAD_REQUEST);
+    assert!(
+        problem(&body).detail.contains("fitted from measurement"),
+        "{}",
+        problem(&body).detail
+    );
+    let mut unknown = lambert.clone();
+    unknown["refit"] = "no-such-material".into();
+    let (status, _, _) = send(&st, json_req("POST", "/v1/fits", unknown)).await;
+    assert_eq!(status, StatusCode::NOT_FOUND);
+
+    // The refit: the next version of the same material, corrected, with a note.
+    let mut refit = lambert;
+    refit["refit"] = old.id.to_string().into();
+    let (status, _, body) = send(&st, json_req("POST", "/v1/fits", refit)).await;
+    assert_eq!(
+        status,
+        StatusCode::ACCEPTED,
+        "{}",
+        String::from_utf8_lossy(&body)
+    );
+    let created: proto::JobCreated = serde_json::from_slice(&body).expect("created");
+    let job = wait_final(&st, &created.id).await;
+    assert_eq!(job.state, JobState::Succeeded, "{job:?}");
+    assert_eq!(job.material.as_deref(), Some(old.id.as_str()));
+    // Read through the body cache, which held version 1.
+    let (_, _, body) = send(&st, get(&format!("/v1/materials/{}", old.id))).await;
+    let refitted: Material = serde_json::from_slice(&body).expect("material");
+    assert_eq!((refitted.version, refitted.latest_version), (2, 2));
+    assert_eq!(refitted.stale_import, None);
+    assert_eq!(refitted.name, "paper, fitted in 2025");
+    assert_eq!(refitted.description, "kept");
+    assert_eq!(refitted.tags, ["paper"]);
+    assert!(
+        refitted
+            .note
+            .starts_with("refit from its measurement (rgl import v2:"),
+        "{}",
+        refitted.note
+    );
+    // The same fit of the same data as the fresh material's.
+    match (&refitted.document, &fresh.document) {
+        (proto::MaterialDocument::Analytic(a), proto::MaterialDocument::Analytic(b)) => {
+            assert_eq!(a.lobes, b.lobes);
+            assert_eq!(a.name.as_deref(), Some("paper, fitted in 2025"));
+        }
+        other => panic!("analytic documents expected: {other:?}"),
+    }
+    let (_, _, body) = send(&st, get(&format!("/v1/materials/{}/versions/1", old.id))).await;
+    let first: Material = serde_json::from_slice(&body).expect("version 1");
+    assert!(
+        first.stale_import.is_some(),
+        "version 1 stays as it was, flagged"
+    );
+    let (_, _, body) = send(&st, get("/v1/materials?stale=true")).await;
+    let stale: Vec<MaterialSummary> = serde_json::from_slice(&body).expect("list");
+    assert!(stale.is_empty(), "{stale:?}");
+}

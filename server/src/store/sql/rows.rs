@@ -74,6 +74,8 @@ impl SqlStore {
         let report: Option<String> = row.try_get("report")?;
         let version: i64 = row.try_get("version")?;
         let latest: i64 = row.try_get("latest_version")?;
+        let (source_format, conversion) = document.source();
+        let stale_import = brdf::measured::stale_import(source_format, conversion);
         Ok(Material {
             id: row.try_get::<String, _>("id")?.into(),
             version: version as u32,
@@ -91,6 +93,7 @@ impl SqlStore {
             archived: row.try_get::<i64, _>("archived")? != 0,
             created_ms: row.try_get("created_ms")?,
             note: row.try_get("note")?,
+            stale_import,
             document,
             report: report.map(|r| json("material report", &r)).transpose()?,
         })

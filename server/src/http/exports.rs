@@ -1,0 +1,112 @@
+//! Exports a renderer outside Specula loads: `GET /v1/materials/{id}/export.bsdf`, the
+//! material (its fit, or with `measured=true` its measurement) as an RGL `.bsdf` tensor
+//! file, which Mitsuba 3's `measured` plugin renders. A file takes a second or two of
+//! CPU to tabulate: exports are made one at a time and kept in the render cache under
+//! the material's id and version, so a repeated download costs a blob read.
+
+use axum::Router;
+use axum::extract::{Path, State};
+use axum::http::{HeaderMap, HeaderValue, header};
+use axum::response::{IntoResponse, Response};
+use axum::routing::get;
+use render::material::RenderMaterial;
+use tokio::sync::Semaphore;
+
+use super::query::{Checked, ExportQuery};
+use super::{AppState, Caller, with_etag};
+use crate::digest::sha256_hex;
+use crate::error::AppError;
+
+pub fn router() -> Router<AppState> {
+    Router::new().route("/v1/materials/{id}/export.bsdf", get(export_rgl))
+}
+
+/// Exports tabulated at once, server-wide: the others wait their turn.
+static TABULATING: Semaphore = Semaphore::const_new(1);
+
+/// The cache's name for an export: bump the suffix when the writer changes.
+fn cache_name(id: &str, version: u32, measured: bool) -> String {
+    let what = if measured { "measurement" } else { "fit" };
+    format!("rgl-export-v1-{id}-{version}-{what}.bsdf")
+}
+
+#[utoipa::path(get, operation_id = "export_material_rgl", path = "/v1/materials/{id}/export.bsdf", tag = "materials",
+    params(("id" = String, Path, description = "Material id"),
+        ("version" = Option<u32>, Query, description = "Material version (default: latest)"),
+        ("measured" = Option<bool>, Query, description = "true: the material's measurement instead of its fit")),
+    responses((status = 200, description = "An RGL .bsdf tensor file (Dupuy & Jakob 2018), as Mitsuba 3's measured plugin loads it", content_type = "application/octet-stream"),
+        (status = 400, description = "Invalid query, or a measurement that cannot be tabulated", body = proto::Problem, content_type = "application/problem+json"),
+        (status = 404, description = "Unknown material, or no measurement", body = proto::Problem, content_type = "application/problem+json")))]
+pub(super) async fn export_rgl(
+    State(state): State<AppState>,
+    caller: Caller,
+    Path(id): Path<String>,
+    Checked(q): Checked<ExportQuery>,
+    headers: HeaderMap,
+) -> Result<Response, AppError> {
+    let version = super::previews::version_of(q.version.as_deref())?;
+    let measured = q.measured.unwrap_or(false);
+    let m = super::materials::visible(&state, &caller, &id, version).await?;
+    let name = cache_name(&m.id, m.version, measured);
+    let cache = state.store.render_cache();
+    let bytes = match cache.get(&name).await {
+        Some(bytes) => bytes,
+        None => {
+            let material = if measured {
+                let Some(measurement) = &m.measurement else {
+                    return Err(AppError::NotFound {
+                        what: "measurement",
+                        id: format!("of material {}", m.id),
+                    });
+                };
+                let data = super::measurements::load_measurement(&state, measurement).await?;
+                RenderMaterial::measured(data).map_err(|e| AppError::BadRequest(e.to_string()))?
+            } else {
+                RenderMaterial::from_document(&m.document)
+                    .map_err(|e| AppError::Internal(e.to_string()))?
+            };
+            let description = format!(
+                "Specula material {} \"{}\" v{}{}",
+                m.id,
+                m.name,
+                m.version,
+                if measured { ", its measurement" } else { "" }
+            );
+            let _turn = TABULATING
+                .acquire()
+                .await
+                .map_err(|e| AppError::Internal(e.to_string()))?;
+            let bytes = tokio::task::spawn_blocking(move || material.rgl_bsdf(&description))
+                .await
+                .map_err(|e| AppError::Internal(e.to_string()))?
+                .map_err(|e| AppError::Internal(e.to_string()))?;
+            if let Err(e) = cache.put(&name, bytes.clone()).await {
+                tracing::warn!(error = %e, "caching an export failed");
+            }
+            bytes
+        }
+    };
+    let etag = format!("\"{}\"", &sha256_hex(&bytes)[..32]);
+    let filename = format!(
+        "{}-v{}{}.bsdf",
+        m.id,
+        m.version,
+        if measured { "-measured" } else { "" }
+    );
+    let mut response = with_etag(&headers, &etag, || {
+        (
+            [(
+                header::CONTENT_TYPE,
+                HeaderValue::from_static("application/octet-stream"),
+            )],
+            bytes,
+        )
+            .into_response()
+    });
+    if let Ok(v) = HeaderValue::from_str(&format!("attachment; filename=\"{filename}\"")) {
+        response
+            .headers_mut()
+            .insert(header::CONTENT_DISPOSITION, v);
+    }
+    Ok(response)
+}
