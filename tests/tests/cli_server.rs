@@ -754,6 +754,32 @@ fn a_stale_rgl_material_is_listed_and_refitted_in_one_command() {
         }
         other => panic!("an analytic GGX expected: {other:?}"),
     }
+    // The refitted material leaves Specula as an RGL file, as does its measurement.
+    for (args, what) in [
+        (
+            vec!["get", old_id.as_str(), "--format", "rgl", "-o", "fit.bsdf"],
+            "fit.bsdf",
+        ),
+        (
+            vec![
+                "get",
+                old_id.as_str(),
+                "--format",
+                "rgl",
+                "--measured",
+                "-o",
+                "measured.bsdf",
+            ],
+            "measured.bsdf",
+        ),
+    ] {
+        let (ok, _, err) = run(&args, &url, &dir);
+        assert!(ok && err.contains("RGL .bsdf"), "{err}");
+        let bytes = std::fs::read(dir.join(what)).expect("the export");
+        brdf::measured::rgl::RglBrdf::parse(&bytes).expect("an RGL file");
+    }
+    let (ok, _, err) = run(&["get", &old_id, "--format", "rgl"], &url, &dir);
+    assert!(!ok && err.contains("-o FILE.bsdf"), "{err}");
     drop(runtime);
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -314,6 +314,18 @@ fn remap(l: Vec3, v: Vec3) -> [f64; 3] {
     [ti.sin() * to.sin(), dphi / PI, ti.cos() * to.cos()]
 }
 
+/// Any measurement as a MERL grid: a grid as it is, scattered samples by
+/// [`resample_to_merl`] with the resampling `radius` (0.1 is `specula convert`'s default).
+pub fn merl_grid(m: Measurement, radius: f64) -> MerlBrdf {
+    match m {
+        Measurement::Merl(grid) => grid,
+        Measurement::Samples(set) => resample_to_merl(&set, radius),
+    }
+}
+
+/// The resampling radius exports use for scattered samples (`specula convert`'s).
+pub const EXPORT_RESAMPLE_RADIUS: f64 = 0.1;
+
 /// Scattered samples on the MERL grid: each bin takes the Gaussian-weighted mean
 /// (weight e^(−100 d²), as pbrt's irregular-isotropic lookup) of the samples within
 /// `radius` of it in the remapped space; bins with none stay unmeasured.

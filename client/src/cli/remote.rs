@@ -379,10 +379,7 @@ fn get_rgl(
                         path.display()
                     )
                 })?;
-                let grid = match m {
-                    Measurement::Merl(grid) => grid,
-                    Measurement::Samples(set) => brdf::measured::resample_to_merl(&set, 0.1),
-                };
+                let grid = brdf::measured::merl_grid(m, brdf::measured::EXPORT_RESAMPLE_RADIUS);
                 (
                     render::RenderMaterial::measured(Measurement::Merl(grid))?,
                     format!("the measurement {}", path.display()),

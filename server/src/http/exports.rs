@@ -52,18 +52,19 @@ pub(super) async fn export_rgl(
     let bytes = match cache.get(&name).await {
         Some(bytes) => bytes,
         None => {
-            let material = if measured {
+            // A measurement of scattered samples is resampled onto the MERL grid first,
+            // as `specula convert` does (inside the blocking task: it takes a while).
+            let source = if measured {
                 let Some(measurement) = &m.measurement else {
                     return Err(AppError::NotFound {
                         what: "measurement",
                         id: format!("of material {}", m.id),
                     });
                 };
-                let data = super::measurements::load_measurement(&state, measurement).await?;
-                RenderMaterial::measured(data).map_err(|e| AppError::BadRequest(e.to_string()))?
+                Err(super::measurements::load_measurement(&state, measurement).await?)
             } else {
-                RenderMaterial::from_document(&m.document)
-                    .map_err(|e| AppError::Internal(e.to_string()))?
+                Ok(RenderMaterial::from_document(&m.document)
+                    .map_err(|e| AppError::Internal(e.to_string()))?)
             };
             let description = format!(
                 "Specula material {} \"{}\" v{}{}",
@@ -76,10 +77,20 @@ pub(super) async fn export_rgl(
                 .acquire()
                 .await
                 .map_err(|e| AppError::Internal(e.to_string()))?;
-            let bytes = tokio::task::spawn_blocking(move || material.rgl_bsdf(&description))
-                .await
-                .map_err(|e| AppError::Internal(e.to_string()))?
-                .map_err(|e| AppError::Internal(e.to_string()))?;
+            let bytes = tokio::task::spawn_blocking(move || {
+                let material = match source {
+                    Ok(fit) => fit,
+                    Err(data) => {
+                        let grid =
+                            brdf::measured::merl_grid(data, brdf::measured::EXPORT_RESAMPLE_RADIUS);
+                        RenderMaterial::measured(brdf::Measurement::Merl(grid))?
+                    }
+                };
+                material.rgl_bsdf(&description)
+            })
+            .await
+            .map_err(|e| AppError::Internal(e.to_string()))?
+            .map_err(|e| AppError::Internal(e.to_string()))?;
             if let Err(e) = cache.put(&name, bytes.clone()).await {
                 tracing::warn!(error = %e, "caching an export failed");
             }

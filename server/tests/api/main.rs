@@ -16,6 +16,7 @@ use server::{AppState, Config};
 mod common;
 use common::*;
 
+mod exports;
 mod highlights;
 mod jobs;
 mod materials;
