@@ -124,7 +124,14 @@ fn real() -> Vec<(String, Measurement)> {
         .filter_map(|p| {
             let bytes = std::fs::read(&p).ok()?;
             let m = brdf::measured::read(&bytes, Default::default()).ok()?;
-            let name = p.file_name()?.to_string_lossy().into_owned();
+            let mut name = p.file_name()?.to_string_lossy().into_owned();
+            // Which import read an RGL file: figures from before v2 are of the wrong BRDF.
+            if m.format == brdf::measured::Format::RglBsdf {
+                name = format!(
+                    "{name} (rgl import v{})",
+                    brdf::measured::rgl::IMPORT_VERSION
+                );
+            }
             Some((name, m.data))
         })
         .collect()

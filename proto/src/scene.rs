@@ -211,7 +211,8 @@ pub enum MaterialRef {
         params: std::collections::BTreeMap<String, String>,
     },
     /// The measurement a library material was fitted from (its source file), rendered by
-    /// nearest-bin lookup: the reference a fit is judged against.
+    /// trilinear interpolation of its MERL grid (black where the grid is unmeasured,
+    /// e.g. an RGL file beyond its 85° cut-off): the reference a fit is judged against.
     Measured { material_id: crate::ids::MaterialId },
     /// A library highlight asset by id (its latest version, or `version`).
     Highlight {

@@ -30,7 +30,9 @@ pub enum RenderMaterial {
 
 impl RenderMaterial {
     /// A measurement as the measured reference a fit is judged against: MERL tables
-    /// render by nearest-bin lookup; a scattered sample list has no table to look up.
+    /// render by trilinear interpolation between their bins (an unmeasured bin, e.g. an
+    /// RGL file's beyond its 85° cut-off, renders black); a scattered sample list has no
+    /// table to look up.
     pub fn measured(m: brdf::Measurement) -> Result<Self> {
         match m {
             brdf::Measurement::Merl(m) => Ok(RenderMaterial::Measured(Arc::new(m))),

@@ -522,16 +522,18 @@ def run_case(case, specula, out_dir, work):
 
 ROLE_WORDS = {"check": "bound", "control": "control, must be past", "info": "information, bound"}
 BOUND_PREFIX = {"check": "", "control": "> ", "info": "("}
+BOUND_SUFFIX = {"check": "", "control": "", "info": ")"}
 VERDICT = {"check": "pass", "control": "past its bound, as a control must", "info": "information"}
 
 
 def markdown(results):
-    lines = ["| case | what | pixels | mean \\|d\\| | bound | brightness S/M | result |",
+    lines = ["| case | what | pixels | mean \\|d\\| | bound | brightness Specula / Mitsuba | result |",
              "|---|---|---:|---:|---:|---:|---|"]
     for r in results:
         lines.append(
             f"| `{r['case']}` | {r['what']} | {r['pixels']} | {100 * r['mean_rel']:.2f} % | "
-            f"{BOUND_PREFIX[r['role']]}{100 * r['bound']:.1f} % | {r['brightness']:.4f} | "
+            f"{BOUND_PREFIX[r['role']]}{100 * r['bound']:.1f} %{BOUND_SUFFIX[r['role']]} | "
+            f"{r['brightness']:.4f} | "
             f"{VERDICT[r['role']] if r['pass'] else '**FAIL**'} |")
     return "\n".join(lines) + "\n"
 
