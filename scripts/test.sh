@@ -39,8 +39,8 @@ finish() {
   for c in "${cleanups[@]}"; do eval "$c" || true; done
   echo
   echo "step times (s):"
-  for i in "${!step_names[@]}"; do printf '  %-28s %6d\n' "${step_names[$i]}" "${step_secs[$i]}"; done
-  printf '  %-28s %6d\n' "total" "$((SECONDS - started))"
+  for i in "${!step_names[@]}"; do printf '  %-32s %6d\n' "${step_names[$i]}" "${step_secs[$i]}"; done
+  printf '  %-32s %6d\n' "total" "$((SECONDS - started))"
   if [ -n "${SPECULA_STEP_TIMES:-}" ]; then
     for i in "${!step_names[@]}"; do echo "${step_names[$i]} ${step_secs[$i]}"; done > "$SPECULA_STEP_TIMES"
     echo "total $((SECONDS - started))" >> "$SPECULA_STEP_TIMES"

@@ -720,6 +720,12 @@ fn curves_editable(m: &proto::Material) -> Result<(), String> {
 /// The material's errors, fit report and provenance, in plain words with the
 /// symbols in tooltips.
 fn material_facts(ui: &mut egui::Ui, m: &proto::Material) {
+    if let Some(why) = &m.stale_import {
+        ui.colored_label(
+            ui.visuals().warn_fg_color,
+            format!("Needs a refit: {why} (`specula refit {}`)", m.id),
+        );
+    }
     ui.label(format!("form {}", m.form.as_str()));
     let tip = "Rendering error: Elog, the cosine-weighted RMS of log(1 + ρ cos θᵢ) (SPEC §10). \
                Typical error: E2, the RMS of σ. Peak error: E∞, the largest |σ error|.";

@@ -65,7 +65,8 @@ fn settings(
         opts.lobes,
         state.config.fit_time_budget_s
     );
-    let key = parts_hex(&[b"specula-comparison-1", id.as_bytes(), canonical.as_bytes()]);
+    // 2: RGL import v2 changed the data an RGL measurement's comparison fits.
+    let key = parts_hex(&[b"specula-comparison-2", id.as_bytes(), canonical.as_bytes()]);
     Ok((opts, key))
 }
 

@@ -255,8 +255,10 @@ fn cache_key(
 ) -> Result<String, AppError> {
     let scene_json = serde_json::to_vec(scene)
         .map_err(|e| AppError::Internal(format!("serialising a scene: {e}")))?;
+    // 2: RGL import v2 changed what a measured reference of an RGL file renders, which
+    // its key (the measurement's hash) does not show; every cached preview is redrawn.
     let key = Key::default()
-        .part(b"specula-preview-1")
+        .part(b"specula-preview-2")
         .part(kind.as_bytes())
         .part(renderer.as_bytes())
         .part(&scene_json);
