@@ -633,3 +633,81 @@ async fn blobs_are_shared_by_every_process_on_the_store_and_ids_name_only_blobs(
         assert!(err.contains("not a hex content hash"), "{backend}: {err}");
     }
 }
+
+/// A refit's result is the next version of the material it replaces, on both backends:
+/// name, description and tags kept, the note on the version, the job finished with
+/// that material in the same transaction; a lost lease stores nothing.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_refit_is_the_next_version_and_finishes_its_job() {
+    for (backend, store) in backends("refit").await {
+        let m = put_measurement(&store, None).await;
+        let first = store
+            .create_material(NewMaterial {
+                name: "paper".into(),
+                description: "A4".into(),
+                tags: vec!["rgl".into()],
+                measurement: Some(m.id.clone().into()),
+                document: document(),
+                report: None,
+                team: None,
+                finishes: None,
+                refit_of: None,
+                note: String::new(),
+            })
+            .await
+            .expect("create");
+        let job = job_on(&store, Some(("w-refit", 60_000))).await;
+        let refit = |worker: &str| NewMaterial {
+            name: "ignored: a refit keeps the name".into(),
+            description: String::new(),
+            tags: Vec::new(),
+            measurement: Some(m.id.clone().into()),
+            document: document(),
+            report: None,
+            team: None,
+            finishes: Some(HeldJob {
+                job: job.id.clone().into(),
+                worker: worker.to_string(),
+            }),
+            refit_of: Some(first.id.clone().into()),
+            note: "refit from its measurement".into(),
+        };
+        let err = store
+            .create_material(refit("w-other"))
+            .await
+            .expect_err("another worker's lease");
+        assert!(
+            matches!(err, server::store::StoreError::LeaseLost { .. }),
+            "{backend}: {err}"
+        );
+        let unchanged = store.material(&first.id, None).await.expect("read");
+        assert_eq!(unchanged.map(|m| m.latest_version), Some(1), "{backend}");
+        let next = store
+            .create_material(refit("w-refit"))
+            .await
+            .expect("refit");
+        assert_eq!(
+            (next.id.as_str(), next.version),
+            (first.id.as_str(), 2),
+            "{backend}"
+        );
+        assert_eq!(
+            (
+                next.name.as_str(),
+                next.description.as_str(),
+                next.tags.as_slice()
+            ),
+            ("paper", "A4", ["rgl".to_string()].as_slice()),
+            "{backend}"
+        );
+        assert_eq!(next.note, "refit from its measurement", "{backend}");
+        assert_eq!(store.material_count().await.expect("count"), 1, "{backend}");
+        let done = store.job(&job.id).await.expect("job").expect("the job");
+        assert_eq!(done.state, JobState::Succeeded, "{backend}");
+        assert_eq!(
+            done.material.as_deref(),
+            Some(first.id.as_str()),
+            "{backend}"
+        );
+    }
+}

@@ -18,6 +18,7 @@ mod connect;
 mod renders;
 mod rows;
 mod teams;
+mod versions;
 
 pub use connect::Dialect;
 use rows::{corrupt, encode, json};
@@ -497,45 +498,12 @@ impl Store for SqlStore {
                     .await?;
                     id
                 }
-                // A refit: the next version of the material, keeping what its latest
-                // version is called and tagged.
+                // A refit: the next version of the material (sql/versions.rs).
                 Some(target) => {
-                    let row = sqlx::query(
-                        "SELECT v.version, v.name, v.description, v.tags FROM materials m \
-                         JOIN material_versions v ON v.material_id = m.id AND v.version = m.latest_version WHERE m.id = $1",
-                    )
-                    .bind(target)
-                    .fetch_optional(&mut *tx)
-                    .await?
-                    .ok_or_else(|| corrupt("material", "the material a refit replaces is gone"))?;
-                    let next = row.try_get::<i64, _>("version")? + 1;
-                    sqlx::query(
-                        "INSERT INTO material_versions (material_id, version, name, description, tags, document, report, created_ms, note) \
-                         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9)",
-                    )
-                    .bind(target)
-                    .bind(next)
-                    .bind(row.try_get::<String, _>("name")?)
-                    .bind(row.try_get::<String, _>("description")?)
-                    .bind(row.try_get::<String, _>("tags")?)
-                    .bind(encode("material document", &m.document)?)
-                    .bind(m.report.as_ref().map(|r| encode("material report", r)).transpose()?)
-                    .bind(now)
-                    .bind(&m.note)
-                    .execute(&mut *tx)
-                    .await?;
-                    sqlx::query(
-                        "UPDATE materials SET latest_version = $2, form = $3 WHERE id = $1",
-                    )
-                    .bind(target)
-                    .bind(next)
-                    .bind(m.document.form().as_str())
-                    .execute(&mut *tx)
-                    .await?;
+                    versions::insert_refit(&mut tx, target, &m, now).await?;
                     target.clone()
                 }
             };
-
             if let (Some(held), Some(finished_ms)) = (&m.finishes, finished_ms) {
                 let finished = sqlx::query(
                     "UPDATE jobs SET state = 'succeeded', material_id = $3, error = NULL, updated_ms = $4 \
