@@ -2,15 +2,18 @@
 //! parameterisation, the format that Mitsuba 3's `measured` plugin (and Specula's own
 //! reader, [`super::rgl`]) loads.
 //!
-//! The file holds, for isotropic data (one φ_i = 0) at `theta_count` incident angles:
+//! The file holds, for isotropic data (one φ_i = 0) at `theta_count` incident angles
+//! (closer together towards grazing):
 //!
-//! - `ndf` D(θ_m) and `sigma` σ(θ_i) = ∫ D(m)·max(0, ωi·m) dm on a 128-point u_θ grid
+//! - `ndf` D(θ_m) and `sigma` σ(θ_i) = ∫ D(m)·max(0, ωi·m) dm on a 64-point u_θ grid
 //!   (u = √(2θ/π)). D is the material's own retro-reflection, D(θ) ∝ fr(ω, ω)·cos²θ (a
-//!   microfacet BRDF's backscatter is F·D·G/(4 cos²θ)), with a floor: it only has to put
-//!   the samples where the lobe is, for every value below is divided by it;
-//! - `vndf`: the visible normals D(m)·max(0, ωi·m)/σ(ωi) as a density over u_m (times
-//!   the Jacobian of u → m, ∝ u_θ·sin θ_m), whose marginal–conditional warp maps the unit
-//!   square onto half vectors;
+//!   microfacet BRDF's backscatter is F·D·G/(4 cos²θ)), floored at a quarter of its
+//!   median: it only has to put the samples where the lobe is, for every value below is
+//!   divided by it;
+//! - `vndf`: a density over u_m whose marginal–conditional warp maps the unit square
+//!   onto half vectors: the visible normals D(m)·max(0, ωi·m) times the Jacobian of
+//!   u → m (∝ u_θ·sin θ_m), with sin θ_m + `POLE_SPREAD` for sin θ_m so that the pole,
+//!   where a specular peak is, keeps a share of the lattice;
 //! - `rgb`: at every node s of a `grid`² lattice of that square, with m = vndf(s) and
 //!   ωo the mirror of ωi about m, S(ωi, ωo)·4σ(ωi)/D(m), where S = fr·cos θ_o is the
 //!   value a reader returns (the `jacobian` flag is 1: readers multiply by D/(4σ));
