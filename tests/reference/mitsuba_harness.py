@@ -67,20 +67,14 @@ def _vec(w):
     return (float(w.x), float(w.y), float(w.z))
 
 
-class FormulaBSDF(mi.BSDF):
-    """f_r from models.py, sampled by the cosine (correct for any f_r, if noisier)."""
+class CosineSampled(mi.BSDF):
+    """A glossy reflection sampled by the cosine (correct for any f_r, if noisier):
+    subclasses give `eval`, the value f_r(wi, wo)·cos(theta_o) Mitsuba expects."""
 
-    def __init__(self, props, fr):
+    def __init__(self, props):
         mi.BSDF.__init__(self, props)
-        self.fr = fr
         self.m_components = [mi.BSDFFlags.GlossyReflection | mi.BSDFFlags.FrontSide]
         self.m_flags = self.m_components[0]
-
-    def _value(self, wi, wo):
-        if wi.z <= 0.0 or wo.z <= 0.0:
-            return mi.Color3f(0.0)
-        r, g, b = self.fr(_vec(wo), _vec(wi))
-        return mi.Color3f(r * wo.z, g * wo.z, b * wo.z)
 
     def sample(self, ctx, si, sample1, sample2, active=True):
         wo = mi.warp.square_to_cosine_hemisphere(sample2)
@@ -92,10 +86,7 @@ class FormulaBSDF(mi.BSDF):
         bs.sampled_component = 0
         if bs.pdf <= 0.0 or si.wi.z <= 0.0:
             return (bs, mi.Color3f(0.0))
-        return (bs, self._value(si.wi, wo) / bs.pdf)
-
-    def eval(self, ctx, si, wo, active=True):
-        return self._value(si.wi, wo)
+        return (bs, self.eval(ctx, si, wo) / bs.pdf)
 
     def pdf(self, ctx, si, wo, active=True):
         if si.wi.z <= 0.0 or wo.z <= 0.0:
@@ -106,10 +97,25 @@ class FormulaBSDF(mi.BSDF):
         return (self.eval(ctx, si, wo, active), self.pdf(ctx, si, wo, active))
 
     def to_string(self):
-        return "FormulaBSDF"
+        return type(self).__name__
 
 
-class ReciprocalMeasured(mi.BSDF):
+class FormulaBSDF(CosineSampled):
+    """f_r from models.py."""
+
+    def __init__(self, props, fr):
+        CosineSampled.__init__(self, props)
+        self.fr = fr
+
+    def eval(self, ctx, si, wo, active=True):
+        wi = si.wi
+        if wi.z <= 0.0 or wo.z <= 0.0:
+            return mi.Color3f(0.0)
+        r, g, b = self.fr(_vec(wo), _vec(wi))
+        return mi.Color3f(r * wo.z, g * wo.z, b * wo.z)
+
+
+class ReciprocalMeasured(CosineSampled):
     """Mitsuba's `measured` plugin, made reciprocal the way Specula's import is.
 
     The plugin's value S(wi, wo) carries cos(theta_o): fr(wi, wo) = S(wi, wo)/cos(theta_o).
@@ -118,11 +124,9 @@ class ReciprocalMeasured(mi.BSDF):
     """
 
     def __init__(self, props, filename, import_v1=False):
-        mi.BSDF.__init__(self, props)
+        CosineSampled.__init__(self, props)
         self.inner = mi.load_dict({"type": "measured", "filename": filename})
         self.import_v1 = import_v1
-        self.m_components = [mi.BSDFFlags.GlossyReflection | mi.BSDFFlags.FrontSide]
-        self.m_flags = self.m_components[0]
 
     def _s(self, ctx, si, wo):
         # The RGB plugin does not clamp out-of-gamut (negative) entries; powitacq does.
@@ -143,29 +147,6 @@ class ReciprocalMeasured(mi.BSDF):
         else:
             fr = 0.5 * (forward / wo.z + backward / wi.z)
         return fr * wo.z
-
-    def sample(self, ctx, si, sample1, sample2, active=True):
-        wo = mi.warp.square_to_cosine_hemisphere(sample2)
-        bs = mi.BSDFSample3f()
-        bs.wo = wo
-        bs.pdf = mi.warp.square_to_cosine_hemisphere_pdf(wo)
-        bs.eta = 1.0
-        bs.sampled_type = int(mi.BSDFFlags.GlossyReflection)
-        bs.sampled_component = 0
-        if bs.pdf <= 0.0:
-            return (bs, mi.Color3f(0.0))
-        return (bs, self.eval(ctx, si, wo) / bs.pdf)
-
-    def pdf(self, ctx, si, wo, active=True):
-        if si.wi.z <= 0.0 or wo.z <= 0.0:
-            return 0.0
-        return mi.warp.square_to_cosine_hemisphere_pdf(wo)
-
-    def eval_pdf(self, ctx, si, wo, active=True):
-        return (self.eval(ctx, si, wo, active), self.pdf(ctx, si, wo, active))
-
-    def to_string(self):
-        return "ReciprocalMeasured"
 
 
 _registered = {}
