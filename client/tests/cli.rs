@@ -123,5 +123,29 @@ fn bad_input_gets_a_clear_error() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("coeffs"), "{err}");
     assert!(!err.contains("panicked"), "{err}");
+
+    // Exports and linear renders say what they need.
+    let out = specula(&["get", "bad.txt", "--format", "rgl", "-o", "x.bsdf"], &dir);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("neither a material file") && err.contains("line 1"),
+        "{err}"
+    );
+    let out = specula(&["get", "bad.txt", "--format", "rgl"], &dir);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("-o FILE.bsdf"),
+        "{err}"
+    );
+    let out = specula(
+        &["preview", "some-id", "--linear", "-o", "x.exr", "--compare"],
+        &dir,
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("--linear writes one render made here"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
