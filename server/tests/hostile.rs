@@ -50,17 +50,11 @@ async fn fitted_material(st: &server::AppState) -> Material {
     let (status, _, body) = send(st, upload(text_measurement(0.2))).await;
     assert!(status.is_success(), "{}", String::from_utf8_lossy(&body));
     let info: MeasurementInfo = serde_json::from_slice(&body).expect("info");
-    let (_, _, body) = send(
+    let job = fit_job(
         st,
-        json_req(
-            "POST",
-            "/v1/fits",
-            serde_json::json!({"measurement": info.id, "form": "curves", "coeffs": 5}),
-        ),
+        serde_json::json!({"measurement": info.id, "form": "curves", "coeffs": 5}),
     )
     .await;
-    let created: proto::JobCreated = serde_json::from_slice(&body).expect("created");
-    let job = wait_final(st, &created.id).await;
     let id = job.material.expect("material");
     let (_, _, body) = send(st, get(&format!("/v1/materials/{id}"))).await;
     serde_json::from_slice(&body).expect("material")

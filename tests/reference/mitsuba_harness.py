@@ -30,6 +30,7 @@ DIR/results.json and DIR/results.md, and exits 1 when a case is past its bound.
 """
 
 import argparse
+import itertools
 import json
 import math
 import os
@@ -149,23 +150,24 @@ class ReciprocalMeasured(CosineSampled):
         return fr * wo.z
 
 
-_registered = {}
+_plugins = itertools.count()
+
+
+def _plugin(factory):
+    """Registers a Python BSDF under a fresh plugin name; the dict that loads it."""
+    name = "harness_bsdf_%d" % next(_plugins)
+    mi.register_bsdf(name, factory)
+    return {"type": name}
 
 
 def formula_bsdf(model, terms):
-    """A registered Mitsuba plugin name evaluating `model` with `terms`."""
-    name = "formula_%d" % len(_registered)
+    """A Mitsuba BSDF evaluating `model` with `terms` (models.py)."""
     fr = models.brdf(model, terms)
-    mi.register_bsdf(name, lambda props: FormulaBSDF(props, fr))
-    _registered[name] = (model, terms)
-    return {"type": name}
+    return _plugin(lambda props: FormulaBSDF(props, fr))
 
 
 def reciprocal_measured(path, import_v1=False):
-    name = "reciprocal_measured_%d" % len(_registered)
-    mi.register_bsdf(name, lambda props: ReciprocalMeasured(props, path, import_v1))
-    _registered[name] = path
-    return {"type": name}
+    return _plugin(lambda props: ReciprocalMeasured(props, path, import_v1))
 
 
 # --- The cases -------------------------------------------------------------------------

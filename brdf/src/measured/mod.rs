@@ -57,12 +57,17 @@ pub fn conversion_of(format_name: &str) -> Option<String> {
     }
 }
 
+/// The marker every RGL conversion note starts with, which [`stale_import`] looks for.
+fn rgl_import_marker() -> String {
+    format!("rgl import v{}:", rgl::IMPORT_VERSION)
+}
+
 /// The conversion note of an RGL import: it starts with the import's version marker.
 fn rgl_conversion(cutoff_deg: f64) -> String {
     format!(
-        "rgl import v{}: fr = powitacq_rgb's value / cos θ_o (the value carries the foreshortening of ωo), \
+        "{} fr = powitacq_rgb's value / cos θ_o (the value carries the foreshortening of ωo), \
 at every MERL bin, made reciprocal (the mean over l and v swapped); θ beyond {cutoff_deg}° unmeasured",
-        rgl::IMPORT_VERSION
+        rgl_import_marker()
     )
 }
 
@@ -74,8 +79,7 @@ pub fn stale_import(source_format: &str, conversion: Option<&str>) -> Option<Str
     if source_format != Format::RglBsdf.name() {
         return None;
     }
-    let marker = format!("rgl import v{}:", rgl::IMPORT_VERSION);
-    let current = conversion.is_some_and(|c| c.starts_with(&marker));
+    let current = conversion.is_some_and(|c| c.starts_with(&rgl_import_marker()));
     (!current).then(|| {
         format!(
             "fitted from an RGL .bsdf read by an import before v{}, which took fr·cos θ_o for fr; refit it from its measurement",

@@ -431,7 +431,7 @@ impl Warp {
     }
 
     /// The bilinear interpolant at `pos` ∈ [0, 1]² (for the raw, unnormalised warps).
-    pub(super) fn eval(&self, pos: [f32; 2], params: &[f32]) -> f32 {
+    fn eval(&self, pos: [f32; 2], params: &[f32]) -> f32 {
         let pw = self.weights(params);
         let (fx, fy) = (pos[0] * (self.nx - 1) as f32, pos[1] * (self.ny - 1) as f32);
         let (ix, iy) = (
@@ -500,7 +500,7 @@ pub(super) fn theta_to_u(theta: f32) -> f32 {
     (theta * (2.0 / std::f32::consts::PI)).sqrt()
 }
 
-pub(super) fn phi_to_u(phi: f32) -> f32 {
+fn phi_to_u(phi: f32) -> f32 {
     (phi + std::f32::consts::PI) / (2.0 * std::f32::consts::PI)
 }
 

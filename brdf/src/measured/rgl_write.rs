@@ -24,15 +24,16 @@
 
 use rayon::prelude::*;
 
-use super::rgl::{MAGIC, Warp, phi_to_u, theta_to_u};
+use super::rgl::{DType, MAGIC, Warp, theta_to_u};
 use crate::error::{BrdfError, Result};
 use crate::geometry::Vec3;
 
 /// How finely a material is tabulated.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ExportOptions {
-    /// Incident angles, evenly spaced from 0 to 90° (37: every 2.5°; at 5° the round
-    /// trip of a GGX of α 0.25 is Elog 1.9e-3, most of it between 70° and 80°).
+    /// Incident angles from 0 to 90°, closer together towards grazing (37: every 3.75°
+    /// at normal incidence and 1.8° at 80°; 19 evenly spaced, every 5°, gave a GGX of
+    /// α 0.25 a round trip of Elog 1.9e-3, most of it between 70° and 80°).
     pub theta_count: usize,
     /// Nodes per side of the rgb and luminance lattices (96: a 6 MB file; at 64 the
     /// round trip of a GGX of α 0.25 is Elog 1.1e-3 against 5.9e-4).
@@ -70,11 +71,6 @@ const NDF_FLOOR: f64 = 0.25;
 /// Nodes of the ndf, sigma and vndf grids per side.
 const WARP_GRID: usize = 64;
 
-/// Element type codes of the tensor file (Mitsuba's `Struct::Type`).
-const U8: u8 = 1;
-const U32: u8 = 5;
-const F32: u8 = 10;
-
 /// One incident angle's tables: vndf, rgb and luminance.
 struct Slice {
     vndf: Vec<f32>,
@@ -85,7 +81,7 @@ struct Slice {
 /// One field to write.
 struct FieldOut {
     name: &'static str,
-    dtype: u8,
+    dtype: DType,
     shape: Vec<u64>,
     bytes: Vec<u8>,
 }
@@ -93,7 +89,7 @@ struct FieldOut {
 fn f32_field(name: &'static str, shape: Vec<u64>, values: &[f32]) -> FieldOut {
     FieldOut {
         name,
-        dtype: F32,
+        dtype: DType::F32,
         shape,
         bytes: values.iter().flat_map(|v| v.to_le_bytes()).collect(),
     }
@@ -124,7 +120,7 @@ fn tensor_file(fields: &[FieldOut]) -> Vec<u8> {
         out.extend_from_slice(&(f.name.len() as u16).to_le_bytes());
         out.extend_from_slice(f.name.as_bytes());
         out.extend_from_slice(&(f.shape.len() as u16).to_le_bytes());
-        out.push(f.dtype);
+        out.push(f.dtype as u8);
         out.extend_from_slice(&(*offset as u64).to_le_bytes());
         for extent in &f.shape {
             out.extend_from_slice(&extent.to_le_bytes());
@@ -149,6 +145,16 @@ fn u_to_theta(u: f64) -> f64 {
 
 fn u_to_phi(u: f64) -> f64 {
     (2.0 * u - 1.0) * std::f64::consts::PI
+}
+
+/// A table on evenly spaced u nodes at θ, linear in u between the nodes, as a reader
+/// interpolates it (u computed in f32, as the reader computes it).
+fn linear_in_u(table: &[f64], theta: f64) -> f64 {
+    let n = table.len();
+    let x = theta_to_u(theta as f32) as f64 * (n - 1) as f64;
+    let i = (x.max(0.0) as usize).min(n - 2);
+    let t = (x - i as f64).clamp(0.0, 1.0);
+    table[i] * (1.0 - t) + table[i + 1] * t
 }
 
 /// The point of the unit square that `warp` maps to `s`: the inverse of its inverse,
@@ -208,13 +214,7 @@ pub fn export(
         1.0
     };
     let ndf_u: Vec<f64> = retro.iter().map(|v| v.max(floor)).collect();
-    let ndf_at = |theta_m: f64| -> f64 {
-        // Linear in u between the nodes, as a reader interpolates the table.
-        let x = theta_to_u(theta_m as f32) as f64 * (n - 1) as f64;
-        let i = (x.max(0.0) as usize).min(n - 2);
-        let t = (x - i as f64).clamp(0.0, 1.0);
-        ndf_u[i] * (1.0 - t) + ndf_u[i + 1] * t
-    };
+    let ndf_at = |theta_m: f64| linear_in_u(&ndf_u, theta_m);
 
     // σ(θ_i) = ∫ D(m) max(0, ωi·m) dm, by the midpoint rule over (u_θ, φ) of m.
     let (iu, iphi) = (256usize, 128usize);
@@ -241,12 +241,7 @@ pub fn export(
         .into_par_iter()
         .map(|k| sigma_of(u_to_theta(node_u(k, n))))
         .collect();
-    let sigma_at = |theta_i: f64| -> f64 {
-        let x = theta_to_u(theta_i as f32) as f64 * (n - 1) as f64;
-        let i = (x.max(0.0) as usize).min(n - 2);
-        let t = (x - i as f64).clamp(0.0, 1.0);
-        sigma_u[i] * (1.0 - t) + sigma_u[i + 1] * t
-    };
+    let sigma_at = |theta_i: f64| linear_in_u(&sigma_u, theta_i);
 
     // Per incident angle: the vndf table and the rgb values at the lattice's nodes.
     // Closer together towards grazing, where lobes change fastest with θ_i:
@@ -322,13 +317,13 @@ pub fn export(
     let fields = vec![
         FieldOut {
             name: "version",
-            dtype: U32,
+            dtype: DType::U32,
             shape: vec![2],
             bytes: [1u32, 0].iter().flat_map(|v| v.to_le_bytes()).collect(),
         },
         FieldOut {
             name: "description",
-            dtype: U8,
+            dtype: DType::U8,
             shape: vec![options.description.len() as u64],
             bytes: options.description.as_bytes().to_vec(),
         },
@@ -345,14 +340,11 @@ pub fn export(
         f32_field("rgb", vec![1, ntu, 3, gu, gu], &rgb),
         FieldOut {
             name: "jacobian",
-            dtype: U8,
+            dtype: DType::U8,
             shape: vec![1],
             bytes: vec![1],
         },
     ];
-    // The azimuth convention is the reader's: u_φ of a half vector is taken relative
-    // to φ_i = 0, so phi_to_u(0) = ½ is the plane of incidence.
-    debug_assert!((phi_to_u(0.0) - 0.5).abs() < 1e-6);
     Ok(tensor_file(&fields))
 }
 

@@ -47,24 +47,33 @@ pub(super) async fn export_rgl(
     let version = super::previews::version_of(q.version.as_deref())?;
     let measured = q.measured.unwrap_or(false);
     let m = super::materials::visible(&state, &caller, &id, version).await?;
+    if measured && m.measurement.is_none() {
+        return Err(AppError::NotFound {
+            what: "measurement",
+            id: format!("of material {}", m.id),
+        });
+    }
+    // The name says what the bytes are (material, version, fit or measurement, the
+    // writer's version), so the ETag comes from it: a 304 reads no blob and hashes no
+    // 6 MB file.
     let name = cache_name(&m.id, m.version, measured);
+    let etag = format!("\"{}\"", &sha256_hex(name.as_bytes())[..32]);
+    if super::etag_matches(&headers, &etag) {
+        // It matches, so with_etag answers 304 and never makes a body.
+        return Ok(with_etag(&headers, &etag, Response::default));
+    }
     let cache = state.store.render_cache();
     let bytes = match cache.get(&name).await {
         Some(bytes) => bytes,
         None => {
             // A measurement of scattered samples is resampled onto the MERL grid first,
             // as `specula convert` does (inside the blocking task: it takes a while).
-            let source = if measured {
-                let Some(measurement) = &m.measurement else {
-                    return Err(AppError::NotFound {
-                        what: "measurement",
-                        id: format!("of material {}", m.id),
-                    });
-                };
-                Err(super::measurements::load_measurement(&state, measurement).await?)
-            } else {
-                Ok(RenderMaterial::from_document(&m.document)
-                    .map_err(|e| AppError::Internal(e.to_string()))?)
+            let source = match &m.measurement {
+                Some(measurement) if measured => {
+                    Err(super::measurements::load_measurement(&state, measurement).await?)
+                }
+                _ => Ok(RenderMaterial::from_document(&m.document)
+                    .map_err(|e| AppError::Internal(e.to_string()))?),
             };
             let description = format!(
                 "Specula material {} \"{}\" v{}{}",
@@ -97,7 +106,6 @@ pub(super) async fn export_rgl(
             bytes
         }
     };
-    let etag = format!("\"{}\"", &sha256_hex(&bytes)[..32]);
     let filename = format!(
         "{}-v{}{}.bsdf",
         m.id,

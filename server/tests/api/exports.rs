@@ -8,26 +8,13 @@ async fn a_material_and_its_measurement_export_as_rgl_files() {
     let st = state("export", |_| {}).await;
     let (_, _, body) = send(&st, upload(text_measurement(0.3))).await;
     let info: MeasurementInfo = serde_json::from_slice(&body).expect("info");
-    let (status, _, body) = send(
+    let id = fit_job(
         &st,
-        json_req(
-            "POST",
-            "/v1/fits",
-            serde_json::json!({"measurement": info.id, "kind": "analytic", "model": "ggx"}),
-        ),
+        serde_json::json!({"measurement": info.id, "kind": "analytic", "model": "ggx"}),
     )
-    .await;
-    assert_eq!(
-        status,
-        StatusCode::ACCEPTED,
-        "{}",
-        String::from_utf8_lossy(&body)
-    );
-    let created: proto::JobCreated = serde_json::from_slice(&body).expect("created");
-    let id = wait_final(&st, &created.id)
-        .await
-        .material
-        .expect("material");
+    .await
+    .material
+    .expect("material");
     let (_, _, body) = send(&st, get(&format!("/v1/materials/{id}"))).await;
     let material: Material = serde_json::from_slice(&body).expect("material");
 

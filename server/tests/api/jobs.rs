@@ -291,15 +291,7 @@ async fn a_material_from_a_stale_rgl_import_is_flagged_and_refitted_as_its_next_
     let info: MeasurementInfo = serde_json::from_slice(&body).expect("info");
     let lambert =
         serde_json::json!({"measurement": info.id, "kind": "analytic", "model": "lambert"});
-    let (status, _, body) = send(&st, json_req("POST", "/v1/fits", lambert.clone())).await;
-    assert_eq!(
-        status,
-        StatusCode::ACCEPTED,
-        "{}",
-        String::from_utf8_lossy(&body)
-    );
-    let created: proto::JobCreated = serde_json::from_slice(&body).expect("created");
-    let current = wait_final(&st, &created.id)
+    let current = fit_job(&st, lambert.clone())
         .await
         .material
         .expect("material");
@@ -391,15 +383,7 @@ async fn a_material_from_a_stale_rgl_import_is_flagged_and_refitted_as_its_next_
     // The refit: the next version of the same material, corrected, with a note.
     let mut refit = lambert;
     refit["refit"] = old.id.to_string().into();
-    let (status, _, body) = send(&st, json_req("POST", "/v1/fits", refit)).await;
-    assert_eq!(
-        status,
-        StatusCode::ACCEPTED,
-        "{}",
-        String::from_utf8_lossy(&body)
-    );
-    let created: proto::JobCreated = serde_json::from_slice(&body).expect("created");
-    let job = wait_final(&st, &created.id).await;
+    let job = fit_job(&st, refit).await;
     assert_eq!(job.state, JobState::Succeeded, "{job:?}");
     assert_eq!(job.material.as_deref(), Some(old.id.as_str()));
     // Read through the body cache, which held version 1.

@@ -167,6 +167,20 @@ pub fn problem(body: &[u8]) -> Problem {
     })
 }
 
+/// Posts a fit (`POST /v1/fits` with `request`), expects 202 and waits for its job to
+/// end.
+pub async fn fit_job(state: &AppState, request: serde_json::Value) -> Job {
+    let (status, _, body) = send(state, json_req("POST", "/v1/fits", request)).await;
+    assert_eq!(
+        status,
+        StatusCode::ACCEPTED,
+        "{}",
+        String::from_utf8_lossy(&body)
+    );
+    let created: proto::JobCreated = serde_json::from_slice(&body).expect("created");
+    wait_final(state, &created.id).await
+}
+
 pub async fn wait_final(state: &AppState, id: &str) -> Job {
     wait_final_as(state, id, None).await
 }
