@@ -50,26 +50,112 @@ fn png_base64(size: usize, channels: u8, bytes: Vec<u8>) -> Result<String> {
     Ok(base64::engine::general_purpose::STANDARD.encode(out))
 }
 
-/// Decodes a base64 PNG to linear RGB in [0, 1], with its size.
-pub fn decode_png(what: &str, b64: &str) -> Result<(usize, usize, Vec<[f32; 3]>)> {
-    let bytes = base64::engine::general_purpose::STANDARD
+/// Largest image side a PNG inside an asset or an import may have, pixels.
+pub const MAX_IMAGE_SIDE: u32 = 4096;
+
+/// The bytes of a base64 PNG.
+fn png_bytes(what: &str, b64: &str) -> Result<Vec<u8>> {
+    base64::engine::general_purpose::STANDARD
         .decode(b64.trim())
-        .map_err(|e| bad(what, format!("not base64: {e}")))?;
-    let img = image::load_from_memory_with_format(&bytes, image::ImageFormat::Png)
+        .map_err(|e| bad(what, format!("not base64: {e}")))
+}
+
+/// A PNG reader; `limited`: its decoder refuses images past [`MAX_IMAGE_SIDE`] (and
+/// allocations past what such an image needs) before it allocates them.
+fn png_reader(bytes: &[u8], limited: bool) -> image::ImageReader<std::io::Cursor<&[u8]>> {
+    let mut reader =
+        image::ImageReader::with_format(std::io::Cursor::new(bytes), image::ImageFormat::Png);
+    if !limited {
+        reader.no_limits();
+        return reader;
+    }
+    let mut limits = image::Limits::default();
+    limits.max_image_width = Some(MAX_IMAGE_SIDE);
+    limits.max_image_height = Some(MAX_IMAGE_SIDE);
+    // 16-bit RGBA at the largest side, and the 8-bit RGB copy made from it.
+    limits.max_alloc = Some(u64::from(MAX_IMAGE_SIDE).pow(2) * (8 + 3));
+    reader.limits(limits);
+    reader
+}
+
+/// The size of a PNG, read from its header alone (nothing is decoded, so no limit
+/// applies yet: the size is checked here, with its own message).
+fn png_size(what: &str, bytes: &[u8]) -> Result<(usize, usize)> {
+    let (w, h) = png_reader(bytes, false)
+        .into_dimensions()
         .map_err(|e| bad(what, format!("not a readable PNG: {e}")))?;
-    let (w, h) = (img.width() as usize, img.height() as usize);
-    if w == 0 || h == 0 || w > 4096 || h > 4096 {
+    if w == 0 || h == 0 || w > MAX_IMAGE_SIDE || h > MAX_IMAGE_SIDE {
         return Err(bad(
             what,
-            format!("{w}×{h}: images are 1 to 4096 pixels a side"),
+            format!("{w}×{h}: images are 1 to {MAX_IMAGE_SIDE} pixels a side"),
         ));
     }
+    Ok((w as usize, h as usize))
+}
+
+/// Decodes a base64 PNG to linear RGB in [0, 1], with its size. The size is read from
+/// the header and checked before any pixel is decoded: a small file that claims a huge
+/// image costs nothing.
+pub fn decode_png(what: &str, b64: &str) -> Result<(usize, usize, Vec<[f32; 3]>)> {
+    let bytes = png_bytes(what, b64)?;
+    let (w, h) = png_size(what, &bytes)?;
+    let img = png_reader(&bytes, true)
+        .decode()
+        .map_err(|e| bad(what, format!("not a readable PNG: {e}")))?;
     let rgb = img.to_rgb8();
     let px = rgb
         .pixels()
         .map(|p| p.0.map(|c| f32::from(c) / 255.0))
         .collect();
     Ok((w, h, px))
+}
+
+/// Texel operations `edit` costs on `h`, an upper estimate of its work for a server's
+/// budget, computed without doing it: every edit copies and validates the whole model
+/// (one operation per texel of every key), a filter passes its kernel twice over the
+/// texels of its keys, a brush tests each texel against each dab, a gradient each
+/// texel against each stop, and an import decodes its image (its size read from the
+/// header) and resamples it into each key. An edit that is invalid costs its copy only
+/// (it fails before its work).
+pub fn edit_work(h: &Highlight, edit: &HighlightEdit) -> u64 {
+    let texels = |key: &Option<String>| -> u64 {
+        keys_of(key).map_or(0, |keys| {
+            keys.iter()
+                .map(|&k| (h.key(k).layers.size as u64).pow(2))
+                .sum()
+        })
+    };
+    let work = match edit {
+        HighlightEdit::Filter { filter, size, key } => {
+            let taps = match filter_of(*filter, *size) {
+                Ok(Filter::Gaussian { sigma_px })
+                    if sigma_px.is_finite() && sigma_px > 0.0 && sigma_px <= 64.0 =>
+                {
+                    2 * (3.0 * sigma_px).ceil() as u64 + 1
+                }
+                Ok(Filter::Box { radius_px }) if radius_px <= 64 => 2 * radius_px as u64 + 1,
+                _ => 0,
+            };
+            2 * taps * texels(key)
+        }
+        HighlightEdit::Brush { points, key, .. } => points.len() as u64 * texels(key),
+        HighlightEdit::Gradient { stops, key, .. } => (stops.len() as u64 + 1) * texels(key),
+        HighlightEdit::ImportLayer { png, key, .. } => {
+            let pixels = png_bytes("png", png)
+                .and_then(|b| png_size("png", &b))
+                .map_or(0, |(w, h)| (w * h) as u64);
+            pixels + 4 * texels(key)
+        }
+        HighlightEdit::FitStroke { points, .. } => {
+            points.len() as u64 * crate::highlight::MAX_POINTS as u64
+        }
+        HighlightEdit::Scale { .. }
+        | HighlightEdit::SetShape { .. }
+        | HighlightEdit::SetParametrization { .. }
+        | HighlightEdit::SetDiffuse { .. }
+        | HighlightEdit::SetSpecularScale { .. } => 0,
+    };
+    texels(&None).saturating_add(work)
 }
 
 fn unorm(v: f32) -> u8 {

@@ -52,8 +52,21 @@ pub enum AppError {
         id: String,
         latest: u32,
     },
+    /// `If-Match` names no current tag of the item.
+    #[error(
+        "{what} {id} is no longer the version If-Match names (its ETag is now {etag}); reload and retry"
+    )]
+    PreconditionFailed {
+        /// `highlight` or `material`.
+        what: &'static str,
+        id: String,
+        etag: String,
+    },
     #[error("invalid material document: {0}")]
     BadDocument(String),
+    /// Work called off between its steps: its client left, or its time ran out.
+    #[error("stopped: {0}")]
+    Abandoned(String),
     #[error("store: {0}")]
     Store(#[from] StoreError),
     #[error("internal error: {0}")]
@@ -96,6 +109,7 @@ impl AppError {
                 (StatusCode::PAYLOAD_TOO_LARGE, "request.too_large".into())
             }
             AppError::SlowUpload { .. } => (StatusCode::REQUEST_TIMEOUT, "request.too_slow".into()),
+            AppError::Abandoned(_) => (StatusCode::REQUEST_TIMEOUT, "request.stopped".into()),
             AppError::QueueFull { .. } => (StatusCode::TOO_MANY_REQUESTS, "queue.full".into()),
             AppError::RenderQueueFull { .. } => {
                 (StatusCode::TOO_MANY_REQUESTS, "render_queue.full".into())
@@ -108,6 +122,10 @@ impl AppError {
                 (StatusCode::CONFLICT, format!("{what}.conflict"))
             }
             AppError::BadDocument(_) => (StatusCode::BAD_REQUEST, "material.invalid".into()),
+            AppError::PreconditionFailed { what, .. } => (
+                StatusCode::PRECONDITION_FAILED,
+                format!("{what}.precondition_failed"),
+            ),
             AppError::AuthMissing => (StatusCode::UNAUTHORIZED, problem::AUTH_MISSING.into()),
             AppError::AuthInvalid => (StatusCode::UNAUTHORIZED, problem::AUTH_INVALID.into()),
             AppError::Forbidden(_) => (StatusCode::FORBIDDEN, problem::AUTH_FORBIDDEN.into()),
@@ -115,8 +133,29 @@ impl AppError {
                 StatusCode::UNPROCESSABLE_ENTITY,
                 "store.invalid_value".into(),
             ),
+            AppError::Store(e) if e.is_busy() => {
+                (StatusCode::SERVICE_UNAVAILABLE, "store.busy".into())
+            }
             AppError::Store(_) => (StatusCode::INTERNAL_SERVER_ERROR, "store.failed".into()),
             AppError::Internal(_) => (StatusCode::INTERNAL_SERVER_ERROR, "internal".into()),
+        }
+    }
+}
+
+impl AppError {
+    /// The detail a response may carry: what the client can act on. A store failure
+    /// names no database, path or driver text (that goes to the server's log, which
+    /// `into_response` writes); the client learns that the store failed or was busy.
+    fn public_detail(&self) -> String {
+        match self {
+            AppError::Store(e) if e.is_busy() => {
+                "the store is busy with other writes; retry in a second (Retry-After)".into()
+            }
+            AppError::Store(StoreError::Invalid { .. }) => self.to_string(),
+            AppError::Store(_) => {
+                "the store failed to complete the request; the server's log has the cause".into()
+            }
+            _ => self.to_string(),
         }
     }
 }
@@ -149,12 +188,15 @@ impl IntoResponse for AppError {
         if status.is_server_error() {
             tracing::error!(error = %self, "request failed");
         }
+        if status == StatusCode::SERVICE_UNAVAILABLE {
+            tracing::warn!(error = %self, "store busy: answered 503");
+        }
         let body = Problem {
             kind: format!("/problems/{}", code.replace('.', "-")),
             title: status.canonical_reason().unwrap_or("error").into(),
             code,
             status: status.as_u16(),
-            detail: self.to_string(),
+            detail: self.public_detail(),
             location: None,
         };
         let mut response = (status, axum::Json(body)).into_response();
@@ -165,6 +207,7 @@ impl IntoResponse for AppError {
         let retry_after_s = match &self {
             AppError::QueueFull { retry_after_s, .. } => Some(*retry_after_s),
             AppError::RenderQueueFull { .. } => Some(1),
+            AppError::Store(e) if e.is_busy() => Some(1),
             _ => None,
         };
         if let Some(v) = retry_after_s.and_then(|s| HeaderValue::from_str(&s.to_string()).ok()) {
@@ -177,6 +220,31 @@ impl IntoResponse for AppError {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A store failure's body names no database text (M1 of #36: "(code: 5) database
+    /// is locked" reached clients); a busy store is 503 with Retry-After.
+    #[test]
+    fn store_failures_keep_the_databases_words_out_of_the_body() {
+        let failed = AppError::Store(StoreError::Database(sqlx::Error::Protocol(
+            "near \"SELECT\": syntax error in /srv/specula/specula.db".into(),
+        )));
+        assert_eq!(
+            failed.status_and_code(),
+            (StatusCode::INTERNAL_SERVER_ERROR, "store.failed".into())
+        );
+        let detail = failed.public_detail();
+        assert!(
+            !detail.contains("SELECT") && !detail.contains("/srv"),
+            "{detail}"
+        );
+        let busy = AppError::Store(StoreError::Database(sqlx::Error::PoolTimedOut));
+        assert_eq!(
+            busy.status_and_code(),
+            (StatusCode::SERVICE_UNAVAILABLE, "store.busy".into())
+        );
+        let response = busy.into_response();
+        assert_eq!(response.headers()[header::RETRY_AFTER], "1");
+    }
 
     /// One render error answers the same wherever it comes from: the scene's faults are
     /// the client's, the device's and a cancel's are the server's.

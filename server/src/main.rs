@@ -71,6 +71,10 @@ enum Admin {
     /// Revoke a token, by the id `list-tokens` shows or by the token itself; it is
     /// refused from the next request on.
     RevokeToken { id_or_token: String },
+    /// Delete a team: its tokens (refused from the next request on: 401), its fit jobs,
+    /// its materials and highlights with all their versions, and its records of the
+    /// measurements it uploaded. Nothing of another team changes. Cannot be undone.
+    DeleteTeam { name: String },
 }
 
 async fn admin(config: &server::Config, command: Admin) -> anyhow::Result<()> {
@@ -126,6 +130,20 @@ async fn admin(config: &server::Config, command: Admin) -> anyhow::Result<()> {
                     utc_from_ms(t.created_ms)
                 );
             }
+        }
+        Admin::DeleteTeam { name } => {
+            let t = store
+                .team_by_name(&name)
+                .await?
+                .with_context(|| format!("no team named {name:?}"))?;
+            let d = store
+                .delete_team(&t.id)
+                .await?
+                .with_context(|| format!("team {name:?} was deleted meanwhile"))?;
+            println!(
+                "deleted team {} ({}): {} tokens, {} fit jobs, {} materials, {} highlights, {} measurement records",
+                t.name, t.id, d.tokens, d.jobs, d.materials, d.highlights, d.measurements
+            );
         }
         Admin::RevokeToken { id_or_token } => match store.revoke_token(&id_or_token).await? {
             0 => anyhow::bail!(

@@ -759,6 +759,13 @@ async fn heads_hyper_refuses_are_problem_json_on_the_socket() {
             "{}",
             p.detail
         );
+        // Raw UTF-8 in the target (`é`, which `http` would parse): 400, not a 404.
+        let (status, p) = raw_problem(&exchange(
+            addr,
+            "GET /v1/materials/caf\u{e9} HTTP/1.1\r\nHost: x\r\n\r\n".as_bytes(),
+        ));
+        assert_eq!((status, p.code.as_str()), (400, "http.400"), "{}", p.detail);
+        assert!(p.detail.contains("percent-encode"), "{}", p.detail);
         // Keep-alive: a request with a body and a chunked one are served, then a long
         // URI on the same connection is refused with a problem.
         let body = r#"{"name": 5}"#;

@@ -406,4 +406,84 @@ fn admin_lists_tokens_without_revealing_them_and_revokes_them() {
     assert_eq!(status(&writer).as_deref(), Some("200"));
     assert!(admin(&["revoke-token", &writer]).0);
     assert_eq!(status(&writer).as_deref(), Some("401"));
+
+    // Deleting a team refuses its tokens from the next request, with the server running;
+    // another team's token goes on working.
+    assert!(admin(&["create-team", "other"]).0);
+    let (_, other, _) = admin(&["create-token", "other"]);
+    let (_, doomed, _) = admin(&["create-token", "studio"]);
+    assert_eq!(status(&doomed).as_deref(), Some("200"));
+    let (ok, said, why) = admin(&["delete-team", "studio"]);
+    assert!(
+        ok && said.contains("deleted team studio") && said.contains("1 tokens"),
+        "{said}{why}"
+    );
+    assert_eq!(status(&doomed).as_deref(), Some("401"));
+    assert_eq!(status(&other).as_deref(), Some("200"));
+    let (ok, _, why) = admin(&["delete-team", "studio"]);
+    assert!(!ok && why.contains("no team named"), "{why}");
+}
+
+/// The store and renderer flags are global: `specula-server worker --database-url …
+/// --blob-url …`, as users type it, parses as the form with the flags first does (it
+/// then asks for PostgreSQL, which a SQLite URL is not), and so do admin commands with
+/// `--data-dir` after them.
+#[test]
+fn store_flags_parse_after_the_subcommand_as_before_it() {
+    let dir = common::temp_dir("process-global-flags");
+    let db = format!("sqlite://{}/worker.db?mode=rwc", dir.display());
+    let blobs = format!("file://{}/blobs", dir.display());
+    let run = |args: &[&str]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_specula-server"))
+            .args(args)
+            .env("RUST_LOG", "warn")
+            .output()
+            .expect("run specula-server");
+        (
+            out.status.success(),
+            String::from_utf8_lossy(&out.stdout).into_owned(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    let dir_arg = dir.display().to_string();
+    for args in [
+        vec![
+            "worker",
+            "--database-url",
+            &db,
+            "--blob-url",
+            &blobs,
+            "--data-dir",
+            &dir_arg,
+        ],
+        vec![
+            "--database-url",
+            &db,
+            "worker",
+            "--blob-url",
+            &blobs,
+            "--data-dir",
+            &dir_arg,
+        ],
+        vec![
+            "worker",
+            "--role",
+            "render",
+            "--renderer",
+            "cpu",
+            "--database-url",
+            &db,
+            "--data-dir",
+            &dir_arg,
+        ],
+    ] {
+        let (ok, _, why) = run(&args);
+        assert!(!ok, "{args:?}");
+        assert!(
+            !why.contains("unexpected argument") && why.contains("PostgreSQL"),
+            "{args:?}: {why}"
+        );
+    }
+    let (ok, out, why) = run(&["admin", "create-team", "late-flags", "--data-dir", &dir_arg]);
+    assert!(ok && out.contains("created team late-flags"), "{out}{why}");
 }

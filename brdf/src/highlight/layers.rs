@@ -256,6 +256,12 @@ impl Layers {
         if points.iter().flatten().any(|v| !v.is_finite()) {
             return Err(BrdfError::param("brush", "stroke points must be finite"));
         }
+        if rgb.iter().any(|c| !c.is_finite()) {
+            return Err(BrdfError::param(
+                "brush",
+                format!("rgb {rgb:?} must be finite (an f32 holds up to 3.4e38)"),
+            ));
+        }
         // Every texel is tested against every dab: bound the work of one stroke.
         if points.len() > MAX_STROKE_POINTS || points.len() * self.size * self.size > 1 << 28 {
             return Err(BrdfError::param(

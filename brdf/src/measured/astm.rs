@@ -29,7 +29,8 @@ pub fn sniff(text: &str) -> bool {
 
 pub fn parse(text: &str) -> Result<SampleSet> {
     let mut num_points: Option<usize> = None;
-    let mut columns: Option<[usize; 7]> = None;
+    // Where each needed column is, and how many columns VARS names.
+    let mut columns: Option<([usize; 7], usize)> = None;
     let mut samples = Vec::new();
     for (n, raw) in text.lines().enumerate() {
         let line_no = n + 1;
@@ -63,21 +64,24 @@ pub fn parse(text: &str) -> Result<SampleSet> {
                             )
                         })?;
                     }
-                    columns = Some(idx);
+                    columns = Some((idx, names.len()));
                 }
                 // Other header keys (SOURCE, FORMAT, …) are descriptive.
                 _ => {}
             }
             continue;
         }
-        let idx = columns.ok_or_else(|| bad(&at, "a data row before the VARS header"))?;
-        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
-        let needed = idx.iter().max().copied().unwrap_or(0) + 1;
-        if fields.len() < needed {
-            return Err(bad(
-                &at,
-                format!("{} columns; VARS names {needed}", fields.len()),
-            ));
+        let (idx, named) = columns.ok_or_else(|| bad(&at, "a data row before the VARS header"))?;
+        // A row has the columns VARS names, no fewer and no more (a row of a million
+        // columns is refused after VARS + 1 of them, unread beyond).
+        let fields: Vec<&str> = line.split(',').map(str::trim).take(named + 1).collect();
+        if fields.len() != named {
+            let got = if fields.len() > named {
+                format!("more than {named}")
+            } else {
+                fields.len().to_string()
+            };
+            return Err(bad(&at, format!("{got} columns; VARS names {named}")));
         }
         let mut v = [0.0f64; 7];
         for (k, &col) in idx.iter().enumerate() {

@@ -14,7 +14,7 @@ use proto::{HighlightPatch, HighlightRecord, HighlightSummary, MaterialRef, NewH
 
 use super::previews::{render_preset, version_of};
 use super::query::{Checked, HighlightListQuery, PresetQuery, VersionQuery};
-use super::{AppState, Caller, JsonBody, json_with_etag, limits};
+use super::{AppState, Caller, JsonBody, budget, json_with_etag, limits};
 use crate::error::AppError;
 use crate::store::NewHighlightVersion;
 
@@ -154,17 +154,26 @@ pub(super) async fn read(
 #[utoipa::path(patch, operation_id = "patch_highlight", path = "/v1/highlights/{id}", tag = "highlights", request_body = HighlightPatch,
     params(("id" = String, Path, description = "Highlight id")),
     responses((status = 200, description = "The new version", body = HighlightRecord),
-        (status = 400, description = "An invalid edit (named by its index); nothing is stored", body = proto::Problem, content_type = "application/problem+json"),
+        (status = 400, description = "An invalid edit (named by its index), or edits past --max-edit-megaops; nothing is stored", body = proto::Problem, content_type = "application/problem+json"),
         (status = 404, description = "Unknown highlight or version", body = proto::Problem, content_type = "application/problem+json"),
-        (status = 409, description = "Edited concurrently; reload and retry", body = proto::Problem, content_type = "application/problem+json")))]
+        (status = 409, description = "Edited concurrently; reload and retry", body = proto::Problem, content_type = "application/problem+json"),
+        (status = 408, description = "The edits ran past the request timeout and were stopped; nothing is stored", body = proto::Problem, content_type = "application/problem+json"),
+        (status = 412, description = "If-Match names an ETag that is no longer the highlight's", body = proto::Problem, content_type = "application/problem+json")))]
 pub(super) async fn patch(
     State(state): State<AppState>,
     caller: Caller,
     Path(id): Path<String>,
+    headers: HeaderMap,
     JsonBody(p): JsonBody<HighlightPatch>,
 ) -> Result<Response, AppError> {
     let latest = visible(&state, &caller, &id, None).await?;
     caller.require_owner("highlight", &id, latest.team.as_deref())?;
+    // `If-Match` with the ETag a GET of the highlight gave: refused (412) unless it is
+    // still the latest version; the store's write is conditional on that version.
+    let etag = super::etag_of(
+        &serde_json::to_vec(&latest).map_err(|e| AppError::Internal(e.to_string()))?,
+    );
+    let if_match = super::check_if_match(&headers, "highlight", &id, &etag)?;
     // A note alone describes no change.
     if p == (HighlightPatch {
         note: p.note.clone(),
@@ -197,18 +206,25 @@ pub(super) async fn patch(
         super::patch_note(p.note.as_deref(), p.archived, latest.archived).unwrap_or_default();
     let name = p.name.clone().unwrap_or_else(|| latest.name.clone());
     limits::check_name("name", &name)?;
-    let asset = tokio::task::spawn_blocking(move || -> Result<proto::HighlightAsset, AppError> {
+    // Every number of the list within range before anything is applied (a radius of
+    // 1e300 is refused as a stored one would be).
+    limits::check_numbers("edits", &edits).map_err(AppError::BadHighlight)?;
+    let budget_state = state.clone();
+    let asset = budget::blocking(&state, move |stop| {
         let mut model = brdf::highlight_asset::from_asset(&base)
             .map_err(|e| AppError::Internal(format!("the stored asset is unreadable: {e}")))?;
+        // The whole list is costed before its first edit runs.
+        budget::check_edits(&budget_state, &model, &edits)?;
         for (i, edit) in edits.iter().enumerate() {
+            stop.check()?;
             brdf::highlight_asset::apply(&mut model, edit)
                 .map_err(|e| AppError::BadHighlight(format!("edits[{i}]: {e}")))?;
         }
+        stop.check()?;
         brdf::highlight_asset::to_asset(&model, base.name.clone())
             .map_err(|e| AppError::Internal(e.to_string()))
     })
-    .await
-    .map_err(|e| AppError::Internal(format!("applying edits: {e}")))??;
+    .await?;
     limits::check_numbers("asset", &asset).map_err(AppError::BadHighlight)?;
     let record = state
         .store
@@ -229,6 +245,11 @@ pub(super) async fn patch(
         .await?;
     match record {
         Some(r) => Ok(Json(r).into_response()),
+        None if if_match => Err(AppError::PreconditionFailed {
+            what: "highlight",
+            id,
+            etag,
+        }),
         None => {
             let now = state
                 .store

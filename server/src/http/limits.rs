@@ -20,7 +20,52 @@ pub const MAX_TAG_BYTES: usize = 64;
 /// 3.4e38) and multiply coefficients by powers and by each other.
 pub const MAX_NUMBER: f64 = 1e30;
 
-/// `field` (e.g. `name`) must be 1 to [`MAX_NAME_BYTES`] bytes, not only blanks.
+/// What a character would hide or fake in a listing, if it is one a name or a tag may
+/// not hold: control characters (NUL, BEL, newline, …), the bidirectional marks and
+/// overrides that reorder what follows (U+202E shows `txt.exe` as `exe.txt`), and
+/// invisible characters. A zero-width joiner or non-joiner is kept between two visible
+/// characters (emoji sequences, Persian and Indic words need them) and refused alone.
+fn spoofing(text: &str) -> Option<(usize, char, &'static str)> {
+    let chars: Vec<(usize, char)> = text.char_indices().collect();
+    let visible = |c: char| !c.is_whitespace() && !c.is_control();
+    chars.iter().enumerate().find_map(|(k, &(at, c))| {
+        let why = match c {
+            c if c.is_control() => "a control character",
+            '\u{061C}'
+            | '\u{200E}'
+            | '\u{200F}'
+            | '\u{202A}'..='\u{202E}'
+            | '\u{2066}'..='\u{2069}' => "a bidirectional mark or override",
+            '\u{00AD}'
+            | '\u{034F}'
+            | '\u{115F}'
+            | '\u{1160}'
+            | '\u{17B4}'
+            | '\u{17B5}'
+            | '\u{180B}'..='\u{180F}'
+            | '\u{200B}'
+            | '\u{2060}'..='\u{2064}'
+            | '\u{206A}'..='\u{206F}'
+            | '\u{3164}'
+            | '\u{FEFF}'
+            | '\u{FFA0}'
+            | '\u{FFF9}'..='\u{FFFB}' => "an invisible character",
+            '\u{200C}' | '\u{200D}' => {
+                let before = k.checked_sub(1).and_then(|j| chars.get(j)).map(|p| p.1);
+                let after = chars.get(k + 1).map(|p| p.1);
+                if before.is_some_and(visible) && after.is_some_and(visible) {
+                    return None;
+                }
+                "a zero-width joiner with no visible character on each side"
+            }
+            _ => return None,
+        };
+        Some((at, c, why))
+    })
+}
+
+/// `field` (e.g. `name`) must be 1 to [`MAX_NAME_BYTES`] bytes, not only blanks, with no
+/// character that hides or fakes text ([`spoofing`]).
 pub fn check_name(field: &str, name: &str) -> Result<(), AppError> {
     if name.trim().is_empty() || name.len() > MAX_NAME_BYTES {
         return Err(AppError::BadRequest(format!(
@@ -28,7 +73,18 @@ pub fn check_name(field: &str, name: &str) -> Result<(), AppError> {
             name.len()
         )));
     }
-    Ok(())
+    check_visible(field, name)
+}
+
+/// No character of `text` hides or fakes text ([`spoofing`]).
+fn check_visible(field: &str, text: &str) -> Result<(), AppError> {
+    match spoofing(text) {
+        Some((at, c, why)) => Err(AppError::BadRequest(format!(
+            "{field} has {why} ({:?}, U+{:04X}) at byte {at}; names and tags hold visible text only",
+            c, c as u32
+        ))),
+        None => Ok(()),
+    }
 }
 
 /// At most [`MAX_DESCRIPTION_BYTES`] bytes.
@@ -78,6 +134,9 @@ pub fn check_tags(tags: &[String]) -> Result<(), AppError> {
         return Err(AppError::BadRequest(format!(
             "tags[{i}] = {bad:?} must be 1 to {MAX_TAG_BYTES} bytes and not blank"
         )));
+    }
+    for (i, tag) in tags.iter().enumerate() {
+        check_visible(&format!("tags[{i}]"), tag)?;
     }
     Ok(())
 }
@@ -133,5 +192,36 @@ mod tests {
         assert!(check_name("name", &"x".repeat(MAX_NAME_BYTES + 1)).is_err());
         assert!(check_name("name", "").is_err());
         assert!(check_name("name", "paint").is_ok());
+    }
+
+    #[test]
+    fn names_and_tags_hold_visible_text_only() {
+        for bad in [
+            "a\0b",
+            "bell\u{7}",
+            "two\nlines",
+            "gpj.\u{202E}exe",
+            "\u{2067}x",
+            "zero\u{200B}width",
+            "\u{FEFF}bom",
+            "lone\u{200D}",
+            "\u{200C}x",
+            "a \u{200D} b",
+        ] {
+            let e = check_name("name", bad).expect_err(bad);
+            assert!(e.to_string().contains("U+"), "{bad:?}: {e}");
+            assert!(check_tags(&["ok".into(), bad.into()]).is_err(), "{bad:?}");
+        }
+        // Joiners inside words and emoji sequences, and ordinary Unicode, are text.
+        for good in [
+            "👩\u{200D}🔬 lab",
+            "می\u{200C}خواهم",
+            "Béton brut",
+            "金属 paint",
+            "tab-free",
+        ] {
+            assert!(check_name("name", good).is_ok(), "{good:?}");
+            assert!(check_tags(&[good.into()]).is_ok(), "{good:?}");
+        }
     }
 }

@@ -3,7 +3,7 @@
 //! Studio's curve editor, checked and re-measured), each change a new version.
 
 use axum::extract::{Path, State};
-use axum::http::HeaderMap;
+use axum::http::{HeaderMap, header};
 use axum::response::Response;
 use axum::routing::get;
 use axum::{Json, Router};
@@ -160,11 +160,12 @@ pub(super) async fn read_version(
 #[utoipa::path(patch, operation_id = "patch_material", path = "/v1/materials/{id}", tag = "materials", params(("id" = String, Path, description = "Material id")),
     request_body = MaterialPatch,
     responses((status = 200, description = "The new version", body = Material),
-        (status = 400, description = "Invalid patch or document", body = proto::Problem, content_type = "application/problem+json"), (status = 409, description = "The material moved on since base_version", body = proto::Problem, content_type = "application/problem+json"), (status = 403, description = "Not the owner", body = proto::Problem, content_type = "application/problem+json"), (status = 404, description = "Unknown material", body = proto::Problem, content_type = "application/problem+json")))]
+        (status = 400, description = "Invalid patch or document", body = proto::Problem, content_type = "application/problem+json"), (status = 409, description = "The material moved on since base_version", body = proto::Problem, content_type = "application/problem+json"), (status = 412, description = "If-Match names an ETag that is no longer the material's", body = proto::Problem, content_type = "application/problem+json"), (status = 503, description = "The store is busy; retry after Retry-After seconds", body = proto::Problem, content_type = "application/problem+json"), (status = 403, description = "Not the owner", body = proto::Problem, content_type = "application/problem+json"), (status = 404, description = "Unknown material", body = proto::Problem, content_type = "application/problem+json")))]
 pub(super) async fn patch(
     State(state): State<AppState>,
     caller: Caller,
     Path(id): Path<String>,
+    headers: HeaderMap,
     JsonBody(p): JsonBody<MaterialPatch>,
 ) -> Result<Json<Material>, AppError> {
     caller.require_write()?;
@@ -199,6 +200,25 @@ pub(super) async fn patch(
     }
     let current = visible(&state, &caller, &id, None).await?;
     caller.require_owner("material", &id, current.team.as_deref())?;
+    // `If-Match` with the ETag a GET gave: the patch applies to that version only (the
+    // store's compare-and-set on its version, as `base_version` does).
+    let current_etag = cached(&state, &caller, &id, None).await?.etag.clone();
+    let if_match = super::check_if_match(&headers, "material", &id, &current_etag)?
+        && !headers
+            .get_all(header::IF_MATCH)
+            .iter()
+            .any(|v| v.as_bytes() == b"*");
+    let mut p = p;
+    if if_match {
+        if p.base_version.is_some_and(|b| b != current.latest_version) {
+            return Err(AppError::PreconditionFailed {
+                what: "material",
+                id,
+                etag: current_etag,
+            });
+        }
+        p.base_version = Some(current.latest_version);
+    }
     if let Some(v) = p.revert_to
         && (v == 0 || v > current.latest_version)
     {
@@ -207,7 +227,6 @@ pub(super) async fn patch(
             id: format!("{id} v{v}"),
         });
     }
-    let mut p = p;
     p.note = super::patch_note(p.note.as_deref(), p.archived, current.archived);
     if let Some(doc) = p.document.take() {
         p.document = Some(checked_document(&state, &current, doc).await?);
@@ -219,6 +238,11 @@ pub(super) async fn patch(
     match patched? {
         Some(m) => Ok(Json(m)),
         None => match state.store.material(&id, None).await? {
+            Some(_) if if_match => Err(AppError::PreconditionFailed {
+                what: "material",
+                etag: cached(&state, &caller, &id, None).await?.etag.clone(),
+                id,
+            }),
             Some(now) if base.is_some() => Err(AppError::EditConflict {
                 what: "material",
                 id,
@@ -245,6 +269,7 @@ async fn checked_document(
 ) -> Result<proto::MaterialDocument, AppError> {
     let bad = |e: String| AppError::BadDocument(e);
     check_renderable(&doc).map_err(bad)?;
+    check_poles(&doc).map_err(bad)?;
     match doc {
         proto::MaterialDocument::Analytic(mut a) => {
             let terms = brdf::analytic_fit::models_of(&a).map_err(|e| bad(e.to_string()))?;
@@ -261,7 +286,6 @@ async fn checked_document(
         }
         proto::MaterialDocument::Isf(mut d) => {
             let model = brdf::model::IsfModel::from_material(&d).map_err(|e| bad(e.to_string()))?;
-            brdf::fit::check_sigma(&model, limits::MAX_NUMBER).map_err(|e| bad(e.to_string()))?;
             if let Some(measurement) = &current.measurement {
                 let m = super::measurements::load_measurement(state, measurement).await?;
                 let errors = tokio::task::spawn_blocking(move || {
@@ -275,6 +299,26 @@ async fn checked_document(
             Ok(proto::MaterialDocument::Isf(d))
         }
     }
+}
+
+/// An ISF document's σ finite, ≥ 0 and within ±[`limits::MAX_NUMBER`] over the whole
+/// (r, s) triangle (`brdf::fit::check_sigma`): no pole, no negative lobe.
+fn check_poles(doc: &proto::MaterialDocument) -> Result<(), String> {
+    match doc {
+        proto::MaterialDocument::Isf(d) => {
+            let model = brdf::model::IsfModel::from_material(d).map_err(|e| e.to_string())?;
+            brdf::fit::check_sigma(&model, limits::MAX_NUMBER).map_err(|e| e.to_string())
+        }
+        proto::MaterialDocument::Analytic(_) => Ok(()),
+    }
+}
+
+/// The checks every material document passes before it is stored or rendered, whether
+/// a `PATCH` brings it or a posted scene holds it inline: [`check_renderable`] and
+/// [`check_poles`].
+pub(super) fn check_document(doc: &proto::MaterialDocument) -> Result<(), String> {
+    check_renderable(doc)?;
+    check_poles(doc)
 }
 
 /// Every number of the document within ±[`limits::MAX_NUMBER`], and the document

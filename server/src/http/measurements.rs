@@ -61,6 +61,10 @@ pub(super) async fn upload(
     request: Request,
 ) -> Result<Response, AppError> {
     caller.require_write()?;
+    // The name becomes a fit's default material name: the same rule, before any byte.
+    if let Some(name) = &q.name {
+        super::limits::check_name("name", name)?;
+    }
     let limit = state.config.max_upload_bytes;
     let min_rate = state.config.min_upload_bytes_per_s;
     let staged = Staged(
@@ -114,7 +118,10 @@ pub(super) async fn upload(
     let info = MeasurementInfo {
         id: digest.into(),
         format,
-        name: q.name.or(file_name),
+        // A multipart file name that breaks the name rule is not kept as one.
+        name: q
+            .name
+            .or(file_name.filter(|n| super::limits::check_name("name", n).is_ok())),
         bytes,
         summary,
         created_ms: now_ms(),

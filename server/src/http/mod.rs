@@ -3,6 +3,7 @@
 
 mod auth;
 pub mod bodies;
+mod budget;
 mod comparisons;
 mod exports;
 mod fits;
@@ -224,20 +225,63 @@ pub fn json_bytes_with_etag(
 
 /// True when `If-None-Match` names `etag` (or `*`).
 pub fn etag_matches(headers: &HeaderMap, etag: &str) -> bool {
+    if_none_match(headers).any(|t| t == "*" || t == etag || t.strip_prefix("W/") == Some(etag))
+}
+
+/// True when `If-None-Match` names `etag` itself (weakly or not); `*` does not count:
+/// for a representation made on demand (a preview not drawn yet), `*` says nothing
+/// about what the client holds.
+pub fn etag_named(headers: &HeaderMap, etag: &str) -> bool {
+    if_none_match(headers).any(|t| t == etag || t.strip_prefix("W/") == Some(etag))
+}
+
+fn if_none_match(headers: &HeaderMap) -> impl Iterator<Item = &str> {
     headers
         .get_all(header::IF_NONE_MATCH)
         .iter()
         .filter_map(|v| v.to_str().ok())
         .flat_map(|v| v.split(','))
-        .any(|t| {
-            let t = t.trim();
-            t == "*" || t == etag || t.strip_prefix("W/") == Some(etag)
+        .map(str::trim)
+}
+
+/// What `If-Match` asks of a write whose target's current ETag is `etag`: `Ok(false)`
+/// without the header, `Ok(true)` when it holds `*` or `etag` (a strong comparison: a
+/// weak tag never matches), else 412 Precondition Failed, naming the current tag.
+pub fn check_if_match(
+    headers: &HeaderMap,
+    what: &'static str,
+    id: &str,
+    etag: &str,
+) -> Result<bool, AppError> {
+    let mut given = headers
+        .get_all(header::IF_MATCH)
+        .iter()
+        .map(|v| v.to_str().unwrap_or(""))
+        .flat_map(|v| v.split(','))
+        .map(str::trim)
+        .peekable();
+    if given.peek().is_none() {
+        return Ok(false);
+    }
+    if given.any(|t| t == "*" || t == etag) {
+        Ok(true)
+    } else {
+        Err(AppError::PreconditionFailed {
+            what,
+            id: id.to_string(),
+            etag: etag.to_string(),
         })
+    }
 }
 
 /// `make()` with `etag`, or 304 Not Modified when the client has it.
 pub fn with_etag(headers: &HeaderMap, etag: &str, make: impl FnOnce() -> Response) -> Response {
-    let mut response = if etag_matches(headers, etag) {
+    with_etag_if(etag_matches(headers, etag), etag, make)
+}
+
+/// `make()` with `etag`, or 304 Not Modified when `not_modified`.
+pub fn with_etag_if(not_modified: bool, etag: &str, make: impl FnOnce() -> Response) -> Response {
+    let mut response = if not_modified {
         StatusCode::NOT_MODIFIED.into_response()
     } else {
         make()

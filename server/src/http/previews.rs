@@ -16,8 +16,9 @@ use proto::{LightPreset, MaterialRef, Scene, ScenePreset};
 use render::material::RenderMaterial;
 use render::scene::FileAccess;
 
+use super::budget;
 use super::query::{Checked, CodeQuery, PresetQuery, VersionQuery};
-use super::{AppState, Caller, JsonBody, with_etag};
+use super::{AppState, Caller, JsonBody, with_etag, with_etag_if};
 use crate::digest::{Key, parts_hex, sha256_hex};
 use crate::error::AppError;
 use crate::jobs::remote_render::{self, RenderRequest, Resolved, Source};
@@ -84,6 +85,15 @@ async fn resolve_refs(
                 ));
                 Arc::new(material)
             }
+            // An inline document passes the checks a stored one does (PATCH's).
+            MaterialRef::Isf { material } => {
+                let doc = proto::MaterialDocument::Isf(material.clone());
+                super::materials::check_document(&doc)
+                    .map_err(|e| AppError::BadScene(format!("objects[{i}].material: {e}")))?;
+                RenderMaterial::from_isf(material)
+                    .map(Arc::new)
+                    .map_err(|e| AppError::BadScene(format!("objects[{i}].material: {e}")))?
+            }
             inline => render::scene::resolve_inline(inline)
                 .unwrap_or_else(|| Err(render::RenderError::Scene("unknown material kind".into())))
                 .map_err(|e| AppError::BadScene(format!("objects[{i}].material: {e}")))?,
@@ -135,66 +145,14 @@ pub(super) fn size_of(state: &AppState, size: Option<&str>, default: u32) -> Res
     }
 }
 
-/// A posted scene within the server's limits: each side at most `max_preview_px`, each
-/// environment at most `max_preview_spp` samples, and pixels × samples × objects at
-/// most `max_preview_megasamples` million.
-fn check_scene_budget(state: &AppState, scene: &Scene) -> Result<(), AppError> {
-    let c = &state.config;
-    for (name, px) in [("width_px", scene.width_px), ("height_px", scene.height_px)] {
-        if !(1..=c.max_preview_px).contains(&px) {
-            return Err(AppError::BadScene(format!(
-                "{name} {px} is outside 1..={} (this server's --max-preview-px)",
-                c.max_preview_px
-            )));
-        }
-    }
-    // The lights the renderer will use: with none given, its default sky.
-    let default_lights = [render::scene::default_environment()];
-    let lights = if scene.lights.is_empty() {
-        &default_lights[..]
-    } else {
-        &scene.lights[..]
-    };
-    let mut spp_total = 0u64;
-    for (i, light) in lights.iter().enumerate() {
-        if let proto::Light::Environment {
-            samples_per_pixel, ..
-        } = light
-        {
-            // A progressive render (no count) may reach the renderer's cap.
-            let spp = samples_per_pixel
-                .unwrap_or(render::scene::Progressive::default().max_samples_per_pixel);
-            if let Some(spp) = samples_per_pixel
-                && *spp > c.max_preview_spp
-            {
-                return Err(AppError::BadScene(format!(
-                    "lights[{i}].samples_per_pixel {spp} is above {} (this server's --max-preview-spp)",
-                    c.max_preview_spp
-                )));
-            }
-            spp_total += u64::from(spp.min(c.max_preview_spp));
-        }
-    }
-    let work = u64::from(scene.width_px)
-        * u64::from(scene.height_px)
-        * spp_total.max(1)
-        * (scene.objects.len() as u64).max(1);
-    if work > c.max_preview_megasamples.saturating_mul(1_000_000) {
-        return Err(AppError::BadScene(format!(
-            "the scene asks for {:.0} million pixel × sample × object; this server renders at most {} million per preview (--max-preview-megasamples)",
-            work as f64 / 1e6,
-            c.max_preview_megasamples
-        )));
-    }
-    Ok(())
-}
-
-/// The preset scene a query asks for: `scene`, `light`, `size` and `spp`, each checked
+/// The preset scene a query asks for: `scene`, `light`, `size` and `spp`, each checked,
+/// and `renders` renders of it within the work budget, as a posted scene must be
 /// (`version` is the caller's, inside `material`).
 fn preset_scene(
     state: &AppState,
     q: &PresetQuery,
     material: MaterialRef,
+    renders: u64,
 ) -> Result<Scene, AppError> {
     let size = size_of(state, q.size.as_deref(), 512)?;
     let scene = q
@@ -211,13 +169,8 @@ fn preset_scene(
     )
     .map_err(|e| AppError::BadRequest(e.to_string()))?;
     render::scene::set_samples_per_pixel(&mut preset, spp_of(state, q.spp.as_deref())?);
+    budget::check_scene(state, &preset, renders)?;
     Ok(preset)
-}
-
-/// A progressive render (no sample count) stops at this server's `--max-preview-spp`
-/// too, as a given count must.
-fn cap_progressive(state: &AppState, prepared: &mut render::PreparedScene) {
-    remote_render::cap_progressive(state.config.max_preview_spp, prepared);
 }
 
 /// `spp`: environment samples per pixel, 1..=--max-preview-spp; absent: progressive.
@@ -278,7 +231,13 @@ pub(super) fn png_response(
     extra: &[(&str, String)],
 ) -> Response {
     let etag = format!("\"{}\"", &key[..32]);
-    let mut response = with_etag(headers, &etag, || {
+    // `If-None-Match: *` matches a cached image only: one drawn for this request is
+    // new to the client.
+    let not_modified = match preview.cache {
+        CacheStatus::Hit => super::etag_matches(headers, &etag),
+        CacheStatus::Miss => super::etag_named(headers, &etag),
+    };
+    let mut response = with_etag_if(not_modified, &etag, || {
         (
             [(header::CONTENT_TYPE, HeaderValue::from_static("image/png"))],
             preview.png,
@@ -354,7 +313,7 @@ pub(super) async fn render_preset(
     q: &PresetQuery,
     material: MaterialRef,
 ) -> Result<Response, AppError> {
-    let scene = preset_scene(state, q, material)?;
+    let scene = preset_scene(state, q, material, 1)?;
     let resolved = resolve_refs(state, caller, &scene).await?;
     render_scene(state, headers, scene, resolved).await
 }
@@ -369,7 +328,7 @@ async fn render_scene(
     let target = state.renders.target().await?;
     let description = target.description();
     let key = cache_key("scene", &scene, &resolved, &description)?;
-    if super::etag_matches(headers, &format!("\"{}\"", &key[..32])) {
+    if super::etag_named(headers, &format!("\"{}\"", &key[..32])) {
         return Ok(png_response(
             headers,
             &key,
@@ -399,7 +358,7 @@ async fn render_scene(
         // The render workers went away before drawing it: drawn here, under the key it
         // was asked by (the image is the same within the renderers' tolerance).
     }
-    cap_progressive(state, &mut prepared);
+    budget::cap_progressive(state, &mut prepared, 1);
     let preview = state
         .renders
         .render(&key, move |r, cancel| {
@@ -457,7 +416,7 @@ pub(super) async fn scene_preview(
     // A custom scene is expensive work: writing tokens only, within the same limits
     // as the preset previews.
     caller.require_write()?;
-    check_scene_budget(&state, &scene)?;
+    budget::check_scene(&state, &scene, 1)?;
     let resolved = resolve_refs(&state, &caller, &scene).await?;
     render_scene(&state, &headers, scene, resolved).await
 }
@@ -486,6 +445,7 @@ pub(super) async fn compare(
             id: id.clone().into(),
             version,
         },
+        2,
     )?;
     let mut measured = fit.clone();
     measured.objects[0].material = MaterialRef::Measured {
@@ -512,8 +472,8 @@ pub(super) async fn compare(
     resolved.hashes.extend(more.hashes);
     let mut fit_prepared = render::prepare(&fit, &resolved, FileAccess::Denied)?;
     let mut measured_prepared = render::prepare(&measured, &resolved, FileAccess::Denied)?;
-    cap_progressive(&state, &mut fit_prepared);
-    cap_progressive(&state, &mut measured_prepared);
+    budget::cap_progressive(&state, &mut fit_prepared, 2);
+    budget::cap_progressive(&state, &mut measured_prepared, 2);
     let preview = state
         .renders
         .render(&key, move |r, cancel| {

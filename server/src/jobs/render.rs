@@ -320,8 +320,9 @@ pub async fn open_renderer(force_cpu: bool) -> Result<Renderer, AppError> {
     .map_err(|e| AppError::Internal(format!("opening the renderer: {e}")))
 }
 
-/// Calls a render off when the request that asked for it is dropped.
-struct CancelOnDrop(render::Cancel);
+/// Calls a render (or other blocking work) off when the request that asked for it is
+/// dropped.
+pub(crate) struct CancelOnDrop(pub(crate) render::Cancel);
 
 impl Drop for CancelOnDrop {
     fn drop(&mut self) {

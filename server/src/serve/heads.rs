@@ -271,14 +271,18 @@ fn parse_head(bytes: &[u8]) -> Parsed {
             Parsed::Refused(too_long(bytes))
         }
         Ok(httparse::Status::Complete(head_len)) => {
-            // Hyper parses the target as a URI and refuses what `http` does not accept
-            // (bytes past ASCII among them), which httparse lets through.
+            // Hyper parses the target as a URI and refuses what `http` does not accept,
+            // which httparse lets through. `http` accepts raw bytes past ASCII (UTF-8)
+            // in a path, which RFC 3986 does not: they are refused here too, rather
+            // than routed to a 404.
             let target = bytes
                 .split(|&b| b == b'\n')
                 .find(|line| !line.iter().all(u8::is_ascii_whitespace))
                 .and_then(|line| line.split(|&b| b == b' ').nth(1))
                 .unwrap_or_default();
-            if axum::http::Uri::try_from(target).is_err() {
+            if target.iter().any(|b| !(0x21..=0x7e).contains(b))
+                || axum::http::Uri::try_from(target).is_err()
+            {
                 return Parsed::Refused(Refusal {
                     status: StatusCode::BAD_REQUEST,
                     detail: format!(

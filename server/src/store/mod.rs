@@ -49,6 +49,27 @@ pub enum StoreError {
     Invalid { what: String, message: String },
 }
 
+impl StoreError {
+    /// Whether the database refused for contention alone (SQLite busy or locked,
+    /// PostgreSQL serialization failure, deadlock or lock timeout, or no pooled
+    /// connection in time): the same request may succeed when retried.
+    pub fn is_busy(&self) -> bool {
+        match self {
+            StoreError::Database(sqlx::Error::PoolTimedOut) => true,
+            StoreError::Database(sqlx::Error::Database(db)) => {
+                let code = db.code();
+                // SQLite: 5 SQLITE_BUSY, 6 SQLITE_LOCKED and their extended codes
+                // (517 BUSY_SNAPSHOT, 261 BUSY_RECOVERY, 262 LOCKED_SHAREDCACHE).
+                matches!(
+                    code.as_deref(),
+                    Some("5" | "6" | "261" | "262" | "517" | "40001" | "40P01" | "55P03")
+                ) || db.message().contains("database is locked")
+            }
+            _ => false,
+        }
+    }
+}
+
 /// `Result` with [`StoreError`].
 pub type StoreResult<T> = Result<T, StoreError>;
 
@@ -181,8 +202,9 @@ pub trait TeamStore: Send + Sync {
     fn team_by_name(&self, name: &str) -> StoreFuture<'_, Option<proto::Team>>;
     fn team_count(&self) -> StoreFuture<'_, u64>;
     /// Whether any team exists, so whether requests need a token: asked by every
-    /// request, so backends answer from memory. Once true it stays true (teams are never
-    /// deleted); a team created through this store shows at once, one created by
+    /// request, so backends answer from memory. Once true it stays true in a running
+    /// process (deleting the last team leaves it closed to every request, since no
+    /// token is left, until it restarts); a team created through this store shows at once, one created by
     /// another process (`specula-server admin`) within [`TEAMS_RECHECK_MS`].
     fn has_teams(&self) -> StoreFuture<'_, bool>;
     /// Stores the hash of a new token and returns the token, which is never stored.
@@ -194,6 +216,22 @@ pub trait TeamStore: Send + Sync {
     /// `id_or_token`; the number revoked (0 or 1: an id prefix shorter than
     /// [`TOKEN_ID_HEX`] is refused as ambiguous).
     fn revoke_token(&self, id_or_token: &str) -> StoreFuture<'_, u64>;
+    /// Deletes team `team_id` in one transaction: its tokens (refused from the next
+    /// request), its fit jobs (a running one's result is then refused: its lease is
+    /// gone), its materials and highlights with every version, and its records of the
+    /// measurements it uploaded (bytes another team also uploaded stay theirs). What
+    /// was deleted, counted; `None` when no such team exists.
+    fn delete_team(&self, team_id: &str) -> StoreFuture<'_, Option<DeletedTeam>>;
+}
+
+/// What [`TeamStore::delete_team`] removed.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct DeletedTeam {
+    pub tokens: u64,
+    pub jobs: u64,
+    pub materials: u64,
+    pub highlights: u64,
+    pub measurements: u64,
 }
 
 /// A render another process asked for, as a render worker claims it.

@@ -469,7 +469,7 @@ impl Store for SqlStore {
                 Some(_) => Some(self.clock().await?),
                 None => None,
             };
-            let mut tx = self.pool.begin().await?;
+            let mut tx = self.begin_write().await?;
             let id = match &m.refit_of {
                 None => {
                     sqlx::query(
@@ -631,7 +631,7 @@ impl Store for SqlStore {
     fn patch_material(&self, id: &str, patch: MaterialPatch) -> StoreFuture<'_, Option<Material>> {
         let id = id.to_string();
         Box::pin(async move {
-            let mut tx = self.pool.begin().await?;
+            let mut tx = self.begin_write().await?;
             let row = sqlx::query(
                 "SELECT v.version, v.name, v.description, v.tags, v.document, v.report FROM materials m \
                  JOIN material_versions v ON v.material_id = m.id AND v.version = m.latest_version WHERE m.id = $1",
@@ -740,7 +740,7 @@ impl Store for SqlStore {
         Box::pin(async move {
             let id = new_id();
             let now = now_ms();
-            let mut tx = self.pool.begin().await?;
+            let mut tx = self.begin_write().await?;
             sqlx::query(
                 "INSERT INTO highlights (id, team_id, shared, latest_version, created_ms) VALUES ($1, $2, $3, 1, $4)",
             )
@@ -839,7 +839,7 @@ impl Store for SqlStore {
     ) -> StoreFuture<'_, Option<proto::HighlightRecord>> {
         let id = id.to_string();
         Box::pin(async move {
-            let mut tx = self.pool.begin().await?;
+            let mut tx = self.begin_write().await?;
             let version = i64::from(after) + 1;
             // The compare-and-set that makes concurrent edits safe: only one wins.
             let moved = sqlx::query(

@@ -66,13 +66,23 @@ impl FileBlobs {
         Ok(())
     }
 
-    /// Writes `bytes` under `key` through a temporary file and a rename.
+    /// Writes `bytes` under `key` through a temporary file and a rename; the file is
+    /// created 0600 and its directory is 0700, as every stored blob is.
     pub async fn write(&self, key: &str, bytes: &[u8]) -> StoreResult<()> {
+        use tokio::io::AsyncWriteExt as _;
         let target = self.path(key);
         let dir = target.parent().unwrap_or(&self.root).to_path_buf();
         tokio::fs::create_dir_all(&dir).await.map_err(at(&dir))?;
+        restrict(&dir, 0o700);
         let tmp = dir.join(format!(".{}.tmp", crate::store::new_id()));
-        tokio::fs::write(&tmp, bytes).await.map_err(at(&tmp))?;
+        let mut options = tokio::fs::OpenOptions::new();
+        options.write(true).create_new(true);
+        #[cfg(unix)]
+        options.mode(0o600);
+        let mut file = options.open(&tmp).await.map_err(at(&tmp))?;
+        file.write_all(bytes).await.map_err(at(&tmp))?;
+        file.flush().await.map_err(at(&tmp))?;
+        drop(file);
         tokio::fs::rename(&tmp, &target).await.map_err(at(&target))
     }
 }

@@ -132,6 +132,19 @@ impl SqlStore {
         }
     }
 
+    /// A transaction that writes. On SQLite it takes the write lock when it begins
+    /// (`BEGIN IMMEDIATE`), so the busy timeout queues concurrent writers: a deferred
+    /// transaction that reads first and then writes is refused at once ("database is
+    /// locked") when another writer got in between, which the timeout cannot help.
+    pub(in crate::store) async fn begin_write(
+        &self,
+    ) -> StoreResult<sqlx::Transaction<'static, sqlx::Any>> {
+        Ok(match self.dialect {
+            Dialect::Sqlite => self.pool.begin_with("BEGIN IMMEDIATE").await?,
+            Dialect::Postgres => self.pool.begin().await?,
+        })
+    }
+
     /// Which SQL dialect the database speaks.
     pub fn dialect(&self) -> Dialect {
         self.dialect

@@ -5,8 +5,8 @@
 use sqlx::Row;
 
 use super::super::{
-    StoreFuture, TEAMS_RECHECK_MS, TOKEN_ID_HEX, TeamStore, TokenAccess, TokenGrant, TokenInfo,
-    new_id, new_token, now_ms, token_hash,
+    DeletedTeam, StoreFuture, TEAMS_RECHECK_MS, TOKEN_ID_HEX, TeamStore, TokenAccess, TokenGrant,
+    TokenInfo, new_id, new_token, now_ms, token_hash,
 };
 use super::SqlStore;
 
@@ -93,7 +93,10 @@ impl TeamStore for SqlStore {
     fn token_grant(&self, token: &str) -> StoreFuture<'_, Option<TokenGrant>> {
         let hash = token_hash(token);
         Box::pin(async move {
-            let row = sqlx::query("SELECT team_id, can_write, admin FROM tokens WHERE hash = $1")
+            // Joined with its team: a token whose team row is gone grants nothing.
+            let row = sqlx::query(
+                "SELECT t.team_id, t.can_write, t.admin FROM tokens t JOIN teams m ON m.id = t.team_id WHERE t.hash = $1",
+            )
                 .bind(&hash)
                 .fetch_optional(&self.pool)
                 .await?;
@@ -145,6 +148,46 @@ impl TeamStore for SqlStore {
                 return Ok(0);
             };
             Ok(query.execute(&self.pool).await?.rows_affected())
+        })
+    }
+
+    fn delete_team(&self, team_id: &str) -> StoreFuture<'_, Option<DeletedTeam>> {
+        let team = team_id.to_string();
+        Box::pin(async move {
+            let mut tx = self.begin_write().await?;
+            let found: Option<String> = sqlx::query_scalar("SELECT id FROM teams WHERE id = $1")
+                .bind(&team)
+                .fetch_optional(&mut *tx)
+                .await?;
+            if found.is_none() {
+                return Ok(None);
+            }
+            // Children first: versions before their items, everything before the team.
+            let mut run = async |sql: &str| -> Result<u64, sqlx::Error> {
+                Ok(sqlx::query(sql)
+                    .bind(&team)
+                    .execute(&mut *tx)
+                    .await?
+                    .rows_affected())
+            };
+            let deleted = DeletedTeam {
+                tokens: run("DELETE FROM tokens WHERE team_id = $1").await?,
+                jobs: run("DELETE FROM jobs WHERE team_id = $1").await?,
+                materials: {
+                    run("DELETE FROM material_versions WHERE material_id IN (SELECT id FROM materials WHERE team_id = $1)")
+                        .await?;
+                    run("DELETE FROM materials WHERE team_id = $1").await?
+                },
+                highlights: {
+                    run("DELETE FROM highlight_versions WHERE highlight_id IN (SELECT id FROM highlights WHERE team_id = $1)")
+                        .await?;
+                    run("DELETE FROM highlights WHERE team_id = $1").await?
+                },
+                measurements: run("DELETE FROM measurement_owners WHERE team_id = $1").await?,
+            };
+            run("DELETE FROM teams WHERE id = $1").await?;
+            tx.commit().await?;
+            Ok(Some(deleted))
         })
     }
 }
