@@ -98,6 +98,17 @@ pub struct Config {
         default_value_t = 300.0
     )]
     pub fit_time_budget_s: f64,
+    /// Memory the running fits of this process may hold together, MiB: each reserves
+    /// 96 MiB + 400 bytes a sample of its measurement before it starts (a MERL table or
+    /// the largest text upload: 650-860 MiB) and waits while the budget is spent; a fit
+    /// needing more than all of it is refused (413).
+    #[arg(
+        long,
+        global = true,
+        env = "SPECULA_FIT_MEMORY_MIB",
+        default_value_t = 2048
+    )]
+    pub fit_memory_mib: u64,
     /// Previews rendered at once.
     #[arg(
         long,
@@ -206,6 +217,7 @@ impl Config {
             max_preview_spp: 1024,
             max_preview_megasamples: 1100,
             max_edit_megaops: 2500,
+            fit_memory_mib: 2048,
             max_connections: 1024,
             idle_timeout_s: 15,
             min_upload_bytes_per_s: 16 * 1024,

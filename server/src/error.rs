@@ -25,6 +25,14 @@ pub enum AppError {
         "the upload is too slow: {received} bytes arrived, below the floor of {min_bytes_per_s} bytes/s on average (after a 10 s grace)"
     )]
     SlowUpload { min_bytes_per_s: u64, received: u64 },
+    #[error(
+        "fitting this measurement ({samples} samples) needs about {need_mib} MiB; this server's fits may hold {limit_mib} MiB (--fit-memory-mib)"
+    )]
+    FitTooLarge {
+        samples: u64,
+        need_mib: u64,
+        limit_mib: u64,
+    },
     #[error("the fit queue is full ({capacity} jobs); retry later")]
     QueueFull { capacity: usize, retry_after_s: u64 },
     #[error("authentication required: send Authorization: Bearer <token>")]
@@ -111,6 +119,7 @@ impl AppError {
             AppError::SlowUpload { .. } => (StatusCode::REQUEST_TIMEOUT, "request.too_slow".into()),
             AppError::Abandoned(_) => (StatusCode::REQUEST_TIMEOUT, "request.stopped".into()),
             AppError::QueueFull { .. } => (StatusCode::TOO_MANY_REQUESTS, "queue.full".into()),
+            AppError::FitTooLarge { .. } => (StatusCode::PAYLOAD_TOO_LARGE, "fit.too_large".into()),
             AppError::RenderQueueFull { .. } => {
                 (StatusCode::TOO_MANY_REQUESTS, "render_queue.full".into())
             }

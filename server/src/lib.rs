@@ -41,6 +41,7 @@ pub fn job_system(store: Arc<dyn Store>, config: &Config) -> Arc<Jobs> {
             queue_capacity: config.queue_capacity,
             fit_time_budget_s: config.fit_time_budget_s,
             lease_ms: config.lease_ms(),
+            fit_memory_mib: config.fit_memory_mib,
         },
     )
 }

@@ -691,3 +691,46 @@ async fn astm_rows_with_extra_columns_are_refused() {
     let (status, _, body) = send(&st, upload(format!("{head}{row}\n").into_bytes())).await;
     assert!(status.is_success(), "{}", String::from_utf8_lossy(&body));
 }
+
+/// M3: a fit whose measurement needs more memory than `--fit-memory-mib` is refused
+/// when posted (413, with the figures), not run to exhaust the machine; within the
+/// budget the same fit runs.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_fit_past_the_memory_budget_is_refused_when_posted() {
+    let st = state("fit-memory", |c| c.fit_memory_mib = 96).await;
+    let (_, _, body) = send(&st, upload(text_measurement(0.3))).await;
+    let info: MeasurementInfo = serde_json::from_slice(&body).expect("info");
+    let (status, _, body) = send(
+        &st,
+        json_req(
+            "POST",
+            "/v1/fits",
+            serde_json::json!({"measurement": info.id}),
+        ),
+    )
+    .await;
+    assert_eq!(
+        status,
+        StatusCode::PAYLOAD_TOO_LARGE,
+        "{}",
+        String::from_utf8_lossy(&body)
+    );
+    let p = problem(&body);
+    assert_eq!(p.code, "fit.too_large");
+    assert!(
+        p.detail.contains("--fit-memory-mib")
+            && p.detail
+                .contains(&format!("{} samples", info.summary.samples)),
+        "{}",
+        p.detail
+    );
+    let roomy = state("fit-memory-roomy", |c| c.fit_memory_mib = 200).await;
+    let (_, _, body) = send(&roomy, upload(text_measurement(0.3))).await;
+    let info: MeasurementInfo = serde_json::from_slice(&body).expect("info");
+    let job = fit_job(
+        &roomy,
+        serde_json::json!({"measurement": info.id, "coeffs": 4}),
+    )
+    .await;
+    assert!(job.material.is_some(), "{job:?}");
+}

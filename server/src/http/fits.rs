@@ -15,7 +15,7 @@ pub fn router() -> Router<AppState> {
 
 #[utoipa::path(post, operation_id = "create_fit", path = "/v1/fits", tag = "fits", request_body = proto::FitRequestBody,
     responses((status = 202, description = "Queued", body = JobCreated),
-        (status = 400, description = "Invalid request", body = proto::Problem, content_type = "application/problem+json"), (status = 404, description = "Unknown measurement", body = proto::Problem, content_type = "application/problem+json"), (status = 429, description = "Queue full (see Retry-After)", body = proto::Problem, content_type = "application/problem+json")))]
+        (status = 400, description = "Invalid request", body = proto::Problem, content_type = "application/problem+json"), (status = 404, description = "Unknown measurement", body = proto::Problem, content_type = "application/problem+json"), (status = 413, description = "Fitting the measurement needs more memory than --fit-memory-mib", body = proto::Problem, content_type = "application/problem+json"), (status = 429, description = "Queue full (see Retry-After)", body = proto::Problem, content_type = "application/problem+json")))]
 pub(super) async fn create(
     State(state): State<AppState>,
     caller: Caller,
@@ -30,6 +30,19 @@ pub(super) async fn create(
     }
     if let Some(target) = &request.common().refit {
         check_refit(&state, &caller, &request, target).await?;
+    }
+    // A fit whose measurement needs more memory than this server's fits may hold.
+    if let Some(info) = state
+        .store
+        .measurement(&request.common().measurement, caller.team.clone())
+        .await?
+        && let Err(need_mib) = state.jobs.memory().check(info.summary.samples)
+    {
+        return Err(AppError::FitTooLarge {
+            samples: info.summary.samples,
+            need_mib,
+            limit_mib: state.jobs.memory().total_mib(),
+        });
     }
     let job = state.jobs.submit(request, caller.team).await?;
     Ok((

@@ -8,6 +8,7 @@
 //! another process through the heartbeat). Events of fits that run in another process
 //! reach this one's streams through `watch_remote`, which polls the store.
 
+pub mod memory;
 pub mod remote_render;
 pub mod render;
 
@@ -33,6 +34,8 @@ pub struct JobLimits {
     pub fit_time_budget_s: f64,
     /// How long a claim lasts without a heartbeat, milliseconds.
     pub lease_ms: i64,
+    /// Memory the running fits of this process may hold together, MiB (`memory`).
+    pub fit_memory_mib: u64,
 }
 
 /// The job system shared by handlers and workers.
@@ -49,6 +52,8 @@ pub struct Jobs {
     /// Serialises the capacity check with the insert, so a burst cannot overfill the
     /// queue (this process is the queue's only writer of new jobs).
     admission: tokio::sync::Mutex<()>,
+    /// The running fits' memory budget.
+    memory: memory::FitMemory,
 }
 
 impl Jobs {
@@ -56,13 +61,51 @@ impl Jobs {
         let (events, _) = broadcast::channel(4096);
         Arc::new(Jobs {
             store,
-            limits,
             events,
             cancels: Mutex::new(HashMap::new()),
             wake: Notify::new(),
             worker_prefix: worker_prefix(),
             admission: tokio::sync::Mutex::new(()),
+            memory: memory::FitMemory::new(limits.fit_memory_mib),
+            limits,
         })
+    }
+
+    /// The running fits' memory budget (`POST /v1/fits` refuses a fit past it).
+    pub fn memory(&self) -> &memory::FitMemory {
+        &self.memory
+    }
+
+    /// Waits for `need_mib` of the fit memory budget while keeping the claimed `job`'s
+    /// lease alive; `None` when the lease was lost meanwhile.
+    async fn reserve_memory(
+        &self,
+        job: &Job,
+        worker: &str,
+        need_mib: u64,
+    ) -> Option<tokio::sync::OwnedSemaphorePermit> {
+        let mut reserve = std::pin::pin!(self.memory.reserve(need_mib));
+        loop {
+            match tokio::time::timeout(Duration::from_millis(500), &mut reserve).await {
+                Ok(permit) => return Some(permit),
+                Err(_) => {
+                    tracing::debug!(job = %job.id, need_mib, "waiting for fit memory");
+                    let beat = self
+                        .store
+                        .heartbeat(
+                            &job.id,
+                            worker,
+                            JobProgress::default(),
+                            None,
+                            self.limits.lease_ms,
+                        )
+                        .await;
+                    if let Ok(None) = beat {
+                        return None;
+                    }
+                }
+            }
+        }
     }
 
     /// Starts `n` workers on the current runtime (none: the fits run elsewhere).
@@ -304,6 +347,15 @@ impl Jobs {
             .await
             .ok()
             .flatten();
+        // The fit's memory, reserved before it starts (jobs/memory.rs).
+        let need_mib = memory::fit_mib(info.as_ref().map_or(0, |i| i.summary.samples));
+        let Some(_memory) = self.reserve_memory(&job, worker, need_mib).await else {
+            tracing::warn!(job = %job.id, worker, "lost the job's lease while waiting for memory");
+            if let Ok(mut table) = self.cancels.lock() {
+                table.remove(job.id.as_str());
+            }
+            return;
+        };
         let shared = FitShared {
             cancel,
             progress: Arc::new(Mutex::new(JobProgress::default())),

@@ -372,6 +372,31 @@ async fn teams_see_their_own_and_shared_materials_only() {
     );
 }
 
+/// The check every `send` makes (#36 L7) can fail: a status no operation declares, or
+/// one that only another operation declares, is caught; documented statuses pass;
+/// routes the document does not describe are left alone.
+#[test]
+fn every_observed_status_must_be_declared() {
+    let caught = |method: &str, path: &str, status: StatusCode| {
+        let (m, p) = (method.to_string(), path.to_string());
+        std::panic::catch_unwind(move || assert_declared(&m, &p, status)).is_err()
+    };
+    assert!(caught("GET", "/healthz", StatusCode::IM_A_TEAPOT));
+    assert!(caught("GET", "/v1/jobs", StatusCode::PRECONDITION_FAILED));
+    assert!(!caught(
+        "PATCH",
+        "/v1/materials/abc",
+        StatusCode::PRECONDITION_FAILED
+    ));
+    assert!(!caught(
+        "GET",
+        "/v1/materials/abc/versions/zz",
+        StatusCode::BAD_REQUEST
+    ));
+    assert!(!caught("GET", "/v1/materials", StatusCode::UNAUTHORIZED));
+    assert!(!caught("GET", "/no/such/route", StatusCode::NOT_FOUND));
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_api_is_described_as_openapi() {
     let st = state("openapi", |_| {}).await;

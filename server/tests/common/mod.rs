@@ -82,15 +82,59 @@ pub async fn state(name: &str, tweak: impl FnOnce(&mut Config)) -> AppState {
     server::build(config).await.expect("server state")
 }
 
+/// The operation of the API document that `method path` (a concrete path) answers to:
+/// its template's segments match the path's one to one, `{…}` any segment; `None` for
+/// a route the document does not describe.
+fn operation_of<'d>(
+    doc: &'d serde_json::Value,
+    method: &str,
+    path: &str,
+) -> Option<(&'d str, &'d serde_json::Value)> {
+    let segments: Vec<&str> = path.split('/').collect();
+    doc["paths"]
+        .as_object()?
+        .iter()
+        .find_map(|(template, ops)| {
+            let parts: Vec<&str> = template.split('/').collect();
+            let matches = parts.len() == segments.len()
+                && parts
+                    .iter()
+                    .zip(&segments)
+                    .all(|(t, s)| (t.starts_with('{') && !s.is_empty()) || t == s);
+            matches
+                .then(|| ops.get(method.to_ascii_lowercase()))
+                .flatten()
+                .map(|op| (template.as_str(), op))
+        })
+}
+
+/// Every answer a test observes is one the API document declares for its operation
+/// (#36 L7): a status a client could meet but not read about fails the test that met it.
+pub fn assert_declared(method: &str, path: &str, status: StatusCode) {
+    static DOC: std::sync::OnceLock<serde_json::Value> = std::sync::OnceLock::new();
+    let doc = DOC.get_or_init(server::http::openapi::document);
+    if let Some((template, op)) = operation_of(doc, method, path) {
+        assert!(
+            op["responses"].get(status.as_str()).is_some(),
+            "{method} {path} answered {status}, which the OpenAPI document does not declare for {method} {template} (add it to the handler's annotation or to openapi::layer_statuses)"
+        );
+    }
+}
+
 pub async fn send(
     state: &AppState,
     request: Request<Body>,
 ) -> (StatusCode, axum::http::HeaderMap, Vec<u8>) {
+    let (method, path) = (
+        request.method().to_string(),
+        request.uri().path().to_string(),
+    );
     let response = server::app(state.clone())
         .oneshot(request)
         .await
         .expect("response");
     let status = response.status();
+    assert_declared(&method, &path, status);
     let headers = response.headers().clone();
     let body = response
         .into_body()
