@@ -127,15 +127,9 @@ pub fn edit_work(h: &Highlight, edit: &HighlightEdit) -> u64 {
     };
     let work = match edit {
         HighlightEdit::Filter { filter, size, key } => {
-            let taps = match filter_of(*filter, *size) {
-                Ok(Filter::Gaussian { sigma_px })
-                    if sigma_px.is_finite() && sigma_px > 0.0 && sigma_px <= 64.0 =>
-                {
-                    2 * (3.0 * sigma_px).ceil() as u64 + 1
-                }
-                Ok(Filter::Box { radius_px }) if radius_px <= 64 => 2 * radius_px as u64 + 1,
-                _ => 0,
-            };
+            let taps = filter_of(*filter, *size)
+                .and_then(Filter::radius_px)
+                .map_or(0, |r| 2 * r as u64 + 1);
             2 * taps * texels(key)
         }
         HighlightEdit::Brush { points, key, .. } => points.len() as u64 * texels(key),

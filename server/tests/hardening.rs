@@ -34,21 +34,6 @@ fn base64(bytes: &[u8]) -> String {
     out
 }
 
-/// Sets the first `key` found (depth first) in `value` to `to`.
-fn set_first(value: &mut serde_json::Value, key: &str, to: f64) -> bool {
-    match value {
-        serde_json::Value::Object(fields) => {
-            if let Some(slot) = fields.get_mut(key) {
-                *slot = serde_json::json!(to);
-                return true;
-            }
-            fields.values_mut().any(|v| set_first(v, key, to))
-        }
-        serde_json::Value::Array(items) => items.iter_mut().any(|v| set_first(v, key, to)),
-        _ => false,
-    }
-}
-
 /// A highlight whose three keys have 1024² layers (the largest), created over HTTP.
 async fn big_highlight(st: &server::AppState) -> HighlightRecord {
     use brdf::highlight::{Key, Layers, Parametrization};
@@ -121,18 +106,12 @@ async fn an_edit_list_past_the_work_budget_is_refused_before_it_runs() {
     let uri = format!("/v1/highlights/{}", h.id);
     let blur = serde_json::json!({"op": "filter", "filter": "gaussian", "size": 64});
     let started = Instant::now();
-    let (status, _, body) = send(
+    let p = expect_problem(
         &st,
         json_req("PATCH", &uri, serde_json::json!({"edits": vec![blur; 256]})),
+        StatusCode::BAD_REQUEST,
     )
     .await;
-    assert_eq!(
-        status,
-        StatusCode::BAD_REQUEST,
-        "{}",
-        String::from_utf8_lossy(&body)
-    );
-    let p = problem(&body);
     assert_eq!(p.code, "highlight.invalid");
     assert!(
         p.detail.contains("--max-edit-megaops") && p.detail.contains("edits["),
@@ -204,15 +183,8 @@ async fn preset_previews_obey_the_work_budget_and_send_etags() {
         c.renderer = server::config::RendererChoice::Cpu;
     })
     .await;
-    let (status, _, body) = send(&st, upload(text_measurement(0.3))).await;
-    assert!(status.is_success());
-    let info: MeasurementInfo = serde_json::from_slice(&body).expect("info");
-    let job = fit_job(
-        &st,
-        serde_json::json!({"measurement": info.id, "coeffs": 4}),
-    )
-    .await;
-    let id = job.material.expect("material");
+    let material = fitted_material(&st).await;
+    let id = material.id;
     for (query, needle) in [
         ("preview.png?size=2048&spp=1024&light=env", "million"),
         ("preview.png?size=2048&spp=300", "million"),
@@ -277,14 +249,8 @@ async fn preset_previews_obey_the_work_budget_and_send_etags() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn concurrent_patches_on_sqlite_all_land() {
     let st = state("concurrent-patches", |_| {}).await;
-    let (_, _, body) = send(&st, upload(text_measurement(0.3))).await;
-    let info: MeasurementInfo = serde_json::from_slice(&body).expect("info");
-    let job = fit_job(
-        &st,
-        serde_json::json!({"measurement": info.id, "coeffs": 4}),
-    )
-    .await;
-    let id = job.material.expect("material").to_string();
+    let material = fitted_material(&st).await;
+    let id = material.id.to_string();
     let clients: Vec<_> = (0..4)
         .map(|c| {
             let (st, uri) = (st.clone(), format!("/v1/materials/{id}"));
@@ -424,33 +390,22 @@ async fn brush_numbers_out_of_range_are_refused_as_edits() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_inline_document_passes_the_checks_a_stored_one_does() {
     let st = state("inline-doc", |_| {}).await;
-    let (_, _, body) = send(&st, upload(text_measurement(0.3))).await;
-    let info: MeasurementInfo = serde_json::from_slice(&body).expect("info");
-    let job = fit_job(
-        &st,
-        serde_json::json!({"measurement": info.id, "form": "curves", "coeffs": 5}),
-    )
-    .await;
-    let id = job.material.expect("material");
-    let (_, _, body) = send(&st, get(&format!("/v1/materials/{id}"))).await;
-    let m: Material = serde_json::from_slice(&body).expect("material");
-    let mut isf = serde_json::to_value(m.document.isf().expect("an ISF")).expect("json");
+    let material = fitted_material(&st).await;
+    let mut isf = serde_json::to_value(material.document.isf().expect("an ISF")).expect("json");
     assert!(
-        set_first(&mut isf, "sigma00", 1e35),
+        set_first(&mut isf, "sigma00", serde_json::json!(1e35)),
         "no sigma00 in the document"
     );
     let scene = serde_json::json!({
         "width_px": 16, "height_px": 16,
         "objects": [{"geometry": {"kind": "sphere"}, "material": {"kind": "isf", "material": isf}}],
     });
-    let (status, _, body) = send(&st, json_req("POST", "/v1/previews", scene)).await;
-    assert_eq!(
-        status,
+    let p = expect_problem(
+        &st,
+        json_req("POST", "/v1/previews", scene),
         StatusCode::BAD_REQUEST,
-        "{}",
-        String::from_utf8_lossy(&body)
-    );
-    let p = problem(&body);
+    )
+    .await;
     assert_eq!(p.code, "scene.invalid");
     assert!(
         p.detail.contains("sigma00") && p.detail.contains("1e35"),
@@ -551,14 +506,8 @@ async fn names_cannot_be_long_or_spoof_listings() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn if_match_guards_patches() {
     let st = state("if-match", |_| {}).await;
-    let (_, _, body) = send(&st, upload(text_measurement(0.3))).await;
-    let info: MeasurementInfo = serde_json::from_slice(&body).expect("info");
-    let job = fit_job(
-        &st,
-        serde_json::json!({"measurement": info.id, "coeffs": 4}),
-    )
-    .await;
-    let material_uri = format!("/v1/materials/{}", job.material.expect("material"));
+    let material = fitted_material(&st).await;
+    let material_uri = format!("/v1/materials/{}", material.id);
     let (_, _, body) = send(
         &st,
         json_req(
@@ -675,14 +624,7 @@ async fn astm_rows_with_extra_columns_are_refused() {
     let head = "SOURCE probe\nNUM_POINTS 1\nVARS theta_i,phi_i,theta_s,phi_s,R,G,B\n";
     let row = "0.5,0,0.5,3.14159,0.2,0.2,0.2";
     let wide = format!("{head}{row}{}\n", ",0".repeat(100_000));
-    let (status, _, body) = send(&st, upload(wide.into_bytes())).await;
-    assert_eq!(
-        status,
-        StatusCode::BAD_REQUEST,
-        "{}",
-        String::from_utf8_lossy(&body)
-    );
-    let p = problem(&body);
+    let p = expect_problem(&st, upload(wide.into_bytes()), StatusCode::BAD_REQUEST).await;
     assert!(
         p.detail.contains("line 4") && p.detail.contains("more than 7 columns"),
         "{}",
@@ -700,22 +642,16 @@ async fn a_fit_past_the_memory_budget_is_refused_when_posted() {
     let st = state("fit-memory", |c| c.fit_memory_mib = 96).await;
     let (_, _, body) = send(&st, upload(text_measurement(0.3))).await;
     let info: MeasurementInfo = serde_json::from_slice(&body).expect("info");
-    let (status, _, body) = send(
+    let p = expect_problem(
         &st,
         json_req(
             "POST",
             "/v1/fits",
             serde_json::json!({"measurement": info.id}),
         ),
+        StatusCode::PAYLOAD_TOO_LARGE,
     )
     .await;
-    assert_eq!(
-        status,
-        StatusCode::PAYLOAD_TOO_LARGE,
-        "{}",
-        String::from_utf8_lossy(&body)
-    );
-    let p = problem(&body);
     assert_eq!(p.code, "fit.too_large");
     assert!(
         p.detail.contains("--fit-memory-mib")

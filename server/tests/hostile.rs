@@ -31,35 +31,6 @@ fn text_with_value(value: f64) -> Vec<u8> {
     lines.join("\n").into_bytes()
 }
 
-/// Sets the first `key` found (depth first) in `value`.
-fn set_first(value: &mut serde_json::Value, key: &str, to: serde_json::Value) -> bool {
-    match value {
-        serde_json::Value::Object(fields) => {
-            if let Some(slot) = fields.get_mut(key) {
-                *slot = to;
-                return true;
-            }
-            fields.values_mut().any(|v| set_first(v, key, to.clone()))
-        }
-        serde_json::Value::Array(items) => items.iter_mut().any(|v| set_first(v, key, to.clone())),
-        _ => false,
-    }
-}
-
-async fn fitted_material(st: &server::AppState) -> Material {
-    let (status, _, body) = send(st, upload(text_measurement(0.2))).await;
-    assert!(status.is_success(), "{}", String::from_utf8_lossy(&body));
-    let info: MeasurementInfo = serde_json::from_slice(&body).expect("info");
-    let job = fit_job(
-        st,
-        serde_json::json!({"measurement": info.id, "form": "curves", "coeffs": 5}),
-    )
-    .await;
-    let id = job.material.expect("material");
-    let (_, _, body) = send(st, get(&format!("/v1/materials/{id}"))).await;
-    serde_json::from_slice(&body).expect("material")
-}
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn overflowing_values_are_refused_at_upload_and_poisoned_rows_never_break_the_list() {
     let st = state("overflow", |_| {}).await;

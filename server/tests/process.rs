@@ -353,23 +353,27 @@ fn floods_of_slow_uploads_fits_and_previews_are_bounded_and_the_service_answers(
     );
 }
 
+/// `specula-server ARGS…` run to its end: whether it succeeded, its stdout, its stderr.
+fn run_server(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_specula-server"))
+        .args(args)
+        .env("RUST_LOG", "warn")
+        .output()
+        .expect("run specula-server");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
 #[test]
 fn admin_lists_tokens_without_revealing_them_and_revokes_them() {
     let dir = common::temp_dir("process-admin");
+    let data_dir = dir.display().to_string();
     let admin = |args: &[&str]| {
-        let out = Command::new(env!("CARGO_BIN_EXE_specula-server"))
-            .arg("--data-dir")
-            .arg(&dir)
-            .arg("admin")
-            .args(args)
-            .env("RUST_LOG", "warn")
-            .output()
-            .expect("run specula-server admin");
-        (
-            out.status.success(),
-            String::from_utf8_lossy(&out.stdout).trim().to_string(),
-            String::from_utf8_lossy(&out.stderr).into_owned(),
-        )
+        let (ok, out, err) = run_server(&[&["--data-dir", &data_dir, "admin"], args].concat());
+        (ok, out.trim().to_string(), err)
     };
     assert!(admin(&["create-team", "studio"]).0);
     let (ok, writer, _) = admin(&["create-token", "studio"]);
@@ -433,18 +437,7 @@ fn store_flags_parse_after_the_subcommand_as_before_it() {
     let dir = common::temp_dir("process-global-flags");
     let db = format!("sqlite://{}/worker.db?mode=rwc", dir.display());
     let blobs = format!("file://{}/blobs", dir.display());
-    let run = |args: &[&str]| {
-        let out = Command::new(env!("CARGO_BIN_EXE_specula-server"))
-            .args(args)
-            .env("RUST_LOG", "warn")
-            .output()
-            .expect("run specula-server");
-        (
-            out.status.success(),
-            String::from_utf8_lossy(&out.stdout).into_owned(),
-            String::from_utf8_lossy(&out.stderr).into_owned(),
-        )
-    };
+    let run = run_server;
     let dir_arg = dir.display().to_string();
     for args in [
         vec![

@@ -300,28 +300,12 @@ impl Layers {
     /// Filters the intensity layer: a Gaussian of `sigma_px` or a box of `radius_px`
     /// (separable; polar layers wrap around the angle axis).
     pub fn filter(&mut self, filter: Filter) -> Result<()> {
+        let r = filter.radius_px()?;
         let kernel: Vec<f32> = match filter {
-            Filter::Gaussian { sigma_px } => {
-                if !(sigma_px.is_finite() && sigma_px > 0.0 && sigma_px <= 64.0) {
-                    return Err(BrdfError::param(
-                        "sigma_px",
-                        format!("{sigma_px} must be in (0, 64]"),
-                    ));
-                }
-                let r = (3.0 * sigma_px).ceil() as i64;
-                (-r..=r)
-                    .map(|k| (-(k * k) as f64 / (2.0 * sigma_px * sigma_px)).exp() as f32)
-                    .collect()
-            }
-            Filter::Box { radius_px } => {
-                if !(1..=64).contains(&radius_px) {
-                    return Err(BrdfError::param(
-                        "radius_px",
-                        format!("{radius_px} must be in 1..=64"),
-                    ));
-                }
-                vec![1.0; 2 * radius_px + 1]
-            }
+            Filter::Gaussian { sigma_px } => (-(r as i64)..=r as i64)
+                .map(|k| (-(k * k) as f64 / (2.0 * sigma_px * sigma_px)).exp() as f32)
+                .collect(),
+            Filter::Box { .. } => vec![1.0; 2 * r + 1],
         };
         let sum: f32 = kernel.iter().sum();
         let half = (kernel.len() / 2) as i64;
@@ -403,4 +387,31 @@ impl Layers {
 pub enum Filter {
     Gaussian { sigma_px: f64 },
     Box { radius_px: usize },
+}
+
+impl Filter {
+    /// The kernel's radius, texels (it has 2r + 1 taps): ⌈3σ⌉ for a Gaussian of σ in
+    /// (0, 64], the radius of a box in 1..=64; anything else is refused.
+    pub fn radius_px(self) -> Result<usize> {
+        match self {
+            Filter::Gaussian { sigma_px } => {
+                if !(sigma_px.is_finite() && sigma_px > 0.0 && sigma_px <= 64.0) {
+                    return Err(BrdfError::param(
+                        "sigma_px",
+                        format!("{sigma_px} must be in (0, 64]"),
+                    ));
+                }
+                Ok((3.0 * sigma_px).ceil() as usize)
+            }
+            Filter::Box { radius_px } => {
+                if !(1..=64).contains(&radius_px) {
+                    return Err(BrdfError::param(
+                        "radius_px",
+                        format!("{radius_px} must be in 1..=64"),
+                    ));
+                }
+                Ok(radius_px)
+            }
+        }
+    }
 }

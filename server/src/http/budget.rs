@@ -120,7 +120,7 @@ pub(super) fn check_scene(state: &AppState, scene: &Scene, renders: u64) -> Resu
 /// edit's, and writing the asset back as PNG, about 8 per texel), refused before any
 /// edit is applied, the costliest edit named.
 pub(super) fn check_edits(
-    state: &AppState,
+    max_edit_megaops: u64,
     model: &brdf::highlight::Highlight,
     edits: &[HighlightEdit],
 ) -> Result<(), AppError> {
@@ -133,7 +133,7 @@ pub(super) fn check_edits(
     let total = costs
         .iter()
         .fold(no_edit.saturating_mul(8), |sum, c| sum.saturating_add(*c));
-    let limit = state.config.max_edit_megaops.saturating_mul(1_000_000);
+    let limit = max_edit_megaops.saturating_mul(1_000_000);
     if total > limit {
         let (worst, cost) = costs
             .iter()
@@ -144,7 +144,7 @@ pub(super) fn check_edits(
             "the {} edits cost {:.0} million texel operations on these layers; this server does at most {} million per request (--max-edit-megaops); the costliest is edits[{worst}] ({:.0} million): send fewer edits per request, or use smaller layers",
             edits.len(),
             total as f64 / 1e6,
-            state.config.max_edit_megaops,
+            max_edit_megaops,
             cost as f64 / 1e6
         )));
     }

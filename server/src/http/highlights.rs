@@ -170,10 +170,12 @@ pub(super) async fn patch(
     caller.require_owner("highlight", &id, latest.team.as_deref())?;
     // `If-Match` with the ETag a GET of the highlight gave: refused (412) unless it is
     // still the latest version; the store's write is conditional on that version.
-    let etag = super::etag_of(
-        &serde_json::to_vec(&latest).map_err(|e| AppError::Internal(e.to_string()))?,
-    );
-    let if_match = super::check_if_match(&headers, "highlight", &id, &etag)?;
+    let etag = || {
+        serde_json::to_vec(&latest)
+            .map(|body| super::etag_of(&body))
+            .map_err(|e| AppError::Internal(e.to_string()))
+    };
+    let if_match = super::check_if_match(&headers, "highlight", &id, async || etag()).await?;
     // A note alone describes no change.
     if p == (HighlightPatch {
         note: p.note.clone(),
@@ -209,12 +211,12 @@ pub(super) async fn patch(
     // Every number of the list within range before anything is applied (a radius of
     // 1e300 is refused as a stored one would be).
     limits::check_numbers("edits", &edits).map_err(AppError::BadHighlight)?;
-    let budget_state = state.clone();
+    let max_edit_megaops = state.config.max_edit_megaops;
     let asset = budget::blocking(&state, move |stop| {
         let mut model = brdf::highlight_asset::from_asset(&base)
             .map_err(|e| AppError::Internal(format!("the stored asset is unreadable: {e}")))?;
         // The whole list is costed before its first edit runs.
-        budget::check_edits(&budget_state, &model, &edits)?;
+        budget::check_edits(max_edit_megaops, &model, &edits)?;
         for (i, edit) in edits.iter().enumerate() {
             stop.check()?;
             brdf::highlight_asset::apply(&mut model, edit)
@@ -245,10 +247,10 @@ pub(super) async fn patch(
         .await?;
     match record {
         Some(r) => Ok(Json(r).into_response()),
-        None if if_match => Err(AppError::PreconditionFailed {
+        None if if_match != super::IfMatch::Absent => Err(AppError::PreconditionFailed {
             what: "highlight",
+            etag: etag()?,
             id,
-            etag,
         }),
         None => {
             let now = state

@@ -3,7 +3,7 @@
 //! Studio's curve editor, checked and re-measured), each change a new version.
 
 use axum::extract::{Path, State};
-use axum::http::{HeaderMap, header};
+use axum::http::HeaderMap;
 use axum::response::Response;
 use axum::routing::get;
 use axum::{Json, Router};
@@ -200,21 +200,18 @@ pub(super) async fn patch(
     }
     let current = visible(&state, &caller, &id, None).await?;
     caller.require_owner("material", &id, current.team.as_deref())?;
-    // `If-Match` with the ETag a GET gave: the patch applies to that version only (the
-    // store's compare-and-set on its version, as `base_version` does).
-    let current_etag = cached(&state, &caller, &id, None).await?.etag.clone();
-    let if_match = super::check_if_match(&headers, "material", &id, &current_etag)?
-        && !headers
-            .get_all(header::IF_MATCH)
-            .iter()
-            .any(|v| v.as_bytes() == b"*");
+    // `If-Match` with the ETag a GET gave (the body cache's): the patch applies to that
+    // version only (the store's compare-and-set on its version, as `base_version` does).
+    let etag = async || Ok(cached(&state, &caller, &id, None).await?.etag.clone());
+    let if_match = super::check_if_match(&headers, "material", &id, etag).await?;
+    let pinned = matches!(if_match, super::IfMatch::Current(_));
     let mut p = p;
-    if if_match {
+    if let super::IfMatch::Current(etag) = if_match {
         if p.base_version.is_some_and(|b| b != current.latest_version) {
             return Err(AppError::PreconditionFailed {
                 what: "material",
                 id,
-                etag: current_etag,
+                etag,
             });
         }
         p.base_version = Some(current.latest_version);
@@ -238,7 +235,7 @@ pub(super) async fn patch(
     match patched? {
         Some(m) => Ok(Json(m)),
         None => match state.store.material(&id, None).await? {
-            Some(_) if if_match => Err(AppError::PreconditionFailed {
+            Some(_) if pinned => Err(AppError::PreconditionFailed {
                 what: "material",
                 etag: cached(&state, &caller, &id, None).await?.etag.clone(),
                 id,

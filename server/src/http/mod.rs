@@ -244,32 +244,48 @@ fn if_none_match(headers: &HeaderMap) -> impl Iterator<Item = &str> {
         .map(str::trim)
 }
 
-/// What `If-Match` asks of a write whose target's current ETag is `etag`: `Ok(false)`
-/// without the header, `Ok(true)` when it holds `*` or `etag` (a strong comparison: a
-/// weak tag never matches), else 412 Precondition Failed, naming the current tag.
-pub fn check_if_match(
+/// What `If-Match` asked of a write, once checked.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum IfMatch {
+    /// No `If-Match`.
+    Absent,
+    /// `*`: any current version will do.
+    Any,
+    /// The target's current ETag (given): the write applies to that version only.
+    Current(String),
+}
+
+/// Checks `If-Match` against the target's current ETag, which `etag` computes only
+/// when a tag other than `*` must be compared (a strong comparison: a weak tag never
+/// matches); a write without the header costs nothing here. A list naming no current
+/// tag is 412 Precondition Failed, naming it.
+pub async fn check_if_match(
     headers: &HeaderMap,
     what: &'static str,
     id: &str,
-    etag: &str,
-) -> Result<bool, AppError> {
-    let mut given = headers
+    etag: impl AsyncFnOnce() -> Result<String, AppError>,
+) -> Result<IfMatch, AppError> {
+    let given: Vec<&str> = headers
         .get_all(header::IF_MATCH)
         .iter()
         .map(|v| v.to_str().unwrap_or(""))
         .flat_map(|v| v.split(','))
         .map(str::trim)
-        .peekable();
-    if given.peek().is_none() {
-        return Ok(false);
+        .collect();
+    if given.is_empty() {
+        return Ok(IfMatch::Absent);
     }
-    if given.any(|t| t == "*" || t == etag) {
-        Ok(true)
+    if given.contains(&"*") {
+        return Ok(IfMatch::Any);
+    }
+    let etag = etag().await?;
+    if given.contains(&etag.as_str()) {
+        Ok(IfMatch::Current(etag))
     } else {
         Err(AppError::PreconditionFailed {
             what,
             id: id.to_string(),
-            etag: etag.to_string(),
+            etag,
         })
     }
 }

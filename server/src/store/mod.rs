@@ -204,8 +204,9 @@ pub trait TeamStore: Send + Sync {
     /// Whether any team exists, so whether requests need a token: asked by every
     /// request, so backends answer from memory. Once true it stays true in a running
     /// process (deleting the last team leaves it closed to every request, since no
-    /// token is left, until it restarts); a team created through this store shows at once, one created by
-    /// another process (`specula-server admin`) within [`TEAMS_RECHECK_MS`].
+    /// token is left, until it restarts); a team created through this store shows at
+    /// once, one created by another process (`specula-server admin`) within
+    /// [`TEAMS_RECHECK_MS`].
     fn has_teams(&self) -> StoreFuture<'_, bool>;
     /// Stores the hash of a new token and returns the token, which is never stored.
     fn create_token(&self, team_id: &str, access: TokenAccess) -> StoreFuture<'_, String>;

@@ -281,3 +281,42 @@ pub async fn two_teams(st: &AppState, a: &str, b: &str) -> TwoTeams {
         b,
     }
 }
+
+/// Sets the first `key` found (depth first) in `value`.
+pub fn set_first(value: &mut serde_json::Value, key: &str, to: serde_json::Value) -> bool {
+    match value {
+        serde_json::Value::Object(fields) => {
+            if let Some(slot) = fields.get_mut(key) {
+                *slot = to;
+                return true;
+            }
+            fields.values_mut().any(|v| set_first(v, key, to.clone()))
+        }
+        serde_json::Value::Array(items) => items.iter_mut().any(|v| set_first(v, key, to.clone())),
+        _ => false,
+    }
+}
+
+/// A material fitted (curves form, 5 coefficients) from a text measurement uploaded
+/// for it.
+pub async fn fitted_material(st: &AppState) -> proto::Material {
+    let (status, _, body) = send(st, upload(text_measurement(0.2))).await;
+    assert!(status.is_success(), "{}", String::from_utf8_lossy(&body));
+    let info: proto::MeasurementInfo = serde_json::from_slice(&body).expect("info");
+    let job = fit_job(
+        st,
+        serde_json::json!({"measurement": info.id, "form": "curves", "coeffs": 5}),
+    )
+    .await;
+    let id = job.material.expect("material");
+    let (_, _, body) = send(st, get(&format!("/v1/materials/{id}"))).await;
+    serde_json::from_slice(&body).expect("material")
+}
+
+/// Sends `request` and asserts it is refused with `status`; its problem body.
+pub async fn expect_problem(st: &AppState, request: Request<Body>, status: StatusCode) -> Problem {
+    let what = format!("{} {}", request.method(), request.uri());
+    let (got, _, body) = send(st, request).await;
+    assert_eq!(got, status, "{what}: {}", String::from_utf8_lossy(&body));
+    problem(&body)
+}
