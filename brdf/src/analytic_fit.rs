@@ -78,6 +78,8 @@ pub struct ChannelError {
     pub einf: f64,
     /// The rendering error Elog over the raw valid samples below 80° (SPEC §10).
     pub elog: Option<f64>,
+    /// The measurement's (r, s) floor over the same samples.
+    pub elog_floor: Option<f64>,
 }
 
 /// The result of an analytic fit.
@@ -126,6 +128,7 @@ fn raw_errors(errors: &[ChannelError; 3]) -> Vec<proto::RawChannelErrors> {
             e2_raw: e.e2,
             einf_raw: e.einf,
             elog: e.elog,
+            elog_floor: e.elog_floor,
         })
         .collect()
 }
@@ -404,6 +407,7 @@ pub fn fit_analytic_observed(
             e2: 0.0,
             einf: 0.0,
             elog: None,
+            elog_floor: None,
         }; 3],
         parameter_count,
         evaluations: run.evaluations,
@@ -650,15 +654,18 @@ pub fn analytic_errors(
     Ok(raw_errors(&errors))
 }
 
-/// Adds each channel's Elog (SPEC §10) to `errors`.
+/// Adds each channel's Elog (SPEC §10) and the measurement's (r, s) floor to `errors`.
 fn with_elog(
     errors: &mut [ChannelError; 3],
     m: &Measurement,
     model: &(dyn Fn(Vec3, Vec3) -> Rgb + Sync),
 ) {
-    if let Some(e) = crate::fidelity::ElogSamples::from_measurement(m).elog_of_brdf(model) {
+    let samples = crate::fidelity::ElogSamples::from_measurement(m);
+    if let Some(e) = samples.elog_of_brdf(model) {
+        let floor = samples.floor();
         for c in 0..3 {
             errors[c].elog = Some(e.channels[c]);
+            errors[c].elog_floor = Some(floor.channels[c]);
         }
     }
 }
@@ -696,6 +703,7 @@ fn isf_errors(all: &[Obs], model: impl Fn(Vec3, Vec3) -> Rgb) -> [ChannelError; 
             e2: sum_sq[c] / n / norm,
             einf: max_sq[c] / norm,
             elog: None,
+            elog_floor: None,
         }
     })
 }

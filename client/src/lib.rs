@@ -15,6 +15,22 @@ use proto::{
     MeasurementInfo, Problem,
 };
 
+/// An Elog (SPEC §10) as the CLI and the Studio print it: four decimals, or three
+/// significant digits below 0.001, where four decimals would read as 0.
+pub fn elog_text(elog: f64) -> String {
+    if elog != 0.0 && elog.abs() < 1e-3 {
+        format!("{elog:.2e}")
+    } else {
+        format!("{elog:.4}")
+    }
+}
+
+/// Elog over the measurement's (r, s) floor, as `1.07x`; `None` when the floor is at
+/// rounding noise (data an analytic model fits exactly), where the ratio means nothing.
+pub fn floor_ratio_text(elog: f64, floor: f64) -> Option<String> {
+    (floor > 1e-9).then(|| format!("{:.2}x", elog / floor))
+}
+
 /// What a call can fail with.
 #[derive(Debug, thiserror::Error)]
 pub enum ClientError {
@@ -44,6 +60,22 @@ pub enum ClientError {
 
 /// `Result` with [`ClientError`].
 pub type Result<T, E = ClientError> = std::result::Result<T, E>;
+
+/// Which materials [`Client::query_materials`] lists, and in which order.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct MaterialFilter<'a> {
+    /// Only materials with this tag.
+    pub tag: Option<&'a str>,
+    /// Text in the name or description.
+    pub text: Option<&'a str>,
+    /// The archived materials instead of the library.
+    pub archived: bool,
+    /// Only the materials that must be refitted.
+    pub stale: bool,
+    /// `created` (newest first, the server's default), `name`, or `error` (by Elog,
+    /// lowest first; materials without one last).
+    pub sort: Option<&'a str>,
+}
 
 /// A connection to one Specula server.
 #[derive(Debug, Clone)]
@@ -373,15 +405,39 @@ impl Client {
         text: Option<&str>,
         archived: bool,
     ) -> Result<Vec<MaterialSummary>> {
+        self.query_materials(&MaterialFilter {
+            tag,
+            text,
+            archived,
+            ..MaterialFilter::default()
+        })
+    }
+
+    /// The materials that must be refitted (`GET /v1/materials?stale=true`).
+    pub fn stale_materials(&self) -> Result<Vec<MaterialSummary>> {
+        self.query_materials(&MaterialFilter {
+            stale: true,
+            ..MaterialFilter::default()
+        })
+    }
+
+    /// The library as `filter` selects and orders it (`GET /v1/materials?…`).
+    pub fn query_materials(&self, filter: &MaterialFilter<'_>) -> Result<Vec<MaterialSummary>> {
         let mut query = Vec::new();
-        if archived {
+        if filter.archived {
             query.push("archived=true".to_string());
         }
-        if let Some(t) = tag {
+        if filter.stale {
+            query.push("stale=true".to_string());
+        }
+        if let Some(t) = filter.tag {
             query.push(format!("tag={}", percent_encode(t)));
         }
-        if let Some(q) = text {
+        if let Some(q) = filter.text {
             query.push(format!("q={}", percent_encode(q)));
+        }
+        if let Some(s) = filter.sort {
+            query.push(format!("sort={}", percent_encode(s)));
         }
         let suffix = if query.is_empty() {
             String::new()
@@ -389,11 +445,6 @@ impl Client {
             format!("?{}", query.join("&"))
         };
         self.get_json(&format!("/v1/materials{suffix}"))
-    }
-
-    /// The materials that must be refitted (`GET /v1/materials?stale=true`).
-    pub fn stale_materials(&self) -> Result<Vec<MaterialSummary>> {
-        self.get_json("/v1/materials?stale=true")
     }
 
     /// Creates a highlight from a preset or an asset (`POST /v1/highlights`).

@@ -166,6 +166,15 @@ enum Command {
         /// wrong (`specula refit --stale` refits them).
         #[arg(long, conflicts_with_all = ["tag", "q", "archived"])]
         stale: bool,
+        /// The order: `error` (by Elog, the rendering error of SPEC §10, lowest first;
+        /// materials with no measurement to compare with last), `created` (newest
+        /// first) or `name`.
+        #[arg(long, default_value = "error", value_parser = ["error", "created", "name"])]
+        sort: String,
+        /// Also show E∞, the largest error in ISF space (cluster medians for an ISF
+        /// fit, raw samples for an analytic one).
+        #[arg(long)]
+        wide: bool,
     },
     /// Fit materials again from their measurements, with the settings they were fitted
     /// with; each becomes its next version, with a note. `--stale` refits every material
@@ -469,7 +478,19 @@ fn main() -> std::process::ExitCode {
             q,
             archived,
             stale,
-        } => ls(&remote, tag.as_deref(), q.as_deref(), archived, stale),
+            sort,
+            wide,
+        } => ls(
+            &remote,
+            &LsArgs {
+                tag: tag.as_deref(),
+                q: q.as_deref(),
+                archived,
+                stale,
+                sort: &sort,
+                wide,
+            },
+        ),
         Command::Refit { materials, stale } => refit(&remote, &materials, stale),
         Command::Archive {
             material,

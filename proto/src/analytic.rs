@@ -100,6 +100,10 @@ pub struct RawChannelErrors {
     /// The rendering error Elog over the raw valid samples below 80° (SPEC §10).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub elog: Option<f64>,
+    /// The measurement's (r, s) floor for the same samples: the Elog no function of
+    /// (r, s) beats. Absent in documents written before it was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub elog_floor: Option<f64>,
 }
 
 /// The document of a library material: an ISF fit or an analytic model. Each carries
@@ -166,6 +170,35 @@ impl MaterialDocument {
                 .iter()
                 .map(|e| e.einf_raw)
                 .fold(0.0, f64::max),
+        }
+    }
+
+    /// The material's Elog over its three channels (SPEC §10: Elog² is the mean of the
+    /// channels' Elog²) and the measurement's floor the same way, from the per-channel
+    /// figures the document records; `None` where a channel lacks one (a document from
+    /// before Elog, or one with no measurement).
+    pub fn elog(&self) -> (Option<f64>, Option<f64>) {
+        let rms = |values: Vec<Option<f64>>| -> Option<f64> {
+            let values: Option<Vec<f64>> = values.into_iter().collect();
+            values
+                .filter(|v| v.len() == 3)
+                .map(|v| (v.iter().map(|e| e * e).sum::<f64>() / 3.0).sqrt())
+        };
+        match self {
+            MaterialDocument::Isf(m) => {
+                let e = &m.provenance.errors;
+                (
+                    rms(e.iter().map(|c| c.elog).collect()),
+                    rms(e.iter().map(|c| c.elog_floor).collect()),
+                )
+            }
+            MaterialDocument::Analytic(m) => {
+                let e = &m.provenance.errors;
+                (
+                    rms(e.iter().map(|c| c.elog).collect()),
+                    rms(e.iter().map(|c| c.elog_floor).collect()),
+                )
+            }
         }
     }
 

@@ -468,7 +468,18 @@ pub struct MaterialSummary {
     pub tags: Vec<String>,
     pub form: Form,
     pub coefficients: u32,
-    /// max over channels of E∞ (cluster medians).
+    /// The latest version's rendering error Elog over its three channels (SPEC §10),
+    /// against the measurement it was fitted to: what `sort=error` orders by, and the
+    /// one figure an ISF and an analytic material share. Absent when the material has
+    /// no measurement to compare with.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub elog: Option<f64>,
+    /// The measurement's (r, s) floor, the Elog no function of (r, s) beats; `elog /
+    /// elog_floor` says how close the material comes to it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub elog_floor: Option<f64>,
+    /// Secondary, in ISF space: max over channels of E∞ (cluster medians for an ISF
+    /// fit, every raw valid sample for an analytic one).
     pub einf: f64,
     #[serde(default)]
     pub shared: bool,

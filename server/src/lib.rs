@@ -104,6 +104,8 @@ pub async fn build(config: Config) -> Result<AppState, StoreError> {
         bodies: Arc::default(),
     };
     forget_refitted_bodies(&state);
+    // Materials from before documents recorded Elog get it measured once.
+    tokio::spawn(jobs::backfill::backfill_elog(Arc::clone(&state.store)));
     if state.config.demo {
         let seed_state = state.clone();
         tokio::spawn(async move {

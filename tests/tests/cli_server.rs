@@ -124,6 +124,37 @@ fn upload_fit_fetch_and_evaluate_through_a_real_socket() {
         demo.contains("demo-gold-ggx") && demo.contains("demo-red-plastic-ggx"),
         "demo library missing: {demo}"
     );
+    // Listed by Elog, the rendering error, lowest first, each with its ratio to the
+    // measurement's floor; E∞ only with --wide.
+    let header = demo.lines().next().unwrap_or_default();
+    assert!(
+        header.contains("Elog") && header.contains("/floor") && !header.contains("Einf"),
+        "{demo}"
+    );
+    let elogs: Vec<f64> = demo
+        .lines()
+        .skip(1)
+        .filter(|l| l.starts_with(|c: char| c.is_ascii_hexdigit()))
+        .map(|l| {
+            let cols: Vec<&str> = l.split_whitespace().collect();
+            assert!(
+                cols[6].ends_with('x') || cols[6] == "-",
+                "a ratio to the floor (or none, where the floor is at rounding noise): {l}"
+            );
+            cols[5]
+                .parse()
+                .unwrap_or_else(|e| panic!("Elog of {l}: {e}"))
+        })
+        .collect();
+    assert!(
+        elogs.len() >= 4 && elogs.windows(2).all(|w| w[0] <= w[1]),
+        "{demo}"
+    );
+    let (ok, out, _) = run(&["ls", "--tag", "demo", "--wide"], &url, &dir);
+    assert!(
+        ok && out.lines().next().is_some_and(|h| h.contains("Einf")),
+        "{out}"
+    );
     let (ok, out, err) = run(&["highlight", "ls"], &url, &dir);
     assert!(
         ok && out.contains("demo-clover") && out.contains("demo-smiley"),

@@ -155,3 +155,21 @@ pub fn model_errors(model: &IsfModel, m: &Measurement) -> Result<Vec<proto::Chan
         })
         .collect())
 }
+
+/// `doc` with its errors measured again against `m`: SPEC §7 and Elog per channel for
+/// an ISF document ([`model_errors`]), the raw-sample errors and Elog for an analytic
+/// one ([`crate::analytic_fit::analytic_errors`]). What an edited document reports, and
+/// what a document stored before Elog existed is measured with.
+pub fn remeasure(doc: &mut proto::MaterialDocument, m: &Measurement) -> Result<()> {
+    match doc {
+        proto::MaterialDocument::Isf(d) => {
+            let model = IsfModel::from_material(d)?;
+            d.provenance.errors = model_errors(&model, m)?;
+        }
+        proto::MaterialDocument::Analytic(a) => {
+            let terms = crate::analytic_fit::models_of(a)?;
+            a.provenance.errors = crate::analytic_fit::analytic_errors(&terms, m)?;
+        }
+    }
+    Ok(())
+}

@@ -42,7 +42,7 @@ use objective::ChannelScorer;
 use base::fit_curves;
 use candidates::*;
 use errors::median_spread;
-pub use errors::{Errors, channel_errors, model_errors};
+pub use errors::{Errors, channel_errors, model_errors, remeasure};
 use form::{fit_form, fit_form_channels};
 pub use options::*;
 use select::*;

@@ -396,39 +396,72 @@ fn get_rgl(
     Ok(())
 }
 
-pub(crate) fn ls(
-    remote: &Remote,
-    tag: Option<&str>,
-    q: Option<&str>,
-    archived: bool,
-    stale: bool,
-) -> Result<()> {
+/// What `specula ls` lists, and how.
+pub(crate) struct LsArgs<'a> {
+    pub tag: Option<&'a str>,
+    pub q: Option<&'a str>,
+    pub archived: bool,
+    pub stale: bool,
+    pub sort: &'a str,
+    pub wide: bool,
+}
+
+/// The library as a table: Elog (SPEC §10) and its ratio to the measurement's (r, s)
+/// floor where known, E∞ with `--wide`.
+pub(crate) fn ls(remote: &Remote, args: &LsArgs<'_>) -> Result<()> {
     let client = remote.client();
-    let list = if stale {
-        client.stale_materials()?
+    let list = client.query_materials(&client::MaterialFilter {
+        tag: args.tag,
+        text: args.q,
+        archived: args.archived,
+        stale: args.stale,
+        sort: Some(args.sort),
+    })?;
+    print!("{}", ls_table(&list, args.wide));
+    Ok(())
+}
+
+/// [`ls`]'s table of `list`.
+pub(crate) fn ls_table(list: &[proto::MaterialSummary], wide: bool) -> String {
+    use std::fmt::Write as _;
+    let mut out = String::new();
+    let einf_head = if wide {
+        format!(" {:<10}", "Einf")
     } else {
-        client.list_materials(tag, q, archived)?
+        String::new()
     };
-    println!(
-        "{:<34} {:<4} {:<24} {:<8} {:<7} {:<10} tags",
-        "material", "ver", "name", "form", "coeffs", "Einf"
+    let _ = writeln!(
+        out,
+        "{:<34} {:<4} {:<24} {:<8} {:<7} {:<9} {:<7}{einf_head} tags",
+        "material", "ver", "name", "form", "coeffs", "Elog", "/floor"
     );
     for m in list {
-        println!(
-            "{:<34} {:<4} {:<24} {:<8} {:<7} {:<10.4e} {}",
+        let elog = m.elog.map_or("-".into(), client::elog_text);
+        let ratio = match (m.elog, m.elog_floor) {
+            (Some(e), Some(f)) => client::floor_ratio_text(e, f),
+            _ => None,
+        }
+        .unwrap_or_else(|| "-".into());
+        let einf = if wide {
+            format!(" {:<10.4e}", m.einf)
+        } else {
+            String::new()
+        };
+        let _ = writeln!(
+            out,
+            "{:<34} {:<4} {:<24} {:<8} {:<7} {elog:<9} {ratio:<7}{einf} {}",
             m.id,
             m.latest_version,
             m.name,
             format!("{:?}", m.form).to_lowercase(),
             m.coefficients,
-            m.einf,
             m.tags.join(","),
         );
         if let Some(why) = &m.stale_import {
-            println!("  ! {why} (`specula refit {}`)", m.id);
+            let _ = writeln!(out, "  ! {why} (`specula refit {}`)", m.id);
         }
     }
-    Ok(())
+    out
 }
 
 pub(crate) fn tag(remote: &Remote, id: &str, tags: &[String], remove: bool) -> Result<()> {

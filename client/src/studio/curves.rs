@@ -384,13 +384,21 @@ impl CurveEditor {
             .default_size(2.0 * PREVIEW_PX as f32 + 30.0)
             .show(ui, |ui| {
                 ui.heading("Fitted | edited");
-                if let Some(t) = &self.preview {
-                    let w = 2.0 * PREVIEW_PX as f32;
-                    ui.add(egui::Image::new(t).fit_to_exact_size(egui::vec2(w, w / 2.0)));
+                // Room held for the first render, so the buttons below never move
+                // when it lands.
+                let w = 2.0 * PREVIEW_PX as f32;
+                match &self.preview {
+                    Some(t) => {
+                        ui.add(egui::Image::new(t).fit_to_exact_size(egui::vec2(w, w / 2.0)));
+                    }
+                    None => {
+                        ui.add_sized([w, w / 2.0], egui::Spinner::new());
+                    }
                 }
-                if let Some(ms) = self.render_ms {
-                    ui.label(format!("rendered in {ms:.0} ms"));
-                }
+                ui.label(match self.render_ms {
+                    Some(ms) => format!("rendered in {ms:.0} ms"),
+                    None => "rendering…".into(),
+                });
                 ui.label(format!("{} steps", self.history.len()));
                 note_field(ui, &mut self.note, 2.0 * PREVIEW_PX as f32);
                 ui.horizontal(|ui| {

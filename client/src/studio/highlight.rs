@@ -377,8 +377,16 @@ impl Studio {
                     self.render_editor();
                 }
                 let side = side_px as f32;
-                if let Some(t) = &self.editor.preview {
-                    ui.add(egui::Image::new(t).fit_to_exact_size(egui::vec2(side, side)));
+                // The result's room is held while the first render runs, and every line
+                // below is shown from the start: nothing moves when a render lands (a
+                // button that moved under a click would miss it).
+                match &self.editor.preview {
+                    Some(t) => {
+                        ui.add(egui::Image::new(t).fit_to_exact_size(egui::vec2(side, side)));
+                    }
+                    None => {
+                        ui.add_sized([side, side], egui::Spinner::new());
+                    }
                 }
                 let zoom = ui
                     .checkbox(&mut self.editor.zoom, "Zoom to the highlight")
@@ -386,12 +394,14 @@ impl Studio {
                 if zoom.changed() {
                     self.render_editor();
                 }
-                if let Some(ms) = self.editor.render_ms {
-                    ui.label(format!("rendered in {ms:.0} ms"));
-                }
-                if let Some(ms) = self.editor.edit_ms {
-                    ui.label(format!("last edit {ms:.1} ms"));
-                }
+                ui.label(match self.editor.render_ms {
+                    Some(ms) => format!("rendered in {ms:.0} ms"),
+                    None => "rendering…".into(),
+                });
+                ui.label(match self.editor.edit_ms {
+                    Some(ms) => format!("last edit {ms:.1} ms"),
+                    None => "no edit yet".into(),
+                });
                 ui.label(super::library::plural(
                     self.editor.edits.len(),
                     "edit since the last save",

@@ -8,7 +8,7 @@ use std::sync::Arc;
 use eframe::egui;
 
 use super::highlight::Editor;
-use super::{FormFilter, Msg, OpenedSubject, Studio, Tab, describe};
+use super::{FormFilter, GridSort, Msg, OpenedSubject, Studio, Tab, describe};
 
 /// What the detail panel shows.
 #[derive(Debug, Clone)]
@@ -115,6 +115,8 @@ pub struct GridItem {
     pub item: ItemRef,
     pub name: String,
     pub latest_version: u32,
+    /// A material's Elog (SPEC §10) against its measurement, as the library lists it.
+    pub elog: Option<f64>,
 }
 
 /// The detail panel's text fields, for the item they were filled from.
@@ -175,18 +177,35 @@ impl Studio {
                 item: ItemRef::material(&m.id, None),
                 name: m.name.clone(),
                 latest_version: m.latest_version,
+                elog: m.elog,
             })
             .collect();
-        out.extend(
-            self.highlights
-                .iter()
-                .filter(|h| keep(&h.name, &h.tags) && form.keeps_highlights())
-                .map(|h| GridItem {
-                    item: ItemRef::highlight(&h.id, None),
-                    name: h.name.clone(),
-                    latest_version: h.latest_version,
-                }),
-        );
+        let mut highlights: Vec<GridItem> = self
+            .highlights
+            .iter()
+            .filter(|h| keep(&h.name, &h.tags) && form.keeps_highlights())
+            .map(|h| GridItem {
+                item: ItemRef::highlight(&h.id, None),
+                name: h.name.clone(),
+                latest_version: h.latest_version,
+                elog: None,
+            })
+            .collect();
+        // Stable sorts: equal keys keep the server's order (newest first).
+        match self.sort {
+            GridSort::Newest => {}
+            GridSort::Name => {
+                out.sort_by(|a, b| a.name.cmp(&b.name));
+                highlights.sort_by(|a, b| a.name.cmp(&b.name));
+            }
+            GridSort::Error => out.sort_by(|a, b| match (a.elog, b.elog) {
+                (Some(x), Some(y)) => x.total_cmp(&y),
+                (Some(_), None) => std::cmp::Ordering::Less,
+                (None, Some(_)) => std::cmp::Ordering::Greater,
+                (None, None) => std::cmp::Ordering::Equal,
+            }),
+        }
+        out.extend(highlights);
         out
     }
 
@@ -374,6 +393,17 @@ impl Studio {
                 })
                 .response
                 .labelled_by(label.id);
+            let label = ui.label("Order");
+            egui::ComboBox::from_id_salt("grid-order")
+                .selected_text(self.sort.label())
+                .show_ui(ui, |ui| {
+                    for o in GridSort::ALL {
+                        ui.selectable_value(&mut self.sort, o, o.label());
+                    }
+                })
+                .response
+                .on_hover_text("Error: by Elog, the rendering error against the measurement (SPEC §10), lowest first")
+                .labelled_by(label.id);
         });
     }
 
@@ -420,6 +450,9 @@ impl Studio {
                                 let name = ui.add(
                                     egui::Button::selectable(selected, g.name.as_str()).truncate(),
                                 );
+                                if let Some(elog) = g.elog {
+                                    ui.small(format!("Elog {}", crate::elog_text(elog)));
+                                }
                                 image.clicked() || name.clicked()
                             })
                             .inner
@@ -735,7 +768,7 @@ fn material_facts(ui: &mut egui::Ui, m: &proto::Material) {
                 ui.label(format!(
                     "{}: rendering error {}{}, typical {:.2e}, peak {:.2e}",
                     e.channel.name(),
-                    e.elog.map_or("-".into(), |v| format!("{v:.4}")),
+                    e.elog.map_or("-".into(), crate::elog_text),
                     e.elog_floor
                         .map_or(String::new(), |f| format!(" (best possible {f:.4})")),
                     e.e2,
@@ -782,7 +815,7 @@ fn material_facts(ui: &mut egui::Ui, m: &proto::Material) {
                 ui.label(format!(
                     "{}: rendering error {}, typical {:.2e}, peak {:.2e}",
                     e.channel.name(),
-                    e.elog.map_or("-".into(), |v| format!("{v:.4}")),
+                    e.elog.map_or("-".into(), crate::elog_text),
                     e.e2_raw,
                     e.einf_raw
                 ))

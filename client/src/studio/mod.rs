@@ -191,7 +191,7 @@ pub use browser::{Browse, Browsed, FileBrowser};
 pub use fit::{FitPhase, FitRun};
 pub use highlight::{Editor, Tool, plane_picture};
 pub use library::{Detail, DetailFields, GridItem, ItemChange, ItemKind, ItemRef, OpenAs};
-pub use settings::{FormFilter, Settings};
+pub use settings::{FormFilter, GridSort, Settings};
 
 /// The tabs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -239,6 +239,8 @@ pub struct Studio {
     last_refresh: Instant,
     /// The library's form filter.
     pub form: FormFilter,
+    /// The library grid's order.
+    pub sort: GridSort,
     pub viewer: Viewer,
     pub curves: Option<CurveEditor>,
     /// Why "Edit curves" could not open a material.
@@ -314,6 +316,7 @@ impl Studio {
             ctx: None,
             last_refresh: Instant::now(),
             form: FormFilter::Any,
+            sort: GridSort::Newest,
             viewer: Viewer::default(),
             curves: None,
             curves_error: None,

@@ -64,6 +64,33 @@ impl From<FormFilter> for String {
     }
 }
 
+/// The library grid's order. Materials come first, in this order, then highlights
+/// (newest first, or by name with [`GridSort::Name`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GridSort {
+    /// Newest first, as the server lists them.
+    #[default]
+    Newest,
+    Name,
+    /// By Elog (SPEC §10), lowest first: the material that renders closest to its
+    /// measurement leads; materials with no measurement to compare with go last.
+    Error,
+}
+
+impl GridSort {
+    pub const ALL: [GridSort; 3] = [GridSort::Newest, GridSort::Name, GridSort::Error];
+
+    /// What the combo box shows.
+    pub fn label(self) -> &'static str {
+        match self {
+            GridSort::Newest => "newest",
+            GridSort::Name => "name",
+            GridSort::Error => "error (Elog)",
+        }
+    }
+}
+
 /// What the Studio remembers between sessions.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default)]
@@ -71,6 +98,7 @@ pub struct Settings {
     pub search: String,
     pub tag: String,
     pub form: FormFilter,
+    pub sort: GridSort,
     pub fit_model: String,
     pub fit_coeffs: u32,
     pub view: ViewSettings,
@@ -83,6 +111,7 @@ impl Default for Settings {
             search: String::new(),
             tag: String::new(),
             form: FormFilter::Any,
+            sort: GridSort::Newest,
             fit_model: "isf".into(),
             fit_coeffs: 8,
             view: ViewSettings::default(),
@@ -130,6 +159,7 @@ impl Studio {
             search: self.search.clone(),
             tag: self.tag.clone(),
             form: self.form,
+            sort: self.sort,
             fit_model: self.fit_model.clone(),
             fit_coeffs: self.fit_coeffs,
             view: self.viewer.settings.clone(),
@@ -141,6 +171,7 @@ impl Studio {
         self.search = s.search.clone();
         self.tag = s.tag.clone();
         self.form = s.form;
+        self.sort = s.sort;
         self.fit_model = s.fit_model.clone();
         self.fit_coeffs = s.fit_coeffs.clamp(3, 20);
         self.viewer.settings = s.view.clone();

@@ -26,7 +26,7 @@ pub fn router() -> Router<AppState> {
     params(("tag" = Option<String>, Query, description = "Only materials with this tag"),
         ("q" = Option<String>, Query, description = "Text in name or description"),
         ("form" = Option<String>, Query, description = "curves, surface, bezier or analytic"),
-        ("sort" = Option<String>, Query, description = "created (default), name or error"),
+        ("sort" = Option<String>, Query, description = "created (default, newest first), name, or error: by Elog (SPEC §10), lowest first, materials without one (no measurement) last"),
         ("archived" = Option<bool>, Query, description = "true: the archived materials instead of the library (default false)"),
         ("stale" = Option<bool>, Query, description = "true: only the materials that must be refitted, made by an import since found wrong (their stale_import says why)")),
     responses((status = 200, description = "The library", body = Vec<proto::MaterialSummary>), (status = 400, description = "Invalid query", body = proto::Problem, content_type = "application/problem+json")))]
@@ -267,35 +267,20 @@ async fn checked_document(
     let bad = |e: String| AppError::BadDocument(e);
     check_renderable(&doc).map_err(bad)?;
     check_poles(&doc).map_err(bad)?;
-    match doc {
-        proto::MaterialDocument::Analytic(mut a) => {
-            let terms = brdf::analytic_fit::models_of(&a).map_err(|e| bad(e.to_string()))?;
-            if let Some(measurement) = &current.measurement {
-                let m = super::measurements::load_measurement(state, measurement).await?;
-                a.provenance.errors = tokio::task::spawn_blocking(move || {
-                    brdf::analytic_fit::analytic_errors(&terms, &m).map_err(|e| e.to_string())
-                })
-                .await
-                .map_err(|e| AppError::Internal(e.to_string()))?
-                .map_err(AppError::Internal)?;
-            }
-            Ok(proto::MaterialDocument::Analytic(a))
-        }
-        proto::MaterialDocument::Isf(mut d) => {
-            let model = brdf::model::IsfModel::from_material(&d).map_err(|e| bad(e.to_string()))?;
-            if let Some(measurement) = &current.measurement {
-                let m = super::measurements::load_measurement(state, measurement).await?;
-                let errors = tokio::task::spawn_blocking(move || {
-                    brdf::fit::model_errors(&model, &m).map_err(|e| e.to_string())
-                })
-                .await
-                .map_err(|e| AppError::Internal(e.to_string()))?
-                .map_err(AppError::Internal)?;
-                d.provenance.errors = errors;
-            }
-            Ok(proto::MaterialDocument::Isf(d))
-        }
+    if let proto::MaterialDocument::Analytic(a) = &doc {
+        brdf::analytic_fit::models_of(a).map_err(|e| bad(e.to_string()))?;
     }
+    let Some(measurement) = &current.measurement else {
+        return Ok(doc);
+    };
+    let m = super::measurements::load_measurement(state, measurement).await?;
+    tokio::task::spawn_blocking(move || {
+        let mut doc = doc;
+        brdf::fit::remeasure(&mut doc, &m).map(|()| doc)
+    })
+    .await
+    .map_err(|e| AppError::Internal(e.to_string()))?
+    .map_err(|e| AppError::Internal(e.to_string()))
 }
 
 /// An ISF document's σ finite, ≥ 0 and within ±[`limits::MAX_NUMBER`] over the whole

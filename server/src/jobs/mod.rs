@@ -8,6 +8,7 @@
 //! another process through the heartbeat). Events of fits that run in another process
 //! reach this one's streams through `watch_remote`, which polls the store.
 
+pub mod backfill;
 pub mod memory;
 pub mod remote_render;
 pub mod render;

@@ -129,6 +129,15 @@ pub struct NewHighlightVersion {
     pub note: String,
 }
 
+/// A version whose Elog is to be measured (see [`Store::elog_pending`]).
+#[derive(Debug, Clone)]
+pub struct ElogPending {
+    pub material: String,
+    pub version: u32,
+    pub measurement: String,
+    pub document: proto::MaterialDocument,
+}
+
 /// Filters of `GET /v1/materials`.
 #[derive(Debug, Clone, Default)]
 pub struct MaterialQuery {
@@ -379,6 +388,13 @@ pub trait Store: TeamStore + RenderQueue + std::fmt::Debug {
     /// Rows that listings skipped because they could not be decoded (`what id: why`),
     /// at most [`MAX_UNDECODABLE_REPORTED`] of them, for `/readyz`.
     fn undecodable_rows(&self) -> Vec<String>;
+    /// Latest versions whose document records no Elog (it predates Elog) while their
+    /// material has a measurement, and that were not measured since: what the server
+    /// measures once, in the background, after an upgrade (`jobs::backfill`).
+    fn elog_pending(&self) -> StoreFuture<'_, Vec<ElogPending>>;
+    /// Records the Elog and floor measured for a version [`Store::elog_pending`] gave
+    /// (`None`: it could not be measured); the version is not listed again either way.
+    fn set_elog(&self, id: &str, version: u32, elog: Option<(f64, f64)>) -> StoreFuture<'_, ()>;
     /// Applies a patch as a new version; `None` when the material does not exist.
     fn patch_material(&self, id: &str, patch: MaterialPatch) -> StoreFuture<'_, Option<Material>>;
     fn material_count(&self) -> StoreFuture<'_, u64>;

@@ -15,6 +15,7 @@ use sqlx::AnyPool;
 use sqlx::Row;
 
 mod connect;
+mod listing;
 mod renders;
 mod rows;
 mod teams;
@@ -25,8 +26,8 @@ use rows::{corrupt, encode, json};
 
 use super::blobs::{Blobs, Cache};
 use super::{
-    MaterialQuery, NewHighlightVersion, NewMaterial, Store, StoreError, StoreFuture, StoreResult,
-    new_id, now_ms,
+    ElogPending, MaterialQuery, NewHighlightVersion, NewMaterial, Store, StoreError, StoreFuture,
+    StoreResult, new_id, now_ms,
 };
 
 /// What `has_teams` remembers: a team exists (stays true), and when it last asked.
@@ -483,8 +484,8 @@ impl Store for SqlStore {
                     .execute(&mut *tx)
                     .await?;
                     sqlx::query(
-                        "INSERT INTO material_versions (material_id, version, name, description, tags, document, report, created_ms, note) \
-                         VALUES ($1, 1, $2, $3, $4, $5, $6, $7, $8)",
+                        "INSERT INTO material_versions (material_id, version, name, description, tags, document, report, created_ms, note, listing) \
+                         VALUES ($1, 1, $2, $3, $4, $5, $6, $7, $8, $9)",
                     )
                     .bind(&id)
                     .bind(&m.name)
@@ -494,6 +495,7 @@ impl Store for SqlStore {
                     .bind(m.report.as_ref().map(|r| encode("material report", r)).transpose()?)
                     .bind(now)
                     .bind(&m.note)
+                    .bind(listing::listing_column(&m.document, m.report.as_ref())?)
                     .execute(&mut *tx)
                     .await?;
                     id
@@ -537,95 +539,16 @@ impl Store for SqlStore {
     }
 
     fn materials(&self, q: MaterialQuery) -> StoreFuture<'_, Vec<MaterialSummary>> {
-        Box::pin(async move {
-            let rows = sqlx::query(
-                "SELECT m.id, m.measurement_id, m.team_id, m.shared, m.archived, m.form, m.latest_version, v.version, v.name, v.description, v.tags, \
-                 v.document, v.report, v.note, v.created_ms FROM materials m JOIN material_versions v \
-                 ON v.material_id = m.id AND v.version = m.latest_version ORDER BY m.created_ms DESC, m.id",
-            )
-            .fetch_all(&self.pool)
-            .await?;
-            let mut out = Vec::new();
-            for row in &rows {
-                let m = match Self::material_from_row(row) {
-                    Ok(m) => m,
-                    Err(e) => {
-                        let id: String = row.try_get("id").unwrap_or_default();
-                        self.skip_row("material", &id, &e);
-                        continue;
-                    }
-                };
-                if q.tag
-                    .as_ref()
-                    .is_some_and(|t| !m.tags.iter().any(|x| x == t))
-                {
-                    continue;
-                }
-                if q.form.is_some_and(|f| f != m.form) || m.archived != q.archived {
-                    continue;
-                }
-                if q.stale && m.stale_import.is_none() {
-                    continue;
-                }
-                if let Some(viewer) = &q.viewer
-                    && !(m.shared || m.team.is_none() || m.team.as_ref() == Some(viewer))
-                {
-                    continue;
-                }
-                if let Some(text) = &q.text {
-                    let t = text.to_lowercase();
-                    if !m.name.to_lowercase().contains(&t)
-                        && !m.description.to_lowercase().contains(&t)
-                    {
-                        continue;
-                    }
-                }
-                // ISF: E∞ over cluster medians, as the fit reports it; analytic fits
-                // report raw-sample errors only.
-                let (einf, coefficients) = match &m.document {
-                    proto::MaterialDocument::Isf(d) => (
-                        d.provenance
-                            .errors
-                            .iter()
-                            .map(|e| e.einf)
-                            .fold(0.0f64, f64::max),
-                        m.report.as_ref().map_or_else(
-                            || {
-                                brdf::model::IsfModel::from_material(d).map_or(0, |model| {
-                                    (0..3).map(|c| model.coefficient_count(c) as u32).sum()
-                                })
-                            },
-                            |r| r.coefficients,
-                        ),
-                    ),
-                    proto::MaterialDocument::Analytic(d) => {
-                        (m.document.einf_raw(), d.provenance.parameters)
-                    }
-                };
-                out.push(MaterialSummary {
-                    id: m.id,
-                    latest_version: m.latest_version,
-                    name: m.name,
-                    description: m.description,
-                    tags: m.tags,
-                    form: m.form,
-                    coefficients,
-                    einf,
-                    shared: m.shared,
-                    archived: m.archived,
-                    created_ms: m.created_ms,
-                    stale_import: m.stale_import,
-                });
-            }
-            match q.sort.as_deref() {
-                Some("name") => out.sort_by(|a, b| a.name.cmp(&b.name).then(a.id.cmp(&b.id))),
-                Some("error") => {
-                    out.sort_by(|a, b| a.einf.total_cmp(&b.einf).then(a.id.cmp(&b.id)))
-                }
-                _ => {}
-            }
-            Ok(out)
-        })
+        Box::pin(self.list_materials(q))
+    }
+
+    fn elog_pending(&self) -> StoreFuture<'_, Vec<ElogPending>> {
+        Box::pin(self.elog_pending_rows())
+    }
+
+    fn set_elog(&self, id: &str, version: u32, elog: Option<(f64, f64)>) -> StoreFuture<'_, ()> {
+        let id = id.to_string();
+        Box::pin(async move { self.set_listing_elog(&id, version, elog).await })
     }
 
     fn patch_material(&self, id: &str, patch: MaterialPatch) -> StoreFuture<'_, Option<Material>> {
@@ -633,7 +556,7 @@ impl Store for SqlStore {
         Box::pin(async move {
             let mut tx = self.begin_write().await?;
             let row = sqlx::query(
-                "SELECT v.version, v.name, v.description, v.tags, v.document, v.report FROM materials m \
+                "SELECT v.version, v.name, v.description, v.tags, v.document, v.report, v.listing FROM materials m \
                  JOIN material_versions v ON v.material_id = m.id AND v.version = m.latest_version WHERE m.id = $1",
             )
             .bind(&id)
@@ -659,35 +582,49 @@ impl Store for SqlStore {
             // the old one, so the edited version has none.
             // A revert restores an earlier version's document and the report of the fit
             // that made it.
-            let (document, report, form): (String, Option<String>, Option<&str>) = match (
-                &patch.document,
-                patch.revert_to,
-            ) {
-                (Some(doc), _) => (
-                    encode("material document", doc)?,
-                    None,
-                    Some(doc.form().as_str()),
-                ),
-                (None, Some(to)) => {
-                    let old = sqlx::query(
-                            "SELECT document, report FROM material_versions WHERE material_id = $1 AND version = $2",
+            // The listing goes with the document: computed for a new one, kept otherwise.
+            let (document, report, form, listing): (String, Option<String>, Option<&str>, _) =
+                match (&patch.document, patch.revert_to) {
+                    (Some(doc), _) => (
+                        encode("material document", doc)?,
+                        None,
+                        Some(doc.form().as_str()),
+                        Some(listing::listing_column(doc, None)?),
+                    ),
+                    (None, Some(to)) => {
+                        let old = sqlx::query(
+                            "SELECT document, report, listing FROM material_versions WHERE material_id = $1 AND version = $2",
                         )
                         .bind(&id)
                         .bind(i64::from(to))
                         .fetch_optional(&mut *tx)
                         .await?;
-                    let Some(old) = old else { return Ok(None) };
-                    let document: String = old.try_get("document")?;
-                    let form =
-                        json::<proto::MaterialDocument>("material document", &document)?.form();
-                    (document, old.try_get("report")?, Some(form.as_str()))
-                }
-                (None, None) => (row.try_get("document")?, row.try_get("report")?, None),
+                        let Some(old) = old else { return Ok(None) };
+                        let document: String = old.try_get("document")?;
+                        let form =
+                            json::<proto::MaterialDocument>("material document", &document)?.form();
+                        (
+                            document,
+                            old.try_get("report")?,
+                            Some(form.as_str()),
+                            old.try_get::<Option<String>, _>("listing")?,
+                        )
+                    }
+                    (None, None) => (
+                        row.try_get("document")?,
+                        row.try_get("report")?,
+                        None,
+                        row.try_get::<Option<String>, _>("listing")?,
+                    ),
+                };
+            let listing = match listing {
+                Some(listing) => listing,
+                None => listing::listing_of_stored(&document, report.as_deref())?,
             };
             let next = version + 1;
             sqlx::query(
-                "INSERT INTO material_versions (material_id, version, name, description, tags, document, report, created_ms, note) \
-                 VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9)",
+                "INSERT INTO material_versions (material_id, version, name, description, tags, document, report, created_ms, note, listing) \
+                 VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10)",
             )
             .bind(&id)
             .bind(next)
@@ -698,6 +635,7 @@ impl Store for SqlStore {
             .bind(&report)
             .bind(now_ms())
             .bind(patch.note.as_deref().unwrap_or(""))
+            .bind(&listing)
             .execute(&mut *tx)
             .await?;
             sqlx::query(

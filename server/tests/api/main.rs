@@ -19,6 +19,7 @@ use common::*;
 mod exports;
 mod highlights;
 mod jobs;
+mod listing;
 mod materials;
 mod measurements;
 mod previews;

@@ -18,6 +18,37 @@ fn the_studio_browses_fits_and_edits_against_a_real_server() {
         s.materials.len() >= 4 && s.highlights.len() >= 3
     });
     harness.get_by_label("demo-clover");
+    // The grid orders by Elog as the library's sort=error does, and shows it.
+    harness.get_by_label("Order").click();
+    harness.run_ok();
+    harness.get_by_label("error (Elog)").click();
+    harness.run_ok();
+    assert_eq!(harness.state().sort, client::studio::GridSort::Error);
+    let by_error: Vec<String> = client::Client::new(&url, None)
+        .query_materials(&client::MaterialFilter {
+            sort: Some("error"),
+            ..Default::default()
+        })
+        .expect("the library by error")
+        .into_iter()
+        .map(|m| m.name)
+        .collect();
+    let grid: Vec<String> = harness
+        .state()
+        .visible_items()
+        .into_iter()
+        .filter(|g| g.elog.is_some())
+        .map(|g| g.name)
+        .collect();
+    assert_eq!(
+        grid, by_error,
+        "every demo material has an Elog, in the API's order"
+    );
+    assert!(
+        harness.query_all_by_label_contains("Elog ").count() >= by_error.len(),
+        "each material's Elog is shown under its thumbnail"
+    );
+    harness.state_mut().sort = client::studio::GridSort::Newest;
     // Search narrows the grid.
     type_into(&mut harness, "Search", "gold");
     assert_eq!(harness.state().visible_items().len(), 1);

@@ -264,6 +264,13 @@ fn versions_are_true_and_the_library_answers_clicks() {
     harness.get_by_label("Edit this highlight").click();
     harness.run_ok();
     assert_eq!(harness.state().editor.revert_to, Some(1));
+    // Nothing moves when the editor's render lands: a click aimed at Save while it
+    // rendered used to hit the result image instead, and the save never happened.
+    let save_at = harness.get_by_label("Save to library").rect();
+    wait(&mut harness, "the editor's render", |s| {
+        s.editor.preview.is_some() && s.editor.render_ms.is_some()
+    });
+    assert_eq!(harness.get_by_label("Save to library").rect(), save_at);
     harness.get_by_label("Glossier").click();
     harness.run_ok();
     harness.get_by_label("Save to library").click();

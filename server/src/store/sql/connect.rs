@@ -102,14 +102,16 @@ impl SqlStore {
                 blobs::restrict(&path, 0o600);
             }
         }
-        Ok(SqlStore {
+        let store = SqlStore {
             pool,
             dialect,
             database_url: url,
             blobs,
             teams: Default::default(),
             undecodable: Default::default(),
-        })
+        };
+        super::listing::fill_missing(&store).await?;
+        Ok(store)
     }
 
     /// The database URL this store was opened on (it may hold credentials).

@@ -25,8 +25,8 @@ pub(super) async fn insert_refit(
     .ok_or_else(|| corrupt("material", "the material a refit replaces is gone"))?;
     let next = row.try_get::<i64, _>("version")? + 1;
     sqlx::query(
-        "INSERT INTO material_versions (material_id, version, name, description, tags, document, report, created_ms, note) \
-         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9)",
+        "INSERT INTO material_versions (material_id, version, name, description, tags, document, report, created_ms, note, listing) \
+         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10)",
     )
     .bind(target)
     .bind(next)
@@ -37,6 +37,7 @@ pub(super) async fn insert_refit(
     .bind(m.report.as_ref().map(|r| encode("material report", r)).transpose()?)
     .bind(now)
     .bind(&m.note)
+    .bind(super::listing::listing_column(&m.document, m.report.as_ref())?)
     .execute(&mut **tx)
     .await?;
     sqlx::query("UPDATE materials SET latest_version = $2, form = $3 WHERE id = $1")
