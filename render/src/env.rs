@@ -69,8 +69,21 @@ impl EnvMap {
             path: path.to_string(),
             reason,
         };
+        if path.trim().is_empty() {
+            return Err(err(
+                "no file given: type the path of an .hdr or .exr file, or browse to one".into(),
+            ));
+        }
+        // What the OS says about a missing file ("No such file or directory (os error
+        // 2)") is said in words.
         let img = image::ImageReader::open(path)
-            .map_err(|e| err(e.to_string()))?
+            .map_err(|e| match e.kind() {
+                std::io::ErrorKind::NotFound => err("there is no such file".into()),
+                std::io::ErrorKind::PermissionDenied => {
+                    err("the file cannot be read (permission denied)".into())
+                }
+                _ => err(e.to_string()),
+            })?
             .with_guessed_format()
             .map_err(|e| err(e.to_string()))?
             .decode()
@@ -298,6 +311,20 @@ pub fn pool_index(x: u32, y: u32, k: u32, pool: u32) -> u32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_missing_or_empty_path_is_said_in_words() {
+        let empty = EnvMap::from_file("  ").expect_err("empty").to_string();
+        assert!(empty.contains("no file given"), "{empty}");
+        let missing = EnvMap::from_file("/nonexistent/sky.hdr")
+            .expect_err("missing")
+            .to_string();
+        assert!(
+            missing.contains("/nonexistent/sky.hdr") && missing.contains("no such file"),
+            "{missing}"
+        );
+        assert!(!missing.contains("os error"), "{missing}");
+    }
 
     #[test]
     fn uv_round_trips() {

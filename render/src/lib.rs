@@ -55,7 +55,12 @@ pub struct Frame {
 impl Frame {
     /// The display-encoded PNG.
     pub fn png(&self) -> Result<Vec<u8>> {
-        post::encode_png(&self.image.to_srgb8(self.exposure_ev))
+        self.png_toned(ToneMap::Clamp)
+    }
+
+    /// The display-encoded PNG, colours brighter than white shown as `tone` says.
+    pub fn png_toned(&self, tone: ToneMap) -> Result<Vec<u8>> {
+        post::encode_png(&self.image.to_srgb8_toned(self.exposure_ev, tone))
     }
 }
 

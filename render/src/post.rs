@@ -63,6 +63,25 @@ pub enum ToneMap {
     KeepHue,
 }
 
+impl ToneMap {
+    /// How a scene is shown: a scene whose every object is a highlight asset keeps its
+    /// hue, as the Studio's highlight editor shows it (a gold highlight brighter than
+    /// white stays gold in its library thumbnail); every other scene is clamped.
+    pub fn for_scene(scene: &proto::Scene) -> ToneMap {
+        let highlight = |m: &proto::MaterialRef| {
+            matches!(
+                m,
+                proto::MaterialRef::Highlight { .. } | proto::MaterialRef::InlineHighlight { .. }
+            )
+        };
+        if !scene.objects.is_empty() && scene.objects.iter().all(|o| highlight(&o.material)) {
+            ToneMap::KeepHue
+        } else {
+            ToneMap::Clamp
+        }
+    }
+}
+
 /// PNG bytes of an 8-bit image.
 pub fn encode_png(img: &RgbaImage) -> Result<Vec<u8>> {
     let mut out = Vec::new();
@@ -436,5 +455,40 @@ mod tests {
         let top = label(f64::from(d.heat_scale));
         assert_eq!(top, "0.25", "the difference is 0.25 everywhere");
         assert!(lit(3 * w - 20 * k, 3 * w - k), "the top on the right");
+    }
+
+    #[test]
+    fn only_a_scene_of_highlights_keeps_its_hue() {
+        let object = |material| proto::SceneObject {
+            geometry: proto::Geometry::Sphere,
+            material,
+            translate_world: [0.0; 3],
+            scale: 1.0,
+        };
+        let scene = |objects| proto::Scene {
+            width_px: 8,
+            height_px: 8,
+            camera: proto::Camera::default(),
+            lights: Vec::new(),
+            objects,
+            background_rgb: [0.0; 3],
+        };
+        let highlight = || proto::MaterialRef::Highlight {
+            id: "h".to_string().into(),
+            version: None,
+        };
+        let material = || proto::MaterialRef::Library {
+            id: "m".to_string().into(),
+            version: None,
+        };
+        assert_eq!(
+            ToneMap::for_scene(&scene(vec![object(highlight())])),
+            ToneMap::KeepHue
+        );
+        assert_eq!(
+            ToneMap::for_scene(&scene(vec![object(highlight()), object(material())])),
+            ToneMap::Clamp
+        );
+        assert_eq!(ToneMap::for_scene(&scene(Vec::new())), ToneMap::Clamp);
     }
 }

@@ -355,7 +355,7 @@ impl CurveEditor {
                 self.base_version = m.version;
                 self.opened_version = m.version;
                 self.note.clear();
-                self.status = Some(format!("Saved as version {} of {}", m.version, m.id));
+                self.status = Some(format!("Saved as version {} of {}", m.version, m.name));
                 if let proto::MaterialDocument::Isf(doc) = &m.document
                     && doc.form == proto::Form::Curves
                     && let Ok(fitted) = IsfModel::from_material(doc)

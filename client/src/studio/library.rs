@@ -761,7 +761,9 @@ fn material_facts(ui: &mut egui::Ui, m: &proto::Material) {
     }
     ui.label(format!("form {}", m.form.as_str()));
     let tip = "Rendering error: Elog, the cosine-weighted RMS of log(1 + ρ cos θᵢ) (SPEC §10). \
-               Typical error: E2, the RMS of σ. Peak error: E∞, the largest |σ error|.";
+               The (r, s) floor: the Elog of the best piecewise-constant function of (r, s) on \
+               the floor's grid; a material can come under it where its shape follows the data \
+               between grid cells. Typical error: E2, the RMS of σ. Peak error: E∞, the largest |σ error|.";
     match &m.document {
         proto::MaterialDocument::Isf(d) => {
             for e in &d.provenance.errors {
@@ -769,8 +771,10 @@ fn material_facts(ui: &mut egui::Ui, m: &proto::Material) {
                     "{}: rendering error {}{}, typical {:.2e}, peak {:.2e}",
                     e.channel.name(),
                     e.elog.map_or("-".into(), crate::elog_text),
-                    e.elog_floor
-                        .map_or(String::new(), |f| format!(" (best possible {f:.4})")),
+                    e.elog_floor.map_or(String::new(), |f| format!(
+                        " (the (r, s) floor {})",
+                        crate::elog_text(f)
+                    )),
                     e.e2,
                     e.einf
                 ))
@@ -833,7 +837,7 @@ fn material_facts(ui: &mut egui::Ui, m: &proto::Material) {
             ));
             if let (Some(elog), Some(floor)) = (r.elog, r.elog_floor) {
                 ui.label(format!(
-                    "renders {:.2}x the best possible error of any (r, s) function",
+                    "renders {:.2}x the (r, s) floor, the error of the best function of (r, s) alone",
                     elog / floor.max(f64::MIN_POSITIVE)
                 ))
                 .on_hover_text(format!("Elog {elog:.4}; the (r, s) floor {floor:.4}"));

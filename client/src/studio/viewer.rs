@@ -602,14 +602,20 @@ impl Viewer {
             {
                 self.request_compare(worker);
             }
+            // An analytic model has no σ(r, s) to plot: offered for ISF materials only,
+            // rather than answered by a 400 at the bottom of the window.
+            let isf = material && self.analytic.is_none();
+            let no_isf = "An analytic model has no σ(r, s) to plot: its parameters are above";
             if ui
-                .add_enabled(material, egui::Button::new("ISF heat map"))
+                .add_enabled(isf, egui::Button::new("ISF heat map"))
+                .on_disabled_hover_text(no_isf)
                 .clicked()
             {
                 self.request_plot(worker, "isf");
             }
             if ui
-                .add_enabled(material, egui::Button::new("Boundary curves"))
+                .add_enabled(isf, egui::Button::new("Boundary curves"))
+                .on_disabled_hover_text(no_isf)
                 .clicked()
             {
                 self.request_plot(worker, "curves");

@@ -215,6 +215,12 @@ fn cache_key(
         .part(kind.as_bytes())
         .part(renderer.as_bytes())
         .part(&scene_json);
+    // A scene of highlights is drawn keeping its hue (`ToneMap::for_scene`) since it
+    // was clamped white: its key says so, and every other key is as it was.
+    let key = match render::ToneMap::for_scene(scene) {
+        render::ToneMap::KeepHue => key.part(b"tone-keep-hue"),
+        render::ToneMap::Clamp => key,
+    };
     // The references' hashes follow as they are, as the key has always had them.
     Ok(resolved
         .hashes
@@ -347,6 +353,7 @@ async fn render_scene(
     }
     // Validate before queueing, so a bad scene is a 400 and not a queued failure.
     let mut prepared = render::prepare(&scene, &resolved, FileAccess::Denied)?;
+    let tone = render::ToneMap::for_scene(&scene);
     if let Target::Remote { .. } = target {
         let request = RenderRequest {
             scene,
@@ -363,7 +370,7 @@ async fn render_scene(
         .renders
         .render(&key, move |r, cancel| {
             let frame = r.render_cancellable(&prepared, cancel)?;
-            let png = frame.png()?;
+            let png = frame.png_toned(tone)?;
             Ok((png, frame.stats))
         })
         .await?;

@@ -261,10 +261,11 @@ impl RenderWorkers {
         let resolved = request.resolve(&*self.store).await?;
         let mut prepared = render::prepare(&request.scene, &resolved, FileAccess::Denied)?;
         cap_progressive(self.max_spp, &mut prepared);
+        let tone = render::ToneMap::for_scene(&request.scene);
         let (renderer, cancel) = (Arc::clone(&self.renderer), cancel.clone());
         tokio::task::spawn_blocking(move || {
             let frame = renderer.render_cancellable(&prepared, &cancel)?;
-            let png = frame.png()?;
+            let png = frame.png_toned(tone)?;
             Ok((png, frame.stats))
         })
         .await

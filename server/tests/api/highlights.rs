@@ -253,3 +253,59 @@ async fn an_archived_highlight_leaves_the_list_and_stays_readable_by_id() {
         String::from_utf8_lossy(&body)
     );
 }
+
+/// A gold highlight is gold in its preview (the library's thumbnail), as in the
+/// Studio's editor: where it is brighter than white its hue is kept, not clamped white
+/// (#38, item 4).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_gold_highlight_previews_gold_not_white() {
+    let st = state("gold-highlight", |_| {}).await;
+    let (status, _, body) = send(
+        &st,
+        json_req(
+            "POST",
+            "/v1/highlights",
+            serde_json::json!({"preset": "star"}),
+        ),
+    )
+    .await;
+    assert_eq!(
+        status,
+        StatusCode::CREATED,
+        "{}",
+        String::from_utf8_lossy(&body)
+    );
+    let star: proto::HighlightRecord = serde_json::from_slice(&body).expect("record");
+    let gold = [1.0, 0.7, 0.1];
+    let (status, _, body) = send(
+        &st,
+        json_req(
+            "PATCH",
+            &format!("/v1/highlights/{}", star.id),
+            serde_json::json!({"edits": [{"op": "gradient", "kind": "polar", "layer": "colour",
+                "stops": [{"at": 0.0, "rgb": gold}, {"at": 1.0, "rgb": gold}]}]}),
+        ),
+    )
+    .await;
+    assert_eq!(status, StatusCode::OK, "{}", String::from_utf8_lossy(&body));
+    let (status, _, png) = send(
+        &st,
+        get(&format!(
+            "/v1/highlights/{}/preview.png?size=96&light=sun",
+            star.id
+        )),
+    )
+    .await;
+    assert_eq!(status, StatusCode::OK, "{}", String::from_utf8_lossy(&png));
+    let img = image::load_from_memory(&png).expect("png").to_rgba8();
+    // The highlight's brightest pixels: saturated in red, and gold, not white.
+    let peak: Vec<[u8; 4]> = img.pixels().map(|p| p.0).filter(|p| p[0] == 255).collect();
+    assert!(
+        !peak.is_empty(),
+        "the highlight is brighter than white somewhere"
+    );
+    let whites = peak.iter().filter(|p| p[2] > 200).count();
+    assert_eq!(whites, 0, "{whites} of {} peak pixels white", peak.len());
+    let mean_blue = peak.iter().map(|p| f64::from(p[2])).sum::<f64>() / peak.len() as f64;
+    assert!(mean_blue < 160.0, "gold, not white: mean blue {mean_blue}");
+}

@@ -177,6 +177,13 @@ fn the_studio_browses_fits_and_edits_against_a_real_server() {
     let api = client::Client::new(&url, None);
     let v2 = api.material(&id, None).expect("v2");
     assert_eq!((v2.version, v2.form), (2, proto::Form::Bezier));
+    // The save is said by the material's name, not its id.
+    let said = harness
+        .state()
+        .curves
+        .as_ref()
+        .and_then(|c| c.status.clone());
+    assert_eq!(said, Some(format!("Saved as version 2 of {}", v2.name)));
     let errors = &v2.document.isf().expect("isf").provenance.errors;
     assert!(errors.iter().all(|e| e.einf.is_finite()), "{errors:?}");
     harness.get_by_label("Refit to rational").click();

@@ -306,6 +306,14 @@ fn versions_are_true_and_the_library_answers_clicks() {
     click_then(&mut harness, "View in 3-D", "the sliders", |s| {
         s.tab == Tab::Viewer && s.viewer.analytic.is_some() && s.viewer.spp_shown > 0
     });
+    // No ISF plot is offered for an analytic model (it used to answer a 400).
+    for plot in ["ISF heat map", "Boundary curves"] {
+        use egui_kittest::kittest::NodeT as _;
+        assert!(
+            harness.get_by_label(plot).accesskit_node().is_disabled(),
+            "{plot} is offered for an analytic material"
+        );
+    }
     let renders = harness.state().viewer.renders;
     let slider = harness.get_by_label("alpha").rect();
     drag(
