@@ -82,7 +82,9 @@ install() {
   cleanups+=("rm -f '$venv_log' '$venv_log.err'")
   ( ./scripts/venv.sh openapi "openapi-spec-validator==0.9.0" \
     && ./scripts/venv.sh moto "moto[server]==5.2.7" \
-    && ./scripts/venv.sh mitsuba "mitsuba==3.9.1" "numpy==2.4.6" ) > "$venv_log" 2> "$venv_log.err" &
+    && ./scripts/venv.sh mitsuba "mitsuba==3.9.1" "numpy==2.4.6" \
+    && ./scripts/venv.sh interchange "materialx==1.39.5" "usd-core==26.11" \
+    && ./scripts/npm-tool.sh gltf-validator "gltf-validator@2.0.0-dev.3.10" ) > "$venv_log" 2> "$venv_log.err" &
   venv_pid=$!
   rustup component add rustfmt clippy >/dev/null 2>&1 || true
 }
@@ -119,6 +121,8 @@ venvs_ready() {
   fi
   oas_venv=$(sed -n 1p "$venv_log")
   mitsuba_venv=$(sed -n 3p "$venv_log")
+  interchange_venv=$(sed -n 4p "$venv_log")
+  gltf_validator_dir=$(sed -n 5p "$venv_log")
 }
 step "venvs ready" venvs_ready
 step "openapi validator" "$oas_venv/bin/openapi-spec-validator" --schema 3.1 docs/openapi.json
@@ -179,6 +183,18 @@ reference_renderer() {
     --out "${SPECULA_VALIDATION_DIR:-$target_dir/validation}"
 }
 step "reference renderer (Mitsuba 3)" reference_renderer
+
+# Exports that studio tools load, checked by those tools: every demo material of a
+# fresh server and every shared real file, as MaterialX (validate() with the standard
+# libraries, GLSL generation), glTF (the Khronos glTF-Validator: 0 errors, 0 warnings)
+# and USD (usd-core's UsdValidation; the MaterialX network against MaterialX's node
+# definitions); tests/reference/exports_check.py, figures in docs/exports.md.
+exports_checked() {
+  "$interchange_venv/bin/python" tests/reference/exports_check.py \
+    --bin "$target_dir/debug" --data ../shared/data --node-modules "$gltf_validator_dir" \
+    --out "${SPECULA_VALIDATION_DIR:-$target_dir/validation}"
+}
+step "exports through their tools" exports_checked
 
 # The feature matrix's tests: the library's tests and the DCA's with each LP backend
 # alone, on the build above, as a build with that backend alone runs them

@@ -17,6 +17,7 @@ pub mod fit;
 pub mod geometry;
 pub mod highlight;
 pub mod highlight_asset;
+pub mod interchange;
 pub mod isf;
 pub mod lp;
 pub mod measured;

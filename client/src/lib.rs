@@ -288,6 +288,47 @@ impl Client {
         Ok(self.finish_bytes(&url, result)?.bytes)
     }
 
+    /// The material's OpenPBR Surface approximation, with its Elog beside the
+    /// material's own (`GET /v1/materials/{id}/interchange`).
+    pub fn interchange(&self, id: &str, version: Option<u32>) -> Result<proto::Interchange> {
+        let mut path = format!("/v1/materials/{}/interchange", percent_encode(id));
+        if let Some(v) = version {
+            path.push_str(&format!("?version={v}"));
+        }
+        self.get_json(&path)
+    }
+
+    /// The material's approximation as a file studio tools load
+    /// (`GET /v1/materials/{id}/export/{format}`): `mtlx` (with `shader`
+    /// `standard_surface` for older MaterialX), `gltf` or `usd`.
+    pub fn export_file(
+        &self,
+        id: &str,
+        version: Option<u32>,
+        format: &str,
+        shader: Option<&str>,
+    ) -> Result<Vec<u8>> {
+        let mut path = format!(
+            "/v1/materials/{}/export/{}",
+            percent_encode(id),
+            percent_encode(format)
+        );
+        let mut query = Vec::new();
+        if let Some(v) = version {
+            query.push(format!("version={v}"));
+        }
+        if let Some(s) = shader {
+            query.push(format!("shader={}", percent_encode(s)));
+        }
+        if !query.is_empty() {
+            path.push('?');
+            path.push_str(&query.join("&"));
+        }
+        let url = self.url(&path);
+        let result = self.auth(self.agent.get(&url)).call();
+        Ok(self.finish_bytes(&url, result)?.bytes)
+    }
+
     fn get_json<T: serde::de::DeserializeOwned>(&self, path: &str) -> Result<T> {
         let url = self.url(path);
         let result = self.auth(self.agent.get(&url)).call();

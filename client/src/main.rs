@@ -8,12 +8,14 @@
 mod highlight;
 mod cli {
     pub(crate) mod files;
+    pub(crate) mod interchange;
     pub(crate) mod local;
     pub(crate) mod preview;
     pub(crate) mod remote;
 }
 
 use cli::files::*;
+use cli::interchange::*;
 use cli::local::*;
 use cli::preview::*;
 use cli::remote::*;
@@ -82,7 +84,11 @@ enum Command {
         version: Option<u32>,
         /// json, rgl (an RGL .bsdf tensor file, as Mitsuba 3's `measured` plugin loads:
         /// a material file or a measurement file here, a library material on the server),
-        /// or shader code: wgsl, glsl, hlsl, brdf-explorer (Disney BRDF Explorer's .brdf).
+        /// shader code: wgsl, glsl, hlsl, brdf-explorer (Disney BRDF Explorer's .brdf); or,
+        /// through the material's OpenPBR Surface approximation (its Elog is printed
+        /// beside the material's own): mtlx (MaterialX 1.39, open_pbr_surface),
+        /// mtlx-standard (standard_surface), gltf (a .glb sphere), usd (.usda), or
+        /// openpbr (the approximation as JSON).
         #[arg(long, default_value = "json")]
         format: String,
         /// Write only the ISF material document (what `specula eval` reads).

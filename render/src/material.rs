@@ -121,6 +121,33 @@ impl RenderMaterial {
         )?)
     }
 
+    /// The material's OpenPBR Surface approximation ([`brdf::interchange`]), fitted on
+    /// its measurement's directions where it has one (and judged against it there).
+    pub fn interchange(
+        &self,
+        measurement: Option<&brdf::Measurement>,
+        own_elog: Option<f64>,
+        hint: brdf::interchange::Hint,
+    ) -> proto::Interchange {
+        brdf::interchange::approximate(&brdf::interchange::Source::Material {
+            brdf: &|l, v| self.brdf(l, v),
+            measurement,
+            own_elog,
+            hint,
+        })
+    }
+
+    /// A library document's approximation: its own Elog (against `measurement`) beside
+    /// the approximation's, and the exact mappings its analytic model allows.
+    pub fn interchange_of_document(
+        doc: &MaterialDocument,
+        measurement: Option<&brdf::Measurement>,
+    ) -> Result<proto::Interchange> {
+        let material = Self::from_document(doc)?;
+        let own = measurement.and(doc.elog().0);
+        Ok(material.interchange(measurement, own, brdf::interchange::Hint::of_document(doc)))
+    }
+
     /// Short, stable description of the shader structure, e.g. `isf curves chebyshev`.
     pub fn kind(&self) -> String {
         match self {

@@ -48,33 +48,6 @@ pub fn job_system(store: Arc<dyn Store>, config: &Config) -> Arc<Jobs> {
 
 /// Opens the store, requeues interrupted jobs, starts the workers and, on a first
 /// start, seeds the demo library in the background.
-/// A refit job writes the next version of an existing material from a worker, outside
-/// any handler: when a job succeeds, the cached bodies of its material are forgotten
-/// (a new material has none, so forgetting it costs a map lookup). A lagging listener
-/// forgets every body.
-fn forget_refitted_bodies(state: &AppState) {
-    let mut events = state.jobs.subscribe();
-    let bodies = Arc::clone(&state.bodies);
-    tokio::spawn(async move {
-        use tokio::sync::broadcast::error::RecvError;
-        loop {
-            match events.recv().await {
-                Ok((
-                    _,
-                    proto::JobEvent::State {
-                        state: proto::JobState::Succeeded,
-                        material: Some(id),
-                        ..
-                    },
-                )) => bodies.forget(&id),
-                Ok(_) => {}
-                Err(RecvError::Lagged(_)) => bodies.forget_all(),
-                Err(RecvError::Closed) => break,
-            }
-        }
-    });
-}
-
 pub async fn build(config: Config) -> Result<AppState, StoreError> {
     let store = open_store(&config).await?;
     store.remove_staging_leftovers()?;
@@ -103,7 +76,12 @@ pub async fn build(config: Config) -> Result<AppState, StoreError> {
         config: Arc::new(config),
         bodies: Arc::default(),
     };
-    forget_refitted_bodies(&state);
+    // A refit writes the next version of an existing material from a worker, outside
+    // any handler: the worker forgets that material's cached bodies around the write.
+    let bodies = Arc::clone(&state.bodies);
+    state
+        .jobs
+        .on_material_written(Arc::new(move |id: &str| bodies.forget(id)));
     // Materials from before documents recorded Elog get it measured once.
     tokio::spawn(jobs::backfill::backfill_elog(Arc::clone(&state.store)));
     if state.config.demo {

@@ -311,10 +311,16 @@ pub(crate) fn get(
     if measured {
         bail!("--measured applies to --format rgl");
     }
+    if INTERCHANGE_FORMATS.contains(&format) {
+        if document {
+            bail!("--document applies to --format json");
+        }
+        return get_interchange(remote, id, version, format, output.as_deref());
+    }
     if format != "json" {
         let Some(target) = render::codegen::ExportTarget::parse(format) else {
             bail!(
-                "--format {format:?}: expected json, rgl or one of {:?}",
+                "--format {format:?}: expected json, rgl, one of {:?} or one of {INTERCHANGE_FORMATS:?}",
                 render::codegen::ExportTarget::NAMES
             );
         };

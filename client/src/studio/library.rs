@@ -559,6 +559,10 @@ impl Studio {
                 }
             }
         });
+        if let Detail::Material(m) = detail {
+            let worker = self.worker();
+            self.export.ui(ui, &worker, m);
+        }
     }
 
     /// The item's versions, newest first; a click selects one, and Revert saves the

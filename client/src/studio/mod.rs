@@ -22,6 +22,7 @@ mod analytic;
 pub mod axes;
 mod browser;
 pub mod curves;
+pub mod export;
 mod fit;
 mod highlight;
 mod library;
@@ -75,6 +76,10 @@ pub enum Msg {
     Changed(Result<Detail, String>),
     /// Edited analytic parameters, saved.
     AnalyticSaved(Result<Box<proto::Material>, String>),
+    /// The detail panel's export, written (what to say) or not.
+    Exported(Result<String, String>),
+    /// The viewer's *Save view*, written or not.
+    ViewSaved(Result<String, String>),
 }
 
 /// What "View in 3-D" and "Edit curves" fetched.
@@ -245,6 +250,8 @@ pub struct Studio {
     pub curves: Option<CurveEditor>,
     /// Why "Edit curves" could not open a material.
     pub curves_error: Option<String>,
+    /// The detail panel's Export… menu.
+    pub export: export::ExportPanel,
     pub tool: Tool,
     pub brush_rgb: [f32; 3],
     pub brush_radius: f64,
@@ -320,6 +327,7 @@ impl Studio {
             viewer: Viewer::default(),
             curves: None,
             curves_error: None,
+            export: export::ExportPanel::default(),
             tool: Tool::Sketch,
             brush_rgb: [1.0, 0.85, 0.3],
             brush_radius: 0.15,
@@ -402,6 +410,8 @@ impl Studio {
                     self.refresh();
                 }
                 Msg::Changed(Err(e)) => self.error = Some(e),
+                Msg::Exported(r) => self.export.done(r),
+                Msg::ViewSaved(r) => self.viewer.save_status = Some(r),
                 Msg::AnalyticSaved(r) => {
                     let saved = self.viewer.analytic.as_mut().and_then(|a| a.saved(r));
                     if let (Some(v), Some(s)) = (saved, &mut self.viewer.subject) {

@@ -142,6 +142,9 @@ pub struct Viewer {
     /// Milliseconds of every pass of the view shown so far: the time to reach
     /// `spp_shown` from the view's first pass.
     pub refine_ms: f64,
+    /// Where *Save view* writes the PNG, and how the last save went.
+    pub save_path: String,
+    pub save_status: Option<Result<String, String>>,
 }
 
 impl std::fmt::Debug for Viewer {
@@ -576,6 +579,77 @@ impl Viewer {
         }
     }
 
+    /// Whether *Save view* can save now: a view is shown and no pass is in flight.
+    pub fn save_ready(&self) -> bool {
+        self.refining.is_some()
+    }
+
+    /// *Save view*: the view as shown (its running mean at its exposure) as a PNG. The
+    /// mean is taken between passes (read back from the device, where it is kept
+    /// there); the encoding and the write run on a worker.
+    fn save_view_ui(&mut self, ui: &mut egui::Ui, worker: &Worker) {
+        if self.save_path.is_empty() {
+            let name = self.subject.as_ref().map_or("view", |s| s.name.as_str());
+            let stem: String = name
+                .chars()
+                .map(|c| {
+                    if c.is_alphanumeric() || c == '-' {
+                        c
+                    } else {
+                        '_'
+                    }
+                })
+                .collect();
+            let dir = std::env::current_dir().unwrap_or_else(|_| std::path::PathBuf::from("."));
+            self.save_path = dir.join(format!("{stem}.png")).display().to_string();
+        }
+        // Wrapped: on a narrow panel the button goes below the path, never off it.
+        ui.horizontal_wrapped(|ui| {
+            let l = ui.label("Save view as PNG");
+            let width = (ui.available_width() - 90.0).clamp(120.0, 260.0);
+            ui.add(egui::TextEdit::singleline(&mut self.save_path).desired_width(width))
+                .labelled_by(l.id);
+            let ready = self.refining.is_some() && !self.save_path.trim().is_empty();
+            let button = ui
+                .add_enabled(ready, egui::Button::new("Save view"))
+                .on_disabled_hover_text("Between passes, once the view has one");
+            if button.clicked()
+                && let Some(refining) = &self.refining
+            {
+                let gpu = self.gpu.as_ref().map(|g| &*g.renderer);
+                match refining.linear_mean(gpu) {
+                    Some(mean) => {
+                        let (exposure, spp) = (refining.exposure_ev(), refining.samples);
+                        let path = std::path::PathBuf::from(self.save_path.trim());
+                        worker.spawn_local(move || {
+                            let png = mean.to_srgb8(exposure);
+                            Msg::ViewSaved(
+                                png.save(&path)
+                                    .map(|()| {
+                                        format!(
+                                            "Saved the view ({}×{} px, {spp} spp) to {}",
+                                            png.width(),
+                                            png.height(),
+                                            path.display()
+                                        )
+                                    })
+                                    .map_err(|e| format!("writing {}: {e}", path.display())),
+                            )
+                        });
+                    }
+                    None => self.save_status = Some(Err("the view has no pass to save yet".into())),
+                }
+            }
+        });
+        match &self.save_status {
+            Some(Ok(said)) => {
+                ui.label(said.as_str());
+            }
+            Some(Err(e)) => error_label(ui, e.as_str()),
+            None => {}
+        }
+    }
+
     fn side_ui(&mut self, ui: &mut egui::Ui, worker: &Worker) {
         ui.heading("Light");
         ui.label("Drag the sun on the disk (it faces the camera; hollow: behind the object).");
@@ -593,6 +667,7 @@ impl Viewer {
         if self.analytic.is_some() {
             ui.separator();
         }
+        self.save_view_ui(ui, worker);
         let material = self.subject.as_ref().is_some_and(|s| !s.highlight);
         // Wrapped: a row wider than the panel would push the panel over the view.
         ui.horizontal_wrapped(|ui| {

@@ -2,10 +2,11 @@
 //! of `GET /v1/materials/{id}` (and of a version) costs a map lookup instead of a store
 //! join, a JSON parse, a re-serialisation and a SHA-256, and a 304 costs no store read.
 //!
-//! **Every write of a material goes through `forget`** (today: `PATCH`, and the success
-//! of every fit job, for a refit writes the next version of a material: `lib.rs`,
-//! `forget_refitted_bodies`; other fits create new ids, which nothing can have cached,
-//! as misses are not cached). A body holds the
+//! **Every write of a material goes through `forget`** (today: `PATCH`, and a refit job,
+//! which writes the next version of a material from a worker: the worker calls
+//! `forget` just before and just after the write, `Jobs::on_material_written`, so that
+//! a client that sees the job succeed finds no stale body; other fits create new ids,
+//! which nothing can have cached, as misses are not cached). A body holds the
 //! material's `latest_version`, so a new version makes every cached version of that
 //! material stale: `forget` drops them all. A read that started before a write may
 //! finish after it with the old body; a generation counter, bumped by every `forget`,

@@ -9,6 +9,7 @@ mod exports;
 mod fits;
 mod health;
 mod highlights;
+mod interchange;
 mod jobs;
 pub mod limits;
 mod materials;
@@ -63,6 +64,7 @@ pub fn app(state: AppState) -> Router {
         .merge(materials::router())
         .merge(previews::router())
         .merge(exports::router())
+        .merge(interchange::router())
         .merge(comparisons::router())
         .merge(highlights::router())
         .merge(measurements::read_router())

@@ -8,8 +8,8 @@ use axum::routing::get;
 use utoipa::OpenApi;
 
 use super::{
-    AppState, comparisons, exports, fits, health, highlights, jobs, json_with_etag, materials,
-    measurements, previews,
+    AppState, comparisons, exports, fits, health, highlights, interchange, jobs, json_with_etag,
+    materials, measurements, previews,
 };
 
 #[derive(OpenApi)]
@@ -32,6 +32,10 @@ use super::{
         previews::compare,
         previews::code,
         exports::export_rgl,
+        interchange::read_interchange,
+        interchange::export,
+        interchange::read_highlight_interchange,
+        interchange::export_highlight,
         previews::plot,
         previews::scene_preview,
         comparisons::json,

@@ -61,6 +61,14 @@ pub struct ExportQuery {
     pub measured: Option<bool>,
 }
 
+/// A MaterialX, glTF or USD export's `version` and (MaterialX only) `shader`.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExportFileQuery {
+    pub version: Option<String>,
+    pub shader: Option<String>,
+}
+
 /// A comparison's settings: `budgets`, `models` and `lobes`.
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]

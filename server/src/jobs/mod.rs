@@ -55,6 +55,21 @@ pub struct Jobs {
     admission: tokio::sync::Mutex<()>,
     /// The running fits' memory budget.
     memory: memory::FitMemory,
+    /// Told the id of a material before and after a refit writes its next version
+    /// (the server forgets its cached bodies: `http::bodies`).
+    written: std::sync::RwLock<Option<Written>>,
+}
+
+/// What [`Jobs::on_material_written`] calls.
+pub type MaterialWritten = Arc<dyn Fn(&str) + Send + Sync>;
+
+/// A [`MaterialWritten`] that a derived `Debug` can show.
+struct Written(MaterialWritten);
+
+impl std::fmt::Debug for Written {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Written(..)")
+    }
 }
 
 impl Jobs {
@@ -69,7 +84,26 @@ impl Jobs {
             admission: tokio::sync::Mutex::new(()),
             memory: memory::FitMemory::new(limits.fit_memory_mib),
             limits,
+            written: std::sync::RwLock::new(None),
         })
+    }
+
+    /// Calls `f` with a material's id just before and just after a refit stores its
+    /// next version, in the worker, so that nothing cached of the old version outlives
+    /// the write by more than the store's commit (the job's success is committed with
+    /// the version: whoever sees it succeed finds the cache already cleared).
+    pub fn on_material_written(&self, f: MaterialWritten) {
+        if let Ok(mut w) = self.written.write() {
+            *w = Some(Written(f));
+        }
+    }
+
+    fn material_written(&self, id: &str) {
+        if let Ok(w) = self.written.read()
+            && let Some(Written(f)) = w.as_ref()
+        {
+            f(id);
+        }
     }
 
     /// The running fits' memory budget (`POST /v1/fits` refuses a fit past it).
@@ -596,6 +630,9 @@ impl Jobs {
                 None,
             ),
         };
+        if let Some(id) = &refit_of {
+            self.material_written(id);
+        }
         let material = self
             .store
             .create_material(NewMaterial {
@@ -613,8 +650,11 @@ impl Jobs {
                 refit_of,
                 note,
             })
-            .await?;
-        Ok(material.id.into())
+            .await;
+        if let Some(id) = job.request.common().refit.clone().map(String::from) {
+            self.material_written(&id);
+        }
+        Ok(material?.id.into())
     }
 
     /// At the start of the embedded server: requeue what it left running. A shared

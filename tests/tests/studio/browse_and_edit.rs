@@ -61,11 +61,62 @@ fn the_studio_browses_fits_and_edits_against_a_real_server() {
     );
     harness.get_by_label_contains("Material demo-gold-ggx");
 
+    // Export…: the material as glTF, where the artist says, with what it costs.
+    harness.get_by_label("Export…").click();
+    harness.run_ok();
+    harness.get_by_label("glTF 2.0 (.glb)").click();
+    harness.run_ok();
+    assert!(
+        harness
+            .state()
+            .export
+            .path
+            .ends_with("demo-gold-ggx-v1.glb")
+    );
+    let glb = dir.join("gold.glb");
+    harness.state_mut().export.path = glb.display().to_string();
+    click_then(&mut harness, "Save export", "the export", |s| {
+        !s.export.busy && s.export.status.is_some()
+    });
+    let said = harness.state().export.status.clone().expect("status");
+    let said = said.expect("exported");
+    assert!(
+        said.contains("Elog") && said.contains("the material's own"),
+        "{said}"
+    );
+    harness.get_by_label_contains("Exported ");
+    let bytes = std::fs::read(&glb).expect("the .glb");
+    assert_eq!(&bytes[..4], b"glTF");
+
     // The 3-D viewer: orbit, move the light, compare with the measurement, plot, pick.
     harness.get_by_label("View in 3-D").click();
     wait(&mut harness, "the 3-D view", |s| {
         s.tab == Tab::Viewer && s.viewer.image.is_some()
     });
+    // Save view: the view as shown, as a PNG of the view's size.
+    wait(&mut harness, "the view between passes", |s| {
+        s.viewer.save_ready()
+    });
+    let png = dir.join("view.png");
+    harness.state_mut().viewer.save_path = png.display().to_string();
+    click_then(&mut harness, "Save view", "the saved view", |s| {
+        s.viewer.save_status.is_some()
+    });
+    let said = harness.state().viewer.save_status.clone().expect("status");
+    assert!(
+        said.as_ref().is_ok_and(|s| s.contains("Saved the view")),
+        "{said:?}"
+    );
+    let saved = image::open(&png).expect("a PNG");
+    assert!(
+        saved.width() >= 64 && saved.width() == saved.height(),
+        "{}x{}",
+        saved.width(),
+        saved.height()
+    );
+    // The sphere is there: the gold lit by the sun, not an empty background.
+    let bright = saved.to_rgb8().pixels().filter(|p| p.0[0] > 100).count();
+    assert!(bright > 50, "{bright} bright pixels");
     let view = harness.get_by_label("3-D view").rect();
     let (yaw, renders) = (
         harness.state().viewer.settings.yaw_deg,

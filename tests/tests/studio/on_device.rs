@@ -185,6 +185,22 @@ fn the_viewer_draws_through_egui_wgpu_like_the_cpu_reference() {
          {to_last:.5} to the last pass alone"
     );
 
+    // Save view reads the device's mean back: the PNG is the passes' mean too.
+    let png = snapshots.join("saved-view.png");
+    harness.state_mut().viewer.save_path = png.display().to_string();
+    harness.get_by_label("Save view").click();
+    wait(&mut harness, "the saved view", |s| {
+        s.viewer.save_status.is_some()
+    });
+    let said = harness.state().viewer.save_status.clone().expect("status");
+    assert!(said.is_ok(), "{said:?}");
+    let saved = image::open(&png).expect("a PNG").to_rgba8();
+    let to_saved = mean_abs(&saved, &host_mean);
+    assert!(
+        to_saved < 0.002,
+        "the saved view: mean |d| {to_saved:.5} to the passes' mean"
+    );
+
     // A change of exposure alone shows the same samples again, encoded at the new
     // exposure on the device: no new pass, still converged at every sample.
     let (renders, refine_ms) = (

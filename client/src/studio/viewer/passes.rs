@@ -225,6 +225,26 @@ impl Refining {
         })
     }
 
+    /// The linear mean shown so far, wherever it is kept: read back from the device
+    /// when the passes ran there (one copy of the view), else the host mean.
+    pub(super) fn linear_mean(
+        &self,
+        gpu: Option<&render::gpu::GpuRenderer>,
+    ) -> Option<render::post::LinearImage> {
+        match (&self.device_mean, gpu) {
+            (Some(mean), Some(gpu)) => {
+                gpu.read_mean(mean)
+                    .ok()
+                    .map(|pixels| render::post::LinearImage {
+                        width: self.prepared.width_px,
+                        height: self.prepared.height_px,
+                        pixels,
+                    })
+            }
+            _ => self.host_mean(),
+        }
+    }
+
     /// The exposure of what is shown, and of the passes to come.
     pub(super) fn exposure_ev(&self) -> f32 {
         self.prepared.exposure_ev
