@@ -2,7 +2,7 @@
 //! measurement: the baseline the ISF is compared against (thesis Table 3.1, Ngan et al.)
 //! and the parameters an engine's own model needs. The problem (residuals over the
 //! measurement's valid samples) is kept apart from the solver (the `levenberg-marquardt`
-//! crate, with a central-difference Jacobian); parameters are mapped from unbounded
+//! crate, with the central-difference Jacobian of [`crate::least_squares`]); parameters are mapped from unbounded
 //! solver variables onto their physical ranges (a logistic map, log-spaced for
 //! exponents), so every iterate is a valid model, and several physically sensible
 //! starts are tried.
@@ -18,14 +18,15 @@
 use std::ops::ControlFlow;
 use std::time::{Duration, Instant};
 
-use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt, TerminationReason};
-use nalgebra::{DMatrix, DVector, Dyn, Owned};
+use levenberg_marquardt::{LevenbergMarquardt, TerminationReason};
+use nalgebra::DVector;
 pub use proto::AnalyticStop;
 
 use crate::analytic::{AnalyticModel, Brdf, Rgb};
 use crate::error::{BrdfError, Result};
 use crate::fit::Source;
 use crate::geometry::Vec3;
+use crate::least_squares::{Numeric, Residuals};
 use crate::measurement::Measurement;
 
 mod kinds;
@@ -230,7 +231,6 @@ struct Problem<'a> {
     /// Which measurement channels this group fits.
     channels: &'a [usize],
     objective: Objective,
-    x: DVector<f64>,
 }
 
 impl Problem<'_> {
@@ -240,7 +240,9 @@ impl Problem<'_> {
             Objective::Isf => o.l.z * o.v.z,
         }
     }
+}
 
+impl Residuals for Problem<'_> {
     fn residuals_at(&self, x: &[f64]) -> Vec<f64> {
         let channels = self.channels;
         let models = self
@@ -261,57 +263,6 @@ impl Problem<'_> {
             }
         }
         out
-    }
-}
-
-impl LeastSquaresProblem<f64, Dyn, Dyn> for Problem<'_> {
-    type ResidualStorage = Owned<f64, Dyn>;
-    type JacobianStorage = Owned<f64, Dyn, Dyn>;
-    type ParameterStorage = Owned<f64, Dyn>;
-
-    fn set_params(&mut self, x: &DVector<f64>) {
-        self.x.copy_from(x);
-    }
-
-    fn params(&self) -> DVector<f64> {
-        self.x.clone()
-    }
-
-    fn residuals(&self) -> Option<DVector<f64>> {
-        let r = self.residuals_at(self.x.as_slice());
-        r.iter()
-            .all(|v| v.is_finite())
-            .then(|| DVector::from_vec(r))
-    }
-
-    /// Central differences, h = 1e-5 in the unbounded variables.
-    fn jacobian(&self) -> Option<DMatrix<f64>> {
-        use rayon::prelude::*;
-        let n = self.x.len();
-        let m = self.obs.len() * self.channels.len();
-        let h = 1e-5;
-        // Columns are independent: one pair of residual evaluations each, in parallel.
-        let columns: Vec<Vec<f64>> = (0..n)
-            .into_par_iter()
-            .map(|k| {
-                let mut x = self.x.as_slice().to_vec();
-                x[k] += h;
-                let plus = self.residuals_at(&x);
-                x[k] -= 2.0 * h;
-                let minus = self.residuals_at(&x);
-                plus.iter()
-                    .zip(&minus)
-                    .map(|(p, q)| (p - q) / (2.0 * h))
-                    .collect()
-            })
-            .collect();
-        let mut j = DMatrix::zeros(m, n);
-        for (k, col) in columns.iter().enumerate() {
-            for i in 0..m {
-                j[(i, k)] = col[i];
-            }
-        }
-        j.iter().all(|v| v.is_finite()).then_some(j)
     }
 }
 
@@ -472,11 +423,13 @@ impl Multistart<'_> {
                 break;
             }
             let kd_start: Vec<f64> = channels.iter().map(|&c| self.kd0[c]).collect();
-            let problem = Problem {
-                layout: &layout,
-                obs: self.obs,
-                channels,
-                objective: opts.objective,
+            let problem = Numeric {
+                problem: Problem {
+                    layout: &layout,
+                    obs: self.obs,
+                    channels,
+                    objective: opts.objective,
+                },
                 x: DVector::from_vec(layout.start(&kd_start, &shape0)),
             };
             let (solved, report) = LevenbergMarquardt::new()

@@ -19,6 +19,7 @@ pub mod highlight;
 pub mod highlight_asset;
 pub mod interchange;
 pub mod isf;
+mod least_squares;
 pub mod lp;
 pub mod measured;
 pub mod measurement;

@@ -4,7 +4,8 @@
 //! own BRDF) or, for a measurement alone, the measured values.
 //!
 //! The problem (residuals over a deterministic subsample) is apart from the solver
-//! (Levenberg–Marquardt, central differences), as in [`crate::analytic_fit`];
+//! (Levenberg–Marquardt, central differences: `crate::least_squares`), as in
+//! [`crate::analytic_fit`];
 //! parameters are mapped from unbounded variables onto their ranges by logistic maps,
 //! so every iterate is a valid surface. Four starts (dielectric and metal, rough and
 //! smooth) are tried, then a coat is added to the best and kept only where it lowers
@@ -14,8 +15,8 @@
 
 use std::time::Instant;
 
-use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
-use nalgebra::{DMatrix, DVector, Dyn, Owned};
+use levenberg_marquardt::LevenbergMarquardt;
+use nalgebra::DVector;
 use proto::{Interchange, InterchangeMapping, OpenPbrSurface};
 use rayon::prelude::*;
 
@@ -24,6 +25,7 @@ use crate::analytic::{AnalyticModel, Rgb};
 use crate::fidelity::{ElogSamples, MAX_THETA_DEG};
 use crate::geometry::{HalfDiff, Vec3};
 use crate::isf::Stark;
+use crate::least_squares::{Numeric, Residuals};
 use crate::measurement::Measurement;
 use crate::rng::SplitMix64;
 
@@ -307,10 +309,9 @@ impl Layout {
 struct Problem<'a> {
     samples: &'a ElogSamples,
     layout: Layout,
-    x: DVector<f64>,
 }
 
-impl Problem<'_> {
+impl Residuals for Problem<'_> {
     /// ln(1 + ρ̂ cos θ_i) − ln(1 + ρ cos θ_i) per sample and channel (0 where unmeasured).
     fn residuals_at(&self, x: &[f64]) -> Vec<f64> {
         let p = self.layout.surface(x);
@@ -326,49 +327,6 @@ impl Problem<'_> {
     }
 }
 
-impl LeastSquaresProblem<f64, Dyn, Dyn> for Problem<'_> {
-    type ResidualStorage = Owned<f64, Dyn>;
-    type JacobianStorage = Owned<f64, Dyn, Dyn>;
-    type ParameterStorage = Owned<f64, Dyn>;
-
-    fn set_params(&mut self, x: &DVector<f64>) {
-        self.x.copy_from(x);
-    }
-
-    fn params(&self) -> DVector<f64> {
-        self.x.clone()
-    }
-
-    fn residuals(&self) -> Option<DVector<f64>> {
-        let r = self.residuals_at(self.x.as_slice());
-        r.iter()
-            .all(|v| v.is_finite())
-            .then(|| DVector::from_vec(r))
-    }
-
-    /// Central differences, h = 1e-5 in the unbounded variables, a column per task.
-    fn jacobian(&self) -> Option<DMatrix<f64>> {
-        let h = 1e-5;
-        let columns: Vec<Vec<f64>> = (0..self.x.len())
-            .into_par_iter()
-            .map(|k| {
-                let mut x = self.x.as_slice().to_vec();
-                x[k] += h;
-                let plus = self.residuals_at(&x);
-                x[k] -= 2.0 * h;
-                let minus = self.residuals_at(&x);
-                plus.iter()
-                    .zip(&minus)
-                    .map(|(p, q)| (p - q) / (2.0 * h))
-                    .collect()
-            })
-            .collect();
-        let rows = self.samples.len() * 3;
-        let j = DMatrix::from_fn(rows, columns.len(), |i, k| columns[k][i]);
-        j.iter().all(|v| v.is_finite()).then_some(j)
-    }
-}
-
 /// Sum of squared residuals of `p` on `samples` (the solver's cost, up to ½).
 fn cost(samples: &ElogSamples, p: &OpenPbrSurface) -> f64 {
     samples
@@ -378,9 +336,8 @@ fn cost(samples: &ElogSamples, p: &OpenPbrSurface) -> f64 {
 
 /// LM from `start` under `layout`: the surface it ends on.
 fn descend(samples: &ElogSamples, layout: Layout, start: &OpenPbrSurface) -> OpenPbrSurface {
-    let problem = Problem {
-        samples,
-        layout,
+    let problem = Numeric {
+        problem: Problem { samples, layout },
         x: DVector::from_vec(layout.variables(start)),
     };
     // Elog is read to 3 or 4 digits: relative tolerances of 1e-7 are plenty.

@@ -112,13 +112,29 @@ pub(super) async fn export_rgl(
         m.version,
         if measured { "-measured" } else { "" }
     );
-    let mut response = with_etag(&headers, &etag, || {
+    Ok(attachment(
+        &headers,
+        &etag,
+        "application/octet-stream",
+        bytes,
+        &filename,
+    ))
+}
+
+/// A downloadable file: `bytes` of `content_type`, with its ETag (304 when
+/// `If-None-Match` holds it) and a `Content-Disposition` naming `filename`.
+pub(super) fn attachment(
+    headers: &HeaderMap,
+    etag: &str,
+    content_type: &'static str,
+    bytes: impl Into<axum::body::Body>,
+    filename: &str,
+) -> Response {
+    let body: axum::body::Body = bytes.into();
+    let mut response = with_etag(headers, etag, || {
         (
-            [(
-                header::CONTENT_TYPE,
-                HeaderValue::from_static("application/octet-stream"),
-            )],
-            bytes,
+            [(header::CONTENT_TYPE, HeaderValue::from_static(content_type))],
+            body,
         )
             .into_response()
     });
@@ -127,5 +143,5 @@ pub(super) async fn export_rgl(
             .headers_mut()
             .insert(header::CONTENT_DISPOSITION, v);
     }
-    Ok(response)
+    response
 }

@@ -10,7 +10,7 @@
 
 use axum::Router;
 use axum::extract::{Path, State};
-use axum::http::{HeaderMap, HeaderValue, header};
+use axum::http::HeaderMap;
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use brdf::interchange::Format;
@@ -154,22 +154,13 @@ async fn export_response(
     let title = format!("Specula {kind} {id} \"{}\" v{version}", subject.name());
     let bytes = format.write(subject.name(), &title, &approx);
     let filename = format!("{id}-v{version}.{}", format.extension());
-    let mut response = with_etag(headers, &etag, || {
-        (
-            [(
-                header::CONTENT_TYPE,
-                HeaderValue::from_static(format.content_type()),
-            )],
-            bytes,
-        )
-            .into_response()
-    });
-    if let Ok(v) = HeaderValue::from_str(&format!("attachment; filename=\"{filename}\"")) {
-        response
-            .headers_mut()
-            .insert(header::CONTENT_DISPOSITION, v);
-    }
-    Ok(response)
+    Ok(super::exports::attachment(
+        headers,
+        &etag,
+        format.content_type(),
+        bytes,
+        &filename,
+    ))
 }
 
 #[utoipa::path(get, operation_id = "read_material_interchange", path = "/v1/materials/{id}/interchange", tag = "materials",
