@@ -125,6 +125,9 @@ pub struct DetailFields {
     for_item: Option<(String, u32)>,
     pub name: String,
     pub tags: String,
+    /// The note Revert, Rename, Set tags and Archive save with (empty: a default that
+    /// describes the change).
+    pub note: String,
 }
 
 /// Side of a thumbnail, pixels.
@@ -481,6 +484,7 @@ impl Studio {
                 for_item: Some((item.id.clone(), latest)),
                 name: detail.name().to_string(),
                 tags: detail.tags().join(", "),
+                note: String::new(),
             };
         }
         let kind = match item.kind {
@@ -499,6 +503,8 @@ impl Studio {
             ..item.clone()
         };
         self.detail_actions(ui, &detail, &at);
+        // The one note the panel's saves below take (Revert, Rename, Set tags, Archive).
+        super::note_field(ui, &mut self.detail_fields.note, 240.0);
         self.versions_ui(ui, &item, version, latest);
         ui.separator();
         self.fields_ui(ui, &detail, &item, latest);
@@ -601,7 +607,7 @@ impl Studio {
                 item.clone(),
                 latest,
                 ItemChange::RevertTo(version),
-                format!("revert to v{version}"),
+                super::note_or(&self.detail_fields.note, || format!("revert to v{version}")),
             );
         }
     }
@@ -624,7 +630,7 @@ impl Studio {
                     item.clone(),
                     latest,
                     ItemChange::Rename(name.clone()),
-                    format!("renamed to {name}"),
+                    super::note_or(&self.detail_fields.note, || format!("renamed to {name}")),
                 );
             }
         });
@@ -648,7 +654,7 @@ impl Studio {
                     item.clone(),
                     latest,
                     ItemChange::Retag(tags),
-                    "tags changed".into(),
+                    super::note_or(&self.detail_fields.note, || "tags changed".into()),
                 );
             }
         });
@@ -717,7 +723,7 @@ impl Studio {
                     item.clone(),
                     latest,
                     ItemChange::Archive(!archived),
-                    note.into(),
+                    super::note_or(&self.detail_fields.note, || note.into()),
                 );
             }
         }

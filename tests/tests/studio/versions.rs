@@ -140,16 +140,27 @@ fn versions_are_true_and_the_library_answers_clicks() {
         "the fit report comes back with the fit"
     );
 
-    // Rename and retag, the tag completed from the library's tags.
+    // Rename and retag, the tag completed from the library's tags; the rename saves
+    // with the note typed, the retag (no note typed) with a default one.
     harness.state_mut().detail_fields.name = "gold, renamed".into();
     harness.run_ok();
+    type_into(&mut harness, "Version note", "a clearer name");
     click_then(
         &mut harness,
         "Rename",
         "the rename",
         |s| matches!(&s.detail, Some(Detail::Material(m)) if m.version == 4),
     );
-    assert_eq!(api.material(&gold, None).expect("v4").name, "gold, renamed");
+    let v4 = api.material(&gold, None).expect("v4");
+    assert_eq!(
+        (v4.name.as_str(), v4.note.as_str()),
+        ("gold, renamed", "a clearer name")
+    );
+    assert_eq!(
+        harness.state().detail_fields.note,
+        "",
+        "the note went with its save"
+    );
     harness.state_mut().detail_fields.tags = "demo, metal, shi".into();
     harness.run_ok();
     harness.get_by_label("shiny").click();
@@ -161,10 +172,9 @@ fn versions_are_true_and_the_library_answers_clicks() {
         "the retag",
         |s| matches!(&s.detail, Some(Detail::Material(m)) if m.version == 5),
     );
-    assert_eq!(
-        api.material(&gold, None).expect("v5").tags,
-        ["demo", "metal", "shiny"]
-    );
+    let v5 = api.material(&gold, None).expect("v5");
+    assert_eq!(v5.tags, ["demo", "metal", "shiny"]);
+    assert_eq!(v5.note, "tags changed");
 
     // The curve editor opens the version shown and saves with the note typed.
     click_then(
