@@ -43,22 +43,7 @@ async fn big_highlight(st: &server::AppState) -> HighlightRecord {
             Layers::uniform(1024, Parametrization::Polar, [1.0; 3], 1.0).expect("layers");
     }
     let asset = brdf::highlight_asset::to_asset(&h, Some("big".into())).expect("asset");
-    let (status, _, body) = send(
-        st,
-        json_req(
-            "POST",
-            "/v1/highlights",
-            serde_json::json!({"asset": asset}),
-        ),
-    )
-    .await;
-    assert_eq!(
-        status,
-        StatusCode::CREATED,
-        "{}",
-        String::from_utf8_lossy(&body)
-    );
-    serde_json::from_slice(&body).expect("highlight")
+    create_highlight(st, serde_json::json!({"asset": asset})).await
 }
 
 async fn highlight_version(st: &server::AppState, id: &str) -> u32 {
@@ -311,17 +296,7 @@ fn huge_png(side: u32) -> Vec<u8> {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_huge_png_is_refused_from_its_header_before_decoding() {
     let st = state("png-header", |_| {}).await;
-    let (status, _, body) = send(
-        &st,
-        json_req(
-            "POST",
-            "/v1/highlights",
-            serde_json::json!({"preset": "circle"}),
-        ),
-    )
-    .await;
-    assert_eq!(status, StatusCode::CREATED);
-    let h: HighlightRecord = serde_json::from_slice(&body).expect("highlight");
+    let h: HighlightRecord = create_highlight(&st, serde_json::json!({"preset": "circle"})).await;
     let png = base64(&huge_png(16384));
     assert!(png.len() < 1 << 20, "{} bytes of base64", png.len());
     let before = peak_rss_mib();
@@ -351,16 +326,7 @@ async fn a_huge_png_is_refused_from_its_header_before_decoding() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn brush_numbers_out_of_range_are_refused_as_edits() {
     let st = state("brush-range", |_| {}).await;
-    let (_, _, body) = send(
-        &st,
-        json_req(
-            "POST",
-            "/v1/highlights",
-            serde_json::json!({"preset": "circle"}),
-        ),
-    )
-    .await;
-    let h: HighlightRecord = serde_json::from_slice(&body).expect("highlight");
+    let h: HighlightRecord = create_highlight(&st, serde_json::json!({"preset": "circle"})).await;
     let uri = format!("/v1/highlights/{}", h.id);
     for (radius, rgb, needle) in [
         (1e31, [1.0, 0.0, 0.0], "radius"),
@@ -508,16 +474,7 @@ async fn if_match_guards_patches() {
     let st = state("if-match", |_| {}).await;
     let material = fitted_material(&st).await;
     let material_uri = format!("/v1/materials/{}", material.id);
-    let (_, _, body) = send(
-        &st,
-        json_req(
-            "POST",
-            "/v1/highlights",
-            serde_json::json!({"preset": "circle"}),
-        ),
-    )
-    .await;
-    let h: HighlightRecord = serde_json::from_slice(&body).expect("highlight");
+    let h: HighlightRecord = create_highlight(&st, serde_json::json!({"preset": "circle"})).await;
     let highlight_uri = format!("/v1/highlights/{}", h.id);
     for uri in [&material_uri, &highlight_uri] {
         let patch = |tag: &str, name: &str| {

@@ -51,43 +51,39 @@ pub(crate) fn inputs(
     p: &OpenPbrSurface,
     shader: Shader,
 ) -> Vec<(&'static str, &'static str, String)> {
-    let f = |name, x: f64| (name, "float", number(x));
-    let c = |name, x: [f64; 3]| (name, "color3", color(x));
-    let mut list = match shader {
-        Shader::OpenPbr => vec![
-            f("base_weight", p.base_weight),
-            c("base_color", p.base_color),
-            f("base_metalness", p.base_metalness),
-            f("specular_weight", p.specular_weight),
-            c("specular_color", p.specular_color),
-            f("specular_roughness", p.specular_roughness),
-            f("specular_ior", p.specular_ior),
-        ],
-        Shader::StandardSurface => vec![
-            f("base", p.base_weight),
-            c("base_color", p.base_color),
-            f("metalness", p.base_metalness),
-            f("specular", p.specular_weight),
-            c("specular_color", p.specular_color),
-            f("specular_roughness", p.specular_roughness),
-            f("specular_IOR", p.specular_ior),
-        ],
-    };
+    let f = |x: f64| ("float", number(x));
+    let c = |x: [f64; 3]| ("color3", color(x));
+    // (OpenPBR's name, Standard Surface's name, type and value): the mapping of
+    // docs/exports.md, one row an input; the coat's rows only where there is a coat.
+    let mut rows = vec![
+        ("base_weight", "base", f(p.base_weight)),
+        ("base_color", "base_color", c(p.base_color)),
+        ("base_metalness", "metalness", f(p.base_metalness)),
+        ("specular_weight", "specular", f(p.specular_weight)),
+        ("specular_color", "specular_color", c(p.specular_color)),
+        (
+            "specular_roughness",
+            "specular_roughness",
+            f(p.specular_roughness),
+        ),
+        ("specular_ior", "specular_IOR", f(p.specular_ior)),
+    ];
     if p.coat_weight > 0.0 {
-        list.extend(match shader {
-            Shader::OpenPbr => [
-                f("coat_weight", p.coat_weight),
-                f("coat_roughness", p.coat_roughness),
-                f("coat_ior", p.coat_ior),
-            ],
-            Shader::StandardSurface => [
-                f("coat", p.coat_weight),
-                f("coat_roughness", p.coat_roughness),
-                f("coat_IOR", p.coat_ior),
-            ],
-        });
+        rows.extend([
+            ("coat_weight", "coat", f(p.coat_weight)),
+            ("coat_roughness", "coat_roughness", f(p.coat_roughness)),
+            ("coat_ior", "coat_IOR", f(p.coat_ior)),
+        ]);
     }
-    list
+    rows.into_iter()
+        .map(|(open_pbr, standard, (ty, value))| {
+            let name = match shader {
+                Shader::OpenPbr => open_pbr,
+                Shader::StandardSurface => standard,
+            };
+            (name, ty, value)
+        })
+        .collect()
 }
 
 /// The document for the material called `name`; `title` says where it came from

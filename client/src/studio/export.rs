@@ -63,7 +63,7 @@ pub struct ExportPanel {
 }
 
 /// A file name of `name` safe on every system.
-fn file_stem(name: &str) -> String {
+pub(super) fn file_stem(name: &str) -> String {
     let s: String = name
         .chars()
         .map(|c| {

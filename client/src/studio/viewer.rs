@@ -590,16 +590,7 @@ impl Viewer {
     fn save_view_ui(&mut self, ui: &mut egui::Ui, worker: &Worker) {
         if self.save_path.is_empty() {
             let name = self.subject.as_ref().map_or("view", |s| s.name.as_str());
-            let stem: String = name
-                .chars()
-                .map(|c| {
-                    if c.is_alphanumeric() || c == '-' {
-                        c
-                    } else {
-                        '_'
-                    }
-                })
-                .collect();
+            let stem = super::export::file_stem(name);
             let dir = std::env::current_dir().unwrap_or_else(|_| std::path::PathBuf::from("."));
             self.save_path = dir.join(format!("{stem}.png")).display().to_string();
         }

@@ -74,9 +74,22 @@ fn cache_name(subject: &Subject) -> String {
 async fn interchange_of(state: &AppState, subject: &Subject) -> Result<Interchange, AppError> {
     let name = cache_name(subject);
     let cache = state.store.render_cache();
-    if let Some(bytes) = cache.get(&name).await
-        && let Ok(found) = serde_json::from_slice::<Interchange>(&bytes)
-    {
+    let cached = async || {
+        cache
+            .get(&name)
+            .await
+            .and_then(|bytes| serde_json::from_slice::<Interchange>(&bytes).ok())
+    };
+    if let Some(found) = cached().await {
+        return Ok(found);
+    }
+    // One fit at a time: a request that waited behind the same version's fit finds it
+    // cached when its turn comes, and reads no measurement.
+    let _turn = FITTING
+        .acquire()
+        .await
+        .map_err(|e| AppError::Internal(e.to_string()))?;
+    if let Some(found) = cached().await {
         return Ok(found);
     }
     // A material is fitted on its measurement's directions and judged against it; a
@@ -91,10 +104,6 @@ async fn interchange_of(state: &AppState, subject: &Subject) -> Result<Interchan
         }
         Subject::Highlight(h) => Err(h.asset.clone()),
     };
-    let _turn = FITTING
-        .acquire()
-        .await
-        .map_err(|e| AppError::Internal(e.to_string()))?;
     let approx = tokio::task::spawn_blocking(move || match source {
         Ok((document, measurement)) => {
             RenderMaterial::interchange_of_document(&document, measurement.as_ref())

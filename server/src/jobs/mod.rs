@@ -630,7 +630,9 @@ impl Jobs {
                 None,
             ),
         };
-        if let Some(id) = &refit_of {
+        // The refitted material's cached bodies go just before and just after its write.
+        let written = refit_of.clone();
+        if let Some(id) = &written {
             self.material_written(id);
         }
         let material = self
@@ -651,8 +653,8 @@ impl Jobs {
                 note,
             })
             .await;
-        if let Some(id) = job.request.common().refit.clone().map(String::from) {
-            self.material_written(&id);
+        if let Some(id) = &written {
+            self.material_written(id);
         }
         Ok(material?.id.into())
     }

@@ -236,26 +236,12 @@ async fn a_material_exports_through_its_openpbr_approximation() {
 }
 
 /// A highlight exports too: its approximation is judged against the highlight itself
-/// (it has no measurement), and an edit's new version gets its own.
+/// (it has no measurement), and each file has an ETag of its own.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_highlight_exports_through_its_openpbr_approximation() {
     let st = state("interchange-highlight", |_| {}).await;
-    let (status, _, body) = send(
-        &st,
-        json_req(
-            "POST",
-            "/v1/highlights",
-            serde_json::json!({"preset": "clover"}),
-        ),
-    )
-    .await;
-    assert_eq!(
-        status,
-        StatusCode::CREATED,
-        "{}",
-        String::from_utf8_lossy(&body)
-    );
-    let h: proto::HighlightRecord = serde_json::from_slice(&body).expect("record");
+    let h: proto::HighlightRecord =
+        create_highlight(&st, serde_json::json!({"preset": "clover"})).await;
     let (status, headers, body) =
         send(&st, get(&format!("/v1/highlights/{}/interchange", h.id))).await;
     assert_eq!(status, StatusCode::OK, "{}", String::from_utf8_lossy(&body));

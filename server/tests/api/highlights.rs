@@ -5,22 +5,11 @@ use super::*;
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn highlights_are_versioned_library_items_edited_by_replayable_operations() {
     let st = state("highlights", |_| {}).await;
-    let (status, _, body) = send(
+    let v1: proto::HighlightRecord = create_highlight(
         &st,
-        json_req(
-            "POST",
-            "/v1/highlights",
-            serde_json::json!({"preset": "clover", "tags": ["fig-2.6"]}),
-        ),
+        serde_json::json!({"preset": "clover", "tags": ["fig-2.6"]}),
     )
     .await;
-    assert_eq!(
-        status,
-        StatusCode::CREATED,
-        "{}",
-        String::from_utf8_lossy(&body)
-    );
-    let v1: proto::HighlightRecord = serde_json::from_slice(&body).expect("record");
     assert_eq!(
         (v1.version, v1.name.as_str(), v1.asset.keys.len()),
         (1, "clover", 3)
@@ -194,22 +183,8 @@ async fn highlights_are_versioned_library_items_edited_by_replayable_operations(
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_archived_highlight_leaves_the_list_and_stays_readable_by_id() {
     let st = state("archive-highlight", |_| {}).await;
-    let (status, _, body) = send(
-        &st,
-        json_req(
-            "POST",
-            "/v1/highlights",
-            serde_json::json!({"preset": "star"}),
-        ),
-    )
-    .await;
-    assert_eq!(
-        status,
-        StatusCode::CREATED,
-        "{}",
-        String::from_utf8_lossy(&body)
-    );
-    let star: proto::HighlightRecord = serde_json::from_slice(&body).expect("record");
+    let star: proto::HighlightRecord =
+        create_highlight(&st, serde_json::json!({"preset": "star"})).await;
     let listed = |archived: bool| {
         let st = st.clone();
         async move {
@@ -260,22 +235,8 @@ async fn an_archived_highlight_leaves_the_list_and_stays_readable_by_id() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_gold_highlight_previews_gold_not_white() {
     let st = state("gold-highlight", |_| {}).await;
-    let (status, _, body) = send(
-        &st,
-        json_req(
-            "POST",
-            "/v1/highlights",
-            serde_json::json!({"preset": "star"}),
-        ),
-    )
-    .await;
-    assert_eq!(
-        status,
-        StatusCode::CREATED,
-        "{}",
-        String::from_utf8_lossy(&body)
-    );
-    let star: proto::HighlightRecord = serde_json::from_slice(&body).expect("record");
+    let star: proto::HighlightRecord =
+        create_highlight(&st, serde_json::json!({"preset": "star"})).await;
     let gold = [1.0, 0.7, 0.1];
     let (status, _, body) = send(
         &st,

@@ -320,3 +320,16 @@ pub async fn expect_problem(st: &AppState, request: Request<Body>, status: Statu
     assert_eq!(got, status, "{what}: {}", String::from_utf8_lossy(&body));
     problem(&body)
 }
+
+/// A highlight created by `POST /v1/highlights` with `body` (a preset, an asset, …),
+/// asserted to be 201.
+pub async fn create_highlight(st: &AppState, body: serde_json::Value) -> proto::HighlightRecord {
+    let (status, _, bytes) = send(st, json_req("POST", "/v1/highlights", body)).await;
+    assert_eq!(
+        status,
+        StatusCode::CREATED,
+        "{}",
+        String::from_utf8_lossy(&bytes)
+    );
+    serde_json::from_slice(&bytes).expect("a highlight record")
+}
